@@ -1,0 +1,42 @@
+"""Parameter grids spanning the ranges the core issue promises, with their corners."""
+
+import itertools
+
+import mpmath as mp
+import numpy as np
+
+import reference
+
+EPS = [1e-6, 1e-3, 0.1, 0.5, 0.95, 1 - 1e-6, 1 - 2.0**-52, 1.0]
+A = [1e-3, 0.1, 5.0, 1e3]
+NU = [1e-3, 0.1, 0.4, 0.56, 0.7, 0.7399]
+ABOVE_ONSET = [1e-12, 1e-8, 1e-4, 1e-2]
+N_MAX = 1e15
+
+
+def onset(eps, a, nu, nu_max=reference.NU_MAX):
+    """N0 = N(e = 0), in high precision, as a float."""
+    return float(reference.bagnold_number(0, eps, a, nu, nu_max))
+
+
+def inverse_grid(dtype=np.float64, eps_values=EPS, a_values=A, nu_values=NU, per_decade=None):
+    """Points (N, eps, a, nu) from just above N0 up to 1e15, rounded to ``dtype``."""
+    points = []
+    for eps, a, nu in itertools.product(eps_values, a_values, nu_values):
+        eps, a, nu = (float(dtype(x)) for x in (eps, a, nu))
+        N0 = onset(eps, a, nu, float(dtype(reference.NU_MAX)))
+        Ns = [N0 * (1 + x) for x in ABOVE_ONSET]
+        if N0 < N_MAX:
+            Ns += list(np.geomspace(N0 * 1.1, N_MAX, 6))
+        points += [(N, eps, a, nu) for N in Ns]
+    return np.array(points, dtype=dtype)
+
+
+def reference_inverse(points, nu_max=reference.NU_MAX):
+    """(e, mu) from the mpmath reference at exactly the given float inputs, as float64."""
+    e, mu = [], []
+    for N, eps, a, nu in points.astype(np.float64):
+        gap = reference.gap(N, eps, a, nu, nu_max)
+        e.append(float(mp.mpf(eps) - gap))
+        mu.append(float(reference.stress_ratio(mp.mpf(eps) - gap)))
+    return np.array(e), np.array(mu)
