@@ -9,7 +9,7 @@ into Eq. (9), a closed form in e whose only free constants are eps and a.
 import jax
 import jax.numpy as jnp
 
-from ._domain import NU_MAX, as_float_arrays, in_domain, nan_outside
+from ._domain import NU_MAX, domain_arrays
 from ._kinetic import fluctuation_factor
 
 
@@ -39,8 +39,8 @@ def linear_concentration(nu, nu_max=NU_MAX):
 
     **Returns:** lambda, dimensionless; NaN where an argument is out of range.
     """
-    nu, nu_max = as_float_arrays(nu, nu_max)
-    return nan_outside(in_domain(nu=nu, nu_max=nu_max), linear_concentration_from(nu, nu_max))
+    nu, nu_max = domain_arrays(nu=nu, nu_max=nu_max)
+    return linear_concentration_from(nu, nu_max)
 
 
 @jax.jit
@@ -60,10 +60,10 @@ def flow_bagnold_number(nu, rho_p, d, shear_rate, viscosity, nu_max=NU_MAX):
 
     **Returns:** N, dimensionless; NaN where an argument is out of range.
     """
-    nu, rho_p, d, shear_rate, viscosity, nu_max = as_float_arrays(nu, rho_p, d, shear_rate, viscosity, nu_max)
-    N = jnp.sqrt(linear_concentration_from(nu, nu_max)) * rho_p * d**2 * shear_rate / viscosity
-    valid = in_domain(nu=nu, rho_p=rho_p, d=d, shear_rate=shear_rate, viscosity=viscosity, nu_max=nu_max)
-    return nan_outside(valid, N)
+    nu, rho_p, d, shear_rate, viscosity, nu_max = domain_arrays(
+        nu=nu, rho_p=rho_p, d=d, shear_rate=shear_rate, viscosity=viscosity, nu_max=nu_max
+    )
+    return jnp.sqrt(linear_concentration_from(nu, nu_max)) * rho_p * d**2 * shear_rate / viscosity
 
 
 def amplitude(a, nu, nu_max):
@@ -88,11 +88,10 @@ def bagnold_number(e, eps, a, nu, nu_max=NU_MAX):
 
     **Returns:** N, dimensionless; NaN where an argument is out of range.
     """
-    e, eps, a, nu, nu_max = as_float_arrays(e, eps, a, nu, nu_max)
+    e, eps, a, nu, nu_max = domain_arrays(e=e, eps=eps, a=a, nu=nu, nu_max=nu_max)
     at_dry_limit = e == eps
     # Evaluate the closed form away from e = eps (where it is 0/0 for eps = 1) so that no
     # NaN reaches the derivative through the unselected branch.
     e_finite = jnp.where(at_dry_limit, eps / 2, e)
     N = amplitude(a, nu, nu_max) * (1 + eps) * fluctuation_factor(e_finite, 1 - e_finite) / (eps - e_finite)
-    N = jnp.where(at_dry_limit, jnp.inf, N)
-    return nan_outside(in_domain(e=e, eps=eps, a=a, nu=nu, nu_max=nu_max), N)
+    return jnp.where(at_dry_limit, jnp.inf, N)

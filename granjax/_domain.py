@@ -56,7 +56,7 @@ DOMAINS: dict[str, Interval] = {
     "eps": Interval(0.0, 1.0, False, True),
     "a": Interval(0.0, math.inf, False, False),
     "nu": Interval(0.0, "nu_max", False, False),
-    "N": Interval(0.0, math.inf, True, True),
+    "N": Interval(0.0, math.inf, True, False),
     "e": Interval(0.0, 1.0, True, True),
     "g0": Interval(0.0, math.inf, False, False),
     "T": Interval(0.0, math.inf, True, True),
@@ -69,7 +69,11 @@ DOMAINS: dict[str, Interval] = {
 
 
 def _format_value(value) -> str:
-    return f"{float(value):.17g}"
+    """The shortest text that reads back as the same float, integers without '.0'."""
+    value = float(value)
+    if value.is_integer() and abs(value) < 1e16:
+        return str(int(value))
+    return repr(value)
 
 
 def in_domain(**arrays):
@@ -83,13 +87,20 @@ def in_domain(**arrays):
     return valid
 
 
-def nan_outside(valid, x):
-    """``x`` where ``valid``, NaN elsewhere, in value and in every derivative.
+def domain_arrays(**arguments):
+    """Promote and broadcast the named arguments, then poison every element out of range.
 
-    Multiplying by ``where(valid, 1, nan)`` rather than selecting with ``where`` makes the
-    derivatives at invalid points NaN too, so no finite wrong gradient escapes either.
+    Where any argument lies outside its range (`DOMAINS`), all arguments of that element
+    are multiplied by NaN. Every result computed from them is then NaN, in value and in
+    every derivative, forward or reverse: no finite wrong number or gradient escapes, and
+    branch selections (``where``) cannot hide the NaN, since every input carries it.
+
+    **Returns:** the arrays, in the order given.
     """
-    return x * jnp.where(valid, jnp.ones_like(x), jnp.full_like(x, jnp.nan))
+    arrays = as_float_arrays(*arguments.values())
+    valid = in_domain(**dict(zip(arguments, arrays)))
+    poison = jnp.where(valid, jnp.ones_like(arrays[0]), jnp.full_like(arrays[0], jnp.nan))
+    return tuple(x * poison for x in arrays)
 
 
 def as_float_arrays(*args):

@@ -17,7 +17,7 @@ Macro-viscous region, N <= N0 = N(e = 0). Eq. (9) has no root with e >= 0 there 
 clamped to 0 (the paper's dot-dashed line), so h = h(0) and e, mu are constants with
 exactly zero derivatives in every argument. At the kink N = N0 itself the clamped branch
 is taken: the derivative returned there is the one-sided derivative from below, zero.
-In that region the closed forms are evaluated at a stand-in point (N = N0) so that no
+In that region the closed forms are evaluated at a stand-in point (N = 1) so that no
 inf or NaN of the unselected branch reaches reverse-mode cotangents (the double-where
 pattern).
 """
@@ -25,7 +25,7 @@ pattern).
 import jax
 import jax.numpy as jnp
 
-from ._domain import NU_MAX, as_float_arrays, in_domain, nan_outside
+from ._domain import NU_MAX, domain_arrays, in_domain
 from ._kinetic import stress_ratio_from
 from ._solver import (
     gap_per_fluctuation_factor,
@@ -47,20 +47,24 @@ def _fluctuation_factor_jvp(primals, tangents):
     N, eps, a, nu, nu_max = primals
     h = _fluctuation_factor(*primals)
     clamped = macroviscous(N, eps, a, nu, nu_max)
+    # Where e is clamped, differentiate f at a harmless stand-in (N = 1, h = h(0)/2): its
+    # partial derivatives are discarded, and must not be inf or NaN (N = 0 is allowed).
     h_unclamped = jnp.where(clamped, macroviscous_fluctuation_factor(eps) / 2, h)
+    unclamped = (jnp.where(clamped, jnp.ones_like(N), N), eps, a, nu, nu_max)
 
     def residual_in_parameters(*parameters):
         return residual(h_unclamped, *parameters)
 
-    _, df_parameters = jax.jvp(residual_in_parameters, primals, tangents)
-    _, df_dh = jax.jvp(lambda h: residual(h, *primals), (h_unclamped,), (jnp.ones_like(h),))
+    _, df_parameters = jax.jvp(residual_in_parameters, unclamped, tangents)
+    _, df_dh = jax.jvp(lambda h: residual(h, *unclamped), (h_unclamped,), (jnp.ones_like(h),))
     dh = jnp.where(clamped, jnp.zeros_like(h), -df_parameters / df_dh)
-    return h, nan_outside(in_domain(N=N, eps=eps, a=a, nu=nu, nu_max=nu_max), dh)
+    valid = in_domain(N=N, eps=eps, a=a, nu=nu, nu_max=nu_max)
+    return h, jnp.where(valid, dh, jnp.full_like(dh, jnp.nan))
 
 
 def _restitution_and_complement(N, eps, a, nu, nu_max):
-    """(e, 1 - e, valid), both formed from the gap eps - e = beta h, never from each other."""
-    N, eps, a, nu, nu_max = as_float_arrays(N, eps, a, nu, nu_max)
+    """(e, 1 - e), both formed from the gap eps - e = beta h, never from each other."""
+    N, eps, a, nu, nu_max = domain_arrays(N=N, eps=eps, a=a, nu=nu, nu_max=nu_max)
     clamped = macroviscous(N, eps, a, nu, nu_max)
     h = _fluctuation_factor(N, eps, a, nu, nu_max)
     N_unclamped = jnp.where(clamped, jnp.ones_like(N), N)
@@ -69,7 +73,7 @@ def _restitution_and_complement(N, eps, a, nu, nu_max):
     at_zero = clamped | (delta >= eps)
     e = jnp.where(at_zero, jnp.zeros_like(eps), eps - delta)
     one_minus_e = jnp.where(at_zero, jnp.ones_like(eps), (1 - eps) + delta)
-    return e, one_minus_e, in_domain(N=N, eps=eps, a=a, nu=nu, nu_max=nu_max)
+    return e, one_minus_e
 
 
 @jax.jit
@@ -94,8 +98,8 @@ def restitution(N, eps, a, nu, nu_max=NU_MAX):
     **Returns:** e in [0, eps], broadcast over the arguments in their common float dtype;
     NaN (value and derivatives) where an argument is out of range.
     """
-    e, _, valid = _restitution_and_complement(N, eps, a, nu, nu_max)
-    return nan_outside(valid, e)
+    e, _ = _restitution_and_complement(N, eps, a, nu, nu_max)
+    return e
 
 
 @jax.jit
@@ -111,5 +115,4 @@ def mu(N, eps, a, nu, nu_max=NU_MAX):
     **Returns:** mu, dimensionless, broadcast over the arguments in their common float
     dtype; NaN (value and derivatives) where an argument is out of range.
     """
-    e, one_minus_e, valid = _restitution_and_complement(N, eps, a, nu, nu_max)
-    return nan_outside(valid, stress_ratio_from(e, one_minus_e))
+    return stress_ratio_from(*_restitution_and_complement(N, eps, a, nu, nu_max))

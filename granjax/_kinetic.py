@@ -17,7 +17,7 @@ import math
 import jax
 import jax.numpy as jnp
 
-from ._domain import as_float_arrays, in_domain, nan_outside
+from ._domain import domain_arrays
 
 
 def shear_stress_factor(e, one_minus_e):
@@ -75,8 +75,8 @@ def stress_ratio(e):
 
     **Returns:** mu, dimensionless, the dtype and shape of ``e``; NaN outside [0, 1].
     """
-    (e,) = as_float_arrays(e)
-    return nan_outside(in_domain(e=e), stress_ratio_from(e, 1 - e))
+    (e,) = domain_arrays(e=e)
+    return stress_ratio_from(e, 1 - e)
 
 
 @jax.jit
@@ -95,10 +95,8 @@ def granular_temperature(e, d, shear_rate):
 
     **Returns:** T, m^2/s^2; NaN where an argument is out of range.
     """
-    e, d, shear_rate = as_float_arrays(e, d, shear_rate)
-    h_squared = (1 - e) * fluctuation_factor_squared_per_gap(e, 1 - e)
-    temperature = (d * shear_rate) ** 2 / h_squared
-    return nan_outside(in_domain(e=e, d=d, shear_rate=shear_rate), temperature)
+    e, d, shear_rate = domain_arrays(e=e, d=d, shear_rate=shear_rate)
+    return (d * shear_rate) ** 2 / ((1 - e) * fluctuation_factor_squared_per_gap(e, 1 - e))
 
 
 @jax.jit
@@ -116,9 +114,8 @@ def pressure(e, nu, g0, T, rho_p):
 
     **Returns:** p, Pa; NaN where an argument is out of range.
     """
-    e, nu, g0, T, rho_p = as_float_arrays(e, nu, g0, T, rho_p)
-    valid = in_domain(e=e, nu=nu, g0=g0, T=T, rho_p=rho_p)
-    return nan_outside(valid, 2 * (1 + e) * rho_p * nu**2 * g0 * T)
+    e, nu, g0, T, rho_p = domain_arrays(e=e, nu=nu, g0=g0, T=T, rho_p=rho_p)
+    return 2 * (1 + e) * rho_p * nu**2 * g0 * T
 
 
 @jax.jit
@@ -138,8 +135,8 @@ def shear_stress(e, nu, g0, T, rho_p, d, shear_rate):
 
     **Returns:** s, Pa; NaN where an argument is out of range.
     """
-    e, nu, g0, T, rho_p, d, shear_rate = as_float_arrays(e, nu, g0, T, rho_p, d, shear_rate)
+    e, nu, g0, T, rho_p, d, shear_rate = domain_arrays(
+        e=e, nu=nu, g0=g0, T=T, rho_p=rho_p, d=d, shear_rate=shear_rate
+    )
     J = shear_stress_factor(e, 1 - e)
-    stress = 8 * J / (5 * math.sqrt(math.pi)) * rho_p * nu**2 * g0 * jnp.sqrt(T) * d * shear_rate
-    valid = in_domain(e=e, nu=nu, g0=g0, T=T, rho_p=rho_p, d=d, shear_rate=shear_rate)
-    return nan_outside(valid, stress)
+    return 8 * J / (5 * math.sqrt(math.pi)) * rho_p * nu**2 * g0 * jnp.sqrt(T) * d * shear_rate

@@ -40,3 +40,23 @@ def reference_inverse(points, nu_max=reference.NU_MAX):
         e.append(float(mp.mpf(eps) - gap))
         mu.append(float(reference.stress_ratio(mp.mpf(eps) - gap)))
     return np.array(e), np.array(mu)
+
+
+def round_trip_tolerance(e, eps, a, nu, e_rtol, e_atol, dtype):
+    """Allowed |N(e(N))/N - 1|: an error in e within its target, times d ln N/de, plus rounding.
+
+    The round trip goes through the float e, so it can be no better than the conditioning
+    of N on e allows: d ln N/de ~ 1/(eps - e) becomes huge as e -> eps.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    import granjax
+
+    def log_N(e, eps, a, nu):
+        return jnp.log(granjax.bagnold_number(e, eps, a, nu))
+
+    slope = jax.vmap(jax.grad(log_N))(*jnp.broadcast_arrays(e, eps, a, nu))
+    ulp = np.finfo(dtype).eps
+    e_error = e_rtol * np.abs(e) + e_atol + ulp * np.abs(e)
+    return np.abs(np.asarray(slope)) * e_error + 16 * ulp

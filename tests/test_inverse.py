@@ -85,15 +85,12 @@ def test_round_trip_from_N(dtype):
     above = np.asarray(N > granjax.bagnold_number(jnp.zeros_like(N), eps, a, nu))
     e = granjax.restitution(N, eps, a, nu)
     N_again = granjax.bagnold_number(e, eps, a, nu)
-    # d ln N / de at e: how a change in e (its rounding, or the solver's error) moves N.
-    slope = jax.vmap(jax.grad(lambda e, *p: jnp.log(granjax.bagnold_number(e, *p))))(e, eps, a, nu)
     _, rel, floor = TARGET[dtype]
-    e_error = rel * np.abs(e) + floor + np.finfo(dtype).eps * np.abs(e)
-    allowed = np.abs(slope) * e_error + 16 * np.finfo(dtype).eps
+    allowed = grids.round_trip_tolerance(e, eps, a, nu, rel, floor, dtype)
     # Where the rounded e reaches eps, N is infinite: the float e carries no more information.
     finite = np.asarray(e < eps) & above
     error = np.abs(np.asarray(N_again / N) - 1)
-    bad = np.flatnonzero(finite & ~(error <= np.asarray(allowed)))
+    bad = np.flatnonzero(finite & ~(error <= allowed))
     assert bad.size == 0, f"{bad.size} points, e.g. {describe(points, bad[0])}: {error[bad[0]]:.3g} > {allowed[bad[0]]:.3g}"
     assert np.all(np.isinf(np.asarray(N_again)[above & ~finite]))
 

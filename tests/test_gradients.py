@@ -1,0 +1,139 @@
+"""Derivatives of the inverse e(N) and of mu(N): implicit, exact, and finite at the stiff end."""
+
+import jax
+import jax.numpy as jnp
+import mpmath as mp
+import numpy as np
+import pytest
+from jax.test_util import check_grads
+
+import granjax
+import reference
+
+ARGNUMS = (0, 1, 2, 3, 4)  # N, eps, a, nu, nu_max: every float argument
+FUNCTIONS = {"restitution": granjax.restitution, "mu": granjax.mu}
+
+# (N, eps, a, nu, nu_max), away from the kink at N0 and at least 1e-3 from every bound,
+# so that check_grads' finite differences (step 1e-4) stay inside the domain.
+SMOOTH_POINTS = [
+    (500.0, 0.95, 5.0, 0.4, 0.74),
+    (3.0e4, 0.5, 0.1, 0.7, 0.74),
+    (2.0e3, 0.99, 20.0, 0.2, 0.74),
+    (1.0e8, 0.8, 1.0, 0.56, 0.7),
+]
+# The stiff end: e -> eps, eps = 1, nu -> nu_max.
+STIFF_POINTS = [
+    (1e15, 1.0, 5.0, 0.4, 0.74),
+    (1e12, 1 - 1e-12, 5.0, 0.4, 0.74),
+    (1e15, 1.0, 1e-3, 0.7399, 0.74),
+    (1e10, 0.95, 1e3, 0.7399, 0.74),
+]
+
+
+@pytest.mark.parametrize("name", FUNCTIONS)
+@pytest.mark.parametrize("point", SMOOTH_POINTS)
+def test_check_grads_second_order(name, point):
+    check_grads(FUNCTIONS[name], point, order=2, modes=("fwd", "rev"))
+
+
+@pytest.mark.parametrize("name", FUNCTIONS)
+@pytest.mark.parametrize("point", SMOOTH_POINTS + STIFF_POINTS)
+def test_jacfwd_equals_jacrev(name, point):
+    forward = jax.jacfwd(FUNCTIONS[name], argnums=ARGNUMS)(*point)
+    reverse = jax.jacrev(FUNCTIONS[name], argnums=ARGNUMS)(*point)
+    np.testing.assert_allclose(forward, reverse, rtol=1e-14, atol=0)
+
+
+def _reference_derivatives(N, eps, a, nu, nu_max):
+    """d e / d(N, eps, a, nu, nu_max) of the reference root, by mpmath's high-precision differences."""
+    point = [mp.mpf(x) for x in (N, eps, a, nu, nu_max)]
+
+    def e_of(k):
+        def f(x):
+            args = list(point)
+            args[k] = x
+            return args[1] - reference.gap(*args)
+
+        return f
+
+    # One-sided where the argument sits on a bound of its domain (eps = 1).
+    derivatives = []
+    for k in range(5):
+        direction = -1 if (k == 1 and point[1] == 1) else 0
+        derivatives.append(float(mp.diff(e_of(k), point[k], direction=direction)))
+    return np.array(derivatives)
+
+
+@pytest.mark.parametrize(
+    "point",
+    [*SMOOTH_POINTS, (1e12, 1 - 1e-12, 5.0, 0.4, 0.74), (1e10, 0.95, 1e3, 0.7399, 0.74), (1e9, 1.0, 5.0, 0.4, 0.74)],
+)
+def test_implicit_derivative_matches_high_precision_finite_differences(point):
+    expected = _reference_derivatives(*point)
+    actual = np.array(jax.grad(granjax.restitution, argnums=ARGNUMS)(*point))
+    np.testing.assert_allclose(actual, expected, rtol=1e-12, atol=0)
+
+
+def test_mu_derivative_is_the_chain_rule_through_e():
+    point = (2.0e3, 0.9, 5.0, 0.4, 0.74)
+    e = granjax.restitution(*point)
+    de = jnp.array(jax.grad(granjax.restitution, argnums=ARGNUMS)(*point))
+    dmu_de = jax.grad(granjax.stress_ratio)(e)
+    np.testing.assert_allclose(jax.grad(granjax.mu, argnums=ARGNUMS)(*point), dmu_de * de, rtol=1e-13)
+
+
+@pytest.mark.parametrize("name", FUNCTIONS)
+def test_exact_zero_derivatives_where_clamped(name):
+    f = FUNCTIONS[name]
+    N0 = float(granjax.bagnold_number(0.0, 0.95, 5.0, 0.4))
+    for N in (0.0, 1.0, 0.5 * N0, N0):  # N = N0: the derivative from below is returned
+        point = (N, 0.95, 5.0, 0.4, 0.74)
+        for derivative in (jax.jacfwd, jax.jacrev):
+            gradient = derivative(f, argnums=ARGNUMS)(*point)
+            assert all(g == 0.0 for g in gradient), (N, derivative.__name__, gradient)
+        hessian = np.array(jax.hessian(f, argnums=ARGNUMS)(*point))
+        assert np.all(hessian == 0.0)
+
+
+def test_derivative_jumps_at_the_kink_from_zero_to_the_branch():
+    N0 = float(granjax.bagnold_number(0.0, 0.95, 5.0, 0.4))
+    below = jax.grad(granjax.restitution)(N0, 0.95, 5.0, 0.4)
+    above = jax.grad(granjax.restitution)(N0 * (1 + 1e-9), 0.95, 5.0, 0.4)
+    # de/dN on the branch at e = 0 is 1/(dN/de) = 1/(N0 d ln N/de).
+    slope = jax.grad(lambda e: jnp.log(granjax.bagnold_number(e, 0.95, 5.0, 0.4)))(0.0)
+    assert below == 0.0
+    assert float(above) == pytest.approx(float(1 / (N0 * slope)), rel=1e-6)
+
+
+@pytest.mark.parametrize("name", FUNCTIONS)
+@pytest.mark.parametrize("point", STIFF_POINTS)
+def test_finite_hessians_at_the_stiff_end(name, point):
+    hessian = np.array(jax.hessian(FUNCTIONS[name], argnums=ARGNUMS)(*point))
+    assert np.all(np.isfinite(hessian)), hessian
+
+
+def test_second_derivative_matches_differences_of_the_first():
+    point = (5.0e3, 0.9, 5.0, 0.4, 0.74)
+    hessian = jax.hessian(granjax.mu, argnums=(1, 2))(*point)
+    step = 1e-6
+
+    def gradient(eps, a):
+        return np.array(jax.grad(granjax.mu, argnums=(1, 2))(point[0], eps, a, *point[3:]))
+
+    d_eps = (gradient(0.9 + step, 5.0) - gradient(0.9 - step, 5.0)) / (2 * step)
+    d_a = (gradient(0.9, 5.0 + step) - gradient(0.9, 5.0 - step)) / (2 * step)
+    np.testing.assert_allclose(np.array(hessian), np.stack([d_eps, d_a]), rtol=1e-7)
+
+
+@pytest.mark.parametrize("name", FUNCTIONS)
+def test_no_nan_leaks_through_the_branches_under_vmap(name):
+    """A batch mixing clamped, unclamped and stiff points has finite gradients everywhere."""
+    N = jnp.array([0.0, 10.0, 88.0, 89.0, 1e3, 1e15])
+    eps = jnp.array([0.95, 0.95, 0.95, 0.95, 1.0, 1.0])
+
+    def total(eps):
+        return jnp.sum(FUNCTIONS[name](N, eps, 5.0, 0.4))
+
+    gradient = jax.grad(total)(eps)
+    assert np.all(np.isfinite(gradient))
+    assert np.all(gradient[:3] == 0.0)
