@@ -54,7 +54,11 @@ def residual(h, N, eps, a, nu, nu_max):
     Of the equivalent forms, this one is the closest to linear in h over the whole range:
     h - beta g for eps = 1, and nearly so near e = 0 (see the module docstring).
     """
-    delta = gap_per_fluctuation_factor(N, eps, a, nu, nu_max) * h
+    return _residual_at(h, gap_per_fluctuation_factor(N, eps, a, nu, nu_max), eps)
+
+
+def _residual_at(h, beta, eps):
+    delta = beta * h
     one_minus_e = (1 - eps) + delta
     return h - one_minus_e * fluctuation_factor_squared_per_gap(eps - delta, one_minus_e) / h
 
@@ -98,7 +102,7 @@ def solve_fluctuation_factor(N, eps, a, nu, nu_max, newton_steps=None):
     h = jnp.clip(_quadratic_root(beta, one_minus_eps, g_at_eps), low, high)
 
     def f(h):
-        return residual(h, N, eps, a, nu, nu_max)
+        return _residual_at(h, beta, eps)
 
     def newton_step(_, state):
         h, low, high = state
