@@ -115,7 +115,7 @@ def _diagnose(z, arrays):
     params = to_natural(z)
     r = residuals(params, arrays)
     J = jax.jacfwd(residuals)(params, arrays)
-    J_z = J * jnp.stack([params[0] * (1 - params[0]), params[1]])
+    J_z = J * jnp.stack([params[0] * (1 - params[0]), params[1]])[None, :]
     g = J_z.T @ r
     chi2 = jnp.dot(r, r)
     scale = 1.0 if arrays.absolute_sigma else jnp.maximum(chi2 / jnp.maximum(r.size - 2, 1), 1e-300)
@@ -265,8 +265,11 @@ def fit(
 
     timer = time.perf_counter()
     initialise, step = _step(optimizer, learning_rate)
-    state = initialise(z)
-    compiled_step = step.lower(z, state, arrays).compile()
+    # optax mixes int32 and int64 counters internally; granjax's own code also runs under
+    # strict promotion, optax's only under the standard rules.
+    with jax.numpy_dtype_promotion("standard"):
+        state = initialise(z)
+        compiled_step = step.lower(z, state, arrays).compile()
     compile_seconds = time.perf_counter() - timer
 
     history = {"seconds": [], "chi2": [], "eps": [], "a": [], "distance": []}
@@ -283,6 +286,10 @@ def fit(
             if iteration == 0:
                 raise FitError(f"chi^2 is not finite at the start eps = {start[0]:g}, a = {start[1]:g}")
             iterations, message = iteration, "chi^2 became non-finite"
+            break
+        if not math.isfinite(distance):
+            iterations = iteration
+            message = "J^T J is singular at these parameters: the data do not constrain eps and a here"
             break
         if distance <= tolerance:
             converged, iterations = True, iteration

@@ -1,0 +1,141 @@
+"""fits/fit_bagnold.py as a user runs it: outputs, --no-plot, and bad input with exit status 2."""
+
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "fits" / "fit_bagnold.py"
+GOOD_ROWS = ["N,mu,nu,mu_err", "100,0.6,0.4,0.03", "300,0.35,0.4,0.02", "1000,0.25,0.4,0.01", "3000,0.23,0.5,0.01"]
+
+
+@pytest.fixture(scope="module")
+def environment(tmp_path_factory):
+    """A compilation cache of the tests' own, shared by the runs of this module."""
+    return dict(os.environ, GRANJAX_CACHE_DIR=str(tmp_path_factory.mktemp("xla-cache")))
+
+
+def run(arguments, environment, code=None):
+    command = [sys.executable, str(SCRIPT), *arguments] if code is None else [sys.executable, "-c", code, *arguments]
+    return subprocess.run(command, capture_output=True, text=True, env=environment, cwd=ROOT, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def default_run(tmp_path_factory, environment):
+    out = tmp_path_factory.mktemp("results")
+    (out / "notes.txt").write_text("the user's own file\n")
+    completed = run(["--out", str(out)], environment)
+    return completed, out
+
+
+def test_default_run_writes_everything(default_run):
+    completed, out = default_run
+    assert completed.returncode == 0, completed.stderr
+    for name in ("fit.json", "figure2.png", "convergence.png", "sensitivities.png"):
+        assert (out / name).stat().st_size > 10_000 or name == "fit.json", name
+    assert (out / "notes.txt").read_text() == "the user's own file\n", "a file of the user's was touched"
+    assert "SYNTHETIC" in completed.stdout
+
+
+def test_json_schema(default_run):
+    _, out = default_run
+    record = json.loads((out / "fit.json").read_text())
+    required = {
+        "eps", "a", "eps_std", "a_std", "correlation", "covariance", "chi2", "dof", "reduced_chi2", "aic", "bic",
+        "intervals", "n_points", "converged", "iterations", "optimizer", "data", "synthetic", "timings",
+        "sensitivities",
+    }
+    assert required <= set(record)
+    assert record["synthetic"] is True and record["converged"] is True and record["optimizer"] == "lbfgs"
+    assert record["n_points"] == 40 and record["dof"] == 38
+    assert {"import", "compile", "fit"} <= set(record["timings"])
+    assert set(record["intervals"]) == {"eps", "a"}
+    assert len(record["sensitivities"]["points"]["dmu_deps"]) == 40
+    assert abs(record["eps"] - 0.95) < 3 * record["eps_std"] and abs(record["a"] - 5) < 3 * record["a_std"]
+
+
+def test_no_plot_never_imports_matplotlib(tmp_path, environment):
+    code = (
+        "import runpy, sys\n"
+        f"sys.argv = [{str(SCRIPT)!r}, *sys.argv[1:]]\n"
+        "try:\n"
+        f"    runpy.run_path({str(SCRIPT)!r}, run_name='__main__')\n"
+        "except SystemExit as stop:\n"
+        "    assert stop.code == 0, stop.code\n"
+        "assert 'matplotlib' not in sys.modules, 'matplotlib was imported'\n"
+    )
+    completed = run(["--no-plot", "--out", str(tmp_path)], environment, code=code)
+    assert completed.returncode == 0, completed.stderr
+    assert (tmp_path / "fit.json").exists() and not list(tmp_path.glob("*.png"))
+
+
+def test_adam_from_the_command_line(tmp_path, environment):
+    completed = run(["--optimizer", "adam", "--start", "0.8,2", "--no-plot", "--out", str(tmp_path)], environment)
+    assert completed.returncode == 0, completed.stderr
+    record = json.loads((tmp_path / "fit.json").read_text())
+    assert record["optimizer"] == "adam" and record["converged"] and record["start"] == [0.8, 2.0]
+
+
+BAD_FILES = {
+    "missing_column": (["N,mu,mu_err", "100,0.5,0.01", "200,0.4,0.01"], "missing required column 'nu'"),
+    "missing_flow_column": (["mu,nu,shear_rate,viscosity,rho_p", "0.5,0.4,10,0.001,1000"] * 1,
+                            "flow column(s) d"),
+    "non_numeric": ([*GOOD_ROWS, "5000,abc,0.4,0.01"], "line 7 (data row 5), column 'mu': 'abc' is not a number"),
+    "nan": ([*GOOD_ROWS[:2], "nan,0.3,0.4,0.01", *GOOD_ROWS[2:]], "column 'N': nan is not a finite number"),
+    "inf": ([*GOOD_ROWS, "inf,0.3,0.4,0.01"], "column 'N': inf is not a finite number"),
+    "nu_range": ([*GOOD_ROWS, "4000,0.3,0.75,0.01"], "column 'nu': 0.75 is outside the valid range (0, nu_max = 0.74)"),
+    "mu_nonpositive": ([*GOOD_ROWS, "4000,0,0.4,0.01"], "column 'mu': 0 is outside the valid range (0, inf)"),
+    "N_nonpositive": ([*GOOD_ROWS, "-3,0.3,0.4,0.01"], "column 'N': -3 is outside the valid range (0, inf)"),
+    "mu_err_nonpositive": ([*GOOD_ROWS, "4000,0.3,0.4,-0.01"], "column 'mu_err': -0.01 is outside the valid range"),
+    "empty": ([], "empty file"),
+    "header_only": (["N,mu,nu"], "no data rows"),
+    "too_few_points": (["N,mu,nu", "100,0.5,0.4"], "fewer than the 2 parameters"),
+    "unknown_column": (["N,mu,nu,mu_error", "100,0.5,0.4,0.1", "200,0.4,0.4,0.1"], "unknown column(s) 'mu_error'"),
+    "empty_cell": ([*GOOD_ROWS, "4000,,0.4,0.01"], "column 'mu': empty cell"),
+}
+
+
+@pytest.mark.parametrize("case", BAD_FILES)
+def test_bad_file_exits_2_with_a_message(tmp_path, environment, case):
+    rows, expected = BAD_FILES[case]
+    path = tmp_path / f"{case}.csv"
+    path.write_text("# a user's file\n" + "\n".join(rows) + ("\n" if rows else ""))
+    completed = run(["--data", str(path), "--no-plot", "--out", str(tmp_path / "out")], environment)
+    assert completed.returncode == 2
+    assert expected in completed.stderr, completed.stderr
+    assert path.name in completed.stderr
+    assert "Traceback" not in completed.stderr
+    assert not (tmp_path / "out").exists(), "nothing is written for a bad file"
+
+
+@pytest.mark.parametrize(
+    "arguments,expected",
+    [
+        (["--data", "no/such/file.csv"], "no such file"),
+        (["--optimizer", "sgd"], "invalid choice: 'sgd'"),
+        (["--start", "0.9"], "--start must be two numbers"),
+        (["--start", "x,y"], "--start must be two numbers"),
+        (["--start", "1.5,5"], "eps = 1.5 is outside its valid range (0, 1]"),
+        (["--start", "0.9,-2"], "a = -2 is outside its valid range (0, inf)"),
+        (["--nu-max", "1.5"], "nu_max = 1.5 is outside its valid range (0, 1]"),
+        (["--bogus"], "unrecognized arguments: --bogus"),
+    ],
+)
+def test_bad_argument_exits_2_with_one_line(tmp_path, environment, arguments, expected):
+    completed = run([*arguments, "--no-plot", "--out", str(tmp_path / "out")], environment)
+    assert completed.returncode == 2
+    assert expected in completed.stderr, completed.stderr
+    assert len(completed.stderr.strip().splitlines()) == 1, completed.stderr
+    assert "Traceback" not in completed.stderr
+
+
+def test_out_must_be_a_folder(tmp_path, environment):
+    target = tmp_path / "a_file"
+    target.write_text("keep me")
+    completed = run(["--no-plot", "--out", str(target)], environment)
+    assert completed.returncode == 2 and "not a folder" in completed.stderr
+    assert target.read_text() == "keep me"

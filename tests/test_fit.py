@@ -1,0 +1,153 @@
+"""The fit: agreement with an independent scipy fit, recovery of known parameters, diagnostics."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import scipy_fit
+import synthetic
+from granjax import data, fit
+
+
+@pytest.fixture(scope="module")
+def default_data():
+    return data.load(pytest.importorskip("pathlib").Path(__file__).parents[1] / "data" / "synthetic_bagnold.csv")
+
+
+@pytest.mark.parametrize("weighted", [True, False])
+def test_agrees_with_scipy_least_squares_and_brentq(tmp_path, weighted):
+    dataset = data.load(synthetic.write_csv(tmp_path / "set.csv", 0.9, 3.0, [0.45, 0.6], per_series=10,
+                                            seed=3, with_errors=weighted))
+    result = fit.fit(dataset)
+    assert result.converged
+    params, covariance, chi2 = scipy_fit.fit(dataset.N, dataset.mu, dataset.nu,
+                                             None if dataset.mu_err is None else dataset.mu_err)
+    np.testing.assert_allclose([result.eps, result.a], params, rtol=1e-6)
+    np.testing.assert_allclose(result.covariance, covariance, rtol=1e-4)
+    assert result.chi2 == pytest.approx(chi2, rel=1e-9)
+    assert result.absolute_sigma is weighted
+
+
+def test_scipy_reference_model_agrees_with_granjax():
+    """The two independent implementations of mu(N) agree before any fit is compared."""
+    import granjax
+
+    N = np.geomspace(10, 1e6, 25)
+    nu = np.full_like(N, 0.5)
+    np.testing.assert_allclose(scipy_fit.mu(N, 0.9, 3.0, nu), granjax.mu(N, 0.9, 3.0, nu), rtol=1e-12)
+
+
+CASES = [  # (eps, a, concentrations, N range): the default's conditions and unlike them
+    (0.95, 5.0, [0.375, 0.555], (10.0, 1e4)),
+    (0.7, 0.5, [0.3, 0.5], (1.0, 1e4)),
+    (0.99, 20.0, [0.45, 0.62], (50.0, 1e5)),
+    (0.5, 2.0, [0.2], (5.0, 1e4)),
+]
+
+
+@pytest.mark.parametrize("optimizer", ["lbfgs", "adam"])
+@pytest.mark.parametrize("case", CASES, ids=[f"eps{c[0]}-a{c[1]}" for c in CASES])
+def test_recovers_the_truth_within_three_sigma(tmp_path, optimizer, case):
+    eps, a, concentrations, N_range = case
+    dataset = data.load(synthetic.write_csv(tmp_path / "set.csv", eps, a, concentrations, N_range, seed=11))
+    result = fit.fit(dataset, optimizer=optimizer, intervals=False)
+    assert result.converged, result.message
+    assert result.identifiable, result.problems
+    assert abs(result.eps - eps) <= 3 * result.eps_std
+    assert abs(result.a - a) <= 3 * result.a_std
+
+
+def test_lbfgs_and_adam_reach_the_same_optimum(default_data):
+    lbfgs = fit.fit(default_data, intervals=False)
+    adam = fit.fit(default_data, optimizer="adam", intervals=False)
+    assert lbfgs.converged and adam.converged
+    assert abs(lbfgs.eps - adam.eps) <= 1e-6 * lbfgs.eps_std
+    assert abs(lbfgs.a - adam.a) <= 1e-6 * lbfgs.a_std
+
+
+def test_report_and_statistics(default_data):
+    result = fit.fit(default_data)
+    n = len(default_data)
+    assert result.n_points == n and result.dof == n - 2
+    assert result.reduced_chi2 == pytest.approx(result.chi2 / (n - 2))
+    assert result.aic == pytest.approx(n * math.log(result.chi2 / n) + 4)
+    assert result.bic == pytest.approx(n * math.log(result.chi2 / n) + 2 * math.log(n))
+    assert -1 < result.correlation < 1
+    text = result.report(synthetic=True)
+    assert "SYNTHETIC" in text and "eps" in text and "correlation" in text
+
+
+def test_profile_intervals_bracket_the_optimum_and_match_the_quadratic_approximation(default_data):
+    result = fit.fit(default_data)
+    for name in fit.PARAMETERS:
+        value, std = getattr(result, name), getattr(result, f"{name}_std")
+        (low68, high68), (low95, high95) = result.intervals[name].values()
+        assert low95 < low68 < value < high68 < high95
+        # With 40 points at 5 % the likelihood is nearly Gaussian: 1 sigma and 1.96 sigma, to ~15 %.
+        assert (high68 - low68) / 2 == pytest.approx(std, rel=0.15)
+        assert (high95 - low95) / 2 == pytest.approx(1.96 * std, rel=0.15)
+
+
+def test_profile_interval_ends_are_where_chi2_rises_by_the_threshold(default_data):
+    result = fit.fit(default_data)
+    arrays = fit.FitArrays.from_data(default_data)
+    threshold = fit.delta_chi2_threshold(fit.LEVELS["95%"], result.n_points, result.chi2, True)
+    assert threshold == pytest.approx(3.841458820694124, rel=1e-12)  # chi^2_1 quantile at 0.95
+    low, high = result.intervals["eps"]["95%"]
+    for end in (low, high):
+        # Refit a with eps held at the interval's end: chi^2 must have risen by the threshold.
+        profile = fit._profile(0, np.array([math.log(end / (1 - end))]), np.array([math.log(result.a)]), arrays)
+        assert float(profile[0]) - result.chi2 == pytest.approx(threshold, rel=1e-6)
+
+
+def test_unit_weight_threshold_is_lmfits_f_test():
+    from scipy.stats import f
+
+    chi2, n = 37.0, 25
+    expected = chi2 * f.ppf(0.95, 1, n - 2) / (n - 2)
+    assert fit.delta_chi2_threshold(0.95, n, chi2, absolute_sigma=False) == pytest.approx(expected, rel=1e-10)
+
+
+def test_all_points_below_the_onset_are_not_identifiable(tmp_path):
+    path = synthetic.write_csv(tmp_path / "flat.csv", 0.9, 5.0, [0.4], N_range=(1.0, 30.0), noise=0.02, seed=1)
+    with pytest.warns(RuntimeWarning, match="singular"):
+        result = fit.fit(data.load(path))
+    assert not result.converged and not result.identifiable
+    assert result.covariance is None and result.eps_std is None and result.intervals is None
+    assert any("singular" in problem or "bound" in problem for problem in result.problems)
+
+
+def test_non_convergence_warns_and_says_so(default_data):
+    with pytest.warns(RuntimeWarning, match="did not converge"):
+        result = fit.fit(default_data, max_iterations=2, intervals=False)
+    assert not result.converged
+    assert "max_iterations" in result.message
+
+
+@pytest.mark.parametrize("start", [(1.0, 5.0), (0.0, 5.0), (0.9, -1.0), (0.9, 0.0), (math.nan, 1.0), (0.9,)])
+def test_bad_start_is_a_clear_error(default_data, start):
+    with pytest.raises(fit.FitError, match="start"):
+        fit.fit(default_data, start=start)
+
+
+def test_sensitivities_match_finite_differences(default_data):
+    import granjax
+
+    result = fit.fit(default_data, intervals=False)
+    sensitivity = fit.sensitivities(result, default_data)
+    N, nu = np.asarray(sensitivity["points"]["N"]), np.asarray(sensitivity["points"]["nu"])
+    step = 1e-6
+    for key, shift in (("dmu_deps", (step, 0.0)), ("dmu_da", (0.0, step * result.a))):
+        up = np.asarray(granjax.mu(N, result.eps + shift[0], result.a + shift[1], nu))
+        down = np.asarray(granjax.mu(N, result.eps - shift[0], result.a - shift[1], nu))
+        difference = (up - down) / (2 * max(shift))
+        np.testing.assert_allclose(sensitivity["points"][key], difference, rtol=1e-6, atol=1e-9)
+    assert set(sensitivity["curves"]) == {"0.375", "0.555"}
+
+
+def test_fit_does_not_warn_when_converged(default_data):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fit.fit(default_data, intervals=False)
