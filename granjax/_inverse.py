@@ -27,6 +27,7 @@ import jax.numpy as jnp
 
 from ._domain import NU_MAX, domain_arrays, in_domain
 from ._kinetic import stress_ratio_from
+from ._stable import root_of_gap_sum
 from ._solver import (
     gap_per_fluctuation_factor,
     macroviscous,
@@ -63,17 +64,19 @@ def _fluctuation_factor_jvp(primals, tangents):
 
 
 def _restitution_and_complement(N, eps, a, nu, nu_max):
-    """(e, 1 - e), both formed from the gap eps - e = beta h, never from each other."""
+    """(e, 1 - e, (1 - e)^(1/2)), all formed from the gap eps - e = beta h, never from each other."""
     N, eps, a, nu, nu_max = domain_arrays(N=N, eps=eps, a=a, nu=nu, nu_max=nu_max)
     clamped = macroviscous(N, eps, a, nu, nu_max)
     h = _fluctuation_factor(N, eps, a, nu, nu_max)
-    N_unclamped = jnp.where(clamped, jnp.ones_like(N), N)
-    delta = gap_per_fluctuation_factor(N_unclamped, eps, a, nu, nu_max) * h
+    beta = gap_per_fluctuation_factor(jnp.where(clamped, jnp.ones_like(N), N), eps, a, nu, nu_max)
+    delta = beta * h
     # Just above N0 the rounded gap can exceed eps by an ulp; e = 0 is then the answer.
     at_zero = clamped | (delta >= eps)
     e = jnp.where(at_zero, jnp.zeros_like(eps), eps - delta)
     one_minus_e = jnp.where(at_zero, jnp.ones_like(eps), (1 - eps) + delta)
-    return e, one_minus_e
+    # For eps = 1, 1 - e = beta h underflows beyond N ~ 1e154 while its root does not.
+    root_one_minus_e = jnp.where(at_zero, jnp.ones_like(eps), root_of_gap_sum(1 - eps, beta, h))
+    return e, one_minus_e, root_one_minus_e
 
 
 @jax.jit
@@ -98,7 +101,7 @@ def restitution(N, eps, a, nu, nu_max=NU_MAX):
     **Returns:** e in [0, eps], broadcast over the arguments in their common float dtype;
     NaN (value and derivatives) where an argument is out of range.
     """
-    e, _ = _restitution_and_complement(N, eps, a, nu, nu_max)
+    e, _, _ = _restitution_and_complement(N, eps, a, nu, nu_max)
     return e
 
 

@@ -31,12 +31,14 @@ def shear_stress_factor(e, one_minus_e):
     return one_plus_e / 2 + (math.pi / 4) * one_plus_e**2 * (3 * e - 1) / denominator
 
 
-def stress_ratio_from(e, one_minus_e):
-    """mu of Eq. (6), from e and an accurately computed 1 - e.
+def stress_ratio_from(e, one_minus_e, root_one_minus_e):
+    """mu of Eq. (6), from e and accurately computed 1 - e and (1 - e)^(1/2).
 
-    mu^2 = 24 J (1-e^2) / (5 pi (1+e)^2) = 24 J (1-e) / (5 pi (1+e)).
+    mu = [24 J (1-e^2) / (5 pi (1+e)^2)]^(1/2) = [24 J / (5 pi (1+e))]^(1/2) (1-e)^(1/2). The
+    square root of 1 - e is taken apart so that callers can form it where 1 - e itself
+    underflows (e -> eps = 1 at astronomically large N; see `granjax._inverse`).
     """
-    return jnp.sqrt(24 * shear_stress_factor(e, one_minus_e) * one_minus_e / (5 * math.pi * (1 + e)))
+    return jnp.sqrt(24 * shear_stress_factor(e, one_minus_e) / (5 * math.pi * (1 + e))) * root_one_minus_e
 
 
 def fluctuation_factor_squared_per_gap(e, one_minus_e):
@@ -76,7 +78,7 @@ def stress_ratio(e):
     **Returns:** mu, dimensionless, the dtype and shape of ``e``; NaN outside [0, 1].
     """
     (e,) = domain_arrays(e=e)
-    return stress_ratio_from(e, 1 - e)
+    return stress_ratio_from(e, 1 - e, jnp.sqrt(1 - e))
 
 
 @jax.jit

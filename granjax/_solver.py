@@ -37,6 +37,7 @@ import jax.numpy as jnp
 from ._bagnold import amplitude
 from ._domain import in_domain
 from ._kinetic import fluctuation_factor_squared_per_gap
+from ._stable import quotient
 
 NEWTON_STEPS = {jnp.dtype("float64"): 4, jnp.dtype("float32"): 3}
 """Newton steps by dtype: the fewest that reach full precision (benchmarks/work_precision.py)."""
@@ -58,9 +59,12 @@ def residual(h, N, eps, a, nu, nu_max):
 
 
 def _residual_at(h, beta, eps):
+    # (1 - e) g / h written as ((1 - eps)/h + beta) g: the same number, but beta h is never
+    # divided by h, so f stays right where beta h underflows (eps = 1, N beyond ~1e154;
+    # XLA on CPU flushes subnormals to zero). `quotient` keeps h^2 out of the derivative.
     delta = beta * h
     one_minus_e = (1 - eps) + delta
-    return h - one_minus_e * fluctuation_factor_squared_per_gap(eps - delta, one_minus_e) / h
+    return h - (quotient(1 - eps, h) + beta) * fluctuation_factor_squared_per_gap(eps - delta, one_minus_e)
 
 
 def macroviscous_fluctuation_factor(eps):

@@ -36,9 +36,9 @@ def reference_inverse(points, nu_max=reference.NU_MAX):
     """(e, mu) from the mpmath reference at exactly the given float inputs, as float64."""
     e, mu = [], []
     for N, eps, a, nu in points.astype(np.float64):
-        gap = reference.gap(N, eps, a, nu, nu_max)
-        e.append(float(mp.mpf(eps) - gap))
-        mu.append(float(reference.stress_ratio(mp.mpf(eps) - gap)))
+        e_ref, mu_ref = reference.inverse(N, eps, a, nu, nu_max)
+        e.append(float(e_ref))
+        mu.append(float(mu_ref))
     return np.array(e), np.array(mu)
 
 

@@ -1,8 +1,11 @@
 """An independent high-precision reference for the paper's chain, in mpmath.
 
 Every function takes the same floats as granjax (converted exactly with mpf) and
-evaluates the paper's formulas as written, at `DIGITS` significant digits, with no
-cancellation-avoiding rearrangement: the working precision absorbs the cancellation.
+evaluates the paper's formulas as written, at `DIGITS` significant digits: the working
+precision absorbs the cancellations that granjax has to avoid. One exception: on the
+inverse branch 1 - e is formed as (1 - eps) + (eps - e), because the gap eps - e can be
+far smaller than 10^-DIGITS (down to 1e-600 at N = 1e300), where no fixed precision
+would resolve e itself. Both terms are exact at any precision, so this loses nothing.
 The root of Eq. (9) is bracketed in ln(eps - e) and solved by mpmath's own bracketing
 solver, so nothing here shares code or algorithm with granjax.
 """
@@ -59,12 +62,13 @@ def _bagnold_number_at_gap(delta, eps, a, nu, nu_max):
     """Eq. (9) with e = eps - delta, delta an mpf."""
     eps = mp.mpf(eps)
     e = eps - delta
+    one_minus_e = (1 - eps) + delta
     return (
         mp.mpf(a)
         * mp.sqrt(linear_concentration(nu, nu_max))
         * (1 + eps)
         / delta
-        * mp.sqrt(15 * (1 - e**2) / (2 * J(e)))
+        * mp.sqrt(15 * one_minus_e * (1 + e) / (2 * J(e)))
     )
 
 
@@ -89,11 +93,20 @@ def gap(N, eps, a, nu, nu_max=NU_MAX):
     return mp.exp(mp.findroot(residual, (low, high), solver="anderson", tol=mp.mpf(10) ** (-2 * DIGITS + 10)))
 
 
+def inverse(N, eps, a, nu, nu_max=NU_MAX):
+    """(e, mu) at the root of Eq. (9): e clamped to 0 below N0, mu by Eq. (6) with 1 - e from the gap."""
+    eps = mp.mpf(eps)
+    delta = gap(N, eps, a, nu, nu_max)
+    e = eps - delta
+    one_minus_e = (1 - eps) + delta
+    return e, mp.sqrt(24 * J(e) * one_minus_e * (1 + e) / (5 * mp.pi * (1 + e) ** 2))
+
+
 def restitution(N, eps, a, nu, nu_max=NU_MAX):
     """The root e of Eq. (9) on [0, eps), clamped to 0 below N0."""
-    return mp.mpf(eps) - gap(N, eps, a, nu, nu_max)
+    return inverse(N, eps, a, nu, nu_max)[0]
 
 
 def mu(N, eps, a, nu, nu_max=NU_MAX):
     """Eq. (6) at the root of Eq. (9)."""
-    return stress_ratio(restitution(N, eps, a, nu, nu_max))
+    return inverse(N, eps, a, nu, nu_max)[1]

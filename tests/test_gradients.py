@@ -44,15 +44,16 @@ def test_jacfwd_equals_jacrev(name, point):
     np.testing.assert_allclose(forward, reverse, rtol=1e-14, atol=0)
 
 
-def _reference_derivatives(N, eps, a, nu, nu_max):
-    """d e / d(N, eps, a, nu, nu_max) of the reference root, by mpmath's high-precision differences."""
+def _reference_derivatives(N, eps, a, nu, nu_max, quantity):
+    """d(e or mu) / d(N, eps, a, nu, nu_max) of the reference, by mpmath's high-precision differences."""
     point = [mp.mpf(x) for x in (N, eps, a, nu, nu_max)]
+    component = 0 if quantity == "restitution" else 1
 
     def e_of(k):
         def f(x):
             args = list(point)
             args[k] = x
-            return args[1] - reference.gap(*args)
+            return reference.inverse(*args)[component]
 
         return f
 
@@ -69,9 +70,10 @@ def _reference_derivatives(N, eps, a, nu, nu_max):
     [*SMOOTH_POINTS, (1e12, 1 - 1e-12, 5.0, 0.4, 0.74), (1e10, 0.95, 1e3, 0.7399, 0.74), (1e9, 1.0, 5.0, 0.4, 0.74)],
 )
 def test_implicit_derivative_matches_high_precision_finite_differences(point):
-    expected = _reference_derivatives(*point)
-    actual = np.array(jax.grad(granjax.restitution, argnums=ARGNUMS)(*point))
-    np.testing.assert_allclose(actual, expected, rtol=1e-12, atol=0)
+    for name in FUNCTIONS:
+        expected = _reference_derivatives(*point, quantity=name)
+        actual = np.array(jax.grad(FUNCTIONS[name], argnums=ARGNUMS)(*point))
+        np.testing.assert_allclose(actual, expected, rtol=1e-12, atol=0, err_msg=name)
 
 
 def test_mu_derivative_is_the_chain_rule_through_e():
@@ -112,17 +114,21 @@ def test_finite_hessians_at_the_stiff_end(name, point):
     assert np.all(np.isfinite(hessian)), hessian
 
 
-def test_second_derivative_matches_differences_of_the_first():
-    point = (5.0e3, 0.9, 5.0, 0.4, 0.74)
-    hessian = jax.hessian(granjax.mu, argnums=(1, 2))(*point)
-    step = 1e-6
+@pytest.mark.parametrize("point", [(5.0e3, 0.9, 5.0, 0.4, 0.74), (1e9, 1 - 1e-6, 5.0, 0.7, 0.74)])
+def test_hessian_matches_high_precision_second_differences(point):
+    """Second derivatives in (eps, a) of mu against mpmath's differences of the reference."""
+    N, eps, a, nu, nu_max = point
+    hessian = np.array(jax.hessian(granjax.mu, argnums=(1, 2))(*point))
 
-    def gradient(eps, a):
-        return np.array(jax.grad(granjax.mu, argnums=(1, 2))(point[0], eps, a, *point[3:]))
+    def mu_of(eps, a):
+        return reference.mu(N, eps, a, nu, nu_max)
 
-    d_eps = (gradient(0.9 + step, 5.0) - gradient(0.9 - step, 5.0)) / (2 * step)
-    d_a = (gradient(0.9, 5.0 + step) - gradient(0.9, 5.0 - step)) / (2 * step)
-    np.testing.assert_allclose(np.array(hessian), np.stack([d_eps, d_a]), rtol=1e-7)
+    at = (mp.mpf(eps), mp.mpf(a))
+    expected = np.array([
+        [float(mp.diff(mu_of, at, (2, 0))), float(mp.diff(mu_of, at, (1, 1)))],
+        [float(mp.diff(mu_of, at, (1, 1))), float(mp.diff(mu_of, at, (0, 2)))],
+    ])
+    np.testing.assert_allclose(hessian, expected, rtol=1e-11, atol=0)
 
 
 @pytest.mark.parametrize("name", FUNCTIONS)

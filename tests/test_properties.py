@@ -28,7 +28,9 @@ def test_monotone_bounded_and_inverting(eps, a, nu, first, second):
     e = granjax.restitution(N, eps, a, nu)
 
     assert np.all(np.isfinite(e))
-    assert e[0] <= e[1], "e(N) must not decrease"
+    # Monotone up to the accuracy promised for each value (XLA's vectorised code can round
+    # an element differently by its position, so equal N may differ by an ulp).
+    assert e[0] <= e[1] + 2 * (1e-14 * e[1] + 4e-15), "e(N) must not decrease"
     # As floats, e reaches eps once eps - e < ulp(eps)/2; the gap itself never vanishes.
     assert np.all((0 <= e) & (e <= eps))
     N_float = np.asarray(N)
