@@ -1,0 +1,178 @@
+"""The grid of stiff and extreme cases, shared by tests/test_stability.py and benchmarks/stability.py.
+
+Each case is a batch of points (N, eps, a, nu) in one dtype, with the mpmath reference of
+e, eps - e and mu at exactly those floats. The checks follow the two tiers of the issue:
+up to N = 1e15 the accuracy targets of the core; beyond, e within the same targets and mu
+finite and close (relative where eps - e is a normal float, absolute where it underflows).
+"""
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import mpmath as mp
+import numpy as np
+
+import granjax
+import reference
+
+NU_MAX = 0.74
+TIER_ONE_N = 1e15
+TARGETS = {  # mu relative (tier 1), e relative and absolute, mu relative (tier 2), mu absolute (underflow)
+    np.dtype(np.float64): dict(mu=1e-14, e_rel=1e-14, e_abs=4e-15, mu_far=1e-10, mu_underflow=1e-290),
+    np.dtype(np.float32): dict(mu=1e-5, e_rel=1e-5, e_abs=4e-6, mu_far=1e-5, mu_underflow=1e-20),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    name: str
+    N: np.ndarray
+    eps: np.ndarray
+    a: np.ndarray
+    nu: np.ndarray
+    dtype: np.dtype  # the dtype of the result (mixed inputs promote)
+    N_dtype: np.dtype = None  # for the mixed case: N given in another dtype
+
+    def arrays(self):
+        N = self.N.astype(self.N_dtype or self.dtype)
+        return jnp.asarray(N), *(jnp.asarray(x.astype(self.dtype)) for x in (self.eps, self.a, self.nu))
+
+
+def _onset(eps, a, nu):
+    return float(reference.bagnold_number(0, eps, a, nu))
+
+
+def _case(name, rows, dtype=np.float64, N_dtype=None):
+    rows = np.array(rows, dtype=np.float64)
+    # Round the inputs to their dtypes first: the reference sees exactly the same floats.
+    N = rows[:, 0].astype(N_dtype or dtype).astype(np.float64)
+    rest = rows[:, 1:].astype(dtype).astype(np.float64)
+    return Case(name, N, rest[:, 0], rest[:, 1], rest[:, 2], np.dtype(dtype), N_dtype and np.dtype(N_dtype))
+
+
+def _along_N(eps, a, nu, top=TIER_ONE_N, count=8):
+    N0 = _onset(eps, a, nu)
+    return [(N, eps, a, nu) for N in np.geomspace(N0 * 1.001, max(top, N0 * 10), count)]
+
+
+@functools.cache
+def cases():
+    """The named cases, each with its reference (computed once per session)."""
+    largest = float(np.finfo(np.float64).max)
+    largest32 = float(np.finfo(np.float32).max)
+    N0 = _onset(0.95, 5.0, 0.4)
+    built = [
+        _case("eps -> 1", [p for eps in (1 - 1e-6, 1 - 1e-12, 1 - 2.0**-52) for p in _along_N(eps, 5.0, 0.4)]),
+        _case("eps = 1 (elastic limit)", [p for a, nu in ((5.0, 0.4), (1e-3, 0.7399), (1e3, 1e-3))
+                                          for p in _along_N(1.0, a, nu)]),
+        _case("eps -> 0", [p for eps in (1e-6, 1e-9, 1e-12, 1e-15) for p in _along_N(eps, 5.0, 0.4, top=1e20, count=6)]),
+        _case("e -> eps, N to 1e300", [(N, eps, 5.0, 0.4) for eps in (0.5, 0.95, 1 - 1e-12, 1.0)
+                                       for N in np.geomspace(1e15, 1e300, 12)]),
+        _case("e -> eps = 1, N to the largest float", [(N, 1.0, a, 0.4) for a in (1e-3, 5.0, 1e3)
+                                                      for N in (1e305, 1e307, largest)]),
+        _case("N -> N0 from above", [(N0 * (1 + x), 0.95, 5.0, 0.4) for x in (2.3e-16, 1e-15, 1e-14, 1e-12, 1e-9, 1e-6)]),
+        _case("N -> N0 from below", [(N0 * (1 - x), 0.95, 5.0, 0.4) for x in (1.2e-16, 1e-15, 1e-12, 1e-6, 0.5, 1.0)]),
+        _case("nu -> 0", [p for nu in (1e-3, 1e-6, 1e-12, 1e-100) for p in _along_N(0.95, 5.0, nu, count=6)]),
+        _case("nu -> nu_max", [p for nu in (NU_MAX * (1 - 1e-4), NU_MAX * (1 - 1e-8), NU_MAX * (1 - 1e-12),
+                                            float(np.nextafter(NU_MAX, 0)))
+                               for p in _along_N(0.95, 5.0, nu, top=1e20, count=6)]),
+        _case("a from 1e-6 to 1e6", [p for a in (1e-6, 1e-3, 1.0, 1e3, 1e6) for p in _along_N(0.95, a, 0.4, top=1e20, count=6)]),
+        _case("float32", [p for eps, a, nu in ((0.95, 5.0, 0.4), (1.0, 1e-3, 0.7399), (1 - 2.0**-20, 1e3, 1e-3))
+                          for p in _along_N(eps, a, nu, top=largest32 / 2, count=10)], dtype=np.float32),
+        _case("mixed float32 N, float64 parameters", _along_N(1.0, 5.0, 0.4, count=10), N_dtype=np.float32),
+        _case("clamped and unclamped mixed in one batch",
+              [(N0 * f, 0.95, 5.0, 0.4) for f in (0.0, 0.3, 1.0, 1 + 1e-12, 2.0, 1e6)]
+              + [(N, 1.0, 5.0, 0.4) for N in (1.0, 1e3, 1e15, 1e300)]),
+    ]
+    return [(case, _reference(case)) for case in built]
+
+
+def _reference(case):
+    e, gap, mu = [], [], []
+    for N, eps, a, nu in zip(case.N, case.eps, case.a, case.nu):
+        delta = reference.gap(N, eps, a, nu, NU_MAX if case.dtype == np.float64 else float(np.float32(NU_MAX)))
+        e_ref, mu_ref = reference.inverse(N, eps, a, nu, NU_MAX if case.dtype == np.float64 else float(np.float32(NU_MAX)))
+        e.append(float(e_ref))
+        gap.append(float(delta))
+        mu.append(float(mu_ref))
+    return {"e": np.array(e), "gap": np.array(gap), "mu": np.array(mu)}
+
+
+def evaluate(case_list):
+    """granjax on the cases, under vmap: e, mu, and the gradient and Hessian of mu, per case.
+
+    Cases of one input dtype signature are evaluated as one batch (one compilation each).
+    """
+    groups = {}
+    for index, case in enumerate(case_list):
+        groups.setdefault((case.dtype, case.N_dtype), []).append(index)
+    results = [None] * len(case_list)
+    for (dtype, _), members in groups.items():
+        parts = [case_list[k].arrays() for k in members]
+        arguments = [jnp.concatenate(column) for column in zip(*parts)]
+        batch = _evaluate_batch(*arguments, jnp.asarray(NU_MAX, dtype))
+        start = 0
+        for k, part in zip(members, parts):
+            stop = start + part[0].shape[0]
+            results[k] = {key: value[start:stop] for key, value in batch.items()}
+            start = stop
+    return results
+
+
+def _evaluate_batch(N, eps, a, nu, nu_max):
+    def each(function):
+        return jax.vmap(function, in_axes=(0, 0, 0, 0, None))(N, eps, a, nu, nu_max)
+
+    gradient = each(jax.grad(granjax.mu, argnums=(0, 1, 2, 3)))
+    hessian = each(jax.hessian(granjax.mu, argnums=(1, 2)))
+    return {
+        "e": np.asarray(each(granjax.restitution), np.float64),
+        "mu": np.asarray(each(granjax.mu), np.float64),
+        "gradient": np.stack([np.asarray(g, np.float64) for g in gradient], axis=1),
+        "hessian": np.asarray(jnp.stack([jnp.stack(row, axis=-1) for row in hessian], axis=-2), np.float64),
+    }
+
+
+def check(case, ref, result):
+    """Per point: which tier, whether e and mu meet their targets, and what went wrong (for reports)."""
+    target = TARGETS[case.dtype]
+    tier_one = case.N <= TIER_ONE_N
+    e_ok = np.abs(result["e"] - ref["e"]) <= target["e_rel"] * np.abs(ref["e"]) + target["e_abs"]
+    relative = np.abs(result["mu"] - ref["mu"]) / np.where(ref["mu"] > 0, ref["mu"], 1.0)
+    normal_gap = ref["gap"] >= np.finfo(case.dtype).tiny
+    # Beyond N = 1e15: relative where eps - e is a normal float; where it underflows, the
+    # issue asks for an absolute floor, and granjax in fact keeps the relative target there
+    # too, so either passes.
+    far_ok = relative <= target["mu_far"]
+    mu_ok = np.where(
+        tier_one,
+        relative <= target["mu"],
+        np.where(normal_gap, far_ok, far_ok | (np.abs(result["mu"] - ref["mu"]) <= target["mu_underflow"])),
+    )
+    finite_reference = np.isfinite(ref["mu"])
+    return {
+        "tier_one": tier_one,
+        "e_ok": e_ok,
+        "mu_ok": mu_ok,
+        "nonfinite": finite_reference & ~(np.isfinite(result["e"]) & np.isfinite(result["mu"])),
+        "mu_relative": relative,
+        "e_excess": np.abs(result["e"] - ref["e"]) / (target["e_rel"] * np.abs(ref["e"]) + target["e_abs"]),
+        "finite_gradient": np.all(np.isfinite(result["gradient"]), axis=1),
+        "finite_hessian": np.all(np.isfinite(result["hessian"].reshape(len(case.N), -1)), axis=1),
+        "normal_gap": normal_gap,
+    }
+
+
+def representable_hessian(case_list):
+    """Per case: True where the Hessian, computed in float64 at the same inputs, fits the case's dtype.
+
+    Near eps = 1 the second derivative in eps grows like (eps - e)^(-3/2): in float32 it
+    overflows (~1e38) at N ~ 1e13, and no float32 computation can return it.
+    """
+    as_float64 = [dataclasses.replace(case, dtype=np.dtype(np.float64), N_dtype=None) for case in case_list]
+    return [
+        np.max(np.abs(result["hessian"]), axis=(1, 2)) < 1e-3 * float(np.finfo(case.dtype).max)
+        for case, result in zip(case_list, evaluate(as_float64))
+    ]
