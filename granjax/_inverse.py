@@ -2,34 +2,37 @@
 
 The derivative of the root is a design decision, not a by-product of the iteration:
 `solve_fluctuation_factor` is never differentiated. `_fluctuation_factor` carries a custom
-JVP from the implicit-function theorem instead. At the root f(h; theta) = 0 of
-`residual`, with theta = (N, eps, a, nu, nu_max),
+JVP from the implicit-function theorem instead. The root h(beta, eps) of `residual`
+depends on two arguments only (see ``granjax._solver``), and at f(h; beta, eps) = 0
 
-    dh = -(df/dtheta . dtheta) / (df/dh).
+    dh = -(df/dbeta dbeta + df/deps deps) / (df/dh).
 
-Both partial derivatives are forward-mode derivatives of the closed form f evaluated at
+The partial derivatives are forward-mode derivatives of the closed form f, evaluated at
 the root returned by `_fluctuation_factor` itself, so the rule is differentiable again:
 reverse mode (JAX transposes the linear rule), Hessians and any nesting of jacfwd and
-jacrev work, each at the cost of a few evaluations of f and never through the iterations.
-The gap eps - e = beta(theta) h and everything after it are ordinary closed forms.
+jacrev work, at the cost of a few evaluations of f and never through the iterations.
+Everything else, beta = A (1 + eps)/N with all of N, a, nu and nu_max, and the gap
+eps - e = beta h, is an ordinary closed form that JAX differentiates as it stands.
 
 Macro-viscous region, N <= N0 = N(e = 0). Eq. (9) has no root with e >= 0 there and e is
 clamped to 0 (the paper's dot-dashed line), so h = h(0) and e, mu are constants with
 exactly zero derivatives in every argument. At the kink N = N0 itself the clamped branch
 is taken: the derivative returned there is the one-sided derivative from below, zero.
-In that region the closed forms are evaluated at a stand-in point (N = 1) so that no
-inf or NaN of the unselected branch reaches reverse-mode cotangents (the double-where
-pattern).
+In that region the closed forms are evaluated at stand-in points (N = 1, h = h(0)/2) so
+that no inf or NaN of the unselected branch reaches reverse-mode cotangents (the
+double-where pattern).
 """
+
+import functools
 
 import jax
 import jax.numpy as jnp
 
-from ._domain import NU_MAX, domain_arrays, in_domain
+from ._domain import NU_MAX, domain_arrays
 from ._kinetic import stress_ratio_from
 from ._stable import root_of_gap_sum
+from ._bagnold import amplitude
 from ._solver import (
-    gap_per_fluctuation_factor,
     macroviscous,
     macroviscous_fluctuation_factor,
     residual,
@@ -37,38 +40,42 @@ from ._solver import (
 )
 
 
-@jax.custom_jvp
-def _fluctuation_factor(N, eps, a, nu, nu_max):
-    """h = d shear_rate / T^(1/2) at the root of Eq. (9); float arrays of one shape and dtype."""
-    return solve_fluctuation_factor(N, eps, a, nu, nu_max)
+@functools.partial(jax.custom_jvp, nondiff_argnums=(2,))
+def _fluctuation_factor(beta, eps, newton_steps=None):
+    """h = d shear_rate / T^(1/2) at the root of Eq. (9); float arrays of one shape and dtype.
+
+    ``newton_steps`` overrides the solver's default (for benchmarks of error against cost).
+    """
+    return solve_fluctuation_factor(beta, eps, newton_steps)
 
 
 @_fluctuation_factor.defjvp
-def _fluctuation_factor_jvp(primals, tangents):
-    N, eps, a, nu, nu_max = primals
-    h = _fluctuation_factor(*primals)
-    clamped = macroviscous(N, eps, a, nu, nu_max)
-    # Where e is clamped, differentiate f at a harmless stand-in (N = 1, h = h(0)/2): its
-    # partial derivatives are discarded, and must not be inf or NaN (N = 0 is allowed).
+def _fluctuation_factor_jvp(newton_steps, primals, tangents):
+    beta, eps = primals
+    h = _fluctuation_factor(beta, eps, newton_steps)
+    clamped = macroviscous(beta, eps)
     h_unclamped = jnp.where(clamped, macroviscous_fluctuation_factor(eps) / 2, h)
-    unclamped = (jnp.where(clamped, jnp.ones_like(N), N), eps, a, nu, nu_max)
-
-    def residual_in_parameters(*parameters):
-        return residual(h_unclamped, *parameters)
-
-    _, df_parameters = jax.jvp(residual_in_parameters, unclamped, tangents)
-    _, df_dh = jax.jvp(lambda h: residual(h, *unclamped), (h_unclamped,), (jnp.ones_like(h),))
-    dh = jnp.where(clamped, jnp.zeros_like(h), -df_parameters / df_dh)
-    valid = in_domain(N=N, eps=eps, a=a, nu=nu, nu_max=nu_max)
-    return h, jnp.where(valid, dh, jnp.full_like(dh, jnp.nan))
+    _, df_parameters = jax.jvp(lambda beta, eps: residual(h_unclamped, beta, eps), primals, tangents)
+    _, df_dh = jax.jvp(lambda h: residual(h, beta, eps), (h_unclamped,), (jnp.ones_like(h),))
+    return h, jnp.where(clamped, jnp.zeros_like(h), -df_parameters / df_dh)
 
 
-def _restitution_and_complement(N, eps, a, nu, nu_max):
-    """(e, 1 - e, (1 - e)^(1/2)), all formed from the gap eps - e = beta h, never from each other."""
+def restitution_and_complement(N, eps, a, nu, nu_max, newton_steps=None, implicit=True):
+    """(e, 1 - e, (1 - e)^(1/2), eps - e) at the root of Eq. (9), all formed from the gap eps - e = beta h.
+
+    They are never formed from each other: that is what keeps mu accurate as e -> eps.
+    ``newton_steps`` and ``implicit=False`` (autodiff through the iterations instead of the
+    implicit rule) exist for benchmarks/work_precision.py.
+    """
     N, eps, a, nu, nu_max = domain_arrays(N=N, eps=eps, a=a, nu=nu, nu_max=nu_max)
-    clamped = macroviscous(N, eps, a, nu, nu_max)
-    h = _fluctuation_factor(N, eps, a, nu, nu_max)
-    beta = gap_per_fluctuation_factor(jnp.where(clamped, jnp.ones_like(N), N), eps, a, nu, nu_max)
+    scale = amplitude(a, nu, nu_max) * (1 + eps)
+    h_at_zero = macroviscous_fluctuation_factor(eps)
+    # N <= N0 in exactly the rounding of bagnold_number(0, ...), so that e(N0) = 0.
+    clamped = N <= scale * h_at_zero / eps
+    # beta = A (1 + eps) / N, with a stand-in where clamped (N = 0 is allowed): double where.
+    beta = scale / jnp.where(clamped, scale * h_at_zero / eps, N)
+    solve = _fluctuation_factor if implicit else solve_fluctuation_factor
+    h = solve(beta, eps, newton_steps)
     delta = beta * h
     # Just above N0 the rounded gap can exceed eps by an ulp; e = 0 is then the answer.
     at_zero = clamped | (delta >= eps)
@@ -76,7 +83,7 @@ def _restitution_and_complement(N, eps, a, nu, nu_max):
     one_minus_e = jnp.where(at_zero, jnp.ones_like(eps), (1 - eps) + delta)
     # For eps = 1, 1 - e = beta h underflows beyond N ~ 1e154 while its root does not.
     root_one_minus_e = jnp.where(at_zero, jnp.ones_like(eps), root_of_gap_sum(1 - eps, beta, h))
-    return e, one_minus_e, root_one_minus_e
+    return e, one_minus_e, root_one_minus_e, jnp.where(at_zero, eps, delta)
 
 
 @jax.jit
@@ -101,8 +108,7 @@ def restitution(N, eps, a, nu, nu_max=NU_MAX):
     **Returns:** e in [0, eps], broadcast over the arguments in their common float dtype;
     NaN (value and derivatives) where an argument is out of range.
     """
-    e, _, _ = _restitution_and_complement(N, eps, a, nu, nu_max)
-    return e
+    return restitution_and_complement(N, eps, a, nu, nu_max)[0]
 
 
 @jax.jit
@@ -118,4 +124,4 @@ def mu(N, eps, a, nu, nu_max=NU_MAX):
     **Returns:** mu, dimensionless, broadcast over the arguments in their common float
     dtype; NaN (value and derivatives) where an argument is out of range.
     """
-    return stress_ratio_from(*_restitution_and_complement(N, eps, a, nu, nu_max))
+    return stress_ratio_from(*restitution_and_complement(N, eps, a, nu, nu_max)[:3])

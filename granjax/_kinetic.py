@@ -20,6 +20,11 @@ import jax.numpy as jnp
 from ._domain import domain_arrays
 
 
+def _denominator_of_eq3(e, one_minus_e):
+    """D = 24 - 6 (1-e)^2 - 5 (1-e^2), the denominator in Eq. (3); 13 <= D <= 24 on [0, 1]."""
+    return 24 - 6 * one_minus_e**2 - 5 * one_minus_e * (1 + e)
+
+
 def shear_stress_factor(e, one_minus_e):
     """The collisional factor J(e) of the shear stress, Eq. (3).
 
@@ -27,8 +32,7 @@ def shear_stress_factor(e, one_minus_e):
     J increases monotonically from 1/2 - pi/52 at e = 0 to 1 + pi/12 at e = 1.
     """
     one_plus_e = 1 + e
-    denominator = 24 - 6 * one_minus_e**2 - 5 * one_minus_e * one_plus_e
-    return one_plus_e / 2 + (math.pi / 4) * one_plus_e**2 * (3 * e - 1) / denominator
+    return one_plus_e / 2 + (math.pi / 4) * one_plus_e**2 * (3 * e - 1) / _denominator_of_eq3(e, one_minus_e)
 
 
 def stress_ratio_from(e, one_minus_e, root_one_minus_e):
@@ -42,26 +46,21 @@ def stress_ratio_from(e, one_minus_e, root_one_minus_e):
 
 
 def fluctuation_factor_squared_per_gap(e, one_minus_e):
-    """h^2 / (1 - e) = 15 (1 + e) / (2 J(e)), the smooth part of h^2 (Eqs. 5 and 9).
+    """g(e) = h^2 / (1 - e) = 15 (1 + e) / (2 J(e)), the smooth part of h^2 (Eqs. 3, 5 and 9).
 
     h(e) = [15 (1 - e^2) / (2 J)]^(1/2) = d shear_rate / T^(1/2) by Eq. (5). Splitting off
-    the vanishing factor 1 - e lets callers form h, ln h and T without cancellation.
+    the vanishing factor 1 - e lets callers form h and T without cancellation. With J of
+    Eq. (3) and its denominator D = 24 - 6(1-e)^2 - 5(1-e^2), the factor 1 + e cancels:
+    g = 15 D / (D + (pi/2)(1 + e)(3e - 1)), one division where J/g would take two (this is
+    the inner loop of the inverse of Eq. 9).
     """
-    return 7.5 * (1 + e) / shear_stress_factor(e, one_minus_e)
+    denominator = _denominator_of_eq3(e, one_minus_e)
+    return 15 * denominator / (denominator + (math.pi / 2) * (1 + e) * (3 * e - 1))
 
 
 def fluctuation_factor(e, one_minus_e):
     """h(e) = [15 (1 - e^2) / (2 J(e))]^(1/2), the e-dependent factor of Eq. (9)."""
     return jnp.sqrt(one_minus_e * fluctuation_factor_squared_per_gap(e, one_minus_e))
-
-
-def log_fluctuation_factor(e, one_minus_e, log_one_minus_e):
-    """ln h(e), given ln(1 - e), so that it stays finite where 1 - e underflows.
-
-    That happens only as e -> eps = 1 at astronomically large N, where ln(1 - e) is still
-    a moderate number while 1 - e is not representable.
-    """
-    return 0.5 * (jnp.log(fluctuation_factor_squared_per_gap(e, one_minus_e)) + log_one_minus_e)
 
 
 @jax.jit

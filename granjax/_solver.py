@@ -20,22 +20,28 @@ Three properties make h the right unknown:
   one is the closest to linear, and Newton on it converges fastest over the whole range.
 
 Start and bracket. Freezing g at e = eps turns f into the quadratic
-h^2 = (1 - eps + beta h) g(eps), whose positive root (the hint of the core issue, written
-in h) is the start. J increases and 1 + e lies in [1, 1 + eps] on [0, eps], so
-g(eps)/(1 + eps) <= g(e) <= g(0); the same quadratic at those two values brackets the
-root (h grows with g), and h <= h(0) and delta <= eps bound it too. The bracket is known
+h^2 = (1 - eps + beta h) g(eps), whose positive root q(g(eps)) (the hint of the core
+issue, written in h) is the start. J increases and 1 + e lies in [1, 1 + eps] on
+[0, eps], so g(eps)/(1 + eps) <= g(e) <= g(0), and the root lies between q at those two
+values. As q(g) grows more slowly than g (like g^(1/2) where 1 - eps dominates, like g
+where beta h does), q(k g) <= k q(g) for k >= 1 and q(k g) >= k q(g) for k <= 1: so
+[q(g(eps))/(1 + eps), q(g(eps)) g(0)/g(eps)], intersected with h <= h(0) and
+delta <= eps, brackets the root, at the cost of one division. The bracket is known
 before any iteration and is widened by far more than its rounding.
 
 Iteration. Every point runs the same number of Newton steps (`NEWTON_STEPS`), so the
 cost is fixed and vmap never waits on a slow point. A step that leaves the bracket is
 replaced by bisection, and the bracket shrinks with the sign of f at each iterate.
+
+Two parameters. f depends on (N, eps, a, nu, nu_max) only through beta and eps, and so
+does the onset of the macro-viscous clamp (N <= N0 is beta h(0) >= eps). The root is a
+function h(beta, eps) of two arguments: the solver and its implicit derivative see only
+those, and the concentration (with its costly cube root) is evaluated once, outside.
 """
 
 import jax
 import jax.numpy as jnp
 
-from ._bagnold import amplitude
-from ._domain import in_domain
 from ._kinetic import fluctuation_factor_squared_per_gap
 from ._stable import quotient
 
@@ -43,25 +49,15 @@ NEWTON_STEPS = {jnp.dtype("float64"): 4, jnp.dtype("float32"): 3}
 """Newton steps by dtype: the fewest that reach full precision (benchmarks/work_precision.py)."""
 
 
-def gap_per_fluctuation_factor(N, eps, a, nu, nu_max):
-    """beta = A (1 + eps) / N = (eps - e) / h, by Eq. (9)."""
-    return amplitude(a, nu, nu_max) * (1 + eps) / N
+def residual(h, beta, eps):
+    """f(h) = h - ((1 - eps)/h + beta) g(eps - beta h): zero at the root of Eq. (9).
 
-
-def residual(h, N, eps, a, nu, nu_max):
-    """f(h) = h - (1 - eps + beta h) g(eps - beta h) / h: zero at the root of Eq. (9).
-
-    A closed form, differentiable in h and in every parameter (used by the implicit rule).
-    Of the equivalent forms, this one is the closest to linear in h over the whole range:
-    h - beta g for eps = 1, and nearly so near e = 0 (see the module docstring).
+    (1 - eps + beta h) g / h, written so that beta h is never divided by h: f stays right
+    where beta h underflows (eps = 1, N beyond ~1e154; XLA on CPU flushes subnormals to
+    zero), and `quotient` keeps h^2 out of its derivative. Of the equivalent residuals
+    this one is the closest to linear in h (module docstring). A closed form,
+    differentiable in h, beta and eps (the implicit rule differentiates it).
     """
-    return _residual_at(h, gap_per_fluctuation_factor(N, eps, a, nu, nu_max), eps)
-
-
-def _residual_at(h, beta, eps):
-    # (1 - e) g / h written as ((1 - eps)/h + beta) g: the same number, but beta h is never
-    # divided by h, so f stays right where beta h underflows (eps = 1, N beyond ~1e154;
-    # XLA on CPU flushes subnormals to zero). `quotient` keeps h^2 out of the derivative.
     delta = beta * h
     one_minus_e = (1 - eps) + delta
     return h - (quotient(1 - eps, h) + beta) * fluctuation_factor_squared_per_gap(eps - delta, one_minus_e)
@@ -72,10 +68,12 @@ def macroviscous_fluctuation_factor(eps):
     return jnp.sqrt(fluctuation_factor_squared_per_gap(jnp.zeros_like(eps), jnp.ones_like(eps)))
 
 
-def macroviscous(N, eps, a, nu, nu_max):
-    """True where N <= N0 = N(e = 0) of Eq. (9): there e < 0 would solve it, and e is clamped to 0."""
-    N0 = amplitude(a, nu, nu_max) * (1 + eps) * macroviscous_fluctuation_factor(eps) / eps
-    return N <= N0
+def macroviscous(beta, eps):
+    """True where N <= N0 = N(e = 0): there e < 0 would solve Eq. (9), and e is clamped to 0.
+
+    N <= N0 = A (1 + eps) h(0) / eps is beta h(0) >= eps; beta = inf (N = 0) is clamped too.
+    """
+    return beta * macroviscous_fluctuation_factor(eps) >= eps
 
 
 def _quadratic_root(beta, one_minus_eps, g):
@@ -84,29 +82,27 @@ def _quadratic_root(beta, one_minus_eps, g):
     return 0.5 * (beta_g + jnp.hypot(beta_g, 2 * jnp.sqrt(one_minus_eps * g)))
 
 
-def solve_fluctuation_factor(N, eps, a, nu, nu_max, newton_steps=None):
-    """h at the root of Eq. (9), without derivatives; h(0) where N <= N0.
+def solve_fluctuation_factor(beta, eps, newton_steps=None):
+    """h at the root of Eq. (9) for given beta and eps, without derivatives; h(0) where clamped.
 
     **Arguments:** float arrays of one dtype and shape; ``newton_steps`` overrides
-    `NEWTON_STEPS` (for the benchmarks).
-
-    **Returns:** h, with NaN where any argument is out of its domain.
+    `NEWTON_STEPS` (for the benchmarks). NaN in, NaN out.
     """
     if newton_steps is None:
-        newton_steps = NEWTON_STEPS.get(jnp.dtype(N.dtype), max(NEWTON_STEPS.values()))
-    clamped = macroviscous(N, eps, a, nu, nu_max)
+        newton_steps = NEWTON_STEPS.get(jnp.dtype(beta.dtype), max(NEWTON_STEPS.values()))
     h_at_zero = macroviscous_fluctuation_factor(eps)
     one_minus_eps = 1 - eps
-    beta = gap_per_fluctuation_factor(N, eps, a, nu, nu_max)
     g_at_eps = fluctuation_factor_squared_per_gap(eps, one_minus_eps)
-    margin = jnp.sqrt(jnp.finfo(N.dtype).eps)
-    low = _quadratic_root(beta, one_minus_eps, g_at_eps / (1 + eps)) * (1 - margin)
-    high = jnp.minimum(_quadratic_root(beta, one_minus_eps, h_at_zero**2), jnp.minimum(h_at_zero, eps / beta))
-    high = high * (1 + margin)
-    h = jnp.clip(_quadratic_root(beta, one_minus_eps, g_at_eps), low, high)
+    start = _quadratic_root(beta, one_minus_eps, g_at_eps)
+    # The root of the quadratic grows more slowly than g (between g^(1/2) and g), so scaling
+    # the start by the bounds' ratios to g(eps) brackets the root (module docstring). The
+    # bounds are exact in real arithmetic: widen them by far more than their rounding.
+    margin = jnp.sqrt(jnp.finfo(beta.dtype).eps)
+    low = start / (1 + eps) * (1 - margin)
+    high = jnp.minimum(start * (h_at_zero**2 / g_at_eps), jnp.minimum(h_at_zero, eps / beta)) * (1 + margin)
 
     def f(h):
-        return _residual_at(h, beta, eps)
+        return residual(h, beta, eps)
 
     def newton_step(_, state):
         h, low, high = state
@@ -117,7 +113,5 @@ def solve_fluctuation_factor(N, eps, a, nu, nu_max, newton_steps=None):
         inside = (newton >= low) & (newton <= high)
         return jnp.where(inside, newton, 0.5 * (low + high)), low, high
 
-    h, _, _ = jax.lax.fori_loop(0, newton_steps, newton_step, (h, low, high))
-    h = jnp.where(clamped, h_at_zero, h)
-    valid = in_domain(N=N, eps=eps, a=a, nu=nu, nu_max=nu_max)
-    return jnp.where(valid, h, jnp.full_like(h, jnp.nan))
+    h, _, _ = jax.lax.fori_loop(0, newton_steps, newton_step, (start, low, high), unroll=True)
+    return jnp.where(macroviscous(beta, eps), h_at_zero, h)

@@ -26,8 +26,14 @@ def _bagnold_number(e, eps, a, nu, nu_max=NU_MAX):
 def restitution(N, eps, a, nu, nu_max=NU_MAX):
     if N <= _bagnold_number(0.0, eps, a, nu, nu_max):
         return 0.0
-    upper = eps * (1 - 1e-15)
-    return brentq(lambda e: math.log(_bagnold_number(e, eps, a, nu, nu_max) / N), 0.0, upper, xtol=1e-16, rtol=8.9e-16)
+    def residual(e):
+        return math.log(_bagnold_number(e, eps, a, nu, nu_max) / N)
+
+    # The largest float below eps: beyond it e cannot be told from eps in floating point.
+    upper = float(np.nextafter(eps, 0.0))
+    if residual(upper) <= 0:
+        return upper
+    return brentq(residual, 0.0, upper, xtol=1e-16, rtol=8.9e-16)
 
 
 def stress_ratio(e):

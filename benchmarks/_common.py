@@ -1,0 +1,38 @@
+"""Shared by the benchmarks: paths to the tests' independent references, timing, the machine."""
+
+import os
+import pathlib
+import platform
+import sys
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+sys.path.insert(0, str(ROOT / "tests"))  # reference.py (mpmath), scipy_fit.py, stability_cases.py
+
+
+def seconds(function, *args, repeats=5):
+    """Best wall time of ``function(*args)`` after one warm-up call, with block_until_ready."""
+    import jax
+
+    jax.block_until_ready(function(*args))
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(function(*args))
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def machine():
+    """One line that says what the numbers were measured on."""
+    import jax
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as info:
+            cpu = next(line.split(":", 1)[1].strip() for line in info if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, jax {jax.__version__} "
+            f"on {jax.devices()[0].platform}")

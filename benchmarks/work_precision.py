@@ -1,0 +1,334 @@
+"""Error against run time for the inverse e(N) and for the derivatives of mu, with throughput.
+
+    python benchmarks/work_precision.py [--quick]
+
+For the solve e(N), over N from just above N0 to 1e15 at several (eps, a, nu), against an
+mpmath reference at 60 digits: the maximum and median relative error in e and in eps - e,
+against the run time per point (after warm-up, block_until_ready), for
+- granjax's solver at 0, 1, 2, ... Newton steps, in float64 and float32;
+- plain bisection on e, 10 to 60 steps;
+- Newton on e directly, without the reformulation;
+- a scipy.optimize.brentq loop;
+- optimistix.root_find with Newton and Bisection on e, if optimistix is installed (extra "bench").
+For d mu/d eps and d mu/d a: the implicit custom_jvp, autodiff through the unrolled
+iterations, and central finite differences at several steps. Then the throughput of
+granjax.mu against the explicit direction and the brentq loop, and the cost of jacfwd.
+
+Writes benchmarks/results/work_precision.{md,png,json} (quick mode: work_precision_quick.*).
+"""
+
+import argparse
+import json
+import math
+import time
+
+import _common
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import mpmath as mp  # noqa: E402
+import numpy as np  # noqa: E402
+
+import granjax  # noqa: E402
+import reference  # noqa: E402
+import scipy_fit  # noqa: E402
+from granjax._inverse import restitution_and_complement  # noqa: E402
+from granjax._kinetic import stress_ratio_from  # noqa: E402
+
+PARAMETERS = [(0.5, 5.0, 0.4), (0.95, 5.0, 0.4), (1.0, 5.0, 0.4), (0.95, 1e-3, 0.7399), (1.0, 1e3, 1e-3)]
+NU_MAX = 0.74
+
+
+def test_set(per_triple):
+    rows = []
+    for eps, a, nu in PARAMETERS:
+        N0 = float(reference.bagnold_number(0, eps, a, nu))
+        near = N0 * (1 + np.geomspace(1e-12, 1e-1, per_triple // 3))
+        far = np.geomspace(N0 * 1.2, 1e15, per_triple - per_triple // 3)
+        rows += [(N, eps, a, nu) for N in np.concatenate([near, far])]
+    points = np.array(rows)
+    e_ref, gap_ref = [], []
+    for N, eps, a, nu in points:
+        gap = reference.gap(N, eps, a, nu, NU_MAX)
+        gap_ref.append(float(gap))
+        e_ref.append(float(mp.mpf(eps) - gap))
+    return points, np.array(e_ref), np.array(gap_ref)
+
+
+def errors(e, gap, e_ref, gap_ref):
+    e, gap = np.asarray(e, np.float64), np.asarray(gap, np.float64)
+    e_error = np.abs(e - e_ref) / np.abs(e_ref)
+    gap_error = np.abs(gap - gap_ref) / gap_ref
+    bad = ~np.isfinite(e_error) | ~np.isfinite(gap_error)
+    e_error[bad], gap_error[bad] = np.inf, np.inf
+    return {"max_e": float(e_error.max()), "median_e": float(np.median(e_error)),
+            "max_gap": float(gap_error.max()), "median_gap": float(np.median(gap_error))}
+
+
+def tiled(points, size, dtype):
+    reps = math.ceil(size / len(points))
+    big = np.tile(points, (reps, 1))[:size]
+    return [jnp.asarray(column.astype(dtype)) for column in big.T]
+
+
+# The methods: each maps (N, eps, a, nu) arrays to (e, eps - e).
+
+def granjax_method(steps):
+    def solve(N, eps, a, nu):
+        e, _, _, gap = restitution_and_complement(N, eps, a, nu, jnp.asarray(NU_MAX, N.dtype), steps)
+        return e, gap
+    return jax.jit(solve)
+
+
+def _log_residual(e, N, eps, a, nu):
+    return jnp.log(granjax.bagnold_number(e, eps, a, nu)) - jnp.log(N)
+
+
+def bisection_method(steps):
+    def solve(N, eps, a, nu):
+        low, high = jnp.zeros_like(eps), eps
+
+        def step(_, bracket):
+            low, high = bracket
+            middle = 0.5 * (low + high)
+            above = _log_residual(middle, N, eps, a, nu) > 0
+            return jnp.where(above, low, middle), jnp.where(above, middle, high)
+
+        low, high = jax.lax.fori_loop(0, steps, step, (low, high))
+        e = 0.5 * (low + high)
+        return e, eps - e
+    return jax.jit(solve)
+
+
+def newton_on_e_method(steps):
+    def solve(N, eps, a, nu):
+        def step(_, e):
+            value, slope = jax.jvp(lambda e: _log_residual(e, N, eps, a, nu), (e,), (jnp.ones_like(e),))
+            return jnp.clip(e - value / slope, 0.0, eps)  # keeps e in [0, eps]; at eps itself N is infinite
+        e = jax.lax.fori_loop(0, steps, step, 0.5 * eps)
+        return e, eps - e
+    return jax.jit(solve)
+
+
+def brentq_method(N, eps, a, nu):
+    e = np.array([scipy_fit.restitution(*p) for p in zip(N, eps, a, nu)])
+    return e, eps - e
+
+
+def optimistix_methods():
+    try:
+        import optimistix as optx
+    except ImportError:
+        return {}
+
+    def make(solver_name):
+        def solve(N, eps, a, nu):
+            def one(N, eps, a, nu):
+                fn = lambda e, _: _log_residual(e, N, eps, a, nu)  # noqa: E731
+                if solver_name == "Newton":
+                    solver = optx.Newton(rtol=1e-14, atol=1e-14)
+                    options = {}
+                else:
+                    solver = optx.Bisection(rtol=1e-14, atol=1e-14)
+                    options = {"lower": 0.0, "upper": eps}
+                solution = optx.root_find(fn, solver, 0.5 * eps, options=options, max_steps=256, throw=False)
+                return solution.value
+            e = jax.vmap(one)(N, eps, a, nu)
+            return e, eps - e
+        return jax.jit(solve)
+
+    return {"optimistix Newton (on e)": make("Newton"), "optimistix Bisection (on e)": make("Bisection")}
+
+
+def derivative_reference(points):
+    """d mu/d eps and d mu/d a of the mpmath reference by mpmath's high-precision differences."""
+    rows = []
+    for N, eps, a, nu in points:
+        def mu_of(eps, a):
+            return reference.mu(N, eps, a, nu, NU_MAX)
+        at = (mp.mpf(eps), mp.mpf(a))
+        direction = (-1 if eps == 1 else 0)
+        d_eps = mp.diff(lambda x: mu_of(x, at[1]), at[0], direction=direction)
+        d_a = mp.diff(lambda x: mu_of(at[0], x), at[1])
+        rows.append((float(d_eps), float(d_a)))
+    return np.array(rows)
+
+
+def derivative_methods():
+    def jac(implicit):
+        def mu_of(N, eps, a, nu):
+            return stress_ratio_from(*restitution_and_complement(N, eps, a, nu, NU_MAX, implicit=implicit)[:3])
+        return jax.jit(jax.vmap(jax.jacfwd(mu_of, argnums=(1, 2))))
+
+    methods = {"implicit custom_jvp (granjax)": jac(True), "autodiff through the iterations": jac(False)}
+    for step in (1e-2, 1e-4, 1e-6, 1e-8, 1e-10):
+        def central(N, eps, a, nu, step=step):
+            # Relative steps; one-sided (backward) in eps at eps = 1, where eps + h leaves the domain.
+            h_eps, h_a = step * eps, step * a
+            forward = jnp.where(eps + h_eps > 1, eps, eps + h_eps)
+            d_eps = (granjax.mu(N, forward, a, nu) - granjax.mu(N, eps - h_eps, a, nu)) / (forward - eps + h_eps)
+            d_a = (granjax.mu(N, eps, a + h_a, nu) - granjax.mu(N, eps, a - h_a, nu)) / (2 * h_a)
+            return d_eps, d_a
+        methods[f"central difference, step {step:g}"] = jax.jit(central)
+    return methods
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="a small smoke run (used by the test suite)")
+    args = parser.parse_args()
+    started = time.perf_counter()
+    per_triple, batch, derivative_points = (12, 4096, 10) if args.quick else (60, 1 << 17, 40)
+    throughput_points = 1 << 14 if args.quick else 1_000_000
+
+    points, e_ref, gap_ref = test_set(per_triple)
+    rows = []
+
+    def measure(name, family, dtype, method, work, size=batch, python_loop=False):
+        if python_loop:
+            subset = points[: min(len(points), 60 if args.quick else 300)]
+            start = time.perf_counter()
+            e, gap = method(*subset.T)
+            per_point = (time.perf_counter() - start) / len(subset)
+            result = errors(e, gap, e_ref[: len(subset)], gap_ref[: len(subset)])
+            compile_seconds = 0.0
+        else:
+            arguments = [jnp.asarray(c.astype(dtype)) for c in points.T]
+            start = time.perf_counter()
+            jax.block_until_ready(method.lower(*arguments).compile()(*arguments))
+            compile_seconds = time.perf_counter() - start
+            e, gap = method(*arguments)
+            result = errors(e, gap, e_ref, gap_ref)
+            big = tiled(points, size, dtype)
+            per_point = _common.seconds(method, *big) / size
+        rows.append(dict(method=name, family=family, dtype=np.dtype(dtype).name, work=work,
+                         seconds_per_point=per_point, compile_seconds=compile_seconds, **result))
+
+    for dtype in (np.float64, np.float32):
+        for steps in range(0, 7):
+            measure(f"granjax, {steps} Newton steps", f"granjax ({np.dtype(dtype).name})", dtype,
+                    granjax_method(steps), steps)
+    for steps in (10, 20, 30, 40, 50, 60):
+        measure(f"bisection on e, {steps} steps", "bisection on e", np.float64, bisection_method(steps), steps)
+    for steps in (5, 10, 20, 40):
+        measure(f"Newton on e, {steps} steps", "Newton on e", np.float64, newton_on_e_method(steps), steps)
+    measure("scipy brentq loop", "scipy brentq", np.float64, brentq_method, 0, python_loop=True)
+    for name, method in optimistix_methods().items():
+        measure(name, name, np.float64, method, 0, size=batch // 8)
+
+    # Derivatives.
+    subset = points[np.linspace(0, len(points) - 1, derivative_points).astype(int)]
+    exact = derivative_reference(subset)
+    derivative_rows = []
+    for name, method in derivative_methods().items():
+        arguments = [jnp.asarray(c) for c in subset.T]
+        d_eps, d_a = (np.asarray(x) for x in method(*arguments))
+        relative = np.abs(np.stack([d_eps, d_a], axis=1) - exact) / np.abs(exact)
+        relative[~np.isfinite(relative)] = np.inf
+        big = tiled(subset, batch, np.float64)
+        per_point = _common.seconds(method, *big) / batch
+        derivative_rows.append(dict(method=name, seconds_per_point=per_point,
+                                    max_eps=float(relative[:, 0].max()), max_a=float(relative[:, 1].max()),
+                                    median=float(np.median(relative))))
+
+    # Throughput.
+    rng = np.random.default_rng(0)
+    n = throughput_points
+    eps = rng.uniform(0.5, 1.0, n)
+    a = 10 ** rng.uniform(-1, 1, n)
+    nu = rng.uniform(0.3, 0.7, n)
+    e_given = eps * rng.uniform(0, 1, n)
+    N = np.asarray(granjax.bagnold_number(e_given, eps, a, nu)) * 10 ** rng.uniform(-0.5, 0.5, n)
+    N, eps, a, nu, e_given = (jnp.asarray(x) for x in (N, eps, a, nu, e_given))
+    inverse = jax.jit(granjax.mu)
+    explicit = jax.jit(lambda e, eps, a, nu: (granjax.stress_ratio(e), granjax.bagnold_number(e, eps, a, nu)))
+    jacobian = jax.jit(jax.jacfwd(granjax.mu, argnums=(1, 2)))
+    jacobian_batched = jax.jit(jax.vmap(jax.jacfwd(granjax.mu, argnums=(1, 2))))
+    t_inverse = _common.seconds(inverse, N, eps, a, nu)
+    t_explicit = _common.seconds(explicit, e_given, eps, a, nu)
+    t_jacobian = _common.seconds(jacobian_batched, N, eps, a, nu)
+    brentq_row = next(row for row in rows if row["method"] == "scipy brentq loop")
+    throughput = {
+        "points": n,
+        "mu_points_per_second": n / t_inverse,
+        "explicit_points_per_second": n / t_explicit,
+        "fraction_of_explicit": t_explicit / t_inverse,
+        "speedup_over_brentq": brentq_row["seconds_per_point"] / (t_inverse / n),
+        "jacfwd_over_mu": t_jacobian / t_inverse,
+    }
+    del jacobian
+
+    suffix = "_quick" if args.quick else ""
+    machine = _common.machine()
+    report = render(rows, derivative_rows, throughput, machine, time.perf_counter() - started)
+    print(report)
+    _common.RESULTS.mkdir(parents=True, exist_ok=True)
+    (_common.RESULTS / f"work_precision{suffix}.md").write_text(report)
+    (_common.RESULTS / f"work_precision{suffix}.json").write_text(json.dumps(
+        {"machine": machine, "solve": rows, "derivatives": derivative_rows, "throughput": throughput}, indent=1))
+    figure(rows, derivative_rows, _common.RESULTS / f"work_precision{suffix}.png", machine)
+
+
+def render(rows, derivative_rows, throughput, machine, elapsed):
+    lines = [f"Measured on: {machine} (benchmark ran {elapsed:.0f} s)", "",
+             "Solve e(N): relative errors against mpmath (60 digits), N from N0(1+1e-12) to 1e15, "
+             f"{len(PARAMETERS)} (eps, a, nu) triples", "",
+             "| method | dtype | max err e | median err e | max err eps-e | median err eps-e | ns/point | compile s |",
+             "|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        lines.append(f"| {row['method']} | {row['dtype']} | {row['max_e']:.2g} | {row['median_e']:.2g} | "
+                     f"{row['max_gap']:.2g} | {row['median_gap']:.2g} | {1e9 * row['seconds_per_point']:.1f} | "
+                     f"{row['compile_seconds']:.2f} |")
+    lines += ["", "Derivatives of mu against mpmath's differences of the reference", "",
+              "| method | max err d mu/d eps | max err d mu/d a | median err | ns/point |", "|---|---|---|---|---|"]
+    for row in derivative_rows:
+        lines.append(f"| {row['method']} | {row['max_eps']:.2g} | {row['max_a']:.2g} | {row['median']:.2g} | "
+                     f"{1e9 * row['seconds_per_point']:.1f} |")
+    t = throughput
+    lines += ["", f"Throughput on {t['points']:,} points", "",
+              f"- granjax.mu: {t['mu_points_per_second']:.3g} points/s",
+              f"- explicit direction (stress_ratio and bagnold_number at given e): {t['explicit_points_per_second']:.3g} "
+              f"points/s; granjax.mu runs at {t['fraction_of_explicit']:.2f} of it (aim: >= 0.25)",
+              f"- speed-up over the scipy brentq loop: {t['speedup_over_brentq']:.3g}x (aim: >= 1000x)",
+              f"- jacfwd of mu in (eps, a) costs {t['jacfwd_over_mu']:.2f}x mu (aim: <= 2x)", ""]
+    return "\n".join(lines)
+
+
+def figure(rows, derivative_rows, path, machine):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(12, 5), layout="constrained")
+    FigureCanvasAgg(fig)
+    solve_axis, derivative_axis = fig.subplots(1, 2)
+    floor = 1e-17
+    families = dict.fromkeys(row["family"] for row in rows)
+    for k, family in enumerate(families):
+        members = [row for row in rows if row["family"] == family]
+        x = [1e9 * row["seconds_per_point"] for row in members]
+        y = [min(max(row["max_gap"], floor), 1e3) for row in members]
+        solve_axis.loglog(x, y, "o-", color=f"C{k}", label=family, ms=4)
+        if family.startswith("granjax"):
+            for row, xi, yi in zip(members, x, y):
+                solve_axis.annotate(str(row["work"]), (xi, yi), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    solve_axis.set_xlabel("run time per point, ns (after warm-up)")
+    solve_axis.set_ylabel("max relative error in eps - e (clipped to [1e-17, 1e3])")
+    solve_axis.set_title("solve e(N): error against run time (labels: Newton steps)", fontsize=10)
+    solve_axis.legend(fontsize=7)
+    solve_axis.grid(True, alpha=0.3)
+    for k, row in enumerate(derivative_rows):
+        error = min(max(row["max_eps"], row["max_a"], floor), 1e3)
+        derivative_axis.loglog(1e9 * row["seconds_per_point"], error, "s", color=f"C{k}", label=row["method"])
+    derivative_axis.set_xlabel("run time per point, ns")
+    derivative_axis.set_ylabel("max relative error in d mu/d eps, d mu/d a")
+    derivative_axis.set_title("derivatives of mu", fontsize=10)
+    derivative_axis.legend(fontsize=7)
+    derivative_axis.grid(True, alpha=0.3)
+    fig.suptitle(f"granjax work-precision: {machine}", fontsize=9)
+    fig.savefig(path, dpi=140)
+
+
+if __name__ == "__main__":
+    main()
