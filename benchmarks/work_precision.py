@@ -41,17 +41,19 @@ PARAMETERS = [(0.5, 5.0, 0.4), (0.95, 5.0, 0.4), (1.0, 5.0, 0.4), (0.95, 1e-3, 0
 NU_MAX = 0.74
 
 
-def test_set(per_triple):
+def test_set(per_triple, dtype=np.float64):
+    """Points from just above N0 to 1e15, rounded to ``dtype``, with the reference at exactly those floats."""
     rows = []
     for eps, a, nu in PARAMETERS:
         N0 = float(reference.bagnold_number(0, eps, a, nu))
         near = N0 * (1 + np.geomspace(1e-12, 1e-1, per_triple // 3))
         far = np.geomspace(N0 * 1.2, 1e15, per_triple - per_triple // 3)
         rows += [(N, eps, a, nu) for N in np.concatenate([near, far])]
-    points = np.array(rows)
+    points = np.array(rows).astype(dtype).astype(np.float64)
+    nu_max = float(np.asarray(NU_MAX, dtype))
     e_ref, gap_ref = [], []
     for N, eps, a, nu in points:
-        gap = reference.gap(N, eps, a, nu, NU_MAX)
+        gap = reference.gap(N, eps, a, nu, nu_max)
         gap_ref.append(float(gap))
         e_ref.append(float(mp.mpf(eps) - gap))
     return points, np.array(e_ref), np.array(gap_ref)
@@ -59,11 +61,12 @@ def test_set(per_triple):
 
 def errors(e, gap, e_ref, gap_ref):
     e, gap = np.asarray(e, np.float64), np.asarray(gap, np.float64)
-    e_error = np.abs(e - e_ref) / np.abs(e_ref)
+    e_absolute = np.abs(e - e_ref)
+    e_error = e_absolute / np.abs(e_ref)
     gap_error = np.abs(gap - gap_ref) / gap_ref
     bad = ~np.isfinite(e_error) | ~np.isfinite(gap_error)
-    e_error[bad], gap_error[bad] = np.inf, np.inf
-    return {"max_e": float(e_error.max()), "median_e": float(np.median(e_error)),
+    e_error[bad], gap_error[bad], e_absolute[bad] = np.inf, np.inf, np.inf
+    return {"max_e": float(e_error.max()), "median_e": float(np.median(e_error)), "max_abs_e": float(e_absolute.max()),
             "max_gap": float(gap_error.max()), "median_gap": float(np.median(gap_error))}
 
 
@@ -183,10 +186,12 @@ def main():
     per_triple, batch, derivative_points = (12, 4096, 10) if args.quick else (60, 1 << 17, 40)
     throughput_points = 1 << 14 if args.quick else 1_000_000
 
-    points, e_ref, gap_ref = test_set(per_triple)
+    test_sets = {np.float64: test_set(per_triple), np.float32: test_set(per_triple, np.float32)}
+    points, e_ref, gap_ref = test_sets[np.float64]
     rows = []
 
     def measure(name, family, dtype, method, work, size=batch, python_loop=False):
+        points, e_ref, gap_ref = test_sets[dtype]
         if python_loop:
             subset = points[: min(len(points), 60 if args.quick else 300)]
             start = time.perf_counter()
@@ -275,11 +280,12 @@ def render(rows, derivative_rows, throughput, machine, elapsed):
     lines = [f"Measured on: {machine} (benchmark ran {elapsed:.0f} s)", "",
              "Solve e(N): relative errors against mpmath (60 digits), N from N0(1+1e-12) to 1e15, "
              f"{len(PARAMETERS)} (eps, a, nu) triples", "",
-             "| method | dtype | max err e | median err e | max err eps-e | median err eps-e | ns/point | compile s |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| method | dtype | max rel err e | median rel err e | max abs err e | max rel err eps-e | "
+             "median rel err eps-e | ns/point | compile s |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
         lines.append(f"| {row['method']} | {row['dtype']} | {row['max_e']:.2g} | {row['median_e']:.2g} | "
-                     f"{row['max_gap']:.2g} | {row['median_gap']:.2g} | {1e9 * row['seconds_per_point']:.1f} | "
+                     f"{row['max_abs_e']:.2g} | {row['max_gap']:.2g} | {row['median_gap']:.2g} | {1e9 * row['seconds_per_point']:.1f} | "
                      f"{row['compile_seconds']:.2f} |")
     lines += ["", "Derivatives of mu against mpmath's differences of the reference", "",
               "| method | max err d mu/d eps | max err d mu/d a | median err | ns/point |", "|---|---|---|---|---|"]

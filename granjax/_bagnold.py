@@ -13,6 +13,35 @@ from ._domain import NU_MAX, domain_arrays
 from ._kinetic import fluctuation_factor
 
 
+@jax.custom_jvp
+def _cube_root(x):
+    """x^(1/3) for x in (0, 1], to about an ulp: Halley's iteration from a bit-level guess.
+
+    XLA on CPU evaluates cbrt as a scalar library call that costs as much as all the rest of
+    Eq. (9) together (benchmarks/work_precision.py); this form vectorises. Halving the
+    exponent's bits by 3 gives a first guess within 6 %, and three Halley steps
+    r <- r (r^3 + 2x)/(2 r^3 + x) take that to full precision (error 6 % -> 2e-4 -> 1e-11).
+    """
+    dtype = jnp.dtype(x.dtype)
+    integer = {jnp.dtype("float64"): jnp.int64, jnp.dtype("float32"): jnp.int32}[dtype]
+    info = jnp.finfo(dtype)
+    bias = 2 ** (info.nexp - 1) - 1
+    magic = int((bias - bias / 3) * 2**info.nmant)
+    bits = jax.lax.bitcast_convert_type(x, integer)
+    root = jax.lax.bitcast_convert_type(bits // 3 + magic, dtype)
+    for _ in range(3):
+        cube = root * root * root
+        root = root * (cube + 2 * x) / (2 * cube + x)
+    return root
+
+
+@_cube_root.defjvp
+def _cube_root_jvp(primals, tangents):
+    (x,), (dx,) = primals, tangents
+    root = _cube_root(x)
+    return root, root / (3 * x) * dx
+
+
 def linear_concentration_from(nu, nu_max):
     """lambda = 1 / ((nu_max/nu)^(1/3) - 1), free of cancellation as nu -> nu_max.
 
@@ -22,7 +51,7 @@ def linear_concentration_from(nu, nu_max):
     exact in floating point near nu_max (Sterbenz), where the textbook form loses
     all its digits.
     """
-    r = jnp.cbrt(nu / nu_max)
+    r = _cube_root(nu / nu_max)
     return r * (1 + r + r * r) * nu_max / (nu_max - nu)
 
 
