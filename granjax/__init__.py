@@ -5,7 +5,7 @@ closed forms of dense kinetic theory (Eqs. 1-6, ``_kinetic``), the Bagnold numbe
 flow variables and from kinetic theory (Eqs. 8-9, ``_bagnold``), and the differentiable
 inverse e(N) with mu(N) (``_solver``, ``_inverse``). Fitting (``granjax.fit``), data
 (``granjax.data``) and figures (``granjax.plot``) are separate submodules that bring their
-own dependencies (optax, pandas, matplotlib); ``import granjax`` needs jax and numpy only.
+own dependencies (optax, matplotlib); ``import granjax`` needs jax and numpy only.
 
 granjax never enables float64 itself: call
 ``jax.config.update("jax_enable_x64", True)`` for double precision.

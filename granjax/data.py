@@ -24,12 +24,15 @@ source     no       where the point comes from (paper, figure, digitiser)
 
 Validation is eager and complete: every problem is reported on a line of its own that
 names the file, the line, the data row and the column.
+
+The file is read with Python's csv module, which spares every run the import of pandas
+(0.3 s on the machine of benchmarks/results).
 """
 
 from __future__ import annotations
 
+import csv
 import dataclasses
-import io
 import math
 import os
 
@@ -103,37 +106,44 @@ def load(path, nu_max: float = NU_MAX) -> BagnoldData:
     **Raises:** `DataError` (a ValueError) listing every problem, one line each, with file,
     line, data row and column; FileNotFoundError if there is no such file.
     """
-    import pandas as pd
-
     path = os.fspath(path)
     name = os.path.basename(path)
-    with open(path, encoding="utf-8-sig") as handle:
-        lines = handle.read().splitlines()
-    comments = tuple(line.lstrip()[1:].strip() for line in lines if line.lstrip().startswith("#"))
-    table_lines = [i + 1 for i, line in enumerate(lines) if line.strip() and not line.lstrip().startswith("#")]
-    if not table_lines:
-        raise DataError([f"{name}: the file has no header and no data rows (an empty file?)"])
-    text = "\n".join(lines[i - 1] for i in table_lines)
     try:
-        frame = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False, skipinitialspace=True)
-    except (pd.errors.ParserError, ValueError) as error:
-        raise DataError([f"{name}: not a readable CSV table: {error}"]) from None
-    frame.columns = [str(column).strip() for column in frame.columns]
-    line_of_row = table_lines[1:]
+        with open(path, encoding="utf-8-sig", newline="") as handle:
+            lines = handle.read().splitlines()
+    except UnicodeDecodeError as error:
+        raise DataError([f"{name}: not a UTF-8 text file ({error.reason} at byte {error.start})"]) from None
+    comments = tuple(line.lstrip()[1:].strip() for line in lines if line.lstrip().startswith("#"))
+    # '#' starts a comment anywhere on a line; blank lines are skipped.
+    table = [(i + 1, line.split("#", 1)[0]) for i, line in enumerate(lines)]
+    table = [(number, line) for number, line in table if line.strip()]
+    if not table:
+        raise DataError([f"{name}: the file has no header and no data rows (an empty file?)"])
+    rows = list(csv.reader((line for _, line in table), skipinitialspace=True))
+    columns = [cell.strip() for cell in rows[0]]
+    line_of_row = [number for number, _ in table[1:]]
+    body = rows[1:]
 
-    problems = _column_problems(name, list(frame.columns))
+    problems = _column_problems(name, columns)
     if problems:
         raise DataError(problems)
-    if len(frame) == 0:
+    if not body:
         raise DataError([f"{name}: the header is there but no data rows follow (an empty table)"])
+    problems += [
+        f"{name}, line {line} (data row {row + 1}): {len(cells)} cells, but the header names {len(columns)} columns"
+        for row, (line, cells) in enumerate(zip(line_of_row, body)) if len(cells) != len(columns)
+    ]
+    if problems:
+        raise DataError(problems)
+    cells = {column: [row[k] for row in body] for k, column in enumerate(columns)}
 
     values = {}
     for column in NUMERIC_COLUMNS:
-        if column in frame.columns:
-            values[column], column_problems = _parse_column(name, frame[column], column, line_of_row, nu_max)
+        if column in cells:
+            values[column], column_problems = _parse_column(name, cells[column], column, line_of_row, nu_max)
             problems += column_problems
-    if len(frame) < MIN_POINTS:
-        problems.append(f"{name}: {len(frame)} data row, fewer than the {MIN_POINTS} parameters (eps, a) to fit")
+    if len(body) < MIN_POINTS:
+        problems.append(f"{name}: {len(body)} data row, fewer than the {MIN_POINTS} parameters (eps, a) to fit")
     if problems:
         raise DataError(problems)
 
@@ -143,7 +153,7 @@ def load(path, nu_max: float = NU_MAX) -> BagnoldData:
         flow = {column: values[column] for column in FLOW_COLUMNS}
         N = np.asarray(flow_bagnold_number(nu=values["nu"], nu_max=nu_max, **flow), np.float64)
     labels = {
-        column: (frame[column].str.strip().to_numpy(dtype=str) if column in frame.columns else np.full(len(frame), ""))
+        column: np.array([cell.strip() for cell in cells[column]] if column in cells else [""] * len(body), dtype=str)
         for column in LABEL_COLUMNS
     }
     metadata = _metadata(comments)

@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import statistics
 import time
 import warnings
 
@@ -96,31 +97,50 @@ def to_unconstrained(params):
     return jnp.stack([jnp.log(eps) - jnp.log1p(-eps), jnp.log(a)])
 
 
-# The loss and the diagnostics are jitted on their own so that JAX traces them once and
-# reuses the trace in each of the several places the optimizer's step differentiates them.
-@jax.jit
+def _residuals_and_jacobian(z, arrays):
+    """r and dr/dz at unconstrained z, and dr/d(eps, a): forward mode, two tangents for two parameters."""
+    params = to_natural(z)
+    r = residuals(params, arrays)
+    J = jax.jacfwd(residuals)(params, arrays)
+    return r, J * jnp.stack([params[0] * (1 - params[0]), params[1]])[None, :], J
+
+
+# chi^2/2 with its gradient from forward mode (J^T r), not reverse mode: with two parameters
+# that is cheaper to run and to compile, and it is the J the diagnostics need anyway.
+@jax.custom_vjp
 def _half_chi2(z, arrays):
     r = residuals(to_natural(z), arrays)
     return 0.5 * jnp.dot(r, r)
 
 
-@jax.jit
+def _half_chi2_forward(z, arrays):
+    r, J_z, _ = _residuals_and_jacobian(z, arrays)
+    return 0.5 * jnp.dot(r, r), (J_z.T @ r, arrays)
+
+
+def _half_chi2_backward(saved, cotangent):
+    gradient, arrays = saved
+    return cotangent * gradient, jax.tree_util.tree_map(jnp.zeros_like, arrays)
+
+
+_half_chi2.defvjp(_half_chi2_forward, _half_chi2_backward)
+
+
 def _diagnose(z, arrays):
-    """At z: chi^2, the estimated distance to the optimum in standard errors, r and dr/d(eps, a).
+    """At z: chi^2/2, its gradient, the estimated distance to the optimum, r and dr/d(eps, a).
 
     The distance is the Gauss-Newton (Newton-decrement) estimate (g^T (J^T J)^-1 g)^(1/2)
     in the unconstrained coordinates, g = J^T r, divided by the reduced chi^2's square root
-    when the weights are unit (the errors then scale with it).
+    when the weights are unit (the errors then scale with it), i.e. in standard errors.
     """
-    params = to_natural(z)
-    r = residuals(params, arrays)
-    J = jax.jacfwd(residuals)(params, arrays)
-    J_z = J * jnp.stack([params[0] * (1 - params[0]), params[1]])[None, :]
+    r, J_z, J = _residuals_and_jacobian(z, arrays)
     g = J_z.T @ r
     chi2 = jnp.dot(r, r)
     scale = 1.0 if arrays.absolute_sigma else jnp.maximum(chi2 / jnp.maximum(r.size - 2, 1), 1e-300)
-    distance = jnp.sqrt(jnp.abs(g @ jnp.linalg.solve(J_z.T @ J_z, g)) / scale)
-    return chi2, distance, r, J
+    # g^T M^-1 g for the symmetric 2 x 2 M = J^T J in closed form (no LAPACK call to trace).
+    (p, q), (_, s) = J_z.T @ J_z
+    decrement = (s * g[0] ** 2 - 2 * q * g[0] * g[1] + p * g[1] ** 2) / (p * s - q * q)
+    return 0.5 * chi2, g, jnp.sqrt(jnp.abs(decrement) / scale), r, J
 
 
 @functools.cache
@@ -146,14 +166,13 @@ def _step(name: str, learning_rate: float):
 
     @jax.jit
     def step(z, state, arrays):
-        loss = functools.partial(_half_chi2, arrays=arrays)
+        value, grad, distance, r, J = _diagnose(z, arrays)
         if name == "lbfgs":
-            value, grad = optax.value_and_grad_from_state(loss)(z, state=state)
+            loss = functools.partial(_half_chi2, arrays=arrays)
             updates, state = optimizer.update(grad, state, z, value=value, grad=grad, value_fn=loss)
         else:
-            grad = jax.grad(loss)(z)
             updates, state = optimizer.update(grad, state, z)
-        return optax.apply_updates(z, updates), state, _diagnose(z, arrays)
+        return optax.apply_updates(z, updates), state, (2 * value, distance, r, J)
 
     return jax.jit(optimizer.init), step
 
@@ -380,106 +399,137 @@ def _statistics(diagnostics, arrays, converged, iterations, optimizer, message, 
 
 PROFILE_STEPS = 8
 """Gauss-Newton steps of the free parameter at each fixed value (warm-started; converges in 2-3)."""
-PROFILE_BISECTIONS = 48
+PROFILE_ITERATIONS = 16
+"""Steps of the search for each interval end (Newton converges in about 4 from the Gaussian guess)."""
 PROFILE_REACH = 30.0
 """How far (in unconstrained units) the search for a crossing goes before it declares the bound reached."""
 
 
 def delta_chi2_threshold(level: float, n_points: int, chi2_min: float, absolute_sigma: bool) -> float:
     """The rise of chi^2 that bounds a profile-likelihood interval at ``level``, as lmfit sets it."""
-    from jax.scipy.special import ndtri
-
     if absolute_sigma:
-        return float(ndtri((1 + level) / 2)) ** 2
+        return statistics.NormalDist().inv_cdf((1 + level) / 2) ** 2
     dof = n_points - len(PARAMETERS)
     return chi2_min * _f_one_quantile(level, dof) / dof
 
 
 def _f_one_quantile(level, dof):
-    """Quantile of the F(1, dof) distribution: the square of Student's t quantile at (1 + level)/2."""
-    from jax.scipy.special import betainc
+    """Quantile of F(1, dof): the square of Student's t quantile at (1 + level)/2, by bisection."""
 
-    def upper_tail(t):  # P(T > t) for Student's t with dof degrees of freedom
-        return 0.5 * float(betainc(dof / 2, 0.5, dof / (dof + t * t)))
+    def upper_tail(t):  # P(T > t) = I_x(dof/2, 1/2) / 2 with x = dof / (dof + t^2)
+        return 0.5 * _regularised_incomplete_beta(dof / 2, 0.5, dof / (dof + t * t))
 
     target = (1 - level) / 2
     low, high = 0.0, 1.0
     while upper_tail(high) > target:
         low, high = high, 2 * high
-    for _ in range(200):
+    for _ in range(100):
         middle = 0.5 * (low + high)
         low, high = (middle, high) if upper_tail(middle) > target else (low, middle)
     return (0.5 * (low + high)) ** 2
 
 
+def _regularised_incomplete_beta(a, b, x):
+    """I_x(a, b) by its continued fraction (modified Lentz), in plain Python floats."""
+    if x <= 0 or x >= 1:
+        return 0.0 if x <= 0 else 1.0
+    if x > (a + 1) / (a + b + 2):  # the fraction converges fast on this side only
+        return 1.0 - _regularised_incomplete_beta(b, a, 1 - x)
+    log_front = math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b) + a * math.log(x) + b * math.log1p(-x)
+    tiny = 1e-300
+    c, d = 1.0, 1.0 - (a + b) * x / (a + 1)
+    d = 1.0 / (d if abs(d) > tiny else tiny)
+    fraction = d
+    for m in range(1, 1000):
+        for numerator in (m * (b - m) * x / ((a + 2 * m - 1) * (a + 2 * m)),
+                          -(a + m) * (a + b + m) * x / ((a + 2 * m) * (a + 2 * m + 1))):
+            d = 1.0 + numerator * d
+            d = 1.0 / (d if abs(d) > tiny else tiny)
+            c = 1.0 + numerator / c
+            c = c if abs(c) > tiny else tiny
+            fraction *= c * d
+        if abs(c * d - 1.0) < 1e-16:
+            break
+    return math.exp(log_front) * fraction / a
+
+
 @jax.jit
 def _profile(fixed_index, fixed_z, free_z, arrays):
-    """chi^2 minimised over the free parameter, parameter ``fixed_index`` held at ``fixed_z``.
+    """chi^2 minimised over the free parameter, and its derivative in the fixed one.
 
-    Vectorised over ``fixed_z`` and the starting ``free_z`` (both unconstrained): Gauss-Newton
-    in the free coordinate, each step limited to 2 so that a far start cannot jump away.
+    Vectorised: element k holds parameter ``fixed_index[k]`` at ``fixed_z[k]`` and starts
+    the other at ``free_z[k]`` (all unconstrained). The free parameter follows by
+    Gauss-Newton, each step limited to 2 so that a far start cannot jump away. At that
+    minimum the profile's derivative is the partial derivative in the fixed parameter
+    (the envelope theorem), one forward-mode derivative.
     """
 
-    def one(fixed, free):
-        def r_of(free):
-            z = jnp.where(fixed_index == 0, jnp.stack([fixed, free]), jnp.stack([free, fixed]))
+    def one(index, fixed, free):
+        def chi2_terms(fixed, free):
+            z = jnp.where(index == 0, jnp.stack([fixed, free]), jnp.stack([free, fixed]))
             return residuals(to_natural(z), arrays)
 
         def gauss_newton(_, free):
-            r, dr = jax.jvp(r_of, (free,), (jnp.ones_like(free),))
+            r, dr = jax.jvp(lambda free: chi2_terms(fixed, free), (free,), (jnp.ones_like(free),))
             return free - jnp.clip(jnp.dot(dr, r) / jnp.dot(dr, dr), -2.0, 2.0)
 
         free = jax.lax.fori_loop(0, PROFILE_STEPS, gauss_newton, free)
-        r = r_of(free)
-        return jnp.dot(r, r)
+        r, dr = jax.jvp(lambda fixed: chi2_terms(fixed, free), (fixed,), (jnp.ones_like(fixed),))
+        return jnp.dot(r, r), 2 * jnp.dot(r, dr)
 
-    return jax.vmap(one)(fixed_z, free_z)
+    return jax.vmap(one)(fixed_index, fixed_z, free_z)
 
 
 def profile_intervals(result: FitResult, arrays: FitArrays) -> dict:
-    """Profile-likelihood intervals of each parameter at each of `LEVELS` (see the module docstring)."""
+    """Profile-likelihood intervals of each parameter at each of `LEVELS` (see the module docstring).
+
+    All 8 ends (2 parameters x 2 levels x 2 sides) are found together, in the unconstrained
+    coordinate of the fixed parameter: from the Gaussian prediction, a Newton iteration on
+    Delta chi^2(x) - threshold with the profile's exact slope, kept inside a bracket that
+    starts at the optimum and is widened outwards until the threshold is crossed (or the
+    parameter's bound is reached, where the end is reported as None).
+    """
     best_z = np.array([math.log(result.eps / (1 - result.eps)), math.log(result.a)])
     covariance_z = _covariance_unconstrained(result)
-    thresholds = np.array([
-        delta_chi2_threshold(level, result.n_points, result.chi2, result.absolute_sigma) for level in LEVELS.values()
-    ])
-    intervals = {}
-    for index, name in enumerate(PARAMETERS):
-        free = 1 - index
-        # Both sides and both levels at once: 4 searches in one vectorised bisection.
-        side = np.array([-1.0, 1.0, -1.0, 1.0])
-        threshold = np.repeat(thresholds, 2)
-        std = math.sqrt(covariance_z[index, index])
-        slope = covariance_z[free, index] / covariance_z[index, index]
+    thresholds = [delta_chi2_threshold(level, result.n_points, result.chi2, result.absolute_sigma)
+                  for level in LEVELS.values()]
+    searches = [(index, level, side) for index in range(2) for level in range(len(LEVELS)) for side in (-1.0, 1.0)]
+    index = np.array([k for k, _, _ in searches])
+    threshold = np.array([thresholds[level] for _, level, _ in searches])
+    side = np.array([s for _, _, s in searches])
+    std = np.sqrt(covariance_z[index, index])
+    slope = covariance_z[1 - index, index] / covariance_z[index, index]  # the free parameter's conditional mean
 
-        def delta(fixed):
-            start = best_z[free] + slope * (fixed - best_z[index])
-            return np.asarray(_profile(index, fixed, start, arrays)) - result.chi2
+    def excess(offset):
+        fixed = best_z[index] + side * offset
+        start = best_z[1 - index] + slope * side * offset
+        chi2, derivative = (np.asarray(x) for x in _profile(index, fixed, start, arrays))
+        return chi2 - result.chi2 - threshold, side * derivative
 
-        inner = np.zeros(4)
-        outer = np.sqrt(threshold) * std * 1.5
-        for _ in range(60):  # expand until the threshold is crossed or the reach is spent
-            short = (delta(best_z[index] + side * outer) < threshold) & (outer < PROFILE_REACH)
-            if not short.any():
-                break
-            inner = np.where(short, outer, inner)
-            outer = np.where(short, np.minimum(2 * outer, PROFILE_REACH), outer)
-        crossed = delta(best_z[index] + side * outer) >= threshold
-        for _ in range(PROFILE_BISECTIONS):
-            middle = 0.5 * (inner + outer)
-            above = delta(best_z[index] + side * middle) >= threshold
-            inner, outer = np.where(above, inner, middle), np.where(above, middle, outer)
-        ends = best_z[index] + side * 0.5 * (inner + outer)
-        natural = [_natural_component(index, z) for z in ends]
-        intervals[name] = {
-            level: tuple(natural[2 * k + s] if crossed[2 * k + s] else None for s in (0, 1))
-            for k, level in enumerate(LEVELS)
-        }
-    return intervals
+    inner, outer = np.zeros(len(searches)), np.full(len(searches), np.inf)
+    offset = np.sqrt(threshold) * std
+    for _ in range(PROFILE_ITERATIONS):
+        value, derivative = excess(offset)
+        inner = np.where(value < 0, offset, inner)
+        outer = np.where(value >= 0, offset, outer)
+        newton = offset - value / np.where(derivative > 0, derivative, np.nan)
+        widened = np.minimum(2 * offset, PROFILE_REACH)
+        fallback = np.where(np.isfinite(outer), 0.5 * (inner + outer), widened)
+        acceptable = np.isfinite(newton) & (newton > inner) & (newton < np.minimum(outer, PROFILE_REACH))
+        offset = np.where(acceptable, newton, fallback)
+    value, _ = excess(offset)
+    crossed = np.isfinite(outer) & (np.abs(value) <= 1e-6 * threshold)
+
+    intervals = {name: {} for name in PARAMETERS}
+    for k, (parameter, level, side_k) in enumerate(searches):
+        end = _natural_component(parameter, best_z[parameter] + side_k * offset[k]) if crossed[k] else None
+        ends = intervals[PARAMETERS[parameter]].setdefault(list(LEVELS)[level], [None, None])
+        ends[0 if side_k < 0 else 1] = end
+    return {name: {level: tuple(ends) for level, ends in levels.items()} for name, levels in intervals.items()}
 
 
 def _natural_component(index, z):
-    return float(jax.nn.sigmoid(z)) if index == 0 else math.exp(z)
+    return 1 / (1 + math.exp(-z)) if index == 0 else math.exp(z)
 
 
 def _covariance_unconstrained(result):

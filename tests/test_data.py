@@ -43,10 +43,11 @@ def test_generator_never_overwrites_without_force(tmp_path):
 
 def test_flow_columns_give_N_by_eq8():
     dataset = data.load(BUNDLED)
-    import pandas
-
-    rows = pandas.read_csv(BUNDLED, comment="#")
-    expected = granjax.flow_bagnold_number(*(rows[c].to_numpy() for c in ("nu", "rho_p", "d", "shear_rate", "viscosity")))
+    lines = [line for line in BUNDLED.read_text().splitlines() if not line.startswith("#")]
+    header = lines[0].split(",")
+    rows = np.array([[float(cell) for cell in line.split(",")[2:]] for line in lines[1:]])
+    column = {name: rows[:, k - 2] for k, name in enumerate(header) if k >= 2}
+    expected = granjax.flow_bagnold_number(*(column[c] for c in ("nu", "rho_p", "d", "shear_rate", "viscosity")))
     np.testing.assert_allclose(dataset.N, expected, rtol=1e-15)
 
 
@@ -62,6 +63,20 @@ def test_every_problem_is_reported_on_its_own_line(tmp_path):
         "several.csv, line 4 (data row 2), column 'nu': 0.9 is outside the valid range (0, nu_max = 0.74)",
     ]
     assert str(error.value) == "\n".join(problems)
+
+
+def test_ragged_rows_binary_files_and_inline_comments(tmp_path):
+    ragged = tmp_path / "ragged.csv"
+    ragged.write_text("N,mu,nu\n100,0.5,0.4\n200,0.4\n300,0.3,0.4 # a note\n")
+    with pytest.raises(data.DataError) as error:
+        data.load(ragged)
+    assert error.value.problems == ["ragged.csv, line 3 (data row 2): 2 cells, but the header names 3 columns"]
+    binary = tmp_path / "binary.csv"
+    binary.write_bytes(b"N,mu,nu\n\xff\xfe\x00\n")
+    with pytest.raises(data.DataError, match="binary.csv: not a UTF-8 text file"):
+        data.load(binary)
+    ragged.write_text("N,mu,nu\n100,0.5,0.4\n300,0.3,0.4 # a note\n")
+    assert list(data.load(ragged).nu) == [0.4, 0.4]
 
 
 def test_N_and_flow_columns_together_are_ambiguous(tmp_path):

@@ -98,8 +98,9 @@ def test_profile_interval_ends_are_where_chi2_rises_by_the_threshold(default_dat
     low, high = result.intervals["eps"]["95%"]
     for end in (low, high):
         # Refit a with eps held at the interval's end: chi^2 must have risen by the threshold.
-        profile = fit._profile(0, np.array([math.log(end / (1 - end))]), np.array([math.log(result.a)]), arrays)
-        assert float(profile[0]) - result.chi2 == pytest.approx(threshold, rel=1e-6)
+        chi2, _ = fit._profile(np.array([0]), np.array([math.log(end / (1 - end))]), np.array([math.log(result.a)]),
+                               arrays)
+        assert float(chi2[0]) - result.chi2 == pytest.approx(threshold, rel=1e-6)
 
 
 def test_unit_weight_threshold_is_lmfits_f_test():

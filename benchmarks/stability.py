@@ -1,0 +1,75 @@
+"""The stiff and extreme cases of tests/test_stability.py, as a table.
+
+    python benchmarks/stability.py
+
+For each case: its points, the worst error in e (as a multiple of its target) and in mu
+(relative) against the mpmath reference, the counts of NaN and inf, whether gradients and
+Hessians are finite, and whether the gradient in a agrees with a central difference.
+Writes benchmarks/results/stability.md.
+"""
+
+import _common
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+import granjax  # noqa: E402
+import stability_cases  # noqa: E402
+
+
+def finite_difference_agreement(case, result):
+    """How many gradients d mu/d a agree with a central difference to within the difference's own error.
+
+    Step h = 1e-4 a. The difference carries a truncation error ~1e-8 (relative) and a
+    rounding error ~ulp mu / h; stencils that straddle the kink at N0 (one end clamped)
+    are left out, as no difference quotient is meaningful there.
+    """
+    N, eps, a, nu = case.arrays()
+    h = 1e-4 * a
+    nu_max = jnp.asarray(stability_cases.NU_MAX, case.dtype)
+    up, down = (granjax.mu(N, eps, a + s * h, nu, nu_max) for s in (1, -1))
+    clamped = [np.asarray(granjax.restitution(N, eps, a + s * h, nu, nu_max)) == 0 for s in (1, -1)]
+    usable = (clamped[0] == clamped[1]) & np.isfinite(result["gradient"][:, 2])
+    difference = np.asarray((up - down) / (2 * h), np.float64)
+    gradient = result["gradient"][:, 2]
+    allowed = 1e-6 * np.abs(gradient) + 10 * np.finfo(case.dtype).eps * result["mu"] / np.asarray(h, np.float64)
+    agree = np.abs(difference - gradient) <= allowed
+    return f"{int((agree & usable).sum())}/{int(usable.sum())}"
+
+
+def main():
+    pairs = stability_cases.cases()
+    case_list = [case for case, _ in pairs]
+    results = stability_cases.evaluate(case_list)
+    representable = stability_cases.representable_hessian(case_list)
+    lines = [f"Measured on: {_common.machine()}", "",
+             "| case | points (N <= 1e15) | worst e error / target | worst rel. error mu | NaN | inf | "
+             "finite gradients | finite Hessians | d mu/d a agrees with a difference | verdict |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for (case, ref), result, fits in zip(pairs, results, representable):
+        verdict = stability_cases.check(case, ref, result)
+        nan = int(np.isnan(result["e"]).sum() + np.isnan(result["mu"]).sum())
+        inf = int(np.isinf(result["e"]).sum() + np.isinf(result["mu"]).sum())
+        ok = verdict["e_ok"].all() and verdict["mu_ok"].all() and not verdict["nonfinite"].any()
+        tier_one = verdict["tier_one"]
+        ok &= bool(verdict["finite_gradient"][tier_one].all() and verdict["finite_hessian"][tier_one & fits].all())
+        hessians = f"{int(verdict['finite_hessian'].sum())}/{len(case.N)}"
+        if not fits.all():
+            hessians += f" ({int((~fits).sum())} overflow {case.dtype.name})"
+        lines.append(
+            f"| {case.name} | {len(case.N)} ({int(tier_one.sum())}) | {verdict['e_excess'].max():.2g} | "
+            f"{np.max(verdict['mu_relative']):.2g} | {nan} | {inf} | "
+            f"{int(verdict['finite_gradient'].sum())}/{len(case.N)} | {hessians} | "
+            f"{finite_difference_agreement(case, result)} | {'pass' if ok else 'FAIL'} |"
+        )
+    report = "\n".join(lines) + "\n"
+    print(report)
+    _common.RESULTS.mkdir(parents=True, exist_ok=True)
+    (_common.RESULTS / "stability.md").write_text(report)
+
+
+if __name__ == "__main__":
+    main()
