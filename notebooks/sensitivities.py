@@ -1,0 +1,287 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Where the data carry information about eps and a
+#
+# A fit of Berzi's theory gives two numbers, the dry coefficient of restitution eps and the constant a of the
+# Stokes-number closure, and an uncertainty ellipse. This notebook shows why: which Bagnold numbers N tell us
+# about eps and which about a, how the two trade off, how the real (profile-likelihood) uncertainty compares
+# with the Gaussian ellipse, and where a new experiment would help most. Everything is computed from granjax
+# functions and their exact Jacobians; no model equation is typed again here.
+#
+# The data set fitted in section 5 is the bundled **synthetic** one (made from the model at eps = 0.95, a = 5
+# with 5 % noise, `data/make_synthetic.py`); it is not Bagnold's measurements.
+
+# %%
+import pathlib
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp  # noqa: E402
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import granjax  # noqa: E402
+from granjax import data, fit  # noqa: E402
+
+ROOT = pathlib.Path.cwd() if (pathlib.Path.cwd() / "data").exists() else pathlib.Path.cwd().parent
+EPS, A = 0.95, 5.0  # the paper's values for Fig. 2
+CONCENTRATIONS = (0.40, 0.56)
+N = jnp.geomspace(1.0, 1e5, 600)
+MACRO_VISCOUS, GRAIN_INERTIA = 40.0, 450.0
+
+
+def regimes(axis):
+    axis.axvspan(N[0], MACRO_VISCOUS, color="tab:blue", alpha=0.07, lw=0)
+    axis.axvspan(GRAIN_INERTIA, N[-1], color="tab:red", alpha=0.07, lw=0)
+    axis.set_xscale("log")
+    axis.set_xlim(N[0], N[-1])
+    axis.set_xlabel("Bagnold number N (Eq. 8), dimensionless")
+
+
+# %% [markdown]
+# ## 1. The model chain: e(N) and mu(N)
+#
+# Eq. (9) is inverted for the restitution coefficient e(N) and Eq. (6) turns it into the stress ratio mu.
+
+# %%
+figure, (left, right) = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
+for nu, style in zip(CONCENTRATIONS, ("--", "-")):
+    N0 = float(granjax.bagnold_number(0.0, EPS, A, nu))
+    left.plot(N, granjax.restitution(N, EPS, A, nu), "k", ls=style, label=f"e(N), nu = {nu}")
+    right.plot(N, granjax.mu(N, EPS, A, nu), "k", ls=style, label=f"mu(N), nu = {nu}")
+    for axis in (left, right):
+        axis.axvline(N0, color="0.6", lw=0.8, ls=style)
+    print(f"nu = {nu}: onset of the grain-inertia branch N0 = N(e = 0) = {N0:.6f}")
+left.axhline(EPS, color="k", ls=":", label="e = eps")
+left.set_ylabel("coefficient of restitution e, dimensionless")
+right.axhline(float(granjax.stress_ratio(0.0)), color="k", ls="-.", label="e = 0 (macro-viscous)")
+right.axhline(float(granjax.stress_ratio(EPS)), color="k", ls=":", label="e = eps (grain inertia)")
+right.set_ylabel("stress ratio mu = s/p, dimensionless")
+for axis in (left, right):
+    regimes(axis)
+    axis.legend(fontsize=8)
+figure.suptitle("eps = 0.95, a = 5; grey lines: the clamp at N0; shaded: Bagnold's regimes N < 40, N > 450")
+plt.show()
+
+# %% [markdown]
+# Below N0 Eq. (9) has no root with e >= 0: e is clamped to 0 and mu sits at its macro-viscous value
+# 0.8195. Above N0, e climbs towards eps and mu falls to mu(eps) = 0.2177. The clamp falls inside Bagnold's
+# transitional range, and the denser mixture (nu = 0.56) starts its descent later, at a larger N0.
+
+# %% [markdown]
+# ## 2. Sensitivity maps: d mu/d eps and d mu/d a
+
+# %%
+sensitivity = jax.jit(jax.vmap(jax.jacfwd(granjax.mu, argnums=(1, 2)), in_axes=(0, None, None, None)))
+figure, axes = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
+for nu, style in zip(CONCENTRATIONS, ("--", "-")):
+    d_eps, d_a = sensitivity(N, EPS, A, nu)
+    mu = granjax.mu(N, EPS, A, nu)
+    axes[0].plot(N, d_eps, "C0", ls=style, label=f"d mu/d eps, nu = {nu}")
+    axes[0].plot(N, 10 * d_a, "C1", ls=style, label=f"10 x d mu/d a, nu = {nu}")
+    axes[1].plot(N, EPS / mu * d_eps, "C0", ls=style, label=f"(eps/mu) d mu/d eps, nu = {nu}")
+    axes[1].plot(N, A / mu * d_a, "C1", ls=style, label=f"(a/mu) d mu/d a, nu = {nu}")
+axes[0].set_ylabel("sensitivity, dimensionless (d mu/d a scaled by 10)")
+axes[1].set_ylabel("elasticity: relative change of mu per relative change, dimensionless")
+for axis in axes:
+    regimes(axis)
+    axis.axhline(0, color="k", lw=0.5)
+    axis.legend(fontsize=7)
+plt.show()
+
+# %% [markdown]
+# Neither parameter matters below N0: there mu is the constant mu(e = 0) and both derivatives are exactly
+# zero. Just above N0, a matters most (it sets where the branch starts; its elasticity peaks near 0.85);
+# far above it, only eps is felt, with an elasticity near -9.3: a 1 % change in eps moves mu by about 9 % as
+# e -> eps. The elasticity of a fades like 1/N (0.02 at N = 1e4), so points at N >> N0 say almost nothing
+# about a.
+
+# %% [markdown]
+# ## 3. Sensitivity to the measured concentration
+
+# %%
+d_mu_d_nu = jax.jit(jax.vmap(jax.grad(granjax.mu, argnums=3), in_axes=(0, None, None, None)))
+figure, axis = plt.subplots(figsize=(6.5, 4), layout="constrained")
+for nu, style in zip(CONCENTRATIONS, ("--", "-")):
+    axis.plot(N, 0.01 * d_mu_d_nu(N, EPS, A, nu), "k", ls=style, label=f"nu = {nu}")
+regimes(axis)
+axis.set_ylabel("change of mu for an error of 0.01 in nu, dimensionless")
+axis.legend()
+plt.show()
+worst = {nu: float(jnp.max(jnp.abs(0.01 * d_mu_d_nu(N, EPS, A, nu)))) for nu in CONCENTRATIONS}
+print("largest shift of mu from a 0.01 error in nu:", {k: round(v, 4) for k, v in worst.items()})
+
+# %% [markdown]
+# An error in nu enters through the linear concentration lambda(nu) of Eq. (9), i.e. it shifts N0. Its effect
+# is confined to the steep part of the curve just above N0, where an error of 0.01 in nu moves mu by a few
+# hundredths, comparable to 5 % noise; it is much larger at nu = 0.56 than at 0.40 because lambda diverges
+# as nu -> 0.74.
+
+# %% [markdown]
+# ## 4. Information along N: the Fisher matrix J^T W J
+
+# %%
+dataset = data.load(ROOT / "data" / "synthetic_bagnold.csv")
+result = fit.fit(dataset)
+arrays = fit.FitArrays.from_data(dataset)
+J = np.asarray(jax.jacfwd(fit.residuals)(jnp.array([result.eps, result.a]), arrays))  # dr/d(eps, a), weighted
+order = np.argsort(dataset.N)
+contributions = np.einsum("ij,ik->ijk", J, J)[order]  # each point's J_i^T J_i
+cumulative = np.cumsum(contributions, axis=0)
+determinant = np.linalg.det(cumulative)
+condition = np.array([np.linalg.cond(m) if d > 0 else np.inf for m, d in zip(cumulative, determinant)])
+figure, axes = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
+axes[0].loglog(dataset.N[order], contributions[:, 0, 0], "C0o", label="(d r/d eps)^2: information on eps")
+axes[0].loglog(dataset.N[order], contributions[:, 1, 1], "C1s", label="(d r/d a)^2: information on a")
+axes[0].set_ylabel("Fisher information of one point")
+axes[1].loglog(dataset.N[order], np.where(determinant > 0, determinant, np.nan), "k.-", label="det J^T W J")
+axes[1].loglog(dataset.N[order], condition, "C3.-", label="condition number")
+axes[1].set_ylabel("of the points up to N")
+for axis in axes:
+    axis.set_xlabel("Bagnold number N of the point, dimensionless")
+    axis.legend(fontsize=8)
+plt.show()
+print(f"fitted correlation of eps and a: {result.correlation:+.3f}")
+
+# %% [markdown]
+# Points below N0 carry no information at all, so the determinant stays zero until the first point on the
+# grain-inertia branch; with one such point the matrix has rank one, and it takes points at different
+# distances above N0 to separate the two parameters. Information on a comes from the knee of the curve, on
+# eps from the plateau. They are positively correlated because both a larger eps and a larger a raise N0
+# (Eq. 9): the data pin N0, so raising one is partly compensated by raising the other.
+
+# %% [markdown]
+# ## 5. The fit to the bundled SYNTHETIC data: landscape, ellipses and profile likelihood
+
+# %%
+print(result.report(synthetic=dataset.synthetic))
+eps_grid = np.linspace(result.eps - 5 * result.eps_std, min(result.eps + 5 * result.eps_std, 0.9999), 81)
+a_grid = np.linspace(result.a - 5 * result.a_std, result.a + 5 * result.a_std, 81)
+E, Agrid = np.meshgrid(eps_grid, a_grid)
+chi2_of = jax.jit(jax.vmap(lambda p: jnp.sum(fit.residuals(p, arrays) ** 2)))
+surface = np.asarray(chi2_of(jnp.stack([E.ravel(), Agrid.ravel()], axis=1))).reshape(E.shape) - result.chi2
+inverse = np.linalg.inv(np.asarray(result.covariance))
+offset = np.stack([E - result.eps, Agrid - result.a], axis=-1)
+quadratic = np.einsum("...i,ij,...j->...", offset, inverse, offset)
+levels = [2.2957, 5.9915]  # chi^2 quantiles with 2 degrees of freedom at 68.27 % and 95 %: joint regions
+figure, axes = plt.subplots(1, 2, figsize=(11, 4.5), layout="constrained")
+shade = axes[0].contourf(E, Agrid, np.log10(surface + 1e-3), 30, cmap="viridis")
+figure.colorbar(shade, ax=axes[0], label="log10(chi^2 - chi^2_min)")
+axes[0].set_title("loss landscape over (eps, a)")
+for axis in axes:
+    axis.contour(E, Agrid, quadratic, levels, colors="w" if axis is axes[0] else "C0", linestyles="--")
+    axis.contour(E, Agrid, surface, levels, colors="r")
+    axis.plot(result.eps, result.a, "k+", ms=12)
+    axis.plot(0.95, 5.0, "kx", ms=8)
+    axis.set_xlabel("eps, dimensionless")
+    axis.set_ylabel("a, dimensionless")
+axes[1].set_title("68 % and 95 %: Gauss-Newton ellipses (dashed), likelihood (red)")
+plt.show()
+for name in fit.PARAMETERS:
+    value, std = getattr(result, name), getattr(result, f"{name}_std")
+    low, high = result.intervals[name]["95%"]
+    print(f"{name}: 95 % profile interval [{low:.5g}, {high:.5g}], Gaussian [{value - 1.96 * std:.5g}, "
+          f"{value + 1.96 * std:.5g}]; asymmetry (high - value)/(value - low) = {(high - value) / (value - low):.3f}")
+
+# %% [markdown]
+# With 40 points at 5 % the likelihood is close to Gaussian, so the ellipses and the likelihood contours
+# nearly coincide at 68 %. Towards 95 % they part slightly: the likelihood region is not symmetric, and the
+# profile intervals reach a little further below the optimum than above it (asymmetry ratios near 0.97
+# above). With fewer points, or data only just above N0, the difference grows; the profile intervals are
+# the ones to report. The x marks the truth (0.95, 5), inside the 95 % region, as it should be for a
+# synthetic set.
+
+# %% [markdown]
+# ## 6. Design of a new experiment: D-optimal Bagnold numbers
+#
+# A new point at (N, nu) with noise sigma = 5 % of mu adds g g^T / sigma^2 to the Fisher matrix, with
+# g = (d mu/d eps, d mu/d a) from the same Jacobians. D-optimal design picks the N that maximise
+# det J^T W J. Below N0 a point adds nothing (g = 0), and the objective has a kink at N0, so the points are
+# chosen greedily on a fine grid of candidates rather than by a gradient step that could slide below N0.
+
+# %%
+NU_NEW, NEW_POINTS, NOISE = 0.40, 3, 0.05
+fisher_now = J.T @ J
+candidates = np.geomspace(10.0, 1e5, 2000)
+gradient = jax.jit(jax.vmap(jax.grad(granjax.mu, argnums=(1, 2)), in_axes=(0, None, None, None)))
+g = np.stack([np.asarray(x) for x in gradient(jnp.asarray(candidates), result.eps, result.a, NU_NEW)], axis=1)
+g /= NOISE * np.asarray(granjax.mu(jnp.asarray(candidates), result.eps, result.a, NU_NEW))[:, None]
+
+
+def log_det(fisher):
+    return np.linalg.slogdet(fisher)[1]
+
+
+chosen, fisher = [], fisher_now.copy()
+gains = []
+for _ in range(NEW_POINTS):
+    gain = np.array([log_det(fisher + np.outer(x, x)) for x in g]) - log_det(fisher)
+    gains.append(gain)
+    best = int(np.argmax(gain))
+    chosen.append(candidates[best])
+    fisher = fisher + np.outer(g[best], g[best])
+
+figure, axis = plt.subplots(figsize=(6.5, 4), layout="constrained")
+for k, gain in enumerate(gains):
+    axis.semilogx(candidates, gain, label=f"gain of new point {k + 1}")
+    axis.axvline(chosen[k], color=f"C{k}", ls="--")
+axis.axvline(float(granjax.bagnold_number(0.0, result.eps, result.a, NU_NEW)), color="0.5", lw=0.8, label="N0")
+axis.set_xlabel(f"Bagnold number N of the new point (nu = {NU_NEW}), dimensionless")
+axis.set_ylabel("increase of log det J^T W J")
+axis.legend(fontsize=8)
+plt.show()
+
+
+def standard_errors(fisher):
+    return np.sqrt(np.diag(np.linalg.inv(fisher)))
+
+
+plateau = fisher_now + 3 * np.outer(g[-1], g[-1])
+for label, matrix in (("now", fisher_now), ("with the D-optimal points", fisher), ("with 3 points at N = 1e5", plateau)):
+    eps_error, a_error = standard_errors(matrix)
+    print(f"{label:>28}: standard errors eps {eps_error:.3e}, a {a_error:.4f}")
+print("D-optimal Bagnold numbers at nu = 0.40:", np.round(chosen, 1))
+
+# %% [markdown]
+# The best new points sit on the knee just above N0 (all three at the same N here: repeating the most
+# informative measurement beats spreading it), where mu depends on both parameters with different weights,
+# so they shrink the ellipse along its long axis: a's standard error drops by about a fifth, eps's by a few
+# per cent. Points on the plateau would instead tighten eps (by about a tenth) and leave a almost as it is.
+# Which is better depends on which parameter one cares about; D-optimality weighs both by the volume of the
+# ellipse.
+
+# %% [markdown]
+# ## 7. Check: the implicit Jacobians against finite differences
+
+# %%
+check_points = [(120.0, 0.40), (500.0, 0.40), (3000.0, 0.56), (2e4, 0.56)]
+for n, nu in check_points:
+    exact = np.array(jax.grad(granjax.mu, argnums=(1, 2, 3))(n, result.eps, result.a, nu))
+    steps = np.array([1e-6, 1e-6 * result.a, 1e-6])
+    base = np.array([result.eps, result.a, nu])
+    difference = []
+    for k in range(3):
+        up, down = base.copy(), base.copy()
+        up[k] += steps[k]
+        down[k] -= steps[k]
+        difference.append((float(granjax.mu(n, *up)) - float(granjax.mu(n, *down))) / (2 * steps[k]))
+    relative = np.abs(exact - np.array(difference)) / np.abs(exact)
+    print(f"N = {n:>7g}, nu = {nu}: relative difference (eps, a, nu) = {np.array2string(relative, precision=2)}")
+
+# %% [markdown]
+# The implicit derivatives agree with central differences to about 1e-10, the accuracy of a central
+# difference with step 1e-6 in double precision (rounding ~1e-16/1e-6): the Jacobians used throughout are
+# exact to the differences' own error.
