@@ -11,7 +11,7 @@ RESULTS = ROOT / "benchmarks" / "results"
 sys.path.insert(0, str(ROOT / "tests"))  # reference.py (mpmath), scipy_fit.py, stability_cases.py
 
 
-def seconds(function, *args, repeats=5):
+def seconds(function, *args, repeats=9):
     """Best wall time of ``function(*args)`` after one warm-up call, with block_until_ready."""
     import jax
 

@@ -82,7 +82,7 @@ def granjax_fit(dataset):
     start = time.perf_counter()
     result = fit.fit(dataset, intervals=False)
     return {"seconds": time.perf_counter() - start, "first_call_seconds": first,
-            "compile_seconds": first - (time.perf_counter() - start), "iterations": result.iterations,
+            "compile_seconds": max(first - (time.perf_counter() - start), 0.0), "iterations": result.iterations,
             "converged": result.converged, "eps": result.eps, "a": result.a}
 
 

@@ -14,12 +14,14 @@ For d mu/d eps and d mu/d a: the implicit custom_jvp, autodiff through the unrol
 iterations, and central finite differences at several steps. Then the throughput of
 granjax.mu against the explicit direction and the brentq loop, and the cost of jacfwd.
 
-Writes benchmarks/results/work_precision.{md,png,json} (quick mode: work_precision_quick.*).
+Writes work_precision.{md,png,json} to --out (default benchmarks/results/; quick mode:
+work_precision_quick.*).
 """
 
 import argparse
 import json
 import math
+import pathlib
 import time
 
 import _common
@@ -60,12 +62,15 @@ def test_set(per_triple, dtype=np.float64):
 
 
 def errors(e, gap, e_ref, gap_ref):
+    """Max and median relative errors in e (where e_ref > 0) and in eps - e; a NaN counts as infinite."""
     e, gap = np.asarray(e, np.float64), np.asarray(gap, np.float64)
     e_absolute = np.abs(e - e_ref)
-    e_error = e_absolute / np.abs(e_ref)
+    positive = e_ref > 0  # e_ref = 0 where the rounded input falls below N0: no relative error there
+    e_error = e_absolute[positive] / e_ref[positive]
     gap_error = np.abs(gap - gap_ref) / gap_ref
-    bad = ~np.isfinite(e_error) | ~np.isfinite(gap_error)
-    e_error[bad], gap_error[bad], e_absolute[bad] = np.inf, np.inf, np.inf
+    e_error[~np.isfinite(e_error)] = np.inf
+    gap_error[~np.isfinite(gap_error)] = np.inf
+    e_absolute[~np.isfinite(e_absolute)] = np.inf
     return {"max_e": float(e_error.max()), "median_e": float(np.median(e_error)), "max_abs_e": float(e_absolute.max()),
             "max_gap": float(gap_error.max()), "median_gap": float(np.median(gap_error))}
 
@@ -181,6 +186,7 @@ def derivative_methods():
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a small smoke run (used by the test suite)")
+    parser.add_argument("--out", type=pathlib.Path, default=_common.RESULTS, help="folder for the table and figure")
     args = parser.parse_args()
     started = time.perf_counter()
     per_triple, batch, derivative_points = (12, 4096, 10) if args.quick else (60, 1 << 17, 40)
@@ -231,11 +237,13 @@ def main():
         arguments = [jnp.asarray(c) for c in subset.T]
         d_eps, d_a = (np.asarray(x) for x in method(*arguments))
         relative = np.abs(np.stack([d_eps, d_a], axis=1) - exact) / np.abs(exact)
+        nonfinite = int((~np.isfinite(relative)).any(axis=1).sum())
         relative[~np.isfinite(relative)] = np.inf
         big = tiled(subset, batch, np.float64)
         per_point = _common.seconds(method, *big) / batch
-        derivative_rows.append(dict(method=name, seconds_per_point=per_point,
-                                    max_eps=float(relative[:, 0].max()), max_a=float(relative[:, 1].max()),
+        finite = np.isfinite(relative).all(axis=1)
+        derivative_rows.append(dict(method=name, seconds_per_point=per_point, nonfinite=nonfinite,
+                                    max_eps=float(relative[finite, 0].max()), max_a=float(relative[finite, 1].max()),
                                     median=float(np.median(relative))))
 
     # Throughput.
@@ -249,34 +257,39 @@ def main():
     N, eps, a, nu, e_given = (jnp.asarray(x) for x in (N, eps, a, nu, e_given))
     inverse = jax.jit(granjax.mu)
     explicit = jax.jit(lambda e, eps, a, nu: (granjax.stress_ratio(e), granjax.bagnold_number(e, eps, a, nu)))
+    # As in a fit: one (eps, a) for all points, d mu_i/d(eps, a) at every point by jacfwd.
     jacobian = jax.jit(jax.jacfwd(granjax.mu, argnums=(1, 2)))
-    jacobian_batched = jax.jit(jax.vmap(jax.jacfwd(granjax.mu, argnums=(1, 2))))
+    t_inverse_shared = _common.seconds(inverse, N, 0.95, 5.0, nu)
     t_inverse = _common.seconds(inverse, N, eps, a, nu)
     t_explicit = _common.seconds(explicit, e_given, eps, a, nu)
-    t_jacobian = _common.seconds(jacobian_batched, N, eps, a, nu)
-    brentq_row = next(row for row in rows if row["method"] == "scipy brentq loop")
+    t_jacobian = _common.seconds(jacobian, N, 0.95, 5.0, nu)
+    # The brentq loop on the same kind of points (a subset: it runs at microseconds per point).
+    subset = slice(0, 200 if args.quick else 2000)
+    start = time.perf_counter()
+    brentq_method(*(np.asarray(x)[subset] for x in (N, eps, a, nu)))
+    brentq_per_point = (time.perf_counter() - start) / len(np.asarray(N)[subset])
     throughput = {
         "points": n,
         "mu_points_per_second": n / t_inverse,
         "explicit_points_per_second": n / t_explicit,
         "fraction_of_explicit": t_explicit / t_inverse,
-        "speedup_over_brentq": brentq_row["seconds_per_point"] / (t_inverse / n),
-        "jacfwd_over_mu": t_jacobian / t_inverse,
+        "brentq_seconds_per_point": brentq_per_point,
+        "speedup_over_brentq": brentq_per_point / (t_inverse / n),
+        "jacfwd_over_mu": t_jacobian / t_inverse_shared,
     }
-    del jacobian
 
     suffix = "_quick" if args.quick else ""
     machine = _common.machine()
-    report = render(rows, derivative_rows, throughput, machine, time.perf_counter() - started)
+    report = render(rows, derivative_rows, throughput, machine, time.perf_counter() - started, derivative_points)
     print(report)
-    _common.RESULTS.mkdir(parents=True, exist_ok=True)
-    (_common.RESULTS / f"work_precision{suffix}.md").write_text(report)
-    (_common.RESULTS / f"work_precision{suffix}.json").write_text(json.dumps(
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / f"work_precision{suffix}.md").write_text(report)
+    (args.out / f"work_precision{suffix}.json").write_text(json.dumps(
         {"machine": machine, "solve": rows, "derivatives": derivative_rows, "throughput": throughput}, indent=1))
-    figure(rows, derivative_rows, _common.RESULTS / f"work_precision{suffix}.png", machine)
+    figure(rows, derivative_rows, args.out / f"work_precision{suffix}.png", machine)
 
 
-def render(rows, derivative_rows, throughput, machine, elapsed):
+def render(rows, derivative_rows, throughput, machine, elapsed, derivative_points):
     lines = [f"Measured on: {machine} (benchmark ran {elapsed:.0f} s)", "",
              "Solve e(N): relative errors against mpmath (60 digits), N from N0(1+1e-12) to 1e15, "
              f"{len(PARAMETERS)} (eps, a, nu) triples", "",
@@ -288,17 +301,20 @@ def render(rows, derivative_rows, throughput, machine, elapsed):
                      f"{row['max_abs_e']:.2g} | {row['max_gap']:.2g} | {row['median_gap']:.2g} | {1e9 * row['seconds_per_point']:.1f} | "
                      f"{row['compile_seconds']:.2f} |")
     lines += ["", "Derivatives of mu against mpmath's differences of the reference", "",
-              "| method | max err d mu/d eps | max err d mu/d a | median err | ns/point |", "|---|---|---|---|---|"]
+              "| method | max err d mu/d eps | max err d mu/d a | median err | points with NaN or inf | ns/point |",
+              "|---|---|---|---|---|---|"]
     for row in derivative_rows:
         lines.append(f"| {row['method']} | {row['max_eps']:.2g} | {row['max_a']:.2g} | {row['median']:.2g} | "
-                     f"{1e9 * row['seconds_per_point']:.1f} |")
+                     f"{row['nonfinite']} of {derivative_points} | {1e9 * row['seconds_per_point']:.1f} |")
     t = throughput
     lines += ["", f"Throughput on {t['points']:,} points", "",
               f"- granjax.mu: {t['mu_points_per_second']:.3g} points/s",
               f"- explicit direction (stress_ratio and bagnold_number at given e): {t['explicit_points_per_second']:.3g} "
               f"points/s; granjax.mu runs at {t['fraction_of_explicit']:.2f} of it (aim: >= 0.25)",
-              f"- speed-up over the scipy brentq loop: {t['speedup_over_brentq']:.3g}x (aim: >= 1000x)",
-              f"- jacfwd of mu in (eps, a) costs {t['jacfwd_over_mu']:.2f}x mu (aim: <= 2x)", ""]
+              f"- scipy brentq loop: {1e6 * t['brentq_seconds_per_point']:.1f} us per point on the same kind of points; "
+              f"granjax.mu is {t['speedup_over_brentq']:.3g}x faster (aim: >= 1000x)",
+              f"- jacfwd of mu in (eps, a) (one eps, a for all points, as in a fit) costs {t['jacfwd_over_mu']:.2f}x mu "
+              "(aim: <= 2x)", ""]
     return "\n".join(lines)
 
 
@@ -325,10 +341,10 @@ def figure(rows, derivative_rows, path, machine):
     solve_axis.legend(fontsize=7)
     solve_axis.grid(True, alpha=0.3)
     for k, row in enumerate(derivative_rows):
-        error = min(max(row["max_eps"], row["max_a"], floor), 1e3)
+        error = min(max(row["max_eps"], row["max_a"], floor), 1e3) if not row["nonfinite"] else 1e3
         derivative_axis.loglog(1e9 * row["seconds_per_point"], error, "s", color=f"C{k}", label=row["method"])
     derivative_axis.set_xlabel("run time per point, ns")
-    derivative_axis.set_ylabel("max relative error in d mu/d eps, d mu/d a")
+    derivative_axis.set_ylabel("max relative error in d mu/d eps, d mu/d a (1e3: NaN somewhere)")
     derivative_axis.set_title("derivatives of mu", fontsize=10)
     derivative_axis.legend(fontsize=7)
     derivative_axis.grid(True, alpha=0.3)

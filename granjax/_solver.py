@@ -36,7 +36,7 @@ replaced by bisection, and the bracket shrinks with the sign of f at each iterat
 Two parameters. f depends on (N, eps, a, nu, nu_max) only through beta and eps, and so
 does the onset of the macro-viscous clamp (N <= N0 is beta h(0) >= eps). The root is a
 function h(beta, eps) of two arguments: the solver and its implicit derivative see only
-those, and the concentration (with its costly cube root) is evaluated once, outside.
+those, and the linear concentration (with its cube root) is evaluated once, outside.
 """
 
 import jax

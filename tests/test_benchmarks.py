@@ -1,0 +1,32 @@
+"""The benchmarks' smoke runs: they execute, and their tables say what they measured."""
+
+import json
+import pathlib
+import subprocess
+import sys
+
+import jax.numpy as jnp
+
+from granjax._solver import NEWTON_STEPS
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def test_work_precision_quick(tmp_path):
+    completed = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "work_precision.py"), "--quick", "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=900,
+    )
+    assert completed.returncode == 0, completed.stderr[-3000:]
+    results = json.loads((tmp_path / "work_precision_quick.json").read_text())
+    assert (tmp_path / "work_precision_quick.png").stat().st_size > 10_000
+    steps = NEWTON_STEPS[jnp.dtype("float64")]
+    methods = {row["method"] for row in results["solve"]}
+    assert {f"granjax, {steps} Newton steps", "scipy brentq loop", "bisection on e, 60 steps"} <= methods
+    default = next(row for row in results["solve"]
+                   if row["method"] == f"granjax, {steps} Newton steps" and row["dtype"] == "float64")
+    # The solver's default in float64 (NEWTON_STEPS) meets the core issue's targets on this set too.
+    assert default["max_gap"] < 1e-14 and default["max_abs_e"] < 4e-15
+    implicit = next(row for row in results["derivatives"] if row["method"].startswith("implicit"))
+    assert implicit["nonfinite"] == 0 and max(implicit["max_eps"], implicit["max_a"]) < 1e-13
+    assert "Measured on:" in (tmp_path / "work_precision_quick.md").read_text()
