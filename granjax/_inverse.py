@@ -18,7 +18,7 @@ Macro-viscous region, N <= N0 = N(e = 0). Eq. (9) has no root with e >= 0 there 
 clamped to 0 (the paper's dot-dashed line), so h = h(0) and e, mu are constants with
 exactly zero derivatives in every argument. At the kink N = N0 itself the clamped branch
 is taken: the derivative returned there is the one-sided derivative from below, zero.
-In that region the closed forms are evaluated at stand-in points (N = 1, h = h(0)/2) so
+In that region the closed forms are evaluated at stand-in points (N = N0, h = h(0)/2) so
 that no inf or NaN of the unselected branch reaches reverse-mode cotangents (the
 double-where pattern).
 """
@@ -28,10 +28,10 @@ import functools
 import jax
 import jax.numpy as jnp
 
+from ._bagnold import amplitude
 from ._domain import NU_MAX, domain_arrays
 from ._kinetic import stress_ratio_from
 from ._stable import root_of_gap_sum
-from ._bagnold import amplitude
 from ._solver import (
     macroviscous,
     macroviscous_fluctuation_factor,
@@ -70,10 +70,11 @@ def restitution_and_complement(N, eps, a, nu, nu_max, newton_steps=None, implici
     N, eps, a, nu, nu_max = domain_arrays(N=N, eps=eps, a=a, nu=nu, nu_max=nu_max)
     scale = amplitude(a, nu, nu_max) * (1 + eps)
     h_at_zero = macroviscous_fluctuation_factor(eps)
-    # N <= N0 in exactly the rounding of bagnold_number(0, ...), so that e(N0) = 0.
-    clamped = N <= scale * h_at_zero / eps
-    # beta = A (1 + eps) / N, with a stand-in where clamped (N = 0 is allowed): double where.
-    beta = scale / jnp.where(clamped, scale * h_at_zero / eps, N)
+    # N0 in exactly the rounding of bagnold_number(0, ...), so that e(N0) = 0.
+    onset = scale * h_at_zero / eps
+    clamped = N <= onset
+    # beta = A (1 + eps) / N, with N0 standing in where clamped (N = 0 is allowed): double where.
+    beta = scale / jnp.where(clamped, onset, N)
     solve = _fluctuation_factor if implicit else solve_fluctuation_factor
     h = solve(beta, eps, newton_steps)
     delta = beta * h

@@ -10,8 +10,9 @@ absolute; without it, sigma = 1 and the covariance is scaled by the reduced chi^
 The optimizer works on unconstrained coordinates z = (logit eps, ln a), so eps stays in
 (0, 1) and a > 0; everything reported is in natural units. It stops when the Gauss-Newton
 estimate of the distance to the optimum, (g^T (J^T J)^-1 g)^(1/2) with g = J^T r, falls below
-``tolerance`` standard errors (converged), or when ``max_iterations`` is spent or the
-loss stalls without meeting that test (not converged, with a warning).
+``tolerance`` standard errors (converged); or, not converged and with a warning, when
+``max_iterations`` is spent, when `PATIENCE` iterations bring no new smallest distance, or
+when J^T J turns singular (the data do not constrain the parameters there).
 
 Uncertainties follow at the optimum from J = jacfwd of the residuals in natural units:
 covariance (J^T J)^-1 (times the reduced chi^2 without mu_err), and profile-likelihood
@@ -90,11 +91,6 @@ def residuals(params, arrays: FitArrays):
 def to_natural(z):
     """(eps, a) from the optimizer's unconstrained coordinates (logit eps, ln a)."""
     return jnp.stack([jax.nn.sigmoid(z[0]), jnp.exp(z[1])])
-
-
-def to_unconstrained(params):
-    eps, a = params[0], params[1]
-    return jnp.stack([jnp.log(eps) - jnp.log1p(-eps), jnp.log(a)])
 
 
 def _residuals_and_jacobian(z, arrays):

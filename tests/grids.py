@@ -2,7 +2,6 @@
 
 import itertools
 
-import mpmath as mp
 import numpy as np
 
 import reference
@@ -36,7 +35,7 @@ def reference_inverse(points, nu_max=reference.NU_MAX):
     """(e, mu) from the mpmath reference at exactly the given float inputs, as float64."""
     e, mu = [], []
     for N, eps, a, nu in points.astype(np.float64):
-        e_ref, mu_ref = reference.inverse(N, eps, a, nu, nu_max)
+        e_ref, mu_ref, _ = reference.inverse(N, eps, a, nu, nu_max)
         e.append(float(e_ref))
         mu.append(float(mu_ref))
     return np.array(e), np.array(mu)

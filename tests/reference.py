@@ -94,12 +94,12 @@ def gap(N, eps, a, nu, nu_max=NU_MAX):
 
 
 def inverse(N, eps, a, nu, nu_max=NU_MAX):
-    """(e, mu) at the root of Eq. (9): e clamped to 0 below N0, mu by Eq. (6) with 1 - e from the gap."""
+    """(e, mu, eps - e) at the root of Eq. (9): e clamped to 0 below N0, mu by Eq. (6) with 1 - e from the gap."""
     eps = mp.mpf(eps)
     delta = gap(N, eps, a, nu, nu_max)
     e = eps - delta
     one_minus_e = (1 - eps) + delta
-    return e, mp.sqrt(24 * J(e) * one_minus_e * (1 + e) / (5 * mp.pi * (1 + e) ** 2))
+    return e, mp.sqrt(24 * J(e) * one_minus_e * (1 + e) / (5 * mp.pi * (1 + e) ** 2)), delta
 
 
 def restitution(N, eps, a, nu, nu_max=NU_MAX):

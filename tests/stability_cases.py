@@ -11,7 +11,6 @@ import functools
 
 import jax
 import jax.numpy as jnp
-import mpmath as mp
 import numpy as np
 
 import granjax
@@ -91,9 +90,9 @@ def cases():
 
 def _reference(case):
     e, gap, mu = [], [], []
+    nu_max = float(np.asarray(NU_MAX, case.dtype))
     for N, eps, a, nu in zip(case.N, case.eps, case.a, case.nu):
-        delta = reference.gap(N, eps, a, nu, NU_MAX if case.dtype == np.float64 else float(np.float32(NU_MAX)))
-        e_ref, mu_ref = reference.inverse(N, eps, a, nu, NU_MAX if case.dtype == np.float64 else float(np.float32(NU_MAX)))
+        e_ref, mu_ref, delta = reference.inverse(N, eps, a, nu, nu_max)
         e.append(float(e_ref))
         gap.append(float(delta))
         mu.append(float(mu_ref))
