@@ -44,7 +44,7 @@ def main():
     pairs = stability_cases.cases()
     case_list = [case for case, _ in pairs]
     results = stability_cases.evaluate(case_list)
-    representable = stability_cases.representable_hessian(case_list)
+    representable = stability_cases.representable_hessian(case_list, results)
     lines = [f"Measured on: {_common.machine()}", "",
              "| case | points (N <= 1e15) | worst e error / target | worst rel. error mu | NaN | inf | "
              "finite gradients | finite Hessians | d mu/d a agrees with a difference | verdict |",

@@ -18,9 +18,10 @@ def _cube_root(x):
     """x^(1/3) for x in (0, 1], to about an ulp: Halley's iteration from a bit-level guess.
 
     XLA on CPU evaluates cbrt as a scalar library call that costs as much as all the rest of
-    Eq. (9) together (benchmarks/work_precision.py); this form vectorises. Halving the
-    exponent's bits by 3 gives a first guess within 6 %, and three Halley steps
-    r <- r (r^3 + 2x)/(2 r^3 + x) take that to full precision (error 6 % -> 2e-4 -> 1e-11).
+    Eq. (9) together (benchmarks/work_precision.py); this form vectorises. Dividing the
+    bit pattern by 3 (which divides the exponent by 3) gives a first guess within 6 %, and
+    Halley's steps r <- r (r^3 + 2x)/(2 r^3 + x) cube the error: 6 % -> 2e-4 -> 1e-11 ->
+    below an ulp.
     """
     dtype = jnp.dtype(x.dtype)
     integer = {jnp.dtype("float64"): jnp.int64, jnp.dtype("float32"): jnp.int32}[dtype]

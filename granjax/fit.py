@@ -93,6 +93,16 @@ def to_natural(z):
     return jnp.stack([jax.nn.sigmoid(z[0]), jnp.exp(z[1])])
 
 
+def _natural_component(index, z):
+    """`to_natural` for one coordinate, on the host (plain floats, no dispatch)."""
+    return 1 / (1 + math.exp(-z)) if index == 0 else math.exp(z)
+
+
+def _unconstrained(eps, a):
+    """The inverse of `to_natural`, on the host."""
+    return np.array([math.log(eps / (1 - eps)), math.log(a)])
+
+
 def _residuals_and_jacobian(z, arrays):
     """r and dr/dz at unconstrained z, and dr/d(eps, a): forward mode, two tangents for two parameters."""
     params = to_natural(z)
@@ -275,7 +285,7 @@ def fit(
     start = tuple(float(x) for x in (DEFAULT_START if start is None else start))
     _check_start(start)
     arrays = FitArrays.from_data(data)
-    z = jnp.asarray([math.log(start[0] / (1 - start[0])), math.log(start[1])])
+    z = jnp.asarray(_unconstrained(*start))
     max_iterations = MAX_ITERATIONS[optimizer] if max_iterations is None else max_iterations
 
     timer = time.perf_counter()
@@ -295,7 +305,7 @@ def fit(
         z_next, state_next, diagnostics = compiled_step(z, state, arrays)
         chi2, distance = float(diagnostics[0]), float(diagnostics[1])
         z_host = np.asarray(z)
-        eps, a = 1 / (1 + math.exp(-z_host[0])), math.exp(z_host[1])
+        eps, a = _natural_component(0, z_host[0]), _natural_component(1, z_host[1])
         _record(history, time.perf_counter() - timer, chi2, eps, a, distance)
         if not math.isfinite(chi2):
             if iteration == 0:
@@ -485,7 +495,7 @@ def profile_intervals(result: FitResult, arrays: FitArrays) -> dict:
     starts at the optimum and is widened outwards until the threshold is crossed (or the
     parameter's bound is reached, where the end is reported as None).
     """
-    best_z = np.array([math.log(result.eps / (1 - result.eps)), math.log(result.a)])
+    best_z = _unconstrained(result.eps, result.a)
     covariance_z = _covariance_unconstrained(result)
     thresholds = [delta_chi2_threshold(level, result.n_points, result.chi2, result.absolute_sigma)
                   for level in LEVELS.values()]
@@ -522,10 +532,6 @@ def profile_intervals(result: FitResult, arrays: FitArrays) -> dict:
         ends = intervals[PARAMETERS[parameter]].setdefault(list(LEVELS)[level], [None, None])
         ends[0 if side_k < 0 else 1] = end
     return {name: {level: tuple(ends) for level, ends in levels.items()} for name, levels in intervals.items()}
-
-
-def _natural_component(index, z):
-    return 1 / (1 + math.exp(-z)) if index == 0 else math.exp(z)
 
 
 def _covariance_unconstrained(result):

@@ -164,14 +164,19 @@ def check(case, ref, result):
     }
 
 
-def representable_hessian(case_list):
+def representable_hessian(case_list, results):
     """Per case: True where the Hessian, computed in float64 at the same inputs, fits the case's dtype.
 
     Near eps = 1 the second derivative in eps grows like (eps - e)^(-3/2): in float32 it
-    overflows (~1e38) at N ~ 1e13, and no float32 computation can return it.
+    overflows (~1e38) at N ~ 1e13, and no float32 computation can return it. ``results``
+    are those of `evaluate` for ``case_list``: cases already in float64 reuse their own.
     """
-    as_float64 = [dataclasses.replace(case, dtype=np.dtype(np.float64), N_dtype=None) for case in case_list]
+    narrow = [k for k, case in enumerate(case_list) if case.dtype != np.float64]
+    widened = evaluate([dataclasses.replace(case_list[k], dtype=np.dtype(np.float64), N_dtype=None) for k in narrow])
+    float64_results = list(results)
+    for k, result in zip(narrow, widened):
+        float64_results[k] = result
     return [
         np.max(np.abs(result["hessian"]), axis=(1, 2)) < 1e-3 * float(np.finfo(case.dtype).max)
-        for case, result in zip(case_list, evaluate(as_float64))
+        for case, result in zip(case_list, float64_results)
     ]

@@ -14,8 +14,9 @@ CASES = stability_cases.cases()
 @pytest.fixture(scope="module")
 def evaluated():
     case_list = [case for case, _ in CASES]
-    return dict(zip((case.name for case in case_list),
-                    zip(stability_cases.evaluate(case_list), stability_cases.representable_hessian(case_list))))
+    results = stability_cases.evaluate(case_list)
+    representable = stability_cases.representable_hessian(case_list, results)
+    return dict(zip((case.name for case in case_list), zip(results, representable)))
 
 
 @pytest.mark.parametrize("case,ref", CASES, ids=[case.name for case, _ in CASES])
