@@ -3,6 +3,7 @@
 import os
 import pathlib
 import platform
+import statistics
 import sys
 import time
 
@@ -22,6 +23,23 @@ def seconds(function, *args, repeats=9):
         jax.block_until_ready(function(*args))
         best = min(best, time.perf_counter() - start)
     return best
+
+
+def ratio(numerator, denominator, *args, rounds=15):
+    """Median over interleaved rounds of time(numerator) / time(denominator), each after warm-up.
+
+    This host's speed drifts by tens of percent from second to second; timing the two in
+    turn and taking the median of the per-round ratios cancels most of the drift.
+    """
+    import jax
+
+    def once(function):
+        start = time.perf_counter()
+        jax.block_until_ready(function(*args))
+        return time.perf_counter() - start
+
+    once(numerator), once(denominator)
+    return statistics.median(once(numerator) / once(denominator) for _ in range(rounds))
 
 
 def machine():

@@ -4,7 +4,9 @@
 
 For each case: its points, the worst error in e (as a multiple of its target) and in mu
 (relative) against the mpmath reference, the counts of NaN and inf, whether gradients and
-Hessians are finite, and whether the gradient in a agrees with a central difference.
+Hessians are finite, whether the gradient in a agrees with a central difference, and
+whether reverse mode over the whole batch, with out-of-range points masked out of the loss,
+gives each point's own forward-mode gradient.
 Writes benchmarks/results/stability.md.
 """
 
@@ -40,6 +42,18 @@ def finite_difference_agreement(case, result):
     return f"{int((agree & usable).sum())}/{int(usable.sum())}"
 
 
+def masked_agreement(case):
+    """Whether a masked batch's reverse-mode gradient is each point's forward-mode one (as the test asks)."""
+    gradients = stability_cases.masked_gradients(case)
+    reverse, forward = gradients["reverse"], gradients["forward"]
+    finite = np.isfinite(forward)
+    info = jnp.finfo(case.dtype)
+    close = np.abs(reverse - forward) <= 8 * float(info.eps) * np.abs(forward) + 100 * float(info.tiny)
+    same = (np.array_equal(finite, np.isfinite(reverse)) and bool(close[finite].all())
+            and not reverse[len(case.N):].any())
+    return f"{'yes' if same else 'NO'} ({len(stability_cases.BAD_ELEMENTS)} bad points masked)"
+
+
 def main():
     pairs = stability_cases.cases()
     case_list = [case for case, _ in pairs]
@@ -47,8 +61,8 @@ def main():
     representable = stability_cases.representable_hessian(case_list, results)
     lines = [f"Measured on: {_common.machine()}", "",
              "| case | points (N <= 1e15) | worst e error / target | worst rel. error mu | NaN | inf | "
-             "finite gradients | finite Hessians | d mu/d a agrees with a difference | verdict |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "finite gradients | finite Hessians | d mu/d a agrees with a difference | masked reverse = forward | verdict |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for (case, ref), result, fits in zip(pairs, results, representable):
         verdict = stability_cases.check(case, ref, result)
         nan = int(np.isnan(result["e"]).sum() + np.isnan(result["mu"]).sum())
@@ -56,6 +70,8 @@ def main():
         ok = verdict["e_ok"].all() and verdict["mu_ok"].all() and not verdict["nonfinite"].any()
         tier_one = verdict["tier_one"]
         ok &= bool(verdict["finite_gradient"][tier_one].all() and verdict["finite_hessian"][tier_one & fits].all())
+        masked = masked_agreement(case)
+        ok &= masked.startswith("yes")
         hessians = f"{int(verdict['finite_hessian'].sum())}/{len(case.N)}"
         if not fits.all():
             hessians += f" ({int((~fits).sum())} overflow {case.dtype.name})"
@@ -63,7 +79,7 @@ def main():
             f"| {case.name} | {len(case.N)} ({int(tier_one.sum())}) | {verdict['e_excess'].max():.2g} | "
             f"{np.max(verdict['mu_relative']):.2g} | {nan} | {inf} | "
             f"{int(verdict['finite_gradient'].sum())}/{len(case.N)} | {hessians} | "
-            f"{finite_difference_agreement(case, result)} | {'pass' if ok else 'FAIL'} |"
+            f"{finite_difference_agreement(case, result)} | {masked} | {'pass' if ok else 'FAIL'} |"
         )
     report = "\n".join(lines) + "\n"
     print(report)

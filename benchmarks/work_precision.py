@@ -37,7 +37,6 @@ import granjax  # noqa: E402
 import reference  # noqa: E402
 import scipy_fit  # noqa: E402
 from granjax._inverse import restitution_and_complement  # noqa: E402
-from granjax._kinetic import stress_ratio_from  # noqa: E402
 
 PARAMETERS = [(0.5, 5.0, 0.4), (0.95, 5.0, 0.4), (1.0, 5.0, 0.4), (0.95, 1e-3, 0.7399), (1.0, 1e3, 1e-3)]
 NU_MAX = 0.74
@@ -85,7 +84,7 @@ def tiled(points, size, dtype):
 
 def granjax_method(steps):
     def solve(N, eps, a, nu):
-        e, _, _, gap = restitution_and_complement(N, eps, a, nu, jnp.asarray(NU_MAX, N.dtype), steps)
+        e, _, _, gap, _ = restitution_and_complement(N, eps, a, nu, jnp.asarray(NU_MAX, N.dtype), steps)
         return e, gap
     return jax.jit(solve)
 
@@ -167,7 +166,7 @@ def derivative_reference(points):
 def derivative_methods():
     def jac(implicit):
         def mu_of(N, eps, a, nu):
-            return stress_ratio_from(*restitution_and_complement(N, eps, a, nu, NU_MAX, implicit=implicit)[:3])
+            return restitution_and_complement(N, eps, a, nu, NU_MAX, implicit=implicit)[4]
         return jax.jit(jax.vmap(jax.jacfwd(mu_of, argnums=(1, 2))))
 
     methods = {"implicit custom_jvp (granjax)": jac(True), "autodiff through the iterations": jac(False)}
@@ -259,10 +258,9 @@ def main():
     explicit = jax.jit(lambda e, eps, a, nu: (granjax.stress_ratio(e), granjax.bagnold_number(e, eps, a, nu)))
     # As in a fit: one (eps, a) for all points, d mu_i/d(eps, a) at every point by jacfwd.
     jacobian = jax.jit(jax.jacfwd(granjax.mu, argnums=(1, 2)))
-    t_inverse_shared = _common.seconds(inverse, N, 0.95, 5.0, nu)
     t_inverse = _common.seconds(inverse, N, eps, a, nu)
     t_explicit = _common.seconds(explicit, e_given, eps, a, nu)
-    t_jacobian = _common.seconds(jacobian, N, 0.95, 5.0, nu)
+    jacobian_over_mu = _common.ratio(jacobian, inverse, N, 0.95, 5.0, nu)
     # The brentq loop on the same kind of points (a subset: it runs at microseconds per point).
     subset = slice(0, 200 if args.quick else 2000)
     start = time.perf_counter()
@@ -275,7 +273,7 @@ def main():
         "fraction_of_explicit": t_explicit / t_inverse,
         "brentq_seconds_per_point": brentq_per_point,
         "speedup_over_brentq": brentq_per_point / (t_inverse / n),
-        "jacfwd_over_mu": t_jacobian / t_inverse_shared,
+        "jacfwd_over_mu": jacobian_over_mu,
     }
 
     suffix = "_quick" if args.quick else ""
@@ -314,6 +312,7 @@ def render(rows, derivative_rows, throughput, machine, elapsed, derivative_point
               f"- scipy brentq loop: {1e6 * t['brentq_seconds_per_point']:.1f} us per point on the same kind of points; "
               f"granjax.mu is {t['speedup_over_brentq']:.3g}x faster (aim: >= 1000x)",
               f"- jacfwd of mu in (eps, a) (one eps, a for all points, as in a fit) costs {t['jacfwd_over_mu']:.2f}x mu "
+              "(median of 15 interleaved timings) "
               "(aim: <= 2x)", ""]
     return "\n".join(lines)
 

@@ -21,7 +21,14 @@ TIER_ONE_N = 1e15
 TARGETS = {  # mu relative (tier 1), e relative and absolute, mu relative (tier 2), mu absolute (underflow)
     np.dtype(np.float64): dict(mu=1e-14, e_rel=1e-14, e_abs=4e-15, mu_far=1e-10, mu_underflow=1e-290),
     np.dtype(np.float32): dict(mu=1e-5, e_rel=1e-5, e_abs=4e-6, mu_far=1e-5, mu_underflow=1e-20),
+    # Half precision is computed in float32 and rounded once: within two of its own ulps.
+    np.dtype(jnp.float16): dict(mu=2 * 2.0**-10, e_rel=2 * 2.0**-10, e_abs=2 * 2.0**-11, mu_far=2 * 2.0**-10,
+                                mu_underflow=0.0),
+    np.dtype(jnp.bfloat16): dict(mu=2 * 2.0**-7, e_rel=2 * 2.0**-7, e_abs=2 * 2.0**-8, mu_far=2 * 2.0**-7,
+                                 mu_underflow=0.0),
 }
+BAD_ELEMENTS = [(1e3, 0.95, 5.0, 0.8), (np.nan, 0.95, 5.0, 0.4), (1e3, 1.5, 5.0, 0.4), (1e3, 0.95, -1.0, 0.4)]
+"""Out-of-range points (nu > nu_max, N = NaN, eps > 1, a < 0) mixed into every case for the masked tests."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,6 +88,14 @@ def cases():
         _case("float32", [p for eps, a, nu in ((0.95, 5.0, 0.4), (1.0, 1e-3, 0.7399), (1 - 2.0**-20, 1e3, 1e-3))
                           for p in _along_N(eps, a, nu, top=largest32 / 2, count=10)], dtype=np.float32),
         _case("mixed float32 N, float64 parameters", _along_N(1.0, 5.0, 0.4, count=10), N_dtype=np.float32),
+        _case("nu down to the smallest normal float64", [p for nu in (1e-200, 1e-300, float(np.finfo(np.float64).tiny))
+                                                         for p in _along_N(0.95, 5.0, nu, count=6)]),
+        _case("nu down to the smallest normal float32", [p for nu in (1e-30, float(np.finfo(np.float32).tiny))
+                                                         for p in _along_N(0.95, 5.0, nu, count=6)], dtype=np.float32),
+        _case("float16", [p for eps, a, nu in ((0.95, 5.0, 0.4), (0.5, 1.0, 0.56))
+                          for p in _along_N(eps, a, nu, top=6e4, count=8)], dtype=jnp.float16),
+        _case("bfloat16", [p for eps, a, nu in ((0.95, 5.0, 0.4), (0.5, 1.0, 0.56))
+                           for p in _along_N(eps, a, nu, top=1e15, count=8)], dtype=jnp.bfloat16),
         _case("clamped and unclamped mixed in one batch",
               [(N0 * f, 0.95, 5.0, 0.4) for f in (0.0, 0.3, 1.0, 1 + 1e-12, 2.0, 1e6)]
               + [(N, 1.0, 5.0, 0.4) for N in (1.0, 1e3, 1e15, 1e300)]),
@@ -140,7 +155,7 @@ def check(case, ref, result):
     tier_one = case.N <= TIER_ONE_N
     e_ok = np.abs(result["e"] - ref["e"]) <= target["e_rel"] * np.abs(ref["e"]) + target["e_abs"]
     relative = np.abs(result["mu"] - ref["mu"]) / np.where(ref["mu"] > 0, ref["mu"], 1.0)
-    normal_gap = ref["gap"] >= np.finfo(case.dtype).tiny
+    normal_gap = ref["gap"] >= float(jnp.finfo(case.dtype).tiny)
     # Beyond N = 1e15: relative where eps - e is a normal float; where it underflows, the
     # issue asks for an absolute floor, and granjax in fact keeps the relative target there
     # too, so either passes.
@@ -177,6 +192,32 @@ def representable_hessian(case_list, results):
     for k, result in zip(narrow, widened):
         float64_results[k] = result
     return [
-        np.max(np.abs(result["hessian"]), axis=(1, 2)) < 1e-3 * float(np.finfo(case.dtype).max)
+        np.max(np.abs(result["hessian"]), axis=(1, 2)) < 1e-3 * float(jnp.finfo(case.dtype).max)
         for case, result in zip(case_list, float64_results)
     ]
+
+
+def masked_gradients(case):
+    """Reverse mode over a whole masked batch against forward mode point by point.
+
+    The case gets `BAD_ELEMENTS` mixed in, and the loss sum(where(valid, (mu - 1)^2, 0)), the
+    naive mask a user writes. Its gradient in each element's eps and a by one jax.grad of the
+    whole batch must be each element's own derivative, which forward mode gives point by
+    point (a batch-wide jacfwd would not do: one infinite slope times another direction's
+    zero tangent is NaN in every direction).
+
+    **Returns:** {"reverse", "forward": (n, 2) float64 arrays, columns eps and a}.
+    """
+    N, eps, a, nu = (jnp.concatenate([x, jnp.asarray(np.array(b, np.float64), x.dtype)])
+                     for x, b in zip(case.arrays(), zip(*BAD_ELEMENTS)))
+    nu_max = jnp.asarray(NU_MAX, case.dtype)
+    valid = jnp.asarray(np.arange(len(N)) < len(case.N))
+
+    def losses(eps, a, N, nu, valid):
+        values = granjax.mu(N, eps, a, nu, nu_max)
+        return jnp.where(valid, (values - 1) ** 2, jnp.zeros_like(values))
+
+    reverse = jax.grad(lambda eps, a: jnp.sum(losses(eps, a, N, nu, valid)), argnums=(0, 1))(eps, a)
+    forward = jax.vmap(jax.jacfwd(losses, argnums=(0, 1)))(eps, a, N, nu, valid)
+    return {"reverse": np.stack([np.asarray(x, np.float64) for x in reverse], axis=1),
+            "forward": np.stack([np.asarray(x, np.float64) for x in forward], axis=1)}

@@ -162,3 +162,63 @@ def test_reference_is_independent_of_precision():
     with mp.workdps(80):
         at_80 = reference.gap(*args)
     assert abs(at_60 / at_80 - 1) < mp.mpf(10) ** -40
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+@pytest.mark.parametrize("jitted", [False, True], ids=["eager", "jit"])
+def test_linear_concentration_down_to_the_smallest_normal_concentration(dtype, jitted):
+    """lambda ~ (nu/nu_max)^(1/3) as nu -> 0, to the smallest normal float, with a finite derivative."""
+    tiny = float(np.finfo(dtype).tiny)
+    exponents = np.linspace(np.log10(tiny), -1, 40)
+    nu, nu64 = as_dtype(np.concatenate([[tiny, 2 * tiny], 10.0**exponents[1:]]), dtype)
+    nu_max = dtype(0.74)
+    function = jax.jit(granjax.linear_concentration) if jitted else granjax.linear_concentration
+    expected = [reference.linear_concentration(x, float(nu_max)) for x in nu64]
+    assert_close(function(nu, nu_max), expected, RTOL[dtype], "lambda at tiny nu")
+    slope = jax.vmap(jax.grad(granjax.linear_concentration), in_axes=(0, None))
+    slope = (jax.jit(slope) if jitted else slope)(nu, nu_max)
+    # d lambda/d nu = (1/3) q / nu / (q - 1)^2 with q = (nu_max/nu)^(1/3), in high precision.
+    q = [(mp.mpf(float(nu_max)) / mp.mpf(x)) ** (mp.mpf(1) / 3) for x in nu64]
+    expected_slope = [qk / (3 * mp.mpf(x)) / (qk - 1) ** 2 for qk, x in zip(q, nu64)]
+    assert np.all(np.isfinite(np.asarray(slope)))
+    assert_close(slope, expected_slope, RTOL[dtype], "d lambda/d nu at tiny nu")
+
+
+HALF = [jnp.float16, jnp.bfloat16]
+
+
+@pytest.mark.parametrize("dtype", HALF, ids=["float16", "bfloat16"])
+@pytest.mark.parametrize("name", ["mu", "restitution", "linear_concentration", "bagnold_number",
+                                  "flow_bagnold_number", "stress_ratio", "pressure"])
+def test_half_precision_is_computed_in_float32_and_returned_in_its_own_dtype(dtype, name):
+    arguments = {
+        "mu": dict(N=[300.0, 2e3, 5e4], eps=0.9, a=5.0, nu=0.5),
+        "restitution": dict(N=[300.0, 2e3, 5e4], eps=0.9, a=5.0, nu=0.5),
+        "linear_concentration": dict(nu=[1e-3, 0.3, 0.7]),
+        "bagnold_number": dict(e=[0.0, 0.3, 0.8], eps=0.9, a=5.0, nu=0.5),
+        "flow_bagnold_number": dict(nu=[0.375, 0.555, 0.7], rho_p=1000.0, d=1.3e-3, shear_rate=40.0, viscosity=1e-3),
+        "stress_ratio": dict(e=[0.0, 0.5, 0.95]),
+        "pressure": dict(e=[0.0, 0.5, 0.95], nu=0.5, g0=3.0, T=0.01, rho_p=1000.0),
+    }[name]
+    function = getattr(granjax, name)
+    half = {key: jnp.asarray(value, dtype) for key, value in arguments.items()}
+    single = {key: value.astype(jnp.float32) for key, value in half.items()}  # the same numbers
+    result = function(**half)
+    assert result.dtype == dtype
+    expected = np.asarray(function(**single), np.float64)
+    ulp = float(jnp.finfo(dtype).eps)
+    np.testing.assert_allclose(np.asarray(result, np.float64), expected, rtol=2 * ulp, atol=0)
+
+
+def test_the_derivatives_at_the_dry_limit_are_infinite_never_a_finite_slope():
+    """At e = eps, N = inf: dN/de = +inf and dN/deps is not finite, in forward and reverse mode."""
+    for e, eps in [(0.95, 0.95), (1.0, 1.0), (0.3, 0.3)]:
+        point = (e, eps, 5.0, 0.4)
+        assert granjax.bagnold_number(*point) == np.inf
+        for derivative in (jax.jacfwd, jax.jacrev):
+            d_e, d_eps = derivative(granjax.bagnold_number, argnums=(0, 1))(*point)
+            assert d_e == np.inf, (point, derivative.__name__, d_e)
+            assert not np.isfinite(d_eps), (point, derivative.__name__, d_eps)
+        assert jax.grad(granjax.bagnold_number)(*point) == np.inf
+    # Just below the limit the derivative is large and finite, and N still rises with e.
+    assert 0 < jax.grad(granjax.bagnold_number)(0.95 - 1e-9, 0.95, 5.0, 0.4) < np.inf

@@ -114,3 +114,117 @@ def test_float32_by_default_when_x64_is_off():
         f"assert abs(float(e) - {expected!r}) <= 1e-5 * {expected!r} + 4e-6, float(e)\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+# Every public function, at a valid point, as (function, arguments by name).
+PUBLIC = {
+    "stress_ratio": (granjax.stress_ratio, {"e": 0.6}),
+    "granular_temperature": (granjax.granular_temperature, {"e": 0.6, "d": 1.3e-3, "shear_rate": 40.0}),
+    "pressure": (granjax.pressure, {"e": 0.6, "nu": 0.5, "g0": 3.0, "T": 1e-4, "rho_p": 1000.0}),
+    "shear_stress": (granjax.shear_stress,
+                     {"e": 0.6, "nu": 0.5, "g0": 3.0, "T": 1e-4, "rho_p": 1000.0, "d": 1.3e-3, "shear_rate": 40.0}),
+    "linear_concentration": (granjax.linear_concentration, {"nu": 0.5}),
+    "flow_bagnold_number": (granjax.flow_bagnold_number,
+                            {"nu": 0.5, "rho_p": 1000.0, "d": 1.3e-3, "shear_rate": 40.0, "viscosity": 1e-3}),
+    "bagnold_number": (granjax.bagnold_number, {"e": 0.6, "eps": 0.9, "a": 5.0, "nu": 0.5}),
+    "restitution": (granjax.restitution, {"N": 2e3, "eps": 0.9, "a": 5.0, "nu": 0.5}),
+    "mu": (granjax.mu, {"N": 2e3, "eps": 0.9, "a": 5.0, "nu": 0.5}),
+}
+# Per function, a value that puts an element out of range, and the argument it goes in.
+SPOILERS = {"stress_ratio": ("e", 1.5), "granular_temperature": ("d", -1.0), "pressure": ("nu", 0.8),
+            "shear_stress": ("T", -1.0), "linear_concentration": ("nu", 0.8), "flow_bagnold_number": ("nu", 0.8),
+            "bagnold_number": ("e", 0.95), "restitution": ("nu", 0.8), "mu": ("N", np.nan)}
+
+
+def _batch(name):
+    """Three elements of the function's arguments, the middle one out of range."""
+    function, arguments = PUBLIC[name]
+    spoiled, value = SPOILERS[name]
+    columns = {key: jnp.array([x, x, x]) for key, x in arguments.items()}
+    columns[spoiled] = columns[spoiled].at[1].set(value)
+    scale = jnp.array([1.0, 1.3, 0.9])  # so that the elements differ
+    first = next(iter(arguments))
+    if first != spoiled:
+        columns[first] = columns[first] * scale
+    return function, columns
+
+
+@pytest.mark.parametrize("name", PUBLIC)
+def test_masked_loss_has_the_same_gradient_in_reverse_and_forward_mode(name):
+    """One bad element, masked out of a loss, leaves every gradient exact in both modes (the NaN never leaks)."""
+    function, columns = _batch(name)
+    spoiled = SPOILERS[name][0]
+    valid = np.array([True, False, True])
+    observed = jnp.asarray(np.asarray(function(**columns)) * 1.1)
+    for parameter in columns:
+        def loss(x, parameter=parameter):
+            values = function(**dict(columns, **{parameter: x}))
+            return jnp.sum(jnp.where(valid, (values - observed) ** 2, 0.0))
+
+        x = columns[parameter]
+        reverse, forward = jax.grad(loss)(x), jax.jacfwd(loss)(x)
+        assert np.all(np.isfinite(reverse)), (parameter, reverse)
+        np.testing.assert_allclose(reverse, forward, rtol=1e-13, atol=0, err_msg=parameter)
+        assert reverse[1] == 0.0
+        if parameter != spoiled:  # a shared (scalar) parameter sees the valid elements only
+            shared = lambda s, parameter=parameter: loss(x * s)  # noqa: E731
+            np.testing.assert_allclose(jax.grad(shared)(1.0), jax.jacfwd(shared)(1.0), rtol=1e-13)
+            assert np.isfinite(jax.grad(shared)(1.0))
+
+
+@pytest.mark.parametrize("name", PUBLIC)
+def test_jacobians_agree_element_by_element_and_the_bad_element_is_nan(name):
+    function, columns = _batch(name)
+    for parameter in columns:
+        def values(x, parameter=parameter):
+            return function(**dict(columns, **{parameter: x}))
+
+        forward = np.asarray(jax.jacfwd(values)(columns[parameter]))
+        reverse = np.asarray(jax.jacrev(values)(columns[parameter]))
+        np.testing.assert_array_equal(np.isnan(forward), np.isnan(reverse))
+        good = ~np.isnan(forward)
+        np.testing.assert_allclose(forward[good], reverse[good], rtol=1e-13, atol=0)
+        # The bad element's own derivative is NaN where it depends on the argument at all; it
+        # never reaches another element.
+        assert np.all(good[[0, 2]][:, [0, 2]])
+        assert np.all(forward[[0, 2], 1] == 0) and np.all(forward[1, [0, 2]] == 0)
+
+
+@pytest.mark.parametrize("name", PUBLIC)
+def test_lists_and_tuples_are_accepted_like_arrays(name):
+    function, arguments = PUBLIC[name]
+    first = next(iter(arguments))
+    as_array = function(**dict(arguments, **{first: jnp.array([arguments[first], arguments[first] * 0.9])}))
+    as_list = function(**dict(arguments, **{first: [arguments[first], arguments[first] * 0.9]}))
+    as_tuple = function(**dict(arguments, **{first: (arguments[first], arguments[first] * 0.9)}))
+    np.testing.assert_array_equal(as_list, as_array)
+    np.testing.assert_array_equal(as_tuple, as_array)
+    mixed = function(**{key: [value, value] for key, value in arguments.items()})
+    assert mixed.shape == (2,)
+
+
+@pytest.mark.parametrize("name", PUBLIC)
+def test_complex_input_is_a_type_error_that_says_so(name):
+    function, arguments = PUBLIC[name]
+    first = next(iter(arguments))
+    for value in (arguments[first] + 0.5j, np.array([arguments[first] + 0j]), [arguments[first], 1j]):
+        with pytest.raises(TypeError, match="complex numbers are not supported"):
+            function(**dict(arguments, **{first: value}))
+
+
+def test_check_parameters_says_complex_numbers_are_not_supported():
+    with pytest.raises(TypeError, match=r"N = \(1000\+5j\) is complex.*complex numbers are not supported"):
+        granjax.check_parameters(N=1e3 + 5j)
+    with pytest.raises(TypeError, match="complex numbers are not supported"):
+        granjax.check_parameters(eps=[0.5, 0.9 + 1j])
+
+
+@pytest.mark.parametrize("function", [granjax.pressure, granjax.shear_stress])
+def test_pressure_and_shear_stress_check_nu_against_the_given_nu_max(function):
+    arguments = dict(PUBLIC[function.__name__][1], nu=0.8)
+    assert np.isnan(function(**arguments))
+    value = function(**arguments, nu_max=0.9)
+    assert np.isfinite(value) and value > 0
+    # Eqs. (1) and (2) do not depend on nu_max beyond its bound on nu.
+    arguments["nu"] = 0.5
+    assert function(**arguments, nu_max=0.9) == function(**arguments)

@@ -39,6 +39,20 @@ def test_case(case, ref, evaluated):
         assert representable[tier_one].all()
 
 
+@pytest.mark.parametrize("case,ref", CASES, ids=[case.name for case, _ in CASES])
+def test_masked_reverse_mode_equals_forward_mode(case, ref):
+    """Out-of-range points, masked out of a loss, change no gradient, in reverse mode as in forward mode."""
+    gradients = stability_cases.masked_gradients(case)
+    reverse, forward = gradients["reverse"], gradients["forward"]
+    np.testing.assert_array_equal(reverse[len(case.N):], 0.0)
+    assert np.array_equal(np.isfinite(reverse), np.isfinite(forward))
+    finite = np.isfinite(forward)
+    tolerance = 8 * float(jnp.finfo(case.dtype).eps)
+    # Below the smallest normal float XLA may flush to zero in one program and not the other.
+    floor = 100 * float(jnp.finfo(case.dtype).tiny)
+    np.testing.assert_allclose(reverse[finite], forward[finite], rtol=tolerance, atol=floor)
+
+
 def test_mixed_precision_promotes_to_float64():
     case = next(case for case, _ in CASES if case.N_dtype is not None)
     N, eps, a, nu = case.arrays()

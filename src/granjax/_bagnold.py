@@ -9,38 +9,38 @@ into Eq. (9), a closed form in e whose only free constants are eps and a.
 import jax
 import jax.numpy as jnp
 
-from ._domain import NU_MAX, domain_arrays
+from ._domain import NU_MAX, elementwise
 from ._kinetic import fluctuation_factor
 
 
 @jax.custom_jvp
 def _cube_root(x):
-    """x^(1/3) for x in (0, 1], to about an ulp: Halley's iteration from a bit-level guess.
+    """x^(1/3) for normal x > 0, to about an ulp, by Halley's iteration on the mantissa.
 
     XLA on CPU evaluates cbrt as a scalar library call that costs as much as all the rest of
-    Eq. (9) together (benchmarks/work_precision.py); this form vectorises. Dividing the
-    bit pattern by 3 (which divides the exponent by 3) gives a first guess within 6 %, and
-    Halley's steps r <- r (r^3 + 2x)/(2 r^3 + x) cube the error: 6 % -> 2e-4 -> 1e-11 ->
-    below an ulp.
+    Eq. (9) together (benchmarks/work_precision.py); this form vectorises. x = m 2^(3k) with
+    m in [1/2, 4) gives x^(1/3) = m^(1/3) 2^k, so the iteration only ever sees numbers of
+    order one: nothing in it can underflow, whatever XLA does to the order of its products
+    (iterating on x itself loses everything below nu ~ 1e-200). From the line 0.7 + m/4,
+    within 7 % of m^(1/3) on [1/2, 4), each Halley step r <- r (r^3 + 2m)/(2r^3 + m) cubes
+    the error: 7 % -> 4e-4 -> 1e-11 -> below an ulp.
     """
-    dtype = jnp.dtype(x.dtype)
-    integer = {jnp.dtype("float64"): jnp.int64, jnp.dtype("float32"): jnp.int32}[dtype]
-    info = jnp.finfo(dtype)
-    bias = 2 ** (info.nexp - 1) - 1
-    magic = int((bias - bias / 3) * 2**info.nmant)
-    bits = jax.lax.bitcast_convert_type(x, integer)
-    root = jax.lax.bitcast_convert_type(bits // 3 + magic, dtype)
+    mantissa, exponent = jnp.frexp(x)
+    third = jnp.floor_divide(exponent, 3)
+    scaled = jnp.ldexp(mantissa, exponent - 3 * third)
+    root = 0.7 + 0.25 * scaled
     for _ in range(3):
         cube = root * root * root
-        root = root * (cube + 2 * x) / (2 * cube + x)
-    return root
+        root = root * (cube + 2 * scaled) / (2 * cube + scaled)
+    return jnp.ldexp(root, third)
 
 
 @_cube_root.defjvp
 def _cube_root_jvp(primals, tangents):
     (x,), (dx,) = primals, tangents
     root = _cube_root(x)
-    return root, root / (3 * x) * dx
+    # dx / (3 root^2) rather than root / (3x) dx: no quotient of two tiny numbers.
+    return root, dx / (3 * root * root)
 
 
 def linear_concentration_from(nu, nu_max):
@@ -56,7 +56,7 @@ def linear_concentration_from(nu, nu_max):
     return r * (1 + r + r * r) * nu_max / (nu_max - nu)
 
 
-@jax.jit
+@elementwise
 def linear_concentration(nu, nu_max=NU_MAX):
     """Bagnold's linear concentration lambda(nu), the bracket of Eqs. (8) and (9).
 
@@ -69,11 +69,10 @@ def linear_concentration(nu, nu_max=NU_MAX):
 
     **Returns:** lambda, dimensionless; NaN where an argument is out of range.
     """
-    nu, nu_max = domain_arrays(nu=nu, nu_max=nu_max)
     return linear_concentration_from(nu, nu_max)
 
 
-@jax.jit
+@elementwise
 def flow_bagnold_number(nu, rho_p, d, shear_rate, viscosity, nu_max=NU_MAX):
     """Bagnold number of a sheared suspension from its flow variables, Eq. (8).
 
@@ -90,9 +89,6 @@ def flow_bagnold_number(nu, rho_p, d, shear_rate, viscosity, nu_max=NU_MAX):
 
     **Returns:** N, dimensionless; NaN where an argument is out of range.
     """
-    nu, rho_p, d, shear_rate, viscosity, nu_max = domain_arrays(
-        nu=nu, rho_p=rho_p, d=d, shear_rate=shear_rate, viscosity=viscosity, nu_max=nu_max
-    )
     return jnp.sqrt(linear_concentration_from(nu, nu_max)) * rho_p * d**2 * shear_rate / viscosity
 
 
@@ -101,16 +97,45 @@ def amplitude(a, nu, nu_max):
     return a * jnp.sqrt(linear_concentration_from(nu, nu_max))
 
 
-@jax.jit
+def _bagnold_number_off_the_dry_limit(e, eps, a, nu, nu_max):
+    return amplitude(a, nu, nu_max) * (1 + eps) * fluctuation_factor(e, 1 - e) / (eps - e)
+
+
+@jax.custom_jvp
+def _bagnold_number(e, eps, a, nu, nu_max):
+    dry = e == eps
+    # The closed form is 0/0 at e = eps = 1: evaluate it elsewhere there (double where).
+    e_off = jnp.where(dry, eps / 2, e)
+    return jnp.where(dry, jnp.inf, _bagnold_number_off_the_dry_limit(e_off, eps, a, nu, nu_max))
+
+
+@_bagnold_number.defjvp
+def _bagnold_number_jvp(primals, tangents):
+    e, eps, a, nu, nu_max = primals
+    de, deps, da, dnu, dnu_max = tangents
+    dry = e == eps
+    off = (jnp.where(dry, eps / 2, e), eps, a, nu, nu_max)
+    N, dN = jax.jvp(_bagnold_number_off_the_dry_limit, off, tangents)
+    # At e = eps every partial derivative is infinite, with the sign of N's growth: +inf in
+    # e, a and nu, -inf in eps and nu_max. One infinite factor times one signed sum keeps
+    # each partial right in forward and in reverse mode, where the quotient rule's own
+    # derivative would meet inf - inf, and the where keeps the factor off all other points.
+    infinite = jnp.where(dry, jnp.inf, 0.0)
+    growth = de - deps + da + dnu - dnu_max
+    return jnp.where(dry, jnp.inf, N), infinite * growth + jnp.where(dry, 0.0, dN)
+
+
+@elementwise
 def bagnold_number(e, eps, a, nu, nu_max=NU_MAX):
     """Bagnold number predicted by kinetic theory at restitution e, Eq. (9).
 
     N = a lambda^(1/2) (1 + eps)/(eps - e) [15 (1 - e^2) / (2 J(e))]^(1/2), with lambda
     the linear concentration and J of Eq. (3). N rises monotonically from
-    N0 = N(e = 0) to infinity as e -> eps.
+    N0 = N(e = 0) to infinity as e -> eps. At e = eps, N = inf, and so are its partial
+    derivatives: +inf in e, a and nu, -inf in eps and nu_max (never a finite slope).
 
     **Arguments:**
-    - ``e``: coefficient of restitution, in [0, eps]; N(eps) = inf.
+    - ``e``: coefficient of restitution, in [0, eps].
     - ``eps``: dry coefficient of restitution (e at St -> infinity), in (0, 1].
     - ``a``: proportionality constant of Eq. (7), > 0 (the paper uses 5).
     - ``nu``: solid volume concentration, in (0, nu_max).
@@ -118,10 +143,4 @@ def bagnold_number(e, eps, a, nu, nu_max=NU_MAX):
 
     **Returns:** N, dimensionless; NaN where an argument is out of range.
     """
-    e, eps, a, nu, nu_max = domain_arrays(e=e, eps=eps, a=a, nu=nu, nu_max=nu_max)
-    at_dry_limit = e == eps
-    # Evaluate the closed form away from e = eps (where it is 0/0 for eps = 1) so that no
-    # NaN reaches the derivative through the unselected branch.
-    e_finite = jnp.where(at_dry_limit, eps / 2, e)
-    N = amplitude(a, nu, nu_max) * (1 + eps) * fluctuation_factor(e_finite, 1 - e_finite) / (eps - e_finite)
-    return jnp.where(at_dry_limit, jnp.inf, N)
+    return _bagnold_number(e, eps, a, nu, nu_max)

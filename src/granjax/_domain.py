@@ -1,20 +1,41 @@
-"""Valid ranges of every physical argument, shared by traced code and eager checks.
+"""Valid ranges of every physical argument, and the one wrapper that makes a formula a public function.
 
-One table, `DOMAINS`, states the range of each argument once. Traced code uses it to
-turn out-of-range input into NaN (never a finite wrong number); `check_parameters` uses
-the same table to raise a ValueError that names the argument, the offending value and
-the valid range.
+One table, `DOMAINS`, states the range of each argument once. `check_parameters` uses it
+to raise a ValueError that names the argument, the offending value and the valid range;
+`elementwise` uses it in traced code, where an error cannot be raised, to give NaN for
+out-of-range input instead of a finite wrong number.
+
+How an out-of-range element becomes NaN matters for derivatives. Multiplying the inputs
+by NaN (the obvious way) poisons reverse mode across elements: a masked loss
+``sum(where(valid, loss_i, 0))`` sends a zero cotangent to the bad element, and the
+transpose of a multiplication by NaN turns 0 into NaN, which then flows into every shared
+parameter. `elementwise` selects instead (the "double where"): an argument out of its range
+is replaced by one inside it (`STAND_IN`), so that the formula only ever sees valid points
+and no inf or NaN arises inside it, and the result of a bad element is replaced by NaN at
+the end. That element's derivatives are NaN, never a finite wrong slope: the final
+selection sends a finite non-zero tangent of the bad element's inputs to NaN, and a zero
+one (or, in reverse mode, a masked NaN one) to zero (`_nan_unless_zero`, its own
+transpose). So a derivative is NaN exactly when it involves a bad element, and exact
+otherwise, in forward and reverse mode alike.
+
+Arguments are replaced on their own shapes and broadcast only by the formula itself: a
+scalar eps stays a scalar, and what depends on it alone is computed once, not per point.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import inspect
 import math
 from collections.abc import Mapping
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.custom_derivatives import SymbolicZero
+
+__all__ = ["DOMAINS", "NU_MAX", "Interval", "check_parameters", "elementwise"]
 
 NU_MAX = 0.74
 """Maximum packing concentration of rigid spheres, the default `nu_max` (paper, after Eq. 8)."""
@@ -67,6 +88,14 @@ DOMAINS: dict[str, Interval] = {
 }
 """The valid range of each argument. ``e`` is further limited to ``[0, eps]`` where eps is given."""
 
+STAND_IN: dict[str, float] = {
+    "nu_max": 0.74, "eps": 0.5, "a": 1.0, "N": 1e3, "e": 0.25, "g0": 1.0, "T": 1.0,
+    "rho_p": 1.0, "d": 1.0, "shear_rate": 1.0, "viscosity": 1.0,
+}
+"""What an argument out of its range is replaced by inside `elementwise` (module docstring).
+nu becomes `NU_STAND_IN` times nu_max and e half of eps, so that the point is valid as a whole."""
+NU_STAND_IN = 0.4
+
 
 def _format_value(value) -> str:
     """The shortest text that reads back as the same float, integers without '.0'."""
@@ -87,35 +116,133 @@ def in_domain(**arrays):
     return valid
 
 
-def domain_arrays(**arguments):
-    """Promote and broadcast the named arguments, then poison every element out of range.
+def _nan_where_finite_and_nonzero(t):
+    return jnp.where(jnp.isfinite(t) & (t != 0), jnp.full_like(t, jnp.nan), jnp.zeros_like(t))
 
-    Where any argument lies outside its range (`DOMAINS`), all arguments of that element
-    are multiplied by NaN. Every result computed from them is then NaN, in value and in
-    every derivative, forward or reverse: no finite wrong number or gradient escapes, and
-    branch selections (``where``) cannot hide the NaN, since every input carries it.
 
-    **Returns:** the arrays, in the order given.
+def _nan_unless_zero(t):
+    """The derivative of an out-of-range element: NaN for a finite non-zero tangent or cotangent, else 0.
+
+    A finite non-zero (co)tangent asks for the element's derivative, which does not exist:
+    NaN. A zero one comes from a mask (``where(valid, loss_i, 0)``), and so, in reverse mode,
+    does a NaN one: the mask's zero times the derivative of the user's loss at the NaN value
+    (2 (mu - obs) for a square). Both give 0, so that nothing leaks out of the element.
+    No linear map does this (NaN * 0 is NaN), so JAX's own transpose cannot be used:
+    `jax.lax.custom_linear_solve`, with the identity as its operator, is JAX's public way to
+    give a map its own transpose, and this map is its own transpose.
     """
-    arrays = as_float_arrays(*arguments.values())
-    valid = in_domain(**dict(zip(arguments, arrays)))
-    poison = jnp.where(valid, jnp.ones_like(arrays[0]), jnp.full_like(arrays[0], jnp.nan))
-    return tuple(x * poison for x in arrays)
+    return jax.lax.custom_linear_solve(
+        lambda x: x, t, lambda _, b: _nan_where_finite_and_nonzero(b), lambda _, b: _nan_where_finite_and_nonzero(b)
+    )
 
 
-def as_float_arrays(*args):
-    """Cast arguments to one floating dtype and broadcast them against each other.
+@jax.custom_jvp
+def _poison(valid, y, inputs):
+    """y where valid, NaN elsewhere; there, the tangent is `_nan_unless_zero` of the inputs' tangents."""
+    return jnp.where(valid, y, jnp.full_like(y, jnp.nan))
+
+
+def _poison_jvp(primals, tangents):
+    valid, y, _ = primals
+    _, dy, dinputs = tangents
+    dy = jnp.zeros_like(y) if isinstance(dy, SymbolicZero) else dy
+    perturbed = [dx for dx in dinputs if not isinstance(dx, SymbolicZero)]
+    if not perturbed:
+        return _poison(*primals), jnp.where(valid, dy, jnp.zeros_like(dy))
+    # One sum over the inputs: a bad element's derivative in any of them is NaN. (A direction
+    # whose components cancel exactly in the sum is the one blind spot: it gives 0 there.)
+    total = functools.reduce(jnp.add, (jnp.broadcast_to(dx, y.shape) for dx in perturbed))
+    return _poison(*primals), jnp.where(valid, dy, _nan_unless_zero(total))
+
+
+_poison.defjvp(_poison_jvp, symbolic_zeros=True)
+
+
+def _inside(named):
+    """Every argument replaced, where it is out of its range, by a value inside it (`STAND_IN`).
+
+    The bounds come first (nu_max, eps), then what they bound (nu, e), so that the point is
+    valid as a whole. Each argument keeps its own shape unless its bound broadcasts it.
+    """
+    inside = {}
+    for name in sorted(named, key=lambda name: name in ("nu", "e")):
+        x = named[name]
+        if name == "nu":
+            bound = inside.get("nu_max", NU_MAX)
+            inside[name] = jnp.where(DOMAINS[name].contains(x, {"nu_max": bound}), x, NU_STAND_IN * bound)
+        elif name == "e" and "eps" in inside:
+            inside[name] = jnp.where(DOMAINS[name].contains(x) & (x <= inside["eps"]), x, inside["eps"] / 2)
+        else:
+            inside[name] = jnp.where(DOMAINS[name].contains(x), x, jnp.asarray(STAND_IN[name], x.dtype))
+    return inside
+
+
+_HALF_PRECISION = (jnp.dtype(jnp.float16), jnp.dtype(jnp.bfloat16))
+
+
+def as_float_arrays(arguments: Mapping[str, object]):
+    """Cast the named arguments to one floating dtype and one rank, ready to broadcast together.
 
     The dtype follows JAX's standard promotion of the inputs (Python scalars are weak and
     adopt the arrays' dtype; float32 with float64 gives float64), with integers taken to
     the default float. The promotion is done explicitly, so the functions also run when a
     caller (or the test suite) has set ``jax_numpy_dtype_promotion`` to ``"strict"``.
+    float16 and bfloat16 are computed in float32 (their 3 and 2 significant digits cannot
+    carry Eq. 9 or its inverse) and returned in their own dtype. Arrays are brought to one
+    rank (so strict rank promotion holds) but not broadcast (module docstring).
+
+    **Returns:** (the arrays, in the order given; the dtype of the results).
+
+    **Raises:** TypeError for complex or non-numeric input, naming the argument.
     """
+    arrays = {}
+    for name, value in arguments.items():
+        if isinstance(value, (list, tuple)):
+            with jax.numpy_dtype_promotion("standard"):
+                value = jnp.asarray(value)
+        dtype = jnp.result_type(value) if hasattr(value, "dtype") else np.result_type(type(value))
+        if jnp.issubdtype(dtype, jnp.complexfloating):
+            raise TypeError(f"{name} is complex ({dtype}): granjax computes with real numbers; "
+                            "complex numbers are not supported")
+        if not (jnp.issubdtype(dtype, jnp.number) or jnp.issubdtype(dtype, jnp.bool_)):
+            raise TypeError(f"{name} must be a real number or an array of them, not {dtype}")
+        arrays[name] = value
     with jax.numpy_dtype_promotion("standard"):
-        dtype = jnp.result_type(*args)
-        if not jnp.issubdtype(dtype, jnp.floating):
-            dtype = jnp.result_type(float)
-    return jnp.broadcast_arrays(*(jnp.asarray(x, dtype) for x in args))
+        result = jnp.result_type(*arrays.values())
+        if not jnp.issubdtype(result, jnp.floating):
+            result = jnp.result_type(float)
+    compute = jnp.dtype(jnp.float32) if jnp.dtype(result) in _HALF_PRECISION else result
+    arrays = [jnp.asarray(x, compute) for x in arrays.values()]
+    rank = max(x.ndim for x in arrays)
+    return [x.reshape((1,) * (rank - x.ndim) + x.shape) if x.ndim else x for x in arrays], result
+
+
+def elementwise(formula):
+    """Make ``formula`` (the mathematics, written for valid arrays) a public, jitted granjax function.
+
+    The result takes lists, tuples, scalars and arrays; promotes them (`as_float_arrays`);
+    replaces every argument outside `DOMAINS` by one inside (`_inside`), evaluates the formula,
+    and returns NaN for every element with an argument out of range, with a NaN derivative in
+    its own inputs and no effect on any other element (module docstring); the results
+    broadcast over all the arguments, in their common dtype. The argument names of
+    ``formula`` are names of `DOMAINS`; its defaults are kept.
+    """
+    signature = inspect.signature(formula)
+
+    @functools.wraps(formula)
+    def public(*args, **kwargs):
+        bound = signature.bind(*args, **kwargs)
+        bound.apply_defaults()
+        arrays, dtype = as_float_arrays(bound.arguments)
+        named = dict(zip(bound.arguments, arrays))
+        shape = jnp.broadcast_shapes(*(x.shape for x in arrays))
+        valid = jnp.broadcast_to(in_domain(**named), shape)
+        results = formula(**_inside(named))
+        return jax.tree_util.tree_map(
+            lambda y: _poison(valid, jnp.broadcast_to(y, shape), tuple(arrays)).astype(dtype), results
+        )
+
+    return jax.jit(public)
 
 
 def check_parameters(**arguments) -> None:
@@ -126,13 +253,14 @@ def check_parameters(**arguments) -> None:
     the reason.
 
     **Arguments:** any of ``N, e, eps, a, nu, nu_max, g0, T, rho_p, d, shear_rate,
-    viscosity`` as keywords, each a scalar or an array. ``nu`` is checked against the
-    given ``nu_max`` (default 0.74) and ``e`` against ``eps`` where both are given.
+    viscosity`` as keywords, each a scalar, a list or an array. ``nu`` is checked against
+    the given ``nu_max`` (default 0.74) and ``e`` against ``eps`` where both are given.
 
     **Returns:** None.
 
     **Raises:** ValueError naming the first argument out of range, the offending value
-    (with its index in an array) and the valid range; TypeError for an unknown name.
+    (with its index in an array) and the valid range; TypeError for an unknown name, or
+    for a complex or non-numeric value.
     """
     unknown = sorted(set(arguments) - set(DOMAINS))
     if unknown:
@@ -140,7 +268,7 @@ def check_parameters(**arguments) -> None:
             f"check_parameters() got unknown argument(s) {', '.join(unknown)}; "
             f"known: {', '.join(DOMAINS)}"
         )
-    concrete = {name: np.asarray(value, dtype=np.float64) for name, value in arguments.items()}
+    concrete = {name: _real_array(name, value) for name, value in arguments.items()}
     bounds = {"nu_max": concrete.get("nu_max", NU_MAX), "eps": concrete.get("eps", 1.0)}
     for name in DOMAINS:
         if name not in concrete:
@@ -149,6 +277,17 @@ def check_parameters(**arguments) -> None:
         if name == "e" and "eps" in concrete:
             interval = Interval(0.0, "eps", True, True)
         _raise_if_outside(name, concrete[name], interval, bounds)
+
+
+def _real_array(name, value):
+    array = np.asarray(value)
+    if np.iscomplexobj(array):
+        raise TypeError(f"{name} = {value!r} is complex: granjax computes with real numbers; "
+                        "complex numbers are not supported")
+    try:
+        return array.astype(np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a real number or an array of them, not {value!r}") from None
 
 
 def _raise_if_outside(name, values, interval, bounds):

@@ -1,18 +1,22 @@
 """The inverse of Eq. (9), e(N), and the stress ratio mu(N) = mu(e(N)), with implicit derivatives.
 
 The derivative of the root is a design decision, not a by-product of the iteration:
-`solve_fluctuation_factor` is never differentiated. `_fluctuation_factor` carries a custom
-JVP from the implicit-function theorem instead. The root h(beta, eps) of `residual`
-depends on two arguments only (see ``granjax._solver``), and at f(h; beta, eps) = 0
+`solve_fluctuation_factor` is never differentiated. The root h(beta, eps) of `residual`
+depends on two arguments only (see ``granjax._solver``), and so do e, 1 - e, eps - e and
+mu. At f(h; beta, eps) = 0 the implicit-function theorem gives
 
-    dh = -(df/dbeta dbeta + df/deps deps) / (df/dh).
+    dh = h_beta dbeta + h_eps deps,   h_beta = -f_beta / f_h,   h_eps = -f_eps / f_h,
 
-The partial derivatives are forward-mode derivatives of the closed form f, evaluated at
-the root returned by `_fluctuation_factor` itself, so the rule is differentiable again:
-reverse mode (JAX transposes the linear rule), Hessians and any nesting of jacfwd and
-jacrev work, at the cost of a few evaluations of f and never through the iterations.
-Everything else, beta = A (1 + eps)/N with all of N, a, nu and nu_max, and the gap
-eps - e = beta h, is an ordinary closed form that JAX differentiates as it stands.
+and every quantity q at the root has dq = q_beta dbeta + q_eps deps. `_branch` carries this
+rule as a custom JVP whose two coefficients per quantity are closed forms evaluated once,
+from g(e), g'(e), M(e) and M'(e) (the smooth parts of Eqs. 3, 5 and 6 and their
+derivatives). A Jacobian in k directions (jacfwd in (eps, a), as in a fit) then costs the
+coefficients once and k products, not k passes through the closed forms. The coefficients
+are themselves differentiable (h inside them is `_fluctuation_factor`, which carries the
+same implicit rule for h alone), so reverse mode, Hessians and any nesting of jacfwd and
+jacrev work, never through the iterations. Everything outside the root, beta =
+A (1 + eps)/N with all of N, a, nu and nu_max, is an ordinary closed form that JAX
+differentiates as it stands.
 
 Macro-viscous region, N <= N0 = N(e = 0). Eq. (9) has no root with e >= 0 there and e is
 clamped to 0 (the paper's dot-dashed line), so h = h(0) and e, mu are constants with
@@ -29,15 +33,12 @@ import jax
 import jax.numpy as jnp
 
 from ._bagnold import amplitude
-from ._domain import NU_MAX, domain_arrays
-from ._kinetic import stress_ratio_from
-from ._stable import root_of_gap_sum
-from ._solver import (
-    macroviscous,
-    macroviscous_fluctuation_factor,
-    residual,
-    solve_fluctuation_factor,
-)
+from ._domain import NU_MAX, elementwise
+from ._kinetic import fluctuation_factor_squared_per_gap, stress_ratio_per_root_gap
+from ._solver import macroviscous, macroviscous_fluctuation_factor, solve_fluctuation_factor
+from ._stable import quotient, root_of_gap_sum
+
+__all__ = ["mu", "restitution"]
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(2,))
@@ -53,21 +54,90 @@ def _fluctuation_factor(beta, eps, newton_steps=None):
 def _fluctuation_factor_jvp(newton_steps, primals, tangents):
     beta, eps = primals
     h = _fluctuation_factor(beta, eps, newton_steps)
+    h_beta, h_eps = _root_slopes(h, beta, eps)
+    dbeta, deps = tangents
+    return h, h_beta * dbeta + h_eps * deps
+
+
+def _with_slope(function, e, one_minus_e):
+    """(F(e), dF/de) of a closed form F(e, 1 - e), by one forward-mode derivative along e."""
+    return jax.jvp(function, (e, one_minus_e), (jnp.ones_like(e), -jnp.ones_like(e)))
+
+
+def _root_slopes(h, beta, eps):
+    """(h_beta, h_eps) = -(f_beta, f_eps) / f_h at the root h; zero where e is clamped.
+
+    With p = (1 - eps)/h + beta (so that p h = 1 - e) and f = h - p g(eps - beta h):
+    f_h = 1 + (1 - eps) g / h^2 + p beta g', f_beta = p h g' - g, f_eps = g / h - p g'.
+    In the clamped region they are evaluated at h(0)/2 (double where).
+    """
     clamped = macroviscous(beta, eps)
-    h_unclamped = jnp.where(clamped, macroviscous_fluctuation_factor(eps) / 2, h)
-    _, df_parameters = jax.jvp(lambda beta, eps: residual(h_unclamped, beta, eps), primals, tangents)
-    _, df_dh = jax.jvp(lambda h: residual(h, beta, eps), (h_unclamped,), (jnp.ones_like(h),))
-    return h, jnp.where(clamped, jnp.zeros_like(h), -df_parameters / df_dh)
+    h = jnp.where(clamped, macroviscous_fluctuation_factor(eps) / 2, h)
+    delta = beta * h
+    g, g_slope = _with_slope(fluctuation_factor_squared_per_gap, eps - delta, (1 - eps) + delta)
+    per_h = quotient(1 - eps, h)
+    p = per_h + beta
+    f_h = 1 + quotient(per_h * g, h) + p * beta * g_slope
+    f_beta = p * h * g_slope - g
+    f_eps = quotient(g, h) - p * g_slope
+    zero = jnp.zeros_like(h)
+    return jnp.where(clamped, zero, -f_beta / f_h), jnp.where(clamped, zero, -f_eps / f_h)
+
+
+def _at_root(h, beta, eps):
+    """(e, 1 - e, (1 - e)^(1/2), eps - e, mu) at the fluctuation factor h, all from the gap beta h.
+
+    They are never formed from each other: that is what keeps mu accurate as e -> eps.
+    For eps = 1, 1 - e = beta h underflows beyond N ~ 1e154 while its root does not.
+    """
+    delta = beta * h
+    e = eps - delta
+    one_minus_e = (1 - eps) + delta
+    root = root_of_gap_sum(1 - eps, beta, h)
+    return e, one_minus_e, root, delta, stress_ratio_per_root_gap(e, one_minus_e) * root
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(2,))
+def _branch(beta, eps, newton_steps=None):
+    """`_at_root` at the root of Eq. (9), with the implicit derivative as one rule (module docstring)."""
+    return _at_root(solve_fluctuation_factor(beta, eps, newton_steps), beta, eps)
+
+
+@_branch.defjvp
+def _branch_jvp(newton_steps, primals, tangents):
+    beta, eps = primals
+    dbeta, deps = tangents
+    h = _fluctuation_factor(beta, eps, newton_steps)
+    e, one_minus_e, root, _, _ = outputs = _at_root(h, beta, eps)
+    h_beta, h_eps = _root_slopes(h, beta, eps)
+    # delta = beta h; e = eps - delta; 1 - e = 1 - eps + delta; mu = M(e) (1 - e)^(1/2).
+    delta_beta, delta_eps = h + beta * h_beta, beta * h_eps
+    e_beta, e_eps = -delta_beta, 1 - delta_eps
+    M, M_slope = _with_slope(stress_ratio_per_root_gap, e, one_minus_e)
+    # dmu/de = M' (1 - e)^(1/2) - M / (2 (1 - e)^(1/2)); the quotient keeps (1 - e) out of
+    # the second derivative, where it underflows at the elastic end.
+    mu_slope = M_slope * root - quotient(M, 2 * root)
+
+    def along(of_beta, of_eps):
+        return of_beta * dbeta + of_eps * deps
+
+    tangents_out = (
+        along(e_beta, e_eps),
+        along(delta_beta, delta_eps - 1),
+        quotient(along(delta_beta, delta_eps - 1), 2 * root),
+        along(delta_beta, delta_eps),
+        along(mu_slope * e_beta, mu_slope * e_eps),
+    )
+    return outputs, tangents_out
 
 
 def restitution_and_complement(N, eps, a, nu, nu_max, newton_steps=None, implicit=True):
-    """(e, 1 - e, (1 - e)^(1/2), eps - e) at the root of Eq. (9), all formed from the gap eps - e = beta h.
+    """(e, 1 - e, (1 - e)^(1/2), eps - e, mu) at the root of Eq. (9), e clamped to 0 below N0.
 
-    They are never formed from each other: that is what keeps mu accurate as e -> eps.
-    ``newton_steps`` and ``implicit=False`` (autodiff through the iterations instead of the
-    implicit rule) exist for benchmarks/work_precision.py.
+    Arguments are float arrays of one dtype and shape, inside their domains (`elementwise`
+    checks them). ``newton_steps`` and ``implicit=False`` (autodiff through the iterations
+    instead of the implicit rule) exist for benchmarks/work_precision.py.
     """
-    N, eps, a, nu, nu_max = domain_arrays(N=N, eps=eps, a=a, nu=nu, nu_max=nu_max)
     scale = amplitude(a, nu, nu_max) * (1 + eps)
     h_at_zero = macroviscous_fluctuation_factor(eps)
     # N0 in exactly the rounding of bagnold_number(0, ...), so that e(N0) = 0.
@@ -75,19 +145,19 @@ def restitution_and_complement(N, eps, a, nu, nu_max, newton_steps=None, implici
     clamped = N <= onset
     # beta = A (1 + eps) / N, with N0 standing in where clamped (N = 0 is allowed): double where.
     beta = scale / jnp.where(clamped, onset, N)
-    solve = _fluctuation_factor if implicit else solve_fluctuation_factor
-    h = solve(beta, eps, newton_steps)
-    delta = beta * h
+    if implicit:
+        e, one_minus_e, root, delta, mu = _branch(beta, eps, newton_steps)
+    else:
+        e, one_minus_e, root, delta, mu = _at_root(solve_fluctuation_factor(beta, eps, newton_steps), beta, eps)
     # Just above N0 the rounded gap can exceed eps by an ulp; e = 0 is then the answer.
     at_zero = clamped | (delta >= eps)
-    e = jnp.where(at_zero, jnp.zeros_like(eps), eps - delta)
-    one_minus_e = jnp.where(at_zero, jnp.ones_like(eps), (1 - eps) + delta)
-    # For eps = 1, 1 - e = beta h underflows beyond N ~ 1e154 while its root does not.
-    root_one_minus_e = jnp.where(at_zero, jnp.ones_like(eps), root_of_gap_sum(1 - eps, beta, h))
-    return e, one_minus_e, root_one_minus_e, jnp.where(at_zero, eps, delta)
+    zero, one = jnp.zeros_like(eps), jnp.ones_like(eps)
+    mu_at_zero = stress_ratio_per_root_gap(zero, one)
+    return (jnp.where(at_zero, zero, e), jnp.where(at_zero, one, one_minus_e), jnp.where(at_zero, one, root),
+            jnp.where(at_zero, eps, delta), jnp.where(at_zero, mu_at_zero, mu))
 
 
-@jax.jit
+@elementwise
 def restitution(N, eps, a, nu, nu_max=NU_MAX):
     """Coefficient of restitution e at Bagnold number N: the root of Eq. (9) on [0, eps).
 
@@ -112,7 +182,7 @@ def restitution(N, eps, a, nu, nu_max=NU_MAX):
     return restitution_and_complement(N, eps, a, nu, nu_max)[0]
 
 
-@jax.jit
+@elementwise
 def mu(N, eps, a, nu, nu_max=NU_MAX):
     """Stress ratio at Bagnold number N: mu(e(N)), Eq. (6) at the root of Eq. (9).
 
@@ -125,4 +195,4 @@ def mu(N, eps, a, nu, nu_max=NU_MAX):
     **Returns:** mu, dimensionless, broadcast over the arguments in their common float
     dtype; NaN (value and derivatives) where an argument is out of range.
     """
-    return stress_ratio_from(*restitution_and_complement(N, eps, a, nu, nu_max)[:3])
+    return restitution_and_complement(N, eps, a, nu, nu_max)[4]

@@ -14,10 +14,9 @@ inverse of Eq. 9).
 
 import math
 
-import jax
 import jax.numpy as jnp
 
-from ._domain import domain_arrays
+from ._domain import NU_MAX, elementwise
 
 
 def _denominator_of_eq3(e, one_minus_e):
@@ -35,6 +34,11 @@ def shear_stress_factor(e, one_minus_e):
     return one_plus_e / 2 + (math.pi / 4) * one_plus_e**2 * (3 * e - 1) / _denominator_of_eq3(e, one_minus_e)
 
 
+def stress_ratio_per_root_gap(e, one_minus_e):
+    """M(e) = mu / (1 - e)^(1/2) = [24 J(e) / (5 pi (1 + e))]^(1/2), the smooth part of Eq. (6)."""
+    return jnp.sqrt(24 * shear_stress_factor(e, one_minus_e) / (5 * math.pi * (1 + e)))
+
+
 def stress_ratio_from(e, one_minus_e, root_one_minus_e):
     """mu of Eq. (6), from e and accurately computed 1 - e and (1 - e)^(1/2).
 
@@ -42,7 +46,7 @@ def stress_ratio_from(e, one_minus_e, root_one_minus_e):
     square root of 1 - e is taken apart so that callers can form it where 1 - e itself
     underflows (e -> eps = 1 at astronomically large N; see `granjax._inverse`).
     """
-    return jnp.sqrt(24 * shear_stress_factor(e, one_minus_e) / (5 * math.pi * (1 + e))) * root_one_minus_e
+    return stress_ratio_per_root_gap(e, one_minus_e) * root_one_minus_e
 
 
 def fluctuation_factor_squared_per_gap(e, one_minus_e):
@@ -63,7 +67,7 @@ def fluctuation_factor(e, one_minus_e):
     return jnp.sqrt(one_minus_e * fluctuation_factor_squared_per_gap(e, one_minus_e))
 
 
-@jax.jit
+@elementwise
 def stress_ratio(e):
     """Particle stress ratio mu = s/p of dense simple shear flow, Eq. (6).
 
@@ -76,11 +80,10 @@ def stress_ratio(e):
 
     **Returns:** mu, dimensionless, the dtype and shape of ``e``; NaN outside [0, 1].
     """
-    (e,) = domain_arrays(e=e)
     return stress_ratio_from(e, 1 - e, jnp.sqrt(1 - e))
 
 
-@jax.jit
+@elementwise
 def granular_temperature(e, d, shear_rate):
     """Granular temperature of dense simple shear flow, Eq. (5).
 
@@ -96,48 +99,45 @@ def granular_temperature(e, d, shear_rate):
 
     **Returns:** T, m^2/s^2; NaN where an argument is out of range.
     """
-    e, d, shear_rate = domain_arrays(e=e, d=d, shear_rate=shear_rate)
     return (d * shear_rate) ** 2 / ((1 - e) * fluctuation_factor_squared_per_gap(e, 1 - e))
 
 
-@jax.jit
-def pressure(e, nu, g0, T, rho_p):
+@elementwise
+def pressure(e, nu, g0, T, rho_p, nu_max=NU_MAX):
     """Collisional particle pressure in the dense limit, Eq. (1).
 
     p = 2 (1 + e) rho_p nu^2 g0 T.
 
     **Arguments:**
     - ``e``: coefficient of restitution, in [0, 1].
-    - ``nu``: solid volume concentration, in (0, 0.74).
+    - ``nu``: solid volume concentration, in (0, nu_max).
     - ``g0``: radial distribution function at contact, > 0 (any model; it cancels in mu).
     - ``T``: granular temperature, m^2/s^2, >= 0.
     - ``rho_p``: particle density, kg/m^3, > 0.
+    - ``nu_max``: maximum packing concentration, in (0, 1]; it only bounds nu here.
 
     **Returns:** p, Pa; NaN where an argument is out of range.
     """
-    e, nu, g0, T, rho_p = domain_arrays(e=e, nu=nu, g0=g0, T=T, rho_p=rho_p)
     return 2 * (1 + e) * rho_p * nu**2 * g0 * T
 
 
-@jax.jit
-def shear_stress(e, nu, g0, T, rho_p, d, shear_rate):
+@elementwise
+def shear_stress(e, nu, g0, T, rho_p, d, shear_rate, nu_max=NU_MAX):
     """Collisional particle shear stress in the dense limit, Eq. (2).
 
     s = 8 J(e) / (5 pi^(1/2)) rho_p nu^2 g0 T^(1/2) d shear_rate, with J of Eq. (3).
 
     **Arguments:**
     - ``e``: coefficient of restitution, in [0, 1].
-    - ``nu``: solid volume concentration, in (0, 0.74).
+    - ``nu``: solid volume concentration, in (0, nu_max).
     - ``g0``: radial distribution function at contact, > 0.
     - ``T``: granular temperature, m^2/s^2, >= 0.
     - ``rho_p``: particle density, kg/m^3, > 0.
     - ``d``: particle diameter, m, > 0.
     - ``shear_rate``: shear rate, 1/s, >= 0.
+    - ``nu_max``: maximum packing concentration, in (0, 1]; it only bounds nu here.
 
     **Returns:** s, Pa; NaN where an argument is out of range.
     """
-    e, nu, g0, T, rho_p, d, shear_rate = domain_arrays(
-        e=e, nu=nu, g0=g0, T=T, rho_p=rho_p, d=d, shear_rate=shear_rate
-    )
     J = shear_stress_factor(e, 1 - e)
     return 8 * J / (5 * math.sqrt(math.pi)) * rho_p * nu**2 * g0 * jnp.sqrt(T) * d * shear_rate

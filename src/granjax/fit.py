@@ -521,10 +521,12 @@ def profile_intervals(result: FitResult, arrays: FitArrays) -> dict:
         newton = offset - value / np.where(derivative > 0, derivative, np.nan)
         widened = np.minimum(2 * offset, PROFILE_REACH)
         fallback = np.where(np.isfinite(outer), 0.5 * (inner + outer), widened)
-        acceptable = np.isfinite(newton) & (newton > inner) & (newton < np.minimum(outer, PROFILE_REACH))
-        offset = np.where(acceptable, newton, fallback)
+        acceptable = np.isfinite(newton) & (newton > inner) & (newton <= np.minimum(outer, PROFILE_REACH))
+        # An iterate on the crossing itself is the answer (bisecting away from it is not).
+        on_crossing = np.abs(value) <= 1e-12 * threshold
+        offset = np.where(on_crossing, offset, np.where(acceptable, newton, fallback))
     value, _ = excess(offset)
-    crossed = np.isfinite(outer) & (np.abs(value) <= 1e-6 * threshold)
+    crossed = np.abs(value) <= 1e-6 * threshold
 
     intervals = {name: {} for name in PARAMETERS}
     for k, (parameter, level, side_k) in enumerate(searches):
