@@ -1,5 +1,7 @@
-"""The data loader and the bundled synthetic data set."""
+"""The data loader, arrays and data frames as data sets, and the bundled synthetic data set."""
 
+import csv
+import dataclasses
 import pathlib
 import subprocess
 import sys
@@ -98,3 +100,175 @@ def test_labels_comments_and_nu_max(tmp_path):
     assert list(dataset.series) == ["A", "A"] and list(dataset.line) == [4, 5]
     with pytest.raises(data.DataError, match="nu_max = 0.58"):
         data.load(path, nu_max=0.58)
+
+
+def assert_same_points(one, other):
+    """Every field of two data sets equal, bit for bit and dtype for dtype, but where they came from."""
+    for field in dataclasses.fields(data.BagnoldData):
+        if field.name in ("path", "line"):
+            continue
+        mine, theirs = getattr(one, field.name), getattr(other, field.name)
+        if isinstance(mine, np.ndarray):
+            assert mine.dtype == theirs.dtype, field.name
+            np.testing.assert_array_equal(mine, theirs, err_msg=field.name, strict=True)
+        else:
+            assert mine == theirs, field.name
+
+
+def problems_of(make, *args, **kwargs):
+    with pytest.raises(data.DataError) as error:
+        make(*args, **kwargs)
+    assert str(error.value) == "\n".join(error.value.problems)
+    return error.value.problems
+
+
+def test_public_names():
+    assert sorted(data.__all__) == [
+        "BagnoldData", "COLUMN_RANGES", "DataError", "FLOW_COLUMNS", "LABEL_COLUMNS",
+        "MIN_POINTS", "NUMERIC_COLUMNS", "load",
+    ]
+    assert all(hasattr(data, name) for name in data.__all__)
+
+
+def test_nu_max_outside_its_range_is_refused_not_turned_into_nan(tmp_path):
+    path = tmp_path / "flow.csv"
+    path.write_text("mu,nu,shear_rate,viscosity,rho_p,d\n0.5,0.4,10,1e-3,1e3,1e-3\n0.4,0.4,20,1e-3,1e3,1e-3\n")
+    assert problems_of(data.load, path, nu_max=1.5) == ["nu_max = 1.5 is outside its valid range (0, 1]"]
+    assert problems_of(data.BagnoldData.from_arrays, mu=[0.5, 0.4], nu=0.4, N=[1, 2], nu_max=0.0) == [
+        "nu_max = 0 is outside its valid range (0, 1]"
+    ]
+
+
+def bundled_columns():
+    """The bundled file's columns and comments, read without granjax."""
+    lines = BUNDLED.read_text().splitlines()
+    comments = tuple(line[1:].strip() for line in lines if line.startswith("#"))
+    table = list(csv.DictReader(line for line in lines if not line.startswith("#")))
+    columns = {name: [row[name] for row in table] for name in table[0]}
+    return {name: cells if name in data.LABEL_COLUMNS else [float(cell) for cell in cells]
+            for name, cells in columns.items()}, comments
+
+
+def test_from_arrays_gives_what_load_gives_for_the_same_numbers(tmp_path):
+    columns, comments = bundled_columns()
+    made = data.BagnoldData.from_arrays(**columns, provenance=comments, name="bundled")
+    assert_same_points(made, data.load(BUNDLED))
+    assert made.path == "bundled" and list(made.line) == list(range(1, 41))
+    assert made.synthetic, "'# synthetic: true' in the provenance marks the set, as in a file"
+
+    path = tmp_path / "small.csv"
+    path.write_text("# who: me\nN,mu,nu,mu_err,fluid\n120,0.5,0.6,0.01, water\n900,0.3,0.6,0.02,mixture\n")
+    made = data.BagnoldData.from_arrays(N=[120, 900], mu=np.array([0.5, 0.3]), nu=0.6, mu_err=[0.01, 0.02],
+                                        fluid=[" water", "mixture"], provenance="who: me")
+    assert_same_points(made, data.load(path))
+    assert not made.synthetic and list(made.series) == ["", ""]
+
+
+def test_from_arrays_reports_every_problem_by_row_and_column():
+    problems = problems_of(data.BagnoldData.from_arrays, mu=[0.5, -1, "0.3", True], nu=[0.4, 0.4, 0.9, 0.4],
+                           N=[1, 2j, np.nan, 4], series=["A", "A", 3, "B"], name="mine")
+    assert problems == [
+        "mine, row 2, column 'N': 2j is a complex number, not a real one",
+        "mine, row 3, column 'N': nan is not a finite number",
+        "mine, row 2, column 'mu': -1 is outside the valid range (0, inf)",
+        "mine, row 3, column 'mu': '0.3' is a string, not a number",
+        "mine, row 4, column 'mu': True is not a number",
+        "mine, row 3, column 'nu': 0.9 is outside the valid range (0, nu_max = 0.74)",
+        "mine, row 3, column 'series': 3 is not a string (labels are text)",
+    ]
+
+
+def test_from_arrays_shapes_columns_and_counts():
+    make = data.BagnoldData.from_arrays
+    assert problems_of(make, mu=[0.5, 0.4, 0.3], nu=[0.4, 0.4], N=[1, 2, 3]) == [
+        ("arrays: the arguments do not broadcast to one length (N 3, mu 3, nu 2); "
+         "give each as a scalar or as a sequence of the common length")
+    ]
+    assert problems_of(make, mu=[[0.5, 0.4]], nu=0.4, N=[1, 2]) == [
+        "arrays: argument 'mu' has shape (1, 2); give a scalar or a 1-D sequence"
+    ]
+    assert problems_of(make, mu=[0.5, 0.4], nu=0.4, N=[1, 2], shear_rate=[1, 2]) == [
+        ("arrays: give either column 'N' or the flow columns shear_rate, viscosity, rho_p, d, not both "
+         "(found N and shear_rate)")
+    ]
+    assert problems_of(make, mu=[0.5, 0.4], nu=0.4, shear_rate=[1, 2], d=1e-3)[0].endswith(
+        "flow column(s) viscosity, rho_p (N follows from shear_rate, viscosity, rho_p, d by Eq. 8)")
+    too_few = "fewer than the 2 parameters (eps, a) to fit"
+    assert problems_of(make, mu=0.5, nu=0.4, N=10) == [f"arrays: 1 data row, {too_few}"]
+    assert problems_of(make, mu=[], nu=0.4, N=10) == [f"arrays: 0 data rows, {too_few}"]
+    assert problems_of(make, mu=[0.5, 0.4], nu=0.4, N=[1, 2], provenance=["ok", 7]) == [
+        "arrays: provenance line 2 is 7, not a string"
+    ]
+
+
+def test_from_arrays_broadcasts_scalars_and_takes_N_from_the_flow_variables():
+    shear_rate = np.array([10.0, 20.0], np.float32)
+    dataset = data.BagnoldData.from_arrays(mu=[0.5, 0.4], nu=0.4, shear_rate=shear_rate, viscosity=1e-3,
+                                           rho_p=1000, d=1e-3, fluid="water")
+    expected = granjax.flow_bagnold_number(0.4, 1000.0, 1e-3, np.array([10.0, 20.0]), 1e-3)
+    np.testing.assert_array_equal(dataset.N, expected)
+    assert dataset.N.dtype == np.float64 and list(dataset.nu) == [0.4, 0.4]
+    assert list(dataset.fluid) == ["water", "water"]
+    assert dataset.mu_err is None and dataset.comments == () and dataset.metadata == {}
+
+
+def test_from_dataframe_gives_what_load_gives():
+    pandas = pytest.importorskip("pandas")
+    columns, comments = bundled_columns()
+    loaded = data.load(BUNDLED)
+    made = data.BagnoldData.from_dataframe(pandas.DataFrame(columns), provenance=comments)
+    assert_same_points(made, loaded)
+    assert made.path == "DataFrame" and list(made.line) == list(range(1, 41))
+    # As a user would make it: integer columns (rho_p) and pandas' own float parser, which need not
+    # agree with Python's float() in the last bit.
+    read = data.BagnoldData.from_dataframe(pandas.read_csv(BUNDLED, comment="#"), provenance=comments)
+    for column in ("N", "mu", "nu", "mu_err"):
+        np.testing.assert_allclose(getattr(read, column), getattr(loaded, column), rtol=4e-16, atol=0)
+    assert list(read.fluid) == list(loaded.fluid) and read.synthetic
+
+
+def test_from_dataframe_names_rows_by_index_label():
+    pandas = pytest.importorskip("pandas")
+    frame = pandas.DataFrame({"N": [100.0, 200.0, 300.0], " mu ": [0.5, -1.0, 0.3], "nu": [0.4, 0.4, 0.9],
+                              "series": ["A", "A", 3], "source": ["Fig. 2", None, "Fig. 3"]},
+                             index=["a", "b", "c"])
+    assert problems_of(data.BagnoldData.from_dataframe, frame, name="frame") == [
+        "frame, row 2 (index 'b'), column 'mu': -1 is outside the valid range (0, inf)",
+        "frame, row 3 (index 'c'), column 'nu': 0.9 is outside the valid range (0, nu_max = 0.74)",
+        "frame, row 3 (index 'c'), column 'series': 3 is not a string (labels are text)",
+    ]
+    unknown = frame.assign(mu_error=0.1)
+    assert problems_of(data.BagnoldData.from_dataframe, unknown)[0].startswith(
+        "DataFrame: unknown column(s) 'mu_error'; the known columns are N, mu, nu")
+    good = frame.assign(**{" mu ": [0.5, 0.4, 0.3], "nu": 0.4, "series": "A"})
+    dataset = data.BagnoldData.from_dataframe(good)
+    assert list(dataset.mu) == [0.5, 0.4, 0.3]
+    assert list(dataset.source) == ["Fig. 2", "", "Fig. 3"], "a missing label is empty, as an empty cell is"
+
+
+class _Column:
+    def __init__(self, values):
+        self.values = values
+
+    def to_numpy(self):
+        return np.asarray(self.values)
+
+
+class _Table:
+    """A data frame in the two attributes from_dataframe uses, without an index."""
+
+    def __init__(self, **columns):
+        self.columns = list(columns)
+        self._columns = columns
+
+    def __getitem__(self, name):
+        return _Column(self._columns[name])
+
+
+def test_from_dataframe_duck_types_and_granjax_data_imports_without_pandas():
+    table = _Table(N=[1.0, 2.0], mu=[0.5, 0.0], nu=[0.4, 0.4])
+    problems = problems_of(data.BagnoldData.from_dataframe, table)
+    assert problems == ["DataFrame, row 2, column 'mu': 0 is outside the valid range (0, inf)"]
+    code = "import sys, granjax.data; assert 'pandas' not in sys.modules, 'pandas was imported'"
+    completed = subprocess.run([sys.executable, "-c", code], check=False, capture_output=True, text=True)
+    assert completed.returncode == 0, completed.stderr

@@ -1,5 +1,8 @@
 """Data sets of stress ratio against Bagnold number: the CSV schema, loading, validation.
 
+A data set comes from a CSV file (`load`), from arrays (`BagnoldData.from_arrays`) or from a
+data frame (`BagnoldData.from_dataframe`); all three go through one validation.
+
 A data file is a CSV with ``#`` comment lines carrying its provenance. Comment lines of the
 form ``# key: value`` are also read as metadata; ``# synthetic: true`` marks a data set made
 by a model rather than measured (as does the word "synthetic" in the file name).
@@ -23,7 +26,8 @@ source     no       where the point comes from (paper, figure, digitiser)
 ========== ======== ===========================================================
 
 Validation is eager and complete: every problem is reported on a line of its own that
-names the file, the line, the data row and the column.
+names the file, the line, the data row and the column (for arrays and data frames: the
+name given, the row and the column).
 
 The file is read with Python's csv module, which spares every run the import of pandas
 (0.3 s on the machine of benchmarks/results).
@@ -34,12 +38,24 @@ from __future__ import annotations
 import csv
 import dataclasses
 import math
+import numbers
 import os
 
 import numpy as np
 
 from ._bagnold import flow_bagnold_number
-from ._domain import DOMAINS, NU_MAX, Interval
+from ._domain import DOMAINS, NU_MAX, Interval, _format_value
+
+__all__ = [
+    "COLUMN_RANGES",
+    "FLOW_COLUMNS",
+    "LABEL_COLUMNS",
+    "MIN_POINTS",
+    "NUMERIC_COLUMNS",
+    "BagnoldData",
+    "DataError",
+    "load",
+]
 
 FLOW_COLUMNS = ("shear_rate", "viscosity", "rho_p", "d")
 LABEL_COLUMNS = ("series", "fluid", "source")
@@ -61,7 +77,7 @@ COLUMN_RANGES = {
 
 
 class DataError(ValueError):
-    """A data file that cannot be used; ``problems`` holds one line per problem."""
+    """A data set that cannot be used; ``problems`` holds one line per problem."""
 
     def __init__(self, problems: list[str]):
         self.problems = list(problems)
@@ -72,8 +88,10 @@ class DataError(ValueError):
 class BagnoldData:
     """Validated arrays of one data set, float64, one entry per point.
 
-    ``mu_err`` is None when the file gives no uncertainties (unit weights; the covariance
-    of a fit is then scaled by the reduced chi^2). ``line`` is each point's line in the file.
+    ``mu_err`` is None when the data give no uncertainties (unit weights; the covariance
+    of a fit is then scaled by the reduced chi^2). ``line`` is each point's line in the file,
+    or its row counted from 1 for a set made by `from_arrays` or `from_dataframe`; ``path``
+    is then the name given to those.
     """
 
     N: np.ndarray
@@ -92,6 +110,110 @@ class BagnoldData:
 
     def __len__(self) -> int:
         return len(self.mu)
+
+    @classmethod
+    def from_arrays(
+        cls,
+        *,
+        mu,
+        nu,
+        N=None,
+        shear_rate=None,
+        viscosity=None,
+        rho_p=None,
+        d=None,
+        mu_err=None,
+        series=None,
+        fluid=None,
+        source=None,
+        nu_max: float = NU_MAX,
+        synthetic: bool = False,
+        provenance=(),
+        name: str = "arrays",
+    ) -> BagnoldData:
+        """Validate arrays of one data set as `load` validates the columns of a file.
+
+        The columns are those of the CSV schema (module docstring), given as keywords: ``mu``,
+        ``nu``, and either ``N`` or all four of ``shear_rate``, ``viscosity``, ``rho_p``, ``d``.
+
+        **Arguments:**
+        - ``mu``, ``nu``, ``N``, ``shear_rate``, ``viscosity``, ``rho_p``, ``d``, ``mu_err``:
+          real numbers, each a sequence or a scalar; together they broadcast to one length
+          (a scalar, or a sequence of length 1, stands for every point). Strings, complex
+          numbers, booleans and NaN or inf are problems.
+        - ``series``, ``fluid``, ``source``: labels, each a sequence of strings or one string
+          for every point; absent, every label is "". None or NaN is an empty label, as an
+          empty cell in a file; any other non-string is a problem.
+        - ``nu_max``: maximum packing concentration for the range of ``nu`` and for Eq. (8).
+        - ``synthetic``: True for a set made by a model. It is so marked also when ``name``
+          contains "synthetic" or ``provenance`` says ``synthetic: true``, as for a file.
+        - ``provenance``: lines of provenance, kept as ``comments`` (a single string is split
+          into its lines); ``key: value`` lines are read as metadata as in a file.
+        - ``name``: names the set in messages and becomes its ``path``.
+
+        **Returns:** a `BagnoldData` whose ``line`` counts the rows from 1.
+
+        **Raises:** `DataError` listing every problem, one line each, located as
+        ``"<name>, row k, column 'mu'"`` with k counting from 1.
+        """
+        arguments = {
+            "N": N, "mu": mu, "nu": nu, "mu_err": mu_err, "shear_rate": shear_rate, "viscosity": viscosity,
+            "rho_p": rho_p, "d": d, "series": series, "fluid": fluid, "source": source,
+        }
+        given = {column: value for column, value in arguments.items() if value is not None}
+        comments, problems = _provenance(name, provenance)
+        problems += _column_problems(name, list(given))
+        cells, shape_problems = _broadcast(name, given)
+        problems += shape_problems
+        if problems:
+            raise DataError(problems)
+        rows = len(next(iter(cells.values())))
+        return _dataset(
+            name, name, cells, [f"{name}, row {row + 1}" for row in range(rows)], np.arange(1, rows + 1),
+            nu_max=nu_max, text=False, comments=comments, synthetic=synthetic,
+        )
+
+    @classmethod
+    def from_dataframe(
+        cls, frame, nu_max: float = NU_MAX, name: str = "DataFrame", synthetic: bool = False, provenance=()
+    ) -> BagnoldData:
+        """Validate a data frame whose columns are those of the CSV schema, as `load` validates a file.
+
+        pandas is not imported: any object with ``frame.columns`` and ``frame[column].to_numpy()``
+        will do. Column names are stripped of surrounding spaces, as in a file's header; an
+        unknown column is an error.
+
+        A problem in a cell is located by the row counted from 1 and by the frame's own index
+        label, ``"<name>, row 2 (index 'b'), column 'mu'"``, so that ``frame.loc['b']`` finds it;
+        a frame without an ``index`` gets the row alone.
+
+        **Arguments:**
+        - ``frame``: the data frame, one row per point.
+        - ``nu_max``: maximum packing concentration for the range of ``nu`` and for Eq. (8).
+        - ``name``: names the set in messages and becomes its ``path``.
+        - ``synthetic``, ``provenance``: as in `from_arrays`.
+
+        **Returns:** a `BagnoldData` whose ``line`` counts the rows from 1.
+
+        **Raises:** `DataError` listing every problem, one line each.
+        """
+        names = [column.strip() if isinstance(column, str) else column for column in frame.columns]
+        comments, problems = _provenance(name, provenance)
+        problems += _column_problems(name, names)
+        if problems:
+            raise DataError(problems)
+        cells = {column: frame[original].to_numpy().tolist()
+                 for column, original in zip(names, frame.columns)}
+        rows = len(cells[names[0]])
+        index = getattr(frame, "index", None)
+        where = (
+            [f"{name}, row {row + 1}" for row in range(rows)] if index is None
+            else [f"{name}, row {row + 1} (index {label!r})" for row, label in enumerate(index.tolist())]
+        )
+        return _dataset(
+            name, name, cells, where, np.arange(1, rows + 1),
+            nu_max=nu_max, text=False, comments=comments, synthetic=synthetic,
+        )
 
 
 def load(path, nu_max: float = NU_MAX) -> BagnoldData:
@@ -136,14 +258,40 @@ def load(path, nu_max: float = NU_MAX) -> BagnoldData:
     if problems:
         raise DataError(problems)
     cells = {column: [row[k] for row in body] for k, column in enumerate(columns)}
+    where = [f"{name}, line {line} (data row {row + 1})" for row, line in enumerate(line_of_row)]
+    return _dataset(
+        name, path, cells, where, np.array(line_of_row),
+        nu_max=nu_max, text=True, comments=comments, synthetic=False,
+    )
 
+
+def _dataset(name, path, cells, where, line, *, nu_max, text, comments, synthetic) -> BagnoldData:
+    """The one validation of every source: numbers, ranges, labels, the number of points.
+
+    ``cells`` maps each column present to its cells, one per row, already of one length;
+    ``where`` locates each row in messages. ``text`` says the cells are a file's text, to be
+    read as numbers; otherwise a string in a numeric column is a problem.
+    """
+    # Out of range, nu_max would make every N of Eq. (8) NaN rather than fail.
+    valid = DOMAINS["nu_max"]
+    if not isinstance(nu_max, numbers.Real):
+        raise DataError([f"nu_max = {nu_max!r} is not a number; its valid range is {valid.describe()}"])
+    if not valid.contains(float(nu_max)):
+        raise DataError([f"nu_max = {_format_value(nu_max)} is outside its valid range {valid.describe()}"])
+    rows = len(where)
+    problems = []
     values = {}
     for column in NUMERIC_COLUMNS:
         if column in cells:
-            values[column], column_problems = _parse_column(name, cells[column], column, line_of_row, nu_max)
+            values[column], column_problems = _numeric_column(cells[column], column, where, nu_max, text)
             problems += column_problems
-    if len(body) < MIN_POINTS:
-        problems.append(f"{name}: {len(body)} data row, fewer than the {MIN_POINTS} parameters (eps, a) to fit")
+    labels = {}
+    for column in LABEL_COLUMNS:
+        labels[column], column_problems = _label_column(cells.get(column, [""] * rows), column, where)
+        problems += column_problems
+    if rows < MIN_POINTS:
+        rows_text = f"{rows} data row{'' if rows == 1 else 's'}"
+        problems.append(f"{name}: {rows_text}, fewer than the {MIN_POINTS} parameters (eps, a) to fit")
     if problems:
         raise DataError(problems)
 
@@ -152,18 +300,17 @@ def load(path, nu_max: float = NU_MAX) -> BagnoldData:
     else:
         flow = {column: values[column] for column in FLOW_COLUMNS}
         N = np.asarray(flow_bagnold_number(nu=values["nu"], nu_max=nu_max, **flow), np.float64)
-    labels = {
-        column: np.array([cell.strip() for cell in cells[column]] if column in cells else [""] * len(body), dtype=str)
-        for column in LABEL_COLUMNS
-    }
     metadata = _metadata(comments)
-    synthetic = "synthetic" in name.lower() or metadata.get("synthetic", "").lower() in ("true", "yes", "1")
+    synthetic = (
+        bool(synthetic) or "synthetic" in name.lower()
+        or metadata.get("synthetic", "").lower() in ("true", "yes", "1")
+    )
     return BagnoldData(
         N=N,
         mu=values["mu"],
         nu=values["nu"],
         mu_err=values.get("mu_err"),
-        line=np.array(line_of_row),
+        line=line,
         path=path,
         comments=comments,
         metadata=metadata,
@@ -182,7 +329,7 @@ def _column_problems(name, columns):
             f"{name}: unknown column(s) {', '.join(map(repr, unknown))}; the known columns are "
             f"{', '.join(NUMERIC_COLUMNS + LABEL_COLUMNS)}"
         )
-    duplicated = sorted({column for column in columns if columns.count(column) > 1})
+    duplicated = sorted({column for column in columns if columns.count(column) > 1}, key=str)
     if duplicated:
         problems.append(f"{name}: column(s) {', '.join(map(repr, duplicated))} appear more than once")
     for column in ("mu", "nu"):
@@ -203,26 +350,86 @@ def _column_problems(name, columns):
     return problems
 
 
-def _parse_column(name, cells, column, line_of_row, nu_max):
+def _broadcast(name, given):
+    """The arguments of `BagnoldData.from_arrays` as lists of one length, or the problems of their shapes."""
+    # dtype=object keeps each value as given: a plain np.asarray would turn [0.5, "x"] into two strings.
+    arrays = {column: np.asarray(value, dtype=object) for column, value in given.items()}
+    problems = [
+        f"{name}: argument '{column}' has shape {array.shape}; give a scalar or a 1-D sequence"
+        for column, array in arrays.items() if array.ndim > 1
+    ]
+    if problems:
+        return {}, problems
+    try:
+        broadcast = np.broadcast_arrays(*arrays.values())
+    except ValueError:
+        lengths = ", ".join(f"{column} {len(array)}" for column, array in arrays.items() if array.ndim == 1)
+        return {}, [(
+            f"{name}: the arguments do not broadcast to one length ({lengths}); "
+            "give each as a scalar or as a sequence of the common length"
+        )]
+    return {column: np.atleast_1d(array).tolist() for column, array in zip(arrays, broadcast)}, []
+
+
+def _provenance(name, provenance):
+    lines = provenance.splitlines() if isinstance(provenance, str) else list(provenance)
+    problems = [
+        f"{name}: provenance line {k + 1} is {line!r}, not a string"
+        for k, line in enumerate(lines) if not isinstance(line, str)
+    ]
+    return tuple(lines), problems
+
+
+def _numeric_column(cells, column, where, nu_max, text):
     interval = COLUMN_RANGES[column]
     bounds = {"nu_max": nu_max}
-    values = np.empty(len(cells))
+    values = np.full(len(cells), math.nan)
     problems = []
     for row, cell in enumerate(cells):
-        where = f"{name}, line {line_of_row[row]} (data row {row + 1}), column '{column}'"
-        text = cell.strip()
-        try:
-            value = float(text)
-        except ValueError:
-            problems.append(f"{where}: {text!r} is not a number" if text else f"{where}: empty cell")
-            values[row] = math.nan
-            continue
-        values[row] = value
-        if not math.isfinite(value):
-            problems.append(f"{where}: {text} is not a finite number")
-        elif not interval.contains(value, bounds):
-            problems.append(f"{where}: {text} is outside the valid range {interval.describe(bounds)}")
+        value, shown, problem = _real(cell, text)
+        if problem is None:
+            values[row] = value
+            if not math.isfinite(value):
+                problem = f"{shown} is not a finite number"
+            elif not interval.contains(value, bounds):
+                problem = f"{shown} is outside the valid range {interval.describe(bounds)}"
+        if problem is not None:
+            problems.append(f"{where[row]}, column '{column}': {problem}")
     return values, problems
+
+
+def _real(cell, text):
+    """A cell as (value, how to show it, None), or (None, None, the problem)."""
+    if isinstance(cell, str):
+        if not text:
+            return None, None, f"{cell!r} is a string, not a number"
+        shown = cell.strip()
+        if not shown:
+            return None, None, "empty cell"
+        try:
+            return float(shown), shown, None
+        except ValueError:
+            return None, None, f"{shown!r} is not a number"
+    # bool is an int to Python, but True in a column of numbers is a mistake, not a 1.
+    if isinstance(cell, numbers.Real) and not isinstance(cell, bool):
+        value = float(cell)
+        return value, _format_value(value), None
+    if isinstance(cell, numbers.Complex) and not isinstance(cell, numbers.Real):
+        return None, None, f"{complex(cell)!r} is a complex number, not a real one"
+    return None, None, f"{cell!r} is not a number"
+
+
+def _label_column(cells, column, where):
+    labels, problems = [], []
+    for row, cell in enumerate(cells):
+        if isinstance(cell, str):
+            labels.append(cell.strip())
+        elif cell is None or (isinstance(cell, float) and math.isnan(cell)):
+            # How pandas and arrays write the empty cell of a file.
+            labels.append("")
+        else:
+            problems.append(f"{where[row]}, column '{column}': {cell!r} is not a string (labels are text)")
+    return np.array(labels, dtype=str), problems
 
 
 def _metadata(comments):
