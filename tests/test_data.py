@@ -130,6 +130,21 @@ def test_public_names():
     assert all(hasattr(data, name) for name in data.__all__)
 
 
+def test_a_directory_or_an_unreadable_file_is_named_on_one_line(tmp_path, monkeypatch):
+    assert problems_of(data.load, tmp_path) == [f"{tmp_path} is a directory, not a CSV file"]
+    with pytest.raises(FileNotFoundError):
+        data.load(tmp_path / "absent.csv")
+    locked = tmp_path / "locked.csv"
+    locked.write_text("N,mu,nu\n1,0.5,0.4\n2,0.4,0.4\n")
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied", args[0])
+
+    # chmod cannot lock out root, under whom tests may run; the loader only sees open() fail.
+    monkeypatch.setattr(data, "open", refuse, raising=False)
+    assert problems_of(data.load, locked) == [f"{locked} cannot be read (Permission denied)"]
+
+
 def test_nu_max_outside_its_range_is_refused_not_turned_into_nan(tmp_path):
     path = tmp_path / "flow.csv"
     path.write_text("mu,nu,shear_rate,viscosity,rho_p,d\n0.5,0.4,10,1e-3,1e3,1e-3\n0.4,0.4,20,1e-3,1e3,1e-3\n")

@@ -226,15 +226,12 @@ def load(path, nu_max: float = NU_MAX) -> BagnoldData:
     **Returns:** a `BagnoldData`.
 
     **Raises:** `DataError` (a ValueError) listing every problem, one line each, with file,
-    line, data row and column; FileNotFoundError if there is no such file.
+    line, data row and column, or naming the path when it is a directory or cannot be read;
+    FileNotFoundError if there is no such file.
     """
     path = os.fspath(path)
     name = os.path.basename(path)
-    try:
-        with open(path, encoding="utf-8-sig", newline="") as handle:
-            lines = handle.read().splitlines()
-    except UnicodeDecodeError as error:
-        raise DataError([f"{name}: not a UTF-8 text file ({error.reason} at byte {error.start})"]) from None
+    lines = _read_lines(path, name)
     comments = tuple(line.lstrip()[1:].strip() for line in lines if line.lstrip().startswith("#"))
     # '#' starts a comment anywhere on a line; blank lines are skipped.
     table = [(i + 1, line.split("#", 1)[0]) for i, line in enumerate(lines)]
@@ -318,6 +315,21 @@ def _dataset(name, path, cells, where, line, *, nu_max, text, comments, syntheti
         nu_max=nu_max,
         **labels,
     )
+
+
+def _read_lines(path, name):
+    try:
+        with open(path, encoding="utf-8-sig", newline="") as handle:
+            return handle.read().splitlines()
+    except FileNotFoundError:
+        raise  # callers tell a missing file apart (the command line says "no such file")
+    except UnicodeDecodeError as error:
+        raise DataError([f"{name}: not a UTF-8 text file ({error.reason} at byte {error.start})"]) from None
+    except OSError as error:
+        # Asked after the fact because Windows reports a directory as PermissionError.
+        if os.path.isdir(path):
+            raise DataError([f"{path} is a directory, not a CSV file"]) from None
+        raise DataError([f"{path} cannot be read ({error.strerror or error})"]) from None
 
 
 def _column_problems(name, columns):
