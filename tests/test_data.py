@@ -124,10 +124,82 @@ def problems_of(make, *args, **kwargs):
 
 def test_public_names():
     assert sorted(data.__all__) == [
-        "BagnoldData", "COLUMN_RANGES", "DataError", "FLOW_COLUMNS", "LABEL_COLUMNS",
+        "BagnoldData", "COLUMN_RANGES", "DELIMITERS", "DataError", "FLOW_COLUMNS", "LABEL_COLUMNS",
         "MIN_POINTS", "NUMERIC_COLUMNS", "load",
     ]
     assert all(hasattr(data, name) for name in data.__all__)
+
+
+def test_quoted_hash_is_a_character_and_comments_still_work(tmp_path):
+    path = tmp_path / "quoted.csv"
+    path.write_text(
+        "# digitised: Fig. 2\n"
+        "N,mu,nu,source  # the header may carry a comment too\n"
+        '100,0.5,0.4,"Hunt 2002, Fig. #3"\n'
+        '  # a whole comment line among the rows\n'
+        '200,0.4,0.4,"say ""#1"" twice" # a note after a quoted cell\n'
+        '300,0.3,0.4,12" pipe # an unquoted quote is a character, as in the csv module\n'
+    )
+    dataset = data.load(path)
+    assert list(dataset.source) == ["Hunt 2002, Fig. #3", 'say "#1" twice', '12" pipe']
+    assert list(dataset.N) == [100, 200, 300] and list(dataset.line) == [3, 5, 6]
+    assert dataset.comments == ("digitised: Fig. 2", "a whole comment line among the rows")
+
+
+def test_a_quote_left_open_names_its_line(tmp_path):
+    path = tmp_path / "open.csv"
+    path.write_text('N,mu,nu,source\n100,0.5,0.4,"Hunt 2002\n200,0.4,0.4,Fig. 3"\n')
+    assert problems_of(data.load, path) == [
+        "open.csv, line 2: a quote is not closed on its line (cells cannot span lines)",
+    ]
+
+
+@pytest.mark.parametrize("delimiter", [";", "\t"], ids=["semicolon", "tab"])
+def test_semicolon_and_tab_separated_files_are_read(tmp_path, delimiter):
+    rows = [["N", "mu", "nu", "series", "source"], ["120", "0.5", "0.6", "A", "Hunt, Fig. 3"],
+            ["900", "0.3", "0.6", "A", f'"quoted {delimiter} delimiter"']]
+    separated = tmp_path / "separated.csv"
+    separated.write_text("# by hand\n" + "\n".join(delimiter.join(row) for row in rows) + "\n")
+    commas = tmp_path / "commas.csv"
+    commas.write_text("# by hand\n" + "\n".join(",".join(f'"{cell}"' if "," in cell else cell for cell in row)
+                                               for row in rows) + "\n")
+    dataset = data.load(separated)
+    assert list(dataset.source) == ["Hunt, Fig. 3", f"quoted {delimiter} delimiter"]
+    assert_same_points(dataset, data.load(commas))
+
+
+def test_tabs_beside_commas_are_padding(tmp_path):
+    path = tmp_path / "aligned.csv"
+    path.write_text("N,\tmu,\tnu,\tsource\n100,\t0.5,\t0.4,\tFig. 2\n200,\t0.4,\t0.4,\tFig. 3\n")
+    dataset = data.load(path)
+    assert list(dataset.mu) == [0.5, 0.4] and list(dataset.source) == ["Fig. 2", "Fig. 3"]
+
+
+def test_decimal_commas_are_problems_not_other_numbers(tmp_path):
+    path = tmp_path / "german.csv"
+    path.write_text("N;mu;nu\n100;0,5;0.4\n200;0,4;3,5e-1\n")
+    assert problems_of(data.load, path) == [
+        "german.csv, line 2 (data row 1), column 'mu': '0,5' is not a number (a decimal comma: write 0.5)",
+        "german.csv, line 3 (data row 2), column 'mu': '0,4' is not a number (a decimal comma: write 0.4)",
+        ("german.csv, line 3 (data row 2), column 'nu': '3,5e-1' is not a number "
+         "(a decimal comma: write 3.5e-1)"),
+    ]
+
+
+@pytest.mark.parametrize("header,expected", [
+    ("N|mu|nu", "'|'"),
+    ("N mu  nu", "spaces"),
+    ("N,mu;nu", "both ',' and ';'"),
+])
+def test_an_unread_delimiter_is_one_line_that_names_it(tmp_path, header, expected):
+    path = tmp_path / "other.csv"
+    path.write_text(f"# a comment\n{header}\n100|0.5|0.4\n")
+    problems = problems_of(data.load, path)
+    one_of = "one of " if "both" in expected else ""
+    assert problems == [
+        (f"other.csv, line 2: the header is separated by {expected}; separate the columns by {one_of}commas, "
+         "semicolons or tabs")
+    ]
 
 
 def test_a_directory_or_an_unreadable_file_is_named_on_one_line(tmp_path, monkeypatch):

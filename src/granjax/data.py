@@ -5,7 +5,13 @@ data frame (`BagnoldData.from_dataframe`); all three go through one validation.
 
 A data file is a CSV with ``#`` comment lines carrying its provenance. Comment lines of the
 form ``# key: value`` are also read as metadata; ``# synthetic: true`` marks a data set made
-by a model rather than measured (as does the word "synthetic" in the file name).
+by a model rather than measured (as does the word "synthetic" in the file name). A ``#``
+after the data on a line also starts a comment, except inside a quoted cell, so a label may
+hold one if quoted: ``"Hunt 2002, Fig. #3"``. A quoted cell ends on its own line.
+
+Columns are separated by commas, semicolons or tabs, whichever the header line uses. Numbers
+take a decimal point: a decimal comma (``0,5``, common in semicolon files) is reported as an
+error, never read as another number.
 
 Columns (header names exactly as below; any order):
 
@@ -40,6 +46,7 @@ import dataclasses
 import math
 import numbers
 import os
+import re
 
 import numpy as np
 
@@ -48,6 +55,7 @@ from ._domain import DOMAINS, NU_MAX, Interval, _format_value
 
 __all__ = [
     "COLUMN_RANGES",
+    "DELIMITERS",
     "FLOW_COLUMNS",
     "LABEL_COLUMNS",
     "MIN_POINTS",
@@ -62,6 +70,8 @@ LABEL_COLUMNS = ("series", "fluid", "source")
 NUMERIC_COLUMNS = ("N", "mu", "nu", "mu_err", *FLOW_COLUMNS)
 MIN_POINTS = 2
 """A fit of (eps, a) needs at least as many points as parameters."""
+DELIMITERS = (",", ";", "\t")
+"""The column separators a file may use, found from its header line."""
 
 _POSITIVE = Interval(0.0, math.inf, False, False)
 COLUMN_RANGES = {
@@ -220,7 +230,7 @@ def load(path, nu_max: float = NU_MAX) -> BagnoldData:
     """Read and validate a CSV of stress ratio against Bagnold number (schema in the module docstring).
 
     **Arguments:**
-    - ``path``: the CSV file.
+    - ``path``: the CSV file, its columns separated by commas, semicolons or tabs.
     - ``nu_max``: maximum packing concentration for the range of ``nu`` and for Eq. (8).
 
     **Returns:** a `BagnoldData`.
@@ -233,12 +243,23 @@ def load(path, nu_max: float = NU_MAX) -> BagnoldData:
     name = os.path.basename(path)
     lines = _read_lines(path, name)
     comments = tuple(line.lstrip()[1:].strip() for line in lines if line.lstrip().startswith("#"))
-    # '#' starts a comment anywhere on a line; blank lines are skipped.
-    table = [(i + 1, line.split("#", 1)[0]) for i, line in enumerate(lines)]
-    table = [(number, line) for number, line in table if line.strip()]
+    table = [(number, line) for number, line in enumerate(lines, 1)
+             if line.strip() and not line.lstrip().startswith("#")]
     if not table:
         raise DataError([f"{name}: the file has no header and no data rows (an empty file?)"])
-    rows = list(csv.reader((line for _, line in table), skipinitialspace=True))
+    delimiter = _delimiter(name, *table[0])
+
+    problems, contents = [], []
+    for number, line in table:
+        content, _, unclosed = _scan(line, delimiter)
+        contents.append(content)
+        if unclosed:
+            problems.append(f"{name}, line {number}: a quote is not closed on its line "
+                            "(cells cannot span lines)")
+    if problems:
+        raise DataError(problems)
+    # Every line closes its quotes, so one reader gives one row per line.
+    rows = list(csv.reader(contents, delimiter=delimiter, skipinitialspace=True))
     columns = [cell.strip() for cell in rows[0]]
     line_of_row = [number for number, _ in table[1:]]
     body = rows[1:]
@@ -332,6 +353,61 @@ def _read_lines(path, name):
         raise DataError([f"{path} cannot be read ({error.strerror or error})"]) from None
 
 
+_START, _UNQUOTED, _QUOTED, _AFTER_QUOTE = range(4)
+
+
+def _scan(line, delimiters):
+    """The line without its comment, the delimiters met outside quotes, and whether a quote is left open.
+
+    Follows the csv module's reading (with ``skipinitialspace``): a quote opens a quoted cell
+    only at the start of a cell, and ``""`` inside one is a quote; elsewhere a quote is an
+    ordinary character. ``#`` outside a quoted cell starts the comment.
+    """
+    state, seen = _START, []
+    for position, char in enumerate(line):
+        if state == _QUOTED:
+            if char == '"':
+                state = _AFTER_QUOTE
+        elif char in delimiters:
+            seen.append(char)
+            state = _START
+        elif char == "#":
+            return line[:position], seen, False
+        elif char == '"' and state in (_START, _AFTER_QUOTE):
+            state = _QUOTED
+        elif not (char == " " and state == _START):
+            state = _UNQUOTED
+    return line, seen, state == _QUOTED
+
+
+def _describe_delimiter(char):
+    return {"\t": "tabs", " ": "spaces"}.get(char, repr(char))
+
+
+def _delimiter(name, number, header):
+    """The delimiter of the header line, or a DataError naming what separates its names instead."""
+    content, seen, _ = _scan(header, DELIMITERS)
+    found = list(dict.fromkeys(seen))
+    if len(found) > 1 and "\t" in found:
+        # Tabs beside commas or semicolons align the columns; cells are stripped of them.
+        found.remove("\t")
+    if len(found) == 1:
+        return found[0]
+    where = f"{name}, line {number}: the header is separated by"
+    accepted = "commas, semicolons or tabs"
+    if found:
+        both = " and ".join(map(_describe_delimiter, found))
+        raise DataError([f"{where} both {both}; separate the columns by one of {accepted}"])
+    # One name, or names joined by a separator this loader does not read ("N|mu|nu", "N mu nu"):
+    # a separator is taken to be one that splits off at least two column names.
+    known = set(NUMERIC_COLUMNS) | set(LABEL_COLUMNS)
+    content = content.strip()
+    for char in dict.fromkeys(re.findall(r"[^\w\"]", content)):
+        if sum(part.strip(' "') in known for part in content.split(char)) >= 2:
+            raise DataError([f"{where} {_describe_delimiter(char)}; separate the columns by {accepted}"])
+    return ","
+
+
 def _column_problems(name, columns):
     problems = []
     known = set(NUMERIC_COLUMNS) | set(LABEL_COLUMNS)
@@ -410,6 +486,9 @@ def _numeric_column(cells, column, where, nu_max, text):
     return values, problems
 
 
+_DECIMAL_COMMA = re.compile(r"[+-]?\d*,\d+([eE][+-]?\d+)?")
+
+
 def _real(cell, text):
     """A cell as (value, how to show it, None), or (None, None, the problem)."""
     if isinstance(cell, str):
@@ -421,6 +500,9 @@ def _real(cell, text):
         try:
             return float(shown), shown, None
         except ValueError:
+            if _DECIMAL_COMMA.fullmatch(shown):
+                point = shown.replace(",", ".")
+                return None, None, f"{shown!r} is not a number (a decimal comma: write {point})"
             return None, None, f"{shown!r} is not a number"
     # bool is an int to Python, but True in a column of numbers is a mistake, not a 1.
     if isinstance(cell, numbers.Real) and not isinstance(cell, bool):
