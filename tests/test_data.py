@@ -1,5 +1,7 @@
-"""The data loader and the bundled synthetic data set."""
+"""The data loader, arrays and data frames as data sets, and the bundled synthetic data set."""
 
+import csv
+import dataclasses
 import pathlib
 import subprocess
 import sys
@@ -98,3 +100,262 @@ def test_labels_comments_and_nu_max(tmp_path):
     assert list(dataset.series) == ["A", "A"] and list(dataset.line) == [4, 5]
     with pytest.raises(data.DataError, match="nu_max = 0.58"):
         data.load(path, nu_max=0.58)
+
+
+def assert_same_points(one, other):
+    """Every field of two data sets equal, bit for bit and dtype for dtype, but where they came from."""
+    for field in dataclasses.fields(data.BagnoldData):
+        if field.name in ("path", "line"):
+            continue
+        mine, theirs = getattr(one, field.name), getattr(other, field.name)
+        if isinstance(mine, np.ndarray):
+            assert mine.dtype == theirs.dtype, field.name
+            np.testing.assert_array_equal(mine, theirs, err_msg=field.name, strict=True)
+        else:
+            assert mine == theirs, field.name
+
+
+def problems_of(make, *args, **kwargs):
+    with pytest.raises(data.DataError) as error:
+        make(*args, **kwargs)
+    assert str(error.value) == "\n".join(error.value.problems)
+    return error.value.problems
+
+
+def test_public_names():
+    assert sorted(data.__all__) == [
+        "BagnoldData", "COLUMN_RANGES", "DELIMITERS", "DataError", "FLOW_COLUMNS", "LABEL_COLUMNS",
+        "MIN_POINTS", "NUMERIC_COLUMNS", "load",
+    ]
+    assert all(hasattr(data, name) for name in data.__all__)
+
+
+def test_quoted_hash_is_a_character_and_comments_still_work(tmp_path):
+    path = tmp_path / "quoted.csv"
+    path.write_text(
+        "# digitised: Fig. 2\n"
+        "N,mu,nu,source  # the header may carry a comment too\n"
+        '100,0.5,0.4,"Hunt 2002, Fig. #3"\n'
+        '  # a whole comment line among the rows\n'
+        '200,0.4,0.4,"say ""#1"" twice" # a note after a quoted cell\n'
+        '300,0.3,0.4,12" pipe # an unquoted quote is a character, as in the csv module\n'
+    )
+    dataset = data.load(path)
+    assert list(dataset.source) == ["Hunt 2002, Fig. #3", 'say "#1" twice', '12" pipe']
+    assert list(dataset.N) == [100, 200, 300] and list(dataset.line) == [3, 5, 6]
+    assert dataset.comments == ("digitised: Fig. 2", "a whole comment line among the rows")
+
+
+def test_a_quote_left_open_names_its_line(tmp_path):
+    path = tmp_path / "open.csv"
+    path.write_text('N,mu,nu,source\n100,0.5,0.4,"Hunt 2002\n200,0.4,0.4,Fig. 3"\n')
+    assert problems_of(data.load, path) == [
+        "open.csv, line 2: a quote is not closed on its line (cells cannot span lines)",
+    ]
+
+
+@pytest.mark.parametrize("delimiter", [";", "\t"], ids=["semicolon", "tab"])
+def test_semicolon_and_tab_separated_files_are_read(tmp_path, delimiter):
+    rows = [["N", "mu", "nu", "series", "source"], ["120", "0.5", "0.6", "A", "Hunt, Fig. 3"],
+            ["900", "0.3", "0.6", "A", f'"quoted {delimiter} delimiter"']]
+    separated = tmp_path / "separated.csv"
+    separated.write_text("# by hand\n" + "\n".join(delimiter.join(row) for row in rows) + "\n")
+    commas = tmp_path / "commas.csv"
+    commas.write_text("# by hand\n" + "\n".join(",".join(f'"{cell}"' if "," in cell else cell for cell in row)
+                                               for row in rows) + "\n")
+    dataset = data.load(separated)
+    assert list(dataset.source) == ["Hunt, Fig. 3", f"quoted {delimiter} delimiter"]
+    assert_same_points(dataset, data.load(commas))
+
+
+def test_tabs_beside_commas_are_padding(tmp_path):
+    path = tmp_path / "aligned.csv"
+    path.write_text("N,\tmu,\tnu,\tsource\n100,\t0.5,\t0.4,\tFig. 2\n200,\t0.4,\t0.4,\tFig. 3\n")
+    dataset = data.load(path)
+    assert list(dataset.mu) == [0.5, 0.4] and list(dataset.source) == ["Fig. 2", "Fig. 3"]
+
+
+def test_decimal_commas_are_problems_not_other_numbers(tmp_path):
+    path = tmp_path / "german.csv"
+    path.write_text("N;mu;nu\n100;0,5;0.4\n200;0,4;3,5e-1\n")
+    assert problems_of(data.load, path) == [
+        "german.csv, line 2 (data row 1), column 'mu': '0,5' is not a number (a decimal comma: write 0.5)",
+        "german.csv, line 3 (data row 2), column 'mu': '0,4' is not a number (a decimal comma: write 0.4)",
+        ("german.csv, line 3 (data row 2), column 'nu': '3,5e-1' is not a number "
+         "(a decimal comma: write 3.5e-1)"),
+    ]
+
+
+@pytest.mark.parametrize("header,expected", [
+    ("N|mu|nu", "'|'"),
+    ("N mu  nu", "spaces"),
+    ("N,mu;nu", "both ',' and ';'"),
+])
+def test_an_unread_delimiter_is_one_line_that_names_it(tmp_path, header, expected):
+    path = tmp_path / "other.csv"
+    path.write_text(f"# a comment\n{header}\n100|0.5|0.4\n")
+    problems = problems_of(data.load, path)
+    one_of = "one of " if "both" in expected else ""
+    assert problems == [
+        (f"other.csv, line 2: the header is separated by {expected}; separate the columns by {one_of}commas, "
+         "semicolons or tabs")
+    ]
+
+
+def test_a_directory_or_an_unreadable_file_is_named_on_one_line(tmp_path, monkeypatch):
+    assert problems_of(data.load, tmp_path) == [f"{tmp_path} is a directory, not a CSV file"]
+    with pytest.raises(FileNotFoundError):
+        data.load(tmp_path / "absent.csv")
+    locked = tmp_path / "locked.csv"
+    locked.write_text("N,mu,nu\n1,0.5,0.4\n2,0.4,0.4\n")
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied", args[0])
+
+    # chmod cannot lock out root, under whom tests may run; the loader only sees open() fail.
+    monkeypatch.setattr(data, "open", refuse, raising=False)
+    assert problems_of(data.load, locked) == [f"{locked} cannot be read (Permission denied)"]
+
+
+def test_nu_max_outside_its_range_is_refused_not_turned_into_nan(tmp_path):
+    path = tmp_path / "flow.csv"
+    path.write_text("mu,nu,shear_rate,viscosity,rho_p,d\n0.5,0.4,10,1e-3,1e3,1e-3\n0.4,0.4,20,1e-3,1e3,1e-3\n")
+    assert problems_of(data.load, path, nu_max=1.5) == ["nu_max = 1.5 is outside its valid range (0, 1]"]
+    assert problems_of(data.BagnoldData.from_arrays, mu=[0.5, 0.4], nu=0.4, N=[1, 2], nu_max=0.0) == [
+        "nu_max = 0 is outside its valid range (0, 1]"
+    ]
+
+
+def bundled_columns():
+    """The bundled file's columns and comments, read without granjax."""
+    lines = BUNDLED.read_text().splitlines()
+    comments = tuple(line[1:].strip() for line in lines if line.startswith("#"))
+    table = list(csv.DictReader(line for line in lines if not line.startswith("#")))
+    columns = {name: [row[name] for row in table] for name in table[0]}
+    return {name: cells if name in data.LABEL_COLUMNS else [float(cell) for cell in cells]
+            for name, cells in columns.items()}, comments
+
+
+def test_from_arrays_gives_what_load_gives_for_the_same_numbers(tmp_path):
+    columns, comments = bundled_columns()
+    made = data.BagnoldData.from_arrays(**columns, provenance=comments, name="bundled")
+    assert_same_points(made, data.load(BUNDLED))
+    assert made.path == "bundled" and list(made.line) == list(range(1, 41))
+    assert made.synthetic, "'# synthetic: true' in the provenance marks the set, as in a file"
+
+    path = tmp_path / "small.csv"
+    path.write_text("# who: me\nN,mu,nu,mu_err,fluid\n120,0.5,0.6,0.01, water\n900,0.3,0.6,0.02,mixture\n")
+    made = data.BagnoldData.from_arrays(N=[120, 900], mu=np.array([0.5, 0.3]), nu=0.6, mu_err=[0.01, 0.02],
+                                        fluid=[" water", "mixture"], provenance="who: me")
+    assert_same_points(made, data.load(path))
+    assert not made.synthetic and list(made.series) == ["", ""]
+
+
+def test_from_arrays_reports_every_problem_by_row_and_column():
+    problems = problems_of(data.BagnoldData.from_arrays, mu=[0.5, -1, "0.3", True], nu=[0.4, 0.4, 0.9, 0.4],
+                           N=[1, 2j, np.nan, 4], series=["A", "A", 3, "B"], name="mine")
+    assert problems == [
+        "mine, row 2, column 'N': 2j is a complex number, not a real one",
+        "mine, row 3, column 'N': nan is not a finite number",
+        "mine, row 2, column 'mu': -1 is outside the valid range (0, inf)",
+        "mine, row 3, column 'mu': '0.3' is a string, not a number",
+        "mine, row 4, column 'mu': True is not a number",
+        "mine, row 3, column 'nu': 0.9 is outside the valid range (0, nu_max = 0.74)",
+        "mine, row 3, column 'series': 3 is not a string (labels are text)",
+    ]
+
+
+def test_from_arrays_shapes_columns_and_counts():
+    make = data.BagnoldData.from_arrays
+    assert problems_of(make, mu=[0.5, 0.4, 0.3], nu=[0.4, 0.4], N=[1, 2, 3]) == [
+        ("arrays: the arguments do not broadcast to one length (N 3, mu 3, nu 2); "
+         "give each as a scalar or as a sequence of the common length")
+    ]
+    assert problems_of(make, mu=[[0.5, 0.4]], nu=0.4, N=[1, 2]) == [
+        "arrays: argument 'mu' has shape (1, 2); give a scalar or a 1-D sequence"
+    ]
+    assert problems_of(make, mu=[0.5, 0.4], nu=0.4, N=[1, 2], shear_rate=[1, 2]) == [
+        ("arrays: give either column 'N' or the flow columns shear_rate, viscosity, rho_p, d, not both "
+         "(found N and shear_rate)")
+    ]
+    assert problems_of(make, mu=[0.5, 0.4], nu=0.4, shear_rate=[1, 2], d=1e-3)[0].endswith(
+        "flow column(s) viscosity, rho_p (N follows from shear_rate, viscosity, rho_p, d by Eq. 8)")
+    too_few = "fewer than the 2 parameters (eps, a) to fit"
+    assert problems_of(make, mu=0.5, nu=0.4, N=10) == [f"arrays: 1 data row, {too_few}"]
+    assert problems_of(make, mu=[], nu=0.4, N=10) == [f"arrays: 0 data rows, {too_few}"]
+    assert problems_of(make, mu=[0.5, 0.4], nu=0.4, N=[1, 2], provenance=["ok", 7]) == [
+        "arrays: provenance line 2 is 7, not a string"
+    ]
+
+
+def test_from_arrays_broadcasts_scalars_and_takes_N_from_the_flow_variables():
+    shear_rate = np.array([10.0, 20.0], np.float32)
+    dataset = data.BagnoldData.from_arrays(mu=[0.5, 0.4], nu=0.4, shear_rate=shear_rate, viscosity=1e-3,
+                                           rho_p=1000, d=1e-3, fluid="water")
+    expected = granjax.flow_bagnold_number(0.4, 1000.0, 1e-3, np.array([10.0, 20.0]), 1e-3)
+    np.testing.assert_array_equal(dataset.N, expected)
+    assert dataset.N.dtype == np.float64 and list(dataset.nu) == [0.4, 0.4]
+    assert list(dataset.fluid) == ["water", "water"]
+    assert dataset.mu_err is None and dataset.comments == () and dataset.metadata == {}
+
+
+def test_from_dataframe_gives_what_load_gives():
+    pandas = pytest.importorskip("pandas")
+    columns, comments = bundled_columns()
+    loaded = data.load(BUNDLED)
+    made = data.BagnoldData.from_dataframe(pandas.DataFrame(columns), provenance=comments)
+    assert_same_points(made, loaded)
+    assert made.path == "DataFrame" and list(made.line) == list(range(1, 41))
+    # As a user would make it: integer columns (rho_p) and pandas' own float parser, which need not
+    # agree with Python's float() in the last bit.
+    read = data.BagnoldData.from_dataframe(pandas.read_csv(BUNDLED, comment="#"), provenance=comments)
+    for column in ("N", "mu", "nu", "mu_err"):
+        np.testing.assert_allclose(getattr(read, column), getattr(loaded, column), rtol=4e-16, atol=0)
+    assert list(read.fluid) == list(loaded.fluid) and read.synthetic
+
+
+def test_from_dataframe_names_rows_by_index_label():
+    pandas = pytest.importorskip("pandas")
+    frame = pandas.DataFrame({"N": [100.0, 200.0, 300.0], " mu ": [0.5, -1.0, 0.3], "nu": [0.4, 0.4, 0.9],
+                              "series": ["A", "A", 3], "source": ["Fig. 2", None, "Fig. 3"]},
+                             index=["a", "b", "c"])
+    assert problems_of(data.BagnoldData.from_dataframe, frame, name="frame") == [
+        "frame, row 2 (index 'b'), column 'mu': -1 is outside the valid range (0, inf)",
+        "frame, row 3 (index 'c'), column 'nu': 0.9 is outside the valid range (0, nu_max = 0.74)",
+        "frame, row 3 (index 'c'), column 'series': 3 is not a string (labels are text)",
+    ]
+    unknown = frame.assign(mu_error=0.1)
+    assert problems_of(data.BagnoldData.from_dataframe, unknown)[0].startswith(
+        "DataFrame: unknown column(s) 'mu_error'; the known columns are N, mu, nu")
+    good = frame.assign(**{" mu ": [0.5, 0.4, 0.3], "nu": 0.4, "series": "A"})
+    dataset = data.BagnoldData.from_dataframe(good)
+    assert list(dataset.mu) == [0.5, 0.4, 0.3]
+    assert list(dataset.source) == ["Fig. 2", "", "Fig. 3"], "a missing label is empty, as an empty cell is"
+
+
+class _Column:
+    def __init__(self, values):
+        self.values = values
+
+    def to_numpy(self):
+        return np.asarray(self.values)
+
+
+class _Table:
+    """A data frame in the two attributes from_dataframe uses, without an index."""
+
+    def __init__(self, **columns):
+        self.columns = list(columns)
+        self._columns = columns
+
+    def __getitem__(self, name):
+        return _Column(self._columns[name])
+
+
+def test_from_dataframe_duck_types_and_granjax_data_imports_without_pandas():
+    table = _Table(N=[1.0, 2.0], mu=[0.5, 0.0], nu=[0.4, 0.4])
+    problems = problems_of(data.BagnoldData.from_dataframe, table)
+    assert problems == ["DataFrame, row 2, column 'mu': 0 is outside the valid range (0, inf)"]
+    code = "import sys, granjax.data; assert 'pandas' not in sys.modules, 'pandas was imported'"
+    completed = subprocess.run([sys.executable, "-c", code], check=False, capture_output=True, text=True)
+    assert completed.returncode == 0, completed.stderr
