@@ -1,15 +1,13 @@
-"""Shared by the benchmarks: paths to the tests' independent references, timing, the machine."""
+"""Shared by the benchmarks: where results go, timing, the machine."""
 
 import os
 import pathlib
 import platform
 import statistics
-import sys
 import time
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
-sys.path.insert(0, str(ROOT / "tests"))  # reference.py (mpmath), scipy_fit.py, stability_cases.py
 
 
 def seconds(function, *args, repeats=9):

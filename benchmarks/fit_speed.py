@@ -1,6 +1,6 @@
 """How fast the fit is: cold start of the command line, a warm 40-point fit, and scaling to 1e6 points.
 
-    python benchmarks/fit_speed.py [--quick]
+    python -m benchmarks.fit_speed [--quick]
 
 1. Cold: wall time of `python fits/fit_bagnold.py --no-plot` on the default data in a new
    process, first with an empty persistent compilation cache and then with the cache it
@@ -24,7 +24,7 @@ import sys
 import tempfile
 import time
 
-import _common
+from benchmarks import _common
 import jax
 
 jax.config.update("jax_enable_x64", True)
@@ -32,7 +32,7 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import granjax  # noqa: E402
-import scipy_fit  # noqa: E402
+from tests.support import scipy_fit  # noqa: E402
 from granjax import data, fit  # noqa: E402
 
 BARE = ("import jax; jax.config.update('jax_enable_x64', True); import jax.numpy as jnp; "

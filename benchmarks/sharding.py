@@ -1,6 +1,6 @@
 """The model chain sharded across devices with jax.sharding: equal results, and the speed-up.
 
-    python benchmarks/sharding.py [--devices 2] [--points 4000000] [--quick]
+    python -m benchmarks.sharding [--devices 2] [--points 4000000] [--quick]
 
 On a CPU-only machine the devices are XLA host devices (XLA_FLAGS=
 --xla_force_host_platform_device_count=D, set here before JAX starts). The inputs are

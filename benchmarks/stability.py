@@ -1,6 +1,6 @@
 """The stiff and extreme cases of tests/test_stability.py, as a table.
 
-    python benchmarks/stability.py
+    python -m benchmarks.stability
 
 For each case: its points, the worst error in e (as a multiple of its target) and in mu
 (relative) against the mpmath reference, the counts of NaN and inf, whether gradients and
@@ -10,7 +10,7 @@ gives each point's own forward-mode gradient.
 Writes benchmarks/results/stability.md.
 """
 
-import _common
+from benchmarks import _common
 import jax
 
 jax.config.update("jax_enable_x64", True)
@@ -19,7 +19,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import granjax  # noqa: E402
-import stability_cases  # noqa: E402
+from tests.support import stability_cases  # noqa: E402
 
 
 def finite_difference_agreement(case, result):

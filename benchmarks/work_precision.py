@@ -1,6 +1,6 @@
 """Error against run time for the inverse e(N) and for the derivatives of mu, with throughput.
 
-    python benchmarks/work_precision.py [--quick]
+    python -m benchmarks.work_precision [--quick]
 
 For the solve e(N), over N from just above N0 to 1e15 at several (eps, a, nu), against an
 mpmath reference at 60 digits: the maximum and median relative error in e and in eps - e,
@@ -24,7 +24,7 @@ import math
 import pathlib
 import time
 
-import _common
+from benchmarks import _common
 import jax
 
 jax.config.update("jax_enable_x64", True)
@@ -34,8 +34,8 @@ import mpmath as mp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import granjax  # noqa: E402
-import reference  # noqa: E402
-import scipy_fit  # noqa: E402
+from tests.support import reference  # noqa: E402
+from tests.support import scipy_fit  # noqa: E402
 from granjax._inverse import restitution_and_complement  # noqa: E402
 
 PARAMETERS = [(0.5, 5.0, 0.4), (0.95, 5.0, 0.4), (1.0, 5.0, 0.4), (0.95, 1e-3, 0.7399), (1.0, 1e3, 1e-3)]

@@ -14,7 +14,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 def test_work_precision_quick(tmp_path):
     completed = subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / "work_precision.py"), "--quick", "--out", str(tmp_path)],
+        [sys.executable, "-m", "benchmarks.work_precision", "--quick", "--out", str(tmp_path)], cwd=ROOT,
         capture_output=True, text=True, timeout=900,
     )
     assert completed.returncode == 0, completed.stderr[-3000:]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import granjax
-import reference
+from tests.support import reference
 
 # Relative tolerance per dtype: float64 from the core issue; float32 likewise (~80 ulp).
 RTOL = {np.float64: 1e-14, np.float32: 1e-5}

@@ -8,7 +8,7 @@ import pytest
 from jax.test_util import check_grads
 
 import granjax
-import reference
+from tests.support import reference
 
 ARGNUMS = (0, 1, 2, 3, 4)  # N, eps, a, nu, nu_max: every float argument
 FUNCTIONS = {"restitution": granjax.restitution, "mu": granjax.mu}

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import granjax
-import grids
+from tests.support import grids
 
 TARGET = {  # (relative tolerance of mu, relative and absolute tolerance of e)
     np.float64: (1e-14, 1e-14, 4e-15),

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import granjax
-import grids
+from tests.support import grids
 
 
 def log_uniform(low, high):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import granjax
-import stability_cases
+from tests.support import stability_cases
 
 CASES = stability_cases.cases()
 

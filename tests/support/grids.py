@@ -4,7 +4,7 @@ import itertools
 
 import numpy as np
 
-import reference
+from tests.support import reference
 
 EPS = [1e-6, 1e-3, 0.1, 0.5, 0.95, 1 - 1e-6, 1 - 2.0**-52, 1.0]
 A = [1e-3, 0.1, 5.0, 1e3]

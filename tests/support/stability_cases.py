@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import granjax
-import reference
+from tests.support import reference
 
 NU_MAX = 0.74
 TIER_ONE_N = 1e15
