@@ -1,13 +1,18 @@
 """Fit eps and a of Berzi's kinetic theory to stress ratio against Bagnold number.
 
     python fits/fit_bagnold.py [--data CSV] [--out DIR] [--optimizer lbfgs|adam]
-                               [--start eps,a] [--no-plot] [--no-cache]
+                               [--start eps,a] [--nu-max 0.74] [--no-plot] [--no-cache]
 
-Reads a data set (default: the bundled SYNTHETIC set data/synthetic_bagnold.csv), fits
-(eps, a) by weighted least squares with optax, and writes to --out (default fits/results/):
-fit.json, and unless --no-plot figure2.png, convergence.png and sensitivities.png. Files of
-other names in --out are left alone; these four are replaced. A compact report goes to
-stdout. Bad files and arguments exit with status 2 and a message, without a traceback.
+Reads a data set (default: the bundled SYNTHETIC set data/synthetic_bagnold.csv), finds the
+global minimum of chi^2 over (eps, a) (a scan, then optax from the best points), and
+writes to --out (default fits/results/): fit.json, and unless --no-plot figure2.png,
+convergence.png and sensitivities.png. Files of other names in --out are left alone;
+these four are replaced. A compact report goes to stdout.
+
+Exit status: 0 for a result to trust; 3 for a fit that ran but gives no result to trust
+(not converged, not identifiable, or a parameter on its bound; fit.json is still written,
+with the reason, and the message names the likely cause: the start or the data); 2 for
+bad input (one line per problem, no traceback, nothing written).
 
 JAX's persistent compilation cache (in $GRANJAX_CACHE_DIR, default ~/.cache/granjax/jax)
 makes the second and later runs start faster; --no-cache turns it off.
@@ -18,39 +23,34 @@ import time
 _started = time.perf_counter()
 
 import argparse  # noqa: E402
-import json  # noqa: E402
-import os  # noqa: E402
 import pathlib  # noqa: E402
 import sys  # noqa: E402
 import warnings  # noqa: E402
 
+import _cli  # noqa: E402
+
 HERE = pathlib.Path(__file__).resolve().parent
 DEFAULT_DATA = HERE.parent / "data" / "synthetic_bagnold.csv"
 DEFAULT_OUT = HERE / "results"
-OUTPUTS = ("fit.json", "figure2.png", "convergence.png", "sensitivities.png")
-
-
-class UsageError(Exception):
-    """A bad argument: reported on one line, exit status 2."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        raise UsageError(message)
+FIGURES = ("figure2.png", "convergence.png", "sensitivities.png")
+PAPER = {"eps": 0.95, "a": 5.0, "nu": (0.40, 0.56)}
+"""The theory lines of the paper's Fig. 2."""
 
 
 def parse_arguments(argv):
-    parser = _Parser(prog="fit_bagnold.py", description=__doc__.split("\n\n")[0])
+    parser = _cli.Parser(prog="fit_bagnold.py", description=__doc__.split("\n\n")[0],
+                         epilog=_cli.EXIT_STATUSES)
     parser.add_argument("--data", type=pathlib.Path, default=DEFAULT_DATA,
                         help=f"CSV of mu against N (schema: data/README.md); default {DEFAULT_DATA.name} (synthetic)")
     parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT, help="output folder, created if missing")
     parser.add_argument("--optimizer", choices=("lbfgs", "adam"), default="lbfgs",
-                        help="optax.lbfgs with zoom line search (default), or Adam gradient descent")
+                        help="optax's L-BFGS with a batched line search (default), or Adam")
     parser.add_argument("--start", type=_start, default=None, metavar="EPS,A",
-                        help="starting values, e.g. 0.9,1 (the default), eps in (0, 1), a > 0")
+                        help="starting values, e.g. 0.9,1 (the default), eps in (0, 1), a > 0; the scan "
+                             "makes the result independent of it")
+    parser.add_argument("--nu-max", type=float, default=0.74, help="maximum packing concentration (default 0.74)")
     parser.add_argument("--no-plot", action="store_true", help="write no figures; matplotlib is not imported")
     parser.add_argument("--no-cache", action="store_true", help="do not use JAX's persistent compilation cache")
-    parser.add_argument("--nu-max", type=float, default=0.74, help="maximum packing concentration (default 0.74)")
     return parser.parse_args(argv)
 
 
@@ -65,27 +65,16 @@ def _start(text):
     return values
 
 
-def _enable_compilation_cache(jax):
-    directory = pathlib.Path(os.environ.get("GRANJAX_CACHE_DIR", pathlib.Path.home() / ".cache" / "granjax" / "jax"))
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-    except OSError:
-        return  # an unwritable cache only costs time
-    jax.config.update("jax_compilation_cache_dir", str(directory))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-
-
 def run(argv=None) -> int:
     args = parse_arguments(argv)
-    if args.out.exists() and not args.out.is_dir():
-        raise UsageError(f"--out {args.out} exists and is not a folder")
+    _cli.check_writable(args.out)
+    _cli.data_file(args.data)
 
     import jax
 
     jax.config.update("jax_enable_x64", True)
     if not args.no_cache:
-        _enable_compilation_cache(jax)
+        _cli.enable_compilation_cache(jax)
     import granjax
     from granjax import data as datasets
     from granjax import fit as fitting
@@ -97,54 +86,121 @@ def run(argv=None) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
         result = fitting.fit(dataset, optimizer=args.optimizer, start=args.start)
-    sensitivity_timer = time.perf_counter()
-    sensitivity = fitting.sensitivities(result, dataset)
+    fitted = time.perf_counter()
+    grid = _figure_grid(dataset)
+    sensitivity = fitting.sensitivities(result, N=grid)
+    paper = _paper_curves(fitting, result.problem, grid)
+    limits = {}
+    if "eps" in result.values or "eps" in result.fixed:
+        eps = result.values.get("eps", result.fixed.get("eps"))
+        mu_0, mu_eps = granjax.stress_ratio([0.0, eps]).tolist()
+        limits = {"$e$ = 0": mu_0, r"$e = \varepsilon$ (fit)": mu_eps}
+    computed = time.perf_counter()
+
+    written = ["fit.json"]
+    if not args.no_plot:
+        from granjax import plot
+
+        args.out.mkdir(parents=True, exist_ok=True)
+        plot.figure2(dataset, result, sensitivity, paper, limits, args.out / "figure2.png")
+        plot.convergence(result, args.out / "convergence.png", synthetic=dataset.synthetic)
+        plot.sensitivities(sensitivity, dataset, args.out / "sensitivities.png")
+        written += list(FIGURES)
     finished = time.perf_counter()
 
     timings = {
         "import": imported - _started,
         "load": loaded - imported,
         "compile": result.timings["compile"],
+        "scan": result.timings["scan"],
         "fit": result.timings["fit"],
         "intervals": result.timings.get("intervals", 0.0),
-        "sensitivities": finished - sensitivity_timer,
+        "sensitivities": computed - fitted,
+        "plot": finished - computed,
         "total": finished - _started,
     }
-    record = dict(result.summary(), data=str(args.data), synthetic=dataset.synthetic, timings=timings,
-                  sensitivities=sensitivity, granjax_version=granjax.__version__,
-                  provenance=list(dataset.comments))
+    status = _cli.RESULT if result.status is fitting.Status.CONVERGED else _cli.UNTRUSTED
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "fit.json").write_text(json.dumps(record, indent=1, allow_nan=True) + "\n")
+    _cli.write_json(args.out / "fit.json", record(result, sensitivity, dataset, args, timings, status, granjax))
 
-    print(f"data: {args.data} ({len(dataset)} points){'  [SYNTHETIC - not measurements]' if dataset.synthetic else ''}")
+    synthetic = "  [SYNTHETIC - not measurements]" if dataset.synthetic else ""
+    print(f"data: {args.data} ({len(dataset)} points){synthetic}")
     print(result.report(synthetic=dataset.synthetic))
     print("timings (s): " + ", ".join(f"{key} {value:.3f}" for key, value in timings.items()))
     for warning in caught:
         print(f"WARNING: {warning.message}", file=sys.stderr)
-
-    if not args.no_plot:
-        from granjax import plot
-
-        others = {name: fitting.fit(dataset, optimizer=name, start=args.start, intervals=False)
-                  for name in ("lbfgs", "adam") if name != args.optimizer}
-        plot.figure2(dataset, result, args.out / "figure2.png")
-        plot.convergence({args.optimizer: result, **others}, args.out / "convergence.png")
-        plot.sensitivities(sensitivity, dataset, args.out / "sensitivities.png")
-    print(f"wrote {', '.join(name for name in OUTPUTS if not (args.no_plot and name.endswith('.png')))} to {args.out}")
-    return 0
+    print(f"wrote {', '.join(written)} to {args.out}")
+    if status != _cli.RESULT:
+        print(f"fit_bagnold.py: no result to trust ({result.status.message}); likely cause: {result.status.cause}",
+              file=sys.stderr)
+    return status
 
 
-def main(argv=None) -> int:
-    try:
-        return run(argv)
-    except UsageError as error:
-        print(f"fit_bagnold.py: error: {error}", file=sys.stderr)
-    except FileNotFoundError as error:
-        print(f"fit_bagnold.py: error: no such file: {error.filename}", file=sys.stderr)
-    except (ValueError, OSError) as error:  # DataError and FitError are ValueErrors
-        print(f"fit_bagnold.py: error: {error}", file=sys.stderr)
-    return 2
+def _figure_grid(dataset):
+    import numpy as np
+
+    return np.geomspace(min(1.0, dataset.N.min() / 3), max(1e5, dataset.N.max() * 3), 400)
+
+
+def _paper_curves(fitting, problem, grid):
+    """The paper's Fig. 2 lines (eps = 0.95, a = 5), through the fit's own kernel where it is the paper's model."""
+    if not (problem.model is fitting.BARNOCKI_DAVIS and not problem.fixed and not problem.per):
+        problem = fitting.Problem(problem.data)
+    return fitting.curves(problem, {"eps": PAPER["eps"], "a": PAPER["a"]}, grid,
+                          groups=[(nu, {}) for nu in PAPER["nu"]])
+
+
+def record(result, sensitivity, dataset, args, timings, status, granjax):
+    """fit.json: the result's fields by name, the sensitivities, where the data came from, and how it ran."""
+    names = list(result.names)
+    intervals = None
+    if result.intervals is not None:
+        intervals = {name: {level: list(ends) for level, ends in levels.items()}
+                     for name, levels in result.intervals.items()}
+    fields = {
+        **{name: result.values[name] for name in names},
+        **{f"{name}_std": None if result.std is None else result.std[name] for name in names},
+        "names": names,
+        "covariance": result.covariance,
+        "correlation": result.correlation,
+        "chi2": result.chi2, "dof": result.dof, "reduced_chi2": result.reduced_chi2,
+        "aic": result.aic, "bic": result.bic,
+        "intervals": intervals,
+        "n_points": result.n_points,
+        "status": result.status.value,
+        "message": result.status.message,
+        "cause": result.status.cause or None,
+        "converged": result.converged,
+        "identifiable": result.identifiable,
+        "exit_status": status,
+        "iterations": result.iterations,
+        "optimizer": result.optimizer,
+        "tolerance": result.tolerance,
+        "problems": list(result.problems),
+        "notes": list(result.notes),
+        "local_minima": [{"values": m.values, "chi2": m.chi2, "delta_chi2": m.delta_chi2}
+                         for m in result.local_minima],
+        "absolute_sigma": result.absolute_sigma,
+        "nu_max": result.nu_max,
+        "model": result.model,
+        "fixed": result.fixed,
+        "per": result.per,
+        "start": list(result.start),
+    }
+    points = {"N": sensitivity.N, "nu": sensitivity.nu, "mu": sensitivity.mu,
+              **{f"dmu_d{name}": sensitivity.of(name) for name in names}}
+    curves = [{"nu": curve.nu, "labels": curve.labels, "N": curve.N, "mu": curve.mu,
+               **{f"dmu_d{name}": curve.dmu[:, k] for k, name in enumerate(names)}} for curve in sensitivity.curves]
+    return {
+        **fields,
+        "data": str(args.data),
+        "synthetic": dataset.synthetic,
+        "provenance": list(dataset.comments),
+        "timings": timings,
+        "sensitivities": {"names": names, "points": points, "curves": curves},
+        "granjax_version": granjax.__version__,
+    }
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_cli.main(run, "fit_bagnold.py"))

@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -136,8 +138,7 @@ print("largest shift of mu from a 0.01 error in nu:", {k: round(v, 4) for k, v i
 # %%
 dataset = data.load(ROOT / "data" / "synthetic_bagnold.csv")
 result = fit.fit(dataset)
-arrays = fit.FitArrays.from_data(dataset)
-J = np.asarray(jax.jacfwd(fit.residuals)(jnp.array([result.eps, result.a]), arrays))  # dr/d(eps, a), weighted
+J = result.jacobian  # dr/d(eps, a) at the optimum, weighted by 1/sigma
 order = np.argsort(dataset.N)
 contributions = np.einsum("ij,ik->ijk", J, J)[order]  # each point's J_i^T J_i
 cumulative = np.cumsum(contributions, axis=0)
@@ -154,7 +155,7 @@ for axis in axes:
     axis.set_xlabel("Bagnold number N of the point, dimensionless")
     axis.legend(fontsize=8)
 plt.show()
-print(f"fitted correlation of eps and a: {result.correlation:+.3f}")
+print(f"fitted correlation of eps and a: {result.correlation[0, 1]:+.3f}")
 
 # %% [markdown]
 # Points below N0 carry no information at all, so the determinant stays zero until the first point on the
@@ -171,8 +172,9 @@ print(result.report(synthetic=dataset.synthetic))
 eps_grid = np.linspace(result.eps - 5 * result.eps_std, min(result.eps + 5 * result.eps_std, 0.9999), 81)
 a_grid = np.linspace(result.a - 5 * result.a_std, result.a + 5 * result.a_std, 81)
 E, Agrid = np.meshgrid(eps_grid, a_grid)
-chi2_of = jax.jit(jax.vmap(lambda p: jnp.sum(fit.residuals(p, arrays) ** 2)))
-surface = np.asarray(chi2_of(jnp.stack([E.ravel(), Agrid.ravel()], axis=1))).reshape(E.shape) - result.chi2
+problem = result.problem  # the fit's own residuals, through its compiled kernel
+residuals, _ = problem.evaluate(problem.unconstrained(np.stack([E.ravel(), Agrid.ravel()], axis=1)))
+surface = np.sum(residuals**2, axis=1).reshape(E.shape) - result.chi2
 inverse = np.linalg.inv(np.asarray(result.covariance))
 offset = np.stack([E - result.eps, Agrid - result.a], axis=-1)
 quadratic = np.einsum("...i,ij,...j->...", offset, inverse, offset)
@@ -190,8 +192,8 @@ for axis in axes:
     axis.set_ylabel("a, dimensionless")
 axes[1].set_title("68 % and 95 %: Gauss-Newton ellipses (dashed), likelihood (red)")
 plt.show()
-for name in fit.PARAMETERS:
-    value, std = getattr(result, name), getattr(result, f"{name}_std")
+for name in result.names:
+    value, std = result[name], result.std[name]
     low, high = result.intervals[name]["95%"]
     print(f"{name}: 95 % profile interval [{low:.5g}, {high:.5g}], Gaussian [{value - 1.96 * std:.5g}, "
           f"{value + 1.96 * std:.5g}]; asymmetry (high - value)/(value - low) = {(high - value) / (value - low):.3f}")

@@ -62,6 +62,7 @@ def test_no_plot_never_imports_matplotlib(tmp_path, environment):
     code = (
         "import runpy, sys\n"
         f"sys.argv = [{str(SCRIPT)!r}, *sys.argv[1:]]\n"
+        f"sys.path.insert(0, {str(SCRIPT.parent)!r})  # as python does for a script\n"
         "try:\n"
         f"    runpy.run_path({str(SCRIPT)!r}, run_name='__main__')\n"
         "except SystemExit as stop:\n"
@@ -139,3 +140,110 @@ def test_out_must_be_a_folder(tmp_path, environment):
     completed = run(["--no-plot", "--out", str(target)], environment)
     assert completed.returncode == 2 and "not a folder" in completed.stderr
     assert target.read_text() == "keep me"
+
+
+def _strict_json(path):
+    """fit.json as strict JSON: NaN or Infinity in it is an error."""
+    def refuse(constant):
+        raise ValueError(f"{constant} in {path.name}: not strict JSON")
+
+    return json.loads(path.read_text(), parse_constant=refuse)
+
+
+def _write(path, rows):
+    path.write_text("# a user's file\n" + "\n".join(rows) + "\n")
+    return path
+
+
+def test_a_fit_that_gives_no_result_to_trust_exits_3_and_still_writes_why(tmp_path, environment):
+    # Every point below the onset N0: the parameters are not identifiable.
+    rows = ["N,mu,nu,mu_err"] + [f"{n},{0.8195 * f:.6f},0.4,0.02" for n, f in
+                                  zip((1, 2, 4, 8, 16, 30), (1.01, 0.99, 1.0, 1.02, 0.98, 1.0))]
+    path = _write(tmp_path / "flat.csv", rows)
+    completed = run(["--data", str(path), "--no-plot", "--out", str(tmp_path / "out")], environment)
+    assert completed.returncode == 3, completed.stderr
+    assert "likely cause: the data" in completed.stderr
+    record = _strict_json(tmp_path / "out" / "fit.json")
+    assert record["status"] in ("singular", "on_bound", "unbounded") and record["exit_status"] == 3
+    assert record["problems"] and record["cause"].startswith("the data")
+    assert "Traceback" not in completed.stderr
+
+
+def test_a_start_far_away_still_reaches_the_optimum(tmp_path, environment):
+    completed = run(["--start", "0.01,1000", "--no-plot", "--out", str(tmp_path)], environment)
+    assert completed.returncode == 0, completed.stderr
+    record = _strict_json(tmp_path / "fit.json")
+    assert record["status"] == "converged" and record["start"] == [0.01, 1000.0]
+    assert abs(record["eps"] - 0.9511655) < 1e-6 and abs(record["a"] - 5.171196) < 1e-5
+
+
+def test_no_degrees_of_freedom_give_strict_json(tmp_path, environment):
+    path = _write(tmp_path / "two.csv", ["N,mu,nu", "300,0.5,0.4", "3000,0.3,0.4"])
+    completed = run(["--data", str(path), "--no-plot", "--out", str(tmp_path / "out")], environment)
+    record = _strict_json(tmp_path / "out" / "fit.json")
+    assert record["dof"] == 0 and record["reduced_chi2"] is None and record["converged"] is True
+    assert completed.returncode == 0, completed.stderr
+
+
+def test_labels_with_hash_and_unusual_concentrations_draw_their_figures(tmp_path, environment):
+    rows = ["N,mu,nu,mu_err,source"] + [
+        f"{n},{m},0.4012345,{0.05 * m:.5f},\"Hunt 2002, Fig. #3\"" for n, m in
+        ((150, 0.62), (300, 0.41), (800, 0.30), (2000, 0.25), (6000, 0.23), (20000, 0.22))]
+    path = _write(tmp_path / "digitised.csv", rows)
+    completed = run(["--data", str(path), "--nu-max", "0.64", "--out", str(tmp_path / "out")], environment)
+    assert completed.returncode in (0, 3), completed.stderr
+    assert "Traceback" not in completed.stderr
+    for name in ("figure2.png", "convergence.png", "sensitivities.png"):
+        assert (tmp_path / "out" / name).stat().st_size > 10_000
+    record = _strict_json(tmp_path / "out" / "fit.json")
+    assert record["nu_max"] == 0.64
+    assert record["sensitivities"]["curves"][0]["nu"] == 0.4012345
+
+
+def test_the_default_run_says_nothing_it_should_not(default_run):
+    completed, out = default_run
+    assert completed.stderr == "", completed.stderr  # no warnings, no source lines
+    record = _strict_json(out / "fit.json")
+    assert record["status"] == "converged" and record["exit_status"] == 0 and record["local_minima"] == []
+    timings = record["timings"]
+    assert timings["plot"] > 0 and timings["total"] >= sum(v for k, v in timings.items() if k != "total") - 1e-9
+
+
+@pytest.mark.parametrize("make,expected", [
+    (lambda tmp: tmp, "is a folder, not a CSV file"),
+])
+def test_data_that_is_a_folder_is_one_line(tmp_path, environment, make, expected):
+    completed = run(["--data", str(make(tmp_path)), "--no-plot", "--out", str(tmp_path / "out")], environment)
+    assert completed.returncode == 2 and expected in completed.stderr
+    assert len(completed.stderr.strip().splitlines()) == 1, completed.stderr
+
+
+def test_out_that_cannot_be_created_is_one_line_naming_it(tmp_path, environment):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("keep me")
+    completed = run(["--no-plot", "--out", str(blocker / "results")], environment)
+    assert completed.returncode == 2 and "--out" in completed.stderr and "is a file, not a folder" in completed.stderr
+    assert len(completed.stderr.strip().splitlines()) == 1, completed.stderr
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if os.access(locked, os.W_OK):
+            pytest.skip("running as a user who may write anywhere (root): an unwritable folder cannot be made")
+        completed = run(["--no-plot", "--out", str(locked / "results")], environment)
+        assert completed.returncode == 2 and "--out" in completed.stderr and "not writable" in completed.stderr
+    finally:
+        locked.chmod(0o700)
+
+
+def test_semicolon_files_are_read(tmp_path, environment):
+    path = _write(tmp_path / "semicolons.csv", [row.replace(",", ";") for row in GOOD_ROWS])
+    completed = run(["--data", str(path), "--no-plot", "--out", str(tmp_path / "out")], environment)
+    assert completed.returncode in (0, 3), completed.stderr
+    assert _strict_json(tmp_path / "out" / "fit.json")["n_points"] == 4
+
+
+def test_help_documents_the_exit_statuses(environment):
+    completed = run(["--help"], environment)
+    assert completed.returncode == 0
+    assert "exit status: 0" in completed.stdout and "3 for" in completed.stdout and "2 for bad input" in completed.stdout

@@ -6,8 +6,8 @@ import warnings
 import numpy as np
 import pytest
 
-import scipy_fit
-import synthetic
+from tests.support import scipy_fit
+from tests.support import synthetic
 from granjax import data, fit
 
 
@@ -74,14 +74,14 @@ def test_report_and_statistics(default_data):
     assert result.reduced_chi2 == pytest.approx(result.chi2 / (n - 2))
     assert result.aic == pytest.approx(n * math.log(result.chi2 / n) + 4)
     assert result.bic == pytest.approx(n * math.log(result.chi2 / n) + 2 * math.log(n))
-    assert -1 < result.correlation < 1
+    assert -1 < result.correlation[0, 1] < 1
     text = result.report(synthetic=True)
     assert "SYNTHETIC" in text and "eps" in text and "correlation" in text
 
 
 def test_profile_intervals_bracket_the_optimum_and_match_the_quadratic_approximation(default_data):
     result = fit.fit(default_data)
-    for name in fit.PARAMETERS:
+    for name in result.names:
         value, std = getattr(result, name), getattr(result, f"{name}_std")
         (low68, high68), (low95, high95) = result.intervals[name].values()
         assert low95 < low68 < value < high68 < high95
@@ -92,14 +92,12 @@ def test_profile_intervals_bracket_the_optimum_and_match_the_quadratic_approxima
 
 def test_profile_interval_ends_are_where_chi2_rises_by_the_threshold(default_data):
     result = fit.fit(default_data)
-    arrays = fit.FitArrays.from_data(default_data)
     threshold = fit.delta_chi2_threshold(fit.LEVELS["95%"], result.n_points, result.chi2, True)
     assert threshold == pytest.approx(3.841458820694124, rel=1e-12)  # chi^2_1 quantile at 0.95
     low, high = result.intervals["eps"]["95%"]
     for end in (low, high):
         # Refit a with eps held at the interval's end: chi^2 must have risen by the threshold.
-        chi2, _ = fit._profile(np.array([0]), np.array([math.log(end / (1 - end))]), np.array([math.log(result.a)]),
-                               arrays)
+        chi2 = fit.profile(result, "eps", [end])
         assert float(chi2[0]) - result.chi2 == pytest.approx(threshold, rel=1e-6)
 
 
@@ -137,15 +135,15 @@ def test_sensitivities_match_finite_differences(default_data):
     import granjax
 
     result = fit.fit(default_data, intervals=False)
-    sensitivity = fit.sensitivities(result, default_data)
-    N, nu = np.asarray(sensitivity["points"]["N"]), np.asarray(sensitivity["points"]["nu"])
+    sensitivity = fit.sensitivities(result)
+    N, nu = sensitivity.N, sensitivity.nu
     step = 1e-6
-    for key, shift in (("dmu_deps", (step, 0.0)), ("dmu_da", (0.0, step * result.a))):
+    for key, shift in (("eps", (step, 0.0)), ("a", (0.0, step * result.a))):
         up = np.asarray(granjax.mu(N, result.eps + shift[0], result.a + shift[1], nu))
         down = np.asarray(granjax.mu(N, result.eps - shift[0], result.a - shift[1], nu))
         difference = (up - down) / (2 * max(shift))
-        np.testing.assert_allclose(sensitivity["points"][key], difference, rtol=1e-6, atol=1e-9)
-    assert set(sensitivity["curves"]) == {"0.375", "0.555"}
+        np.testing.assert_allclose(sensitivity.of(key), difference, rtol=1e-6, atol=1e-9)
+    assert {curve.nu for curve in sensitivity.curves} == {0.375, 0.555}
 
 
 def test_fit_does_not_warn_when_converged(default_data):

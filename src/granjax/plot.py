@@ -1,134 +1,183 @@
-"""Figures of a fit: the paper's Fig. 2 redrawn, convergence against wall time, sensitivities.
+"""Figures of a fit: the paper's Fig. 2 redrawn, the fit's error against run time, the sensitivities.
 
-Reads results only; never reaches back into the numerics beyond evaluating the model on
-a plotting grid. Uses matplotlib's object API with the Agg canvas, so it needs no display
-and changes no global matplotlib state.
+Reads results only (a `FitResult`, `Sensitivities` and `Curve` arrays): the numbers drawn
+are computed before, by ``granjax.fit``. Uses matplotlib's object API with the Agg canvas,
+so it needs no display and changes no global matplotlib state. Every figure of synthetic
+data says so across its axes.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from . import mu as stress_ratio_at
-from . import stress_ratio
-from .data import BagnoldData
+__all__ = ["convergence", "figure2", "sensitivities"]
 
-PAPER = {"eps": 0.95, "a": 5.0, "nu": (0.40, 0.56)}
-"""The theory lines of the paper's Fig. 2."""
 MACRO_VISCOUS_LIMIT, GRAIN_INERTIA_LIMIT = 40.0, 450.0
 """Bagnold's regimes as Hunt et al. (2002) quote them: N < 40 and N > 450."""
 MARKERS = ["s", "o", "^", "D", "v", "P", "X"]
+SYMBOLS = {"eps": r"\varepsilon", "a": "a", "nu": r"\nu", "mu": r"\mu"}
+"""How parameter names are typeset (mathtext)."""
 
 
-def _figure(width=6.4, height=4.8, ncols=1):
+def symbol(name: str) -> str:
+    """The mathtext of a parameter name: eps -> varepsilon, a[water] -> a_{water}."""
+    base, _, label = name.partition("[")
+    text = SYMBOLS.get(base, base.replace("_", r"\_"))
+    return text + (r"_{\mathrm{" + label.rstrip("]").replace(" ", r"\ ") + "}}" if label else "")
+
+
+def _figure(width, height, ncols=1, **margins):
+    """A figure with fixed margins (inches): matplotlib's automatic layouts cost a second per figure."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    figure = Figure(figsize=(width, height), layout="constrained")
+    figure = Figure(figsize=(width, height))
     FigureCanvasAgg(figure)
-    return figure, figure.subplots(1, ncols)
+    inches = {"left": 0.8, "right": 0.25, "bottom": 0.6, "top": 0.45, "wspace": 0.75} | margins
+    figure.subplots_adjust(left=inches["left"] / width, right=1 - inches["right"] / width,
+                           bottom=inches["bottom"] / height, top=1 - inches["top"] / height,
+                           wspace=inches["wspace"] / ((width - inches["left"] - inches["right"]) / ncols))
+    return figure, figure.subplots(1, ncols, squeeze=False)[0]
 
 
-def _shade_regimes(axis):
-    axis.axvspan(axis.get_xlim()[0], MACRO_VISCOUS_LIMIT, color="tab:blue", alpha=0.08, lw=0,
-                 label=f"macro-viscous regime, N < {MACRO_VISCOUS_LIMIT:g}")
-    axis.axvspan(GRAIN_INERTIA_LIMIT, axis.get_xlim()[1], color="tab:red", alpha=0.08, lw=0,
-                 label=f"grain-inertia regime, N > {GRAIN_INERTIA_LIMIT:g}")
+def _mark_synthetic(axis):
+    axis.text(0.5, 0.5, "SYNTHETIC DATA", transform=axis.transAxes, ha="center", va="center", rotation=25,
+              fontsize=30, color="0.5", alpha=0.18, zorder=0, fontweight="bold")
 
 
-def _marker_of(nu_values):
-    return {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(np.unique(nu_values))}
+def _shade_regimes(axis, labels=True):
+    low, high = axis.get_xlim()
+    axis.axvspan(low, MACRO_VISCOUS_LIMIT, color="tab:blue", alpha=0.07, lw=0,
+                 label=f"macro-viscous regime, $N$ < {MACRO_VISCOUS_LIMIT:g}" if labels else None)
+    axis.axvspan(GRAIN_INERTIA_LIMIT, high, color="tab:red", alpha=0.07, lw=0,
+                 label=f"grain-inertia regime, $N$ > {GRAIN_INERTIA_LIMIT:g}" if labels else None)
+    axis.set_xlim(low, high)
 
 
-def figure2(data: BagnoldData, result, path) -> None:
+def _colours(concentrations):
+    return {nu: f"C{k}" for k, nu in enumerate(sorted(set(float(x) for x in concentrations)))}
+
+
+def _labels(labels):
+    return "".join(f", {key} {value}" for key, value in labels.items())
+
+
+def figure2(data, result, sensitivity, paper, limits, path) -> None:
     """The paper's Fig. 2 with the fit: mu against N, data, fitted and paper curves, limits, regimes.
 
     Symbols follow the paper: one marker per concentration (squares for the lowest, circles
-    for the next), open for water and filled for any other fluid (the paper's mixture).
+    for the next), open for water and filled for any other fluid (the paper's mixture), in
+    the colour of their concentration's fitted curve. The paper's lines (eps = 0.95, a = 5)
+    are drawn broad and grey beneath the fit's, so that both show where they coincide.
+
+    **Arguments:** the `BagnoldData`; the `FitResult`; its `Sensitivities` (whose curves are
+    drawn); ``paper``, the curves of the paper's parameters; ``limits``, {label: mu} for the
+    horizontal lines; the file to write.
     """
-    figure, axis = _figure(10.5, 5.2)
-    N_grid = np.geomspace(min(1.0, data.N.min() / 3), max(1e5, data.N.max() * 3), 400)
+    figure, (axis,) = _figure(11.5, 5.4, right=4.3)
+    N = np.concatenate([curve.N for curve in sensitivity.curves])
     axis.set_xscale("log")
-    axis.set_xlim(N_grid[0], N_grid[-1])
-    markers = _marker_of(data.nu)
-    for series in dict.fromkeys(zip(data.series, data.fluid, data.nu)):
+    axis.set_xlim(N.min(), N.max())
+    colours = _colours(data.nu)
+    markers = {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
+    for curve, style in zip(paper, ("--", "-.", ":")):
+        axis.plot(curve.N, curve.mu, color="0.55", ls=style, lw=3.2, alpha=0.55, zorder=1,
+                  label=rf"paper: $\varepsilon$ = 0.95, $a$ = 5, $\nu$ = {curve.nu:.2f}")
+    for curve in sensitivity.curves:
+        shown = ", ".join(rf"${symbol(name)}$ = {value:.4g}" for name, value in result.values.items()
+                          if "[" not in name or name.endswith(f"[{curve.labels.get(name.partition('[')[0])}]"))
+        axis.plot(curve.N, curve.mu, color=colours[curve.nu], lw=1.6, zorder=3,
+                  label=rf"fit: {shown}, $\nu$ = {curve.nu:g}{_labels(curve.labels)}")
+    for series in dict.fromkeys(zip(data.series, data.fluid, data.nu.tolist())):
         label, fluid, nu = series
         where = (data.series == label) & (data.fluid == fluid) & (data.nu == nu)
         filled = fluid not in ("", "water")
         axis.errorbar(
             data.N[where], data.mu[where], yerr=None if data.mu_err is None else data.mu_err[where],
-            fmt=markers[nu], color="k", mfc="k" if filled else "white", ms=6, lw=0.8, capsize=2,
-            label=f"{label or 'data'} ({fluid or 'fluid not given'}, nu = {nu:g})",
+            fmt=markers[nu], color=colours[nu], mfc=colours[nu] if filled else "white", ms=6, lw=0.8, capsize=2,
+            zorder=4, label=rf"{label or 'data'} ({fluid or 'fluid not given'}, $\nu$ = {nu:g})",
         )
-    colours = {nu: f"C{k}" for k, nu in enumerate(np.unique(data.nu))}
-    for nu, colour in colours.items():
-        axis.plot(N_grid, np.asarray(stress_ratio_at(N_grid, result.eps, result.a, nu, data.nu_max)), color=colour,
-                  lw=1.8, label=f"fit: eps = {result.eps:.4g}, a = {result.a:.4g}, nu = {nu:g}")
-    for nu, style in zip(PAPER["nu"], ("--", "-")):
-        axis.plot(N_grid, np.asarray(stress_ratio_at(N_grid, PAPER["eps"], PAPER["a"], nu)), "k", ls=style, lw=0.9,
-                  alpha=0.6, label=f"paper: eps = {PAPER['eps']}, a = {PAPER['a']:g}, nu = {nu:.2f}")
-    axis.axhline(float(stress_ratio(0.0)), color="k", ls="-.", lw=0.9, label="e = 0, Eq. (6)")
-    axis.axhline(float(stress_ratio(result.eps)), color="k", ls=":", lw=1.2, label="e = eps (fit), Eq. (6)")
+    for (text, value), style in zip(limits.items(), ("-.", ":")):
+        axis.axhline(value, color="k", ls=style, lw=0.9, label=f"{text}, Eq. (6)")
     _shade_regimes(axis)
-    axis.set_xlabel("Bagnold number N (Eq. 8), dimensionless")
-    axis.set_ylabel("stress ratio mu = s/p, dimensionless")
+    axis.set_xlabel(r"Bagnold number $N$, Eq. (8)")
+    axis.set_ylabel(r"stress ratio $\mu = s/p$")
     title = "Fig. 2 of the seed paper, redrawn with the fit"
     if data.synthetic:
-        title = "SYNTHETIC DATA (not measurements) - " + title
+        title = "SYNTHETIC DATA (not measurements): " + title
+        _mark_synthetic(axis)
     axis.set_title(title, fontsize=10)
     axis.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     axis.set_ylim(0, 1.05)
     figure.savefig(path, dpi=150)
 
 
-def convergence(results: dict, path) -> None:
-    """Relative excess chi^2 and the distance to the optimum (in standard errors) against wall time.
+def convergence(result, path, synthetic=False) -> None:
+    """The fit's error against wall time: excess chi^2, and the estimated distance to the optimum.
 
-    ``results`` maps an optimizer's name to its `FitResult`; the optimum and its covariance
-    are those of the result with the lowest chi^2.
+    The polish of the winning seed, from ``result.history``; the global scan before it is
+    one step of about ``result.timings["scan"]`` seconds.
     """
-    best = min(results.values(), key=lambda r: r.chi2)
-    figure, (loss_axis, distance_axis) = _figure(10.0, 4.2, ncols=2)
-    inverse = np.linalg.inv(np.asarray(best.covariance)) if best.covariance is not None else np.eye(2)
+    history = result.history
+    seconds = np.maximum(np.asarray(history["seconds"]), 1e-6)
+    chi2 = np.asarray(history["chi2"])
     # Below these floors the differences are rounding: chi^2 carries ~16 digits.
-    chi2_floor, distance_floor = 1e-16, 1e-12
-    for k, (name, result) in enumerate(results.items()):
-        history = result.history
-        seconds = np.maximum(np.asarray(history["seconds"]), 1e-6)
-        excess = np.maximum((np.asarray(history["chi2"]) - best.chi2) / best.chi2, chi2_floor)
-        offset = np.stack([np.asarray(history["eps"]) - best.eps, np.asarray(history["a"]) - best.a], axis=1)
-        distance = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", offset, inverse, offset), distance_floor**2))
-        loss_axis.loglog(seconds, excess, f"C{k}.-", ms=3, label=f"{name} ({result.iterations} iterations)")
-        distance_axis.loglog(seconds, distance, f"C{k}.-", ms=3, label=name)
-    loss_axis.set_xlabel("wall time since the first iteration, s")
-    loss_axis.set_ylabel("(chi^2 - chi^2_min) / chi^2_min (floor 1e-16)")
-    distance_axis.set_xlabel("wall time since the first iteration, s")
-    distance_axis.set_ylabel("distance to the optimum, standard errors (floor 1e-12)")
+    excess = np.maximum((chi2 - result.chi2) / max(result.chi2, 1e-300), 1e-16)
+    distance = np.maximum(np.asarray(history["distance"]), 1e-12)
+    figure, (loss_axis, distance_axis) = _figure(10.0, 4.3, ncols=2, left=0.9, wspace=1.0)
+    loss_axis.loglog(seconds, excess, "C0.-", ms=4, label=f"{result.optimizer}, {result.iterations} iterations")
+    distance_axis.loglog(seconds, distance, "C0.-", ms=4, label=result.optimizer)
+    distance_axis.axhline(result.tolerance, color="k", ls=":", lw=0.9, label="tolerance")
+    loss_axis.set_ylabel(r"$(\chi^2 - \chi^2_{\min}) / \chi^2_{\min}$ (floor $10^{-16}$)")
+    distance_axis.set_ylabel("distance to the optimum, standard errors")
     for axis in (loss_axis, distance_axis):
+        axis.set_xlabel("wall time since the polish began, s")
         axis.legend(fontsize=8)
         axis.grid(True, which="major", alpha=0.3)
-    figure.suptitle("Error of the fit against run time (compilation excluded)", fontsize=10)
+        if synthetic:
+            _mark_synthetic(axis)
+    title = (f"Error of the fit against run time (after a global scan of {1e3 * result.timings.get('scan', 0):.0f} ms;"
+             " compilation excluded)")
+    figure.suptitle(("SYNTHETIC DATA: " if synthetic else "") + title, fontsize=10)
     figure.savefig(path, dpi=150)
 
 
-def sensitivities(sensitivity: dict, data: BagnoldData, path) -> None:
-    """d mu/d eps and d mu/d a at the fitted parameters against N: curves per nu, and the data points."""
-    figure, axes = _figure(10.0, 4.2, ncols=2)
-    markers = _marker_of(data.nu)
-    points = sensitivity["points"]
-    for k, (nu, curve) in enumerate(sensitivity["curves"].items()):
-        for axis, key in zip(axes, ("dmu_deps", "dmu_da")):
-            axis.plot(curve["N"], curve[key], f"C{k}", lw=1.5, label=f"nu = {nu}")
-            where = np.isclose(points["nu"], float(nu))
-            axis.plot(np.asarray(points["N"])[where], np.asarray(points[key])[where], markers[float(nu)],
-                      color=f"C{k}", mfc="white", ms=5, ls="none", label=f"data points, nu = {nu}")
-    for axis, name in zip(axes, ("d mu / d eps", "d mu / d a")):
+def _broken_at_the_onset(N, values, clamped):
+    """The curve with a gap where it passes from clamped (e = 0) to the grain-inertia branch: a jump, not a line."""
+    change = np.flatnonzero(clamped[1:] != clamped[:-1]) + 1
+    return np.insert(N, change, np.nan), np.insert(values, change, np.nan)
+
+
+def sensitivities(sensitivity, data, path) -> None:
+    """d mu/d theta at the fitted parameters against N, one panel per parameter: curves per nu, and the data points.
+
+    Below the onset N0 of Eq. (9) mu is clamped and every derivative is exactly zero; the
+    jump to the grain-inertia branch is drawn as a jump.
+    """
+    names = sensitivity.names
+    figure, axes = _figure(4.8 * len(names) + 0.6, 4.3, ncols=len(names), left=0.9, wspace=1.0)
+    colours = _colours(data.nu)
+    markers = {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
+    for curve in sensitivity.curves:
+        clamped = np.all(curve.dmu == 0, axis=1)
+        for k, axis in enumerate(axes):
+            axis.plot(*_broken_at_the_onset(curve.N, curve.dmu[:, k], clamped), color=colours[curve.nu], lw=1.5,
+                      label=rf"$\nu$ = {curve.nu:g}{_labels(curve.labels)}")
+    for nu in colours:
+        where = np.isclose(sensitivity.nu, nu)
+        for k, axis in enumerate(axes):
+            axis.plot(sensitivity.N[where], sensitivity.dmu[where, k], markers[nu], color=colours[nu], mfc="white",
+                      ms=5, ls="none", label=rf"data points, $\nu$ = {nu:g}")
+    for name, axis in zip(names, axes):
         axis.set_xscale("log")
         axis.axhline(0.0, color="k", lw=0.6)
-        axis.set_xlabel("Bagnold number N, dimensionless")
-        axis.set_ylabel(f"{name}, dimensionless" if "eps" in name else f"{name}, dimensionless per unit a")
-        _shade_regimes(axis)
+        axis.set_xlabel(r"Bagnold number $N$")
+        axis.set_ylabel(rf"$\partial\mu / \partial {symbol(name)}$")
+        _shade_regimes(axis, labels=False)
         axis.legend(fontsize=7)
-    synthetic = "SYNTHETIC DATA - " if data.synthetic else ""
-    figure.suptitle(f"{synthetic}Sensitivity of mu to the parameters at the fit (from jacfwd)", fontsize=10)
+        if data.synthetic:
+            _mark_synthetic(axis)
+    synthetic = "SYNTHETIC DATA: " if data.synthetic else ""
+    figure.suptitle(f"{synthetic}sensitivity of the stress ratio to the parameters at the fit (forward-mode "
+                    "derivatives through the implicit inverse of Eq. 9); shaded: Bagnold's regimes", fontsize=9)
     figure.savefig(path, dpi=150)

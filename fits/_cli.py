@@ -1,0 +1,106 @@
+"""What the command lines in fits/ share: argument errors, the output folder, strict JSON, exit statuses.
+
+Exit statuses, the same for every command here:
+    0  a result to trust;
+    3  the computation ran but gives no result to trust (a fit that did not converge, or
+       whose parameters are not identifiable or sit on a bound; a sampler that did not mix).
+       The output files are still written, with the reason;
+    2  bad input (a file, a column, a value or an argument), reported on one line per
+       problem, without a traceback, and nothing is written.
+"""
+
+import argparse
+import json
+import math
+import os
+import pathlib
+import sys
+
+import numpy as np
+
+RESULT, UNTRUSTED, BAD_INPUT = 0, 3, 2
+EXIT_STATUSES = ("exit status: 0 for a result to trust; 3 for a computation that ran but gives no result "
+                 "to trust (the outputs are written, with the reason); 2 for bad input (one line per problem, "
+                 "nothing written)")
+
+
+class UsageError(Exception):
+    """A bad argument: reported on one line, exit status 2."""
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UsageError(message)
+
+
+def check_writable(path: pathlib.Path, argument: str = "--out") -> None:
+    """Before any work: UsageError if ``path`` could not be created or written (nothing is created)."""
+    if path.exists():
+        if not path.is_dir():
+            raise UsageError(f"{argument} {path} exists and is not a folder")
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise UsageError(f"{argument} {path} is not writable")
+        return
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise UsageError(f"{argument} {path} cannot be created: {parent} is a file, not a folder")
+            if not os.access(parent, os.W_OK | os.X_OK):
+                raise UsageError(f"{argument} {path} cannot be created: {parent} is not writable")
+            return
+
+
+def data_file(path: pathlib.Path, argument: str = "--data") -> pathlib.Path:
+    if path.is_dir():
+        raise UsageError(f"{argument} {path} is a folder, not a CSV file")
+    if not path.exists():
+        raise UsageError(f"{argument} {path}: no such file")
+    return path
+
+
+def plain(value):
+    """A JSON-ready copy of ``value``: arrays to lists, NumPy scalars to numbers, NaN and inf to null."""
+    if isinstance(value, dict):
+        return {str(key): plain(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain(item) for item in value]
+    if isinstance(value, np.ndarray):
+        return plain(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        value = float(value)
+        return value if math.isfinite(value) else None
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+def write_json(path: pathlib.Path, record: dict) -> None:
+    """Strict JSON (null, never NaN or Infinity)."""
+    path.write_text(json.dumps(plain(record), indent=1, allow_nan=False) + "\n")
+
+
+def enable_compilation_cache(jax) -> None:
+    """JAX's persistent compilation cache in $GRANJAX_CACHE_DIR (default ~/.cache/granjax/jax)."""
+    directory = pathlib.Path(os.environ.get("GRANJAX_CACHE_DIR", pathlib.Path.home() / ".cache" / "granjax" / "jax"))
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return  # an unwritable cache only costs time
+    jax.config.update("jax_compilation_cache_dir", str(directory))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+def main(run, program: str) -> int:
+    """Run ``run()`` and turn bad input into one line on stderr and exit status 2."""
+    try:
+        return run()
+    except UsageError as error:
+        print(f"{program}: error: {error}", file=sys.stderr)
+    except FileNotFoundError as error:
+        print(f"{program}: error: no such file: {error.filename}", file=sys.stderr)
+    except (ValueError, OSError) as error:  # DataError and FitError are ValueErrors
+        print(f"{program}: error: {error}", file=sys.stderr)
+    return BAD_INPUT

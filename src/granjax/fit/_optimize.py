@@ -1,0 +1,402 @@
+"""The search for the optimum: a global scan, then optax's L-BFGS (or Adam) from the best few points.
+
+chi^2 is neither smooth nor unimodal: below the onset N0 of Eq. (9) the model is clamped to
+e = 0, so a point's residual is flat on one side of the parameter values where it unclamps
+and a local optimizer can settle in a valley that is not the deepest. The search therefore
+starts global: chi^2 on a grid over the free parameters' scan ranges (`SCAN_CANDIDATES`
+points in the unconstrained coordinates z, per-label copies tied together), a few
+milliseconds through the batched kernel. The start and the grid's deepest local minima
+(`SEEDS` in all) are polished together, and the distinct optima they reach are ranked by
+chi^2.
+
+The polish is optax's L-BFGS direction (`optax.scale_by_lbfgs`) with a line search that
+tries a ladder of step lengths in one batched kernel call and keeps the best; or Adam with
+a decaying step. Both run on the host around the one compiled kernel of `Problem`, so no
+optimizer is compiled with the model inside it.
+
+Stopping. A seed has converged when the Gauss-Newton estimate of its distance to the
+optimum, (g^T (J^T J)^-1 g)^(1/2) with g = J^T r, is below ``tolerance`` standard errors;
+or, whatever the scale of the errors, when the Gauss-Newton step is below the rounding of z
+itself: the optimum is then located as well as floating point can (exact data, or no
+degrees of freedom, where chi^2 -> 0 and "standard errors" lose their meaning).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import itertools
+import time
+
+import jax
+import numpy as np
+
+from ._result import Status
+
+__all__ = ["MAX_ITERATIONS", "SCAN_CANDIDATES", "SEEDS", "TOLERANCE", "Polished", "polish", "scan"]
+
+TOLERANCE = 1e-8
+"""Converged when the estimated distance to the optimum is below this many standard errors."""
+MAX_ITERATIONS = {"lbfgs": 500, "adam": 20000}
+SCAN_CANDIDATES = 1024
+"""Grid points of the global scan (32 x 32 for two parameters)."""
+SEEDS = 8
+"""Starting points of the polish: the user's start and the scan's deepest local minima."""
+PATIENCE = 200
+"""Adam stops, not converged, after this many iterations without a new smallest distance."""
+FIRST_STEPS = np.array([1.0, 0.5])
+"""The line search tries the unit step along the L-BFGS direction (the one L-BFGS usually takes)
+and the Gauss-Newton model's best step first (or half the unit step where the model has none) ..."""
+STEP_LENGTHS = 2.0 ** np.arange(2, -31, -1)
+"""... and this ladder only where neither of them lowers chi^2."""
+LARGEST_STEP = 4.0
+"""No trial step moves a coordinate of z by more than this (a factor e^4 in a, say)."""
+ROUNDING = 16 * np.finfo(np.float64).eps
+"""A Gauss-Newton step below this times (1 + |z|) in every coordinate is rounding: converged."""
+ALONG_TOLERANCE = 1e-10
+"""`minimize_along_one` stops when the minimum is known to this (relative to 1 + |z|): chi^2 is then
+exact to ~1e-10 of its slope on a kink, and far better on a smooth minimum, below what the profile's
+ends (to 1e-6) need."""
+CONDITION_LIMIT = 1e12
+"""J^T J with a larger condition number (after scaling to unit diagonal) counts as singular."""
+
+
+@dataclasses.dataclass
+class Polished:
+    """Where one seed's polish ended, with the kernel's residuals and Jacobian there."""
+
+    z: np.ndarray
+    chi2: float
+    r: np.ndarray
+    J: np.ndarray
+    iterations: int
+    status: Status
+    distance: float
+    history: dict
+    kink: bool = False
+    """The optimum sits on a kink of chi^2 (a point at its onset N0), found along the profile."""
+
+
+def gauss_newton(r, J, absolute_sigma):
+    """Per row: the Gauss-Newton step in z, the estimated distance to the optimum in standard errors.
+
+    The distance is (g^T (J^T J)^-1 g)^(1/2), g = J^T r, divided by the reduced chi^2's square
+    root when the weights are unit (the errors scale with it). Where J^T J is singular
+    (scaled condition number above `CONDITION_LIMIT`) the step is NaN and the distance inf.
+    """
+    g = np.einsum("mnk,mn->mk", J, r)
+    H = np.einsum("mnk,mnl->mkl", J, J)
+    n, k = r.shape[1], J.shape[2]
+    steps, distances = np.full(g.shape, np.nan), np.full(len(r), np.inf)
+    for row in range(len(r)):
+        diagonal = np.diag(H[row])
+        if not (np.all(np.isfinite(H[row])) and np.all(diagonal > 0)):
+            continue
+        scale = np.sqrt(diagonal)
+        scaled = H[row] / np.outer(scale, scale)
+        if not np.linalg.cond(scaled) < CONDITION_LIMIT:
+            continue
+        step = -np.linalg.solve(scaled, g[row] / scale) / scale
+        decrement = max(float(-g[row] @ step), 0.0)
+        chi2 = float(r[row] @ r[row])
+        unit = 1.0 if absolute_sigma else (chi2 / (n - k) if n > k and chi2 > 0 else np.inf)
+        steps[row] = step
+        distances[row] = np.sqrt(decrement / unit) if unit > 0 else np.inf
+    return steps, distances
+
+
+def _located_to_rounding(z, step):
+    return bool(np.all(np.isfinite(step)) and np.all(np.abs(step) <= ROUNDING * (1 + np.abs(z))))
+
+
+def scan(problem, start_z):
+    """The polish's seeds: ``start_z`` and the grid's deepest local minima of chi^2 (module docstring).
+
+    **Returns:** an (m, k) array of seeds in z, m <= `SEEDS`, the start first.
+    """
+    bases = list(dict.fromkeys(problem.bases))
+    ranges = dict(zip(problem.bases, problem.scan_ranges()))
+    count = max(2, int(SCAN_CANDIDATES ** (1 / len(bases))))
+    axes = [np.linspace(*ranges[base], count) for base in bases]
+    grid = np.array(list(itertools.product(*axes)))
+    column = [bases.index(base) for base in problem.bases]
+    candidates = grid[:, column]
+    r, _ = problem.evaluate(candidates)
+    chi2 = np.sum(r * r, axis=1)
+    chi2 = np.where(np.isfinite(chi2), chi2, np.inf).reshape((count,) * len(bases))
+    # A grid point no higher than its neighbours along every axis is a local minimum.
+    padded = np.pad(chi2, 1, constant_values=np.inf)
+    interior = tuple(slice(1, -1) for _ in bases)
+    lowest = np.ones(chi2.shape, bool)
+    for axis in range(len(bases)):
+        for shift in (-1, 1):
+            lowest &= chi2 <= np.roll(padded, shift, axis=axis)[interior]
+    order = [index for index in np.argsort(chi2, axis=None) if lowest.flat[index] and np.isfinite(chi2.flat[index])]
+    seeds = [np.asarray(start_z, np.float64)] + [candidates[index] for index in order[: SEEDS - 1]]
+    return np.array(seeds)
+
+
+@functools.cache
+def _transform(optimizer, learning_rate):
+    """optax's (init, update) for a batch of seeds, jitted once per optimizer (they hold no model)."""
+    import optax
+
+    if optimizer == "lbfgs":
+        transform = optax.scale_by_lbfgs()
+    else:
+        # A decaying step lets Adam settle on the optimum instead of circling it at the
+        # scale of its learning rate.
+        transform = optax.adam(optax.exponential_decay(learning_rate, transition_steps=1000, decay_rate=0.5))
+    return jax.jit(jax.vmap(transform.init)), jax.jit(jax.vmap(transform.update))
+
+
+def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOLERANCE, learning_rate=0.05):
+    """Polish every seed with optax (module docstring); each seed stops on its own.
+
+    **Returns:** one `Polished` per seed, in the order of ``seeds``.
+    """
+    max_iterations = MAX_ITERATIONS[optimizer] if max_iterations is None else max_iterations
+    Z = np.array(seeds, np.float64)
+    m = len(Z)
+    r, J = problem.evaluate(Z)
+    initial, update = _transform(optimizer, learning_rate)
+    # optax mixes int32 and int64 counters internally; granjax's own code also runs under
+    # strict promotion, optax's only under the standard rules.
+    with jax.numpy_dtype_promotion("standard"):
+        state = initial(Z)
+    done = [None] * m
+    best_distance, since_best = np.full(m, np.inf), np.zeros(m, int)
+    histories = [{"seconds": [], "chi2": [], "distance": []} for _ in range(m)]
+    timer = time.perf_counter()
+    for iteration in range(max_iterations + 1):
+        chi2 = np.sum(r * r, axis=1)
+        steps, distance = gauss_newton(r, J, problem.absolute_sigma)
+        elapsed = time.perf_counter() - timer
+        for row in range(m):
+            if done[row] is not None:
+                continue
+            for key, value in zip(("seconds", "chi2", "distance"), (elapsed, chi2[row], distance[row])):
+                histories[row][key].append(float(value))
+            status = None
+            if not np.isfinite(chi2[row]):
+                status = Status.NONFINITE
+            elif distance[row] <= tolerance or _located_to_rounding(Z[row], steps[row]):
+                status = Status.CONVERGED
+            elif not np.isfinite(distance[row]):
+                status = Status.SINGULAR
+            elif iteration == max_iterations:
+                status = Status.MAX_ITERATIONS
+            elif since_best[row] >= PATIENCE:
+                status = Status.STALLED
+            if status is not None:
+                done[row] = Polished(Z[row].copy(), float(chi2[row]), r[row], J[row], iteration, status,
+                                     float(distance[row]), histories[row])
+            best_distance[row], since_best[row] = ((distance[row], 0) if distance[row] < best_distance[row]
+                                                   else (best_distance[row], since_best[row] + 1))
+        active = np.array([row for row in range(m) if done[row] is None], int)
+        if not len(active):
+            break
+        gradient = np.einsum("mnk,mn->mk", J, r)
+        with jax.numpy_dtype_promotion("standard"):
+            updates, state = update(gradient, state, Z) if optimizer == "lbfgs" else update(gradient, state)
+        updates = np.asarray(updates)
+        if optimizer == "lbfgs":
+            Z, r, J, stalled = _line_search(problem, Z, r, J, updates, distance, active)
+            for row in stalled:
+                status = Status.CONVERGED if _located_to_rounding(Z[row], steps[row]) else Status.STALLED
+                done[row] = Polished(Z[row].copy(), float(chi2[row]), r[row], J[row], iteration, status,
+                                     float(distance[row]), histories[row])
+        else:
+            Z = Z.copy()
+            Z[active] = Z[active] + updates[active]
+            r_new, J_new = problem.evaluate(Z[active])
+            r, J = r.copy(), J.copy()
+            r[active], J[active] = r_new, J_new
+    return done
+
+
+def _line_search(problem, Z, r, J, directions, distance, active):
+    """Move every active row along -direction by the best of a few step lengths, tried at once.
+
+    `FIRST_STEPS` first, then, for the rows they do not improve, the ladder `STEP_LENGTHS`,
+    each set in one batched kernel call. The best step is the one of lowest chi^2 if it is
+    lower by more than rounding. Within rounding of the optimum chi^2 cannot tell the trials
+    apart (at 1e-8 standard errors chi^2 differs by 1e-16 of itself): the trial closest to
+    the optimum by the Gauss-Newton estimate is then taken, among those whose chi^2 is level
+    within rounding, if it is closer than now.
+
+    **Returns:** (Z, r, J) with the active rows moved, and the rows that did not move.
+    """
+    Z, r, J = Z.copy(), r.copy(), J.copy()
+    pending = np.asarray(active)
+    # The step that minimises the Gauss-Newton model |r - t J d|^2 along the direction d: where
+    # L-BFGS has no curvature yet (its first step), this is the length that fits.
+    along = np.einsum("mnk,mk->mn", J[pending], directions[pending])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        model = np.einsum("mn,mn->m", along, r[pending]) / np.einsum("mn,mn->m", along, along)
+    first = np.stack([np.where(np.isfinite(model) & (model > 0), model, FIRST_STEPS[1]),
+                      np.full(len(pending), FIRST_STEPS[0])], axis=1)
+    for lengths in (first, STEP_LENGTHS):
+        if not len(pending):
+            break
+        pending = _try_steps(problem, Z, r, J, directions, distance, pending, lengths)
+    return Z, r, J, list(pending)
+
+
+def _try_steps(problem, Z, r, J, directions, distance, rows, lengths):
+    """One batched try of ``lengths`` for ``rows``, moving those it improves in place; returns the others."""
+    chi2 = np.sum(r * r, axis=1)
+    largest = np.max(np.abs(directions[rows]), axis=1, keepdims=True)
+    lengths = np.minimum(np.broadcast_to(lengths, (len(rows), lengths.shape[-1])),
+                         LARGEST_STEP / np.where(largest > 0, largest, 1.0))
+    trials = Z[rows][:, None, :] - lengths[:, :, None] * directions[rows][:, None, :]
+    k, count = Z.shape[1], lengths.shape[1]
+    r_trial, J_trial = problem.evaluate(trials.reshape(-1, k))
+    chi2_trial = np.sum(r_trial * r_trial, axis=1).reshape(len(rows), count)
+    chi2_trial = np.where(np.isfinite(chi2_trial), chi2_trial, np.inf)
+    unmoved = []
+    for position, row in enumerate(rows):
+        level = 8 * np.finfo(np.float64).eps * chi2[row]
+        best = int(np.argmin(chi2_trial[position]))
+        if not chi2_trial[position, best] < chi2[row] - level:
+            flat_rows = position * count + np.flatnonzero(chi2_trial[position] <= chi2[row] + level)
+            best = None
+            if len(flat_rows):
+                _, distances = gauss_newton(r_trial[flat_rows], J_trial[flat_rows], problem.absolute_sigma)
+                if distances.min() < distance[row]:
+                    best = int(flat_rows[np.argmin(distances)]) - position * count
+            if best is None:
+                unmoved.append(row)
+                continue
+        flat = position * count + best
+        Z[row], r[row], J[row] = trials[position, best], r_trial[flat], J_trial[flat]
+    return np.array(unmoved, int)
+
+
+def minimize_with_one_fixed(problem, Z, fixed, iterations=30):
+    """chi^2 minimised over all coordinates of z but one, row by row: the inner problem of a profile.
+
+    Levenberg-Marquardt on the free coordinates, several damping values tried at once in one
+    batched kernel call per iteration, each row stopping when its Gauss-Newton step is below
+    rounding or its chi^2 stops falling.
+
+    **Arguments:** ``Z`` (m, k) starts; ``fixed`` (m,) the index of each row's fixed coordinate.
+
+    **Returns:** (Z, chi2, r, J) at the rows' minima.
+    """
+    dampings = np.array([0.0, 1e-2, 1.0])
+    Z = np.array(Z, np.float64)
+    m, k = Z.shape
+    free = np.ones((m, k), bool)
+    free[np.arange(m), fixed] = False
+    r, J = problem.evaluate(Z)
+    active = np.ones(m, bool)
+    for _ in range(iterations):
+        chi2 = np.sum(r * r, axis=1)
+        rows = np.flatnonzero(active & np.isfinite(chi2))
+        if not len(rows):
+            break
+        # The fixed coordinate's row and column of J^T J become the identity's, its gradient 0:
+        # one batched solve then gives every row's step with that coordinate held.
+        Jf = J[rows] * free[rows][:, None, :]
+        g = np.einsum("mnk,mn->mk", Jf, r[rows])
+        H = np.einsum("mnk,mnl->mkl", Jf, Jf)
+        diagonal = np.einsum("mkk->mk", H)
+        identity = np.eye(k)[None] * (~free[rows])[:, :, None]
+        systems = H[:, None] + dampings[None, :, None, None] * (diagonal[:, None, :, None] * np.eye(k))
+        systems = systems + identity[:, None] + 1e-300 * np.eye(k)
+        with np.errstate(all="ignore"):
+            steps = -np.linalg.solve(systems, np.repeat(g[:, None, :, None], len(dampings), 1))[..., 0]
+        steps = np.where(np.isfinite(steps), np.clip(steps, -LARGEST_STEP, LARGEST_STEP), 0.0)
+        trials = (Z[rows][:, None, :] + steps).reshape(-1, k)
+        r_trial, J_trial = problem.evaluate(trials)
+        chi2_trial = np.sum(r_trial * r_trial, axis=1).reshape(len(rows), len(dampings))
+        chi2_trial = np.where(np.isfinite(chi2_trial), chi2_trial, np.inf)
+        best = np.argmin(chi2_trial, axis=1)
+        flat = np.arange(len(rows)) * len(dampings) + best
+        lower = chi2_trial[np.arange(len(rows)), best] < chi2[rows]
+        moved = rows[lower]
+        Z[moved], r[moved], J[moved] = trials[flat[lower]], r_trial[flat[lower]], J_trial[flat[lower]]
+        step = steps[np.arange(len(rows)), best]
+        at_rounding = np.all(np.abs(step) <= ROUNDING * (1 + np.abs(Z[rows])), axis=1)
+        active[rows[~lower | at_rounding]] = False
+    return Z, np.sum(r * r, axis=1), r, J
+
+
+def minimize_along_one(problem, Z, free, low, high, iterations=100):
+    """chi^2 minimised along one coordinate per row, inside a bracket: robust where chi^2 has a kink.
+
+    chi^2 is continuous but has a kink wherever a data point's N crosses its onset N0
+    (Eq. 9): there a one-sided derivative jumps, and a minimum can sit on the kink itself,
+    where Gauss-Newton steps overshoot back and forth for ever. This keeps a bracket
+    [low, high] around the minimum and the lowest point found, shrinks the bracket with the
+    sign of the derivative there, and steps by Gauss-Newton where that lands well inside the
+    bracket, by bisection otherwise: it converges to the minimum, smooth or on a kink.
+
+    **Arguments:** ``Z`` (m, k) points, ``free`` (m,) the coordinate to move in each row,
+    ``low``, ``high`` (m,) brackets of that coordinate, widened in the downhill direction
+    where the minimum lies beyond them.
+
+    **Returns:** (Z, chi2, r, J) at the minima.
+    """
+    Z = np.array(Z, np.float64)
+    m = len(Z)
+    rows = np.arange(m)
+    low, high = np.array(low, np.float64), np.array(high, np.float64)
+    # With the start, two probes a hair to either side: a start no higher than both is a
+    # minimum already (a kink's corner, typically, which bisection would take 30 steps to close).
+    probes = np.repeat(Z[None], 3, 0)
+    hair = np.sqrt(ALONG_TOLERANCE) * 1e-4 * (1 + np.abs(Z[rows, free]))
+    probes[1, rows, free] += hair
+    probes[2, rows, free] -= hair
+    r_all, J_all = problem.evaluate(probes.reshape(-1, Z.shape[1]))
+    r, J = r_all[:m], J_all[:m]
+    chi2_all = np.sum(r_all * r_all, axis=1).reshape(3, m)
+    chi2_all = np.where(np.isfinite(chi2_all), chi2_all, np.inf)
+    chi2 = chi2_all[0]
+    active = np.isfinite(chi2) & ~((chi2_all[1] >= chi2) & (chi2_all[2] >= chi2))
+    last_step = np.full(m, np.inf)
+    for _ in range(iterations):
+        y = Z[rows, free]
+        column = J[rows, :, free]
+        slope = np.einsum("mn,mn->m", r, column)  # half the derivative of chi^2
+        curvature = np.einsum("mn,mn->m", column, column)
+        # A minimum beyond the bracket (the lowest point on its edge, going down outwards): widen it there.
+        width = high - low
+        edge = ROUNDING * (1 + np.abs(y))
+        high = np.where((slope < 0) & (y >= high - edge), y + 2 * width, high)
+        low = np.where((slope > 0) & (y <= low + edge), y - 2 * width, low)
+        low = np.where(slope < 0, np.maximum(low, y), low)
+        high = np.where(slope > 0, np.minimum(high, y), high)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            newton = y - slope / curvature
+        width = high - low
+        # Newton's step where it stays in the bracket and at least halves the step before it (it
+        # is converging); bisection otherwise, which at worst halves the bracket each time.
+        inside = np.isfinite(newton) & (newton > low) & (newton < high) & (np.abs(newton - y) <= 0.5 * last_step)
+        proposal = np.where(inside, newton, 0.5 * (low + high))
+        last_step = np.where(inside, np.abs(newton - y), 0.5 * width)
+        # Done when the bracket is closed, the slope vanishes, or Newton's step from the lowest
+        # point is rounding (a smooth minimum; on a kink Newton overshoots and the bracket closes).
+        tolerance = ALONG_TOLERANCE * (1 + np.abs(y))
+        active &= (width > tolerance) & (slope != 0) & ~(np.abs(newton - y) <= tolerance)
+        live = np.flatnonzero(active)
+        if not len(live):
+            break
+        trial = Z[live].copy()
+        trial[np.arange(len(live)), free[live]] = proposal[live]
+        r_trial, J_trial = problem.evaluate(trial)
+        chi2_trial = np.sum(r_trial * r_trial, axis=1)
+        better = np.isfinite(chi2_trial) & (chi2_trial < chi2[live])
+        # A short Newton step that does not lower chi^2 is at chi^2's rounding: the minimum is
+        # found. (A long one overshot across a kink; bisection takes over.)
+        short = np.abs(proposal[live] - Z[live, free[live]]) <= np.sqrt(ALONG_TOLERANCE) * (1 + np.abs(y[live]))
+        active[live[~better & inside[live] & short]] = False
+        moved = live[better]
+        Z[moved], r[moved], J[moved], chi2[moved] = trial[better], r_trial[better], J_trial[better], chi2_trial[better]
+        # A higher trial bounds the minimum on its side of the lowest point.
+        worse = live[~better]
+        above = proposal[worse] > Z[worse, free[worse]]
+        high[worse[above]] = proposal[worse[above]]
+        low[worse[~above]] = proposal[worse[~above]]
+    return Z, chi2, r, J

@@ -1,0 +1,430 @@
+"""The fitting problem: the data as arrays, the model and its parameters, their transform, one compiled kernel.
+
+Residuals are r_i = (mu(N_i; theta) - mu_i) / sigma_i, with mu(N) the inverse of Eq. (9)
+composed with Eq. (6). With ``mu_err`` given, sigma = mu_err and the covariance is
+absolute; without it, sigma = 1 and the covariance is scaled by the reduced chi^2
+(scipy.optimize.curve_fit's ``absolute_sigma`` convention).
+
+The optimizer sees unconstrained coordinates z, one per free parameter: each parameter's
+open interval is mapped onto the real line (`Transform`: logit for (0, 1), log for
+(0, inf)). `Problem` is the one home of that map, its inverse and its derivative, and of
+the kernel that every stage of a fit calls: residuals and their Jacobian in z for a batch
+of parameter vectors. One jitted program serves the global scan, the polish, the profile
+likelihood, the sensitivities and the figures' curves: the points it is evaluated at are
+arguments, not constants, so the same compiled program takes any set of points of the
+data's size.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from collections.abc import Mapping
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._domain import DOMAINS
+from .._inverse import mu as stress_ratio_at
+from ..data import LABEL_COLUMNS, BagnoldData
+
+__all__ = ["BARNOCKI_DAVIS", "FitError", "Model", "ModelParameter", "Points", "Problem", "Transform"]
+
+
+class FitError(ValueError):
+    """A fit that cannot start: bad arguments, or a data set the model cannot evaluate."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Transform:
+    """The map of a parameter's open interval (low, high) onto the real line, its inverse and derivative.
+
+    (0, 1) and any finite (low, high): a scaled logistic, z = logit((theta - low)/(high - low)).
+    (low, inf): z = ln(theta - low). (-inf, inf): the identity. The functions take ``xp``,
+    NumPy on the host and jax.numpy in traced code, so that both use the same formulas.
+    """
+
+    low: float
+    high: float
+
+    def to_natural(self, z, xp=np):
+        if math.isfinite(self.low) and math.isfinite(self.high):
+            return self.low + (self.high - self.low) / (1 + xp.exp(-z))
+        if math.isfinite(self.low):
+            return self.low + xp.exp(z)
+        if math.isfinite(self.high):
+            return self.high - xp.exp(-z)
+        return z
+
+    def to_unconstrained(self, theta, xp=np):
+        if math.isfinite(self.low) and math.isfinite(self.high):
+            fraction = (theta - self.low) / (self.high - self.low)
+            # log1p keeps its digits as theta -> high (eps -> 1).
+            return xp.log(fraction) - xp.log1p(-fraction)
+        if math.isfinite(self.low):
+            return xp.log(theta - self.low)
+        if math.isfinite(self.high):
+            return -xp.log(self.high - theta)
+        return theta
+
+    def derivative(self, z, xp=np):
+        """d theta / dz."""
+        if math.isfinite(self.low) and math.isfinite(self.high):
+            logistic = 1 / (1 + xp.exp(-z))
+            return (self.high - self.low) * logistic * (1 - logistic)
+        if math.isfinite(self.low):
+            return xp.exp(z)
+        if math.isfinite(self.high):
+            return xp.exp(-z)
+        return xp.ones_like(z)
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelParameter:
+    """One parameter of a model: its name, its open range, and where the global scan looks for it.
+
+    ``scan`` is the range (natural units) of the global scan's grid; the polish may leave it.
+    """
+
+    name: str
+    low: float
+    high: float
+    scan: tuple[float, float]
+
+    @property
+    def transform(self) -> Transform:
+        return Transform(self.low, self.high)
+
+
+@dataclasses.dataclass(frozen=True)
+class Model:
+    """A closure of the paper's chain: its parameters, and mu(N) at given parameter arrays.
+
+    ``stress_ratio(N, nu, nu_max, **parameters)`` is traced; each parameter is a scalar or an
+    array of the points' shape. ``onset``, for a model whose e is clamped to 0 below an onset
+    N0 (as Eq. 9's is), gives on the host, per point, the value of one parameter at which
+    that point sits on its onset, the others given: ``onset(name, N, nu, nu_max, **others)``,
+    NaN where there is none. chi^2 has a kink there; the profile likelihood looks at them.
+    """
+
+    name: str
+    parameters: tuple[ModelParameter, ...]
+    stress_ratio: object
+    onset: object = None
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(parameter.name for parameter in self.parameters)
+
+    def parameter(self, name) -> ModelParameter:
+        return next(parameter for parameter in self.parameters if parameter.name == name)
+
+
+def _barnocki_davis(N, nu, nu_max, eps, a):
+    return stress_ratio_at(N, eps, a, nu, nu_max)
+
+
+def linear_concentration_on_host(nu, nu_max):
+    """lambda(nu) of Eqs. (8)-(9) in NumPy, for the host side (no compilation); `granjax.linear_concentration`."""
+    r = np.cbrt(nu / nu_max)
+    return r * (1 + r + r * r) * nu_max / (nu_max - nu)
+
+
+MACRO_VISCOUS_H = math.sqrt(15 / (1 - math.pi / 26))
+"""h(0) = (15 / (2 J(0)))^(1/2) with J(0) = 1/2 - pi/52, Eq. (3): Eq. (9) at e = 0 is N0 = a lambda^(1/2) (1 + eps) h(0) / eps."""
+
+
+def _barnocki_davis_onset(name, N, nu, nu_max, eps=None, a=None):
+    # N = N0 = a lambda^(1/2) (1 + eps) h(0) / eps, solved for the parameter asked for.
+    scale = np.sqrt(linear_concentration_on_host(nu, nu_max)) * MACRO_VISCOUS_H
+    if name == "a":
+        return N * eps / (scale * (1 + eps))
+    c = a * scale
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(N > 2 * c, c / (N - c), np.nan)
+
+
+BARNOCKI_DAVIS = Model(
+    "barnocki-davis",
+    (
+        # eps in (0, 1): the dry, elastic limit eps = 1 is the edge the optimizer cannot reach.
+        ModelParameter("eps", 0.0, 1.0, (0.01, 1 - 1e-6)),
+        ModelParameter("a", 0.0, math.inf, (1e-3, 1e3)),
+    ),
+    _barnocki_davis,
+    _barnocki_davis_onset,
+)
+"""The seed paper's model: Eq. (7), eps - e = a (1 + eps)/St, through Eqs. (6) and (9)."""
+
+KERNEL_ROWS = 32768
+"""Rows x points per kernel call, roughly: the batch of parameter vectors shrinks as the data grow."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Points:
+    """Where the kernel evaluates: N, nu, the observed mu and 1/sigma, and each point's group per parameter."""
+
+    N: np.ndarray
+    nu: np.ndarray
+    mu: np.ndarray
+    inverse_sigma: np.ndarray
+    groups: tuple[np.ndarray, ...]
+
+    def __len__(self):
+        return len(self.N)
+
+    def padded(self, size):
+        """The points repeated cyclically to ``size`` (the kernel's compiled length)."""
+        take = np.arange(size) % len(self.N)
+        return Points(self.N[take], self.nu[take], self.mu[take], self.inverse_sigma[take],
+                      tuple(group[take] for group in self.groups))
+
+
+class Problem:
+    """One fitting problem: data, model, free and fixed parameters, and the compiled kernel.
+
+    **Arguments:**
+    - ``data``: a validated `granjax.data.BagnoldData`.
+    - ``model``: the closure (default `BARNOCKI_DAVIS`, the paper's Eq. 7).
+    - ``fix``: {name: value} of parameters held fixed.
+    - ``per``: {name: column}: one value of the parameter per label of the data column
+      (``series``, ``fluid`` or ``source``), e.g. {"a": "fluid"}; the others are shared.
+
+    The free parameters, in the order of z, are the model's parameters that are not fixed,
+    each per-label parameter expanded to ``name[label]`` for its labels in sorted order.
+
+    **Raises:** `FitError` for an unknown or doubly given name, a fixed value out of range,
+    or a column that is not a label column.
+    """
+
+    def __init__(self, data: BagnoldData, model: Model = BARNOCKI_DAVIS, fix: Mapping | None = None,
+                 per: Mapping | None = None):
+        fix, per = dict(fix or {}), dict(per or {})
+        self.data, self.model, self.fixed, self.per = data, model, fix, per
+        _check_names(model, fix, per)
+        self.labels = {name: tuple(sorted(set(getattr(data, column).tolist()))) for name, column in per.items()}
+        for name, labels in self.labels.items():
+            if labels == ("",):
+                raise FitError(f"per: {name} = {per[name]}: the data have no {per[name]!r} labels to fit "
+                               f"{name} per label")
+        names, transforms, bases = [], [], []
+        for parameter in model.parameters:
+            if parameter.name in fix:
+                continue
+            copies = [f"{parameter.name}[{label}]" for label in self.labels[parameter.name]] \
+                if parameter.name in per else [parameter.name]
+            names += copies
+            transforms += [parameter.transform] * len(copies)
+            bases += [parameter.name] * len(copies)
+        self.names, self.transforms, self.bases = tuple(names), tuple(transforms), tuple(bases)
+        sigma = np.ones_like(data.mu) if data.mu_err is None else data.mu_err
+        groups = tuple(
+            np.searchsorted(self.labels[name], getattr(data, column)).astype(np.int32) for name, column in per.items()
+        )
+        self.points = Points(data.N, data.nu, data.mu, 1 / sigma, groups)
+        self.absolute_sigma = data.mu_err is not None
+        self.nu_max = float(data.nu_max)
+        self.rows = int(2 ** np.clip(np.floor(np.log2(KERNEL_ROWS / len(data))), 0, 5))
+
+    # -- the transform, on the host ------------------------------------------------------------
+
+    @property
+    def k(self) -> int:
+        return len(self.names)
+
+    def natural(self, z) -> np.ndarray:
+        """theta (natural units) from unconstrained z, along the last axis."""
+        z = np.asarray(z, np.float64)
+        return np.stack([t.to_natural(z[..., j]) for j, t in enumerate(self.transforms)], axis=-1)
+
+    def unconstrained(self, theta) -> np.ndarray:
+        theta = np.asarray(theta, np.float64)
+        return np.stack([t.to_unconstrained(theta[..., j]) for j, t in enumerate(self.transforms)], axis=-1)
+
+    def derivative(self, z) -> np.ndarray:
+        """d theta / dz, elementwise along the last axis (the transform is diagonal)."""
+        z = np.asarray(z, np.float64)
+        return np.stack([t.derivative(z[..., j]) for j, t in enumerate(self.transforms)], axis=-1)
+
+    @property
+    def chi2_floor(self) -> float:
+        """chi^2's own rounding: data fitted this well are fitted exactly (to the last digits of mu).
+
+        Each residual carries a rounding of some ulps of mu / sigma; 64 of them squared and
+        summed is the floor below which chi^2 says nothing more about the parameters.
+        """
+        scale = np.abs(self.points.mu * self.points.inverse_sigma)
+        return float((64 * np.finfo(np.float64).eps) ** 2 * (scale @ scale))
+
+    def scan_ranges(self) -> list[tuple[float, float]]:
+        """Per free parameter, the global scan's range in z."""
+        return [tuple(t.to_unconstrained(np.array(self.model.parameter(base).scan)))
+                for t, base in zip(self.transforms, self.bases)]
+
+    def kinks(self, Z, free) -> np.ndarray | None:
+        """Per row of Z, where along coordinate ``free[row]`` each data point sits on its onset N0 (z units).
+
+        chi^2 has a kink there (the point's e unclamps from 0); None for a model without an onset.
+
+        **Returns:** an (m, n) array, NaN where a point has no onset inside the coordinate's range.
+        """
+        if self.model.onset is None:
+            return None
+        theta = self.natural(Z)
+        groups = dict(zip(self.per, self.points.groups))
+        out = np.full((len(Z), len(self.points)), np.nan)
+        for row, j in enumerate(free):
+            base, others = self.bases[j], {}
+            for parameter in self.model.parameters:
+                name = parameter.name
+                if name == base:
+                    continue
+                slots = [k for k, b in enumerate(self.bases) if b == name]
+                others[name] = (self.fixed[name] if name in self.fixed else theta[row, slots][groups[name]]
+                                if name in self.per else theta[row, slots[0]])
+            onset = self.model.onset(base, self.points.N, self.points.nu, self.nu_max, **others)
+            if base in self.per:  # only the points of this coordinate's label depend on it
+                label = self.labels[base].index(self.names[j][len(base) + 1:-1])
+                onset = np.where(groups[base] == label, onset, np.nan)
+            transform = self.transforms[j]
+            inside = (onset > transform.low) & (onset < transform.high)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                out[row] = np.where(inside, transform.to_unconstrained(np.where(inside, onset, 0.5)), np.nan)
+        return out
+
+    # -- the model, traced -----------------------------------------------------------------
+
+    @functools.cached_property
+    def structure(self) -> Structure:
+        """What the kernel depends on besides its arguments: equal structures share one compiled program."""
+        return Structure(self.model, self.transforms, self.bases, tuple(sorted(self.fixed.items())),
+                         tuple(self.per), self.nu_max)
+
+    def residuals(self, z, points: Points | None = None):
+        """Traced: r(z) at the points (default: the data's), weighted by 1/sigma."""
+        return _residuals(self.structure, z, self.points if points is None else points)
+
+    @functools.cached_property
+    def _data_on_device(self):
+        return jax.device_put(self.points)
+
+    def compile(self):
+        """The kernel compiled for this problem's shapes (once per structure and shape, for the process)."""
+        return _compiled_kernel(self.structure, self.rows, self.k, len(self.points), len(self.per))
+
+    def evaluate(self, Z, points: Points | None = None):
+        """Residuals and their Jacobian in z at each row of Z, on the host.
+
+        **Arguments:** ``Z``, an (m, k) array of unconstrained parameter vectors; ``points``,
+        where to evaluate (default: the data), of at most the data's length.
+
+        **Returns:** (r, J), arrays of shapes (m, n) and (m, n, k), float64, n = len(points).
+        """
+        if points is None:
+            points, padded = self.points, self._data_on_device
+        elif len(points) > len(self.points):
+            raise ValueError(f"{len(points)} points, more than the {len(self.points)} the kernel is compiled for")
+        else:
+            padded = points.padded(len(self.points))
+        n = len(points)
+        Z = np.atleast_2d(np.asarray(Z, np.float64))
+        m = len(Z)
+        rows = -(-m // self.rows) * self.rows
+        Z = np.concatenate([Z, np.repeat(Z[-1:], rows - m, axis=0)]) if rows > m else Z
+        kernel = self.compile()
+        parts = [kernel(Z[start:start + self.rows], padded) for start in range(0, rows, self.rows)]
+        r = np.concatenate([np.asarray(p[0]) for p in parts])[:m, :n]
+        J = np.concatenate([np.asarray(p[1]) for p in parts])[:m, :n]
+        return r, J
+
+
+jax.tree_util.register_dataclass(Points, data_fields=["N", "nu", "mu", "inverse_sigma", "groups"], meta_fields=[])
+
+
+@dataclasses.dataclass(frozen=True)
+class Structure:
+    """The static part of a problem: model, transforms, which parameter each coordinate is, fixed values."""
+
+    model: Model
+    transforms: tuple
+    bases: tuple
+    fixed: tuple
+    per: tuple
+    nu_max: float
+
+
+def _residuals(structure, z, points):
+    theta = [t.to_natural(z[j], jnp) for j, t in enumerate(structure.transforms)]
+    slots = {}
+    for j, base in enumerate(structure.bases):
+        slots.setdefault(base, []).append(theta[j])
+    fixed, per_index = dict(structure.fixed), dict(zip(structure.per, points.groups))
+    values = {}
+    for parameter in structure.model.parameters:
+        name = parameter.name
+        if name in fixed:
+            values[name] = fixed[name]
+        elif name in per_index:
+            values[name] = jnp.stack(slots[name])[jnp.asarray(per_index[name])]
+        else:
+            values[name] = slots[name][0]
+    mu = structure.model.stress_ratio(jnp.asarray(points.N), jnp.asarray(points.nu), structure.nu_max, **values)
+    return (mu - jnp.asarray(points.mu)) * jnp.asarray(points.inverse_sigma)
+
+
+@functools.partial(jax.jit, static_argnames="structure")
+def _kernel(Z, points, structure):
+    """Residuals and their Jacobian in z (forward mode, one pass) for each row of Z."""
+
+    def one(z):
+        def with_aux(z):
+            r = _residuals(structure, z, points)
+            return r, r
+
+        J, r = jax.jacfwd(with_aux, has_aux=True)(z)
+        return r, J
+
+    return jax.vmap(one)(Z)
+
+
+SMALL_PROBLEM = 4096
+"""Up to this many points a kernel call costs little and compiling it most: compile for speed of compiling."""
+QUICK_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
+"""XLA options for small problems: compiling takes 0.48 s instead of 0.75 s, a call 0.46 ms instead of
+0.32 ms (40 points, 32 rows, on the machine of benchmarks/results)."""
+
+
+@functools.cache
+def _compiled_kernel(structure, rows, k, n, groups):
+    shapes = jax.ShapeDtypeStruct((rows, k), jnp.float64)
+    vector = jax.ShapeDtypeStruct((n,), jnp.float64)
+    index = jax.ShapeDtypeStruct((n,), jnp.int32)
+    points = Points(vector, vector, vector, vector, (index,) * groups)
+    lowered = _kernel.lower(shapes, points, structure)
+    return lowered.compile(compiler_options=QUICK_COMPILE if n <= SMALL_PROBLEM else None)
+
+
+def _check_names(model, fix, per):
+    known = set(model.names)
+    for what, names in (("fix", fix), ("per", per)):
+        unknown = sorted(set(names) - known)
+        if unknown:
+            raise FitError(f"{what}: unknown parameter(s) {', '.join(unknown)} of the {model.name} model; "
+                           f"its parameters are {', '.join(model.names)}")
+    both = sorted(set(fix) & set(per))
+    if both:
+        raise FitError(f"{', '.join(both)} cannot be both fixed and fitted per label")
+    for name, value in fix.items():
+        parameter = model.parameter(name)
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise FitError(f"fix: {name} = {value!r} is not a number") from None
+        if not (parameter.low < value < parameter.high) and not (name in DOMAINS and DOMAINS[name].contains(value)):
+            raise FitError(f"fix: {name} = {value:g} is outside its range ({parameter.low:g}, {parameter.high:g})")
+        fix[name] = value
+    for name, column in per.items():
+        if column not in LABEL_COLUMNS:
+            raise FitError(f"per: {name} = {column!r}: give one of the label columns {', '.join(LABEL_COLUMNS)}")

@@ -1,0 +1,436 @@
+"""Profile-likelihood intervals, as lmfit's conf_interval sets them, found so that every end is right.
+
+The profile of a parameter is chi^2 minimised over all the others with that one held,
+P(x) = min chi^2 - chi^2_min as a function of its unconstrained coordinate x. An interval
+at a confidence level ends where P first crosses the level's threshold on each side of
+the optimum: Delta chi^2 = the chi^2_1 quantile with absolute sigma, and lmfit's F-test,
+Delta chi^2 = chi^2_min F_(1, n-k)(level) / (n - k), with unit weights.
+
+How the ends are found:
+1. March. From the optimum, step outwards on each side by `FINE_STEP` standard errors out
+   to `FINE_RANGE` of them, then in steps growing by `GROWTH`, evaluating P and its slope
+   at each, until P is above every threshold (and a margin) or the coordinate has gone
+   `REACH` beyond the optimum (the parameter is then at its bound: eps within 1e-17 of 0 or
+   1, a beyond a factor e^40). The first march point at or above a threshold brackets that
+   level's crossing; where the slope turns from rising to falling between two points, the
+   maximum between them is found and checked too, so that an excursion above a threshold
+   narrower than a step is not missed. A level whose threshold the profile never reaches
+   has no end on that side: None, "bound". The end is the first crossing: where the profile
+   falls below a threshold again further out, the region is not connected, and a note
+   says so.
+2. Bracket and refine. A safeguarded Newton iteration (the profile's slope is exact, by
+   the envelope theorem: 2 r^T dr/dx at the inner minimum) with regula falsi and bisection
+   as fall-backs shrinks each bracket until the end is known to `X_TOLERANCE` in x.
+3. The inner minimum. For two parameters the free one is scanned coarsely over its whole
+   range and finely around the coarse scan's best points, so that P is the global minimum
+   over it even where the N0 clamp makes chi^2 multimodal; then a bracketed minimisation
+   that is robust to chi^2's kinks refines it. With more parameters the inner problem is
+   solved by Levenberg-Marquardt from the optimum and from the previous march point.
+A P that is not finite is never read as a bound: that end is None and a note says why.
+A P below zero means a lower chi^2 than the fit's: `profile_intervals` returns that point,
+and the fit restarts from it.
+"""
+
+from __future__ import annotations
+
+import statistics
+
+import numpy as np
+
+from ._optimize import minimize_along_one, minimize_with_one_fixed
+
+__all__ = ["LEVELS", "delta_chi2_threshold", "minimum_on_a_kink", "profile", "profile_intervals"]
+
+LEVELS = {"68.27%": 0.6826894921370859, "95%": 0.95}
+"""Confidence levels of the profile-likelihood intervals (one standard deviation, and 95 %)."""
+FINE_STEP = 0.25
+FINE_RANGE = 6.0
+"""The march steps by `FINE_STEP` standard errors out to `FINE_RANGE` of them, then grows by `GROWTH`."""
+LARGE_STEP = 0.5
+SMALL_PROBLEM = 4096
+"""Beyond this many points the march steps by `LARGE_STEP` and the inner problem is not scanned."""
+GROWTH = 1.5
+REACH = 40.0
+"""How far, in the unconstrained coordinate, the march goes before the parameter counts as at its bound."""
+X_TOLERANCE = 1e-11
+"""Each end is refined until its bracket is this narrow in x (relative to 1 + |x|)."""
+F_TOLERANCE = 1e-10
+"""... or until P is this close to its threshold, relative to the threshold."""
+INNER_SCAN = 12
+"""Points of the free parameter's scan in an inner minimisation (two parameters), besides the kinks ..."""
+KINKS = 32
+"""... of which it takes the nearest to the warm start."""
+REFINED = 3
+"""The inner minimisation refines this many of its lowest candidates, `TRY_STEPS` steps each,
+and the best of them to the end."""
+TRY_STEPS = 6
+
+
+def delta_chi2_threshold(level: float, n_points: int, chi2_min: float, absolute_sigma: bool,
+                         n_parameters: int = 2) -> float:
+    """The rise of chi^2 that bounds a profile-likelihood interval at ``level``, as lmfit sets it.
+
+    With absolute sigma, the chi^2_1 quantile (the square of the normal quantile at
+    (1 + level)/2). With unit weights, chi2_min F_(1, dof)(level) / dof, dof = n_points -
+    n_parameters, with the F quantile from `jax.scipy.special.betainc`.
+    """
+    if absolute_sigma:
+        return statistics.NormalDist().inv_cdf((1 + level) / 2) ** 2
+    dof = n_points - n_parameters
+    return chi2_min * _f_one_quantile(level, dof) / dof
+
+
+def _f_one_quantile(level, dof):
+    """Quantile of F(1, dof): F/(F + dof) is Beta(1/2, dof/2), so invert I_x(1/2, dof/2) = level."""
+    import jax.numpy as jnp
+    from jax.scipy.special import betainc
+
+    # Bisection on the monotone I_x(1/2, dof/2), vectorised: each pass brackets the root 4096
+    # times finer, so that 6 passes reach the float64 resolution of x.
+    low, high = 0.0, 1.0
+    for _ in range(6):
+        x = np.linspace(low, high, 4097)
+        below = np.asarray(betainc(0.5, dof / 2, jnp.asarray(x))) < level
+        k = int(np.count_nonzero(below))
+        low, high = x[max(k - 1, 0)], x[min(k, len(x) - 1)]
+    x = 0.5 * (low + high)
+    return dof * x / (1 - x)
+
+
+def profile(result, name, values):
+    """The profile of one parameter: chi^2 minimised over the others, at each of ``values``.
+
+    **Arguments:** a `FitResult`, the parameter's name, and values of it (natural units).
+
+    **Returns:** chi^2 at each value, an array (subtract ``result.chi2`` for Delta chi^2).
+    """
+    problem = result.problem
+    index = problem.names.index(name)
+    best = problem.unconstrained([result.values[n] for n in problem.names])
+    x = problem.transforms[index].to_unconstrained(np.asarray(values, np.float64))
+    _, chi2, _ = _inner_minimum(problem, best, np.full(len(x), index), x, np.repeat(best[None], len(x), 0))
+    return chi2
+
+
+def _inner_minimum(problem, best, index, x, warm):
+    """Per row: chi^2 minimised over every coordinate but ``index``, held at ``x``; (Z, chi2, slope in x).
+
+    With two parameters, chi^2 along the free one is smooth but for kinks where a data point
+    crosses its onset N0, and a minimum can sit on a kink or inside a piece between two.
+    The candidates are a scan of the whole range (`INNER_SCAN` points), the kinks (the
+    model's ``onset``; the `KINKS` nearest the warm start), the warm start and the optimum's
+    value. Between each two neighbouring candidates chi^2 is smooth; `_brackets` ranks the
+    brackets that hold a minimum, and the best few are refined by `minimize_along_one`
+    (robust on a kink), the lowest result being the minimum. With more parameters,
+    Levenberg-Marquardt from the better of the warm start and the optimum.
+    """
+    m, k = len(x), problem.k
+    rows = np.arange(m)
+    starts = np.stack([warm, np.repeat(best[None], m, 0)], axis=1)
+    starts[rows, :, index] = x[:, None]
+    many = len(problem.points) > SMALL_PROBLEM
+    if k != 2 or many:
+        r, _ = problem.evaluate(starts.reshape(-1, k))
+        chi2 = np.sum(r * r, axis=1).reshape(m, -1)
+        chosen = starts[rows, np.argmin(np.where(np.isfinite(chi2), chi2, np.inf), axis=1)]
+        if k != 2:
+            Z, chi2, r, J = minimize_with_one_fixed(problem, chosen, index)
+        else:
+            # So many points make the inner problem one smooth valley: no scan, no kinks.
+            free = 1 - index
+            y = chosen[rows, free]
+            width = 1e-3 * (1 + np.abs(y))
+            Z, chi2, r, J = minimize_along_one(problem, chosen, free, y - width, y + width)
+    else:
+        free = 1 - index
+        ranges = np.array([problem.scan_ranges()[j] for j in free])
+        values = [starts[rows, :, free], np.linspace(ranges[:, 0] - 2, ranges[:, 1] + 2, INNER_SCAN, axis=1)]
+        kinks = problem.kinks(starts[:, 1], free)
+        if kinks is not None:
+            near = starts[rows, 0, free][:, None]
+            kinks = np.where(np.isfinite(kinks), kinks, near)
+            kinks = kinks[rows[:, None], np.argsort(np.abs(kinks - near), axis=1)[:, :KINKS]]
+            # A hair to each side of a kink, so that every candidate's slope is that of its own
+            # smooth piece (at the kink itself the derivative is one-sided, from the clamped side).
+            hair = 1e-9 * (1 + np.abs(kinks))
+            values += [kinks - hair, kinks + hair]
+        values = _distinct(np.concatenate(values, axis=1))  # (m, c), sorted
+        candidates = np.repeat(starts[:, 1:2], values.shape[1], 1)
+        candidates[rows[:, None], np.arange(values.shape[1]), free[:, None]] = values
+        r, J = problem.evaluate(candidates.reshape(-1, k))
+        chi2 = np.sum(r * r, axis=1).reshape(m, -1)
+        slope = 2 * np.einsum("mn,mn->m", r, J[np.arange(len(r)), :, np.repeat(free, values.shape[1])])
+        start, low, high = _brackets(values, np.where(np.isfinite(chi2), chi2, np.inf), slope.reshape(m, -1))
+        tries = start.shape[1]
+        chosen = np.repeat(starts[:, 1:2], tries, 1)
+        chosen[rows[:, None], np.arange(tries), free[:, None]] = start
+        # A few steps for every bracket, then the best of each row to the end.
+        Z, chi2, _, _ = minimize_along_one(problem, chosen.reshape(-1, k), np.repeat(free, tries), low.ravel(),
+                                           high.ravel(), iterations=TRY_STEPS)
+        pick = np.argmin(chi2.reshape(m, tries), axis=1) + rows * tries
+        Z, chi2, r, J = minimize_along_one(problem, Z[pick], free, low.ravel()[pick], high.ravel()[pick])
+    slope = 2 * np.einsum("mn,mn->m", r, J[rows, :, index])
+    return Z, chi2, slope
+
+
+def _distinct(values):
+    """Each row's distinct values, sorted, padded with its last to a common length."""
+    rows = [np.unique(row) for row in values]
+    size = max(len(row) for row in rows)
+    return np.array([np.pad(row, (0, size - len(row)), mode="edge") for row in rows])
+
+
+def _brackets(values, chi2, slope):
+    """Per row, the `REFINED` brackets most likely to hold the lowest minimum: (starts, lows, highs).
+
+    Between neighbouring candidates y_i < y_(i+1) chi^2 is smooth, and a minimum lies inside
+    where the slope turns from falling to rising (slope_i < 0 < slope_(i+1)); a minimum sits
+    on a candidate lower than both its neighbours (a kink's corner, or a scan point beside a
+    minimum). Each bracket is ranked by the lowest value of the cubic Hermite interpolant
+    through its ends' values and slopes, and starts from its lower end.
+    """
+    m, c = values.shape
+    rows = np.arange(m)[:, None]
+    left, right = np.arange(c - 1), np.arange(1, c)
+    width = values[:, right] - values[:, left]
+    t = np.linspace(0.0, 1.0, 17)[None, None, :]
+    f0, f1 = chi2[:, left, None], chi2[:, right, None]
+    d0, d1 = (slope[:, left] * width)[..., None], (slope[:, right] * width)[..., None]
+    with np.errstate(invalid="ignore", over="ignore"):
+        hermite = ((2 * t**3 - 3 * t**2 + 1) * f0 + (t**3 - 2 * t**2 + t) * d0 + (-2 * t**3 + 3 * t**2) * f1
+                   + (t**3 - t**2) * d1).min(axis=2)
+    turning = (slope[:, left] < 0) & (slope[:, right] > 0) & (width > 0)
+    # A candidate lower than its neighbours: the bracket reaches from one to the other. (Padding
+    # repeats a row's last value: those repeats are no candidates.)
+    repeat = np.concatenate([np.zeros((m, 1), bool), values[:, 1:] == values[:, :-1]], axis=1)
+    chi2 = np.where(repeat, np.inf, chi2)
+    padded = np.pad(chi2, ((0, 0), (1, 1)), constant_values=np.inf)
+    lowest = (chi2 <= padded[:, :-2]) & (chi2 <= padded[:, 2:]) & np.isfinite(chi2)
+    score = np.concatenate([np.where(turning, np.minimum(hermite, np.minimum(f0[..., 0], f1[..., 0])), np.inf),
+                            np.where(lowest, chi2, np.inf)], axis=1)
+    score = np.where(np.isfinite(score), score, np.inf)
+    order = np.argsort(score, axis=1)[:, :REFINED]
+    # Rows with fewer brackets than `REFINED` repeat their best (the same answer, twice).
+    order = np.where(np.isfinite(np.take_along_axis(score, order, 1)), order, order[:, :1])
+    is_piece = order < c - 1
+    piece, point = np.minimum(order, c - 2), np.clip(order - (c - 1), 0, c - 1)
+    start = np.where(is_piece, np.where(f0[rows, piece, 0] <= f1[rows, piece, 0], values[rows, piece],
+                                        values[rows, piece + 1]), values[rows, point])
+    low = np.where(is_piece, values[rows, piece], values[rows, np.maximum(point - 1, 0)])
+    high = np.where(is_piece, values[rows, piece + 1], values[rows, np.minimum(point + 1, c - 1)])
+    return start, low, high
+
+
+def profile_intervals(result, levels=LEVELS):
+    """Profile-likelihood intervals of every free parameter at each level (module docstring).
+
+    **Returns:** (intervals, notes, lower): ``intervals[name][level]`` = (low, high) in
+    natural units, an end None where the profile does not cross before the bound; notes on
+    ends that could not be found and on regions that are not connected; and ``lower``, None
+    or the unconstrained point where the profile found a lower chi^2 than the fit's.
+    """
+    problem = result.problem
+    names, k = problem.names, problem.k
+    best = problem.unconstrained([result.values[n] for n in names])
+    chi2_min = result.chi2
+    thresholds = np.array([delta_chi2_threshold(level, result.n_points, chi2_min, result.absolute_sigma, k)
+                           for level in levels.values()])
+    # Where the standard errors are undefined (unit weights with chi^2 = 0), fall back to unit steps.
+    std_z = np.ones(k)
+    if result.covariance is not None:
+        std_z = np.sqrt(np.diag(result.covariance)) / np.abs(problem.derivative(best))
+    searches = [(j, side) for j in range(k) for side in (-1.0, 1.0)]
+    index = np.array([j for j, _ in searches])
+    side = np.array([s for _, s in searches])
+    lower_limit = -1e-6 * thresholds.min()
+    # With many points the profile is smooth and near quadratic: coarser steps see all of it.
+    step = FINE_STEP if len(problem.points) <= SMALL_PROBLEM else LARGE_STEP
+
+    def name_at(s, x):
+        j = index[s]
+        return f"{names[j]} = {problem.transforms[j].to_natural(x):.6g}"
+
+    # 1. March outwards: P, and dP/dt along the march (t the distance from the optimum).
+    brackets = {}  # (search, level) -> (x_in, P_in, x_out, P_out)
+    previous = [(best[j], 0.0, 0.0) for j in index]
+    warm = np.repeat(best[None], len(searches), 0)
+    offset = np.zeros(len(searches))
+    active = np.ones(len(searches), bool)
+    notes, disconnected = [], set()
+    while active.any():
+        live = np.flatnonzero(active)
+        fine = offset[live] < FINE_RANGE * std_z[index[live]]
+        offset[live] = np.where(fine, offset[live] + step * std_z[index[live]],
+                                np.maximum(offset[live] * GROWTH, FINE_RANGE * std_z[index[live]]))
+        x = best[index[live]] + side[live] * offset[live]
+        Z, chi2, slope = _inner_minimum(problem, best, index[live], x, warm[live])
+        delta, rising = chi2 - chi2_min, side[live] * slope
+        for position, s in enumerate(live):
+            if delta[position] < lower_limit:
+                return None, notes, Z[position]
+            if not np.isfinite(delta[position]):
+                notes.append(f"the profile is not finite at {name_at(s, x[position])}: "
+                             "the interval ends beyond it are not known")
+                active[s] = False
+                continue
+            x_before, delta_before, rising_before = previous[s]
+            peak = None
+            if rising_before > 0 > rising[position]:
+                # A maximum between two march points might rise above a threshold unseen.
+                peak = _peak(problem, best, index[s], side[s], x_before, x[position], warm[s], chi2_min)
+            for level in range(len(thresholds)):
+                if (s, level) in brackets:
+                    if delta[position] < thresholds[level] and (s, level) not in disconnected:
+                        disconnected.add((s, level))
+                        notes.append(f"the {list(levels)[level]} region is not connected: beyond its end the "
+                                     f"profile falls below the threshold again at {name_at(s, x[position])}")
+                    continue
+                if delta[position] >= thresholds[level]:
+                    out = (x[position], delta[position])
+                    if peak is not None and peak[1] >= thresholds[level]:
+                        out = peak
+                    brackets[(s, level)] = (x_before, delta_before, *out)
+                elif peak is not None and peak[1] >= thresholds[level]:
+                    brackets[(s, level)] = (x_before, delta_before, *peak)
+            previous[s] = (x[position], delta[position], rising[position])
+            warm[s] = Z[position]
+            crossed = all((s, level) in brackets for level in range(len(thresholds)))
+            if crossed and (delta[position] >= 1.5 * thresholds.max() or offset[s] > FINE_RANGE * std_z[index[s]]):
+                active[s] = False  # past every threshold (and a margin, to see a region that is not connected)
+            elif offset[s] >= REACH:
+                active[s] = False
+
+    # 2. Refine every bracketed crossing together.
+    keys = sorted(brackets)
+    ends = {}
+    if keys:
+        ends = dict(zip(keys, _refine(problem, best, keys, brackets, index, thresholds, chi2_min)))
+    intervals = {}
+    for j, name in enumerate(names):
+        intervals[name] = {}
+        for level_index, level in enumerate(levels):
+            pair = []
+            for s, (jj, _) in enumerate(searches):
+                if jj != j:
+                    continue
+                x = ends.get((s, level_index))
+                pair.append(None if x is None else float(problem.transforms[j].to_natural(x)))
+            intervals[name][level] = tuple(pair)
+    return intervals, notes, None
+
+
+def _peak(problem, best, index, side, x_low, x_high, warm, chi2_min, iterations=40):
+    """(x, P) at the profile's maximum between two march points, by bisection on the sign of its slope."""
+    low, high = x_low, x_high
+    x, delta = x_high, None
+    for _ in range(iterations):
+        x = 0.5 * (low + high)
+        _, chi2, slope = _inner_minimum(problem, best, np.array([index]), np.array([x]), warm[None])
+        delta = chi2[0]
+        if side * slope[0] > 0:
+            low = x
+        else:
+            high = x
+        if abs(high - low) <= X_TOLERANCE * (1 + abs(x)):
+            break
+    return x, delta - chi2_min
+
+
+def _refine(problem, best, keys, brackets, index, thresholds, chi2_min, iterations=60):
+    """The crossings of P(x) = threshold inside their brackets, by safeguarded Newton (module docstring).
+
+    Each stops when its bracket is `X_TOLERANCE` narrow or P is within `F_TOLERANCE` of its
+    threshold (Newton then has nothing left to move).
+    """
+    x_in = np.array([brackets[key][0] for key in keys])
+    f_in = np.array([brackets[key][1] - thresholds[key[1]] for key in keys])
+    x_out = np.array([brackets[key][2] for key in keys])
+    f_out = np.array([brackets[key][3] - thresholds[key[1]] for key in keys])
+    rows = np.array([index[key[0]] for key in keys])
+    threshold = np.array([thresholds[key[1]] for key in keys])
+    warm = np.repeat(best[None], len(keys), 0)
+    # Start at the regula falsi point of the bracket.
+    x = x_in - f_in * (x_out - x_in) / (f_out - f_in)
+    open_ = np.ones(len(keys), bool)
+    for _ in range(iterations):
+        open_ &= np.abs(x_out - x_in) > X_TOLERANCE * (1 + np.abs(x))
+        if not open_.any():
+            break
+        live = np.flatnonzero(open_)
+        Z, chi2, slope = _inner_minimum(problem, best, rows[live], x[live], warm[live])
+        warm[live] = Z
+        f = chi2 - chi2_min - threshold[live]
+        inside = f < 0
+        x_in[live], f_in[live] = np.where(inside, x[live], x_in[live]), np.where(inside, f, f_in[live])
+        x_out[live], f_out[live] = np.where(~inside, x[live], x_out[live]), np.where(~inside, f, f_out[live])
+        found = np.abs(f) <= F_TOLERANCE * threshold[live]
+        x_in[live[found]] = x_out[live[found]] = x[live[found]]
+        f_in[live[found]] = f_out[live[found]] = f[found]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            newton = x[live] - f / np.where(slope != 0, slope, np.nan)
+        low, high = np.minimum(x_in[live], x_out[live]), np.maximum(x_in[live], x_out[live])
+        width = high - low
+        # Newton where it lands inside the bracket; else regula falsi; else bisection.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            falsi = x_in[live] - f_in[live] * (x_out[live] - x_in[live]) / (f_out[live] - f_in[live])
+        good_newton = np.isfinite(newton) & (newton > low) & (newton < high)
+        good_falsi = np.isfinite(falsi) & (falsi > low + 0.05 * width) & (falsi < high - 0.05 * width)
+        x[live] = np.where(good_newton, newton, np.where(good_falsi, falsi, 0.5 * (low + high)))
+    # The end is the bracket's side closest to the crossing.
+    return [float(a if abs(fa) <= abs(fb) else b) for a, fa, b, fb in zip(x_in, f_in, x_out, f_out)]
+
+
+GOLDEN = (np.sqrt(5) - 1) / 2
+
+
+def minimum_on_a_kink(problem, end, iterations=60):
+    """A stalled optimizer's end polished to the minimum it stalled near, where chi^2 has a kink.
+
+    Where a data point sits at its onset N0, chi^2 has a crease, and a minimum can lie on
+    it: there the gradient does not vanish and a quasi-Newton method stalls. Minimising the
+    profile of the first parameter (a golden-section search over it, each value's inner
+    minimum taken robustly, kinks and all, by `_inner_minimum`) finds that minimum; a probe
+    in eight directions around it then confirms that no point nearby is lower.
+
+    **Returns:** a `Polished`, ``kink`` True and CONVERGED where the probe confirms it; or
+    None where the search does not apply (not two parameters) or finds no minimum there.
+    """
+    from ._optimize import Polished, Status
+
+    if problem.k != 2:
+        return None
+    H = end.J.T @ end.J
+    with np.errstate(all="ignore"):
+        spread = 4 * np.sqrt(np.abs(np.diag(np.linalg.pinv(H))))
+    spread = np.where(np.isfinite(spread) & (spread > 0), spread, 0.1)
+    index = np.array([0])
+    low, high = end.z[0] - spread[0], end.z[0] + spread[0]
+    warm = end.z[None].copy()
+
+    def value(x):
+        Z, chi2, _ = _inner_minimum(problem, end.z, index, np.array([x]), warm)
+        warm[:] = Z
+        return float(chi2[0]), Z[0]
+
+    a, b = high - GOLDEN * (high - low), low + GOLDEN * (high - low)
+    (fa, za), (fb, zb) = value(a), value(b)
+    for _ in range(iterations):
+        if abs(high - low) <= 1e-10 * (1 + abs(a)):
+            break
+        if fa <= fb:
+            high, b, fb, zb = b, a, fa, za
+            a = high - GOLDEN * (high - low)
+            fa, za = value(a)
+        else:
+            low, a, fa, za = a, b, fb, zb
+            b = low + GOLDEN * (high - low)
+            fb, zb = value(b)
+    z = za if fa <= fb else zb
+    hair = 1e-8 * (1 + np.abs(z))
+    directions = np.array([[1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [1, -1], [-1, 1], [-1, -1]], float)
+    r, J = problem.evaluate(np.concatenate([z[None], z + hair * directions]))
+    chi2 = np.sum(r * r, axis=1)
+    if not (np.isfinite(chi2[0]) and chi2[0] <= end.chi2 and np.all(chi2[1:] >= chi2[0])):
+        return None
+    return Polished(z, float(chi2[0]), r[0], J[0], end.iterations, Status.CONVERGED, end.distance, end.history,
+                    kink=True)

@@ -1,0 +1,280 @@
+"""The result of a fit: one immutable record, keyed by parameter name, with its status and its report.
+
+Everything is computed once, when the result is built (`build`): values, covariance,
+standard errors and correlations, chi^2 and the information criteria, what makes the
+parameters not identifiable, and the status that says whether the result can be trusted.
+Arrays stay arrays; turning them into JSON is the command line's business.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+
+import numpy as np
+
+__all__ = ["FitResult", "LocalMinimum", "Status"]
+
+BOUND_MARGIN = 1e-7
+"""A parameter within this fraction of its range's edge (or, on a log scale, beyond 1e7 or
+1e-7 of its scale) counts as on its bound."""
+
+
+class Status(enum.Enum):
+    """How a fit ended. Only `CONVERGED` is a result to trust; each status carries its message."""
+
+    CONVERGED = "converged"
+    MAX_ITERATIONS = "max_iterations"
+    STALLED = "stalled"
+    NONFINITE = "nonfinite"
+    SINGULAR = "singular"
+    ON_BOUND = "on_bound"
+    UNBOUNDED = "unbounded"
+
+    @property
+    def message(self) -> str:
+        return _MESSAGES[self]
+
+    @property
+    def cause(self) -> str:
+        """The likely cause when the result is not to be trusted: the start, or the data."""
+        return _CAUSES[self]
+
+
+_MESSAGES = {
+    Status.CONVERGED: "converged: the optimum is located to the tolerance, and every parameter is determined",
+    Status.MAX_ITERATIONS: "not converged: stopped at max_iterations, before reaching the tolerance",
+    Status.STALLED: "not converged: the optimizer stopped making progress",
+    Status.NONFINITE: "not converged: chi^2 is not finite at the parameters reached",
+    Status.SINGULAR: "not identifiable: J^T W J is singular, so the data do not determine every parameter",
+    Status.ON_BOUND: "not identifiable: a parameter runs to the edge of its range",
+    Status.UNBOUNDED: "not identifiable: the profile likelihood does not bound a parameter on either side at 68.27 %",
+}
+_CAUSES = {
+    Status.CONVERGED: "",
+    Status.MAX_ITERATIONS: "the start or the optimizer: try another start, or raise max_iterations",
+    Status.STALLED: "the start or the optimizer: try another start or optimizer",
+    Status.NONFINITE: "the start or the data: the model cannot be evaluated there",
+    Status.SINGULAR: "the data: they do not constrain every parameter (are all points below the onset N0?)",
+    Status.ON_BOUND: "the data: they push a parameter to the edge of its range",
+    Status.UNBOUNDED: "the data: they leave a parameter free to run to both edges of its range",
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class LocalMinimum:
+    """Another optimum the polish reached, with its chi^2 above the global one."""
+
+    values: dict
+    chi2: float
+    delta_chi2: float
+
+
+@dataclasses.dataclass(frozen=True)
+class FitResult:
+    """The outcome of `granjax.fit.fit`, in natural units, with the conventions of scipy and lmfit.
+
+    Keyed by parameter name: ``result["eps"]`` is eps, ``result.std["a"]`` its standard
+    error, ``result.intervals["a"]["95%"]`` its profile-likelihood interval (low, high).
+    ``covariance`` and ``correlation`` are (k, k) arrays in the order of ``names``; they,
+    ``std`` and ``intervals`` are None where they are not defined (a singular J^T W J, or
+    unit weights with no degrees of freedom). An interval end is None where the profile
+    does not cross its threshold before the parameter's bound.
+
+    ``status`` says whether the result can be trusted (`Status.CONVERGED`); ``converged``
+    whether the optimizer located the optimum at all (a singular or bounded optimum is
+    located but not to be trusted); ``problems`` says why not, ``notes`` what else a reader
+    should know. ``residuals`` and ``jacobian``
+    (natural units, weighted) are those at the optimum.
+    """
+
+    names: tuple
+    values: dict
+    std: dict | None
+    covariance: np.ndarray | None
+    correlation: np.ndarray | None
+    chi2: float
+    dof: int
+    reduced_chi2: float | None
+    aic: float | None
+    bic: float | None
+    n_points: int
+    status: Status
+    converged: bool
+    iterations: int
+    optimizer: str
+    tolerance: float
+    problems: tuple
+    notes: tuple
+    absolute_sigma: bool
+    nu_max: float
+    model: str
+    fixed: dict
+    per: dict
+    start: tuple
+    residuals: np.ndarray
+    jacobian: np.ndarray
+    intervals: dict | None
+    local_minima: tuple
+    history: dict
+    timings: dict
+    problem: object = dataclasses.field(repr=False, compare=False)
+
+    def __getitem__(self, name):
+        return self.values[name]
+
+    def __getattr__(self, name):
+        # result.eps, result.a_std: the attribute form of the name-keyed fields.
+        values = self.__dict__.get("values", {})
+        if name in values:
+            return values[name]
+        if name.endswith("_std") and name[:-4] in values:
+            std = self.__dict__.get("std")
+            return None if std is None else std[name[:-4]]
+        raise AttributeError(name)
+
+    @property
+    def identifiable(self) -> bool:
+        return self.status not in (Status.SINGULAR, Status.ON_BOUND, Status.UNBOUNDED) and self.std is not None
+
+    @property
+    def message(self) -> str:
+        return self.status.message
+
+    def with_timings(self, **timings) -> FitResult:
+        return dataclasses.replace(self, timings=dict(self.timings, **timings))
+
+    def with_intervals(self, intervals, notes=()) -> FitResult:
+        """The result with its profile-likelihood intervals; UNBOUNDED where one reaches both bounds at 68.27 %."""
+        status, problems = self.status, self.problems
+        for name, levels in (intervals or {}).items():
+            if levels.get("68.27%") == (None, None):
+                problems += (f"the profile likelihood of {name} stays below its 68.27 % threshold out to both ends of "
+                             "its range: the data do not determine it",)
+                status = Status.UNBOUNDED if status is Status.CONVERGED else status
+        return dataclasses.replace(self, intervals=intervals, notes=self.notes + tuple(notes), status=status,
+                                   problems=problems)
+
+    def report(self, synthetic: bool = False) -> str:
+        """A compact printed report: values +- standard errors, intervals, correlations, statistics, status."""
+        lines = []
+        if synthetic:
+            lines.append("SYNTHETIC DATA: this fit recovers the parameters the data were made with.")
+        lines.append(f"model {self.model}, optimizer {self.optimizer}: {self.status.message} "
+                     f"({self.iterations} iterations)")
+        if self.status is not Status.CONVERGED:
+            lines.append(f"  likely cause: {self.status.cause}")
+        sigma = "absolute (mu_err)" if self.absolute_sigma else "unit weights, scaled by reduced chi^2"
+        lines.append(f"{self.n_points} points, weights: {sigma}, nu_max = {self.nu_max:g}")
+        for name in self.names:
+            text = f"  {name:<12} = {self.values[name]:.8g}"
+            std = None if self.std is None else self.std[name]
+            text += f" +/- {std:.3g}" if std is not None else "  (no standard error)"
+            if self.intervals is not None:
+                for level, (low, high) in self.intervals[name].items():
+                    text += f"   {level}: [{_end(low)}, {_end(high)}]"
+            lines.append(text)
+        for name, value in self.fixed.items():
+            lines.append(f"  {name:<12} = {value:.8g} (fixed)")
+        if self.correlation is not None:
+            for i, j in zip(*np.triu_indices(len(self.names), 1)):
+                lines.append(f"  correlation({self.names[i]}, {self.names[j]}) = {self.correlation[i, j]:+.4f}")
+        reduced = "undefined" if self.reduced_chi2 is None else f"{self.reduced_chi2:.4g}"
+        criteria = "" if self.aic is None else f", AIC = {self.aic:.4g}, BIC = {self.bic:.4g}"
+        lines.append(f"  chi2 = {self.chi2:.6g}, dof = {self.dof}, reduced chi2 = {reduced}{criteria}")
+        for minimum in self.local_minima:
+            shown = ", ".join(f"{name} = {value:.6g}" for name, value in minimum.values.items())
+            lines.append(f"  another local minimum: {shown}, chi2 higher by {minimum.delta_chi2:.3g}")
+        for problem in self.problems:
+            lines.append(f"  warning: {problem}")
+        for note in self.notes:
+            lines.append(f"  note: {note}")
+        return "\n".join(lines)
+
+
+def _end(value):
+    return "bound" if value is None else f"{value:.6g}"
+
+
+def build(problem, polished, *, optimizer, tolerance, start, local_minima, history, timings, notes=()):
+    """The `FitResult` of the best polished seed: statistics, identifiability and status, computed once."""
+    z, r, J_z = polished.z, np.asarray(polished.r), np.asarray(polished.J)
+    theta = problem.natural(z)
+    J = J_z / problem.derivative(z)[None, :]
+    n, k = len(r), problem.k
+    chi2 = float(r @ r)
+    dof = n - k
+    reduced = chi2 / dof if dof > 0 else None
+    aic = bic = None
+    exact = chi2 <= problem.chi2_floor
+    if not exact:  # lmfit's information criteria for least squares; undefined (-inf) for an exact fit
+        aic = n * math.log(chi2 / n) + 2 * k
+        bic = n * math.log(chi2 / n) + math.log(n) * k
+    else:
+        notes = (*notes, "the data are fitted to the rounding of mu (chi^2 at its floor): AIC and BIC are undefined")
+    values = dict(zip(problem.names, (float(x) for x in theta)))
+
+    problems, status = [], polished.status
+    if polished.kink:
+        notes = (*notes, "the optimum lies on a kink of chi^2, where a data point sits at its onset N0: it was "
+                         "located along the profile, and the Jacobian there is one-sided, so the standard errors "
+                         "are approximate (the profile intervals are not)")
+    on_bound = _on_bound(problem, theta)
+    if on_bound:
+        problems += on_bound
+    fisher = J.T @ J
+    covariance = std = correlation = None
+    singular = _singular(fisher)
+    if singular:
+        problems.append(singular)
+    if status is Status.CONVERGED:
+        status = Status.ON_BOUND if on_bound else Status.SINGULAR if singular else status
+    elif status is not Status.SINGULAR:
+        problems.append(f"{polished.status.message}; the estimated distance to the optimum is "
+                        f"{polished.distance:.2g} standard errors, above the tolerance {tolerance:g}")
+    if not singular:
+        if problem.absolute_sigma or reduced is not None:
+            covariance = np.linalg.inv(fisher) * (1.0 if problem.absolute_sigma else reduced)
+            errors = np.sqrt(np.diag(covariance))
+            std = dict(zip(problem.names, (float(x) for x in errors)))
+            correlation = covariance / np.outer(errors, errors)
+        else:
+            problems.append(f"{n} points leave no degrees of freedom for {k} parameters: with unit weights "
+                            "there is no estimate of the errors")
+    return FitResult(
+        names=problem.names, values=values, std=std, covariance=covariance, correlation=correlation,
+        chi2=chi2, dof=dof, reduced_chi2=reduced, aic=aic, bic=bic, n_points=n, status=status,
+        converged=polished.status is Status.CONVERGED, iterations=polished.iterations, optimizer=optimizer, tolerance=tolerance, problems=tuple(problems),
+        notes=tuple(notes), absolute_sigma=problem.absolute_sigma, nu_max=problem.nu_max,
+        model=problem.model.name, fixed=dict(problem.fixed), per=dict(problem.per), start=tuple(start),
+        residuals=r, jacobian=J, intervals=None, local_minima=tuple(local_minima), history=history,
+        timings=dict(timings), problem=problem,
+    )
+
+
+def _on_bound(problem, theta):
+    messages = []
+    for name, value, transform in zip(problem.names, theta, problem.transforms):
+        low, high = transform.low, transform.high
+        if math.isfinite(low) and math.isfinite(high):
+            near = min(value - low, high - value) < BOUND_MARGIN * (high - low)
+        else:
+            base = low if math.isfinite(low) else high
+            near = abs(math.log(abs(value - base))) > -math.log(BOUND_MARGIN) if value != base else True
+        if near:
+            messages.append(f"{name} = {value:.10g} ends on the edge of its range ({low:g}, {high:g}): "
+                            "not identifiable from these data")
+    return messages
+
+
+def _singular(fisher):
+    diagonal = np.diag(fisher)
+    if np.any(~np.isfinite(fisher)) or np.any(diagonal <= 0):
+        return ("J^T W J is singular: mu does not depend on a parameter at any data point "
+                "(are all points below the onset N0 of the grain-inertia branch?)")
+    scaled = fisher / np.sqrt(np.outer(diagonal, diagonal))
+    condition = np.linalg.cond(scaled)
+    if not condition < 1e12:
+        return f"J^T W J is singular (condition number {condition:.3g}): the parameters are not separately determined"
+    return None

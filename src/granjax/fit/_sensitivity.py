@@ -1,0 +1,95 @@
+"""Sensitivities of mu to the parameters, at the data and along curves of N, from the fit's Jacobian.
+
+d mu/d theta comes from the same kernel as the fit (forward-mode derivatives through the
+implicit inverse of Eq. 9), in natural units. At the data points it is the fit's own
+Jacobian; along a grid of N it is the kernel evaluated there, which also gives the model's
+curves for the figures. Everything is returned as arrays.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ._problem import Points
+
+__all__ = ["Curve", "Sensitivities", "curves", "sensitivities"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Curve:
+    """mu(N) and d mu/d theta (columns in the order of ``names``) at one concentration and set of labels."""
+
+    nu: float
+    labels: dict
+    N: np.ndarray
+    mu: np.ndarray
+    dmu: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class Sensitivities:
+    """d mu/d theta at the fitted parameters: at every data point, and along each curve."""
+
+    names: tuple
+    N: np.ndarray
+    nu: np.ndarray
+    mu: np.ndarray
+    dmu: np.ndarray
+    curves: tuple
+
+    def of(self, name) -> np.ndarray:
+        """The column of d mu/d ``name`` at the data points."""
+        return self.dmu[:, self.names.index(name)]
+
+
+def curves(problem, values, N, groups=None) -> tuple:
+    """mu(N) and d mu/d theta along ``N`` at the fitted ``values``, one `Curve` per concentration and labels.
+
+    **Arguments:** the fit's `Problem`; ``values`` {name: value} of its free parameters; ``N``
+    a 1-D grid; ``groups``: the (nu, labels) pairs to draw, by default every distinct one in
+    the data, ``labels`` mapping each per-label parameter to its label.
+    """
+    if groups is None:
+        groups = _groups(problem)
+    z = problem.unconstrained([values[name] for name in problem.names])
+    scale = problem.derivative(z)
+    N = np.asarray(N, np.float64)
+    size = len(problem.points)
+    result = []
+    for nu, labels in groups:
+        mu, dmu = [], []
+        index = tuple(np.full(len(N), problem.labels[name].index(labels[name]), np.int32) for name in problem.per)
+        points = Points(N, np.full(len(N), nu), np.zeros(len(N)), np.ones(len(N)), index)
+        for start in range(0, len(N), size):
+            chunk = Points(*(getattr(points, f)[start:start + size] for f in ("N", "nu", "mu", "inverse_sigma")),
+                           tuple(g[start:start + size] for g in points.groups))
+            r, J = problem.evaluate(z[None], chunk)
+            mu.append(r[0])
+            dmu.append(J[0] / scale[None, :])
+        result.append(Curve(float(nu), dict(labels), N, np.concatenate(mu), np.concatenate(dmu)))
+    return tuple(result)
+
+
+def _groups(problem):
+    data = problem.data
+    keys = [data.nu] + [getattr(data, column) for column in problem.per.values()]
+    seen = dict.fromkeys(zip(*(k.tolist() for k in keys)))
+    return [(key[0], dict(zip(problem.per, key[1:]))) for key in seen]
+
+
+def sensitivities(result, N=None, points_per_curve: int = 200) -> Sensitivities:
+    """d mu/d theta at the fitted parameters, at every data point and along a fine N grid.
+
+    **Arguments:** a `FitResult`; ``N``, the grid (default: ``points_per_curve`` points over
+    the data's N range widened by a factor 3 each way). The curves are drawn at each
+    concentration (and set of per-parameter labels) in the data.
+    """
+    problem = result.problem
+    data = problem.data
+    sigma = 1 / problem.points.inverse_sigma
+    mu = data.mu + result.residuals * sigma
+    dmu = result.jacobian * sigma[:, None]
+    grid = np.geomspace(data.N.min() / 3, data.N.max() * 3, points_per_curve) if N is None else N
+    return Sensitivities(problem.names, data.N, data.nu, mu, dmu, curves(problem, result.values, grid))

@@ -1,0 +1,229 @@
+"""The fit's answer on data it has never seen: the global optimum, right interval ends, honest statuses.
+
+Every check is against a brute-force computation (tests/support/brute_force.py): dense grids
+and scipy's optimizers, sharing only the model's residuals with granjax.fit.
+"""
+
+import dataclasses
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+import granjax
+from granjax import data, fit
+from tests.support import brute_force
+
+
+def multimodal(seed, eps=0.8, a=12.0, concentrations=(0.3, 0.5, 0.7), noise=0.03, points=10):
+    """The data of the fit issue: N0's clamp makes chi^2 multimodal; unit weights."""
+    rng = np.random.default_rng(seed)
+    N = np.tile(np.geomspace(50, 1e5, points), len(concentrations))
+    nu = np.repeat(concentrations, points)
+    mu = np.asarray(granjax.mu(N, eps, a, nu)) * rng.lognormal(0, noise, len(N))
+    return data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, name=f"multimodal seed {seed}", synthetic=True)
+
+
+def near_the_onset(seed, noise=0.05):
+    """Points from below to a little above N0, absolute weights: local minima within the 95 % threshold occur."""
+    rng = np.random.default_rng(seed)
+    eps, a = rng.uniform(0.6, 0.98), 10 ** rng.uniform(-0.5, 1.5)
+    concentrations = rng.choice([0.3, 0.45, 0.6], 2, replace=False)
+    N = np.concatenate([np.geomspace(float(granjax.bagnold_number(0.0, eps, a, nu)) * 0.3,
+                                     float(granjax.bagnold_number(0.0, eps, a, nu)) * 5, 6) for nu in concentrations])
+    nu = np.repeat(concentrations, 6)
+    mu = np.asarray(granjax.mu(N, eps, a, nu)) * rng.lognormal(0, noise, len(N))
+    return data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, mu_err=noise * mu, name=f"near N0 seed {seed}")
+
+
+def ordinary(seed, points=30, noise=0.03):
+    """30 points with 3 % mu_err at random (eps, a), over N from 10 to 1e5."""
+    rng = np.random.default_rng(seed)
+    eps, a = rng.uniform(0.5, 0.99), 10 ** rng.uniform(-1, 1.5)
+    nu = rng.choice([0.35, 0.5, 0.62], points)
+    N = 10 ** rng.uniform(1, 5, points)
+    mu = np.asarray(granjax.mu(N, eps, a, nu)) * rng.lognormal(0, noise, points)
+    return data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, mu_err=noise * mu, name=f"ordinary seed {seed}")
+
+
+def quiet_fit(dataset, **options):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return fit.fit(dataset, **options)
+
+
+@pytest.mark.parametrize("seed", [0, 3, 7, 11])
+def test_reaches_the_global_minimum_where_chi2_is_multimodal(seed):
+    """Seed 0 is a draw where the previous fit settled 40 % above the global chi^2 and said "converged"."""
+    dataset = multimodal(seed)
+    result = quiet_fit(dataset, intervals=False)
+    assert result.status is fit.Status.CONVERGED
+    reference_chi2, reference_z = brute_force.global_minimum(brute_force.widened(result.problem))
+    assert result.chi2 <= reference_chi2 * (1 + 1e-6)
+    np.testing.assert_allclose([result["eps"], result["a"]], result.problem.natural(reference_z), rtol=1e-5)
+
+
+@pytest.mark.parametrize("start", [(0.01, 1000.0), (0.999, 1e-3), (0.5, 50.0), (0.9, 1.0)])
+def test_every_start_inside_the_domain_reaches_the_same_optimum(start):
+    dataset = multimodal(0)
+    result = quiet_fit(dataset, start=start, intervals=False)
+    default = quiet_fit(dataset, intervals=False)
+    assert result.status is fit.Status.CONVERGED and result.start == start
+    assert result.chi2 == pytest.approx(default.chi2, rel=1e-9)
+    np.testing.assert_allclose([result["eps"], result["a"]], [default["eps"], default["a"]], rtol=1e-6)
+
+
+def test_local_minima_within_the_threshold_are_reported_and_are_real():
+    dataset = near_the_onset(1)
+    result = quiet_fit(dataset, intervals=False)
+    assert result.status is fit.Status.CONVERGED
+    assert result.local_minima, "this data set has a second optimum within the 95 % threshold"
+    threshold = fit.delta_chi2_threshold(0.95, result.n_points, result.chi2, True)
+    problem = result.problem
+    for minimum in result.local_minima:
+        assert 0 < minimum.delta_chi2 <= threshold
+        z = problem.unconstrained([minimum.values[name] for name in problem.names])
+        assert brute_force.chi2(problem, z)[0] == pytest.approx(result.chi2 + minimum.delta_chi2, rel=1e-12)
+        # A real optimum: no point of a small grid around it is lower.
+        around = z + 1e-3 * np.array([[i, j] for i in (-1, 0, 1) for j in (-1, 0, 1)])
+        assert np.all(brute_force.chi2(problem, around) >= brute_force.chi2(problem, z)[0] * (1 - 1e-12))
+    assert "another local minimum" in result.report()
+
+
+BATTERY = ([("ordinary", seed) for seed in range(10)] + [("near the onset", seed) for seed in (1, 44, 54, 57, 64)]
+           + [("multimodal", 0)])
+
+
+@pytest.mark.parametrize("kind,seed", BATTERY, ids=[f"{kind}-{seed}" for kind, seed in BATTERY])
+def test_every_interval_end_is_where_a_brute_force_profile_crosses(kind, seed):
+    dataset = {"ordinary": ordinary, "near the onset": near_the_onset, "multimodal": multimodal}[kind](seed)
+    result = quiet_fit(dataset)
+    assert result.status is fit.Status.CONVERGED, result.problems
+    _assert_ends_match(result)
+
+
+def test_interval_ends_with_1e5_points():
+    """With many points every 68 % end used to be reported as a bound."""
+    rng = np.random.default_rng(5)
+    n = 100_000
+    nu = rng.choice([0.375, 0.45, 0.555], n)
+    N = 10 ** rng.uniform(1, 4, n)
+    mu = np.asarray(granjax.mu(N, 0.95, 5.0, nu)) * rng.lognormal(0.0, 0.05, n)
+    dataset = data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, mu_err=0.05 * mu, name="1e5 points")
+    result = quiet_fit(dataset)
+    assert result.status is fit.Status.CONVERGED
+    problem = result.problem
+    z = problem.unconstrained([result[name] for name in problem.names])
+    std_z = np.sqrt(np.diag(result.covariance)) / np.abs(problem.derivative(z))
+    for j, name in enumerate(problem.names):
+        for level, probability in fit.LEVELS.items():
+            threshold = fit.delta_chi2_threshold(probability, result.n_points, result.chi2, True)
+            for side, end in zip((-1.0, 1.0), result.intervals[name][level]):
+                assert end is not None, (name, level, side)
+                # The profile is quadratic here: the crossing lies between 0.5 and 2 Gaussian predictions.
+                window = (z[1 - j] - 8 * std_z[1 - j], z[1 - j] + 8 * std_z[1 - j])
+
+                def excess(t, j=j, side=side, threshold=threshold, window=window):
+                    x = z[j] + side * t * np.sqrt(threshold) * std_z[j]
+                    return brute_force.profile_value(problem, j, x, window=window) - result.chi2 - threshold
+                t = brentq(excess, 0.5, 2.0, xtol=1e-10)
+                expected = problem.transforms[j].to_natural(z[j] + side * t * np.sqrt(threshold) * std_z[j])
+                assert end == pytest.approx(expected, abs=1e-6 * max(1.0, abs(expected)))
+
+
+def _assert_ends_match(result):
+    problem = brute_force.widened(result.problem)
+    z = problem.unconstrained([result[name] for name in problem.names])
+    std_z = np.sqrt(np.diag(result.covariance)) / np.abs(problem.derivative(z))
+    for j, name in enumerate(problem.names):
+        for level, probability in fit.LEVELS.items():
+            threshold = fit.delta_chi2_threshold(probability, result.n_points, result.chi2, result.absolute_sigma)
+            for side, end in zip((-1.0, 1.0), result.intervals[name][level]):
+                expected = brute_force.profile_end(problem, z, result.chi2, std_z, j, side, threshold)
+                if expected is None:
+                    assert end is None, (name, level, side, end)
+                    continue
+                assert end is not None, (name, level, side, "reported as a bound; the profile crosses at",
+                                         problem.transforms[j].to_natural(expected))
+                value = problem.transforms[j].to_natural(expected)
+                assert end == pytest.approx(value, abs=1e-6 * max(1.0, abs(value))), (name, level, side)
+
+
+def test_a_profile_that_finds_a_lower_chi2_restarts_the_fit(monkeypatch):
+    dataset = ordinary(2)
+    truth = quiet_fit(dataset)
+    real_polish = fit._fit.polish
+    calls = []
+
+    def stops_short(problem, seeds, **options):
+        # The first polish of the fit ends half a standard error off the optimum, and says it converged.
+        ends = real_polish(problem, seeds, **options)
+        if not calls:
+            best = min(ends, key=lambda end: end.chi2)
+            z = best.z + np.array([0.5 * truth.std["eps"] / (truth["eps"] * (1 - truth["eps"])), 0.0])
+            r, J = problem.evaluate(z[None])
+            ends = [dataclasses.replace(best, z=z, r=r[0], J=J[0], chi2=float(r[0] @ r[0]))]
+        calls.append(1)
+        return ends
+
+    monkeypatch.setattr(fit._fit, "polish", stops_short)
+    monkeypatch.setattr(fit._fit, "_nearby_minima", lambda *arguments, **options: [])  # the other way back
+    result = quiet_fit(dataset)
+    assert any("restarted" in note for note in result.notes)
+    assert result.chi2 == pytest.approx(truth.chi2, rel=1e-10)
+    assert result["eps"] == pytest.approx(truth["eps"], rel=1e-7)
+    for name in truth.names:
+        for level in fit.LEVELS:
+            np.testing.assert_allclose(result.intervals[name][level], truth.intervals[name][level], rtol=1e-6)
+
+
+def test_exact_data_converge_with_unit_weights_and_say_so():
+    N = np.geomspace(200, 1e5, 12)
+    nu = np.full(12, 0.5)
+    mu = np.asarray(granjax.mu(N, 0.9, 3.0, nu))
+    result = quiet_fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, name="exact"))
+    assert result.converged and result.status is fit.Status.CONVERGED
+    assert result.chi2 < 1e-25
+    np.testing.assert_allclose([result["eps"], result["a"]], [0.9, 3.0], rtol=1e-10)
+    assert result.intervals is None and any("rounding" in note for note in result.notes)
+    assert result.aic is None  # log(chi^2 / n) of an exact fit is not a number
+
+
+def test_no_degrees_of_freedom_converge_and_report_honestly():
+    N = np.array([300.0, 3000.0])
+    nu = np.array([0.5, 0.5])
+    mu = np.asarray(granjax.mu(N, 0.9, 3.0, nu)) * np.array([1.02, 0.99])
+    unit = quiet_fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, name="two points"))
+    assert unit.converged and unit.dof == 0 and unit.reduced_chi2 is None
+    assert unit.std is None and unit.intervals is None
+    assert any("no degrees of freedom" in problem for problem in unit.problems)
+    weighted = quiet_fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, mu_err=0.02 * mu, name="two points"))
+    assert weighted.status is fit.Status.CONVERGED and weighted.std is not None
+
+
+def test_without_float64_the_fit_is_a_clear_error():
+    code = (
+        "import granjax, numpy as np\n"
+        "from granjax import data, fit\n"
+        "d = data.BagnoldData.from_arrays(N=[300.0, 3000.0, 1e4], mu=[0.5, 0.3, 0.25], nu=0.5)\n"
+        "try:\n"
+        "    fit.fit(d)\n"
+        "except fit.FitError as error:\n"
+        "    print(error)\n"
+    )
+    completed = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert "needs float64" in completed.stdout and "jax_enable_x64" in completed.stdout, completed.stderr
+
+
+def test_the_result_is_immutable_and_keyed_by_name():
+    result = quiet_fit(ordinary(0), intervals=False)
+    assert result.names == ("eps", "a") and result["eps"] == result.eps == result.values["eps"]
+    assert result.std["a"] == result.a_std and result.covariance.shape == (2, 2)
+    assert result.residuals.shape == (30,) and result.jacobian.shape == (30, 2)
+    assert result.nu_max == 0.74 and result.start == fit.DEFAULT_START
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        result.chi2 = 0.0
+    assert isinstance(result.status, fit.Status) and result.status.message.startswith("converged")
