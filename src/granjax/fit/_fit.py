@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 import time
 import warnings
 
@@ -11,7 +12,7 @@ import jax
 import numpy as np
 
 from .._domain import check_parameters
-from ._optimize import MAX_ITERATIONS, TOLERANCE, polish, scan
+from ._optimize import MAX_ITERATIONS, TOLERANCE, polish, prepare, scan
 from ._problem import BARNOCKI_DAVIS, FitError, Problem
 from ._profile import LEVELS, delta_chi2_threshold, minimum_on_a_kink, profile_intervals
 from ._result import LocalMinimum, Status, build
@@ -70,9 +71,13 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     seeds_problem = problem if len(data) <= SCAN_POINTS else Problem(_spread_subset(data, SCAN_POINTS),
                                                                      model=model, fix=fix, per=per)
     timer = time.perf_counter()
+    # XLA compiles without the GIL: the optimizer's program compiles beside the kernel's.
+    optimizer_ready = threading.Thread(target=prepare, args=(optimizer, learning_rate, problem.k))
+    optimizer_ready.start()
     problem.compile()
     if seeds_problem is not problem:
         seeds_problem.compile()
+    optimizer_ready.join()
     timings = {"compile": time.perf_counter() - timer}
     timer = time.perf_counter()
     r, _ = problem.evaluate(start_z[None])
@@ -92,9 +97,8 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
                                          problem.absolute_sigma, problem.k)
         close = [end.z for end in ranked if end.chi2 - ranked[0].chi2 <= threshold]
         ends = polish(problem, np.array(close), **arguments)
-    ends = [_rescued(problem, end) for end in ends]
-    ranked = _ranked(ends)
-    ranked = _ranked(ranked + [_rescued(problem, end) for end in _nearby_minima(problem, ranked[0], **arguments)])
+    ranked = _ranked(_rescued(problem, ends))
+    ranked = _ranked(ranked + _rescued(problem, _nearby_minima(problem, ranked[0], **arguments)))
     timings["fit"] = time.perf_counter() - timer
     notes = []
     result = _result(problem, ranked, optimizer, tolerance, start, timings, notes)
@@ -127,11 +131,19 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     return result
 
 
-def _rescued(problem, end):
-    """A stalled end polished onto the kink of chi^2 it stalled at, where that is where the minimum is."""
-    if end.status is not Status.STALLED:
-        return end
-    return minimum_on_a_kink(problem, end) or end
+def _rescued(problem, ends):
+    """The ends, those that stalled near the lowest polished onto the kink of chi^2 they stalled at.
+
+    Only an end that could be the optimum or a reported local minimum is worth it: one within
+    twice the 95 % threshold of the lowest chi^2 reached.
+    """
+    if not ends:
+        return ends
+    lowest = min(end.chi2 for end in ends)
+    threshold = delta_chi2_threshold(LEVELS["95%"], len(problem.points), lowest, problem.absolute_sigma, problem.k) \
+        if len(problem.points) > problem.k else 0.0
+    return [(minimum_on_a_kink(problem, end) or end)
+            if end.status is Status.STALLED and end.chi2 - lowest <= 2 * threshold else end for end in ends]
 
 
 NEARBY = 16

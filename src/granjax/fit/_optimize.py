@@ -32,6 +32,7 @@ import jax
 import numpy as np
 
 from ._result import Status
+from ._stored import compiled
 
 __all__ = ["MAX_ITERATIONS", "SCAN_CANDIDATES", "SEEDS", "TOLERANCE", "Polished", "polish", "scan"]
 
@@ -137,8 +138,16 @@ def scan(problem, start_z):
 
 
 @functools.cache
-def _transform(optimizer, learning_rate):
-    """optax's (init, update) for a batch of seeds, jitted once per optimizer (they hold no model)."""
+def _transform(optimizer, learning_rate, k):
+    """optax's transform as one compiled step for `SEEDS` seeds of k coordinates, and a placeholder state.
+
+    The step is step(gradient, state, z, first): on the first step the state is optax's own
+    ``init`` (inside the same program, so that a fit compiles one optax program, not two);
+    before it, any state of the right structure will do, and ``placeholder()`` makes one of
+    zeros from the structure alone. Polishing any number of seeds runs it on blocks of
+    `SEEDS`, so that it is compiled once per optimizer and k, and `prepare` can do that
+    while the model's kernel compiles.
+    """
     import optax
 
     if optimizer == "lbfgs":
@@ -147,7 +156,39 @@ def _transform(optimizer, learning_rate):
         # A decaying step lets Adam settle on the optimum instead of circling it at the
         # scale of its learning rate.
         transform = optax.adam(optax.exponential_decay(learning_rate, transition_steps=1000, decay_rate=0.5))
-    return jax.jit(jax.vmap(transform.init)), jax.jit(jax.vmap(transform.update))
+
+    def step(gradient, state, z, first):
+        state = jax.lax.cond(first, lambda: transform.init(z), lambda: state)
+        return transform.update(gradient, state, z)
+
+    block = jax.ShapeDtypeStruct((SEEDS, k), np.float64)
+    # optax mixes int32 and int64 counters internally; granjax's own code also runs under
+    # strict promotion, optax's only under the standard rules.
+    with jax.numpy_dtype_promotion("standard"):
+        shapes = jax.eval_shape(jax.vmap(transform.init), block)
+        leaves, structure = jax.tree_util.tree_flatten(shapes)
+
+        def flat(gradient, z, first, *state):
+            updates, state = jax.vmap(step, in_axes=(0, 0, 0, None))(
+                gradient, jax.tree_util.tree_unflatten(structure, state), z, first)
+            return (updates, *jax.tree_util.tree_leaves(state))
+
+        program = compiled("optimizer", flat, (block, block, jax.ShapeDtypeStruct((), bool), *leaves),
+                           (optimizer, learning_rate, k, f"optax {optax.__version__}"))
+
+    def placeholder():
+        return [np.zeros(leaf.shape, leaf.dtype) for leaf in leaves]
+
+    def update(gradient, state, z, first):
+        updates, *state = program(gradient, z, np.asarray(first), *state)
+        return updates, state
+
+    return placeholder, update
+
+
+def prepare(optimizer, learning_rate, k) -> None:
+    """Compile (or load) the optimizer's program now: `fit` runs this in a thread beside the kernel's compilation."""
+    _transform(optimizer, learning_rate, k)
 
 
 def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOLERANCE, learning_rate=0.05):
@@ -158,12 +199,14 @@ def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOL
     max_iterations = MAX_ITERATIONS[optimizer] if max_iterations is None else max_iterations
     Z = np.array(seeds, np.float64)
     m = len(Z)
+    # Blocks of SEEDS rows for optax's one compiled program; the padding rows are discarded.
+    blocks = -(-m // SEEDS)
+    Z = np.concatenate([Z, np.repeat(Z[-1:], blocks * SEEDS - m, axis=0)])
     r, J = problem.evaluate(Z)
-    initial, update = _transform(optimizer, learning_rate)
-    # optax mixes int32 and int64 counters internally; granjax's own code also runs under
-    # strict promotion, optax's only under the standard rules.
-    with jax.numpy_dtype_promotion("standard"):
-        state = initial(Z)
+    # Loaded (or compiled) before the clock starts: "error against run time" is the optimizer's.
+    placeholder, update = _transform(optimizer, learning_rate, Z.shape[1])
+    states = [placeholder() for _ in range(blocks)]
+    first = True
     done = [None] * m
     best_distance, since_best = np.full(m, np.inf), np.zeros(m, int)
     histories = [{"seconds": [], "chi2": [], "distance": []} for _ in range(m)]
@@ -197,9 +240,14 @@ def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOL
         if not len(active):
             break
         gradient = np.einsum("mnk,mn->mk", J, r)
+        updates = []
         with jax.numpy_dtype_promotion("standard"):
-            updates, state = update(gradient, state, Z) if optimizer == "lbfgs" else update(gradient, state)
-        updates = np.asarray(updates)
+            for b in range(blocks):
+                rows = slice(b * SEEDS, (b + 1) * SEEDS)
+                block, states[b] = update(gradient[rows], states[b], Z[rows], first)
+                updates.append(np.asarray(block))
+        first = False
+        updates = np.concatenate(updates)
         if optimizer == "lbfgs":
             Z, r, J, stalled = _line_search(problem, Z, r, J, updates, distance, active)
             for row in stalled:

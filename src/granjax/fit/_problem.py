@@ -29,6 +29,7 @@ import numpy as np
 from .._domain import DOMAINS
 from .._inverse import mu as stress_ratio_at
 from ..data import LABEL_COLUMNS, BagnoldData
+from ._stored import compiled
 
 __all__ = ["BARNOCKI_DAVIS", "FitError", "Model", "ModelParameter", "Points", "Problem", "Transform"]
 
@@ -334,7 +335,8 @@ class Problem:
         rows = -(-m // self.rows) * self.rows
         Z = np.concatenate([Z, np.repeat(Z[-1:], rows - m, axis=0)]) if rows > m else Z
         kernel = self.compile()
-        parts = [kernel(Z[start:start + self.rows], padded) for start in range(0, rows, self.rows)]
+        flat = (padded.N, padded.nu, padded.mu, padded.inverse_sigma, *padded.groups)
+        parts = [kernel(Z[start:start + self.rows], *flat) for start in range(0, rows, self.rows)]
         r = np.concatenate([np.asarray(p[0]) for p in parts])[:m, :n]
         J = np.concatenate([np.asarray(p[1]) for p in parts])[:m, :n]
         return r, J
@@ -374,7 +376,6 @@ def _residuals(structure, z, points):
     return (mu - jnp.asarray(points.mu)) * jnp.asarray(points.inverse_sigma)
 
 
-@functools.partial(jax.jit, static_argnames="structure")
 def _kernel(Z, points, structure):
     """Residuals and their Jacobian in z (forward mode, one pass) for each row of Z."""
 
@@ -398,12 +399,13 @@ QUICK_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensiv
 
 @functools.cache
 def _compiled_kernel(structure, rows, k, n, groups):
-    shapes = jax.ShapeDtypeStruct((rows, k), jnp.float64)
+    def flat(Z, N, nu, mu, inverse_sigma, *group):
+        return _kernel(Z, Points(N, nu, mu, inverse_sigma, group), structure)
+
     vector = jax.ShapeDtypeStruct((n,), jnp.float64)
-    index = jax.ShapeDtypeStruct((n,), jnp.int32)
-    points = Points(vector, vector, vector, vector, (index,) * groups)
-    lowered = _kernel.lower(shapes, points, structure)
-    return lowered.compile(compiler_options=QUICK_COMPILE if n <= SMALL_PROBLEM else None)
+    arguments = (jax.ShapeDtypeStruct((rows, k), jnp.float64), vector, vector, vector, vector,
+                 *(jax.ShapeDtypeStruct((n,), jnp.int32),) * groups)
+    return compiled("kernel", flat, arguments, (structure,), QUICK_COMPILE if n <= SMALL_PROBLEM else None)
 
 
 def _check_names(model, fix, per):

@@ -43,7 +43,7 @@ __all__ = ["LEVELS", "delta_chi2_threshold", "minimum_on_a_kink", "profile", "pr
 
 LEVELS = {"68.27%": 0.6826894921370859, "95%": 0.95}
 """Confidence levels of the profile-likelihood intervals (one standard deviation, and 95 %)."""
-FINE_STEP = 0.25
+FINE_STEP = 0.35
 FINE_RANGE = 6.0
 """The march steps by `FINE_STEP` standard errors out to `FINE_RANGE` of them, then grows by `GROWTH`."""
 LARGE_STEP = 0.5
@@ -58,7 +58,7 @@ F_TOLERANCE = 1e-10
 """... or until P is this close to its threshold, relative to the threshold."""
 INNER_SCAN = 12
 """Points of the free parameter's scan in an inner minimisation (two parameters), besides the kinks ..."""
-KINKS = 32
+KINKS = 16
 """... of which it takes the nearest to the warm start."""
 REFINED = 3
 """The inner minimisation refines this many of its lowest candidates, `TRY_STEPS` steps each,
@@ -295,7 +295,7 @@ def profile_intervals(result, levels=LEVELS):
             previous[s] = (x[position], delta[position], rising[position])
             warm[s] = Z[position]
             crossed = all((s, level) in brackets for level in range(len(thresholds)))
-            if crossed and (delta[position] >= 1.5 * thresholds.max() or offset[s] > FINE_RANGE * std_z[index[s]]):
+            if crossed and (delta[position] >= 1.25 * thresholds.max() or offset[s] > FINE_RANGE * std_z[index[s]]):
                 active[s] = False  # past every threshold (and a margin, to see a region that is not connected)
             elif offset[s] >= REACH:
                 active[s] = False
