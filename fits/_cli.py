@@ -93,6 +93,14 @@ def enable_compilation_cache(jax) -> None:
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
+def import_in_background(*modules) -> None:
+    """Import ``modules`` in a thread, to overlap with work that frees the GIL (XLA's compiling and computing)."""
+    import importlib
+    import threading
+
+    threading.Thread(target=lambda: [importlib.import_module(name) for name in modules], daemon=True).start()
+
+
 def main(run, program: str) -> int:
     """Run ``run()`` and turn bad input into one line on stderr and exit status 2."""
     try:

@@ -83,6 +83,9 @@ def run(argv=None) -> int:
     granjax.check_parameters(nu_max=args.nu_max)
     dataset = datasets.load(args.data, nu_max=args.nu_max)
     loaded = time.perf_counter()
+    if not args.no_plot:
+        # matplotlib's import (0.3 s) then runs while XLA compiles and computes, which frees the GIL.
+        _cli.import_in_background("matplotlib.figure", "matplotlib.backends.backend_agg")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
         result = fitting.fit(dataset, optimizer=args.optimizer, start=args.start)
@@ -90,11 +93,9 @@ def run(argv=None) -> int:
     grid = _figure_grid(dataset)
     sensitivity = fitting.sensitivities(result, N=grid)
     paper = _paper_curves(fitting, result.problem, grid)
-    limits = {}
-    if "eps" in result.values or "eps" in result.fixed:
-        eps = result.values.get("eps", result.fixed.get("eps"))
-        mu_0, mu_eps = granjax.stress_ratio([0.0, eps]).tolist()
-        limits = {"$e$ = 0": mu_0, r"$e = \varepsilon$ (fit)": mu_eps}
+    # mu's two limits, e = 0 (N = 0) and e = eps (N -> infinity), through the fit's own kernel.
+    ends = fitting.curves(result.problem, result.values, [0.0, 1e300])[0]
+    limits = {"$e$ = 0": float(ends.mu[0]), r"$e = \varepsilon$ (fit)": float(ends.mu[1])}
     computed = time.perf_counter()
 
     written = ["fit.json"]
@@ -102,9 +103,17 @@ def run(argv=None) -> int:
         from granjax import plot
 
         args.out.mkdir(parents=True, exist_ok=True)
-        plot.figure2(dataset, result, sensitivity, paper, limits, args.out / "figure2.png")
-        plot.convergence(result, args.out / "convergence.png", synthetic=dataset.synthetic)
-        plot.sensitivities(sensitivity, dataset, args.out / "sensitivities.png")
+        summary = {"chi2": result.chi2, "tolerance": result.tolerance, "optimizer": result.optimizer,
+                   "iterations": result.iterations, "scan": result.timings["scan"]}
+        jobs = [
+            ("figure2", dict(data=dataset, values=result.values, curves=sensitivity.curves, paper=paper,
+                             limits=limits, path=args.out / "figure2.png")),
+            ("convergence", dict(history=result.history, fit=summary, path=args.out / "convergence.png",
+                                 synthetic=dataset.synthetic)),
+            ("sensitivities", dict(sensitivity=sensitivity, data=dataset, path=args.out / "sensitivities.png")),
+        ]
+        for name, arguments in jobs:
+            plot.render(name, arguments)
         written += list(FIGURES)
     finished = time.perf_counter()
 
@@ -139,7 +148,7 @@ def run(argv=None) -> int:
 def _figure_grid(dataset):
     import numpy as np
 
-    return np.geomspace(min(1.0, dataset.N.min() / 3), max(1e5, dataset.N.max() * 3), 400)
+    return np.geomspace(min(1.0, dataset.N.min() / 3), max(1e5, dataset.N.max() * 3), 300)
 
 
 def _paper_curves(fitting, problem, grid):

@@ -247,3 +247,17 @@ def test_help_documents_the_exit_statuses(environment):
     completed = run(["--help"], environment)
     assert completed.returncode == 0
     assert "exit status: 0" in completed.stdout and "3 for" in completed.stdout and "2 for bad input" in completed.stdout
+
+
+def test_a_first_and_a_later_run_give_the_same_numbers(tmp_path):
+    """An empty compilation cache and the one it leaves: the same fit.json to the last digit, timings apart."""
+    environment = dict(os.environ, GRANJAX_CACHE_DIR=str(tmp_path / "cache"))
+    records = []
+    for name in ("first", "later"):
+        completed = run(["--no-plot", "--out", str(tmp_path / name)], environment)
+        assert completed.returncode == 0, completed.stderr
+        record = _strict_json(tmp_path / name / "fit.json")
+        record.pop("timings")
+        records.append(record)
+    assert list((tmp_path / "cache" / "granjax-exported").glob("kernel-*.jaxexport")), "the kernel was not stored"
+    assert records[0] == records[1]

@@ -10,12 +10,15 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["convergence", "figure2", "sensitivities"]
+__all__ = ["convergence", "figure2", "render", "sensitivities"]
 
 MACRO_VISCOUS_LIMIT, GRAIN_INERTIA_LIMIT = 40.0, 450.0
 """Bagnold's regimes as Hunt et al. (2002) quote them: N < 40 and N > 450."""
 MARKERS = ["s", "o", "^", "D", "v", "P", "X"]
 SYMBOLS = {"eps": r"\varepsilon", "a": "a", "nu": r"\nu", "mu": r"\mu"}
+DPI = 110
+PNG = {"compress_level": 1}
+"""Fast PNG compression: the files are a third larger, and written in a third of the time."""
 """How parameter names are typeset (mathtext)."""
 
 
@@ -40,6 +43,31 @@ def _figure(width, height, ncols=1, **margins):
     return figure, figure.subplots(1, ncols, squeeze=False)[0]
 
 
+_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
+
+
+def _power_of_ten(value, _):
+    """10 to a power, with a Unicode superscript: the look of matplotlib's log labels without their mathtext
+    (which parses every tick label, the larger part of drawing these figures)."""
+    if value <= 0:
+        return ""
+    exponent = np.log10(value)
+    if abs(exponent - round(exponent)) > 1e-9:
+        return ""
+    return "10" + str(int(round(exponent))).translate(_SUPERSCRIPT)
+
+
+def _logarithmic(axis, which="x"):
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    target = axis.xaxis if which == "x" else axis.yaxis
+    (axis.set_xscale if which == "x" else axis.set_yscale)("log")
+    target.set_major_locator(LogLocator(base=10, numticks=12))
+    target.set_major_formatter(FuncFormatter(_power_of_ten))
+    target.set_minor_locator(LogLocator(base=10, subs=(2.0, 5.0), numticks=12))
+    target.set_minor_formatter(NullFormatter())
+
+
 def _mark_synthetic(axis):
     axis.text(0.5, 0.5, "SYNTHETIC DATA", transform=axis.transAxes, ha="center", va="center", rotation=25,
               fontsize=30, color="0.5", alpha=0.18, zorder=0, fontweight="bold")
@@ -62,7 +90,7 @@ def _labels(labels):
     return "".join(f", {key} {value}" for key, value in labels.items())
 
 
-def figure2(data, result, sensitivity, paper, limits, path) -> None:
+def figure2(data, values, curves, paper, limits, path) -> None:
     """The paper's Fig. 2 with the fit: mu against N, data, fitted and paper curves, limits, regimes.
 
     Symbols follow the paper: one marker per concentration (squares for the lowest, circles
@@ -70,21 +98,21 @@ def figure2(data, result, sensitivity, paper, limits, path) -> None:
     the colour of their concentration's fitted curve. The paper's lines (eps = 0.95, a = 5)
     are drawn broad and grey beneath the fit's, so that both show where they coincide.
 
-    **Arguments:** the `BagnoldData`; the `FitResult`; its `Sensitivities` (whose curves are
-    drawn); ``paper``, the curves of the paper's parameters; ``limits``, {label: mu} for the
+    **Arguments:** the `BagnoldData`; the fitted ``values`` {name: value}; the fit's `Curve`s;
+    ``paper``, the curves of the paper's parameters; ``limits``, {label: mu} for the
     horizontal lines; the file to write.
     """
-    figure, (axis,) = _figure(11.5, 5.4, right=4.3)
-    N = np.concatenate([curve.N for curve in sensitivity.curves])
-    axis.set_xscale("log")
+    figure, (axis,) = _figure(10.3, 5.4, right=3.1)
+    N = np.concatenate([curve.N for curve in curves])
+    _logarithmic(axis)
     axis.set_xlim(N.min(), N.max())
     colours = _colours(data.nu)
     markers = {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
     for curve, style in zip(paper, ("--", "-.", ":")):
         axis.plot(curve.N, curve.mu, color="0.55", ls=style, lw=3.2, alpha=0.55, zorder=1,
                   label=rf"paper: $\varepsilon$ = 0.95, $a$ = 5, $\nu$ = {curve.nu:.2f}")
-    for curve in sensitivity.curves:
-        shown = ", ".join(rf"${symbol(name)}$ = {value:.4g}" for name, value in result.values.items()
+    for curve in curves:
+        shown = ", ".join(rf"${symbol(name)}$ = {value:.4g}" for name, value in values.items()
                           if "[" not in name or name.endswith(f"[{curve.labels.get(name.partition('[')[0])}]"))
         axis.plot(curve.N, curve.mu, color=colours[curve.nu], lw=1.6, zorder=3,
                   label=rf"fit: {shown}, $\nu$ = {curve.nu:g}{_labels(curve.labels)}")
@@ -109,37 +137,39 @@ def figure2(data, result, sensitivity, paper, limits, path) -> None:
     axis.set_title(title, fontsize=10)
     axis.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     axis.set_ylim(0, 1.05)
-    figure.savefig(path, dpi=150)
+    figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
 
 
-def convergence(result, path, synthetic=False) -> None:
+def convergence(history, fit, path, synthetic=False) -> None:
     """The fit's error against wall time: excess chi^2, and the estimated distance to the optimum.
 
-    The polish of the winning seed, from ``result.history``; the global scan before it is
-    one step of about ``result.timings["scan"]`` seconds.
+    **Arguments:** the polish's ``history`` of the winning seed ({"seconds", "chi2",
+    "distance"}); ``fit`` = {"chi2", "tolerance", "optimizer", "iterations", "scan"} (the
+    optimum's chi^2, the convergence test, the optimizer, its iterations and the seconds of
+    the global scan before the polish); the file to write.
     """
-    history = result.history
     seconds = np.maximum(np.asarray(history["seconds"]), 1e-6)
     chi2 = np.asarray(history["chi2"])
     # Below these floors the differences are rounding: chi^2 carries ~16 digits.
-    excess = np.maximum((chi2 - result.chi2) / max(result.chi2, 1e-300), 1e-16)
+    excess = np.maximum((chi2 - fit["chi2"]) / max(fit["chi2"], 1e-300), 1e-16)
     distance = np.maximum(np.asarray(history["distance"]), 1e-12)
     figure, (loss_axis, distance_axis) = _figure(10.0, 4.3, ncols=2, left=0.9, wspace=1.0)
-    loss_axis.loglog(seconds, excess, "C0.-", ms=4, label=f"{result.optimizer}, {result.iterations} iterations")
-    distance_axis.loglog(seconds, distance, "C0.-", ms=4, label=result.optimizer)
-    distance_axis.axhline(result.tolerance, color="k", ls=":", lw=0.9, label="tolerance")
+    loss_axis.plot(seconds, excess, "C0.-", ms=4, label=f"{fit['optimizer']}, {fit['iterations']} iterations")
+    distance_axis.plot(seconds, distance, "C0.-", ms=4, label=fit["optimizer"])
+    distance_axis.axhline(fit["tolerance"], color="k", ls=":", lw=0.9, label="tolerance")
     loss_axis.set_ylabel(r"$(\chi^2 - \chi^2_{\min}) / \chi^2_{\min}$ (floor $10^{-16}$)")
     distance_axis.set_ylabel("distance to the optimum, standard errors")
     for axis in (loss_axis, distance_axis):
+        _logarithmic(axis, "x")
+        _logarithmic(axis, "y")
         axis.set_xlabel("wall time since the polish began, s")
         axis.legend(fontsize=8)
         axis.grid(True, which="major", alpha=0.3)
         if synthetic:
             _mark_synthetic(axis)
-    title = (f"Error of the fit against run time (after a global scan of {1e3 * result.timings.get('scan', 0):.0f} ms;"
-             " compilation excluded)")
+    title = f"Error of the fit against run time (after a global scan of {1e3 * fit['scan']:.0f} ms; compilation excluded)"
     figure.suptitle(("SYNTHETIC DATA: " if synthetic else "") + title, fontsize=10)
-    figure.savefig(path, dpi=150)
+    figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
 
 
 def _broken_at_the_onset(N, values, clamped):
@@ -155,7 +185,7 @@ def sensitivities(sensitivity, data, path) -> None:
     jump to the grain-inertia branch is drawn as a jump.
     """
     names = sensitivity.names
-    figure, axes = _figure(4.8 * len(names) + 0.6, 4.3, ncols=len(names), left=0.9, wspace=1.0)
+    figure, axes = _figure(4.8 * len(names) + 0.6, 4.5, ncols=len(names), left=0.9, wspace=1.0, top=0.65)
     colours = _colours(data.nu)
     markers = {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
     for curve in sensitivity.curves:
@@ -169,7 +199,7 @@ def sensitivities(sensitivity, data, path) -> None:
             axis.plot(sensitivity.N[where], sensitivity.dmu[where, k], markers[nu], color=colours[nu], mfc="white",
                       ms=5, ls="none", label=rf"data points, $\nu$ = {nu:g}")
     for name, axis in zip(names, axes):
-        axis.set_xscale("log")
+        _logarithmic(axis)
         axis.axhline(0.0, color="k", lw=0.6)
         axis.set_xlabel(r"Bagnold number $N$")
         axis.set_ylabel(rf"$\partial\mu / \partial {symbol(name)}$")
@@ -178,6 +208,12 @@ def sensitivities(sensitivity, data, path) -> None:
         if data.synthetic:
             _mark_synthetic(axis)
     synthetic = "SYNTHETIC DATA: " if data.synthetic else ""
-    figure.suptitle(f"{synthetic}sensitivity of the stress ratio to the parameters at the fit (forward-mode "
-                    "derivatives through the implicit inverse of Eq. 9); shaded: Bagnold's regimes", fontsize=9)
-    figure.savefig(path, dpi=150)
+    figure.suptitle(f"{synthetic}sensitivity of the stress ratio to the parameters at the fit\n(forward-mode "
+                    "derivatives through the implicit inverse of Eq. 9; shaded: Bagnold's regimes)", fontsize=9)
+    figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
+
+
+def render(name, arguments) -> str:
+    """Draw the figure ``name`` (one of `__all__`'s figures) with ``arguments``; returns its path as a string."""
+    {"figure2": figure2, "convergence": convergence, "sensitivities": sensitivities}[name](**arguments)
+    return str(arguments["path"])
