@@ -1,16 +1,18 @@
-"""How fast the fit is: cold start of the command line, a warm 40-point fit, and scaling to 1e6 points.
+"""How fast the fit is: the main job's cold and warm start, a warm 40-point fit, and scaling to 1e6 points.
 
-    python -m benchmarks.fit_speed [--quick]
+    python -m benchmarks.fit_speed [--quick] [--rounds 5]
 
-1. Cold: wall time of `python fits/fit_bagnold.py --no-plot` on the default data in a new
-   process, first with an empty persistent compilation cache and then with the cache it
-   left, set against the bare cost of starting Python, importing JAX and running one
-   jitted operation (measured in the same way, in the same run).
+1. The main job: wall time of the default command `python fits/fit_bagnold.py` (figures
+   included) in a new process, with an empty persistent compilation cache ("cold") and with
+   the cache an earlier run left ("warm"), against the bare cost of starting Python,
+   importing JAX and running one jitted operation. The three are timed in turn, round after
+   round, and the medians reported (this host's speed drifts from second to second). The
+   cold and the warm run's fit.json must agree in every number but the timings.
 2. Warm: a 40-point fit in a process that has fitted once already (compiled).
-3. Scaling: fit time against the number of points for granjax (optax L-BFGS on the
-   implicit derivatives; compile time reported apart) and for the scipy script a user
-   would otherwise write (least_squares with a brentq loop for e(N), tests/scipy_fit.py,
-   its default tolerances), on synthetic data at eps = 0.95, a = 5.
+3. Scaling: fit time against the number of points for granjax (compile time reported
+   apart) and for the scipy script a user would otherwise write (least_squares with a
+   brentq loop for e(N), tests/support/scipy_fit.py, its default tolerances), on
+   synthetic data at eps = 0.95, a = 5.
 Writes benchmarks/results/fit_speed.{md,json,png}.
 """
 
@@ -39,30 +41,34 @@ BARE = ("import jax; jax.config.update('jax_enable_x64', True); import jax.numpy
         "jax.jit(lambda x: x + 1)(jnp.ones(3)).block_until_ready()")
 
 
-def wall(command, environment, repeats):
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        subprocess.run(command, check=True, capture_output=True, env=environment)
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+def wall(command, environment):
+    start = time.perf_counter()
+    subprocess.run(command, check=True, capture_output=True, env=environment)
+    return time.perf_counter() - start
 
 
-def cold_start(repeats):
-    script = str(_common.ROOT / "fits" / "fit_bagnold.py")
+def main_job(rounds):
+    """Medians of the bare start, and of the default command with an empty and with a warm cache."""
+    script = [sys.executable, str(_common.ROOT / "fits" / "fit_bagnold.py")]
     with tempfile.TemporaryDirectory() as scratch:
-        out = os.path.join(scratch, "out")
-        bare = wall([sys.executable, "-c", BARE], dict(os.environ), repeats)
-        empty = []
-        for k in range(repeats):  # a new, empty cache each time
-            environment = dict(os.environ, GRANJAX_CACHE_DIR=os.path.join(scratch, f"cache{k}"))
-            empty.append(wall([sys.executable, script, "--no-plot", "--out", out], environment, 1))
-        environment = dict(os.environ, GRANJAX_CACHE_DIR=os.path.join(scratch, "cache0"))
-        cached = wall([sys.executable, script, "--no-plot", "--out", out], environment, repeats)
-        timings = json.loads(pathlib.Path(out, "fit.json").read_text())["timings"]
-    return {"bare_python_jax_one_jit": bare, "fit_empty_cache": statistics.median(empty), "fit_cached": cached,
-            "beyond_bare_empty_cache": statistics.median(empty) - bare, "beyond_bare_cached": cached - bare,
-            "cached_run_breakdown": timings}
+        scratch = pathlib.Path(scratch)
+        warm_cache = dict(os.environ, GRANJAX_CACHE_DIR=str(scratch / "warm"))
+        wall([*script, "--out", str(scratch / "first")], warm_cache)
+        times = {"bare": [], "cold": [], "warm": []}
+        for k in range(rounds):
+            times["bare"].append(wall([sys.executable, "-c", BARE], dict(os.environ)))
+            empty = dict(os.environ, GRANJAX_CACHE_DIR=str(scratch / f"cold{k}"))
+            times["cold"].append(wall([*script, "--out", str(scratch / "cold")], empty))
+            times["warm"].append(wall([*script, "--out", str(scratch / "warm-out")], warm_cache))
+        records = [json.loads((scratch / name / "fit.json").read_text()) for name in ("cold", "warm-out")]
+        for record in records:
+            record.pop("timings")
+        same = records[0] == records[1]
+        breakdown = json.loads((scratch / "warm-out" / "fit.json").read_text())["timings"]
+    median = {key: statistics.median(values) for key, values in times.items()}
+    return {"rounds": rounds, "seconds": times, "median": median,
+            "cold_beyond_bare": median["cold"] - median["bare"], "warm_beyond_bare": median["warm"] - median["bare"],
+            "cold_and_warm_give_the_same_numbers": same, "warm_run_breakdown": breakdown}
 
 
 def synthetic(n, seed=0):
@@ -70,20 +76,16 @@ def synthetic(n, seed=0):
     nu = rng.choice([0.375, 0.45, 0.555], n)
     N = 10 ** rng.uniform(1, 4, n)
     mu = np.asarray(granjax.mu(N, 0.95, 5.0, nu)) * rng.lognormal(0.0, 0.05, n)
-    return data.BagnoldData(N=N, mu=mu, nu=nu, mu_err=0.05 * mu, series=np.full(n, ""), fluid=np.full(n, ""),
-                            source=np.full(n, ""), line=np.arange(n), path="synthetic (benchmark)",
-                            comments=("synthetic",), metadata={"synthetic": "true"}, synthetic=True)
+    return data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, mu_err=0.05 * mu, name="synthetic (benchmark)",
+                                        synthetic=True)
 
 
 def granjax_fit(dataset):
+    first = fit.fit(dataset, intervals=False)
     start = time.perf_counter()
     result = fit.fit(dataset, intervals=False)
-    first = time.perf_counter() - start
-    start = time.perf_counter()
-    result = fit.fit(dataset, intervals=False)
-    return {"seconds": time.perf_counter() - start, "first_call_seconds": first,
-            "compile_seconds": max(first - (time.perf_counter() - start), 0.0), "iterations": result.iterations,
-            "converged": result.converged, "eps": result.eps, "a": result.a}
+    return {"seconds": time.perf_counter() - start, "compile_seconds": first.timings["compile"],
+            "iterations": result.iterations, "converged": result.converged, "eps": result.eps, "a": result.a}
 
 
 def scipy_least_squares(dataset):
@@ -101,11 +103,13 @@ def scipy_least_squares(dataset):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--rounds", type=int, default=5)
     args = parser.parse_args()
     sizes = [40, 400] if args.quick else [40, 400, 4_000, 40_000, 100_000, 400_000, 1_000_000]
     scipy_sizes = [40] if args.quick else [40, 400, 4_000, 100_000]
     results = {"machine": _common.machine()}
-    results["cold"] = cold_start(1 if args.quick else 3)
+    results["main_job"] = main_job(1 if args.quick else args.rounds)
+    print(json.dumps(results["main_job"]["median"]), flush=True)
 
     default = data.load(_common.ROOT / "data" / "synthetic_bagnold.csv")
     fit.fit(default)
@@ -133,15 +137,21 @@ def main():
 
 
 def render(results):
-    cold, warm = results["cold"], results["warm_40_points"]
+    job, warm = results["main_job"], results["warm_40_points"]
+    median = job["median"]
     lines = [f"Measured on: {results['machine']}", "",
-             "| cold start (new process, median) | seconds |", "|---|---|",
-             f"| python + import jax + one jitted op (bare) | {cold['bare_python_jax_one_jit']:.2f} |",
-             f"| fit_bagnold.py --no-plot, empty compilation cache | {cold['fit_empty_cache']:.2f} "
-             f"(bare + {cold['beyond_bare_empty_cache']:.2f}) |",
-             f"| fit_bagnold.py --no-plot, cache from a previous run | {cold['fit_cached']:.2f} "
-             f"(bare + {cold['beyond_bare_cached']:.2f}) |", "",
-             f"Warm 40-point fit (compiled): optimizer loop {1e3 * warm['fit']:.1f} ms, with profile intervals "
+             f"The default command `python fits/fit_bagnold.py` (figures included), new process, median of "
+             f"{job['rounds']} interleaved rounds:", "",
+             "| run | seconds | beyond bare |", "|---|---|---|",
+             f"| python + import jax + one jitted op (bare) | {median['bare']:.2f} | |",
+             f"| empty compilation cache (cold) | {median['cold']:.2f} | {job['cold_beyond_bare']:.2f} |",
+             f"| cache from a previous run (warm) | {median['warm']:.2f} | {job['warm_beyond_bare']:.2f} |", "",
+             f"Cold and warm runs give the same numbers (fit.json but its timings): "
+             f"{'yes' if job['cold_and_warm_give_the_same_numbers'] else 'NO'}.", "",
+             "Where a warm run's time goes (s): " + ", ".join(f"{key} {value:.3f}"
+                                                         for key, value in job["warm_run_breakdown"].items()), "",
+             f"Warm 40-point fit (compiled, in process): global scan {1e3 * warm['scan']:.1f} ms, polish "
+             f"{1e3 * warm['fit']:.1f} ms, profile intervals {1e3 * warm['intervals']:.0f} ms; "
              f"{1e3 * warm['total_seconds']:.0f} ms in all.", "",
              "| points | granjax fit, s | granjax iterations | granjax compile, s | scipy least_squares + brentq, s "
              "| scipy evaluations | speed-up |", "|---|---|---|---|---|---|---|"]
