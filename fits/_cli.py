@@ -24,6 +24,10 @@ EXIT_STATUSES = ("exit status: 0 for a result to trust; 3 for a computation that
                  "nothing written)")
 
 
+LAWS = ("barnocki-davis", "exponential")
+"""granjax.fit.MODELS by name, here so that --help and argument errors need no JAX (a test keeps them equal)."""
+
+
 class UsageError(Exception):
     """A bad argument: reported on one line, exit status 2."""
 
@@ -31,6 +35,47 @@ class UsageError(Exception):
 class Parser(argparse.ArgumentParser):
     def error(self, message):
         raise UsageError(message)
+
+
+def add_model_options(parser) -> None:
+    """--law, --fix NAME=VALUE and --per NAME=COLUMN: which closure, and how its parameters are fitted."""
+    parser.add_argument("--law", choices=LAWS, default=LAWS[0],
+                        help="restitution law: barnocki-davis (the paper's Eq. 7, default) or exponential "
+                             "(e = eps exp(-a/St))")
+    parser.add_argument("--fix", action="append", default=[], type=_assignment("--fix", float), metavar="NAME=VALUE",
+                        help="hold a parameter fixed, e.g. --fix eps=0.95 (repeatable)")
+    parser.add_argument("--per", action="append", default=[], type=_assignment("--per", str), metavar="NAME=COLUMN",
+                        help="fit one value of a parameter per label of a column (series, fluid or source), "
+                             "e.g. --per a=fluid; the others are shared (repeatable)")
+
+
+def _assignment(option, kind):
+    def parse(text):
+        name, equals, value = text.partition("=")
+        if not equals or not name.strip() or not value.strip():
+            raise argparse.ArgumentTypeError(f"{option} takes NAME=VALUE, e.g. {option} "
+                                             f"{'eps=0.95' if kind is float else 'a=fluid'}; not {text!r}")
+        try:
+            return name.strip(), kind(value.strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{option} {text}: {value.strip()!r} is not a number") from None
+
+    return parse
+
+
+def model_options(args) -> dict:
+    """The keyword arguments of granjax.fit.fit (and Problem) that --law, --fix and --per ask for."""
+    from granjax import fit as fitting
+
+    options = {}
+    for option, pairs in (("--fix", args.fix), ("--per", args.per)):
+        seen = {}
+        for name, value in pairs:
+            if name in seen and seen[name] != value:
+                raise UsageError(f"{option} {name} given twice ({seen[name]} and {value})")
+            seen[name] = value
+        options[option] = seen
+    return {"model": fitting.MODELS[args.law], "fix": options["--fix"], "per": options["--per"]}
 
 
 def check_writable(path: pathlib.Path, argument: str = "--out") -> None:

@@ -1,6 +1,7 @@
 """Fit eps and a of Berzi's kinetic theory to stress ratio against Bagnold number.
 
-    python fits/fit_bagnold.py [--data CSV] [--out DIR] [--optimizer lbfgs|adam]
+    python fits/fit_bagnold.py [--data CSV] [--out DIR] [--law barnocki-davis|exponential]
+                               [--fix NAME=VALUE] [--per NAME=COLUMN] [--optimizer lbfgs|adam]
                                [--start eps,a] [--nu-max 0.74] [--no-plot] [--no-cache]
 
 Reads a data set (default: the bundled SYNTHETIC set data/synthetic_bagnold.csv), finds the
@@ -43,10 +44,12 @@ def parse_arguments(argv):
     parser.add_argument("--data", type=pathlib.Path, default=DEFAULT_DATA,
                         help=f"CSV of mu against N (schema: data/README.md); default {DEFAULT_DATA.name} (synthetic)")
     parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT, help="output folder, created if missing")
+    _cli.add_model_options(parser)
     parser.add_argument("--optimizer", choices=("lbfgs", "adam"), default="lbfgs",
                         help="optax's L-BFGS with a batched line search (default), or Adam")
     parser.add_argument("--start", type=_start, default=None, metavar="EPS,A",
-                        help="starting values, e.g. 0.9,1 (the default), eps in (0, 1), a > 0; the scan "
+                        help="starting values, e.g. 0.9,1 (the default), eps in (0, 1), a > 0 (a fixed "
+                             "parameter ignores its value; a per-label one starts every label there); the scan "
                              "makes the result independent of it")
     parser.add_argument("--nu-max", type=float, default=0.74, help="maximum packing concentration (default 0.74)")
     parser.add_argument("--no-plot", action="store_true", help="write no figures; matplotlib is not imported")
@@ -88,7 +91,10 @@ def run(argv=None) -> int:
         _cli.import_in_background("matplotlib.figure", "matplotlib.backends.backend_agg")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
-        result = fitting.fit(dataset, optimizer=args.optimizer, start=args.start)
+        options = _cli.model_options(args)
+        start = None if args.start is None else {
+            name: value for name, value in zip(options["model"].names, args.start) if name not in options["fix"]}
+        result = fitting.fit(dataset, optimizer=args.optimizer, start=start, **options)
     fitted = time.perf_counter()
     grid = _figure_grid(dataset)
     sensitivity = fitting.sensitivities(result, N=grid)
@@ -192,8 +198,10 @@ def record(result, sensitivity, dataset, args, timings, status, granjax):
         "absolute_sigma": result.absolute_sigma,
         "nu_max": result.nu_max,
         "model": result.model,
+        "law": result.model,
         "fixed": result.fixed,
-        "per": result.per,
+        "per": result.per_label,
+        "per_columns": result.per,
         "start": list(result.start),
     }
     points = {"N": sensitivity.N, "nu": sensitivity.nu, "mu": sensitivity.mu,

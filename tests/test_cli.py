@@ -124,6 +124,15 @@ def test_bad_file_exits_2_with_a_message(tmp_path, environment, case):
         (["--start", "0.9,-2"], "a = -2 is outside its valid range (0, inf)"),
         (["--nu-max", "1.5"], "nu_max = 1.5 is outside its valid range (0, 1]"),
         (["--bogus"], "unrecognized arguments: --bogus"),
+        (["--fix", "eps"], "--fix takes NAME=VALUE"),
+        (["--fix", "eps=high"], "'high' is not a number"),
+        (["--fix", "c=1"], "fix: unknown parameter(s) c"),
+        (["--fix", "eps=1.5"], "fix: eps = 1.5 is outside its range"),
+        (["--fix", "eps=0.9", "--fix", "eps=0.8"], "--fix eps given twice"),
+        (["--per", "a=nu"], "give one of the label columns series, fluid, source"),
+        (["--per", "a=source"], "the data have no 'source' labels"),
+        (["--per", "a=fluid", "--fix", "a=5"], "a cannot be both fixed and fitted per label"),
+        (["--law", "hertz"], "invalid choice: 'hertz'"),
     ],
 )
 def test_bad_argument_exits_2_with_one_line(tmp_path, environment, arguments, expected):
@@ -261,3 +270,25 @@ def test_a_first_and_a_later_run_give_the_same_numbers(tmp_path):
         records.append(record)
     assert list((tmp_path / "cache" / "granjax-exported").glob("kernel-*.jaxexport")), "the kernel was not stored"
     assert records[0] == records[1]
+
+
+def test_per_fluid_records_one_value_per_label_with_eps_shared(tmp_path, environment):
+    completed = run(["--per", "a=fluid", "--no-plot", "--out", str(tmp_path)], environment)
+    assert completed.returncode == 0, completed.stderr
+    record = _strict_json(tmp_path / "fit.json")
+    assert record["names"] == ["eps", "a[mixture]", "a[water]"]
+    assert set(record["per"]["a"]) == {"mixture", "water"}
+    for label, entry in record["per"]["a"].items():
+        assert entry["value"] == record[f"a[{label}]"] and entry["std"] == record[f"a[{label}]_std"]
+        assert 4 < entry["value"] < 6  # the synthetic set was made with a = 5 for both fluids
+    assert record["per_columns"] == {"a": "fluid"} and record["fixed"] == {}
+    assert record["law"] == "barnocki-davis"
+
+
+def test_fix_holds_a_parameter_and_records_it(tmp_path, environment):
+    completed = run(["--fix", "eps=0.95", "--start", "0.5,2", "--no-plot", "--out", str(tmp_path)], environment)
+    assert completed.returncode == 0, completed.stderr
+    record = _strict_json(tmp_path / "fit.json")
+    assert record["names"] == ["a"] and record["fixed"] == {"eps": 0.95} and record["per"] == {}
+    assert record["start"] == [2.0]
+    assert "eps          = 0.95 (fixed)" in completed.stdout

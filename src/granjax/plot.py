@@ -87,7 +87,14 @@ def _colours(concentrations):
 
 
 def _labels(labels):
-    return "".join(f", {key} {value}" for key, value in labels.items())
+    return "".join(f", {value}" for value in labels.values())
+
+
+def _line_styles(curves):
+    """One line style per set of labels of a per-label fit; water's dashed, like its open symbols."""
+    label_sets = sorted(dict.fromkeys(tuple(curve.labels.values()) for curve in curves),
+                        key=lambda labels: ("water" not in labels, labels))
+    return dict(zip(label_sets, ("--", "-", ":", "-.") * len(label_sets) if len(label_sets) > 1 else ("-",)))
 
 
 def figure2(data, values, curves, paper, limits, path) -> None:
@@ -111,11 +118,17 @@ def figure2(data, values, curves, paper, limits, path) -> None:
     for curve, style in zip(paper, ("--", "-.", ":")):
         axis.plot(curve.N, curve.mu, color="0.55", ls=style, lw=3.2, alpha=0.55, zorder=1,
                   label=rf"paper: $\varepsilon$ = 0.95, $a$ = 5, $\nu$ = {curve.nu:.2f}")
+    styles = _line_styles(curves)
     for curve in curves:
-        shown = ", ".join(rf"${symbol(name)}$ = {value:.4g}" for name, value in values.items()
-                          if "[" not in name or name.endswith(f"[{curve.labels.get(name.partition('[')[0])}]"))
+        shown = []
+        for name, value in values.items():
+            base, _, label = name.partition("[")
+            if not label or label[:-1] == curve.labels.get(base):
+                shown.append(rf"${symbol(base)}$ = {value:.4g}")
+        where = ", ".join(curve.labels.values())
         axis.plot(curve.N, curve.mu, color=colours[curve.nu], lw=1.6, zorder=3,
-                  label=rf"fit: {shown}, $\nu$ = {curve.nu:g}{_labels(curve.labels)}")
+                  ls=styles[tuple(curve.labels.values())],
+                  label=rf"fit, $\nu$ = {curve.nu:g}{', ' + where if where else ''}: {', '.join(shown)}")
     for series in dict.fromkeys(zip(data.series, data.fluid, data.nu.tolist())):
         label, fluid, nu = series
         where = (data.series == label) & (data.fluid == fluid) & (data.nu == nu)
@@ -188,10 +201,12 @@ def sensitivities(sensitivity, data, path) -> None:
     figure, axes = _figure(4.8 * len(names) + 0.6, 4.5, ncols=len(names), left=0.9, wspace=1.0, top=0.65)
     colours = _colours(data.nu)
     markers = {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
+    styles = _line_styles(sensitivity.curves)
     for curve in sensitivity.curves:
         clamped = np.all(curve.dmu == 0, axis=1)
         for k, axis in enumerate(axes):
             axis.plot(*_broken_at_the_onset(curve.N, curve.dmu[:, k], clamped), color=colours[curve.nu], lw=1.5,
+                      ls=styles[tuple(curve.labels.values())],
                       label=rf"$\nu$ = {curve.nu:g}{_labels(curve.labels)}")
     for nu in colours:
         where = np.isclose(sensitivity.nu, nu)

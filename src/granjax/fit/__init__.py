@@ -10,7 +10,7 @@ Needs optax (imported when a fit runs) and float64.
 
 from ._fit import DEFAULT_START, SCAN_POINTS, fit
 from ._optimize import MAX_ITERATIONS, SCAN_CANDIDATES, SEEDS, TOLERANCE
-from ._problem import BARNOCKI_DAVIS, FitError, Model, ModelParameter, Points, Problem, Transform
+from ._problem import BARNOCKI_DAVIS, MODELS, FitError, Model, ModelParameter, Points, Problem, Transform
 from ._profile import LEVELS, delta_chi2_threshold, profile, profile_intervals
 from ._result import FitResult, LocalMinimum, Status
 from ._sensitivity import Curve, Sensitivities, curves, sensitivities
@@ -20,6 +20,7 @@ __all__ = [
     "DEFAULT_START",
     "LEVELS",
     "MAX_ITERATIONS",
+    "MODELS",
     "SCAN_CANDIDATES",
     "SCAN_POINTS",
     "SEEDS",

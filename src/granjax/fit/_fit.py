@@ -7,6 +7,7 @@ import math
 import threading
 import time
 import warnings
+from collections.abc import Mapping
 
 import jax
 import numpy as np
@@ -215,12 +216,27 @@ def _resolvable(result):
 
 
 def _start(problem, start):
-    """The start as the free parameters' values, checked against their ranges."""
+    """The start as the free parameters' values, checked against their ranges.
+
+    ``start`` is a sequence in the order of the free parameters, or a mapping from a
+    model parameter's name (each of its per-label copies starts there) or a free
+    parameter's own name (``"a[water]"``) to a value; names it leaves out take defaults.
+    """
+    given = {}
+    if isinstance(start, Mapping):
+        known = set(problem.names) | set(problem.bases) | set(problem.fixed)
+        unknown = sorted(set(start) - known)
+        if unknown:
+            raise FitError(f"start: unknown parameter(s) {', '.join(unknown)}; the free parameters are "
+                           f"{', '.join(problem.names)}")
+        given, start = dict(start), None
     if start is None:
         defaults = dict(zip(("eps", "a"), DEFAULT_START))
         start = []
         for name, base in zip(problem.names, problem.bases):
-            if base in defaults:
+            if name in given or base in given:
+                start.append(given.get(name, given.get(base)))
+            elif base in defaults:
                 start.append(defaults[base])
             else:
                 low, high = problem.model.parameter(base).scan

@@ -31,7 +31,7 @@ from .._inverse import mu as stress_ratio_at
 from ..data import LABEL_COLUMNS, BagnoldData
 from ._stored import compiled
 
-__all__ = ["BARNOCKI_DAVIS", "FitError", "Model", "ModelParameter", "Points", "Problem", "Transform"]
+__all__ = ["BARNOCKI_DAVIS", "MODELS", "FitError", "Model", "ModelParameter", "Points", "Problem", "Transform"]
 
 
 class FitError(ValueError):
@@ -158,6 +158,9 @@ BARNOCKI_DAVIS = Model(
     _barnocki_davis_onset,
 )
 """The seed paper's model: Eq. (7), eps - e = a (1 + eps)/St, through Eqs. (6) and (9)."""
+
+MODELS = {BARNOCKI_DAVIS.name: BARNOCKI_DAVIS}
+"""The built-in models by name (the command lines' ``--law``)."""
 
 KERNEL_ROWS = 32768
 """Rows x points per kernel call, roughly: the batch of parameter vectors shrinks as the data grow."""

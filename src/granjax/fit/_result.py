@@ -142,6 +142,17 @@ class FitResult:
     def message(self) -> str:
         return self.status.message
 
+    @property
+    def per_label(self) -> dict:
+        """{name: {label: {"value", "std"}}} for each parameter fitted per label (``per``)."""
+        out = {}
+        for name in self.per:
+            out[name] = {}
+            for label in self.problem.labels[name]:
+                key = f"{name}[{label}]"
+                out[name][label] = {"value": self.values[key], "std": None if self.std is None else self.std[key]}
+        return out
+
     def with_timings(self, **timings) -> FitResult:
         return dataclasses.replace(self, timings=dict(self.timings, **timings))
 
