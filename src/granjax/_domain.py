@@ -35,7 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.custom_derivatives import SymbolicZero
 
-__all__ = ["DOMAINS", "NU_MAX", "Interval", "check_parameters", "elementwise"]
+__all__ = ["DOMAINS", "NU_MAX", "Interval", "check_parameters", "elementwise", "guarded"]
 
 NU_MAX = 0.74
 """Maximum packing concentration of rigid spheres, the default `nu_max` (paper, after Eq. 8)."""
@@ -233,16 +233,26 @@ def elementwise(formula):
     def public(*args, **kwargs):
         bound = signature.bind(*args, **kwargs)
         bound.apply_defaults()
-        arrays, dtype = as_float_arrays(bound.arguments)
-        named = dict(zip(bound.arguments, arrays))
-        shape = jnp.broadcast_shapes(*(x.shape for x in arrays))
-        valid = jnp.broadcast_to(in_domain(**named), shape)
-        results = formula(**_inside(named))
-        return jax.tree_util.tree_map(
-            lambda y: _poison(valid, jnp.broadcast_to(y, shape), tuple(arrays)).astype(dtype), results
-        )
+        return guarded(formula, bound.arguments)
 
     return jax.jit(public)
+
+
+def guarded(formula, arguments: Mapping[str, object]):
+    """``formula(**arguments)`` with `elementwise`'s promotion, stand-ins and NaN for out-of-range elements.
+
+    Arguments whose names are in `DOMAINS` are checked; any other (a parameter of a user's
+    closure, whose range granjax cannot know) is promoted and passed through unchecked.
+    """
+    arrays, dtype = as_float_arrays(arguments)
+    named = dict(zip(arguments, arrays))
+    checked = {name: x for name, x in named.items() if name in DOMAINS}
+    shape = jnp.broadcast_shapes(*(x.shape for x in arrays))
+    valid = jnp.broadcast_to(in_domain(**checked), shape)
+    results = formula(**(named | _inside(checked)))
+    return jax.tree_util.tree_map(
+        lambda y: _poison(valid, jnp.broadcast_to(y, shape), tuple(arrays)).astype(dtype), results
+    )
 
 
 def check_parameters(**arguments) -> None:

@@ -158,8 +158,8 @@ def restitution_and_complement(N, eps, a, nu, nu_max, newton_steps=None, implici
 
 
 @elementwise
-def restitution(N, eps, a, nu, nu_max=NU_MAX):
-    """Coefficient of restitution e at Bagnold number N: the root of Eq. (9) on [0, eps).
+def _paper_restitution(N, eps, a, nu, nu_max=NU_MAX):
+    """e(N) of the paper's closures, Eqs. (7) and (9): `restitution` with its defaults.
 
     N(e) of Eq. (9) rises monotonically from N0 = N(e = 0) to infinity as e -> eps, so the
     root is unique for N > N0. For N <= N0 there is no root with e >= 0 and e = 0 is
@@ -183,8 +183,8 @@ def restitution(N, eps, a, nu, nu_max=NU_MAX):
 
 
 @elementwise
-def mu(N, eps, a, nu, nu_max=NU_MAX):
-    """Stress ratio at Bagnold number N: mu(e(N)), Eq. (6) at the root of Eq. (9).
+def _paper_mu(N, eps, a, nu, nu_max=NU_MAX):
+    """mu(N) of the paper's closures, Eqs. (6), (7) and (9): `mu` with its defaults.
 
     Formed from eps - e and 1 - eps rather than from e, so that mu stays accurate to the
     last digits as e -> eps = 1, where mu -> 0 and 1 - e^2 would cancel. mu falls from
@@ -196,3 +196,83 @@ def mu(N, eps, a, nu, nu_max=NU_MAX):
     dtype; NaN (value and derivatives) where an argument is out of range.
     """
     return restitution_and_complement(N, eps, a, nu, nu_max)[4]
+
+
+CLOSURE_ARGUMENTS = """
+    - ``law`` (keyword only): the restitution law e(St), ``"barnocki-davis"`` (default, the
+      paper's Eq. 7: eps - e = a (1 + eps)/St, with Eq. 9 exactly), ``"exponential"``
+      (e = eps exp(-a/St), Legendre et al. 2005: no onset, e -> 0 smoothly as N -> 0), or a
+      function ``law(St, eps, ...)`` returning e (conditions: `granjax.check_closure`).
+    - ``correlation_length`` (keyword only): a function ``L(e, nu, ...)`` giving L/d >= 1,
+      the correlation length of the energy balance, Eq. (4), in diameters; default L = d,
+      the paper's. N then carries a factor (d/L)^(1/2), and so does mu.
+    - ``parameters`` (keyword only): {name: value} of the further parameters the law or the
+      correlation length take by name (beyond ``St, eps`` and ``e, nu``; ``a`` and ``nu``
+      are passed for them); arrays broadcast like the other arguments and are not
+      range-checked.
+"""
+
+
+def _is_paper(law, correlation_length, parameters):
+    return isinstance(law, str) and law == "barnocki-davis" and correlation_length is None and not parameters
+
+
+def _paper_arguments(N, eps, a, nu, nu_max):
+    # The default nu_max left out, as before closures existed: jit then folds it into the
+    # program as a constant, and the results stay the same to the last bit.
+    return (N, eps, a, nu) if nu_max is NU_MAX else (N, eps, a, nu, nu_max)
+
+
+def restitution(N, eps, a, nu, nu_max=NU_MAX, *, law="barnocki-davis", correlation_length=None, parameters=None):
+    """Coefficient of restitution e at Bagnold number N: the root of Eq. (9) on [0, eps).
+
+    N(e) of Eq. (9) rises monotonically from N0 = N(e = 0) to infinity as e -> eps, so the
+    root is unique for N > N0. For N <= N0 there is no root with e >= 0 and e = 0 is
+    returned (the macro-viscous limit), with zero derivatives in every argument; at
+    N = N0 exactly, the derivative from below (zero) is returned. Solved by a
+    safeguarded Newton iteration of fixed cost (``granjax._solver``) and differentiated
+    implicitly (``granjax._inverse``): jit, vmap, grad, jacfwd, jacrev and hessian all
+    apply, in every argument. Other closures (``law``, ``correlation_length``) are solved
+    and differentiated the same way, by ``granjax._closures``.
+
+    **Arguments:**
+    - ``N``: Bagnold number, Eq. (8), dimensionless, finite and >= 0.
+    - ``eps``: dry coefficient of restitution, in (0, 1].
+    - ``a``: proportionality constant of Eq. (7), > 0.
+    - ``nu``: solid volume concentration, in (0, nu_max).
+    - ``nu_max``: maximum packing concentration, in (0, 1]; 0.74 for rigid spheres.
+    {closures}
+    **Returns:** e in [0, eps], broadcast over the arguments in their common float dtype;
+    NaN (value and derivatives) where an argument is out of range.
+    """
+    if _is_paper(law, correlation_length, parameters):
+        return _paper_restitution(*_paper_arguments(N, eps, a, nu, nu_max))
+    from ._closures import evaluate
+
+    return evaluate(0, N, eps, a, nu, nu_max, law, correlation_length, parameters)
+
+
+def mu(N, eps, a, nu, nu_max=NU_MAX, *, law="barnocki-davis", correlation_length=None, parameters=None):
+    """Stress ratio at Bagnold number N: mu(e(N)), Eq. (6) at the root of Eq. (9).
+
+    Formed from eps - e and 1 - eps rather than from e, so that mu stays accurate to the
+    last digits as e -> eps = 1, where mu -> 0 and 1 - e^2 would cancel. mu falls from
+    mu(0) = 0.81953... for N <= N0 to mu(eps) as N -> infinity. With a correlation length,
+    mu = mu_Eq6(e) (d/L)^(1/2).
+
+    **Arguments:** as for `restitution`:
+    - ``N``, ``eps``, ``a``, ``nu``, ``nu_max``;
+    {closures}
+    **Returns:** mu, dimensionless, broadcast over the arguments in their common float
+    dtype; NaN (value and derivatives) where an argument is out of range.
+    """
+    if _is_paper(law, correlation_length, parameters):
+        return _paper_mu(*_paper_arguments(N, eps, a, nu, nu_max))
+    from ._closures import evaluate
+
+    return evaluate(1, N, eps, a, nu, nu_max, law, correlation_length, parameters)
+
+
+for _public in (restitution, mu):
+    if _public.__doc__:  # None under python -OO
+        _public.__doc__ = _public.__doc__.replace("    {closures}\n", CLOSURE_ARGUMENTS.lstrip("\n"))
