@@ -292,3 +292,15 @@ def test_fix_holds_a_parameter_and_records_it(tmp_path, environment):
     assert record["names"] == ["a"] and record["fixed"] == {"eps": 0.95} and record["per"] == {}
     assert record["start"] == [2.0]
     assert "eps          = 0.95 (fixed)" in completed.stdout
+
+
+def test_law_exponential_fits_the_exponential_set(tmp_path, environment):
+    data = ROOT / "data" / "synthetic_exponential.csv"
+    completed = run(["--law", "exponential", "--data", str(data), "--out", str(tmp_path)], environment)
+    assert completed.returncode == 0, completed.stderr
+    record = _strict_json(tmp_path / "fit.json")
+    assert record["law"] == "exponential" and record["synthetic"] is True
+    # The set was made at eps = 0.95, a = 12.5 (data/make_synthetic.py --law exponential).
+    for name, truth in (("eps", 0.95), ("a", 12.5)):
+        assert abs(record[name] - truth) < 4 * record[f"{name}_std"], name
+    assert (tmp_path / "figure2.png").stat().st_size > 10_000

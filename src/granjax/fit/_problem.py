@@ -31,7 +31,7 @@ from .._inverse import mu as stress_ratio_at
 from ..data import LABEL_COLUMNS, BagnoldData
 from ._stored import compiled
 
-__all__ = ["BARNOCKI_DAVIS", "MODELS", "FitError", "Model", "ModelParameter", "Points", "Problem", "Transform"]
+__all__ = ["BARNOCKI_DAVIS", "EXPONENTIAL", "MODELS", "ClosureStressRatio", "closure_model", "FitError", "Model", "ModelParameter", "Points", "Problem", "Transform"]
 
 
 class FitError(ValueError):
@@ -147,19 +147,93 @@ def _barnocki_davis_onset(name, N, nu, nu_max, eps=None, a=None):
         return np.where(N > 2 * c, c / (N - c), np.nan)
 
 
+# eps in (0, 1): the dry, elastic limit eps = 1 is the edge the optimizer cannot reach.
+EPS_PARAMETER = ModelParameter("eps", 0.0, 1.0, (0.01, 1 - 1e-6))
+A_PARAMETER = ModelParameter("a", 0.0, math.inf, (1e-3, 1e3))
+
 BARNOCKI_DAVIS = Model(
     "barnocki-davis",
     (
-        # eps in (0, 1): the dry, elastic limit eps = 1 is the edge the optimizer cannot reach.
-        ModelParameter("eps", 0.0, 1.0, (0.01, 1 - 1e-6)),
-        ModelParameter("a", 0.0, math.inf, (1e-3, 1e3)),
+        EPS_PARAMETER,
+        A_PARAMETER,
     ),
     _barnocki_davis,
     _barnocki_davis_onset,
 )
 """The seed paper's model: Eq. (7), eps - e = a (1 + eps)/St, through Eqs. (6) and (9)."""
 
-MODELS = {BARNOCKI_DAVIS.name: BARNOCKI_DAVIS}
+
+
+@dataclasses.dataclass(frozen=True)
+class ClosureStressRatio:
+    """mu(N) for one closure of `granjax.mu` (``law``, ``correlation_length``): a Model's ``stress_ratio``.
+
+    A dataclass rather than a nested function, so that a built-in closure has a stable
+    description and its compiled programs can be stored (``_stored``); a user's function
+    in it has none, and its programs are traced anew in each process.
+    """
+
+    law: object
+    correlation_length: object = None
+    takes_a: bool = True
+
+    def __call__(self, N, nu, nu_max, eps, a=None, **parameters):
+        if not self.takes_a:
+            a = jnp.ones_like(eps)  # the positional a of granjax.mu, which this closure ignores
+        return stress_ratio_at(N, eps, a, nu, nu_max, law=self.law, correlation_length=self.correlation_length,
+                               parameters=parameters or None)
+
+
+
+def closure_model(law, correlation_length=None, parameters=(), name=None) -> Model:
+    """A fittable `Model` for any closure that `granjax.mu` takes: a restitution law and a correlation length.
+
+    **Arguments:**
+    - ``law``: ``"barnocki-davis"``, ``"exponential"`` or a function ``law(St, eps, ...)``
+      (`granjax.restitution`);
+    - ``correlation_length``: None (L = d) or a function ``L(e, nu, ...)`` giving L/d >= 1;
+    - ``parameters``: a `ModelParameter` (name, open range, scan range) for every parameter
+      of the law and of the correlation length other than eps, a and nu;
+    - ``name``: the model's name in results and comparisons (default: the law's name, with
+      the correlation length's).
+
+    eps is always a parameter; so is a, where the law or the correlation length takes it.
+    The model has no onset (chi^2's kinks are only known for Eq. 9's clamp).
+
+    **Raises:** `FitError` for a parameter missing, unused or given twice.
+    """
+    from .._closures import _length_names, _unit_length, restitution_law
+
+    try:
+        law_object = restitution_law(law)
+        length = _unit_length if correlation_length is None else correlation_length
+        if not callable(length):
+            raise TypeError(f"correlation_length must be a function L(e, nu, ...), not {type(length).__name__}")
+        needed = list(dict.fromkeys([*law_object.parameters, *_length_names(length)]))
+    except (TypeError, ValueError) as error:
+        raise FitError(str(error)) from None
+    takes_a = "a" in needed
+    extra = [n for n in needed if n not in ("a", "nu", "eps")]
+    given = [p.name for p in parameters]
+    for problem, names in (("given twice", {n for n in given if given.count(n) > 1}),
+                           ("not arguments of the law or the correlation length",
+                            set(given) - set(extra)),
+                           ("needed: give a ModelParameter(name, low, high, scan) for each",
+                            set(extra) - set(given))):
+        if names:
+            raise FitError(f"closure_model parameters {', '.join(sorted(names))}: {problem}")
+    ordered = (EPS_PARAMETER, *((A_PARAMETER,) if takes_a else ()),
+               *sorted(parameters, key=lambda p: extra.index(p.name)))
+    if name is None:
+        name = law_object.name + ("" if correlation_length is None else
+                                  f"+{getattr(correlation_length, '__name__', 'length')}")
+    return Model(name, ordered, ClosureStressRatio(law, correlation_length, takes_a))
+
+
+EXPONENTIAL = closure_model("exponential")
+"""e = eps exp(-a/St) (Legendre, Daniel and Guiraud 2005) through Eqs. (6) and (8): smooth, no onset."""
+
+MODELS = {model.name: model for model in (BARNOCKI_DAVIS, EXPONENTIAL)}
 """The built-in models by name (the command lines' ``--law``)."""
 
 KERNEL_ROWS = 32768

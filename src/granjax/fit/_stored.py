@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import inspect
 import os
 import pathlib
 
@@ -69,20 +68,23 @@ def _path(name, arguments, static):
 
 
 def _describe(part):
-    """A stable text for a static argument; a function by its source (None where that cannot be read)."""
-    if callable(part) and not isinstance(part, type):
-        if getattr(part, "__module__", "").startswith("granjax."):
-            return f"{part.__module__}.{part.__qualname__}"
-        try:
-            return hashlib.sha256(inspect.getsource(part).encode()).hexdigest()
-        except (OSError, TypeError):
-            return None
-    if isinstance(part, (tuple, list)):
-        described = [_describe(item) for item in part]
-        return None if any(item is None for item in described) else repr(described)
+    """A stable text for a static argument; None where there is none, and the program is not stored.
+
+    A function has one only if it is granjax's own and defined at a module's top level: a
+    nested function, or any of a user's, may hold values that no text of it shows (a closure's
+    cells, globals), and two different ones must never share a stored program.
+    """
     if hasattr(part, "__dataclass_fields__"):
         described = [_describe(getattr(part, field)) for field in part.__dataclass_fields__]
         return None if any(item is None for item in described) else f"{type(part).__qualname__}{described!r}"
+    if callable(part) and not isinstance(part, type):
+        module, qualname = getattr(part, "__module__", None) or "", getattr(part, "__qualname__", "<locals>")
+        if module.startswith("granjax.") and "<locals>" not in qualname and not getattr(part, "__closure__", None):
+            return f"{module}.{qualname}"
+        return None
+    if isinstance(part, (tuple, list)):
+        described = [_describe(item) for item in part]
+        return None if any(item is None for item in described) else repr(described)
     return repr(part)
 
 
