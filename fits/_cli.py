@@ -37,16 +37,18 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
-def add_model_options(parser) -> None:
-    """--law, --fix NAME=VALUE and --per NAME=COLUMN: which closure, and how its parameters are fitted."""
-    parser.add_argument("--law", choices=LAWS, default=LAWS[0],
-                        help="restitution law: barnocki-davis (the paper's Eq. 7, default) or exponential "
-                             "(e = eps exp(-a/St))")
+def add_model_options(parser, law=True, per_help=None) -> None:
+    """--law (unless ``law`` is false), --fix NAME=VALUE and --per NAME=COLUMN: which closure, and how its
+    parameters are fitted."""
+    if law:
+        parser.add_argument("--law", choices=LAWS, default=LAWS[0],
+                            help="restitution law: barnocki-davis (the paper's Eq. 7, default) or exponential "
+                                 "(e = eps exp(-a/St))")
     parser.add_argument("--fix", action="append", default=[], type=_assignment("--fix", float), metavar="NAME=VALUE",
                         help="hold a parameter fixed, e.g. --fix eps=0.95 (repeatable)")
     parser.add_argument("--per", action="append", default=[], type=_assignment("--per", str), metavar="NAME=COLUMN",
-                        help="fit one value of a parameter per label of a column (series, fluid or source), "
-                             "e.g. --per a=fluid; the others are shared (repeatable)")
+                        help=per_help or "fit one value of a parameter per label of a column (series, fluid or "
+                                         "source), e.g. --per a=fluid; the others are shared (repeatable)")
 
 
 def _assignment(option, kind):
@@ -63,19 +65,22 @@ def _assignment(option, kind):
     return parse
 
 
+def assignments(option, pairs) -> dict:
+    """{name: value} of repeated NAME=VALUE options; UsageError for a name given twice with two values."""
+    seen = {}
+    for name, value in pairs:
+        if name in seen and seen[name] != value:
+            raise UsageError(f"{option} {name} given twice ({seen[name]} and {value})")
+        seen[name] = value
+    return seen
+
+
 def model_options(args) -> dict:
     """The keyword arguments of granjax.fit.fit (and Problem) that --law, --fix and --per ask for."""
     from granjax import fit as fitting
 
-    options = {}
-    for option, pairs in (("--fix", args.fix), ("--per", args.per)):
-        seen = {}
-        for name, value in pairs:
-            if name in seen and seen[name] != value:
-                raise UsageError(f"{option} {name} given twice ({seen[name]} and {value})")
-            seen[name] = value
-        options[option] = seen
-    return {"model": fitting.MODELS[args.law], "fix": options["--fix"], "per": options["--per"]}
+    return {"model": fitting.MODELS[args.law], "fix": assignments("--fix", args.fix),
+            "per": assignments("--per", args.per)}
 
 
 def check_writable(path: pathlib.Path, argument: str = "--out") -> None:

@@ -34,6 +34,17 @@ def test_bundled_data_is_reproduced_by_its_generator(tmp_path):
     assert out.read_text() == BUNDLED.read_text()
 
 
+def test_exponential_set_is_reproduced_by_its_generator_and_labelled_synthetic(tmp_path):
+    out = tmp_path / "again.csv"
+    subprocess.run([sys.executable, str(ROOT / "data" / "make_synthetic.py"), "--law", "exponential", "--out",
+                    str(out)], check=True, capture_output=True)
+    bundled = ROOT / "data" / "synthetic_exponential.csv"
+    assert out.read_text() == bundled.read_text()
+    dataset = data.load(bundled)
+    assert dataset.synthetic and len(dataset) == 40
+    assert any("exp(-a/St)" in line for line in dataset.comments)
+
+
 def test_generator_never_overwrites_without_force(tmp_path):
     out = tmp_path / "mine.csv"
     out.write_text("my data\n")

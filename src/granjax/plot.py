@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["convergence", "figure2", "render", "sensitivities"]
+__all__ = ["comparison", "convergence", "figure2", "render", "sensitivities"]
 
 MACRO_VISCOUS_LIMIT, GRAIN_INERTIA_LIMIT = 40.0, 450.0
 """Bagnold's regimes as Hunt et al. (2002) quote them: N < 40 and N > 450."""
@@ -224,11 +224,74 @@ def sensitivities(sensitivity, data, path) -> None:
             _mark_synthetic(axis)
     synthetic = "SYNTHETIC DATA: " if data.synthetic else ""
     figure.suptitle(f"{synthetic}sensitivity of the stress ratio to the parameters at the fit\n(forward-mode "
-                    "derivatives through the implicit inverse of Eq. 9; shaded: Bagnold's regimes)", fontsize=9)
+                    "derivatives through the implicit inverse e(N); shaded: Bagnold's regimes)", fontsize=9)
+    figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
+
+
+MODEL_STYLES = ("-", "--", ":", "-.", (0, (5, 1, 1, 1)), (0, (1, 3)))
+RESIDUAL_MARKERS = ("o", "s", "^", "v", "D", "P")
+
+
+def comparison(data, models, path) -> None:
+    """Several models fitted to the same data: the data with each model's curves, and each model's residuals.
+
+    **Arguments:** the `BagnoldData`; ``models``, one dict per model {"name", "curves" (its
+    `Curve`s), "residuals" (r_i = (mu_model - mu_i) / sigma_i at the data points, in data
+    order), "aic", "best" (bool)}; the file to write. One line style per model, one colour
+    per concentration; the data's symbols as in Fig. 2 (open for water).
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    width, height = 10.3, 7.2
+    figure = Figure(figsize=(width, height))
+    FigureCanvasAgg(figure)
+    figure.subplots_adjust(left=0.8 / width, right=1 - 3.3 / width, bottom=0.6 / height, top=1 - 0.45 / height,
+                           hspace=0.08)
+    top, bottom = figure.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": (2.2, 1)})
+    N = np.concatenate([curve.N for model in models for curve in model["curves"]])
+    _logarithmic(top)
+    top.set_xlim(N.min(), N.max())
+    colours = _colours(data.nu)
+    markers = {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
+    for model, style in zip(models, MODEL_STYLES * len(models)):
+        aic = "" if model["aic"] is None else f", AIC = {model['aic']:.2f}"
+        for k, curve in enumerate(model["curves"]):
+            top.plot(curve.N, curve.mu, color=colours[curve.nu], ls=style, lw=2.2 if model["best"] else 1.2,
+                     zorder=3, label=f"{model['name']}{aic}{' (best)' if model['best'] else ''}" if k == 0 else None)
+    for series in dict.fromkeys(zip(data.series, data.fluid, data.nu.tolist())):
+        label, fluid, nu = series
+        where = (data.series == label) & (data.fluid == fluid) & (data.nu == nu)
+        filled = fluid not in ("", "water")
+        top.errorbar(data.N[where], data.mu[where], yerr=None if data.mu_err is None else data.mu_err[where],
+                     fmt=markers[nu], color=colours[nu], mfc=colours[nu] if filled else "white", ms=5, lw=0.8,
+                     capsize=2, zorder=4, label=rf"{label or 'data'} ({fluid or 'fluid not given'}, $\nu$ = {nu:g})")
+    top.set_ylabel(r"stress ratio $\mu = s/p$")
+    top.set_ylim(0, 1.05)
+    top.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+               title="lines: models (colour: $\\nu$)", title_fontsize=7)
+    # Each model's residuals a little apart along N, so that none hides another's.
+    spread = np.exp(0.035 * (np.arange(len(models)) - (len(models) - 1) / 2))
+    for model, shift, marker in zip(models, spread, RESIDUAL_MARKERS * len(models)):
+        bottom.plot(data.N * shift, model["residuals"], marker=marker, ls="none", ms=4, mfc="none",
+                    label=model["name"])
+    for level, style in ((0, "-"), (-2, ":"), (2, ":")):
+        bottom.axhline(level, color="0.4", lw=0.8, ls=style)
+    bottom.set_xlabel(r"Bagnold number $N$, Eq. (8)")
+    bottom.set_ylabel("(model - data) / $\\sigma$" if data.mu_err is not None else "model - data")
+    bottom.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="residuals (dotted: $\\pm 2$)",
+                  title_fontsize=7)
+    title = "models fitted to the same data"
+    if data.synthetic:
+        title = "SYNTHETIC DATA (not measurements): " + title
+        _mark_synthetic(top)
+        _mark_synthetic(bottom)
+    top.set_title(title, fontsize=10)
     figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
 
 
 def render(name, arguments) -> str:
     """Draw the figure ``name`` (one of `__all__`'s figures) with ``arguments``; returns its path as a string."""
-    {"figure2": figure2, "convergence": convergence, "sensitivities": sensitivities}[name](**arguments)
+    {"figure2": figure2, "convergence": convergence, "sensitivities": sensitivities,
+     "comparison": comparison}[name](**arguments)
     return str(arguments["path"])

@@ -2,15 +2,29 @@
 
 Data flow: `granjax.data.BagnoldData` -> `Problem` (arrays, parameters, one compiled
 kernel) -> global scan and optax polish (``_optimize``) -> `FitResult` (``_result``) ->
-profile-likelihood intervals (``_profile``) -> sensitivities and curves (``_sensitivity``).
+profile-likelihood intervals (``_profile``) -> sensitivities and curves (``_sensitivity``);
+several models on the same data -> `Comparison` (``_compare``).
 Nothing here writes files or JSON: that is the command line's business.
 
 Needs optax (imported when a fit runs) and float64.
 """
 
+from ._compare import Comparison, LikelihoodRatio, compare, likelihood_ratio
 from ._fit import DEFAULT_START, SCAN_POINTS, fit
 from ._optimize import MAX_ITERATIONS, SCAN_CANDIDATES, SEEDS, TOLERANCE
-from ._problem import BARNOCKI_DAVIS, MODELS, FitError, Model, ModelParameter, Points, Problem, Transform
+from ._problem import (
+    BARNOCKI_DAVIS,
+    EXPONENTIAL,
+    MODELS,
+    ClosureStressRatio,
+    FitError,
+    Model,
+    ModelParameter,
+    Points,
+    Problem,
+    Transform,
+    closure_model,
+)
 from ._profile import LEVELS, delta_chi2_threshold, profile, profile_intervals
 from ._result import FitResult, LocalMinimum, Status
 from ._sensitivity import Curve, Sensitivities, curves, sensitivities
@@ -18,6 +32,7 @@ from ._sensitivity import Curve, Sensitivities, curves, sensitivities
 __all__ = [
     "BARNOCKI_DAVIS",
     "DEFAULT_START",
+    "EXPONENTIAL",
     "LEVELS",
     "MAX_ITERATIONS",
     "MODELS",
@@ -25,9 +40,12 @@ __all__ = [
     "SCAN_POINTS",
     "SEEDS",
     "TOLERANCE",
+    "ClosureStressRatio",
+    "Comparison",
     "Curve",
     "FitError",
     "FitResult",
+    "LikelihoodRatio",
     "LocalMinimum",
     "Model",
     "ModelParameter",
@@ -36,9 +54,12 @@ __all__ = [
     "Sensitivities",
     "Status",
     "Transform",
+    "closure_model",
+    "compare",
     "curves",
     "delta_chi2_threshold",
     "fit",
+    "likelihood_ratio",
     "profile",
     "profile_intervals",
     "sensitivities",

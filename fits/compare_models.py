@@ -1,0 +1,159 @@
+"""Fit every built-in restitution law to the same data, and say which explains it best.
+
+    python fits/compare_models.py [--data CSV] [--out DIR] [--per NAME=COLUMN] [--fix NAME=VALUE]
+                                  [--nu-max 0.74] [--no-plot] [--no-cache]
+
+Fits each law of granjax.fit.MODELS (barnocki-davis, the paper's Eq. 7, and exponential,
+e = eps exp(-a/St)) with its parameters shared, and again for each --per NAME=COLUMN asked
+for, with that parameter one per label (e.g. --per a=fluid). Each fit is the one
+fit_bagnold.py makes. Writes to --out (default fits/comparison/): comparison.json and,
+unless --no-plot, comparison.png (the data with every model's curves, and the residuals).
+Files of other names in --out are left alone. A table goes to stdout.
+
+The best model is the one of lowest AIC (lmfit's, n ln(chi^2/n) + 2k, as in fit.json)
+among the fits that give a result to trust. Nested pairs (a law shared against the same
+law per label) get a likelihood-ratio test.
+
+Exit status: 0 when the best model's fit is one to trust; 3 when no fit is (the outputs are
+still written, with each fit's status); 2 for bad input (one line, nothing written).
+"""
+
+import time
+
+_started = time.perf_counter()
+
+import pathlib  # noqa: E402
+import sys  # noqa: E402
+
+import _cli  # noqa: E402
+
+HERE = pathlib.Path(__file__).resolve().parent
+DEFAULT_DATA = HERE.parent / "data" / "synthetic_bagnold.csv"
+DEFAULT_OUT = HERE / "comparison"
+
+
+def parse_arguments(argv):
+    parser = _cli.Parser(prog="compare_models.py", description=__doc__.split("\n\n")[0],
+                         epilog=_cli.EXIT_STATUSES)
+    parser.add_argument("--data", type=pathlib.Path, default=DEFAULT_DATA,
+                        help=f"CSV of mu against N (schema: data/README.md); default {DEFAULT_DATA.name} (synthetic)")
+    parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT, help="output folder, created if missing")
+    _cli.add_model_options(parser, law=False, per_help=(
+        "also fit every law with this parameter one per label of a column (series, fluid or source), e.g. "
+        "--per a=fluid; each --per is one more variant, tested against the shared fit (repeatable)"))
+    parser.add_argument("--nu-max", type=float, default=0.74, help="maximum packing concentration (default 0.74)")
+    parser.add_argument("--no-plot", action="store_true", help="write no figure; matplotlib is not imported")
+    parser.add_argument("--no-cache", action="store_true", help="do not use JAX's persistent compilation cache")
+    return parser.parse_args(argv)
+
+
+def variants(fitting, fix, per):
+    """(name, fit arguments) of every model compared: each law shared, then each law with each --per."""
+    out = []
+    for law, model in fitting.MODELS.items():
+        out.append((law, {"model": model, "fix": fix}))
+        for name, column in per:
+            out.append((f"{law}, {name} per {column}", {"model": model, "fix": fix, "per": {name: column}}))
+    return out
+
+
+def run(argv=None) -> int:
+    args = parse_arguments(argv)
+    _cli.check_writable(args.out)
+    _cli.data_file(args.data)
+    fix = _cli.assignments("--fix", args.fix)
+    per = list(dict.fromkeys(args.per))  # one variant each; the same one asked twice is fitted once
+
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    if not args.no_cache:
+        _cli.enable_compilation_cache(jax)
+    import granjax
+    from granjax import data as datasets
+    from granjax import fit as fitting
+
+    granjax.check_parameters(nu_max=args.nu_max)
+    dataset = datasets.load(args.data, nu_max=args.nu_max)
+    if not args.no_plot:
+        _cli.import_in_background("matplotlib.figure", "matplotlib.backends.backend_agg")
+    loaded = time.perf_counter()
+    comparison = fitting.compare(dataset, variants(fitting, fix, per))
+    fitted = time.perf_counter()
+
+    written = ["comparison.json"]
+    args.out.mkdir(parents=True, exist_ok=True)
+    if not args.no_plot:
+        from granjax import plot
+
+        grid = _figure_grid(dataset)
+        models = [{"name": name, "curves": fitting.curves(result.problem, result.values, grid),
+                   "residuals": result.residuals, "aic": result.aic, "best": name == comparison.best}
+                  for name, result in comparison.results.items()]
+        plot.render("comparison", {"data": dataset, "models": models, "path": args.out / "comparison.png"})
+        written.append("comparison.png")
+    finished = time.perf_counter()
+
+    status = _cli.RESULT if comparison.best is not None else _cli.UNTRUSTED
+    timings = {"load": loaded - _started, "fit": fitted - loaded, "plot": finished - fitted,
+               "total": finished - _started}
+    _cli.write_json(args.out / "comparison.json", record(comparison, dataset, args, timings, status, granjax))
+
+    print(f"data: {args.data} ({len(dataset)} points)"
+          + ("  [SYNTHETIC - not measurements]" if dataset.synthetic else ""))
+    print(comparison.table(synthetic=dataset.synthetic))
+    print("timings (s): " + ", ".join(f"{key} {value:.3f}" for key, value in timings.items()))
+    print(f"wrote {', '.join(written)} to {args.out}")
+    if status != _cli.RESULT:
+        causes = "; ".join(f"{name}: {result.status.message}" for name, result in comparison.results.items())
+        print(f"compare_models.py: no fit gives a result to trust ({causes})", file=sys.stderr)
+    return status
+
+
+def _figure_grid(dataset):
+    import numpy as np
+
+    return np.geomspace(min(1.0, dataset.N.min() / 3), max(1e5, dataset.N.max() * 3), 300)
+
+
+def record(comparison, dataset, args, timings, status, granjax):
+    """comparison.json: each model's fit, the best by AIC, the likelihood-ratio tests, and the data's provenance."""
+    models = []
+    for name, result in comparison.results.items():
+        models.append({
+            "name": name,
+            "law": result.model,
+            "chi2": result.chi2, "dof": result.dof, "k": len(result.names), "n_points": result.n_points,
+            "aic": result.aic, "bic": result.bic,
+            "akaike_weight": comparison.weights.get(name),
+            "params": dict(result.values),
+            "std": None if result.std is None else dict(result.std),
+            "intervals": None if result.intervals is None else {
+                key: {level: list(ends) for level, ends in levels.items()} for key, levels in result.intervals.items()},
+            "fixed": result.fixed,
+            "per": result.per_label,
+            "per_columns": result.per,
+            "status": result.status.value,
+            "message": result.status.message,
+            "problems": list(result.problems),
+        })
+    return {
+        "models": models,
+        "best": comparison.best,
+        "criterion": "AIC = n ln(chi2/n) + 2k (lmfit), lowest among fits with status 'converged'",
+        "likelihood_ratio_tests": [
+            {"null": t.null, "alternative": t.alternative, "statistic": t.statistic, "dof": t.dof,
+             "p_value": t.p_value} for t in comparison.tests],
+        "exit_status": status,
+        "nu_max": args.nu_max,
+        "absolute_sigma": dataset.mu_err is not None,
+        "data": str(args.data),
+        "synthetic": dataset.synthetic,
+        "provenance": list(dataset.comments),
+        "timings": timings,
+        "granjax_version": granjax.__version__,
+    }
+
+
+if __name__ == "__main__":
+    sys.exit(_cli.main(run, "compare_models.py"))

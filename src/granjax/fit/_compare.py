@@ -1,0 +1,131 @@
+"""Model comparison: several closures fitted to the same data, ranked by AIC, nested pairs tested.
+
+Each model is fitted by `granjax.fit.fit` exactly as on its own, so that a comparison's
+numbers are those of the single fits. Two criteria answer two questions:
+- **AIC** (and BIC), as `FitResult` defines them (lmfit's, n ln(chi^2/n) + 2k), rank
+  models that need not be nested, such as two restitution laws. The best model is the one
+  of lowest AIC among the fits whose status is `Status.CONVERGED`: a fit that gives no
+  result to trust cannot win. The Akaike weights exp(-Delta/2) / sum say how strongly.
+- A **likelihood-ratio test** decides between nested models: the same law and fixed
+  values, one with parameters shared and one with some of them per label (``per``). By
+  Wilks' theorem the statistic is chi^2-distributed with as many degrees of freedom as
+  the larger model has extra parameters. With absolute sigma (``mu_err``) it is the fall of
+  chi^2; with unit weights, where sigma is estimated, it is n ln(chi^2_0 / chi^2_1).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from ._result import FitResult, Status
+
+__all__ = ["Comparison", "LikelihoodRatio", "compare", "likelihood_ratio"]
+
+
+@dataclasses.dataclass(frozen=True)
+class LikelihoodRatio:
+    """The test of a model (``null``) against a larger one that contains it (``alternative``)."""
+
+    null: str
+    alternative: str
+    statistic: float
+    dof: int
+    p_value: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Comparison:
+    """The fits by name (in the order asked for), the best by AIC, Akaike weights and the nested tests."""
+
+    results: Mapping[str, FitResult]
+    best: str | None
+    weights: Mapping[str, float]
+    tests: tuple[LikelihoodRatio, ...]
+
+    def table(self, synthetic: bool = False) -> str:
+        """A plain-text table a reader can quote: one row per model, then the tests and the verdict."""
+        rows = [("model", "k", "chi2", "dof", "AIC", "dAIC", "weight", "BIC", "parameters (+- std)", "status")]
+        best_aic = None if self.best is None else self.results[self.best].aic
+        for name, result in self.results.items():
+            aic = result.aic
+            parameters = ", ".join(
+                f"{key} = {value:.5g}" + ("" if result.std is None else f" +- {result.std[key]:.2g}")
+                for key, value in result.values.items())
+            rows.append((
+                name, str(len(result.names)), f"{result.chi2:.4g}", str(result.dof),
+                "-" if aic is None else f"{aic:.3f}",
+                "-" if aic is None or best_aic is None else f"{aic - best_aic:.3f}",
+                f"{self.weights[name]:.3f}" if name in self.weights else "-",
+                "-" if result.bic is None else f"{result.bic:.3f}",
+                parameters, result.status.value,
+            ))
+        widths = [max(len(row[j]) for row in rows) for j in range(len(rows[0]))]
+        lines = ["  ".join(cell.ljust(width) for cell, width in zip(row, widths)).rstrip() for row in rows]
+        lines.insert(1, "  ".join("-" * width for width in widths))
+        if synthetic:
+            lines.insert(0, "SYNTHETIC DATA - NOT MEASUREMENTS")
+        for test in self.tests:
+            lines.append(f"likelihood ratio, {test.null} inside {test.alternative}: statistic {test.statistic:.4g} "
+                         f"on {test.dof} dof, p = {test.p_value:.3g}")
+        lines.append("best by AIC: " + (self.best if self.best is not None else
+                                        "none (no fit gives a result to trust)"))
+        return "\n".join(lines)
+
+
+def likelihood_ratio(null: FitResult, alternative: FitResult, names=("null", "alternative")) -> LikelihoodRatio:
+    """Wilks' test of ``null`` inside the larger ``alternative`` (module docstring); p from chi^2's survival function."""
+    from jax.scipy.special import gammaincc
+
+    dof = len(alternative.names) - len(null.names)
+    if dof <= 0:
+        raise ValueError(f"likelihood ratio: {names[1]} has {len(alternative.names)} parameters, not more than "
+                         f"{names[0]}'s {len(null.names)}; it cannot contain it")
+    if alternative.absolute_sigma:
+        statistic = null.chi2 - alternative.chi2
+    elif alternative.chi2 > 0 and null.chi2 > 0:
+        statistic = null.n_points * math.log(null.chi2 / alternative.chi2)
+    else:
+        statistic = math.nan
+    # A larger model fits at least as well; below 0 only by the optimizers' last digits.
+    statistic = max(statistic, 0.0) if math.isfinite(statistic) else statistic
+    p_value = float(gammaincc(dof / 2, statistic / 2)) if math.isfinite(statistic) else math.nan
+    return LikelihoodRatio(names[0], names[1], float(statistic), dof, p_value)
+
+
+def _nested(small: FitResult, large: FitResult) -> bool:
+    """Same law and fixed values; the larger has per-label parameters where the smaller shares them."""
+    return (small.model == large.model and small.fixed == large.fixed and small.nu_max == large.nu_max
+            and set(small.per.items()) < set(large.per.items()))
+
+
+def compare(data, variants: Mapping[str, Mapping] | Sequence[tuple[str, Mapping]], **options) -> Comparison:
+    """Fit every variant to ``data`` and compare them (module docstring).
+
+    **Arguments:** the `BagnoldData`; ``variants``, {name: keyword arguments of `granjax.fit.fit`}
+    (``model``, ``fix``, ``per``, ...), or (name, arguments) pairs; ``options``, further
+    keyword arguments for every fit.
+
+    **Returns:** a `Comparison`. Every nested pair among the variants is tested.
+    """
+    from ._fit import fit
+
+    pairs = list(variants.items()) if isinstance(variants, Mapping) else list(variants)
+    names = [name for name, _ in pairs]
+    if len(set(names)) != len(names):
+        raise ValueError(f"compare: variant names must differ; given {names}")
+    results = {name: fit(data, **{**options, **arguments}) for name, arguments in pairs}
+    trusted = {name: r.aic for name, r in results.items()
+               if r.status is Status.CONVERGED and r.aic is not None and math.isfinite(r.aic)}
+    best = min(trusted, key=trusted.get) if trusted else None
+    weights = {}
+    if trusted:
+        delta = np.array([trusted[name] - trusted[best] for name in trusted])
+        w = np.exp(-delta / 2)
+        weights = dict(zip(trusted, (float(x) for x in w / w.sum())))
+    tests = tuple(likelihood_ratio(results[a], results[b], (a, b))
+                  for a in names for b in names if a != b and _nested(results[a], results[b]))
+    return Comparison(results, best, weights, tests)

@@ -1,0 +1,237 @@
+"""Closures in the fit, and fits/compare_models.py: the law that made the data wins, nested models are tested."""
+
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy import stats
+
+import granjax
+from granjax import data, fit
+from granjax.fit import _stored
+from tests.support import scipy_fit
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "fits" / "compare_models.py"
+SETS = {"barnocki-davis": ROOT / "data" / "synthetic_bagnold.csv",
+        "exponential": ROOT / "data" / "synthetic_exponential.csv"}
+
+
+@pytest.fixture(scope="module")
+def environment(tmp_path_factory):
+    return dict(os.environ, GRANJAX_CACHE_DIR=str(tmp_path_factory.mktemp("xla-cache")))
+
+
+def run(arguments, environment):
+    return subprocess.run([sys.executable, str(SCRIPT), *arguments], capture_output=True, text=True,
+                          env=environment, cwd=ROOT, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory, environment):
+    """compare_models.py on each bundled set, with the per-fluid variant; figures for the paper's set only."""
+    runs = {}
+    for law, path in SETS.items():
+        out = tmp_path_factory.mktemp(law)
+        plotting = [] if law == "barnocki-davis" else ["--no-plot"]
+        completed = run(["--data", str(path), "--out", str(out), "--per", "a=fluid", *plotting], environment)
+        runs[law] = (completed, out)
+    return runs
+
+
+# -- the closures as fit models ------------------------------------------------------------------
+
+def test_the_command_line_laws_are_the_models():
+    sys.path.insert(0, str(ROOT / "fits"))
+    try:
+        import _cli
+    finally:
+        sys.path.remove(str(ROOT / "fits"))
+    assert _cli.LAWS == tuple(fit.MODELS)
+
+
+def test_exponential_fit_agrees_with_scipy_least_squares_and_brentq():
+    dataset = data.load(SETS["exponential"])
+    result = fit.fit(dataset, model=fit.EXPONENTIAL)
+    assert result.status is fit.Status.CONVERGED and result.model == "exponential"
+    params, covariance, chi2 = scipy_fit.fit(dataset.N, dataset.mu, dataset.nu, dataset.mu_err, law="exponential",
+                                             start=(0.9, 10.0))
+    np.testing.assert_allclose([result["eps"], result["a"]], params, rtol=1e-6)
+    np.testing.assert_allclose(result.covariance, covariance, rtol=1e-4)
+    assert result.chi2 == pytest.approx(chi2, rel=1e-9)
+
+
+def test_scipy_exponential_reference_agrees_with_granjax():
+    N = np.geomspace(1e-2, 1e6, 30)
+    nu = np.linspace(0.05, 0.7, 30)
+    np.testing.assert_allclose(scipy_fit.mu(N, 0.93, 7.0, nu, law="exponential"),
+                               granjax.mu(N, 0.93, 7.0, nu, law="exponential"), rtol=1e-12)
+
+
+def softening_law(St, eps, a, b):
+    """e = eps (St / (St + a))^b."""
+    return eps * (St / (St + a)) ** b
+
+
+def growing_length(e, nu, c):
+    """L/d = 1 + c nu e^2."""
+    return 1 + c * nu * e * e
+
+
+def test_a_users_closure_is_fitted_with_its_own_parameters(tmp_path):
+    """Data made by a user's law and correlation length at known parameters: the fit recovers them."""
+    model = fit.closure_model(softening_law, growing_length,
+                              (fit.ModelParameter("b", 0.0, np.inf, (0.1, 10.0)),
+                               fit.ModelParameter("c", 0.0, np.inf, (0.01, 100.0))))
+    assert model.names == ("eps", "a", "b", "c") and model.name == "softening_law+growing_length"
+    truth = {"eps": 0.9, "a": 4.0, "b": 1.5, "c": 3.0}
+    N = np.tile(np.geomspace(5.0, 5e4, 30), 2)
+    nu = np.repeat([0.35, 0.6], 30)
+    mu = np.asarray(granjax.mu(N, truth["eps"], truth["a"], nu, law=softening_law,
+                               correlation_length=growing_length, parameters={"b": 1.5, "c": 3.0}))
+    noisy = mu * np.random.default_rng(7).lognormal(0.0, 0.002, mu.shape)
+    dataset = data.BagnoldData.from_arrays(N=N, mu=noisy, nu=nu, mu_err=0.002 * noisy)
+    result = fit.fit(dataset, model=model)
+    assert result.status is fit.Status.CONVERGED, result.problems
+    for name, value in truth.items():
+        assert abs(result[name] - value) < 4 * result.std[name], (name, result[name], result.std[name])
+    # The fitted curve is granjax.mu's at the fitted values: one model, not a copy.
+    fitted = {k: result[k] for k in ("b", "c")}
+    np.testing.assert_allclose(
+        result.residuals * dataset.mu_err + noisy,
+        granjax.mu(N, result["eps"], result["a"], nu, law=softening_law, correlation_length=growing_length,
+                   parameters=fitted), rtol=1e-12)
+
+
+def test_closure_model_says_which_parameter_is_missing_or_unused():
+    with pytest.raises(fit.FitError, match="b: needed"):
+        fit.closure_model(softening_law)
+    with pytest.raises(fit.FitError, match="z: not arguments"):
+        fit.closure_model("exponential", parameters=(fit.ModelParameter("z", 0.0, 1.0, (0.1, 0.9)),))
+    with pytest.raises(fit.FitError, match="law"):
+        fit.closure_model("hertz")
+
+
+def test_a_closure_that_ignores_a_has_no_a():
+    def saturating(St, eps, b):
+        return eps * St / (St + b)
+
+    model = fit.closure_model(saturating, parameters=(fit.ModelParameter("b", 0.0, np.inf, (0.1, 100.0)),))
+    assert model.names == ("eps", "b")
+    N, nu = np.geomspace(1, 1e4, 5), np.full(5, 0.4)
+    np.testing.assert_array_equal(model.stress_ratio(N, nu, 0.74, eps=0.9, b=3.0),
+                                  granjax.mu(N, 0.9, 1.0, nu, law=saturating, parameters={"b": 3.0}))
+
+
+def test_stored_programs_are_keyed_only_by_what_names_them_uniquely():
+    """A built-in closure has a stable description; a user's function, or one nested in granjax, has none."""
+    assert _stored._describe(fit.EXPONENTIAL) is not None
+    assert _stored._describe(fit.BARNOCKI_DAVIS) is not None
+    assert _stored._describe(fit.EXPONENTIAL) != _stored._describe(fit.BARNOCKI_DAVIS)
+
+    def made(power):
+        def law(St, eps, a):
+            return eps * (St / (St + a)) ** power  # same source, different value of power
+        return law
+
+    first, second = (fit.closure_model(made(p)) for p in (1.0, 2.0))
+    assert _stored._describe(first) is None and _stored._describe(second) is None
+    assert _stored._describe(fit.closure_model(softening_law, parameters=(
+        fit.ModelParameter("b", 0.0, np.inf, (0.1, 10.0)),))) is None
+
+
+def test_only_a_closure_with_a_stable_description_gets_a_stored_program(tmp_path):
+    import jax
+
+    def made(power):
+        def law(St, eps, a):
+            return eps * (St / (St + a)) ** power
+        return law
+
+    previous = jax.config.jax_compilation_cache_dir
+    jax.config.update("jax_compilation_cache_dir", str(tmp_path))
+    try:  # no compilation runs in between, so JAX's own cache is never started here
+        arguments = (jnp.zeros(3),)
+        assert _stored._path("kernel", arguments, (fit.EXPONENTIAL, 0.74)) is not None
+        assert _stored._path("kernel", arguments, (fit.closure_model(made(1.0)), 0.74)) is None
+    finally:
+        jax.config.update("jax_compilation_cache_dir", previous)
+
+
+# -- compare ---------------------------------------------------------------------------------------
+
+def test_compare_gives_each_models_own_fit():
+    dataset = data.load(SETS["exponential"])
+    comparison = fit.compare(dataset, {"bd": {"model": fit.BARNOCKI_DAVIS}, "exp": {"model": fit.EXPONENTIAL},
+                                       "exp per": {"model": fit.EXPONENTIAL, "per": {"a": "fluid"}}})
+    alone = fit.fit(dataset, model=fit.EXPONENTIAL)
+    assert comparison.results["exp"].values == alone.values and comparison.results["exp"].chi2 == alone.chi2
+    assert comparison.best in ("exp", "exp per")
+    assert sum(comparison.weights.values()) == pytest.approx(1.0)
+    (test,) = comparison.tests
+    assert (test.null, test.alternative, test.dof) == ("exp", "exp per", 1)
+    assert test.statistic == pytest.approx(alone.chi2 - comparison.results["exp per"].chi2, rel=1e-12)
+    assert test.p_value == pytest.approx(stats.chi2.sf(test.statistic, 1), rel=1e-10)
+
+
+def test_likelihood_ratio_with_unit_weights_uses_the_ratio_of_chi2():
+    dataset = data.load(SETS["barnocki-davis"])
+    unweighted = data.BagnoldData.from_arrays(N=dataset.N, mu=dataset.mu, nu=dataset.nu, fluid=dataset.fluid)
+    null = fit.fit(unweighted)
+    alternative = fit.fit(unweighted, per={"a": "fluid"})
+    test = fit.likelihood_ratio(null, alternative)
+    assert test.statistic == pytest.approx(len(dataset) * np.log(null.chi2 / alternative.chi2), rel=1e-12)
+    with pytest.raises(ValueError, match="cannot contain"):
+        fit.likelihood_ratio(alternative, null)
+
+
+@pytest.mark.parametrize("law", list(SETS))
+def test_the_comparison_picks_the_law_that_made_each_set(compared, law):
+    completed, out = compared[law]
+    assert completed.returncode == 0, completed.stderr
+    record = json.loads((out / "comparison.json").read_text())
+    by_name = {model["name"]: model for model in record["models"]}
+    assert set(by_name) == {"barnocki-davis", "barnocki-davis, a per fluid", "exponential",
+                            "exponential, a per fluid"}
+    assert by_name[record["best"]]["law"] == law
+    converged = [m for m in record["models"] if m["status"] == "converged"]
+    assert record["best"] == min(converged, key=lambda m: m["aic"])["name"]
+    other = next(m for m in record["models"] if m["law"] != law and "per" not in m["name"])
+    assert other["aic"] - by_name[law]["aic"] > 4, "the wrong law should lose clearly on 40 points at 5 % noise"
+    assert record["synthetic"] is True and "SYNTHETIC" in completed.stdout
+    assert "best by AIC: " + record["best"] in completed.stdout
+
+
+def test_comparison_json_schema(compared):
+    _, out = compared["barnocki-davis"]
+    record = json.loads((out / "comparison.json").read_text())
+    for model in record["models"]:
+        assert {"name", "law", "chi2", "dof", "aic", "bic", "params", "std", "status"} <= set(model)
+        assert set(model["params"]) == set(model["std"])
+    tests = record["likelihood_ratio_tests"]
+    assert {(t["null"], t["alternative"]) for t in tests} == {
+        ("barnocki-davis", "barnocki-davis, a per fluid"), ("exponential", "exponential, a per fluid")}
+    for t in tests:
+        models = {m["name"]: m for m in record["models"]}
+        assert t["statistic"] == pytest.approx(models[t["null"]]["chi2"] - models[t["alternative"]]["chi2"])
+    assert (out / "comparison.png").stat().st_size > 20_000
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["--per", "a=colour"], "colour"),
+    (["--per", "z=fluid"], "z"),
+    (["--fix", "eps=2"], "eps"),
+    (["--data", "no/such.csv"], "no such file"),
+])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, environment, arguments, message):
+    out = tmp_path / "out"
+    completed = run([*arguments, "--out", str(out), "--no-plot"], environment)
+    assert completed.returncode == 2, completed.stdout + completed.stderr
+    assert message in completed.stderr and "Traceback" not in completed.stderr
+    assert len(completed.stderr.strip().splitlines()) == 1, completed.stderr
+    assert not out.exists()
