@@ -32,8 +32,10 @@ def finite_difference_agreement(case, result):
     N, eps, a, nu = case.arrays()
     h = 1e-4 * a
     nu_max = jnp.asarray(stability_cases.NU_MAX, case.dtype)
-    up, down = (granjax.mu(N, eps, a + s * h, nu, nu_max) for s in (1, -1))
-    clamped = [np.asarray(granjax.restitution(N, eps, a + s * h, nu, nu_max)) == 0 for s in (1, -1)]
+    mu = stability_cases.with_law(granjax.mu, case.law)
+    restitution = stability_cases.with_law(granjax.restitution, case.law)
+    up, down = (mu(N, eps, a + s * h, nu, nu_max) for s in (1, -1))
+    clamped = [np.asarray(restitution(N, eps, a + s * h, nu, nu_max)) == 0 for s in (1, -1)]
     usable = (clamped[0] == clamped[1]) & np.isfinite(result["gradient"][:, 2])
     difference = np.asarray((up - down) / (2 * h), np.float64)
     gradient = result["gradient"][:, 2]
@@ -42,15 +44,11 @@ def finite_difference_agreement(case, result):
     return f"{int((agree & usable).sum())}/{int(usable.sum())}"
 
 
-def masked_agreement(case):
+def masked_agreement(case, ref):
     """Whether a masked batch's reverse-mode gradient is each point's forward-mode one (as the test asks)."""
     gradients = stability_cases.masked_gradients(case)
-    reverse, forward = gradients["reverse"], gradients["forward"]
-    finite = np.isfinite(forward)
-    info = jnp.finfo(case.dtype)
-    close = np.abs(reverse - forward) <= 8 * float(info.eps) * np.abs(forward) + 100 * float(info.tiny)
-    same = (np.array_equal(finite, np.isfinite(reverse)) and bool(close[finite].all())
-            and not reverse[len(case.N):].any())
+    same = (bool(stability_cases.masked_agreement(case, ref, gradients).all())
+            and not gradients["reverse"][len(case.N):].any())
     return f"{'yes' if same else 'NO'} ({len(stability_cases.BAD_ELEMENTS)} bad points masked)"
 
 
@@ -70,7 +68,7 @@ def main():
         ok = verdict["e_ok"].all() and verdict["mu_ok"].all() and not verdict["nonfinite"].any()
         tier_one = verdict["tier_one"]
         ok &= bool(verdict["finite_gradient"][tier_one].all() and verdict["finite_hessian"][tier_one & fits].all())
-        masked = masked_agreement(case)
+        masked = masked_agreement(case, ref)
         ok &= masked.startswith("yes")
         hessians = f"{int(verdict['finite_hessian'].sum())}/{len(case.N)}"
         if not fits.all():

@@ -10,9 +10,13 @@ against the run time per point (after warm-up, block_until_ready), for
 - Newton on e directly, without the reformulation;
 - a scipy.optimize.brentq loop;
 - optimistix.root_find with Newton and Bisection on e, if optimistix is installed (extra "bench").
-For d mu/d eps and d mu/d a: the implicit custom_jvp, autodiff through the unrolled
+For the exponential restitution law (law="exponential"), over N from 1e-3 to 1e15 at the
+same (eps, a, nu), against tests.support.closure_reference: granjax's closure solver at
+0, 1, 2, ... Newton steps (its default is 4 in float64, 3 in float32), and a brentq loop
+on ln u. For d mu/d eps and d mu/d a: the implicit custom_jvp, autodiff through the unrolled
 iterations, and central finite differences at several steps. Then the throughput of
-granjax.mu against the explicit direction and the brentq loop, and the cost of jacfwd.
+granjax.mu against the explicit direction and the brentq loop, the cost of jacfwd, and
+the exponential law's throughput and compile time against the default's.
 
 Writes work_precision.{md,png,json} to --out (default benchmarks/results/; quick mode:
 work_precision_quick.*).
@@ -34,8 +38,9 @@ import mpmath as mp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import granjax  # noqa: E402
-from tests.support import reference  # noqa: E402
+from tests.support import closure_reference, reference  # noqa: E402
 from tests.support import scipy_fit  # noqa: E402
+from granjax import _closures  # noqa: E402
 from granjax._inverse import restitution_and_complement  # noqa: E402
 
 PARAMETERS = [(0.5, 5.0, 0.4), (0.95, 5.0, 0.4), (1.0, 5.0, 0.4), (0.95, 1e-3, 0.7399), (1.0, 1e3, 1e-3)]
@@ -60,11 +65,30 @@ def test_set(per_triple, dtype=np.float64):
     return points, np.array(e_ref), np.array(gap_ref)
 
 
-def errors(e, gap, e_ref, gap_ref):
-    """Max and median relative errors in e (where e_ref > 0) and in eps - e; a NaN counts as infinite."""
+def exponential_test_set(per_triple, dtype=np.float64):
+    """Points from N = 1e-3 to 1e15 for the exponential law, with closure_reference's e and eps - e."""
+    rows = [(N, eps, a, nu) for eps, a, nu in PARAMETERS for N in np.geomspace(1e-3, 1e15, per_triple)]
+    points = np.array(rows).astype(dtype).astype(np.float64)
+    nu_max = float(np.asarray(NU_MAX, dtype))
+    e_ref, gap_ref = [], []
+    for N, eps, a, nu in points:
+        e, _, _ = closure_reference.inverse(N, eps, nu, closure_reference.exponential, law_parameters={"a": a},
+                                            nu_max=nu_max)
+        e_ref.append(float(e))
+        gap_ref.append(float(mp.mpf(eps) - e))
+    return points, np.array(e_ref), np.array(gap_ref)
+
+
+def errors(e, gap, e_ref, gap_ref, dtype=np.float64):
+    """Max and median relative errors in e (where e_ref is a normal number of ``dtype``) and in eps - e.
+
+    A NaN counts as infinite. e_ref = 0 where the rounded input falls below N0, and for the
+    exponential law e_ref falls below the smallest normal float as N -> 0: no relative error
+    in the dtype is defined there (the absolute error is counted everywhere).
+    """
     e, gap = np.asarray(e, np.float64), np.asarray(gap, np.float64)
     e_absolute = np.abs(e - e_ref)
-    positive = e_ref > 0  # e_ref = 0 where the rounded input falls below N0: no relative error there
+    positive = e_ref >= float(jnp.finfo(dtype).tiny)
     e_error = e_absolute[positive] / e_ref[positive]
     gap_error = np.abs(gap - gap_ref) / gap_ref
     e_error[~np.isfinite(e_error)] = np.inf
@@ -87,6 +111,24 @@ def granjax_method(steps):
         e, _, _, gap, _ = restitution_and_complement(N, eps, a, nu, jnp.asarray(NU_MAX, N.dtype), steps)
         return e, gap
     return jax.jit(solve)
+
+
+def exponential_method(steps):
+    """granjax's closure solver for e = eps exp(-u) at a fixed number of Newton steps; eps - e = eps (1 - e^-u)."""
+    law = _closures.LAWS["exponential"]
+
+    def solve(N, eps, a, nu):
+        s = jnp.sqrt(granjax.linear_concentration(nu, jnp.asarray(NU_MAX, N.dtype))) / N
+        named = {"a": a, "nu": nu}
+        H = _closures._solve(s, eps, named, law, _closures._unit_length, steps)
+        e = _closures._state(H, s, eps, law, _closures._unit_length, named)[0]
+        return e, -eps * jnp.expm1(-a * s * H)
+    return jax.jit(solve)
+
+
+def exponential_brentq_method(N, eps, a, nu):
+    e = np.array([scipy_fit.exponential_restitution(*p) for p in zip(N, eps, a, nu)])
+    return e, eps - e
 
 
 def _log_residual(e, N, eps, a, nu):
@@ -191,18 +233,20 @@ def main():
     per_triple, batch, derivative_points = (12, 4096, 10) if args.quick else (60, 1 << 17, 40)
     throughput_points = 1 << 14 if args.quick else 1_000_000
 
-    test_sets = {np.float64: test_set(per_triple), np.float32: test_set(per_triple, np.float32)}
+    test_sets = {np.float64: test_set(per_triple), np.float32: test_set(per_triple, np.float32),
+                 ("exponential", np.float64): exponential_test_set(per_triple),
+                 ("exponential", np.float32): exponential_test_set(per_triple, np.float32)}
     points, e_ref, gap_ref = test_sets[np.float64]
     rows = []
 
-    def measure(name, family, dtype, method, work, size=batch, python_loop=False):
-        points, e_ref, gap_ref = test_sets[dtype]
+    def measure(name, family, dtype, method, work, size=batch, python_loop=False, law=None):
+        points, e_ref, gap_ref = test_sets[dtype if law is None else (law, dtype)]
         if python_loop:
             subset = points[: min(len(points), 60 if args.quick else 300)]
             start = time.perf_counter()
             e, gap = method(*subset.T)
             per_point = (time.perf_counter() - start) / len(subset)
-            result = errors(e, gap, e_ref[: len(subset)], gap_ref[: len(subset)])
+            result = errors(e, gap, e_ref[: len(subset)], gap_ref[: len(subset)], dtype)
             compile_seconds = 0.0
         else:
             arguments = [jnp.asarray(c.astype(dtype)) for c in points.T]
@@ -210,10 +254,10 @@ def main():
             jax.block_until_ready(method.lower(*arguments).compile()(*arguments))
             compile_seconds = time.perf_counter() - start
             e, gap = method(*arguments)
-            result = errors(e, gap, e_ref, gap_ref)
+            result = errors(e, gap, e_ref, gap_ref, dtype)
             big = tiled(points, size, dtype)
             per_point = _common.seconds(method, *big) / size
-        rows.append(dict(method=name, family=family, dtype=np.dtype(dtype).name, work=work,
+        rows.append(dict(method=name, family=family, dtype=np.dtype(dtype).name, work=work, law=law or "barnocki-davis",
                          seconds_per_point=per_point, compile_seconds=compile_seconds, **result))
 
     for dtype in (np.float64, np.float32):
@@ -227,6 +271,12 @@ def main():
     measure("scipy brentq loop", "scipy brentq", np.float64, brentq_method, 0, python_loop=True)
     for name, method in optimistix_methods().items():
         measure(name, name, np.float64, method, 0, size=batch // 8)
+    for dtype in (np.float64, np.float32):
+        for steps in range(0, 7):
+            measure(f"exponential law, granjax, {steps} Newton steps", f"exponential, granjax ({np.dtype(dtype).name})",
+                    dtype, exponential_method(steps), steps, law="exponential")
+    measure("exponential law, scipy brentq loop", "exponential, scipy brentq", np.float64, exponential_brentq_method,
+            0, python_loop=True, law="exponential")
 
     # Derivatives.
     subset = points[np.linspace(0, len(points) - 1, derivative_points).astype(int)]
@@ -266,7 +316,28 @@ def main():
     start = time.perf_counter()
     brentq_method(*(np.asarray(x)[subset] for x in (N, eps, a, nu)))
     brentq_per_point = (time.perf_counter() - start) / len(np.asarray(N)[subset])
+    # The exponential law against the default on the same points: throughput, jacfwd, compile time.
+    def exponential_mu(N, eps, a, nu):
+        return granjax.mu(N, eps, a, nu, law="exponential")
+
+    exponential = jax.jit(exponential_mu)
+    exponential_jacobian = jax.jit(jax.jacfwd(exponential_mu, argnums=(1, 2)))
+    compile_seconds = {}
+    # A fresh trace and compilation of each (the library's own jit caches are bypassed by the new outer function).
+    for key, function in (("default", lambda *x: granjax.mu(*x)), ("exponential", lambda *x: exponential_mu(*x))):
+        start = time.perf_counter()
+        jax.jit(function).lower(N, eps, a, nu).compile()
+        compile_seconds[key] = time.perf_counter() - start
+    t_exponential = _common.seconds(exponential, N, eps, a, nu)
+    throughput_exponential = {
+        "points_per_second": n / t_exponential,
+        "over_default": _common.ratio(exponential, inverse, N, eps, a, nu),
+        "jacfwd_over_mu": _common.ratio(exponential_jacobian, exponential, N, 0.95, 5.0, nu),
+        "compile_seconds": compile_seconds["exponential"],
+        "default_compile_seconds": compile_seconds["default"],
+    }
     throughput = {
+        "exponential": throughput_exponential,
         "points": n,
         "mu_points_per_second": n / t_inverse,
         "explicit_points_per_second": n / t_explicit,
@@ -289,7 +360,8 @@ def main():
 
 def render(rows, derivative_rows, throughput, machine, elapsed, derivative_points):
     lines = [f"Measured on: {machine} (benchmark ran {elapsed:.0f} s)", "",
-             "Solve e(N): relative errors against mpmath (60 digits), N from N0(1+1e-12) to 1e15, "
+             "Solve e(N): relative errors against mpmath (60 digits), N from N0(1+1e-12) to 1e15 (the paper's "
+             "law) or from 1e-3 to 1e15 (the exponential law), "
              f"{len(PARAMETERS)} (eps, a, nu) triples", "",
              "| method | dtype | max rel err e | median rel err e | max abs err e | max rel err eps-e | "
              "median rel err eps-e | ns/point | compile s |",
@@ -313,7 +385,12 @@ def render(rows, derivative_rows, throughput, machine, elapsed, derivative_point
               f"granjax.mu is {t['speedup_over_brentq']:.3g}x faster (aim: >= 1000x)",
               f"- jacfwd of mu in (eps, a) (one eps, a for all points, as in a fit) costs {t['jacfwd_over_mu']:.2f}x mu "
               "(median of 15 interleaved timings) "
-              "(aim: <= 2x)", ""]
+              "(aim: <= 2x)"]
+    x = t["exponential"]
+    lines += [f"- law=\"exponential\": {x['points_per_second']:.3g} points/s, {x['over_default']:.2f}x the time of the "
+              f"default law (median of 15 interleaved timings); jacfwd in (eps, a) costs {x['jacfwd_over_mu']:.2f}x its mu; "
+              f"compiling mu for these points takes {x['compile_seconds']:.2f} s against {x['default_compile_seconds']:.2f} s "
+              "for the default", ""]
     return "\n".join(lines)
 
 
@@ -331,7 +408,7 @@ def figure(rows, derivative_rows, path, machine):
         x = [1e9 * row["seconds_per_point"] for row in members]
         y = [min(max(row["max_gap"], floor), 1e3) for row in members]
         solve_axis.loglog(x, y, "o-", color=f"C{k}", label=family, ms=4)
-        if family.startswith("granjax"):
+        if "granjax" in family:
             for row, xi, yi in zip(members, x, y):
                 solve_axis.annotate(str(row["work"]), (xi, yi), fontsize=7, xytext=(3, 3), textcoords="offset points")
     solve_axis.set_xlabel("run time per point, ns (after warm-up)")

@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import jax.numpy as jnp
+import numpy as np
 
 from granjax._solver import NEWTON_STEPS
 
@@ -27,6 +28,15 @@ def test_work_precision_quick(tmp_path):
                    if row["method"] == f"granjax, {steps} Newton steps" and row["dtype"] == "float64")
     # The solver's default in float64 (NEWTON_STEPS) meets the core issue's targets on this set too.
     assert default["max_gap"] < 1e-14 and default["max_abs_e"] < 4e-15
+    # The exponential law at its default steps (4 in float64, 3 in float32): mu's and eps - e's targets; e's
+    # relative error within its conditioning bound, 4 u ulp, u = ln(eps/e) <= -ln(tiny) where e is a normal float.
+    for dtype, steps, target in (("float64", 4, 1e-14), ("float32", 3, 1e-5)):
+        row = next(row for row in results["solve"]
+                   if row["method"] == f"exponential law, granjax, {steps} Newton steps" and row["dtype"] == dtype)
+        assert row["law"] == "exponential" and row["max_gap"] < target, row
+        info = jnp.finfo(dtype)
+        assert row["max_e"] < 4 * -np.log(float(info.tiny)) * float(info.eps), row
+    assert results["throughput"]["exponential"]["points_per_second"] > 0
     implicit = next(row for row in results["derivatives"] if row["method"].startswith("implicit"))
     assert implicit["nonfinite"] == 0 and max(implicit["max_eps"], implicit["max_a"]) < 1e-13
     assert "Measured on:" in (tmp_path / "work_precision_quick.md").read_text()

@@ -28,7 +28,8 @@ def _exponential_bagnold_number(u, eps, a, nu, nu_max=NU_MAX):
     """N at u = ln(eps/e) = a/St: N = a lambda^(1/2) h(e) / u."""
     lam = 1 / ((nu_max / nu) ** (1 / 3) - 1)
     e = eps * math.exp(-u)
-    return a * math.sqrt(lam) / u * math.sqrt(15 * (1 - e * e) / (2 * _J(e)))
+    one_minus_e = (1 - eps) - eps * math.expm1(-u)  # not 1 - e, which is 0 for eps = 1 and tiny u
+    return a * math.sqrt(lam) / u * math.sqrt(15 * one_minus_e * (1 + e) / (2 * _J(e)))
 
 
 def exponential_restitution(N, eps, a, nu, nu_max=NU_MAX):

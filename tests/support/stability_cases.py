@@ -4,6 +4,13 @@ Each case is a batch of points (N, eps, a, nu) in one dtype, with the mpmath ref
 e, eps - e and mu at exactly those floats. The checks follow the two tiers of the issue:
 up to N = 1e15 the accuracy targets of the core; beyond, e within the same targets and mu
 finite and close (relative where eps - e is a normal float, absolute where it underflows).
+
+A case has a restitution law: the paper's (Eq. 7), against `reference`, or the exponential
+law e = eps exp(-a/St), against `closure_reference`. For the exponential law e's target
+is widened by its conditioning: e = eps exp(-u), u = a/St, turns a relative error of u
+into u times that error in e, so that no evaluation from a float N is better than about
+u ulp where u is large (tests/test_closures.py measures 1.7 u ulp at worst); e's target
+there is max(target, 4 u ulp). mu keeps the core's targets.
 """
 
 import dataclasses
@@ -14,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import granjax
-from tests.support import reference
+from tests.support import closure_reference, reference
 
 NU_MAX = 0.74
 TIER_ONE_N = 1e15
@@ -40,6 +47,7 @@ class Case:
     nu: np.ndarray
     dtype: np.dtype  # the dtype of the result (mixed inputs promote)
     N_dtype: np.dtype = None  # for the mixed case: N given in another dtype
+    law: str = "barnocki-davis"
 
     def arrays(self):
         N = self.N.astype(self.N_dtype or self.dtype)
@@ -50,12 +58,17 @@ def _onset(eps, a, nu):
     return float(reference.bagnold_number(0, eps, a, nu))
 
 
-def _case(name, rows, dtype=np.float64, N_dtype=None):
+def _case(name, rows, dtype=np.float64, N_dtype=None, law="barnocki-davis"):
     rows = np.array(rows, dtype=np.float64)
     # Round the inputs to their dtypes first: the reference sees exactly the same floats.
     N = rows[:, 0].astype(N_dtype or dtype).astype(np.float64)
     rest = rows[:, 1:].astype(dtype).astype(np.float64)
-    return Case(name, N, rest[:, 0], rest[:, 1], rest[:, 2], np.dtype(dtype), N_dtype and np.dtype(N_dtype))
+    return Case(name, N, rest[:, 0], rest[:, 1], rest[:, 2], np.dtype(dtype), N_dtype and np.dtype(N_dtype), law)
+
+
+def _exponential(name, eps_a_nu, N, dtype=np.float64):
+    return _case(f"exponential: {name}", [(n, eps, a, nu) for eps, a, nu in eps_a_nu for n in N], dtype=dtype,
+                 law="exponential")
 
 
 def _along_N(eps, a, nu, top=TIER_ONE_N, count=8):
@@ -99,6 +112,21 @@ def cases():
         _case("clamped and unclamped mixed in one batch",
               [(N0 * f, 0.95, 5.0, 0.4) for f in (0.0, 0.3, 1.0, 1 + 1e-12, 2.0, 1e6)]
               + [(N, 1.0, 5.0, 0.4) for N in (1.0, 1e3, 1e15, 1e300)]),
+        # The exponential law over the issue's domain, and at its own edges.
+        _exponential("N from 1e-3 to 1e15, corners of eps, a, nu",
+                     [(eps, a, nu) for eps, a, nu in ((1e-6, 5.0, 0.4), (0.5, 1e-3, 1e-3), (0.95, 5.0, 0.4),
+                                                      (1 - 1e-12, 1e3, 0.7399), (1.0, 1e3, 1e-3), (1.0, 1e-3, 0.7399))],
+                     np.geomspace(1e-3, 1e15, 10)),
+        _exponential("N -> 0 (e -> 0 smoothly, then below the smallest float)",
+                     [(0.95, 5.0, 0.4), (1.0, 1e3, 0.7399)], [0.0, 1e-300, 1e-100, 1e-20, 1e-8, 1e-5, 1e-2]),
+        _exponential("e -> eps = 1, N to 1e300", [(eps, 5.0, 0.4) for eps in (0.5, 1 - 1e-12, 1.0)],
+                     np.geomspace(1e15, 1e300, 8)),
+        _exponential("float32", [(0.95, 5.0, 0.4), (1.0, 1e-3, 0.7399), (1 - 2.0**-20, 1e3, 1e-3)],
+                     np.geomspace(1e-3, 1e15, 10), dtype=np.float32),
+        _exponential("float16", [(0.95, 5.0, 0.4), (0.5, 1.0, 0.56)], np.geomspace(1e-2, 6e4, 8),
+                     dtype=jnp.float16),
+        _exponential("bfloat16", [(0.95, 5.0, 0.4), (0.5, 1.0, 0.56)], np.geomspace(1e-3, 1e15, 8),
+                     dtype=jnp.bfloat16),
     ]
     return [(case, _reference(case)) for case in built]
 
@@ -107,7 +135,12 @@ def _reference(case):
     e, gap, mu = [], [], []
     nu_max = float(np.asarray(NU_MAX, case.dtype))
     for N, eps, a, nu in zip(case.N, case.eps, case.a, case.nu):
-        e_ref, mu_ref, delta = reference.inverse(N, eps, a, nu, nu_max)
+        if case.law == "exponential":
+            e_ref, mu_ref, _ = closure_reference.inverse(N, eps, nu, closure_reference.exponential,
+                                                         law_parameters={"a": a}, nu_max=nu_max)
+            delta = eps - e_ref
+        else:
+            e_ref, mu_ref, delta = reference.inverse(N, eps, a, nu, nu_max)
         e.append(float(e_ref))
         gap.append(float(delta))
         mu.append(float(mu_ref))
@@ -121,12 +154,12 @@ def evaluate(case_list):
     """
     groups = {}
     for index, case in enumerate(case_list):
-        groups.setdefault((case.dtype, case.N_dtype), []).append(index)
+        groups.setdefault((case.dtype, case.N_dtype, case.law), []).append(index)
     results = [None] * len(case_list)
-    for (dtype, _), members in groups.items():
+    for (dtype, _, law), members in groups.items():
         parts = [case_list[k].arrays() for k in members]
         arguments = [jnp.concatenate(column) for column in zip(*parts)]
-        batch = _evaluate_batch(*arguments, jnp.asarray(NU_MAX, dtype))
+        batch = _evaluate_batch(*arguments, jnp.asarray(NU_MAX, dtype), law)
         start = 0
         for k, part in zip(members, parts):
             stop = start + part[0].shape[0]
@@ -135,15 +168,23 @@ def evaluate(case_list):
     return results
 
 
-def _evaluate_batch(N, eps, a, nu, nu_max):
+def with_law(function, law):
+    """``function`` (granjax.mu or granjax.restitution) with the case's law, positional arguments only."""
+    if law == "barnocki-davis":
+        return function
+    return lambda N, eps, a, nu, nu_max=NU_MAX: function(N, eps, a, nu, nu_max, law=law)
+
+
+def _evaluate_batch(N, eps, a, nu, nu_max, law="barnocki-davis"):
     def each(function):
         return jax.vmap(function, in_axes=(0, 0, 0, 0, None))(N, eps, a, nu, nu_max)
 
-    gradient = each(jax.grad(granjax.mu, argnums=(0, 1, 2, 3)))
-    hessian = each(jax.hessian(granjax.mu, argnums=(1, 2)))
+    mu, restitution = with_law(granjax.mu, law), with_law(granjax.restitution, law)
+    gradient = each(jax.grad(mu, argnums=(0, 1, 2, 3)))
+    hessian = each(jax.hessian(mu, argnums=(1, 2)))
     return {
-        "e": np.asarray(each(granjax.restitution), np.float64),
-        "mu": np.asarray(each(granjax.mu), np.float64),
+        "e": np.asarray(each(restitution), np.float64),
+        "mu": np.asarray(each(mu), np.float64),
         "gradient": np.stack([np.asarray(g, np.float64) for g in gradient], axis=1),
         "hessian": np.asarray(jnp.stack([jnp.stack(row, axis=-1) for row in hessian], axis=-2), np.float64),
     }
@@ -153,7 +194,11 @@ def check(case, ref, result):
     """Per point: which tier, whether e and mu meet their targets, and what went wrong (for reports)."""
     target = TARGETS[case.dtype]
     tier_one = case.N <= TIER_ONE_N
-    e_ok = np.abs(result["e"] - ref["e"]) <= target["e_rel"] * np.abs(ref["e"]) + target["e_abs"]
+    e_rel = np.full(len(case.N), target["e_rel"])
+    if case.law == "exponential":  # the conditioning of e = eps exp(-u) (module docstring)
+        u = np.log(case.eps / np.where(ref["e"] > 0, ref["e"], case.eps))
+        e_rel = np.maximum(e_rel, 4 * u * float(jnp.finfo(case.dtype).eps))
+    e_ok = np.abs(result["e"] - ref["e"]) <= e_rel * np.abs(ref["e"]) + target["e_abs"]
     relative = np.abs(result["mu"] - ref["mu"]) / np.where(ref["mu"] > 0, ref["mu"], 1.0)
     normal_gap = ref["gap"] >= float(jnp.finfo(case.dtype).tiny)
     # Beyond N = 1e15: relative where eps - e is a normal float; where it underflows, the
@@ -172,7 +217,7 @@ def check(case, ref, result):
         "mu_ok": mu_ok,
         "nonfinite": finite_reference & ~(np.isfinite(result["e"]) & np.isfinite(result["mu"])),
         "mu_relative": relative,
-        "e_excess": np.abs(result["e"] - ref["e"]) / (target["e_rel"] * np.abs(ref["e"]) + target["e_abs"]),
+        "e_excess": np.abs(result["e"] - ref["e"]) / (e_rel * np.abs(ref["e"]) + target["e_abs"]),
         "finite_gradient": np.all(np.isfinite(result["gradient"]), axis=1),
         "finite_hessian": np.all(np.isfinite(result["hessian"].reshape(len(case.N), -1)), axis=1),
         "normal_gap": normal_gap,
@@ -212,12 +257,31 @@ def masked_gradients(case):
                      for x, b in zip(case.arrays(), zip(*BAD_ELEMENTS)))
     nu_max = jnp.asarray(NU_MAX, case.dtype)
     valid = jnp.asarray(np.arange(len(N)) < len(case.N))
+    mu = with_law(granjax.mu, case.law)
 
     def losses(eps, a, N, nu, valid):
-        values = granjax.mu(N, eps, a, nu, nu_max)
+        values = mu(N, eps, a, nu, nu_max)
         return jnp.where(valid, (values - 1) ** 2, jnp.zeros_like(values))
 
     reverse = jax.grad(lambda eps, a: jnp.sum(losses(eps, a, N, nu, valid)), argnums=(0, 1))(eps, a)
     forward = jax.vmap(jax.jacfwd(losses, argnums=(0, 1)))(eps, a, N, nu, valid)
     return {"reverse": np.stack([np.asarray(x, np.float64) for x in reverse], axis=1),
             "forward": np.stack([np.asarray(x, np.float64) for x in forward], axis=1)}
+
+
+def masked_agreement(case, ref, gradients):
+    """Per element and parameter: whether reverse mode is within rounding of forward mode (`masked_gradients`).
+
+    8 ulp, times the conditioning u of e = eps exp(-u) for the exponential law (module
+    docstring); below 100 times the smallest normal float either may be flushed to zero.
+    """
+    reverse, forward = gradients["reverse"], gradients["forward"]
+    info = jnp.finfo(case.dtype)
+    tolerance = np.full(forward.shape, 8 * float(info.eps))
+    if case.law == "exponential":
+        u = np.log(case.eps / np.where(ref["e"] > 0, ref["e"], case.eps))
+        tolerance[:len(case.N)] *= np.maximum(1.0, u)[:, None]
+    finite = np.isfinite(forward)
+    close = np.abs(reverse - forward) <= tolerance * np.abs(forward) + 100 * float(info.tiny)
+    return np.where(finite, close, ~np.isfinite(reverse))
+
