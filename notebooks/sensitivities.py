@@ -50,7 +50,7 @@ def regimes(axis):
     axis.axvspan(GRAIN_INERTIA, N[-1], color="tab:red", alpha=0.07, lw=0)
     axis.set_xscale("log")
     axis.set_xlim(N[0], N[-1])
-    axis.set_xlabel("Bagnold number N (Eq. 8), dimensionless")
+    axis.set_xlabel("Bagnold number $N$ (Eq. 8)")
 
 
 # %% [markdown]
@@ -62,20 +62,21 @@ def regimes(axis):
 figure, (left, right) = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
 for nu, style in zip(CONCENTRATIONS, ("--", "-")):
     N0 = float(granjax.bagnold_number(0.0, EPS, A, nu))
-    left.plot(N, granjax.restitution(N, EPS, A, nu), "k", ls=style, label=f"e(N), nu = {nu}")
-    right.plot(N, granjax.mu(N, EPS, A, nu), "k", ls=style, label=f"mu(N), nu = {nu}")
+    left.plot(N, granjax.restitution(N, EPS, A, nu), "k", ls=style, label=rf"$e(N)$, $\nu$ = {nu}")
+    right.plot(N, granjax.mu(N, EPS, A, nu), "k", ls=style, label=rf"$\mu(N)$, $\nu$ = {nu}")
     for axis in (left, right):
         axis.axvline(N0, color="0.6", lw=0.8, ls=style)
     print(f"nu = {nu}: onset of the grain-inertia branch N0 = N(e = 0) = {N0:.6f}")
-left.axhline(EPS, color="k", ls=":", label="e = eps")
-left.set_ylabel("coefficient of restitution e, dimensionless")
-right.axhline(float(granjax.stress_ratio(0.0)), color="k", ls="-.", label="e = 0 (macro-viscous)")
-right.axhline(float(granjax.stress_ratio(EPS)), color="k", ls=":", label="e = eps (grain inertia)")
-right.set_ylabel("stress ratio mu = s/p, dimensionless")
+left.axhline(EPS, color="k", ls=":", label=r"$e = \varepsilon$")
+left.set_ylabel("coefficient of restitution $e$")
+right.axhline(float(granjax.stress_ratio(0.0)), color="k", ls="-.", label="$e$ = 0 (macro-viscous)")
+right.axhline(float(granjax.stress_ratio(EPS)), color="k", ls=":", label=r"$e = \varepsilon$ (grain inertia)")
+right.set_ylabel(r"stress ratio $\mu = s/p$")
 for axis in (left, right):
     regimes(axis)
     axis.legend(fontsize=8)
-figure.suptitle("eps = 0.95, a = 5; grey lines: the clamp at N0; shaded: Bagnold's regimes N < 40, N > 450")
+figure.suptitle(r"$\varepsilon$ = 0.95, $a$ = 5; grey lines: the clamp at $N_0$; shaded: Bagnold's regimes "
+                "$N$ < 40, $N$ > 450")
 plt.show()
 
 # %% [markdown]
@@ -92,12 +93,13 @@ figure, axes = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
 for nu, style in zip(CONCENTRATIONS, ("--", "-")):
     d_eps, d_a = sensitivity(N, EPS, A, nu)
     mu = granjax.mu(N, EPS, A, nu)
-    axes[0].plot(N, d_eps, "C0", ls=style, label=f"d mu/d eps, nu = {nu}")
-    axes[0].plot(N, 10 * d_a, "C1", ls=style, label=f"10 x d mu/d a, nu = {nu}")
-    axes[1].plot(N, EPS / mu * d_eps, "C0", ls=style, label=f"(eps/mu) d mu/d eps, nu = {nu}")
-    axes[1].plot(N, A / mu * d_a, "C1", ls=style, label=f"(a/mu) d mu/d a, nu = {nu}")
-axes[0].set_ylabel("sensitivity, dimensionless (d mu/d a scaled by 10)")
-axes[1].set_ylabel("elasticity: relative change of mu per relative change, dimensionless")
+    axes[0].plot(N, d_eps, "C0", ls=style, label=rf"$\partial\mu/\partial\varepsilon$, $\nu$ = {nu}")
+    axes[0].plot(N, 10 * d_a, "C1", ls=style, label=rf"$10\,\partial\mu/\partial a$, $\nu$ = {nu}")
+    axes[1].plot(N, EPS / mu * d_eps, "C0", ls=style,
+                 label=rf"$(\varepsilon/\mu)\,\partial\mu/\partial\varepsilon$, $\nu$ = {nu}")
+    axes[1].plot(N, A / mu * d_a, "C1", ls=style, label=rf"$(a/\mu)\,\partial\mu/\partial a$, $\nu$ = {nu}")
+axes[0].set_ylabel(r"sensitivity ($\partial\mu/\partial a$ scaled by 10)")
+axes[1].set_ylabel(r"elasticity $(\theta/\mu)\,\partial\mu/\partial\theta$")
 for axis in axes:
     regimes(axis)
     axis.axhline(0, color="k", lw=0.5)
@@ -118,9 +120,9 @@ plt.show()
 d_mu_d_nu = jax.jit(jax.vmap(jax.grad(granjax.mu, argnums=3), in_axes=(0, None, None, None)))
 figure, axis = plt.subplots(figsize=(6.5, 4), layout="constrained")
 for nu, style in zip(CONCENTRATIONS, ("--", "-")):
-    axis.plot(N, 0.01 * d_mu_d_nu(N, EPS, A, nu), "k", ls=style, label=f"nu = {nu}")
+    axis.plot(N, 0.01 * d_mu_d_nu(N, EPS, A, nu), "k", ls=style, label=rf"$\nu$ = {nu}")
 regimes(axis)
-axis.set_ylabel("change of mu for an error of 0.01 in nu, dimensionless")
+axis.set_ylabel(r"change of $\mu$ for an error of 0.01 in $\nu$")
 axis.legend()
 plt.show()
 worst = {nu: float(jnp.max(jnp.abs(0.01 * d_mu_d_nu(N, EPS, A, nu)))) for nu in CONCENTRATIONS}
@@ -145,14 +147,15 @@ cumulative = np.cumsum(contributions, axis=0)
 determinant = np.linalg.det(cumulative)
 condition = np.array([np.linalg.cond(m) if d > 0 else np.inf for m, d in zip(cumulative, determinant)])
 figure, axes = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
-axes[0].loglog(dataset.N[order], contributions[:, 0, 0], "C0o", label="(d r/d eps)^2: information on eps")
-axes[0].loglog(dataset.N[order], contributions[:, 1, 1], "C1s", label="(d r/d a)^2: information on a")
+axes[0].loglog(dataset.N[order], contributions[:, 0, 0], "C0o",
+               label=r"$(\partial r/\partial\varepsilon)^2$: information on $\varepsilon$")
+axes[0].loglog(dataset.N[order], contributions[:, 1, 1], "C1s", label=r"$(\partial r/\partial a)^2$: information on $a$")
 axes[0].set_ylabel("Fisher information of one point")
-axes[1].loglog(dataset.N[order], np.where(determinant > 0, determinant, np.nan), "k.-", label="det J^T W J")
+axes[1].loglog(dataset.N[order], np.where(determinant > 0, determinant, np.nan), "k.-", label=r"$\det J^T W J$")
 axes[1].loglog(dataset.N[order], condition, "C3.-", label="condition number")
-axes[1].set_ylabel("of the points up to N")
+axes[1].set_ylabel("of the points up to $N$")
 for axis in axes:
-    axis.set_xlabel("Bagnold number N of the point, dimensionless")
+    axis.set_xlabel("Bagnold number $N$ of the point")
     axis.legend(fontsize=8)
 plt.show()
 print(f"fitted correlation of eps and a: {result.correlation[0, 1]:+.3f}")
@@ -181,16 +184,19 @@ quadratic = np.einsum("...i,ij,...j->...", offset, inverse, offset)
 levels = [2.2957, 5.9915]  # chi^2 quantiles with 2 degrees of freedom at 68.27 % and 95 %: joint regions
 figure, axes = plt.subplots(1, 2, figsize=(11, 4.5), layout="constrained")
 shade = axes[0].contourf(E, Agrid, np.log10(surface + 1e-3), 30, cmap="viridis")
-figure.colorbar(shade, ax=axes[0], label="log10(chi^2 - chi^2_min)")
-axes[0].set_title("loss landscape over (eps, a)")
+figure.colorbar(shade, ax=axes[0], label=r"$\log_{10}(\chi^2 - \chi^2_\mathrm{min})$")
+axes[0].set_title(r"loss landscape over $(\varepsilon, a)$")
 for axis in axes:
     axis.contour(E, Agrid, quadratic, levels, colors="w" if axis is axes[0] else "C0", linestyles="--")
     axis.contour(E, Agrid, surface, levels, colors="r")
-    axis.plot(result.eps, result.a, "k+", ms=12)
-    axis.plot(0.95, 5.0, "kx", ms=8)
-    axis.set_xlabel("eps, dimensionless")
-    axis.set_ylabel("a, dimensionless")
-axes[1].set_title("68 % and 95 %: Gauss-Newton ellipses (dashed), likelihood (red)")
+    axis.plot(result.eps, result.a, "k+", ms=12, label="fit (the optimum)")
+    axis.plot(0.95, 5.0, "kx", ms=8, label=r"truth ($\varepsilon$ = 0.95, $a$ = 5)")
+    axis.set_xlabel(r"$\varepsilon$")
+    axis.set_ylabel("$a$")
+axes[1].plot([], [], "C0--", label="Gauss-Newton ellipses")
+axes[1].plot([], [], "r-", label="likelihood regions")
+axes[1].legend(fontsize=8, loc="upper left")
+axes[1].set_title("68 % and 95 % regions")
 plt.show()
 for name in result.names:
     value, std = result[name], result.std[name]
@@ -240,9 +246,9 @@ figure, axis = plt.subplots(figsize=(6.5, 4), layout="constrained")
 for k, gain in enumerate(gains):
     axis.semilogx(candidates, gain, label=f"gain of new point {k + 1}")
     axis.axvline(chosen[k], color=f"C{k}", ls="--")
-axis.axvline(float(granjax.bagnold_number(0.0, result.eps, result.a, NU_NEW)), color="0.5", lw=0.8, label="N0")
-axis.set_xlabel(f"Bagnold number N of the new point (nu = {NU_NEW}), dimensionless")
-axis.set_ylabel("increase of log det J^T W J")
+axis.axvline(float(granjax.bagnold_number(0.0, result.eps, result.a, NU_NEW)), color="0.5", lw=0.8, label="$N_0$")
+axis.set_xlabel(rf"Bagnold number $N$ of the new point ($\nu$ = {NU_NEW})")
+axis.set_ylabel(r"increase of $\log\det J^T W J$")
 axis.legend(fontsize=8)
 plt.show()
 
@@ -287,3 +293,73 @@ for n, nu in check_points:
 # The implicit derivatives agree with central differences to about 1e-10, the accuracy of a central
 # difference with step 1e-6 in double precision (rounding ~1e-16/1e-6): the Jacobians used throughout are
 # exact to the differences' own error.
+
+# %% [markdown]
+# ## 8. Closures: the paper's law against the exponential law, and where data tell them apart
+#
+# The paper's restitution law, Eq. (7), eps - e = a (1 + eps)/St, clamps e to 0 below an onset N0. The
+# exponential law of Legendre, Daniel and Guiraud (2005), e = eps exp(-a/St), has no onset: e falls smoothly
+# to 0 as N -> 0. Both enter the same chain (`granjax.mu(..., law=...)`), with the same implicit derivatives.
+# The exponential curve drawn is the one that best fits the paper's curve (eps = 0.95, a = 5) under 5 % noise
+# at 200 values of N: the pair a reader could not tell apart where the curves coincide.
+
+# %%
+N_dense = np.geomspace(3.0, 3e4, 200)
+laws = {}
+for nu in CONCENTRATIONS:
+    paper_mu = np.asarray(granjax.mu(N_dense, EPS, A, nu))
+    laws[nu] = data.BagnoldData.from_arrays(N=N_dense, mu=paper_mu, nu=np.full_like(N_dense, nu),
+                                            mu_err=0.05 * paper_mu, provenance="the paper's model, no noise")
+both = data.BagnoldData.from_arrays(
+    N=np.concatenate([laws[nu].N for nu in CONCENTRATIONS]), mu=np.concatenate([laws[nu].mu for nu in CONCENTRATIONS]),
+    nu=np.concatenate([laws[nu].nu for nu in CONCENTRATIONS]),
+    mu_err=np.concatenate([laws[nu].mu_err for nu in CONCENTRATIONS]), provenance="the paper's model, no noise")
+closest = fit.fit(both, model=fit.EXPONENTIAL)
+eps_x, a_x = closest["eps"], closest["a"]
+print(f"exponential law closest to the paper's curves: eps = {eps_x:.4f}, a = {a_x:.3f}")
+
+exponential_sensitivity = jax.jit(jax.vmap(jax.jacfwd(lambda n, e, a, nu: granjax.mu(n, e, a, nu, law="exponential"),
+                                                      argnums=(1, 2)), in_axes=(0, None, None, None)))
+figure, axes = plt.subplots(1, 3, figsize=(15, 4), layout="constrained")
+for nu, style in zip(CONCENTRATIONS, ("--", "-")):
+    paper_mu = granjax.mu(N, EPS, A, nu)
+    other_mu = granjax.mu(N, eps_x, a_x, nu, law="exponential")
+    axes[0].plot(N, paper_mu, "k", ls=style, label=rf"Eq. (7), $\nu$ = {nu}")
+    axes[0].plot(N, other_mu, "C3", ls=style, label=rf"exponential, $\nu$ = {nu}")
+    for (d_eps, d_a), colour, name in ((sensitivity(N, EPS, A, nu), "k", "Eq. (7)"),
+                                       (exponential_sensitivity(N, eps_x, a_x, nu), "C3", "exponential")):
+        axes[1].plot(N, A / paper_mu * d_a if name == "Eq. (7)" else a_x / other_mu * d_a, colour, ls=style,
+                     label=rf"{name}, $\nu$ = {nu}")
+    axes[2].plot(N, np.abs(other_mu - paper_mu) / (0.05 * paper_mu), "C2", ls=style, label=rf"$\nu$ = {nu}")
+axes[0].set_ylabel(r"stress ratio $\mu$")
+axes[1].set_ylabel(r"elasticity in $a$: $(a/\mu)\,\partial\mu/\partial a$")
+axes[2].set_ylabel(r"$|\mu_\mathrm{exp} - \mu_\mathrm{Eq.7}|$ / (5 % noise)")
+axes[2].axhline(1.0, color="k", lw=0.8, ls=":")
+for axis in axes:
+    regimes(axis)
+    axis.legend(fontsize=7)
+figure.suptitle("the two restitution laws at their closest; right: where one point at 5 % noise tells them apart")
+plt.show()
+for nu in CONCENTRATIONS:
+    gap = np.abs(np.asarray(granjax.mu(N, eps_x, a_x, nu, law="exponential")) - np.asarray(granjax.mu(N, EPS, A, nu)))
+    gap /= 0.05 * np.asarray(granjax.mu(N, EPS, A, nu))
+    telling = np.asarray(N)[gap > 1]
+    where = f"N in [{telling.min():.3g}, {telling.max():.3g}]" if telling.size else "nowhere"
+    print(f"nu = {nu}: the laws differ by more than the noise at {where}; largest difference "
+          f"{gap.max():.2f} noise widths at N = {float(N[int(np.argmax(gap))]):.4g}")
+
+# %% [markdown]
+# The two laws agree on both plateaus: mu(e = 0) below and mu(eps) above are the same functions of e. They
+# part at the knee. Eq. (7) keeps e at 0 up to N0 and then turns sharply; the exponential law has already
+# begun to lift e below N0 and bends more gently. So only points around the knee, from about 0.6 N0 to 4 N0,
+# tell them apart by more than the noise, and by at most about 3 noise widths, right at N0: a few points
+# there choose the law, points on the plateaus cannot. The exponential law also spreads its sensitivity to a
+# over a wider range of N, with a lower peak. On the bundled sets, `fits/compare_models.py` (or
+# `granjax.fit.compare`) picks the law that made each:
+
+# %%
+for name in ("synthetic_bagnold.csv", "synthetic_exponential.csv"):
+    bundled = data.load(ROOT / "data" / name)
+    comparison = fit.compare(bundled, {law: {"model": model} for law, model in fit.MODELS.items()})
+    print(name)
+    print(comparison.table(synthetic=bundled.synthetic), end="\n\n")

@@ -35,3 +35,4 @@ def test_runs_top_to_bottom():
     assert sum("image/png" in output.get("data", {}) for output in outputs) >= 6, "the figures are missing"
     text = "".join(output.get("text", "") for output in outputs)
     assert "SYNTHETIC" in text and "D-optimal" in text and "relative difference" in text
+    assert "best by AIC: barnocki-davis" in text and "best by AIC: exponential" in text
