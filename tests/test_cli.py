@@ -304,3 +304,13 @@ def test_law_exponential_fits_the_exponential_set(tmp_path, environment):
     for name, truth in (("eps", 0.95), ("a", 12.5)):
         assert abs(record[name] - truth) < 4 * record[f"{name}_std"], name
     assert (tmp_path / "figure2.png").stat().st_size > 10_000
+
+
+def test_import_works_beside_a_clone_named_granjax(tmp_path):
+    """A folder named granjax in the working directory (a clone) must not shadow the installed package."""
+    (tmp_path / "granjax" / "src" / "granjax").mkdir(parents=True)
+    (tmp_path / "granjax" / "README.md").write_text("a clone\n")
+    completed = subprocess.run([sys.executable, "-c", "import granjax; print(granjax.mu(1e3, 0.95, 5.0, 0.4))"],
+                               capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert completed.returncode == 0, completed.stderr
+    assert float(completed.stdout) > 0

@@ -171,7 +171,7 @@ class FitResult:
         """A compact printed report: values +- standard errors, intervals, correlations, statistics, status."""
         lines = []
         if synthetic:
-            lines.append("SYNTHETIC DATA: this fit recovers the parameters the data were made with.")
+            lines.append("SYNTHETIC DATA (made by a model, not measured): a test of the machinery, not of the physics.")
         lines.append(f"model {self.model}, optimizer {self.optimizer}: {self.status.message} "
                      f"({self.iterations} iterations)")
         if self.status is not Status.CONVERGED:
