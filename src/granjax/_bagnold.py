@@ -12,6 +12,14 @@ import jax.numpy as jnp
 from ._domain import NU_MAX, elementwise
 from ._kinetic import fluctuation_factor
 
+__all__ = [
+    "amplitude",
+    "bagnold_number",
+    "flow_bagnold_number",
+    "linear_concentration",
+    "linear_concentration_from",
+]
+
 
 @jax.custom_jvp
 def _cube_root(x):

@@ -63,7 +63,17 @@ from ._domain import guarded
 from ._kinetic import fluctuation_factor_squared_per_gap, stress_ratio_per_root_gap
 from ._stable import quotient
 
-__all__ = ["LAWS", "RestitutionLaw", "closure_values", "restitution_law"]
+__all__ = [
+    "CONVERGED_STEP",
+    "LAWS",
+    "NEWTON_STEPS",
+    "UNDERFLOW",
+    "check_closure",
+    "closure_values",
+    "evaluate",
+    "restitution_law",
+    "RestitutionLaw",
+]
 
 NEWTON_STEPS = {jnp.dtype("float64"): 4, jnp.dtype("float32"): 3}
 """Newton steps of the built-in laws with L = d, by dtype: the fewest that reach full precision

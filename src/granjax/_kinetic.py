@@ -18,6 +18,18 @@ import jax.numpy as jnp
 
 from ._domain import NU_MAX, elementwise
 
+__all__ = [
+    "fluctuation_factor",
+    "fluctuation_factor_squared_per_gap",
+    "granular_temperature",
+    "pressure",
+    "shear_stress",
+    "shear_stress_factor",
+    "stress_ratio",
+    "stress_ratio_from",
+    "stress_ratio_per_root_gap",
+]
+
 
 def _denominator_of_eq3(e, one_minus_e):
     """D = 24 - 6 (1-e)^2 - 5 (1-e^2), the denominator in Eq. (3); 13 <= D <= 24 on [0, 1]."""

@@ -45,6 +45,14 @@ import jax.numpy as jnp
 from ._kinetic import fluctuation_factor_squared_per_gap
 from ._stable import quotient
 
+__all__ = [
+    "NEWTON_STEPS",
+    "macroviscous",
+    "macroviscous_fluctuation_factor",
+    "residual",
+    "solve_fluctuation_factor",
+]
+
 NEWTON_STEPS = {jnp.dtype("float64"): 4, jnp.dtype("float32"): 3}
 """Newton steps by dtype: the fewest that reach full precision (benchmarks/work_precision.py)."""
 

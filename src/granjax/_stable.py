@@ -10,6 +10,11 @@ with derivatives free of any square of a small number.
 import jax
 import jax.numpy as jnp
 
+__all__ = [
+    "quotient",
+    "root_of_gap_sum",
+]
+
 
 @jax.custom_jvp
 def quotient(x, y):
