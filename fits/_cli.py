@@ -37,6 +37,21 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
+def add_data_options(parser, default_data: pathlib.Path, default_out: pathlib.Path, data_help: str = "") -> None:
+    """--data CSV and --out DIR, as every command here takes them."""
+    parser.add_argument("--data", type=pathlib.Path, default=default_data,
+                        help=f"CSV of mu against N{data_help} (schema: data/README.md); default {default_data.name} "
+                             "(synthetic)")
+    parser.add_argument("--out", type=pathlib.Path, default=default_out, help="output folder, created if missing")
+
+
+def add_run_options(parser, plot_help: str = "write no figures; matplotlib is not imported") -> None:
+    """--nu-max, --no-plot and --no-cache, as every command here takes them."""
+    parser.add_argument("--nu-max", type=float, default=0.74, help="maximum packing concentration (default 0.74)")
+    parser.add_argument("--no-plot", action="store_true", help=plot_help)
+    parser.add_argument("--no-cache", action="store_true", help="do not use JAX's persistent compilation cache")
+
+
 def add_model_options(parser, law=True, per_help=None) -> None:
     """--law (unless ``law`` is false), --fix NAME=VALUE and --per NAME=COLUMN: which closure, and how its
     parameters are fitted."""

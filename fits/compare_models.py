@@ -35,15 +35,11 @@ DEFAULT_OUT = HERE / "comparison"
 def parse_arguments(argv):
     parser = _cli.Parser(prog="compare_models.py", description=__doc__.split("\n\n")[0],
                          epilog=_cli.EXIT_STATUSES)
-    parser.add_argument("--data", type=pathlib.Path, default=DEFAULT_DATA,
-                        help=f"CSV of mu against N (schema: data/README.md); default {DEFAULT_DATA.name} (synthetic)")
-    parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT, help="output folder, created if missing")
+    _cli.add_data_options(parser, DEFAULT_DATA, DEFAULT_OUT)
     _cli.add_model_options(parser, law=False, per_help=(
         "also fit every law with this parameter one per label of a column (series, fluid or source), e.g. "
         "--per a=fluid; each --per is one more variant, tested against the shared fit (repeatable)"))
-    parser.add_argument("--nu-max", type=float, default=0.74, help="maximum packing concentration (default 0.74)")
-    parser.add_argument("--no-plot", action="store_true", help="write no figure; matplotlib is not imported")
-    parser.add_argument("--no-cache", action="store_true", help="do not use JAX's persistent compilation cache")
+    _cli.add_run_options(parser, plot_help="write no figure; matplotlib is not imported")
     return parser.parse_args(argv)
 
 

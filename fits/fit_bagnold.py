@@ -41,9 +41,7 @@ PAPER = {"eps": 0.95, "a": 5.0, "nu": (0.40, 0.56)}
 def parse_arguments(argv):
     parser = _cli.Parser(prog="fit_bagnold.py", description=__doc__.split("\n\n")[0],
                          epilog=_cli.EXIT_STATUSES)
-    parser.add_argument("--data", type=pathlib.Path, default=DEFAULT_DATA,
-                        help=f"CSV of mu against N (schema: data/README.md); default {DEFAULT_DATA.name} (synthetic)")
-    parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT, help="output folder, created if missing")
+    _cli.add_data_options(parser, DEFAULT_DATA, DEFAULT_OUT)
     _cli.add_model_options(parser)
     parser.add_argument("--optimizer", choices=("lbfgs", "adam"), default="lbfgs",
                         help="optax's L-BFGS with a batched line search (default), or Adam")
@@ -51,9 +49,7 @@ def parse_arguments(argv):
                         help="starting values, e.g. 0.9,1 (the default), eps in (0, 1), a > 0 (a fixed "
                              "parameter ignores its value; a per-label one starts every label there); the scan "
                              "makes the result independent of it")
-    parser.add_argument("--nu-max", type=float, default=0.74, help="maximum packing concentration (default 0.74)")
-    parser.add_argument("--no-plot", action="store_true", help="write no figures; matplotlib is not imported")
-    parser.add_argument("--no-cache", action="store_true", help="do not use JAX's persistent compilation cache")
+    _cli.add_run_options(parser)
     return parser.parse_args(argv)
 
 

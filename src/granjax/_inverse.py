@@ -159,42 +159,13 @@ def restitution_and_complement(N, eps, a, nu, nu_max, newton_steps=None, implici
 
 @elementwise
 def _paper_restitution(N, eps, a, nu, nu_max=NU_MAX):
-    """e(N) of the paper's closures, Eqs. (7) and (9): `restitution` with its defaults.
-
-    N(e) of Eq. (9) rises monotonically from N0 = N(e = 0) to infinity as e -> eps, so the
-    root is unique for N > N0. For N <= N0 there is no root with e >= 0 and e = 0 is
-    returned (the macro-viscous limit), with zero derivatives in every argument; at
-    N = N0 exactly, the derivative from below (zero) is returned. Solved by a
-    safeguarded Newton iteration of fixed cost (``granjax._solver``) and differentiated
-    implicitly (``granjax._inverse``): jit, vmap, grad, jacfwd, jacrev and hessian all
-    apply, in every argument.
-
-    **Arguments:**
-    - ``N``: Bagnold number, Eq. (8), dimensionless, finite and >= 0.
-    - ``eps``: dry coefficient of restitution, in (0, 1].
-    - ``a``: proportionality constant of Eq. (7), > 0.
-    - ``nu``: solid volume concentration, in (0, nu_max).
-    - ``nu_max``: maximum packing concentration, in (0, 1]; 0.74 for rigid spheres.
-
-    **Returns:** e in [0, eps], broadcast over the arguments in their common float dtype;
-    NaN (value and derivatives) where an argument is out of range.
-    """
+    """e(N) of the paper's closures, Eqs. (7) and (9): `restitution` with its defaults (documented there)."""
     return restitution_and_complement(N, eps, a, nu, nu_max)[0]
 
 
 @elementwise
 def _paper_mu(N, eps, a, nu, nu_max=NU_MAX):
-    """mu(N) of the paper's closures, Eqs. (6), (7) and (9): `mu` with its defaults.
-
-    Formed from eps - e and 1 - eps rather than from e, so that mu stays accurate to the
-    last digits as e -> eps = 1, where mu -> 0 and 1 - e^2 would cancel. mu falls from
-    mu(0) = 0.81953... for N <= N0 to mu(eps) as N -> infinity.
-
-    **Arguments:** as for `restitution`.
-
-    **Returns:** mu, dimensionless, broadcast over the arguments in their common float
-    dtype; NaN (value and derivatives) where an argument is out of range.
-    """
+    """mu(N) of the paper's closures, Eqs. (6), (7) and (9): `mu` with its defaults (documented there)."""
     return restitution_and_complement(N, eps, a, nu, nu_max)[4]
 
 
