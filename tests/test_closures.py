@@ -344,3 +344,23 @@ def test_check_closure_accepts_the_built_in_laws():
     for law in granjax.RESTITUTION_LAWS:
         for eps in (1e-6, 0.5, 1.0):
             granjax.check_closure(law, eps=eps, a=5.0)
+
+
+@pytest.mark.parametrize("N", [1e9, 1e11])
+def test_exponential_second_derivative_in_a_where_u_underflows_against_one(N):
+    """At eps = 1 and tiny u = a/St, (1 - e^-u)/u must keep its slope -1/2: d2 mu/da2 against mpmath.
+
+    A quotient -expm1(-u)/u loses that slope (e^-u and the quotient both round to 1), which
+    gave d2 mu/da2 the wrong sign here; and its reverse-mode second derivative squares u.
+    """
+    point = dict(N=N, eps=1.0, nu=0.7399)
+    expected = float(mp.diff(lambda a: reference.inverse(point["N"], 1, point["nu"], reference.exponential,
+                                                         law_parameters={"a": a})[1], mp.mpf("1e-3"), 2))
+    def mu(a):
+        return granjax.mu(point["N"], point["eps"], a, point["nu"], law="exponential")
+    for second in (jax.hessian(mu), jax.jacfwd(jax.jacfwd(mu)), jax.grad(jax.grad(mu))):
+        np.testing.assert_allclose(float(second(1e-3)), expected, rtol=1e-9)
+    hessian32 = jax.hessian(lambda a: granjax.mu(np.float32(N), np.float32(1.0), a, np.float32(0.7399),
+                                                 np.float32(0.74), law="exponential"))(np.float32(1e-3))
+    assert np.isfinite(hessian32)
+

@@ -35,13 +35,6 @@ def test_case(case, ref, evaluated):
     tier_one = verdict["tier_one"]
     assert verdict["finite_gradient"][tier_one].all(), "non-finite gradient up to N = 1e15"
     missing = tier_one & representable & ~verdict["finite_hessian"]
-    if missing.any() and case.law == "exponential" and case.dtype == np.float32:
-        # A known limit, kept visible: the implicit rule works with relative derivatives of
-        # 1 - e, and at eps = 1 their squares, ~ (1 - e)^-2, pass float32's range (3e38) once
-        # 1 - e < 5e-20, though the Hessian itself still fits. Every other check passed above.
-        beyond = (1 - ref["e"][missing]) < 1 / np.sqrt(float(np.finfo(np.float32).max))
-        if beyond.all():
-            pytest.xfail("float32 Hessian of the exponential law at eps = 1 where (1 - e)^-2 overflows float32")
     assert not missing.any(), "non-finite Hessian up to N = 1e15"
     if case.dtype == np.float64:
         assert representable[tier_one].all()

@@ -53,6 +53,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import inspect
+import math
 from collections.abc import Callable, Mapping
 
 import jax
@@ -133,17 +134,37 @@ def _barnocki_davis_at_rest(s, eps, root_length, a):
     return scale * s >= eps, 0.5 * eps / scale
 
 
+SERIES_BELOW = 0.125
+"""u below which (1 - e^-u)/u is its Taylor series (12 terms: the first left out is below 3e-19 relative)."""
+_SERIES = tuple((-1) ** k / math.factorial(k + 1) for k in range(12))
+
+
+def _lost_per_u(u):
+    """(1 - e^-u)/u for 0 <= u < 1, to the last bit and differentiable to any order in both modes.
+
+    Below `SERIES_BELOW` the Taylor series: a quotient by u, however written, has a reverse-
+    mode second derivative with 1/u^2 in it, which overflows once u^2 underflows (u < 1e-19
+    in float32, where e rounds to eps and the law lives on 1 - e alone).
+    """
+    small = u < SERIES_BELOW
+    x = jnp.where(small, u, jnp.zeros_like(u))
+    series = jnp.full_like(u, _SERIES[-1])
+    for coefficient in _SERIES[-2::-1]:
+        series = series * x + coefficient
+    safe = jnp.where(small, jnp.ones_like(u), u)
+    return jnp.where(small, series, -jnp.expm1(-safe) / safe)
+
+
 def _exponential_state(H, s, eps, a):
     rate = a * s  # u / H, u = a / St
     u = rate * H
     e = eps * jnp.exp(-u)
     lost = -jnp.expm1(-u)  # 1 - e/eps
     near_eps = u < 1
-    # Near e = eps: 1 - e from 1 - eps and e^-u, and (1 - e^-u)/u -> 1 where u underflows but
-    # u/H does not (quotient: its derivative never squares u). Elsewhere (e < 0.37 eps): 1 - e
-    # itself, exact there, so that the derivatives of 1 - e are those of e, with no -1 + 1.
-    safe_u = jnp.where(near_eps & (u > 0), u, jnp.ones_like(u))
-    ratio = jnp.where(u > 0, quotient(jnp.where(near_eps, lost, jnp.ones_like(u)), safe_u), jnp.ones_like(u))
+    # Near e = eps: 1 - e from 1 - eps and e^-u, and (1 - e)/H = (1 - eps)/H + eps (u/H) (1 - e^-u)/u,
+    # exact where u underflows but u/H does not. Elsewhere (e < 0.37 eps): 1 - e itself, exact
+    # there, so that the derivatives of 1 - e are those of e, with no -1 + 1.
+    ratio = _lost_per_u(jnp.where(near_eps, u, jnp.zeros_like(u)))
     gap = jnp.where(near_eps, (1 - eps) + eps * lost, 1 - e)
     gap_per_H = jnp.where(near_eps, quotient(1 - eps, H) + eps * rate * ratio, quotient(1 - e, H))
     return e, gap, gap_per_H
@@ -316,12 +337,23 @@ def _root(law, length, s, eps, named):
     return _solve(s, eps, named, law, length, steps)
 
 
+def _balance(H, s, eps, named, law, length):
+    """G(H) = H (L/d) / g(e) - (1 - e)/H: zero at the same root as `_residual`, for the implicit rule.
+
+    A difference, not a logarithm: the derivatives of ln((1 - e)/H) are relative ones, which
+    at eps = 1 grow like 1/(1 - e), and their squares, in second derivatives, pass float32's
+    range long before the derivatives of G or of mu do.
+    """
+    e, gap, gap_per_H, L = _state(H, s, eps, law, length, named)
+    return H * L / fluctuation_factor_squared_per_gap(e, gap) - gap_per_H
+
+
 @_root.defjvp
 def _root_jvp(law, length, primals, tangents):
     s, eps, named = primals
     H = _root(law, length, s, eps, named)
-    _, slope = jax.jvp(lambda H: _residual(H, s, eps, named, law, length), (H,), (jnp.ones_like(H),))
-    _, change = jax.jvp(lambda *theta: _residual(H, *theta, law, length), primals, tangents)
+    _, slope = jax.jvp(lambda H: _balance(H, s, eps, named, law, length), (H,), (jnp.ones_like(H),))
+    _, change = jax.jvp(lambda *theta: _balance(H, *theta, law, length), primals, tangents)
     return H, -change / slope
 
 
