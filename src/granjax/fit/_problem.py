@@ -81,6 +81,17 @@ class Transform:
             return xp.exp(-z)
         return xp.ones_like(z)
 
+    def log_derivative(self, z, xp=np):
+        """ln(d theta / dz), formed without underflow: the Jacobian term of a density in z."""
+        if math.isfinite(self.low) and math.isfinite(self.high):
+            # ln[(high - low) s (1 - s)] with s the logistic of z, as two softplus terms.
+            return math.log(self.high - self.low) - xp.logaddexp(0.0, -z) - xp.logaddexp(0.0, z)
+        if math.isfinite(self.low):
+            return z
+        if math.isfinite(self.high):
+            return -z
+        return xp.zeros_like(z)
+
 
 @dataclasses.dataclass(frozen=True)
 class ModelParameter:

@@ -1,0 +1,57 @@
+"""Bayesian inference of the model's parameters: priors, the log posterior density, NUTS, diagnostics.
+
+Data flow: `granjax.data.BagnoldData` -> `granjax.fit.Problem` (the fit's own residuals and
+coordinates) -> `log_density` (chi^2, priors ``_prior``, the transform's Jacobian) -> NUTS with
+Stan's window adaptation, chains under vmap (``_nuts``) -> `Posterior` with split R-hat and
+ESS (``_result``, ``_diagnostics``) -> predictive bands (``_predictive``). Nothing here writes
+files: that is the command line's business (``fits/sample_bagnold.py``).
+
+The sampler needs blackjax, an optional extra (``pip install -e ".[bayes]"``), imported only
+when a sampler is built: ``import granjax`` and ``granjax.fit`` never import it. Needs float64.
+
+Example::
+
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    from granjax import data, posterior
+
+    dataset = data.load("data/synthetic_bagnold.csv")
+    result = posterior.sample(dataset, samples=1000, chains=4, seed=0)
+    print(result.report())                       # quantiles, R-hat, ESS, status
+    result["eps"], result.summary["a"]["q95"]    # draws of eps; the 95 % quantile of a
+    posterior.sample(dataset, priors={"a": posterior.Normal(5.0, 1.0)})  # another prior for a
+"""
+
+from ._density import LogDensity, log_density
+from ._diagnostics import effective_sample_size, split_rhat
+from ._nuts import prepare
+from ._predictive import Band, predictive
+from ._prior import DEFAULT_PRIORS, LogUniform, Normal, PosteriorError, Uniform, default_prior, resolve
+from ._result import MIN_ESS_PER_CHAIN, QUANTILES, RHAT_LIMIT, Posterior, Status
+from ._sample import CHAINS, SAMPLES, WARMUP, sample
+
+__all__ = [
+    "CHAINS",
+    "DEFAULT_PRIORS",
+    "MIN_ESS_PER_CHAIN",
+    "QUANTILES",
+    "RHAT_LIMIT",
+    "SAMPLES",
+    "WARMUP",
+    "Band",
+    "LogDensity",
+    "LogUniform",
+    "Normal",
+    "Posterior",
+    "PosteriorError",
+    "Status",
+    "Uniform",
+    "default_prior",
+    "effective_sample_size",
+    "log_density",
+    "predictive",
+    "prepare",
+    "resolve",
+    "sample",
+    "split_rhat",
+]

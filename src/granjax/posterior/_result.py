@@ -1,0 +1,188 @@
+"""The result of sampling: the draws in natural units, their summaries and diagnostics, and a status.
+
+Everything is computed once, when the result is built (`build`). A run is to be trusted
+(`Status.MIXED`) when every parameter's split R-hat is at most `RHAT_LIMIT` and its effective
+sample size at least `MIN_ESS_PER_CHAIN` per chain (Vehtari et al. 2021, "Rank-normalization,
+folding, and localization", Bayesian Analysis 16, 667: R-hat below 1.01, ESS above 100 per chain).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+
+import numpy as np
+
+from ._diagnostics import effective_sample_size, split_rhat
+from ._nuts import MAX_DOUBLINGS
+
+__all__ = ["MIN_ESS_PER_CHAIN", "QUANTILES", "RHAT_LIMIT", "Posterior", "Status"]
+
+RHAT_LIMIT = 1.01
+MIN_ESS_PER_CHAIN = 100
+QUANTILES = {"q05": 0.05, "q50": 0.5, "q95": 0.95}
+
+
+class Status(enum.Enum):
+    """How a run ended. Only `MIXED` is a result to trust; each status carries its message and likely cause."""
+
+    MIXED = "mixed"
+    NOT_MIXED = "not_mixed"
+    FEW_EFFECTIVE_DRAWS = "few_effective_draws"
+
+    @property
+    def message(self) -> str:
+        return _MESSAGES[self]
+
+    @property
+    def cause(self) -> str:
+        return _CAUSES[self]
+
+
+_MESSAGES = {
+    Status.MIXED: f"mixed: split R-hat <= {RHAT_LIMIT} and ESS >= {MIN_ESS_PER_CHAIN} per chain for every parameter",
+    Status.NOT_MIXED: f"not mixed: split R-hat above {RHAT_LIMIT}, the chains (or their halves) disagree",
+    Status.FEW_EFFECTIVE_DRAWS: f"too few effective draws: ESS below {MIN_ESS_PER_CHAIN} per chain",
+}
+_CAUSES = {
+    Status.MIXED: "",
+    Status.NOT_MIXED: "too short a run, or a posterior with separate modes: sample longer (more warm-up and "
+                      "draws), and look at the corner plot",
+    Status.FEW_EFFECTIVE_DRAWS: "too few draws for the correlation between them: sample longer",
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Posterior:
+    """Draws from the posterior of a `granjax.fit.Problem`'s free parameters, keyed by name.
+
+    ``draws`` is (chains, samples, k) in natural units, in the order of ``names``;
+    ``unconstrained`` the same draws in the sampler's coordinates z. ``posterior["eps"]``
+    gives one parameter's draws, all chains together. ``summary[name]`` holds the mean,
+    standard deviation and the 5, 50 and 95 % quantiles; ``rhat`` and ``ess`` the split R-hat
+    and effective sample size (`granjax.posterior.split_rhat`, `effective_sample_size`).
+    ``status`` says whether the chains mixed, ``problems`` why not, ``notes`` what else a
+    reader should know (divergent transitions, say). ``step_size`` and
+    ``inverse_mass_matrix`` are each chain's adapted values (in z).
+    """
+
+    names: tuple
+    draws: np.ndarray
+    unconstrained: np.ndarray
+    log_density: np.ndarray
+    divergent: np.ndarray
+    integration_steps: np.ndarray
+    summary: dict
+    rhat: dict
+    ess: dict
+    status: Status
+    problems: tuple
+    notes: tuple
+    priors: dict
+    seed: int
+    samples: int
+    chains: int
+    warmup: int
+    step_size: np.ndarray
+    inverse_mass_matrix: np.ndarray
+    timings: dict
+    problem: object = dataclasses.field(repr=False, compare=False)
+
+    def __getitem__(self, name) -> np.ndarray:
+        return self.draws[:, :, self.names.index(name)].reshape(-1)
+
+    @property
+    def flat(self) -> np.ndarray:
+        """All draws, (chains * samples, k), natural units."""
+        return self.draws.reshape(-1, len(self.names))
+
+    @property
+    def mean(self) -> np.ndarray:
+        return self.flat.mean(axis=0)
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """The posterior covariance, (k, k), natural units, in the order of ``names``."""
+        return np.atleast_2d(np.cov(self.flat, rowvar=False))
+
+    @property
+    def correlation(self) -> np.ndarray:
+        std = np.sqrt(np.diag(self.covariance))
+        return self.covariance / np.outer(std, std)
+
+    @property
+    def divergences(self) -> int:
+        return int(self.divergent.sum())
+
+    def quantile(self, name, q):
+        """The ``q`` quantile(s) of ``name``'s draws, all chains together."""
+        return np.quantile(self[name], q)
+
+    def report(self, synthetic: bool = False) -> str:
+        """A compact printed report: quantiles, R-hat, ESS and the status."""
+        lines = []
+        if synthetic:
+            lines.append("SYNTHETIC DATA: this posterior is that of the parameters the data were made with.")
+        lines.append(f"NUTS, {self.chains} chains x {self.samples} draws after {self.warmup} warm-up steps "
+                     f"(seed {self.seed}): {self.status.message}")
+        if self.status is not Status.MIXED:
+            lines.append(f"  likely cause: {self.status.cause}")
+        lines.append(f"  {'':<12}   {'mean':>11} {'std':>10}   {'5%':>11} {'50%':>11} {'95%':>11}   "
+                     f"{'R-hat':>6} {'ESS':>7}")
+        for name in self.names:
+            s = self.summary[name]
+            lines.append(f"  {name:<12}   {s['mean']:>11.6g} {s['std']:>10.3g}   {s['q05']:>11.6g} {s['q50']:>11.6g} "
+                         f"{s['q95']:>11.6g}   {self.rhat[name]:>6.4f} {self.ess[name]:>7.0f}")
+        for name, prior in self.priors.items():
+            shown = ", ".join(f"{key} = {value:g}" if isinstance(value, float) else f"{value}"
+                              for key, value in prior.describe().items())
+            lines.append(f"  prior of {name}: {shown}")
+        for problem in self.problems:
+            lines.append(f"  warning: {problem}")
+        for note in self.notes:
+            lines.append(f"  note: {note}")
+        return "\n".join(lines)
+
+
+def build(problem, chains, priors, *, seed, samples, warmup, timings) -> Posterior:
+    """The `Posterior` of the sampler's `Chains`: natural units, summaries, diagnostics and status."""
+    theta = problem.natural(chains.z)
+    names = problem.names
+    rhat = dict(zip(names, (float(x) for x in np.atleast_1d(split_rhat(theta)))))
+    ess = dict(zip(names, (float(x) for x in np.atleast_1d(effective_sample_size(theta)))))
+    summary = {}
+    for j, name in enumerate(names):
+        values = theta[:, :, j].reshape(-1)
+        summary[name] = {"mean": float(values.mean()), "std": float(values.std(ddof=1)),
+                         **{key: float(np.quantile(values, q)) for key, q in QUANTILES.items()}}
+    count = theta.shape[0]
+    problems = []
+    for name in names:
+        if not rhat[name] <= RHAT_LIMIT:
+            problems.append(f"split R-hat of {name} is {rhat[name]:.4g}, above {RHAT_LIMIT}")
+    for name in names:
+        if not ess[name] >= MIN_ESS_PER_CHAIN * count:
+            problems.append(f"ESS of {name} is {ess[name]:.0f}, below {MIN_ESS_PER_CHAIN} x {count} chains")
+    if any(not rhat[name] <= RHAT_LIMIT for name in names):
+        status = Status.NOT_MIXED
+    elif any(not ess[name] >= MIN_ESS_PER_CHAIN * count for name in names):
+        status = Status.FEW_EFFECTIVE_DRAWS
+    else:
+        status = Status.MIXED
+    notes = []
+    divergent = int(chains.divergent.sum())
+    if divergent:
+        notes.append(f"{divergent} of {chains.divergent.size} transitions after warm-up were divergent (the "
+                     "trajectory met a region the step size cannot follow, or the edge of the prior): the draws "
+                     "near them may be biased")
+    deepest = int(chains.integration_steps.max())
+    if deepest >= 2**MAX_DOUBLINGS - 1:
+        notes.append("some trajectories reached NUTS's largest tree: the posterior may be badly scaled")
+    return Posterior(
+        names=names, draws=theta, unconstrained=np.asarray(chains.z), log_density=np.asarray(chains.log_density),
+        divergent=np.asarray(chains.divergent), integration_steps=np.asarray(chains.integration_steps),
+        summary=summary, rhat=rhat, ess=ess, status=status, problems=tuple(problems), notes=tuple(notes),
+        priors=dict(zip(names, priors)), seed=int(seed), samples=int(samples), chains=count, warmup=int(warmup),
+        step_size=np.asarray(chains.step_size), inverse_mass_matrix=np.asarray(chains.inverse_mass_matrix),
+        timings=dict(timings), problem=problem,
+    )

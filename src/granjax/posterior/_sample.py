@@ -1,0 +1,126 @@
+"""`sample`: data -> problem -> log density -> starting points -> NUTS -> `Posterior`."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import jax
+import numpy as np
+
+from ..data import BagnoldData
+from ..fit import BARNOCKI_DAVIS, Problem
+from . import _nuts
+from ._density import log_density
+from ._prior import PosteriorError
+from ._result import build
+
+__all__ = ["CHAINS", "SAMPLES", "STARTS_SCANNED", "WARMUP", "sample"]
+
+SAMPLES = 1000
+"""Draws per chain after warm-up, by default: with `CHAINS` chains, an ESS above 2000 for every parameter of
+the bundled data set (about 3000 to 4000 measured, for 4000 draws)."""
+CHAINS = 4
+WARMUP = 500
+"""Warm-up steps per chain (Stan's windows: 75 fast, slow windows of 25, 50, 100 and 200 steps, 50 fast)."""
+STARTS_SCANNED = 1024
+"""Candidate starting points drawn over the fit's scan ranges; each chain starts at the best of its share."""
+
+
+def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warmup: int = WARMUP, seed: int = 0,
+           progress=True, *, model=BARNOCKI_DAVIS, fix=None, per=None):
+    """Draw from the posterior of the model's parameters given stress-ratio data, by NUTS.
+
+    The posterior is p(theta | data) proportional to exp(-chi^2/2) times the prior, with chi^2
+    the fit's (`granjax.fit.Problem`), and sampled in the fit's unconstrained coordinates with
+    the Jacobian of the transform (`granjax.posterior.log_density`). ``chains`` chains run
+    under vmap, each from the best of its share of `STARTS_SCANNED` points drawn at random
+    over the fit's scan ranges, with Stan's window adaptation for ``warmup`` steps
+    (`granjax.posterior._nuts`). The same ``seed`` gives the same draws to the last digit.
+
+    Runs in float64 and refuses to run without it, as the fit does.
+
+    **Arguments:**
+    - ``data``: a validated `granjax.data.BagnoldData` with ``mu_err``, or a `granjax.fit.Problem`
+      (``model``, ``fix`` and ``per`` are then its own).
+    - ``priors``: {name: prior} by model parameter or free parameter name; default
+      `granjax.posterior.DEFAULT_PRIORS` (eps uniform on (0, 1), ln a uniform on
+      [ln 1e-3, ln 1e3]); see `granjax.posterior.resolve`.
+    - ``samples``: draws per chain after warm-up (at least 4); ``chains``: at least 1;
+      ``warmup``: warm-up steps per chain; ``seed``: an integer.
+    - ``progress``: True to report on stderr after each chunk of steps, False for silence, or
+      a function ``progress(done, warmup, total)`` of the steps done.
+    - ``model``, ``fix``, ``per``: the closure, the parameters held fixed and those fitted per
+      label, as for `granjax.fit.fit`.
+
+    **Returns:** a `Posterior`; ``posterior.status`` says whether the chains mixed.
+
+    **Raises:** `PosteriorError` for data without ``mu_err``, bad settings or priors, float64
+    off, or a density that is nowhere finite among the candidate starts; `granjax.fit.FitError`
+    for bad ``fix`` or ``per``; ModuleNotFoundError without blackjax.
+    """
+    if not jax.config.jax_enable_x64:
+        raise PosteriorError("granjax.posterior needs float64: call jax.config.update('jax_enable_x64', True) "
+                             "before any JAX computation")
+    samples, chains, warmup, seed = _settings(samples, chains, warmup, seed)
+    problem = data if isinstance(data, Problem) else Problem(_data(data), model=model, fix=fix, per=per)
+    density = log_density(problem, priors)
+    timer = time.perf_counter()
+    starts = _starts(density, chains, np.random.default_rng(seed))
+    timings = {"starts": time.perf_counter() - timer}
+    report = _printer(chains, samples) if progress is True else progress or None
+    run = _nuts.run(density, starts, samples, warmup, seed, report)
+    timings.update(run.timings)
+    return build(problem, run, density.priors, seed=seed, samples=samples, warmup=warmup, timings=timings)
+
+
+def _data(data):
+    if not isinstance(data, BagnoldData):
+        raise PosteriorError(f"data must be a granjax.data.BagnoldData or a granjax.fit.Problem, not "
+                             f"{type(data).__name__}")
+    return data
+
+
+def _settings(samples, chains, warmup, seed):
+    checked = []
+    for name, value, least in (("samples", samples, 4), ("chains", chains, 1), ("warmup", warmup, 0)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
+            raise PosteriorError(f"{name} must be an integer >= {least}, not {value!r}")
+        checked.append(int(value))
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**63:
+        raise PosteriorError(f"seed must be an integer in [0, 2^63), not {seed!r}")
+    return (*checked, int(seed))
+
+
+def _starts(density, chains, rng):
+    """One start per chain: the highest density in its share of random points over the fit's scan ranges.
+
+    Shares rather than the overall best few, so that the chains start apart and split R-hat can
+    tell when they do not meet.
+    """
+    low, high = np.array(density.problem.scan_ranges()).T
+    candidates = low + (high - low) * rng.random((max(STARTS_SCANNED, chains), len(low)))
+    value = density.on_host(candidates)
+    shares = np.array_split(rng.permutation(len(candidates)), chains)
+    best = [share[np.argmax(value[share])] for share in shares]
+    if not np.all(np.isfinite(value[best])):
+        raise PosteriorError("the posterior density is not finite at any candidate start in a share of the scan "
+                             "ranges: does the prior exclude the parameters' scan ranges?")
+    return candidates[best]
+
+
+def _printer(chains, samples):
+    """Progress on stderr: a line once the sampler is compiled, then one at each tenth of the run."""
+    started = time.perf_counter()
+    shown = [-1]
+
+    def report(done, warmup, total):
+        tenth = 10 * done // total
+        if tenth == shown[0]:
+            return
+        shown[0] = tenth
+        phase = "compiled" if done == 0 else f"warm-up {done}/{warmup}" if done <= warmup else \
+            f"draws {done - warmup}/{samples}"
+        print(f"NUTS, {chains} chains: {phase} ({time.perf_counter() - started:.1f} s)", file=sys.stderr, flush=True)
+
+    return report
