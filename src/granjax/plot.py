@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["convergence", "figure2", "render", "sensitivities"]
+__all__ = ["convergence", "corner", "figure2", "predictive", "render", "sensitivities"]
 
 MACRO_VISCOUS_LIMIT, GRAIN_INERTIA_LIMIT = 40.0, 450.0
 """Bagnold's regimes as Hunt et al. (2002) quote them: N < 40 and N > 450."""
@@ -68,9 +68,9 @@ def _logarithmic(axis, which="x"):
     target.set_minor_formatter(NullFormatter())
 
 
-def _mark_synthetic(axis):
+def _mark_synthetic(axis, fontsize=30):
     axis.text(0.5, 0.5, "SYNTHETIC DATA", transform=axis.transAxes, ha="center", va="center", rotation=25,
-              fontsize=30, color="0.5", alpha=0.18, zorder=0, fontweight="bold")
+              fontsize=fontsize, color="0.5", alpha=0.18, zorder=0, fontweight="bold")
 
 
 def _shade_regimes(axis, labels=True):
@@ -95,6 +95,19 @@ def _line_styles(curves):
     label_sets = sorted(dict.fromkeys(tuple(curve.labels.values()) for curve in curves),
                         key=lambda labels: ("water" not in labels, labels))
     return dict(zip(label_sets, ("--", "-", ":", "-.") * len(label_sets) if len(label_sets) > 1 else ("-",)))
+
+
+def _data_points(axis, data, colours, markers):
+    """The data with their error bars, one marker per concentration, open for water and filled otherwise."""
+    for series in dict.fromkeys(zip(data.series, data.fluid, data.nu.tolist())):
+        label, fluid, nu = series
+        where = (data.series == label) & (data.fluid == fluid) & (data.nu == nu)
+        filled = fluid not in ("", "water")
+        axis.errorbar(
+            data.N[where], data.mu[where], yerr=None if data.mu_err is None else data.mu_err[where],
+            fmt=markers[nu], color=colours[nu], mfc=colours[nu] if filled else "white", ms=6, lw=0.8, capsize=2,
+            zorder=4, label=rf"{label or 'data'} ({fluid or 'fluid not given'}, $\nu$ = {nu:g})",
+        )
 
 
 def figure2(data, values, curves, paper, limits, path) -> None:
@@ -129,15 +142,7 @@ def figure2(data, values, curves, paper, limits, path) -> None:
         axis.plot(curve.N, curve.mu, color=colours[curve.nu], lw=1.6, zorder=3,
                   ls=styles[tuple(curve.labels.values())],
                   label=rf"fit, $\nu$ = {curve.nu:g}{', ' + where if where else ''}: {', '.join(shown)}")
-    for series in dict.fromkeys(zip(data.series, data.fluid, data.nu.tolist())):
-        label, fluid, nu = series
-        where = (data.series == label) & (data.fluid == fluid) & (data.nu == nu)
-        filled = fluid not in ("", "water")
-        axis.errorbar(
-            data.N[where], data.mu[where], yerr=None if data.mu_err is None else data.mu_err[where],
-            fmt=markers[nu], color=colours[nu], mfc=colours[nu] if filled else "white", ms=6, lw=0.8, capsize=2,
-            zorder=4, label=rf"{label or 'data'} ({fluid or 'fluid not given'}, $\nu$ = {nu:g})",
-        )
+    _data_points(axis, data, colours, markers)
     for (text, value), style in zip(limits.items(), ("-.", ":")):
         axis.axhline(value, color="k", ls=style, lw=0.9, label=f"{text}, Eq. (6)")
     _shade_regimes(axis)
@@ -228,7 +233,212 @@ def sensitivities(sensitivity, data, path) -> None:
     figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
 
 
+INTERVAL_SHADES = {"68.27%": 0.42, "95%": 0.18}
+"""Opacity of each profile-likelihood interval's band in the corner plot."""
+
+
+def _highest_density_levels(x, y, bins, masses):
+    """A lightly smoothed histogram of (x, y) and, per mass, the count above which its fullest bins hold that
+    share of the draws (the highest-density regions, as corner plots draw them)."""
+    counts, x_edges, y_edges = np.histogram2d(x, y, bins=bins)
+    for axis in (0, 1):  # a [1, 2, 1] / 4 pass along each axis takes off the histogram's bin-to-bin noise
+        padded = np.moveaxis(np.pad(np.moveaxis(counts, axis, 0), ((1, 1), (0, 0))), 0, axis)
+        counts = (np.take(padded, range(counts.shape[axis]), axis=axis)
+                  + 2 * np.take(padded, range(1, counts.shape[axis] + 1), axis=axis)
+                  + np.take(padded, range(2, counts.shape[axis] + 2), axis=axis)) / 4
+    ordered = np.sort(counts.ravel())[::-1]
+    held = np.cumsum(ordered) / ordered.sum()
+    levels = [ordered[min(np.searchsorted(held, mass), len(ordered) - 1)] for mass in masses]
+    return counts, x_edges, y_edges, levels
+
+
+def _spans_decades(values):
+    return values.min() > 0 and values.max() / values.min() > 10
+
+
+def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, title="") -> None:
+    """The posterior's marginals (diagonal) and joint densities (below it), with the profile-likelihood intervals.
+
+    Diagonal: each parameter's histogram, its 5, 50 and 95 % quantiles (dotted), and its
+    profile-likelihood intervals as bands (darker 68.27 %, lighter 95 %; an open end runs to
+    the panel's edge). Below: the regions that hold 68.27 % and 95 % of the draws, and the
+    fit's optimum (+). A parameter whose draws span more than a decade is drawn on a log axis.
+
+    **Arguments:** the parameters' ``names`` (k); ``draws``, an (n, k) array in natural units;
+    the file; ``intervals``, {name: {level: (low, high)}} of the profile likelihood (an end
+    None where it reaches the bound); ``estimate``, {name: value}, the fit's optimum;
+    ``synthetic``; a ``title``.
+    """
+    import textwrap
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
+    from matplotlib.ticker import MaxNLocator
+
+    draws = np.asarray(draws, np.float64).reshape(len(draws), -1)
+    k = len(names)
+    panel, left, bottom, top, gap = 2.4, 0.85, 0.65, 0.75, 0.12
+    legend = 2.7 if k == 1 else 0.0  # one parameter: the legend beside its panel, else above the diagonal
+    grid = k * panel + (k - 1) * gap
+    width, height = left + grid + 0.25 + legend, bottom + grid + top
+    figure = Figure(figsize=(width, height))
+    FigureCanvasAgg(figure)
+    figure.subplots_adjust(left=left / width, right=(left + grid) / width, bottom=bottom / height,
+                           top=1 - top / height, wspace=gap / panel, hspace=gap / panel)
+    axes = figure.subplots(k, k, squeeze=False)
+    logarithmic = [_spans_decades(draws[:, j]) for j in range(k)]
+    ranges = []
+    for j in range(k):
+        low, high = np.quantile(draws[:, j], [0.0005, 0.9995])
+        if logarithmic[j]:
+            low, high = low / 1.3, high * 1.3
+        else:
+            low, high = low - 0.08 * (high - low), high + 0.08 * (high - low)
+        ranges.append((low, high))
+
+    def edges(j, count):
+        low, high = ranges[j]
+        return np.geomspace(low, high, count + 1) if logarithmic[j] else np.linspace(low, high, count + 1)
+
+    def centres(e, j):
+        return np.sqrt(e[1:] * e[:-1]) if logarithmic[j] else (e[1:] + e[:-1]) / 2
+
+    for i in range(k):
+        for j in range(k):
+            axis = axes[i, j]
+            if j > i:
+                axis.set_axis_off()
+                continue
+            if logarithmic[j]:
+                _logarithmic(axis, "x")
+            else:
+                axis.xaxis.set_major_locator(MaxNLocator(4))
+            axis.set_xlim(*ranges[j])
+            if i == j:
+                values = draws[:, j]
+                axis.hist(values, bins=edges(j, 40), histtype="stepfilled", color="C0", alpha=0.35)
+                axis.hist(values, bins=edges(j, 40), histtype="step", color="C0", lw=1.0)
+                for q in np.quantile(values, [0.05, 0.5, 0.95]):
+                    axis.axvline(q, color="C0", ls=":", lw=1.3)
+                for level, alpha in INTERVAL_SHADES.items():
+                    low, high = (intervals or {}).get(names[j], {}).get(level, (None, None))
+                    if low is not None or high is not None:
+                        axis.axvspan(ranges[j][0] if low is None else low, ranges[j][1] if high is None else high,
+                                     color="C1", alpha=alpha, lw=0, zorder=0)
+                if estimate and names[j] in estimate:
+                    axis.axvline(estimate[names[j]], color="k", lw=1.0)
+                axis.set_yticks([])
+            else:
+                if logarithmic[i]:
+                    _logarithmic(axis, "y")
+                else:
+                    axis.yaxis.set_major_locator(MaxNLocator(4))
+                axis.set_ylim(*ranges[i])
+                counts, x_edges, y_edges, levels = _highest_density_levels(
+                    draws[:, j], draws[:, i], (edges(j, 30), edges(i, 30)), (0.9545, 0.6827))
+                shown = draws[np.linspace(0, len(draws) - 1, min(len(draws), 1500)).astype(int)]
+                axis.plot(shown[:, j], shown[:, i], ".", color="C0", ms=1.2, alpha=0.3, zorder=1)
+                levels = sorted(set(levels))
+                if counts.max() > levels[0]:
+                    for level in levels:  # the two regions overlap: the inner one shows darker
+                        axis.contourf(centres(x_edges, j), centres(y_edges, i), counts.T, levels=[level, counts.max()],
+                                      colors=["C0"], alpha=0.22, zorder=2)
+                    axis.contour(centres(x_edges, j), centres(y_edges, i), counts.T, levels=levels, colors=["C0"],
+                                 linewidths=1.0, zorder=3)
+                if estimate and names[i] in estimate and names[j] in estimate:
+                    axis.plot(estimate[names[j]], estimate[names[i]], "+", color="k", ms=11, mew=1.6, zorder=4)
+            if synthetic:
+                _mark_synthetic(axis, fontsize=13)
+            if i == k - 1:
+                axis.set_xlabel(f"${symbol(names[j])}$")
+            else:
+                axis.set_xticklabels([])
+            if j == 0 and i > 0:
+                axis.set_ylabel(f"${symbol(names[i])}$")
+            elif j > 0:
+                axis.set_yticklabels([])
+            axis.tick_params(labelsize=8)
+    handles = [Patch(color="C0", alpha=0.35, label="posterior (NUTS draws);\ndotted: 5, 50 and 95 % quantiles"),
+               Patch(color="C1", alpha=INTERVAL_SHADES["68.27%"], label="profile likelihood,\n68.27 % interval"),
+               Patch(color="C1", alpha=INTERVAL_SHADES["95%"], label="profile likelihood,\n95 % interval")]
+    if k > 1:
+        handles.append(Patch(color="C0", alpha=0.3, label="regions holding 68.27 %\nand 95 % of the draws"))
+    if estimate:
+        handles.append(Patch(color="k", label="the fit's optimum (line, +)"))
+    if k > 1:
+        axes[0, k - 1].legend(handles=handles, loc="upper right", fontsize=8, frameon=False, borderaxespad=0)
+    else:
+        figure.legend(handles=handles, loc="upper left", fontsize=8, frameon=False,
+                      bbox_to_anchor=((left + grid + 0.2) / width, 1 - top / height))
+    text = ("SYNTHETIC DATA: " if synthetic else "") + (title or "posterior and profile likelihood")
+    figure.suptitle(textwrap.fill(text, int(width * 11)), fontsize=9, y=1 - 0.1 / height, va="top")
+    figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
+
+
+def predictive(data, bands, path, title="") -> None:
+    """The paper's Fig. 2 with the posterior: data, and the posterior median and central band of mu(N).
+
+    Above, mu against N as in Fig. 2; below, the band and the data relative to the median at
+    each concentration, where a narrow band shows. Markers as in `figure2`.
+
+    **Arguments:** the `BagnoldData`; ``bands``, one per concentration (and labels), each with
+    ``nu``, ``labels`` {parameter: label}, ``columns`` {parameter: the data column of its
+    labels}, ``N``, ``median``, ``low``, ``high`` and ``level`` (arrays along N;
+    `granjax.posterior.Band`); the file; a ``title``.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    width, height = 10.3, 7.0
+    figure = Figure(figsize=(width, height))
+    FigureCanvasAgg(figure)
+    figure.subplots_adjust(left=0.8 / width, right=1 - 3.1 / width, bottom=0.6 / height, top=1 - 0.45 / height,
+                           hspace=0.08)
+    axis, relative = figure.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.4]})
+    N = np.concatenate([band.N for band in bands])
+    _logarithmic(axis)
+    axis.set_xlim(N.min(), N.max())
+    colours = _colours(data.nu)
+    markers = {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
+    styles = _line_styles(bands)
+    for band in bands:
+        where = ", ".join(band.labels.values())
+        colour, style = colours.get(band.nu, "0.3"), styles[tuple(band.labels.values())]
+        group = rf"$\nu$ = {band.nu:g}{', ' + where if where else ''}"
+        axis.fill_between(band.N, band.low, band.high, color=colour, alpha=0.25, lw=0, zorder=2,
+                          label=f"{100 * band.level:g} % band, {group}")
+        axis.plot(band.N, band.median, color=colour, lw=1.5, ls=style, zorder=3, label=f"posterior median, {group}")
+        relative.fill_between(band.N, 100 * (band.low / band.median - 1), 100 * (band.high / band.median - 1),
+                              color=colour, alpha=0.25, lw=0, zorder=2)
+        relative.plot(band.N, np.zeros_like(band.N), color=colour, lw=1.2, ls=style, zorder=3)
+        points = np.isclose(data.nu, band.nu)
+        for name, label in band.labels.items():
+            points &= getattr(data, band.columns[name]) == label
+        median = np.interp(np.log(data.N[points]), np.log(band.N), band.median)
+        error = None if data.mu_err is None else 100 * data.mu_err[points] / median
+        relative.errorbar(data.N[points], 100 * (data.mu[points] / median - 1), yerr=error, fmt=markers[band.nu],
+                          color=colour, mfc="white", ms=4, lw=0.7, capsize=1.5, zorder=4)
+    _data_points(axis, data, colours, markers)
+    _shade_regimes(axis)
+    _shade_regimes(relative, labels=False)
+    relative.axhline(0.0, color="k", lw=0.6)
+    relative.set_xlabel(r"Bagnold number $N$, Eq. (8)")
+    relative.set_ylabel("relative to the\nposterior median, %", fontsize=9)
+    axis.set_ylabel(r"stress ratio $\mu = s/p$")
+    text = title or "Fig. 2 of the seed paper with the posterior of mu(N)"
+    if data.synthetic:
+        text = "SYNTHETIC DATA: " + text
+        _mark_synthetic(axis)
+        _mark_synthetic(relative, fontsize=16)
+    axis.set_title(text, fontsize=10)
+    axis.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    axis.set_ylim(0, 1.05)
+    figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
+
+
 def render(name, arguments) -> str:
     """Draw the figure ``name`` (one of `__all__`'s figures) with ``arguments``; returns its path as a string."""
-    {"figure2": figure2, "convergence": convergence, "sensitivities": sensitivities}[name](**arguments)
+    {"figure2": figure2, "convergence": convergence, "sensitivities": sensitivities, "corner": corner,
+     "predictive": predictive}[name](**arguments)
     return str(arguments["path"])
