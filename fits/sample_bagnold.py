@@ -1,0 +1,250 @@
+"""Sample the posterior of eps and a of Berzi's kinetic theory given stress ratio against Bagnold number.
+
+    python fits/sample_bagnold.py [--data CSV] [--out DIR] [--samples N] [--chains K] [--seed S]
+                                  [--warmup W] [--law barnocki-davis|exponential] [--fix NAME=VALUE]
+                                  [--per NAME=COLUMN] [--nu-max 0.74] [--no-plot] [--no-cache]
+
+Reads a data set with mu_err (default: the bundled SYNTHETIC set data/synthetic_bagnold.csv),
+draws from the posterior of the model's parameters by NUTS (K chains under vmap, Stan's window
+adaptation; granjax.posterior), with the default prior eps uniform on (0, 1) and ln a uniform
+on [ln 1e-3, ln 1e3], and fits the same problem by granjax.fit for the profile-likelihood
+intervals to set beside it. Writes to --out (default fits/results/): posterior.json, and unless
+--no-plot corner.png (the joint and marginal posteriors with the profile-likelihood intervals)
+and predictive.png (Fig. 2 with the posterior median and 90 % band of mu(N) at each
+concentration). Files of other names in --out are left alone; these three are replaced.
+Progress goes to stderr, a compact report to stdout.
+
+Exit status: 0 for a result to trust; 3 for a run whose chains did not mix (split R-hat above
+1.01, or an ESS below 100 per chain; posterior.json is still written, with the reason); 2 for
+bad input (one line per problem, no traceback, nothing written), data without mu_err among it.
+
+JAX's persistent compilation cache (in $GRANJAX_CACHE_DIR, default ~/.cache/granjax/jax)
+makes the second and later runs start faster; --no-cache turns it off.
+"""
+
+import time
+
+_started = time.perf_counter()
+
+import argparse  # noqa: E402
+import importlib.util  # noqa: E402
+import pathlib  # noqa: E402
+import sys  # noqa: E402
+import threading  # noqa: E402
+import warnings  # noqa: E402
+
+import _cli  # noqa: E402
+
+HERE = pathlib.Path(__file__).resolve().parent
+DEFAULT_DATA = HERE.parent / "data" / "synthetic_bagnold.csv"
+DEFAULT_OUT = HERE / "results"
+FIGURES = ("corner.png", "predictive.png")
+BAND = 0.9
+"""The predictive band's central probability."""
+
+
+def parse_arguments(argv):
+    parser = _cli.Parser(prog="sample_bagnold.py", description=__doc__.split("\n\n")[0],
+                         epilog=_cli.EXIT_STATUSES)
+    parser.add_argument("--data", type=pathlib.Path, default=DEFAULT_DATA,
+                        help=f"CSV of mu against N with mu_err (schema: data/README.md); default {DEFAULT_DATA.name} "
+                             "(synthetic)")
+    parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT, help="output folder, created if missing")
+    parser.add_argument("--samples", type=_integer("--samples", 4), default=1000,
+                        help="draws per chain after warm-up (default 1000, at least 4)")
+    parser.add_argument("--chains", type=_integer("--chains", 1), default=4, help="chains, run under vmap (default 4)")
+    parser.add_argument("--seed", type=_integer("--seed", 0), default=0, help="random seed (default 0)")
+    parser.add_argument("--warmup", type=_integer("--warmup", 0), default=500,
+                        help="warm-up (adaptation) steps per chain (default 500)")
+    _cli.add_model_options(parser)
+    parser.add_argument("--nu-max", type=float, default=0.74, help="maximum packing concentration (default 0.74)")
+    parser.add_argument("--no-plot", action="store_true", help="write no figures; matplotlib is not imported")
+    parser.add_argument("--no-cache", action="store_true", help="do not use JAX's persistent compilation cache")
+    return parser.parse_args(argv)
+
+
+def _integer(option, least):
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{option} must be an integer >= {least}, not {text!r}") from None
+        if value < least or (option == "--seed" and value >= 2**63):
+            raise argparse.ArgumentTypeError(f"{option} must be an integer >= {least}"
+                                             f"{' and < 2^63' if option == '--seed' else ''}, not {text!r}")
+        return value
+
+    return parse
+
+
+def run(argv=None) -> int:
+    args = parse_arguments(argv)
+    _cli.check_writable(args.out)
+    _cli.data_file(args.data)
+    if importlib.util.find_spec("blackjax") is None:
+        raise _cli.UsageError("the sampler needs blackjax, which is not installed: pip install -e \".[bayes]\"")
+
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    if not args.no_cache:
+        _cli.enable_compilation_cache(jax)
+    import granjax
+    from granjax import data as datasets
+    from granjax import fit as fitting
+    from granjax import posterior
+
+    imported = time.perf_counter()
+    granjax.check_parameters(nu_max=args.nu_max)
+    dataset = datasets.load(args.data, nu_max=args.nu_max)
+    if dataset.mu_err is None:
+        raise _cli.UsageError(f"--data {args.data}: no mu_err column; the posterior needs the measurement error of "
+                              "each mu (column mu_err, one standard deviation, > 0), from which its likelihood is "
+                              "built")
+    options = _cli.model_options(args)
+    problem = fitting.Problem(dataset, **options)
+    density = posterior.log_density(problem)
+    loaded = time.perf_counter()
+    if not args.no_plot:
+        # matplotlib's import then runs while XLA compiles, which frees the GIL.
+        _cli.import_in_background("matplotlib.figure", "matplotlib.backends.backend_agg", "matplotlib.contour")
+    # The sampler compiles beside the fit (XLA compiles without the GIL, and they share no program).
+    sampler_ready = threading.Thread(target=posterior.prepare, args=(density, args.chains))
+    sampler_ready.start()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RuntimeWarning)
+        profile = fitting.fit(dataset, **options)
+    fitted = time.perf_counter()
+    sampler_ready.join()
+    result = posterior.sample(profile.problem, samples=args.samples, chains=args.chains, warmup=args.warmup,
+                              seed=args.seed)
+    sampled = time.perf_counter()
+    bands = posterior.predictive(result, _figure_grid(dataset), level=BAND)
+    computed = time.perf_counter()
+
+    written = ["posterior.json"]
+    args.out.mkdir(parents=True, exist_ok=True)
+    if not args.no_plot:
+        from granjax import plot
+
+        title = (f"posterior ({problem.model.name}; NUTS, {result.chains} chains x {result.samples} draws) beside "
+                 "the profile likelihood (granjax.fit)")
+        plot.render("corner", {"names": result.names, "draws": result.flat, "path": args.out / "corner.png",
+                               "intervals": profile.intervals, "estimate": profile.values,
+                               "synthetic": dataset.synthetic, "title": title})
+        plot.render("predictive", {"data": dataset, "bands": bands, "path": args.out / "predictive.png",
+                                   "title": f"Fig. 2 with the posterior median and {100 * BAND:g} % band of mu(N)"})
+        written += list(FIGURES)
+    finished = time.perf_counter()
+
+    timings = {
+        "import": imported - _started,
+        "load": loaded - imported,
+        "fit": fitted - loaded,
+        "compile": result.timings["compile"],
+        "starts": result.timings["starts"],
+        "warmup": result.timings["warmup"],
+        "sampling": result.timings["sampling"],
+        "predictive": computed - sampled,
+        "plot": finished - computed,
+        "total": finished - _started,
+    }
+    status = _cli.RESULT if result.status is posterior.Status.MIXED else _cli.UNTRUSTED
+    _cli.write_json(args.out / "posterior.json", record(result, profile, bands, dataset, args, timings, status,
+                                                        granjax))
+
+    synthetic = "  [SYNTHETIC - not measurements]" if dataset.synthetic else ""
+    print(f"data: {args.data} ({len(dataset)} points){synthetic}")
+    print(result.report(synthetic=dataset.synthetic))
+    print(_beside(result, profile))
+    print("timings (s): " + ", ".join(f"{key} {value:.3f}" for key, value in timings.items()))
+    for warning in caught:
+        print(f"WARNING (profile likelihood): {warning.message}", file=sys.stderr)
+    print(f"wrote {', '.join(written)} to {args.out}")
+    if status != _cli.RESULT:
+        print(f"sample_bagnold.py: no result to trust ({result.status.message}); likely cause: "
+              f"{result.status.cause}", file=sys.stderr)
+    return status
+
+
+def _figure_grid(dataset):
+    import numpy as np
+
+    return np.geomspace(min(1.0, dataset.N.min() / 3), max(1e5, dataset.N.max() * 3), 240)
+
+
+def _beside(result, profile):
+    """The profile likelihood's intervals beside the posterior's central intervals, one line per parameter."""
+    lines = [f"profile likelihood (granjax.fit, {profile.status.value}) beside the posterior:"]
+    for name in result.names:
+        fitted = f"{profile.values[name]:.6g}"
+        if profile.intervals is not None and name in profile.intervals:
+            low, high = profile.intervals[name]["95%"]
+            fitted += f", 95 % [{_end(low)}, {_end(high)}]"
+        q = result.summary[name]
+        low, high = result.quantile(name, [0.025, 0.975])
+        lines.append(f"  {name:<12} fit {fitted};  posterior median {q['q50']:.6g}, 95 % [{low:.6g}, {high:.6g}]")
+    return "\n".join(lines)
+
+
+def _end(value):
+    return "bound" if value is None else f"{value:.6g}"
+
+
+def record(result, profile, bands, dataset, args, timings, status, granjax):
+    """posterior.json: the summaries and diagnostics by name, the profile likelihood beside them, the bands."""
+    import blackjax
+
+    names = list(result.names)
+    intervals = None
+    if profile.intervals is not None:
+        intervals = {name: {level: list(ends) for level, ends in levels.items()}
+                     for name, levels in profile.intervals.items()}
+    return {
+        "params": {name: result.summary[name] for name in names},
+        "rhat": result.rhat,
+        "ess": result.ess,
+        "n_samples": result.samples,
+        "chains": result.chains,
+        "warmup": result.warmup,
+        "seed": result.seed,
+        "prior": {name: prior.describe() for name, prior in result.priors.items()},
+        "data": str(args.data),
+        "synthetic": dataset.synthetic,
+        "timings": timings,
+        "names": names,
+        "status": result.status.value,
+        "message": result.status.message,
+        "cause": result.status.cause or None,
+        "exit_status": status,
+        "problems": list(result.problems),
+        "notes": list(result.notes),
+        "divergences": result.divergences,
+        "step_size": result.step_size,
+        "mean": result.mean,
+        "covariance": result.covariance,
+        "correlation": result.correlation,
+        "profile_likelihood": {
+            "values": profile.values,
+            "std": profile.std,
+            "covariance": profile.covariance,
+            "intervals": intervals,
+            "status": profile.status.value,
+            "message": profile.status.message,
+        },
+        "predictive": [{"nu": band.nu, "labels": band.labels, "level": band.level, "N": band.N,
+                        "median": band.median, "low": band.low, "high": band.high} for band in bands],
+        "n_points": len(dataset),
+        "nu_max": dataset.nu_max,
+        "model": result.problem.model.name,
+        "law": result.problem.model.name,
+        "fixed": dict(result.problem.fixed),
+        "per_columns": dict(result.problem.per),
+        "provenance": list(dataset.comments),
+        "granjax_version": granjax.__version__,
+        "blackjax_version": blackjax.__version__,
+    }
+
+
+if __name__ == "__main__":
+    sys.exit(_cli.main(run, "sample_bagnold.py"))
