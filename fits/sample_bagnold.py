@@ -26,14 +26,14 @@ import time
 
 _started = time.perf_counter()
 
-import argparse  # noqa: E402
-import importlib.util  # noqa: E402
-import pathlib  # noqa: E402
-import sys  # noqa: E402
-import threading  # noqa: E402
-import warnings  # noqa: E402
+import argparse
+import importlib.util
+import pathlib
+import sys
+import threading
+import warnings
 
-import _cli  # noqa: E402
+import _cli
 
 HERE = pathlib.Path(__file__).resolve().parent
 DEFAULT_DATA = HERE.parent / "data" / "synthetic_bagnold.csv"

@@ -1,0 +1,243 @@
+"""granjax.posterior checked against the exact posterior on a grid, and fits/sample_bagnold.py as a user runs it.
+
+The reference (tests/support/exact_posterior.py) tabulates p(logit eps, ln a | data) from granjax.mu
+directly, vmapped over a grid, under the default prior: nothing of the sampler, the log density or
+granjax.fit.Problem is used to make it.
+
+How close a sampled quantile must be to the grid's
+--------------------------------------------------
+The q quantile x_q of S independent draws from a density f has, for large S, the standard error
+sqrt(q (1 - q) / S) / f(x_q) (the delta method on the empirical CDF, whose standard error at x_q is
+sqrt(q (1 - q) / S)). Correlated draws count as their effective number: S = ESS, the sampler's own
+estimate for that parameter. ESS is estimated for the mean; in the tails of a skewed marginal the
+draws can be more correlated than in the bulk, and the ESS estimate is itself uncertain by ~10 %,
+so the tolerance is 5 standard errors (a 5 sigma miss has probability ~6e-7 per comparison if the
+sampler is right; 6 quantiles on 3 data sets make 18 comparisons, ~1e-5 for a false failure), plus
+the grid's own error (the change of the grid's quantile when its spacing is doubled).
+A biased sampler (a missing Jacobian moves eps's quantiles by ~1 posterior std, far beyond 5
+standard errors at ESS ~ 1000) fails. The seeds are fixed, so a pass is reproducible.
+
+Mean and covariance against the fit (many data, near-Gaussian posterior)
+------------------------------------------------------------------------
+There the posterior is close to the Laplace approximation: mean ~ the fit's estimate, covariance ~
+the fit's (J^T W J)^-1, both to O(1/n) relative to the posterior's width. The allowance for that is
+0.1 posterior std for the mean and 0.1 (relative to sqrt(C_ii C_jj)) for covariance elements, and
+the grid is checked to meet it too (so the allowance is a property of the data, not of the sampler).
+The Monte Carlo error on top: std / sqrt(ESS) for a mean, and for a covariance element, of a
+near-Gaussian posterior, sqrt((C_ii C_jj + C_ij^2) / ESS); again 5 of them.
+"""
+
+import json
+import math
+import os
+import pathlib
+import subprocess
+import sys
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from granjax import data, fit, posterior
+from tests.support.exact_posterior import exact
+from tests.support.synthetic import write_csv
+
+pytest.importorskip("blackjax")
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "fits" / "sample_bagnold.py"
+BUNDLED = ROOT / "data" / "synthetic_bagnold.csv"
+SIGMAS = 5.0
+QUANTILES = (0.05, 0.5, 0.95)
+
+# Three data sets of one size (2 concentrations x 12 points), so that the sampler and the grid compile once.
+CASES = {
+    # N over the whole curve: both parameters well constrained, correlation ~0.4.
+    "well-constrained": {"N_range": (10.0, 1e4), "noise": 0.05, "samples": 1000, "warmup": 500},
+    # Grain-inertia points only: eps and a strongly correlated (~0.8).
+    "correlated": {"N_range": (1e3, 1e4), "noise": 0.03, "samples": 1000, "warmup": 500},
+    # Points mostly near and below the onset N0 (~100 here): a poorly determined, a long tail to large a and an
+    # eps spread over (0.5, 1); the density has kinks where a point crosses N0, so more warm-up and draws.
+    "a-poorly-determined": {"N_range": (3.0, 110.0), "noise": 0.05, "samples": 4000, "warmup": 2000},
+}
+
+
+def _dataset(path, N_range, noise, seed=1, concentrations=(0.375, 0.555), per_series=12):
+    write_csv(path, 0.95, 5.0, concentrations, N_range=N_range, per_series=per_series, noise=noise, seed=seed)
+    return data.load(path)
+
+
+@pytest.fixture(scope="module")
+def cases(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("posterior-data")
+    out = {}
+    for name, case in CASES.items():
+        dataset = _dataset(folder / f"{name}.csv", case["N_range"], case["noise"])
+        result = posterior.sample(dataset, samples=case["samples"], warmup=case["warmup"], chains=4, seed=0,
+                                  progress=False)
+        # The reference and one at twice its spacing, whose difference bounds the reference's own error.
+        out[name] = dataset, result, exact(dataset, 400), exact(dataset, 200)
+    return out
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_sampled_quantiles_match_the_exact_posterior(cases, name):
+    _, result, reference, coarse = cases[name]
+    assert result.status is posterior.Status.MIXED, result.report()
+    for parameter in ("eps", "a"):
+        for q in QUANTILES:
+            expected = reference.quantile(parameter, q)
+            standard_error = math.sqrt(q * (1 - q) / result.ess[parameter]) / reference.density_at(parameter, expected)
+            tolerance = SIGMAS * standard_error + abs(expected - coarse.quantile(parameter, q))
+            got = result.quantile(parameter, q)
+            assert abs(got - expected) <= tolerance, (
+                f"{name}: {parameter} q{q}: sampled {got:.6g}, exact {expected:.6g}, tolerance {tolerance:.3g} "
+                f"(ESS {result.ess[parameter]:.0f})")
+
+
+def test_the_cases_are_what_they_claim(cases):
+    """The data sets span what the comparison is meant to cover (checked on the grid, not assumed)."""
+    def correlation(reference):
+        c = reference.covariance
+        return c[0, 1] / math.sqrt(c[0, 0] * c[1, 1])
+
+    well, correlated, poor = (cases[name][2] for name in CASES)
+    assert abs(correlation(well)) < 0.6 and correlation(correlated) > 0.7
+    # a's 90 % interval spans a factor > 2 where poorly determined, < 1.2 where well constrained.
+    assert poor.quantile("a", 0.95) / poor.quantile("a", 0.05) > 2
+    assert well.quantile("a", 0.95) / well.quantile("a", 0.05) < 1.2
+
+
+def test_many_data_mean_and_covariance_agree_with_the_fit(tmp_path):
+    dataset = _dataset(tmp_path / "many.csv", (10.0, 1e4), 0.05, concentrations=(0.375, 0.45, 0.555), per_series=30)
+    result = posterior.sample(dataset, samples=1000, chains=4, seed=0, progress=False)
+    assert result.status is posterior.Status.MIXED, result.report()
+    fitted = fit.fit(dataset)
+    estimate = np.array([fitted.values[name] for name in result.names])
+    reference = exact(dataset)
+    std = np.sqrt(np.diag(reference.covariance))
+    ess = np.array([result.ess[name] for name in result.names])
+    norm = np.outer(std, std)
+    # The allowance for non-Gaussianity holds for the exact posterior itself ...
+    assert np.all(np.abs(reference.mean - estimate) <= 0.1 * std)
+    assert np.all(np.abs(reference.covariance - fitted.covariance) <= 0.1 * norm)
+    # ... and the draws meet it within their Monte Carlo error.
+    assert np.all(np.abs(result.mean - estimate) <= 0.1 * std + SIGMAS * std / np.sqrt(ess)), (result.mean, estimate)
+    monte_carlo = np.sqrt((norm**2 + reference.covariance**2) / np.minimum.outer(ess, ess))
+    assert np.all(np.abs(result.covariance - fitted.covariance) <= 0.1 * norm + SIGMAS * monte_carlo), (
+        result.covariance, fitted.covariance)
+
+
+def test_the_log_density_is_chi2_prior_and_jacobian_on_the_fits_problem():
+    dataset = data.load(BUNDLED)
+    problem = fit.Problem(dataset)
+    density = posterior.log_density(problem)
+    assert density.problem is problem
+    eps, a = 0.93, 4.0
+    z = jnp.array([math.log(eps / (1 - eps)), math.log(a)])
+    r = problem.residuals(z)
+    # uniform eps: ln 1; log-uniform a: -ln a - ln ln 1e6; Jacobians: ln eps(1 - eps) and ln a.
+    expected = -0.5 * float(r @ r) - math.log(a) - math.log(math.log(1e6)) + math.log(eps * (1 - eps)) + math.log(a)
+    assert float(density(z)) == pytest.approx(expected, rel=1e-12)
+    assert float(density.on_host(np.asarray(z)[None])[0]) == pytest.approx(expected, rel=1e-12)
+    # Outside the prior's box (a > 1e3) the density is -inf.
+    assert float(density(jnp.array([2.0, math.log(2e3)]))) == -math.inf
+    # A replaced prior changes exactly its own term.
+    normal = posterior.log_density(problem, {"a": posterior.Normal(5.0, 1.0)})
+    change = -0.5 * ((a - 5.0) / 1.0) ** 2 - math.log(math.sqrt(2 * math.pi)) + math.log(a) + math.log(math.log(1e6))
+    assert float(normal(z)) - float(density(z)) == pytest.approx(change, rel=1e-10)
+
+
+def test_fix_and_per_change_the_sampled_set(tmp_path):
+    dataset = data.load(BUNDLED)
+    fixed = posterior.sample(dataset, samples=200, warmup=200, chains=2, seed=1, progress=False, fix={"eps": 0.95})
+    assert fixed.names == ("a",) and fixed.draws.shape == (2, 200, 1)
+    per = posterior.sample(dataset, samples=200, warmup=200, chains=2, seed=1, progress=False, per={"a": "fluid"})
+    assert per.names == ("eps", "a[mixture]", "a[water]") and per.draws.shape == (2, 200, 3)
+    # Each label's posterior median lies near the fit's per-label estimate: within 0.5 posterior std (the
+    # Laplace difference is ~0.05 std on these 40 points, the Monte Carlo error of a median of ~300 effective
+    # draws ~0.1 std).
+    fitted = fit.fit(dataset, per={"a": "fluid"})
+    for name in per.names:
+        assert abs(per.quantile(name, 0.5) - fitted.values[name]) < 0.5 * per.summary[name]["std"], name
+
+
+def test_same_seed_same_numbers_and_another_seed_other_numbers(cases):
+    dataset, first, _, _ = cases["well-constrained"]
+    case = CASES["well-constrained"]
+    again, other = (posterior.sample(dataset, samples=case["samples"], warmup=case["warmup"], chains=4, seed=seed,
+                                     progress=False) for seed in (0, 1))
+    assert np.array_equal(first.draws, again.draws) and first.summary == again.summary
+    assert not np.array_equal(first.draws, other.draws)
+
+
+def test_bad_settings_and_priors_are_one_clear_error():
+    dataset = data.load(BUNDLED)
+    with pytest.raises(posterior.PosteriorError, match="samples must be an integer >= 4"):
+        posterior.sample(dataset, samples=2)
+    with pytest.raises(posterior.PosteriorError, match="not a free parameter"):
+        posterior.sample(dataset, priors={"b": posterior.Uniform(0.0, 1.0)})
+    with pytest.raises(posterior.PosteriorError, match="needs finite low < high"):
+        posterior.Uniform(1.0, 0.0)
+
+
+def test_import_granjax_and_the_fit_do_not_import_blackjax():
+    code = ("import sys, jax; jax.config.update('jax_enable_x64', True); import granjax, granjax.fit, "
+            "granjax.data; granjax.fit.fit(granjax.data.load(sys.argv[1])); "
+            "assert 'blackjax' not in sys.modules, 'blackjax imported'; print('ok')")
+    completed = subprocess.run([sys.executable, "-c", code, str(BUNDLED)], capture_output=True, text=True,
+                               cwd=ROOT, timeout=300, check=False)
+    assert completed.returncode == 0 and completed.stdout.strip() == "ok", completed.stderr[-2000:]
+
+
+# The command line.
+
+def _run(arguments, environment):
+    return subprocess.run([sys.executable, str(SCRIPT), *arguments], capture_output=True, text=True, cwd=ROOT,
+                          env=environment, timeout=600, check=False)
+
+
+@pytest.fixture(scope="module")
+def environment(tmp_path_factory):
+    return dict(os.environ, GRANJAX_CACHE_DIR=str(tmp_path_factory.mktemp("xla-cache")))
+
+
+def test_default_command_writes_everything_and_mixes(tmp_path, environment):
+    (tmp_path / "notes.txt").write_text("the user's own file\n")
+    completed = _run(["--data", str(BUNDLED), "--out", str(tmp_path)], environment)
+    assert completed.returncode == 0, completed.stderr[-3000:]
+    record = json.loads((tmp_path / "posterior.json").read_text())
+    assert {"params", "rhat", "ess", "n_samples", "chains", "seed", "prior", "data", "synthetic", "timings"} <= set(
+        record)
+    assert set(record["params"]) == {"eps", "a"}
+    for summary in record["params"].values():
+        assert set(summary) == {"mean", "std", "q05", "q50", "q95"}
+        assert summary["q05"] < summary["q50"] < summary["q95"]
+    # The issue's requirement on the defaults: ESS >= 2000 for every parameter on the bundled data.
+    assert min(record["ess"].values()) >= 2000, record["ess"]
+    assert max(record["rhat"].values()) <= 1.01
+    assert record["synthetic"] is True and record["n_samples"] == 1000 and record["chains"] == 4
+    assert record["prior"]["eps"] == {"distribution": "uniform", "low": 0.0, "high": 1.0}
+    for name in ("corner.png", "predictive.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+    assert (tmp_path / "notes.txt").read_text() == "the user's own file\n"
+    assert "draws" in completed.stderr  # the progress report
+
+
+def test_missing_mu_err_exits_2_with_one_line(tmp_path, environment):
+    csv = tmp_path / "no_errors.csv"
+    write_csv(csv, 0.95, 5.0, (0.4,), with_errors=False)
+    completed = _run(["--data", str(csv), "--out", str(tmp_path / "out"), "--no-plot"], environment)
+    assert completed.returncode == 2
+    lines = completed.stderr.strip().splitlines()
+    assert len(lines) == 1 and "mu_err" in lines[0] and "Traceback" not in completed.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_chains_that_did_not_mix_exit_3_and_say_why(tmp_path, environment):
+    completed = _run(["--data", str(BUNDLED), "--out", str(tmp_path), "--samples", "8", "--warmup", "0",
+                      "--no-plot"], environment)
+    assert completed.returncode == 3, completed.stderr[-3000:]
+    record = json.loads((tmp_path / "posterior.json").read_text())
+    assert record["status"] != "mixed" and record["problems"]
+    assert "no result to trust" in completed.stderr
