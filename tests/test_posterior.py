@@ -14,8 +14,12 @@ draws can be more correlated than in the bulk, and the ESS estimate is itself un
 so the tolerance is 5 standard errors (a 5 sigma miss has probability ~6e-7 per comparison if the
 sampler is right; 6 quantiles on 3 data sets make 18 comparisons, ~1e-5 for a false failure), plus
 the grid's own error (the change of the grid's quantile when its spacing is doubled).
-A biased sampler (a missing Jacobian moves eps's quantiles by ~1 posterior std, far beyond 5
-standard errors at ESS ~ 1000) fails. The seeds are fixed, so a pass is reproducible.
+Where the data constrain both parameters the prior and the transform's Jacobian are nearly
+constant over the posterior (dropping the Jacobian moves eps's quantiles by ~0.04 std there, too
+little to see): those cases check the likelihood, the adaptation and the chains. The poorly
+determined case is where prior and Jacobian shape the posterior: with the Jacobian left out of the
+density it fails (checked by hand: the chains then wander off and do not mix). The seeds are fixed,
+so a pass is reproducible.
 
 Mean and covariance against the fit (many data, near-Gaussian posterior)
 ------------------------------------------------------------------------
