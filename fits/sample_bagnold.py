@@ -1,7 +1,8 @@
 """Sample the posterior of eps and a of Berzi's kinetic theory given stress ratio against Bagnold number.
 
     python fits/sample_bagnold.py [--data CSV] [--out DIR] [--samples N] [--chains K] [--seed S]
-                                  [--warmup W] [--law barnocki-davis|exponential] [--fix NAME=VALUE]
+                                  [--warmup W] [--target-acceptance 0.8] [--law barnocki-davis|exponential]
+                                  [--fix NAME=VALUE]
                                   [--per NAME=COLUMN] [--nu-max 0.74] [--no-plot] [--no-cache]
 
 Reads a data set with mu_err (default: the bundled SYNTHETIC set data/synthetic_bagnold.csv),
@@ -56,11 +57,24 @@ def parse_arguments(argv):
     parser.add_argument("--seed", type=_integer("--seed", 0), default=0, help="random seed (default 0)")
     parser.add_argument("--warmup", type=_integer("--warmup", 0), default=500,
                         help="warm-up (adaptation) steps per chain (default 500)")
+    parser.add_argument("--target-acceptance", type=_fraction, default=0.8,
+                        help="the step size adaptation's target mean acceptance, in (0, 1) (default 0.8); 0.9 to "
+                             "0.95 where divergent transitions are reported")
     _cli.add_model_options(parser)
     parser.add_argument("--nu-max", type=float, default=0.74, help="maximum packing concentration (default 0.74)")
     parser.add_argument("--no-plot", action="store_true", help="write no figures; matplotlib is not imported")
     parser.add_argument("--no-cache", action="store_true", help="do not use JAX's persistent compilation cache")
     return parser.parse_args(argv)
+
+
+def _fraction(text):
+    try:
+        value = float(text)
+    except ValueError:
+        value = None
+    if value is None or not 0 < value < 1:
+        raise argparse.ArgumentTypeError(f"--target-acceptance must be a number in (0, 1), not {text!r}")
+    return value
 
 
 def _integer(option, least):
@@ -116,8 +130,9 @@ def run(argv=None) -> int:
         profile = fitting.fit(dataset, **options)
     fitted = time.perf_counter()
     sampler_ready.join()
+    ready = time.perf_counter()
     result = posterior.sample(profile.problem, samples=args.samples, chains=args.chains, warmup=args.warmup,
-                              seed=args.seed)
+                              seed=args.seed, target_acceptance=args.target_acceptance)
     sampled = time.perf_counter()
     bands = posterior.predictive(result, _figure_grid(dataset), level=BAND)
     computed = time.perf_counter()
@@ -141,6 +156,8 @@ def run(argv=None) -> int:
         "import": imported - _started,
         "load": loaded - imported,
         "fit": fitted - loaded,
+        # The sampler compiles beside the fit; this is the part of its compilation that outlasted the fit.
+        "compile_after_fit": ready - fitted,
         "compile": result.timings["compile"],
         "starts": result.timings["starts"],
         "warmup": result.timings["warmup"],
@@ -207,6 +224,7 @@ def record(result, profile, bands, dataset, args, timings, status, granjax):
         "n_samples": result.samples,
         "chains": result.chains,
         "warmup": result.warmup,
+        "target_acceptance": result.target_acceptance,
         "seed": result.seed,
         "prior": {name: prior.describe() for name, prior in result.priors.items()},
         "data": str(args.data),

@@ -38,6 +38,7 @@ import pathlib
 import subprocess
 import sys
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -57,12 +58,15 @@ QUANTILES = (0.05, 0.5, 0.95)
 # Three data sets of one size (2 concentrations x 12 points), so that the sampler and the grid compile once.
 CASES = {
     # N over the whole curve: both parameters well constrained, correlation ~0.4.
-    "well-constrained": {"N_range": (10.0, 1e4), "noise": 0.05, "samples": 1000, "warmup": 500},
+    "well-constrained": {"N_range": (10.0, 1e4), "noise": 0.05, "samples": 1000, "warmup": 500, "target": 0.8},
     # Grain-inertia points only: eps and a strongly correlated (~0.8).
-    "correlated": {"N_range": (1e3, 1e4), "noise": 0.03, "samples": 1000, "warmup": 500},
+    "correlated": {"N_range": (1e3, 1e4), "noise": 0.03, "samples": 1000, "warmup": 500, "target": 0.8},
     # Points mostly near and below the onset N0 (~100 here): a poorly determined, a long tail to large a and an
-    # eps spread over (0.5, 1); the density has kinks where a point crosses N0, so more warm-up and draws.
-    "a-poorly-determined": {"N_range": (3.0, 110.0), "noise": 0.05, "samples": 4000, "warmup": 2000},
+    # eps spread over (0.5, 1). The density has kinks where a point crosses N0: at the default target acceptance
+    # 0.8 there are ~50-90 divergent transitions per run and half the seeds tried do not mix; at 0.95 (Stan's
+    # advice for divergences), with more warm-up and draws, 3-30 and every seed tried mixes.
+    "a-poorly-determined": {"N_range": (3.0, 110.0), "noise": 0.05, "samples": 4000, "warmup": 2000,
+                            "target": 0.95},
 }
 
 
@@ -78,7 +82,7 @@ def cases(tmp_path_factory):
     for name, case in CASES.items():
         dataset = _dataset(folder / f"{name}.csv", case["N_range"], case["noise"])
         result = posterior.sample(dataset, samples=case["samples"], warmup=case["warmup"], chains=4, seed=0,
-                                  progress=False)
+                                  progress=False, target_acceptance=case["target"])
         # The reference and one at twice its spacing, whose difference bounds the reference's own error.
         out[name] = dataset, result, exact(dataset, 400), exact(dataset, 200)
     return out
@@ -150,6 +154,18 @@ def test_the_log_density_is_chi2_prior_and_jacobian_on_the_fits_problem():
     normal = posterior.log_density(problem, {"a": posterior.Normal(5.0, 1.0)})
     change = -0.5 * ((a - 5.0) / 1.0) ** 2 - math.log(math.sqrt(2 * math.pi)) + math.log(a) + math.log(math.log(1e6))
     assert float(normal(z)) - float(density(z)) == pytest.approx(change, rel=1e-10)
+    # Where chains start: the host's value and gradient (exact -J^T r, central differences of the prior and
+    # Jacobian terms, whose error is ~1e-10 relative) against JAX's, traced, per-label parameters included.
+    for case in (problem, fit.Problem(dataset, per={"a": "fluid"})):
+        for priors in (None, {"a": posterior.Normal(5.0, 1.0)}):
+            density = posterior.log_density(case, priors)
+            Z = np.array([[2.9, 1.6, 1.7][:case.k], [0.4, 0.5, 2.5][:case.k]])
+            value, gradient = density.on_host_with_gradient(Z)
+            for row in range(len(Z)):
+                traced, traced_gradient = jax.value_and_grad(density)(jnp.asarray(Z[row]))
+                assert value[row] == pytest.approx(float(traced), rel=1e-12)
+                np.testing.assert_allclose(gradient[row], np.asarray(traced_gradient), rtol=1e-8,
+                                           atol=1e-8 * float(np.max(np.abs(traced_gradient))))
 
 
 def test_fix_and_per_change_the_sampled_set(tmp_path):

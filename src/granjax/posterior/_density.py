@@ -64,6 +64,31 @@ class LogDensity:
                 value = value + prior.log_density(theta[:, j], np) + transform.log_derivative(Z[:, j], np)
         return np.where(np.isfinite(value), value, -math.inf)
 
+    def on_host_with_gradient(self, Z) -> tuple[np.ndarray, np.ndarray]:
+        """ln p and its gradient in z at each row of the (m, k) array ``Z``, on the host: where chains start.
+
+        The likelihood's part of the gradient, -J^T r, is exact, from the fit's compiled kernel
+        (residuals and their Jacobian). The prior's and the Jacobian's terms depend on one z_j each
+        and are differentiated by central differences (step 1e-5 (1 + |z_j|), an error ~1e-10
+        relative). Only the first leapfrog half-step of warm-up uses this gradient, so that the
+        sampler's program needs no second copy of the density's gradient (a third of its compile time).
+        """
+        Z = np.atleast_2d(np.asarray(Z, np.float64))
+        r, J = self.problem.evaluate(Z)
+        value = -0.5 * np.sum(r * r, axis=1)
+        gradient = -np.einsum("mn,mnk->mk", r, J)
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            for j, (prior, transform) in enumerate(zip(self.priors, self.problem.transforms)):
+                def term(z, prior=prior, transform=transform):
+                    return prior.log_density(transform.to_natural(z, np), np) + transform.log_derivative(z, np)
+
+                z = Z[:, j]
+                step = 1e-5 * (1 + np.abs(z))
+                value = value + term(z)
+                gradient[:, j] += (term(z + step) - term(z - step)) / (2 * step)
+        finite = np.isfinite(value) & np.all(np.isfinite(gradient), axis=1)
+        return np.where(finite, value, -math.inf), np.where(finite[:, None], gradient, 0.0)
+
 
 def log_density(problem, priors=None) -> LogDensity:
     """The log posterior density of ``problem``'s free parameters in its unconstrained coordinates.

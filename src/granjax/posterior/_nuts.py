@@ -33,7 +33,9 @@ __all__ = ["CHUNK", "MAX_DOUBLINGS", "TARGET_ACCEPTANCE", "Chains", "prepare", "
 CHUNK = 100
 """Steps per call of the compiled program: the progress report's grain."""
 TARGET_ACCEPTANCE = 0.8
-"""The dual averaging's target mean acceptance (Stan's default)."""
+"""The dual averaging's target mean acceptance by default (Stan's ``adapt_delta``). Raising it (0.9, 0.95)
+gives smaller steps and fewer divergent transitions where the density has kinks or narrow necks; it is an
+argument of the compiled program, so changing it compiles nothing new."""
 MAX_DOUBLINGS = 10
 """NUTS doubles a trajectory at most this often (at most 1023 leapfrog steps per draw)."""
 INITIAL_STEP_SIZE = 1.0
@@ -118,13 +120,13 @@ def _build(density, chains, k, n, groups):
     from blackjax.adaptation.mass_matrix import mass_matrix_adaptation
     from blackjax.adaptation.step_size import dual_averaging_adaptation
 
-    da_init, da_update, da_final = dual_averaging_adaptation(TARGET_ACCEPTANCE)
+    da_init, _, da_final = dual_averaging_adaptation(TARGET_ACCEPTANCE)  # init and final do not use the target
     mm_init, mm_update, mm_final = mass_matrix_adaptation(False)
 
     def fresh_adaptation():
         return _Adaptation(da_init(INITIAL_STEP_SIZE), mm_init(k), jnp.asarray(INITIAL_STEP_SIZE), jnp.eye(k))
 
-    def adapt(old, stage, window_end, last, position, acceptance):
+    def adapt(old, stage, window_end, last, position, acceptance, da_update):
         step_size_state = da_update(old.step_size_state, acceptance)
         mass_matrix_state = jax.lax.cond(stage == 1, lambda state: mm_update(state, position), lambda state: state,
                                          old.mass_matrix_state)
@@ -139,14 +141,16 @@ def _build(density, chains, k, n, groups):
         step_size = jnp.where(last, da_final(step_size_state), jnp.exp(step_size_state.log_step_size))
         return _Adaptation(step_size_state, mass_matrix_state, step_size, mass_matrix_state.inverse_mass_matrix)
 
-    def chunk(position, log_density, gradient, adaptation, fresh, key, steps, stage, window_end, adapting, last,
-              points):
+    def chunk(position, log_density, gradient, adaptation, fresh, target, key, steps, stage, window_end, adapting,
+              last, points):
+        _, da_update, _ = dual_averaging_adaptation(target)
+
         def logdensity(z):
             return density(z, points)
 
         def one_chain(chain, position, log_density, gradient, adaptation):
-            state = jax.lax.cond(fresh, lambda: blackjax.nuts.init(position, logdensity),
-                                 lambda: blackjax.mcmc.hmc.HMCState(position, log_density, gradient))
+            # A fresh chain's density and gradient come from the host (`LogDensity.on_host_with_gradient`).
+            state = blackjax.mcmc.hmc.HMCState(position, log_density, gradient)
             adaptation = jax.lax.cond(fresh, fresh_adaptation, lambda: adaptation)
             chain_key = jax.random.fold_in(key, chain)
 
@@ -156,7 +160,8 @@ def _build(density, chains, k, n, groups):
                 kernel = blackjax.nuts(logdensity, adaptation.step_size, adaptation.inverse_mass_matrix,
                                        max_num_doublings=MAX_DOUBLINGS)
                 state, info = kernel.step(jax.random.fold_in(chain_key, index), state)
-                updated = adapt(adaptation, stage, window_end, last, state.position, info.acceptance_rate)
+                updated = adapt(adaptation, stage, window_end, last, state.position, info.acceptance_rate,
+                                da_update)
                 adaptation = jax.tree_util.tree_map(lambda new, old: jnp.where(adapting, new, old), updated,
                                                     adaptation)
                 return (state, adaptation), (state.position, state.logdensity, info.is_divergent,
@@ -177,6 +182,7 @@ def _build(density, chains, k, n, groups):
     arguments = (
         jax.ShapeDtypeStruct((chains, k), jnp.float64), jax.ShapeDtypeStruct((chains,), jnp.float64),
         jax.ShapeDtypeStruct((chains, k), jnp.float64), adaptation, jax.ShapeDtypeStruct((), jnp.bool_),
+        jax.ShapeDtypeStruct((), jnp.float64),
         jax.ShapeDtypeStruct((2,), jnp.uint32),
         jax.ShapeDtypeStruct((CHUNK,), jnp.int32), jax.ShapeDtypeStruct((CHUNK,), jnp.int32),
         *(jax.ShapeDtypeStruct((CHUNK,), jnp.bool_),) * 3, points,
@@ -194,12 +200,14 @@ def prepare(density, chains: int = 4) -> None:
     _program(density, chains, density.problem.k, len(points), len(points.groups))
 
 
-def run(density, starts, samples: int, warmup: int, seed: int, progress=None) -> Chains:
+def run(density, starts, samples: int, warmup: int, seed: int, progress=None,
+        target_acceptance: float = TARGET_ACCEPTANCE) -> Chains:
     """Warm up and sample ``len(starts)`` chains of NUTS on ``density`` from ``starts`` (z, one row per chain).
 
     **Arguments:** a `LogDensity`; ``starts``, (chains, k) in z; draws per chain after warm-up;
     warm-up steps; the seed; ``progress(done, warmup, total)``, called with the steps done
-    once the program is compiled (0) and after each chunk (or None).
+    once the program is compiled (0) and after each chunk (or None); the dual averaging's target
+    acceptance.
 
     **Returns:** `Chains` (NumPy arrays), the draws in z.
     """
@@ -214,7 +222,12 @@ def run(density, starts, samples: int, warmup: int, seed: int, progress=None) ->
     stage, window_end, adapting, last = schedule(warmup, samples)
     total = warmup + samples
     key = np.asarray(jax.random.key_data(jax.random.key(seed)), np.uint32)
-    state = (starts, np.zeros(chains), np.zeros((chains, k)),
+    value, gradient = density.on_host_with_gradient(starts)
+    if not np.all(np.isfinite(value)):
+        from ._prior import PosteriorError
+
+        raise PosteriorError("the posterior density or its gradient is not finite at every start")
+    state = (starts, value, gradient,
              jax.tree_util.tree_map(lambda shape: np.zeros(shape.shape, shape.dtype), adaptation_shapes))
     steps = np.arange(len(stage), dtype=np.int32)
     traces = []
@@ -222,8 +235,8 @@ def run(density, starts, samples: int, warmup: int, seed: int, progress=None) ->
     for start in range(0, len(stage), CHUNK):
         window = slice(start, start + CHUNK)
         timer = time.perf_counter()
-        state, trace = program(*state, np.bool_(start == 0), key, steps[window], stage[window], window_end[window],
-                                adapting[window], last[window], points)
+        state, trace = program(*state, np.bool_(start == 0), np.float64(target_acceptance), key, steps[window],
+                               stage[window], window_end[window], adapting[window], last[window], points)
         trace = jax.device_get(trace)
         seconds = time.perf_counter() - timer
         timings["warmup" if start + CHUNK <= warmup else "sampling"] += seconds

@@ -83,6 +83,7 @@ class Posterior:
     samples: int
     chains: int
     warmup: int
+    target_acceptance: float
     step_size: np.ndarray
     inverse_mass_matrix: np.ndarray
     timings: dict
@@ -144,7 +145,7 @@ class Posterior:
         return "\n".join(lines)
 
 
-def build(problem, chains, priors, *, seed, samples, warmup, timings) -> Posterior:
+def build(problem, chains, priors, *, seed, samples, warmup, timings, target_acceptance=0.8) -> Posterior:
     """The `Posterior` of the sampler's `Chains`: natural units, summaries, diagnostics and status."""
     theta = problem.natural(chains.z)
     names = problem.names
@@ -174,7 +175,8 @@ def build(problem, chains, priors, *, seed, samples, warmup, timings) -> Posteri
     if divergent:
         notes.append(f"{divergent} of {chains.divergent.size} transitions after warm-up were divergent (the "
                      "trajectory met a region the step size cannot follow, or the edge of the prior): the draws "
-                     "near them may be biased")
+                     f"near them may be biased; a higher target_acceptance than {target_acceptance:g} (0.95, "
+                     "say) gives smaller steps")
     deepest = int(chains.integration_steps.max())
     if deepest >= 2**MAX_DOUBLINGS - 1:
         notes.append("some trajectories reached NUTS's largest tree: the posterior may be badly scaled")
@@ -183,6 +185,7 @@ def build(problem, chains, priors, *, seed, samples, warmup, timings) -> Posteri
         divergent=np.asarray(chains.divergent), integration_steps=np.asarray(chains.integration_steps),
         summary=summary, rhat=rhat, ess=ess, status=status, problems=tuple(problems), notes=tuple(notes),
         priors=dict(zip(names, priors)), seed=int(seed), samples=int(samples), chains=count, warmup=int(warmup),
+        target_acceptance=float(target_acceptance),
         step_size=np.asarray(chains.step_size), inverse_mass_matrix=np.asarray(chains.inverse_mass_matrix),
         timings=dict(timings), problem=problem,
     )

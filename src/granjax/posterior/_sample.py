@@ -28,7 +28,8 @@ STARTS_SCANNED = 1024
 
 
 def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warmup: int = WARMUP, seed: int = 0,
-           progress=True, *, model=BARNOCKI_DAVIS, fix=None, per=None):
+           progress=True, *, model=BARNOCKI_DAVIS, fix=None, per=None,
+           target_acceptance: float = _nuts.TARGET_ACCEPTANCE):
     """Draw from the posterior of the model's parameters given stress-ratio data, by NUTS.
 
     The posterior is p(theta | data) proportional to exp(-chi^2/2) times the prior, with chi^2
@@ -52,6 +53,8 @@ def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warm
       a function ``progress(done, warmup, total)`` of the steps done.
     - ``model``, ``fix``, ``per``: the closure, the parameters held fixed and those fitted per
       label, as for `granjax.fit.fit`.
+    - ``target_acceptance``: the step size adaptation's target mean acceptance, in (0, 1)
+      (default 0.8, Stan's); 0.9 to 0.95 where divergent transitions are reported.
 
     **Returns:** a `Posterior`; ``posterior.status`` says whether the chains mixed.
 
@@ -63,15 +66,19 @@ def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warm
         raise PosteriorError("granjax.posterior needs float64: call jax.config.update('jax_enable_x64', True) "
                              "before any JAX computation")
     samples, chains, warmup, seed = _settings(samples, chains, warmup, seed)
+    if isinstance(target_acceptance, bool) or not isinstance(target_acceptance, (int, float)) or \
+            not 0 < target_acceptance < 1:
+        raise PosteriorError(f"target_acceptance must lie in (0, 1), not {target_acceptance!r}")
     problem = data if isinstance(data, Problem) else Problem(_data(data), model=model, fix=fix, per=per)
     density = log_density(problem, priors)
     timer = time.perf_counter()
     starts = _starts(density, chains, np.random.default_rng(seed))
     timings = {"starts": time.perf_counter() - timer}
     report = _printer(chains, samples) if progress is True else progress or None
-    run = _nuts.run(density, starts, samples, warmup, seed, report)
+    run = _nuts.run(density, starts, samples, warmup, seed, report, float(target_acceptance))
     timings.update(run.timings)
-    return build(problem, run, density.priors, seed=seed, samples=samples, warmup=warmup, timings=timings)
+    return build(problem, run, density.priors, seed=seed, samples=samples, warmup=warmup, timings=timings,
+                 target_acceptance=float(target_acceptance))
 
 
 def _data(data):
