@@ -14,12 +14,13 @@ draws can be more correlated than in the bulk, and the ESS estimate is itself un
 so the tolerance is 5 standard errors (a 5 sigma miss has probability ~6e-7 per comparison if the
 sampler is right; 6 quantiles on 3 data sets make 18 comparisons, ~1e-5 for a false failure), plus
 the grid's own error (the change of the grid's quantile when its spacing is doubled).
-Where the data constrain both parameters the prior and the transform's Jacobian are nearly
+Where the data constrain both parameters well the prior and the transform's Jacobian are nearly
 constant over the posterior (dropping the Jacobian moves eps's quantiles by ~0.04 std there, too
-little to see): those cases check the likelihood, the adaptation and the chains. The poorly
-determined case is where prior and Jacobian shape the posterior: with the Jacobian left out of the
-density it fails (checked by hand: the chains then wander off and do not mix). The seeds are fixed,
-so a pass is reproducible.
+little to see): that case checks the likelihood, the adaptation and the chains. Checked by hand with
+the Jacobian left out of the density: the correlated case fails (a's median moves by ~0.12 std, past
+its tolerance) and the poorly determined one fails outright (the chains wander to the prior's edges
+and do not mix). The seeds are fixed, so a pass is reproducible; seeds 1 to 3 stay within half of the
+tolerance (checked by hand).
 
 Mean and covariance against the fit (many data, near-Gaussian posterior)
 ------------------------------------------------------------------------
