@@ -115,6 +115,9 @@ def run(argv=None) -> int:
         raise _cli.UsageError(f"--data {args.data}: no mu_err column; the posterior needs the measurement error of "
                               "each mu (column mu_err, one standard deviation, > 0), from which its likelihood is "
                               "built")
+    if args.law not in fitting.MODELS:
+        raise _cli.UsageError(f"--law {args.law}: not a model of this granjax; the models are "
+                              f"{', '.join(fitting.MODELS)}")
     options = _cli.model_options(args)
     problem = fitting.Problem(dataset, **options)
     density = posterior.log_density(problem)

@@ -44,6 +44,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import granjax
 from granjax import data, fit, posterior
 from tests.support.exact_posterior import exact
 from tests.support.synthetic import write_csv
@@ -115,6 +116,27 @@ def test_the_cases_are_what_they_claim(cases):
     # a's 90 % interval spans a factor > 2 where poorly determined, < 1.2 where well constrained.
     assert poor.quantile("a", 0.95) / poor.quantile("a", 0.05) > 2
     assert well.quantile("a", 0.95) / well.quantile("a", 0.05) < 1.2
+
+
+def test_predictive_bands_are_the_quantiles_of_the_model_over_the_draws(cases):
+    """The bands (through the fit's kernel, padded points) against granjax.mu evaluated directly on the same draws."""
+    dataset, result, _, _ = cases["well-constrained"]
+    N = np.geomspace(1.0, 1e5, 60)
+    bands = posterior.predictive(result, N, level=0.9, draws=300)
+    assert sorted(band.nu for band in bands) == sorted({float(nu) for nu in dataset.nu})
+    flat = result.flat
+    take = np.unique(np.linspace(0, len(flat) - 1, 300).round().astype(int))
+    eps, a = (jnp.asarray(flat[take, j])[:, None] for j in range(2))
+    for band in bands:
+        shape = (len(take), len(N))
+        mu = np.asarray(granjax.mu(jnp.broadcast_to(jnp.asarray(N), shape), jnp.broadcast_to(eps, shape),
+                                   jnp.broadcast_to(a, shape), jnp.full(shape, band.nu), dataset.nu_max))
+        low, median, high = np.quantile(mu, [0.05, 0.5, 0.95], axis=0)
+        np.testing.assert_allclose(band.median, median, rtol=1e-10)
+        np.testing.assert_allclose(band.low, low, rtol=1e-10)
+        np.testing.assert_allclose(band.high, high, rtol=1e-10)
+        assert np.all(band.low <= band.median) and np.all(band.median <= band.high)
+        assert np.any(band.high - band.low > 1e-3)  # the band has width where the curve depends on the parameters
 
 
 def test_many_data_mean_and_covariance_agree_with_the_fit(tmp_path):
