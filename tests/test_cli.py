@@ -292,3 +292,25 @@ def test_fix_holds_a_parameter_and_records_it(tmp_path, environment):
     assert record["names"] == ["a"] and record["fixed"] == {"eps": 0.95} and record["per"] == {}
     assert record["start"] == [2.0]
     assert "eps          = 0.95 (fixed)" in completed.stdout
+
+
+def test_law_exponential_fits_the_exponential_set(tmp_path, environment):
+    data = ROOT / "data" / "synthetic_exponential.csv"
+    completed = run(["--law", "exponential", "--data", str(data), "--out", str(tmp_path)], environment)
+    assert completed.returncode == 0, completed.stderr
+    record = _strict_json(tmp_path / "fit.json")
+    assert record["law"] == "exponential" and record["synthetic"] is True
+    # The set was made at eps = 0.95, a = 12.5 (data/make_synthetic.py --law exponential).
+    for name, truth in (("eps", 0.95), ("a", 12.5)):
+        assert abs(record[name] - truth) < 4 * record[f"{name}_std"], name
+    assert (tmp_path / "figure2.png").stat().st_size > 10_000
+
+
+def test_import_works_beside_a_clone_named_granjax(tmp_path):
+    """A folder named granjax in the working directory (a clone) must not shadow the installed package."""
+    (tmp_path / "granjax" / "src" / "granjax").mkdir(parents=True)
+    (tmp_path / "granjax" / "README.md").write_text("a clone\n")
+    completed = subprocess.run([sys.executable, "-c", "import granjax; print(granjax.mu(1e3, 0.95, 5.0, 0.4))"],
+                               capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert completed.returncode == 0, completed.stderr
+    assert float(completed.stdout) > 0
