@@ -205,6 +205,21 @@ def test_fix_and_per_change_the_sampled_set(tmp_path):
         assert abs(per.quantile(name, 0.5) - fitted.values[name]) < 0.5 * per.summary[name]["std"], name
 
 
+@pytest.mark.parametrize("law", [name for name in fit.MODELS if name != fit.BARNOCKI_DAVIS.name])
+def test_every_other_closure_samples_on_the_fits_problem(law):
+    """Any model in granjax.fit.MODELS samples as the default does; its medians near the fit's optimum.
+
+    Within 0.5 posterior std: on 40 points at 5 % the Laplace difference is ~0.05 std and the Monte Carlo error of
+    a median of ~1000 effective draws ~0.04 std.
+    """
+    dataset = data.load(ROOT / "data" / "synthetic_exponential.csv" if law == "exponential" else BUNDLED)
+    fitted = fit.fit(dataset, model=fit.MODELS[law])
+    result = posterior.sample(fitted.problem, samples=500, warmup=300, chains=4, seed=0, progress=False)
+    assert result.problem is fitted.problem and result.status is posterior.Status.MIXED, result.report()
+    for name in result.names:
+        assert abs(result.quantile(name, 0.5) - fitted.values[name]) < 0.5 * result.summary[name]["std"], name
+
+
 def test_same_seed_same_numbers_and_another_seed_other_numbers(cases):
     dataset, first, _, _ = cases["well-constrained"]
     case = CASES["well-constrained"]
