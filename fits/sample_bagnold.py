@@ -47,10 +47,7 @@ BAND = 0.9
 def parse_arguments(argv):
     parser = _cli.Parser(prog="sample_bagnold.py", description=__doc__.split("\n\n")[0],
                          epilog=_cli.EXIT_STATUSES)
-    parser.add_argument("--data", type=pathlib.Path, default=DEFAULT_DATA,
-                        help=f"CSV of mu against N with mu_err (schema: data/README.md); default {DEFAULT_DATA.name} "
-                             "(synthetic)")
-    parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT, help="output folder, created if missing")
+    _cli.add_data_options(parser, DEFAULT_DATA, DEFAULT_OUT, data_help=" with mu_err")
     parser.add_argument("--samples", type=_integer("--samples", 4), default=1000,
                         help="draws per chain after warm-up (default 1000, at least 4)")
     parser.add_argument("--chains", type=_integer("--chains", 1), default=4, help="chains, run under vmap (default 4)")
@@ -61,9 +58,7 @@ def parse_arguments(argv):
                         help="the step size adaptation's target mean acceptance, in (0, 1) (default 0.8); 0.9 to "
                              "0.95 where divergent transitions are reported")
     _cli.add_model_options(parser)
-    parser.add_argument("--nu-max", type=float, default=0.74, help="maximum packing concentration (default 0.74)")
-    parser.add_argument("--no-plot", action="store_true", help="write no figures; matplotlib is not imported")
-    parser.add_argument("--no-cache", action="store_true", help="do not use JAX's persistent compilation cache")
+    _cli.add_run_options(parser)
     return parser.parse_args(argv)
 
 

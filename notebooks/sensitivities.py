@@ -363,3 +363,84 @@ for name in ("synthetic_bagnold.csv", "synthetic_exponential.csv"):
     comparison = fit.compare(bundled, {law: {"model": model} for law, model in fit.MODELS.items()})
     print(name)
     print(comparison.table(synthetic=bundled.synthetic), end="\n\n")
+
+# %% [markdown]
+# ## 9. The posterior beside the profile-likelihood regions
+#
+# The profile likelihood answers "which (eps, a) fit the data within Delta chi^2"; the posterior answers
+# "how probable is each (eps, a) given the data and a prior". With the default prior (eps uniform on (0, 1),
+# ln a uniform on [ln 1e-3, ln 1e3]) and Gaussian errors mu_err, the posterior is exp(-chi^2/2) times the
+# prior, so where the data pin both parameters the two should nearly agree, and any difference is the
+# prior's and the non-Gaussian shape's. `granjax.posterior.sample` draws from it by NUTS (blackjax, the
+# `bayes` extra), in the fit's own coordinates (logit eps, ln a) with the transform's Jacobian, on the fit's
+# own `Problem`.
+
+# %%
+from granjax import posterior  # blackjax: the "bayes" extra
+
+profile = fit.fit(dataset)
+draws = posterior.sample(profile.problem, samples=1000, chains=4, seed=0, progress=False)
+print(draws.report(synthetic=dataset.synthetic))
+for name in draws.names:
+    low, high = draws.quantile(name, [0.025, 0.975])
+    p_low, p_high = profile.intervals[name]["95%"]
+    print(f"{name}: posterior 95 % [{low:.5g}, {high:.5g}], median {draws.quantile(name, 0.5):.5g};  "
+          f"profile likelihood 95 % [{p_low:.5g}, {p_high:.5g}], optimum {profile.values[name]:.5g}")
+
+# %% [markdown]
+# The joint draws against the likelihood's own regions: the red contours are Delta chi^2 = 2.30 and 5.99
+# (the joint 68.27 % and 95 % likelihood regions of two parameters), the blue ones enclose 68.27 % and 95 %
+# of the posterior draws (highest-density regions of a histogram smoothed by a binomial kernel). The marginals carry the 95 %
+# profile-likelihood interval (red band) and the posterior's central 95 % interval (dashed lines).
+
+# %%
+eps_draws, a_draws = draws["eps"], draws["a"]
+span = [np.quantile(eps_draws, [0.0005, 0.9995]), np.quantile(a_draws, [0.0005, 0.9995])]
+E, A = np.meshgrid(np.linspace(*span[0], 121), np.linspace(*span[1], 121))
+problem = profile.problem
+residuals, _ = problem.evaluate(problem.unconstrained(np.stack([E.ravel(), A.ravel()], axis=1)))
+delta_chi2 = np.sum(residuals**2, axis=1).reshape(E.shape) - profile.chi2
+
+counts, eps_edges, a_edges = np.histogram2d(eps_draws, a_draws, bins=30, range=span)
+counts = counts.T
+kernel = np.array([1.0, 4.0, 6.0, 4.0, 1.0]) / 16  # a binomial smoothing, twice along each axis
+for axis_index in (0, 1, 0, 1):
+    counts = np.apply_along_axis(lambda row: np.convolve(row, kernel, mode="same"), axis_index, counts)
+order = np.sort(counts.ravel())[::-1]
+cumulative = np.cumsum(order) / order.sum()
+# The count above which a cell lies inside the region holding 68.27 % (95 %) of the draws.
+levels = sorted({order[np.searchsorted(cumulative, p)] for p in (0.95, 0.6827)})
+centres = [(eps_edges[1:] + eps_edges[:-1]) / 2, (a_edges[1:] + a_edges[:-1]) / 2]
+
+figure, axes = plt.subplots(1, 3, figsize=(14, 4.2), layout="constrained")
+axes[0].plot(eps_draws[::4], a_draws[::4], ".", ms=1.5, color="C0", alpha=0.3)
+axes[0].contour(*centres, counts, levels=levels + [counts.max() + 1], colors="C0")
+axes[0].contour(E, A, delta_chi2, levels=[2.2957, 5.9915], colors="r")
+axes[0].plot(profile.values["eps"], profile.values["a"], "k+", ms=12, label="fit optimum")
+axes[0].plot([], [], "C0-", label="posterior, 68 % and 95 %")
+axes[0].plot([], [], "r-", label="likelihood, 68 % and 95 %")
+axes[0].legend(fontsize=8, loc="upper left")
+axes[0].set_xlabel(r"$\varepsilon$")
+axes[0].set_ylabel("$a$")
+axes[0].set_title("posterior draws (blue) and likelihood regions (red)")
+for axis, name, values in ((axes[1], "eps", eps_draws), (axes[2], "a", a_draws)):
+    axis.hist(values, bins=50, density=True, histtype="stepfilled", alpha=0.4, color="C0", label="posterior")
+    low, high = profile.intervals[name]["95%"]
+    axis.axvspan(low, high, color="r", alpha=0.12, label="profile likelihood, 95 %")
+    for q in draws.quantile(name, [0.025, 0.975]):
+        axis.axvline(q, color="C0", ls="--")
+    axis.axvline(profile.values[name], color="k", lw=1, label="fit optimum")
+    axis.set_xlabel(r"$\varepsilon$" if name == "eps" else "$a$")
+    axis.legend(fontsize=8)
+plt.show()
+print(f"posterior correlation {draws.correlation[0, 1]:+.3f}, the fit's (Gauss-Newton) "
+      f"{profile.correlation[0, 1]:+.3f}; R-hat {max(draws.rhat.values()):.4f}, "
+      f"smallest ESS {min(draws.ess.values()):.0f}")
+
+# %% [markdown]
+# On the bundled 40 points the posterior's central 95 % intervals and the 95 % profile-likelihood
+# intervals nearly coincide, and so do the two correlations: with this much data the likelihood is close
+# to Gaussian and the flat priors hardly matter. They part where the data leave a parameter loose (points
+# mostly below N0, say): the profile interval may then run into a bound and have no end, while the
+# posterior stays proper and its quantiles then reflect the prior's range as much as the data.
+# `tests/test_posterior.py` checks the sampler against the exact posterior on a grid in both regimes.
