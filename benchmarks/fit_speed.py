@@ -18,12 +18,7 @@ Writes benchmarks/results/fit_speed.{md,json,png}.
 
 import argparse
 import json
-import os
-import pathlib
-import statistics
-import subprocess
 import sys
-import tempfile
 import time
 
 from benchmarks import _common
@@ -37,38 +32,11 @@ import granjax  # noqa: E402
 from tests.support import scipy_fit  # noqa: E402
 from granjax import data, fit  # noqa: E402
 
-BARE = ("import jax; jax.config.update('jax_enable_x64', True); import jax.numpy as jnp; "
-        "jax.jit(lambda x: x + 1)(jnp.ones(3)).block_until_ready()")
-
-
-def wall(command, environment):
-    start = time.perf_counter()
-    subprocess.run(command, check=True, capture_output=True, env=environment)
-    return time.perf_counter() - start
-
-
 def main_job(rounds):
     """Medians of the bare start, and of the default command with an empty and with a warm cache."""
-    script = [sys.executable, str(_common.ROOT / "fits" / "fit_bagnold.py")]
-    with tempfile.TemporaryDirectory() as scratch:
-        scratch = pathlib.Path(scratch)
-        warm_cache = dict(os.environ, GRANJAX_CACHE_DIR=str(scratch / "warm"))
-        wall([*script, "--out", str(scratch / "first")], warm_cache)
-        times = {"bare": [], "cold": [], "warm": []}
-        for k in range(rounds):
-            times["bare"].append(wall([sys.executable, "-c", BARE], dict(os.environ)))
-            empty = dict(os.environ, GRANJAX_CACHE_DIR=str(scratch / f"cold{k}"))
-            times["cold"].append(wall([*script, "--out", str(scratch / "cold")], empty))
-            times["warm"].append(wall([*script, "--out", str(scratch / "warm-out")], warm_cache))
-        records = [json.loads((scratch / name / "fit.json").read_text()) for name in ("cold", "warm-out")]
-        for record in records:
-            record.pop("timings")
-        same = records[0] == records[1]
-        breakdown = json.loads((scratch / "warm-out" / "fit.json").read_text())["timings"]
-    median = {key: statistics.median(values) for key, values in times.items()}
-    return {"rounds": rounds, "seconds": times, "median": median,
-            "cold_beyond_bare": median["cold"] - median["bare"], "warm_beyond_bare": median["warm"] - median["bare"],
-            "cold_and_warm_give_the_same_numbers": same, "warm_run_breakdown": breakdown}
+    job = _common.cold_and_warm([sys.executable, str(_common.ROOT / "fits" / "fit_bagnold.py")], "fit.json", rounds)
+    job["warm_run_breakdown"] = job["warm_timings"]
+    return job
 
 
 def synthetic(n, seed=0):

@@ -27,12 +27,9 @@ Writes DIR/posterior_speed.{md,json} (default benchmarks/results/).
 
 import argparse
 import json
-import os
 import pathlib
 import statistics
-import subprocess
 import sys
-import tempfile
 import time
 
 import jax
@@ -45,8 +42,6 @@ from benchmarks import _common
 from granjax import data, fit, posterior
 
 BUNDLED = _common.ROOT / "data" / "synthetic_bagnold.csv"
-BARE = ("import jax; jax.config.update('jax_enable_x64', True); import jax.numpy as jnp; "
-        "jax.jit(lambda x: x + 1)(jnp.ones(3)).block_until_ready()")
 WALKERS = (32, 64, 128, 256, 512, 1024, 2048)
 """Tried in turn; the best ESS per second among runs of at least 50 autocorrelation times is kept (emcee's
 own advice for a reliable tau). Its ESS per second rises with the ensemble on this cheap 2-D density."""
@@ -129,33 +124,11 @@ def ess_per_second(rounds, quick):
             "median_emcee_ess_per_second": median_emcee, "ratio": median_nuts / median_emcee}
 
 
-def wall(command, environment):
-    start = time.perf_counter()
-    subprocess.run(command, check=True, capture_output=True, env=environment, cwd=_common.ROOT)
-    return time.perf_counter() - start
-
-
 def cold_command(rounds):
     script = [sys.executable, str(_common.ROOT / "fits" / "sample_bagnold.py"), "--data", str(BUNDLED)]
-    with tempfile.TemporaryDirectory() as scratch:
-        scratch = pathlib.Path(scratch)
-        warm_cache = dict(os.environ, GRANJAX_CACHE_DIR=str(scratch / "warm"))
-        wall([*script, "--out", str(scratch / "first")], warm_cache)
-        times = {"bare": [], "cold": [], "warm": []}
-        for k in range(rounds):
-            times["bare"].append(wall([sys.executable, "-c", BARE], dict(os.environ)))
-            empty = dict(os.environ, GRANJAX_CACHE_DIR=str(scratch / f"cold{k}"))
-            times["cold"].append(wall([*script, "--out", str(scratch / "cold")], empty))
-            times["warm"].append(wall([*script, "--out", str(scratch / "warm-out")], warm_cache))
-        records = [json.loads((scratch / name / "posterior.json").read_text()) for name in ("cold", "warm-out")]
-        breakdown = records[0]["timings"]
-        for record in records:
-            record.pop("timings")
-        same = records[0] == records[1]
-    median = {key: statistics.median(values) for key, values in times.items()}
-    return {"rounds": rounds, "seconds": times, "median": median, "cold_beyond_bare": median["cold"] - median["bare"],
-            "warm_beyond_bare": median["warm"] - median["bare"], "cold_and_warm_give_the_same_numbers": same,
-            "cold_run_breakdown": breakdown}
+    job = _common.cold_and_warm(script, "posterior.json", rounds)
+    job["cold_run_breakdown"] = job["cold_timings"]
+    return job
 
 
 def render(results):

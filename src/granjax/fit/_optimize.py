@@ -78,6 +78,12 @@ class Polished:
     """The optimum sits on a kink of chi^2 (a point at its onset N0), found along the profile."""
 
 
+def normal_equations(r, J):
+    """Per row: g = J^T r and J^T J, by BLAS (numpy's einsum runs these unblocked, 10x slower at 1e5 points)."""
+    Jt = np.swapaxes(J, 1, 2)
+    return (Jt @ r[:, :, None])[:, :, 0], Jt @ J
+
+
 def gauss_newton(r, J, absolute_sigma):
     """Per row: the Gauss-Newton step in z, the estimated distance to the optimum in standard errors.
 
@@ -85,8 +91,7 @@ def gauss_newton(r, J, absolute_sigma):
     root when the weights are unit (the errors scale with it). Where J^T J is singular
     (scaled condition number above `CONDITION_LIMIT`) the step is NaN and the distance inf.
     """
-    g = np.einsum("mnk,mn->mk", J, r)
-    H = np.einsum("mnk,mnl->mkl", J, J)
+    g, H = normal_equations(r, J)
     n, k = r.shape[1], J.shape[2]
     steps, distances = np.full(g.shape, np.nan), np.full(len(r), np.inf)
     for row in range(len(r)):
@@ -201,8 +206,9 @@ def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOL
     m = len(Z)
     # Blocks of SEEDS rows for optax's one compiled program; the padding rows are discarded.
     blocks = -(-m // SEEDS)
-    Z = np.concatenate([Z, np.repeat(Z[-1:], blocks * SEEDS - m, axis=0)])
-    r, J = problem.evaluate(Z)
+    padding = blocks * SEEDS - m
+    r, J = problem.evaluate(Z)  # the real rows only: on many points each row is a kernel call of its own
+    Z, r, J = (np.concatenate([x, np.repeat(x[-1:], padding, axis=0)]) for x in (Z, r, J))
     # Loaded (or compiled) before the clock starts: "error against run time" is the optimizer's.
     placeholder, update = _transform(optimizer, learning_rate, Z.shape[1])
     states = [placeholder() for _ in range(blocks)]
@@ -239,7 +245,7 @@ def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOL
         active = np.array([row for row in range(m) if done[row] is None], int)
         if not len(active):
             break
-        gradient = np.einsum("mnk,mn->mk", J, r)
+        gradient = normal_equations(r, J)[0]
         updates = []
         with jax.numpy_dtype_promotion("standard"):
             for b in range(blocks):
@@ -347,8 +353,7 @@ def minimize_with_one_fixed(problem, Z, fixed, iterations=30):
         # The fixed coordinate's row and column of J^T J become the identity's, its gradient 0:
         # one batched solve then gives every row's step with that coordinate held.
         Jf = J[rows] * free[rows][:, None, :]
-        g = np.einsum("mnk,mn->mk", Jf, r[rows])
-        H = np.einsum("mnk,mnl->mkl", Jf, Jf)
+        g, H = normal_equations(r[rows], Jf)
         diagonal = np.einsum("mkk->mk", H)
         identity = np.eye(k)[None] * (~free[rows])[:, :, None]
         systems = H[:, None] + dampings[None, :, None, None] * (diagonal[:, None, :, None] * np.eye(k))
