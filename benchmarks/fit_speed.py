@@ -18,6 +18,7 @@ Writes benchmarks/results/fit_speed.{md,json,png}.
 
 import argparse
 import json
+import statistics
 import sys
 import time
 
@@ -48,11 +49,15 @@ def synthetic(n, seed=0):
                                         synthetic=True)
 
 
-def granjax_fit(dataset):
+def granjax_fit(dataset, repeats=3):
+    """A warm fit (after a first, compiling one): the median of ``repeats`` runs, as this host's speed drifts."""
     first = fit.fit(dataset, intervals=False)
-    start = time.perf_counter()
-    result = fit.fit(dataset, intervals=False)
-    return {"seconds": time.perf_counter() - start, "compile_seconds": first.timings["compile"],
+    seconds = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = fit.fit(dataset, intervals=False)
+        seconds.append(time.perf_counter() - start)
+    return {"seconds": statistics.median(seconds), "compile_seconds": first.timings["compile"],
             "iterations": result.iterations, "converged": result.converged, "eps": result.eps, "a": result.a}
 
 

@@ -24,6 +24,11 @@ DEFAULT_START = (0.9, 1.0)
 """Start (eps, a) when none is given: a dissipative but not extreme dry restitution, a = 1."""
 SCAN_POINTS = 1024
 """Beyond this many data points the global scan and the first polish use an evenly spread subset."""
+SUBSET_TOLERANCE = 1e-3
+"""How closely (in standard errors) the first polish, on the subset, locates its optima."""
+SUBSET_ITERATIONS = 10
+"""At most this many L-BFGS steps on the subset: where its chi^2 has a kink at the optimum (a point on its onset N0)
+the polish cannot meet the tolerance there and would wait out its patience; all the points take it on."""
 RESTARTS = 3
 """How many times a profile that finds a lower chi^2 may restart the fit."""
 
@@ -90,8 +95,16 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
                      learning_rate=learning_rate)
 
     timer = time.perf_counter()
-    ends = polish(seeds_problem, seeds, **arguments)
-    if seeds_problem is not problem:
+    if seeds_problem is problem:
+        ends = polish(problem, seeds, **arguments)
+    else:
+        # The subset only has to tell the basins apart: its optima to SUBSET_TOLERANCE standard
+        # errors (chi^2 within 1e-6 of theirs); the polish on all the points takes them the rest of the way.
+        subset = {"tolerance": max(tolerance, SUBSET_TOLERANCE)}
+        if optimizer == "lbfgs":
+            subset["max_iterations"] = min(SUBSET_ITERATIONS, MAX_ITERATIONS[optimizer] if max_iterations is None
+                                           else max_iterations)
+        ends = polish(seeds_problem, seeds, **{**arguments, **subset})
         # On all the points, the subset's best and whatever the subset cannot tell from it.
         ranked = _ranked(ends)
         threshold = delta_chi2_threshold(LEVELS["95%"], len(seeds_problem.points), ranked[0].chi2,
