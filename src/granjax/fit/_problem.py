@@ -31,7 +31,19 @@ from .._inverse import mu as stress_ratio_at
 from ..data import LABEL_COLUMNS, BagnoldData
 from ._stored import compiled
 
-__all__ = ["BARNOCKI_DAVIS", "EXPONENTIAL", "MODELS", "ClosureStressRatio", "closure_model", "FitError", "Model", "ModelParameter", "Points", "Problem", "Transform"]
+__all__ = [
+    "BARNOCKI_DAVIS",
+    "EXPONENTIAL",
+    "MODELS",
+    "ClosureStressRatio",
+    "FitError",
+    "Model",
+    "ModelParameter",
+    "Points",
+    "Problem",
+    "Transform",
+    "closure_model",
+]
 
 
 class FitError(ValueError):
@@ -174,7 +186,6 @@ BARNOCKI_DAVIS = Model(
 """The seed paper's model: Eq. (7), eps - e = a (1 + eps)/St, through Eqs. (6) and (9)."""
 
 
-
 @dataclasses.dataclass(frozen=True)
 class ClosureStressRatio:
     """mu(N) for one closure of `granjax.mu` (``law``, ``correlation_length``): a Model's ``stress_ratio``.
@@ -193,7 +204,6 @@ class ClosureStressRatio:
             a = jnp.ones_like(eps)  # the positional a of granjax.mu, which this closure ignores
         return stress_ratio_at(N, eps, a, nu, nu_max, law=self.law, correlation_length=self.correlation_length,
                                parameters=parameters or None)
-
 
 
 def closure_model(law, correlation_length=None, parameters=(), name=None) -> Model:
