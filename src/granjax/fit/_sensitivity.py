@@ -56,20 +56,32 @@ def curves(problem, values, N, groups=None) -> tuple:
     z = problem.unconstrained([values[name] for name in problem.names])
     scale = problem.derivative(z)
     N = np.asarray(N, np.float64)
-    size = len(problem.points)
     result = []
     for nu, labels in groups:
-        mu, dmu = [], []
-        index = tuple(np.full(len(N), problem.labels[name].index(labels[name]), np.int32) for name in problem.per)
-        points = Points(N, np.full(len(N), nu), np.zeros(len(N)), np.ones(len(N)), index)
-        for start in range(0, len(N), size):
-            chunk = Points(*(getattr(points, f)[start:start + size] for f in ("N", "nu", "mu", "inverse_sigma")),
-                           tuple(g[start:start + size] for g in points.groups))
-            r, J = problem.evaluate(z[None], chunk)
-            mu.append(r[0])
-            dmu.append(J[0] / scale[None, :])
-        result.append(Curve(float(nu), dict(labels), N, np.concatenate(mu), np.concatenate(dmu)))
+        mu, dmu_dz = along(problem, z[None], N, nu, labels)
+        result.append(Curve(float(nu), dict(labels), N, mu[0], dmu_dz[0] / scale[None, :]))
     return tuple(result)
+
+
+def along(problem, Z, N, nu, labels):
+    """mu along the grid ``N`` at concentration ``nu`` and ``labels``, and d mu/dz, for each row of ``Z``.
+
+    Through the fit's compiled kernel, with mu = 0 and unit weights (its residuals are then mu
+    itself), in chunks of the data's size. **Returns:** arrays (m, len(N)) and (m, len(N), k).
+    """
+    N = np.asarray(N, np.float64)
+    size = len(problem.points)
+    index = tuple(np.full(len(N), problem.labels[name].index(labels[name]), np.int32) for name in problem.per)
+    mu, dmu = [], []
+    for start in range(0, len(N), size):
+        part = slice(start, start + size)
+        count = len(N[part])
+        points = Points(N[part], np.full(count, float(nu)), np.zeros(count), np.ones(count),
+                        tuple(group[part] for group in index))
+        r, J = problem.evaluate(Z, points)
+        mu.append(r)
+        dmu.append(J)
+    return np.concatenate(mu, axis=1), np.concatenate(dmu, axis=1)
 
 
 def _groups(problem):

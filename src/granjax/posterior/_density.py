@@ -19,6 +19,7 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
+from ..fit._optimize import normal_equations
 from ._prior import PosteriorError, resolve
 
 __all__ = ["LogDensity", "log_density"]
@@ -58,11 +59,15 @@ class LogDensity:
         Z = np.atleast_2d(np.asarray(Z, np.float64))
         r, _ = self.problem.evaluate(Z)
         value = -0.5 * np.sum(r * r, axis=1)
-        theta = self.problem.natural(Z)
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            for j, (prior, transform) in enumerate(zip(self.priors, self.problem.transforms)):
-                value = value + prior.log_density(theta[:, j], np) + transform.log_derivative(Z[:, j], np)
+            for j in range(Z.shape[1]):
+                value = value + self._host_term(j, Z[:, j])
         return np.where(np.isfinite(value), value, -math.inf)
+
+    def _host_term(self, j, z):
+        """ln pi_j(theta_j(z)) + ln |d theta_j / d z| on the host: coordinate j's prior and Jacobian terms."""
+        prior, transform = self.priors[j], self.problem.transforms[j]
+        return prior.log_density(transform.to_natural(z, np), np) + transform.log_derivative(z, np)
 
     def on_host_with_gradient(self, Z) -> tuple[np.ndarray, np.ndarray]:
         """ln p and its gradient in z at each row of the (m, k) array ``Z``, on the host: where chains start.
@@ -76,16 +81,13 @@ class LogDensity:
         Z = np.atleast_2d(np.asarray(Z, np.float64))
         r, J = self.problem.evaluate(Z)
         value = -0.5 * np.sum(r * r, axis=1)
-        gradient = -np.einsum("mn,mnk->mk", r, J)
+        gradient = -normal_equations(r, J)[0]
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            for j, (prior, transform) in enumerate(zip(self.priors, self.problem.transforms)):
-                def term(z, prior=prior, transform=transform):
-                    return prior.log_density(transform.to_natural(z, np), np) + transform.log_derivative(z, np)
-
+            for j in range(Z.shape[1]):
                 z = Z[:, j]
                 step = 1e-5 * (1 + np.abs(z))
-                value = value + term(z)
-                gradient[:, j] += (term(z + step) - term(z - step)) / (2 * step)
+                value = value + self._host_term(j, z)
+                gradient[:, j] += (self._host_term(j, z + step) - self._host_term(j, z - step)) / (2 * step)
         finite = np.isfinite(value) & np.all(np.isfinite(gradient), axis=1)
         return np.where(finite, value, -math.inf), np.where(finite[:, None], gradient, 0.0)
 

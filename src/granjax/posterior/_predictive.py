@@ -12,8 +12,7 @@ import dataclasses
 
 import numpy as np
 
-from ..fit import Points
-from ..fit._sensitivity import _groups
+from ..fit._sensitivity import _groups, along
 
 __all__ = ["DRAWS", "Band", "predictive"]
 
@@ -56,19 +55,9 @@ def predictive(posterior, N, groups=None, level: float = 0.9, draws: int = DRAWS
     take = np.unique(np.linspace(0, len(flat) - 1, min(draws, len(flat))).round().astype(int))
     Z = flat[take]
     N = np.asarray(N, np.float64)
-    size = len(problem.points)
     tails = [(1 - level) / 2, 0.5, (1 + level) / 2]
     bands = []
     for nu, labels in (_groups(problem) if groups is None else groups):
-        index = tuple(np.full(len(N), problem.labels[name].index(labels[name]), np.int32) for name in problem.per)
-        curves = []
-        for start in range(0, len(N), size):
-            part = slice(start, start + size)
-            count = len(N[part])
-            # mu = 0 and unit weights: the kernel's residuals are then the model's mu itself.
-            points = Points(N[part], np.full(count, float(nu)), np.zeros(count), np.ones(count),
-                            tuple(group[part] for group in index))
-            curves.append(problem.evaluate(Z, points)[0])
-        low, median, high = np.quantile(np.concatenate(curves, axis=1), tails, axis=0)
+        low, median, high = np.quantile(along(problem, Z, N, nu, labels)[0], tails, axis=0)
         bands.append(Band(float(nu), dict(labels), dict(problem.per), N, median, low, high, level))
     return tuple(bands)
