@@ -268,7 +268,7 @@ def test_a_first_and_a_later_run_give_the_same_numbers(tmp_path):
         record = _strict_json(tmp_path / name / "fit.json")
         record.pop("timings")
         records.append(record)
-    assert list((tmp_path / "cache" / "granjax-exported").glob("kernel-*.jaxexport")), "the kernel was not stored"
+    assert list((tmp_path / "cache" / "granjax-compiled").glob("kernel-*.xla")), "the kernel was not stored"
     assert records[0] == records[1]
 
 

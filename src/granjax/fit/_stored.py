@@ -1,20 +1,24 @@
-"""The fit's compiled programs, stored once traced: a later process loads them instead of tracing again.
+"""The fit's compiled programs, kept between processes: a later process loads the executable instead of building it.
 
 JAX's persistent compilation cache keeps XLA's compiled code, keyed by the traced program,
-so every process must still trace the program to find it: 0.25-0.35 s for the fit's kernel
-and 0.1 s for the optimizer's step on the machine of benchmarks/results, as much as the
-rest of a warm start. `compiled` therefore exports the traced program (`jax.export`,
-StableHLO) beside the compilation cache, and a later process loads that and compiles it,
-which the compilation cache answers. Every process, the first included, runs the exported
-program, so that a first and a later run give the same numbers to the last digit.
+so every process must still trace and lower a program to find it (0.25-0.35 s for the
+fit's kernel, 0.1 s for the optimizer's step on the machine of benchmarks/results). A
+stored `jax.export` saves the tracing but not the lowering, and loading one initialises
+jaxlib's CPU LAPACK, which imports scipy.linalg (0.5-1 s). `compiled` therefore keeps the
+compiled executable itself (`jax.experimental.serialize_executable`) beside the
+compilation cache, and a later process loads it in milliseconds. The first process runs
+the executable it stores, and a later one loads those very bytes, so a first and a later
+run give the same numbers to the last digit.
 
 A stored program is found by a key that holds everything it depends on: its name and
-static arguments, the shapes and dtypes of its inputs, the versions of granjax, jax and
-jaxlib, the backend, and a hash of granjax's own source (so that editing the code never
-loads a stale program). A model given by a function outside granjax is keyed by that
-function's source; where the source cannot be read, nothing is stored. Without a
-compilation cache directory (``jax_compilation_cache_dir``) nothing is stored either, and
-the programs are compiled in the process as usual.
+static arguments, the shapes and dtypes of its inputs, the XLA options it was compiled
+with, the versions of granjax, jax and jaxlib, the backend and the machine's processor
+(an executable holds machine code for it), and a hash of granjax's own source (so that
+editing the code never loads a stale program). A model given by a function outside
+granjax is never stored (`_describe`). Without a compilation cache directory
+(``jax_compilation_cache_dir``) nothing is stored, and the programs are compiled in the
+process as usual. Like JAX's own cache, a stored executable is trusted: loading one runs
+code, so the folder must be the user's own.
 """
 
 from __future__ import annotations
@@ -23,16 +27,19 @@ import functools
 import hashlib
 import os
 import pathlib
+import pickle
+import platform
 
 import jax
 
 __all__ = ["compiled"]
 
-FOLDER = "granjax-exported"
+FOLDER = "granjax-compiled"
+SUFFIX = ".xla"
 
 
 def compiled(name, function, arguments, static, compiler_options=None):
-    """``function`` compiled for ``arguments`` (ShapeDtypeStructs), through a stored export where possible.
+    """``function`` compiled for ``arguments`` (ShapeDtypeStructs), loaded from the store where it is there.
 
     **Arguments:** a ``name`` for the program; ``function`` of flat arrays; their
     ``arguments`` as `jax.ShapeDtypeStruct`s; ``static``, a tuple of everything else the
@@ -41,21 +48,25 @@ def compiled(name, function, arguments, static, compiler_options=None):
     **Returns:** the compiled program (a `jax.stages.Compiled`), called with arrays of those
     shapes.
     """
-    path = _path(name, arguments, static)
-    exported = None
+    from jax.experimental import serialize_executable
+
+    path = _path(name, arguments, static, compiler_options)
     if path is not None and path.exists():
         try:
-            exported = jax.export.deserialize(bytearray(path.read_bytes()))
-        except Exception:  # a damaged or foreign file only costs the tracing
-            exported = None
-    if exported is None:
-        exported = jax.export.export(jax.jit(function))(*arguments)
-        if path is not None:
-            _write(path, exported.serialize())
-    return jax.jit(exported.call).lower(*arguments).compile(compiler_options=compiler_options)
+            return serialize_executable.deserialize_and_load(*pickle.loads(path.read_bytes()))
+        except Exception:  # a damaged or foreign file only costs the compilation
+            pass
+    program = jax.jit(function).lower(*arguments).compile(compiler_options=compiler_options)
+    if path is not None:
+        try:
+            blob = pickle.dumps(serialize_executable.serialize(program))
+        except Exception:  # a backend that cannot serialize its executables only costs the compilation next time
+            return program
+        _write(path, blob)
+    return program
 
 
-def _path(name, arguments, static):
+def _path(name, arguments, static, compiler_options=None):
     directory = jax.config.jax_compilation_cache_dir
     if not directory:
         return None
@@ -63,8 +74,9 @@ def _path(name, arguments, static):
     if any(part is None for part in described):
         return None
     shapes = [(tuple(a.shape), str(a.dtype)) for a in jax.tree_util.tree_leaves(arguments)]
-    key = "|".join([name, repr(described), repr(shapes), _environment()])
-    return pathlib.Path(directory) / FOLDER / f"{name}-{hashlib.sha256(key.encode()).hexdigest()[:32]}.jaxexport"
+    options = sorted((compiler_options or {}).items())
+    key = "|".join([name, repr(described), repr(shapes), repr(options), _environment()])
+    return pathlib.Path(directory) / FOLDER / f"{name}-{hashlib.sha256(key.encode()).hexdigest()[:32]}{SUFFIX}"
 
 
 def _describe(part):
@@ -98,8 +110,20 @@ def _environment():
     package = pathlib.Path(__file__).resolve().parents[1]
     for file in sorted(package.rglob("*.py")):
         source.update(file.read_bytes())
+    device = jax.devices()[0]
     return f"granjax {__version__} {source.hexdigest()} jax {jax.__version__} jaxlib {jaxlib.__version__} " \
-           f"{jax.default_backend()} x64 {jax.config.jax_enable_x64}"
+           f"{device.platform} {device.device_kind} {device.client.platform_version} {_processor()} " \
+           f"x64 {jax.config.jax_enable_x64}"
+
+
+def _processor():
+    """The processor and its instruction-set extensions: a stored executable holds machine code for them."""
+    try:
+        with open("/proc/cpuinfo") as info:
+            lines = [line for line in info if line.startswith(("model name", "flags", "Features"))][:2]
+    except OSError:
+        lines = []
+    return hashlib.sha256("".join(lines).encode()).hexdigest()[:16] + f" {platform.machine()} {platform.processor()}"
 
 
 def _write(path, blob):
@@ -110,4 +134,4 @@ def _write(path, blob):
         temporary.write_bytes(blob)
         os.replace(temporary, path)
     except OSError:
-        pass  # an unwritable store only costs the tracing next time
+        pass  # an unwritable store only costs the compilation next time
