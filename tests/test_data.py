@@ -11,6 +11,7 @@ import pytest
 
 import granjax
 from granjax import data
+from tests.support import reference
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 BUNDLED = ROOT / "data" / "synthetic_bagnold.csv"
@@ -60,8 +61,11 @@ def test_flow_columns_give_N_by_eq8():
     header = lines[0].split(",")
     rows = np.array([[float(cell) for cell in line.split(",")[2:]] for line in lines[1:]])
     column = {name: rows[:, k - 2] for k, name in enumerate(header) if k >= 2}
-    expected = granjax.flow_bagnold_number(*(column[c] for c in ("nu", "rho_p", "d", "shear_rate", "viscosity")))
-    np.testing.assert_allclose(dataset.N, expected, rtol=1e-15)
+    flow = [column[c] for c in ("nu", "rho_p", "d", "shear_rate", "viscosity")]
+    # Against the high-precision Eq. (8), and against granjax's own (JAX) Eq. (8): the loader's NumPy twin.
+    exact = np.array([float(reference.flow_bagnold_number(*row)) for row in zip(*flow)])
+    np.testing.assert_allclose(dataset.N, exact, rtol=4e-16, atol=0)
+    np.testing.assert_allclose(dataset.N, granjax.flow_bagnold_number(*flow), rtol=4e-16, atol=0)
 
 
 def test_every_problem_is_reported_on_its_own_line(tmp_path):
@@ -303,8 +307,8 @@ def test_from_arrays_broadcasts_scalars_and_takes_N_from_the_flow_variables():
     shear_rate = np.array([10.0, 20.0], np.float32)
     dataset = data.BagnoldData.from_arrays(mu=[0.5, 0.4], nu=0.4, shear_rate=shear_rate, viscosity=1e-3,
                                            rho_p=1000, d=1e-3, fluid="water")
-    expected = granjax.flow_bagnold_number(0.4, 1000.0, 1e-3, np.array([10.0, 20.0]), 1e-3)
-    np.testing.assert_array_equal(dataset.N, expected)
+    exact = [float(reference.flow_bagnold_number(0.4, 1000.0, 1e-3, rate, 1e-3)) for rate in (10.0, 20.0)]
+    np.testing.assert_allclose(dataset.N, exact, rtol=4e-16, atol=0)
     assert dataset.N.dtype == np.float64 and list(dataset.nu) == [0.4, 0.4]
     assert list(dataset.fluid) == ["water", "water"]
     assert dataset.mu_err is None and dataset.comments == () and dataset.metadata == {}
@@ -370,3 +374,22 @@ def test_from_dataframe_duck_types_and_granjax_data_imports_without_pandas():
     code = "import sys, granjax.data; assert 'pandas' not in sys.modules, 'pandas was imported'"
     completed = subprocess.run([sys.executable, "-c", code], check=False, capture_output=True, text=True)
     assert completed.returncode == 0, completed.stderr
+
+
+def test_N_from_flow_columns_is_float64_and_compiles_nothing_even_without_jax_float64(tmp_path):
+    """Reading a file computes Eq. (8) on the host: float64 whatever JAX's precision, and no program compiled."""
+    program = (
+        "import jax, numpy as np\n"
+        "from granjax import data\n"
+        "compiled = []\n"
+        "jax.monitoring.register_event_duration_secs_listener(\n"
+        "    lambda event, seconds, **_: compiled.append(event) if 'backend_compile' in event else None)\n"
+        f"dataset = data.load({str(BUNDLED)!r})\n"
+        "assert not jax.config.jax_enable_x64\n"
+        "assert dataset.N.dtype == np.float64, dataset.N.dtype\n"
+        "assert not compiled, compiled\n"
+        "print(dataset.N.tobytes().hex())\n"
+    )
+    completed = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True)
+    assert completed.returncode == 0, completed.stderr
+    assert np.frombuffer(bytes.fromhex(completed.stdout.strip())).tolist() == data.load(BUNDLED).N.tolist()

@@ -17,6 +17,8 @@ import numpy as np
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_compilation_cache_dir", sys.argv[1])
+if sys.argv[4] == "jax-cache":  # JAX's own persistent cache keeps every program too (as the command lines set it)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 import granjax
 from granjax.fit import _stored
 
@@ -26,6 +28,8 @@ mode, options = sys.argv[2], ({"xla_backend_optimization_level": 0} if sys.argv[
 def stress_ratio(N):
     if mode == "load":
         raise AssertionError("traced: the stored program was not loaded")
+    if mode == "fresh":
+        print("traced", file=sys.stderr)
     return granjax.mu(N, 0.93, 4.0, 0.5)
 
 
@@ -37,8 +41,9 @@ print(np.asarray(granjax.mu(N, 0.93, 4.0, 0.5)).tobytes().hex())
 """
 
 
-def run(cache, mode, options="default"):
-    completed = subprocess.run([sys.executable, "-c", PROGRAM, str(cache), mode, options], capture_output=True,
+def run(cache, mode, options="default", jax_cache="jax-cache"):
+    completed = subprocess.run([sys.executable, "-c", PROGRAM, str(cache), mode, options, jax_cache],
+                               capture_output=True,
                                text=True, cwd=ROOT, env=dict(os.environ, PYTHONDONTWRITEBYTECODE="1"))
     return completed
 
@@ -76,12 +81,31 @@ def test_other_compiler_options_are_another_program(cache):
 
 
 def test_a_damaged_file_costs_only_the_compilation_and_is_replaced(tmp_path):
-    assert run(tmp_path, "compile").returncode == 0
+    first = run(tmp_path, "compile", jax_cache="granjax-store-only")
+    assert first.returncode == 0, first.stderr
     [path] = stored(tmp_path)
     good = path.read_bytes()
     path.write_bytes(good[: len(good) // 2])
-    traced = run(tmp_path, "load")
+    traced = run(tmp_path, "load", jax_cache="granjax-store-only")
     assert traced.returncode != 0 and "traced" in traced.stderr, "a damaged program was used"
-    again = run(tmp_path, "compile")
+    again = run(tmp_path, "compile", jax_cache="granjax-store-only")
     assert again.returncode == 0, again.stderr
-    assert run(tmp_path, "load").returncode == 0, "the damaged file was not replaced by a good one"
+    assert again.stdout.split()[0] == first.stdout.split()[0]
+    assert run(tmp_path, "load", jax_cache="granjax-store-only").returncode == 0, "the damaged file was not replaced"
+
+
+def test_a_program_that_jaxs_own_cache_serves_is_never_stored_broken(tmp_path):
+    """The store lost but JAX's persistent cache kept: the program it serves runs, and no broken copy of it is stored.
+
+    jaxlib 0.10 serializes an executable that its persistent cache loaded without the machine code; a
+    later process that ran such a copy failed with "Function ... not found".
+    """
+    first = run(tmp_path, "compile")
+    assert first.returncode == 0, first.stderr
+    for path in stored(tmp_path):
+        path.unlink()
+    for _ in range(2):
+        again = run(tmp_path, "fresh")
+        assert again.returncode == 0, again.stderr
+        assert again.stdout.split()[0] == first.stdout.split()[0]
+    assert not stored(tmp_path), "an executable served by JAX's cache was stored"

@@ -8,6 +8,7 @@ into Eq. (9), a closed form in e whose only free constants are eps and a.
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._domain import NU_MAX, elementwise
 from ._kinetic import fluctuation_factor
@@ -16,8 +17,10 @@ __all__ = [
     "amplitude",
     "bagnold_number",
     "flow_bagnold_number",
+    "flow_bagnold_number_on_host",
     "linear_concentration",
     "linear_concentration_from",
+    "linear_concentration_on_host",
 ]
 
 
@@ -98,6 +101,21 @@ def flow_bagnold_number(nu, rho_p, d, shear_rate, viscosity, nu_max=NU_MAX):
     **Returns:** N, dimensionless; NaN where an argument is out of range.
     """
     return jnp.sqrt(linear_concentration_from(nu, nu_max)) * rho_p * d**2 * shear_rate / viscosity
+
+
+def linear_concentration_on_host(nu, nu_max):
+    """lambda(nu) of `linear_concentration_from` in NumPy, for validated values on the host (nothing to compile)."""
+    r = np.cbrt(nu / nu_max)
+    return r * (1 + r + r * r) * nu_max / (nu_max - nu)
+
+
+def flow_bagnold_number_on_host(nu, rho_p, d, shear_rate, viscosity, nu_max):
+    """Eq. (8) of `flow_bagnold_number` in NumPy and float64, for the data loader's validated columns.
+
+    A file's N is then float64 whether or not JAX's float64 is on, and reading it compiles nothing.
+    """
+    nu, rho_p, d, shear_rate, viscosity = (np.asarray(x, np.float64) for x in (nu, rho_p, d, shear_rate, viscosity))
+    return np.sqrt(linear_concentration_on_host(nu, np.float64(nu_max))) * rho_p * d**2 * shear_rate / viscosity
 
 
 def amplitude(a, nu, nu_max):

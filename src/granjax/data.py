@@ -50,7 +50,7 @@ import re
 
 import numpy as np
 
-from ._bagnold import flow_bagnold_number
+from ._bagnold import flow_bagnold_number_on_host
 from ._domain import DOMAINS, NU_MAX, Interval, _format_value
 
 __all__ = [
@@ -317,7 +317,7 @@ def _dataset(name, path, cells, where, line, *, nu_max, text, comments, syntheti
         N = values["N"]
     else:
         flow = {column: values[column] for column in FLOW_COLUMNS}
-        N = np.asarray(flow_bagnold_number(nu=values["nu"], nu_max=nu_max, **flow), np.float64)
+        N = flow_bagnold_number_on_host(nu=values["nu"], nu_max=nu_max, **flow)
     metadata = _metadata(comments)
     synthetic = (
         bool(synthetic) or "synthetic" in name.lower()

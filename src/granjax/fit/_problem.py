@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._bagnold import linear_concentration_on_host
 from .._domain import DOMAINS
 from .._inverse import mu as stress_ratio_at
 from ..data import LABEL_COLUMNS, BagnoldData
@@ -148,12 +149,6 @@ class Model:
 
 def _barnocki_davis(N, nu, nu_max, eps, a):
     return stress_ratio_at(N, eps, a, nu, nu_max)
-
-
-def linear_concentration_on_host(nu, nu_max):
-    """lambda(nu) of Eqs. (8)-(9) in NumPy, for the host side (no compilation); `granjax.linear_concentration`."""
-    r = np.cbrt(nu / nu_max)
-    return r * (1 + r + r * r) * nu_max / (nu_max - nu)
 
 
 MACRO_VISCOUS_H = math.sqrt(15 / (1 - math.pi / 26))

@@ -8,7 +8,8 @@ jaxlib's CPU LAPACK, which imports scipy.linalg (0.5-1 s). `compiled` therefore 
 compiled executable itself (`jax.experimental.serialize_executable`) beside the
 compilation cache, and a later process loads it in milliseconds. The first process runs
 the executable it stores, and a later one loads those very bytes, so a first and a later
-run give the same numbers to the last digit.
+run give the same numbers to the last digit. Only an executable compiled in the process is
+stored: one that JAX's persistent cache served cannot be serialized again with its code.
 
 A stored program is found by a key that holds everything it depends on: its name and
 static arguments, the shapes and dtypes of its inputs, the XLA options it was compiled
@@ -29,6 +30,7 @@ import os
 import pathlib
 import pickle
 import platform
+import threading
 
 import jax
 
@@ -56,14 +58,42 @@ def compiled(name, function, arguments, static, compiler_options=None):
             return serialize_executable.deserialize_and_load(*pickle.loads(path.read_bytes()))
         except Exception:  # a damaged or foreign file only costs the compilation
             pass
-    program = jax.jit(function).lower(*arguments).compile(compiler_options=compiler_options)
-    if path is not None:
+
+    def program(*flat):
+        return function(*flat)
+
+    # The program's name enters the key of JAX's persistent cache: named after its own key, a
+    # stored program never finds there an entry that another version of granjax left.
+    program.__name__ = program.__qualname__ = name if path is None else path.stem.replace("-", "_")
+    hits = _persistent_cache_hits()
+    program = jax.jit(program).lower(*arguments).compile(compiler_options=compiler_options)
+    # An executable that JAX's persistent cache served serializes without its machine code (jaxlib
+    # 0.10: "Function ... not found" when a later process runs it): only one compiled here is stored.
+    if path is not None and _persistent_cache_hits() == hits:
         try:
             blob = pickle.dumps(serialize_executable.serialize(program))
         except Exception:  # a backend that cannot serialize its executables only costs the compilation next time
             return program
         _write(path, blob)
     return program
+
+
+_counted = threading.local()
+
+
+@functools.cache
+def _count_persistent_cache_hits():
+    def count(event, **_):
+        if event == "/jax/compilation_cache/cache_hits":
+            _counted.hits = getattr(_counted, "hits", 0) + 1
+
+    jax.monitoring.register_event_listener(count)
+
+
+def _persistent_cache_hits():
+    """How many programs JAX's persistent cache has served to this thread (it compiles in the calling thread)."""
+    _count_persistent_cache_hits()
+    return getattr(_counted, "hits", 0)
 
 
 def _path(name, arguments, static, compiler_options=None):
