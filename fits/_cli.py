@@ -158,12 +158,97 @@ def enable_compilation_cache(jax) -> None:
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
-def import_in_background(*modules) -> None:
-    """Import ``modules`` in a thread, to overlap with work that frees the GIL (XLA's compiling and computing)."""
-    import importlib
-    import threading
+def figures_for(args, count: int):
+    """A context of `Figures` with ``count`` processes, or of None for --no-plot (nothing started, matplotlib never imported)."""
+    import contextlib
 
-    threading.Thread(target=lambda: [importlib.import_module(name) for name in modules], daemon=True).start()
+    return contextlib.nullcontext() if args.no_plot else Figures(count)
+
+
+class Figures:
+    """Processes that draw a command's figures beside it, started before the command imports JAX.
+
+    One per figure, each imports matplotlib and draws a first text while the command imports
+    JAX and fits, on a core it leaves idle; the figures then take the time of the slowest
+    rather than of all together.
+    ``render`` gives each job to the first free process; a figure that a process could not
+    draw (it did not start, or the figure raised) is drawn again in this one, so that any
+    error is the one `granjax.plot` raises, handled as without them. Use as a context
+    manager: leaving it ends the processes.
+    """
+
+    def __init__(self, count: int):
+        import importlib.util
+        import subprocess
+
+        # granjax/plot.py, found without importing granjax (which imports JAX) and run from its file.
+        spec = importlib.util.find_spec("granjax")
+        folder = pathlib.Path(next(iter(spec.submodule_search_locations)))
+        # At the lowest priority, they take only a core this process leaves idle until it sends the figures.
+        bootstrap = ("import importlib.util, os, sys; hasattr(os, 'nice') and os.nice(19); "
+                     "spec = importlib.util.spec_from_file_location('_granjax_plot', sys.argv[1]); "
+                     "plot = importlib.util.module_from_spec(spec); spec.loader.exec_module(plot); plot.serve()")
+        self.processes = []
+        for _ in range(count):
+            try:
+                self.processes.append(subprocess.Popen([sys.executable, "-c", bootstrap, str(folder / "plot.py")],
+                                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE))
+            except OSError:
+                break  # no process to spare: this one draws
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exception):
+        self.close()
+
+    def render(self, jobs) -> None:
+        """Draw ``jobs``, (name, arguments) for `granjax.plot.render`, and return once all are written."""
+        import pickle
+        import queue
+        import threading
+
+        from granjax import plot
+
+        waiting = queue.Queue()
+        for job in jobs:
+            waiting.put(job)
+        undrawn = []
+
+        def serve(process):
+            try:
+                if pickle.load(process.stdout)[0] != "ready":
+                    return
+                while True:
+                    try:
+                        name, arguments = waiting.get_nowait()
+                    except queue.Empty:
+                        return
+                    pickle.dump((name, plot.plain(arguments)), process.stdin)
+                    process.stdin.flush()
+                    if pickle.load(process.stdout)[0] != "ok":
+                        undrawn.append((name, arguments))
+            except (EOFError, OSError, pickle.PickleError):  # the process ended: this one draws what is left
+                return
+
+        threads = [threading.Thread(target=serve, args=(process,)) for process in self.processes]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+        while not waiting.empty():
+            undrawn.append(waiting.get_nowait())
+        for name, arguments in undrawn:
+            plot.render(name, arguments)
+
+    def close(self) -> None:
+        for process in self.processes:
+            try:
+                process.stdin.close()
+                process.wait(timeout=5)
+            except Exception:
+                process.kill()
+        self.processes = []
 
 
 def main(run, program: str) -> int:

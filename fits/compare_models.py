@@ -59,7 +59,11 @@ def run(argv=None) -> int:
     _cli.data_file(args.data)
     fix = _cli.assignments("--fix", args.fix)
     per = list(dict.fromkeys(args.per))  # one variant each; the same one asked twice is fitted once
+    with _cli.figures_for(args, 1) as figures:
+        return compare_and_report(args, fix, per, figures)
 
+
+def compare_and_report(args, fix, per, figures) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -71,22 +75,18 @@ def run(argv=None) -> int:
 
     granjax.check_parameters(nu_max=args.nu_max)
     dataset = datasets.load(args.data, nu_max=args.nu_max)
-    if not args.no_plot:
-        _cli.import_in_background("matplotlib.figure", "matplotlib.backends.backend_agg")
     loaded = time.perf_counter()
     comparison = fitting.compare(dataset, variants(fitting, fix, per))
     fitted = time.perf_counter()
 
     written = ["comparison.json"]
     args.out.mkdir(parents=True, exist_ok=True)
-    if not args.no_plot:
-        from granjax import plot
-
+    if figures is not None:
         grid = _figure_grid(dataset)
         models = [{"name": name, "curves": fitting.curves(result.problem, result.values, grid),
                    "residuals": result.residuals, "aic": result.aic, "best": name == comparison.best}
                   for name, result in comparison.results.items()]
-        plot.render("comparison", {"data": dataset, "models": models, "path": args.out / "comparison.png"})
+        figures.render([("comparison", {"data": dataset, "models": models, "path": args.out / "comparison.png"})])
         written.append("comparison.png")
     finished = time.perf_counter()
 

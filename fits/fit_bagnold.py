@@ -68,7 +68,11 @@ def run(argv=None) -> int:
     args = parse_arguments(argv)
     _cli.check_writable(args.out)
     _cli.data_file(args.data)
+    with _cli.figures_for(args, len(FIGURES)) as figures:
+        return fit_and_report(args, figures)
 
+
+def fit_and_report(args, figures) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -82,9 +86,6 @@ def run(argv=None) -> int:
     granjax.check_parameters(nu_max=args.nu_max)
     dataset = datasets.load(args.data, nu_max=args.nu_max)
     loaded = time.perf_counter()
-    if not args.no_plot:
-        # matplotlib's import (0.3 s) then runs while XLA compiles and computes, which frees the GIL.
-        _cli.import_in_background("matplotlib.figure", "matplotlib.backends.backend_agg")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
         options = _cli.model_options(args)
@@ -101,9 +102,7 @@ def run(argv=None) -> int:
     computed = time.perf_counter()
 
     written = ["fit.json"]
-    if not args.no_plot:
-        from granjax import plot
-
+    if figures is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         summary = {"chi2": result.chi2, "tolerance": result.tolerance, "optimizer": result.optimizer,
                    "iterations": result.iterations, "scan": result.timings["scan"]}
@@ -114,8 +113,7 @@ def run(argv=None) -> int:
                                  synthetic=dataset.synthetic)),
             ("sensitivities", dict(sensitivity=sensitivity, data=dataset, path=args.out / "sensitivities.png")),
         ]
-        for name, arguments in jobs:
-            plot.render(name, arguments)
+        figures.render(jobs)
         written += list(FIGURES)
     finished = time.perf_counter()
 

@@ -92,7 +92,11 @@ def run(argv=None) -> int:
     _cli.data_file(args.data)
     if importlib.util.find_spec("blackjax") is None:
         raise _cli.UsageError("the sampler needs blackjax, which is not installed: pip install -e \".[bayes]\"")
+    with _cli.figures_for(args, len(FIGURES)) as figures:
+        return sample_and_report(args, figures)
 
+
+def sample_and_report(args, figures) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -117,9 +121,6 @@ def run(argv=None) -> int:
     problem = fitting.Problem(dataset, **options)
     density = posterior.log_density(problem)
     loaded = time.perf_counter()
-    if not args.no_plot:
-        # matplotlib's import then runs while XLA compiles, which frees the GIL.
-        _cli.import_in_background("matplotlib.figure", "matplotlib.backends.backend_agg", "matplotlib.contour")
     # The sampler compiles beside the fit (XLA compiles without the GIL, and they share no program).
     sampler_ready = threading.Thread(target=posterior.prepare, args=(density, args.chains))
     sampler_ready.start()
@@ -137,16 +138,16 @@ def run(argv=None) -> int:
 
     written = ["posterior.json"]
     args.out.mkdir(parents=True, exist_ok=True)
-    if not args.no_plot:
-        from granjax import plot
-
+    if figures is not None:
         title = (f"posterior ({problem.model.name}; NUTS, {result.chains} chains x {result.samples} draws) beside "
                  "the profile likelihood (granjax.fit)")
-        plot.render("corner", {"names": result.names, "draws": result.flat, "path": args.out / "corner.png",
-                               "intervals": profile.intervals, "estimate": profile.values,
-                               "synthetic": dataset.synthetic, "title": title})
-        plot.render("predictive", {"data": dataset, "bands": bands, "path": args.out / "predictive.png",
-                                   "title": f"Fig. 2 with the posterior median and {100 * BAND:g} % band of mu(N)"})
+        figures.render([
+            ("corner", {"names": result.names, "draws": result.flat, "path": args.out / "corner.png",
+                        "intervals": profile.intervals, "estimate": profile.values, "synthetic": dataset.synthetic,
+                        "title": title}),
+            ("predictive", {"data": dataset, "bands": bands, "path": args.out / "predictive.png",
+                            "title": f"Fig. 2 with the posterior median and {100 * BAND:g} % band of mu(N)"}),
+        ])
         written += list(FIGURES)
     finished = time.perf_counter()
 

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["comparison", "convergence", "corner", "figure2", "predictive", "render", "sensitivities"]
+__all__ = ["FIGURES", "comparison", "convergence", "corner", "figure2", "plain", "predictive", "render", "serve",
+           "sensitivities"]
 
 MACRO_VISCOUS_LIMIT, GRAIN_INERTIA_LIMIT = 40.0, 450.0
 """Bagnold's regimes as Hunt et al. (2002) quote them: N < 40 and N > 450."""
@@ -499,8 +500,74 @@ def predictive(data, bands, path, title="") -> None:
     figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
 
 
+FIGURES = {"figure2": figure2, "convergence": convergence, "sensitivities": sensitivities,
+           "comparison": comparison, "corner": corner, "predictive": predictive}
+
+
 def render(name, arguments) -> str:
-    """Draw the figure ``name`` (one of `__all__`'s figures) with ``arguments``; returns its path as a string."""
-    {"figure2": figure2, "convergence": convergence, "sensitivities": sensitivities,
-     "comparison": comparison, "corner": corner, "predictive": predictive}[name](**arguments)
+    """Draw the figure ``name`` (a key of `FIGURES`) with ``arguments``; returns its path as a string."""
+    FIGURES[name](**arguments)
     return str(arguments["path"])
+
+
+def plain(value):
+    """``value`` with every dataclass made a `types.SimpleNamespace` and every other array a NumPy one.
+
+    What a figure reads of a result is its fields; so converted, the arguments of a figure
+    unpickle in a process that imports neither granjax's package nor JAX (`serve`).
+    """
+    import dataclasses
+    import types
+
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return types.SimpleNamespace(**{field.name: plain(getattr(value, field.name))
+                                        for field in dataclasses.fields(value)})
+    if isinstance(value, dict):
+        return {key: plain(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(plain(item) for item in value)
+    if hasattr(value, "__array__") and not isinstance(value, (np.ndarray, np.generic)):
+        return np.asarray(value)
+    return value
+
+
+WARM_UP = r"$\varepsilon_{0}\ \mu = s/p$"
+"""Text that makes matplotlib load its font and build its mathtext parser, the first figure's extra cost."""
+
+
+def serve(requests=None, replies=None, exit_at_the_end=True) -> None:
+    """Draw figures for another process: (name, arguments) pickled on ``requests``, ("ok", path) or ("error", text) back.
+
+    A command starts this in a process of its own before it imports JAX (fits/_cli.py), so
+    that matplotlib's import and the drawing run beside the computation, on another core.
+    This module is then loaded from its file, without its package: it imports nothing of
+    granjax, and its arguments come through `plain`. Ends when ``requests`` ends, by ending
+    the process unless ``exit_at_the_end`` is False.
+    """
+    import os
+    import pickle
+    import sys
+    import traceback
+
+    requests = requests or sys.stdin.buffer
+    replies = replies or sys.stdout.buffer
+    figure, (axis,) = _figure(3.0, 2.0)
+    axis.set_title(WARM_UP)
+    figure.canvas.draw()
+    pickle.dump(("ready", None), replies)
+    replies.flush()
+    while True:
+        try:
+            name, arguments = pickle.load(requests)
+        except EOFError:
+            if exit_at_the_end:
+                # Every figure is written and every reply flushed: the interpreter's own teardown (a
+                # tenth of a second with matplotlib loaded) would only delay the command's end.
+                os._exit(0)
+            return
+        try:
+            reply = ("ok", render(name, arguments))
+        except Exception as error:  # the parent reports it, as if it had drawn the figure itself
+            reply = ("error", f"{type(error).__name__}: {error}\n{traceback.format_exc()}")
+        pickle.dump(reply, replies)
+        replies.flush()
