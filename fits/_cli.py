@@ -158,43 +158,40 @@ def enable_compilation_cache(jax) -> None:
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
-def figures_for(args, count: int):
-    """A context of `Figures` with ``count`` processes, or of None for --no-plot (nothing started, matplotlib never imported)."""
+def figures_for(args):
+    """A context of `Figures`, or of None for --no-plot (nothing started, matplotlib never imported)."""
     import contextlib
 
-    return contextlib.nullcontext() if args.no_plot else Figures(count)
+    return contextlib.nullcontext() if args.no_plot else Figures()
 
 
 class Figures:
-    """Processes that draw a command's figures beside it, started before the command imports JAX.
+    """A process that draws a command's figures beside it, started before the command imports JAX.
 
-    One per figure, each imports matplotlib and draws a first text while the command imports
-    JAX and fits, on a core it leaves idle; the figures then take the time of the slowest
-    rather than of all together.
-    ``render`` gives each job to the first free process; a figure that a process could not
-    draw (it did not start, or the figure raised) is drawn again in this one, so that any
-    error is the one `granjax.plot` raises, handled as without them. Use as a context
-    manager: leaving it ends the processes.
+    At the lowest priority, it imports matplotlib and draws a first text while the command
+    imports JAX and fits, on a core the command leaves idle; then it draws the figures side
+    by side, each in a child forked from it (`granjax.plot.serve`). A figure it could not
+    draw (it did not start, or the figure raised) is drawn again in this process, so that
+    any error is the one `granjax.plot` raises, handled as without it. Use as a context
+    manager: leaving it ends the process.
     """
 
-    def __init__(self, count: int):
+    def __init__(self):
         import importlib.util
         import subprocess
 
         # granjax/plot.py, found without importing granjax (which imports JAX) and run from its file.
         spec = importlib.util.find_spec("granjax")
         folder = pathlib.Path(next(iter(spec.submodule_search_locations)))
-        # At the lowest priority, they take only a core this process leaves idle until it sends the figures.
         bootstrap = ("import importlib.util, os, sys; hasattr(os, 'nice') and os.nice(19); "
                      "spec = importlib.util.spec_from_file_location('_granjax_plot', sys.argv[1]); "
                      "plot = importlib.util.module_from_spec(spec); spec.loader.exec_module(plot); plot.serve()")
-        self.processes = []
-        for _ in range(count):
-            try:
-                self.processes.append(subprocess.Popen([sys.executable, "-c", bootstrap, str(folder / "plot.py")],
-                                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE))
-            except OSError:
-                break  # no process to spare: this one draws
+        try:
+            self.process = subprocess.Popen([sys.executable, "-c", bootstrap, str(folder / "plot.py")],
+                                            stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        except OSError:
+            self.process = None  # no process to spare: this one draws
+        self.ready = False
 
     def __enter__(self):
         return self
@@ -205,50 +202,34 @@ class Figures:
     def render(self, jobs) -> None:
         """Draw ``jobs``, (name, arguments) for `granjax.plot.render`, and return once all are written."""
         import pickle
-        import queue
-        import threading
 
         from granjax import plot
 
-        waiting = queue.Queue()
-        for job in jobs:
-            waiting.put(job)
-        undrawn = []
-
-        def serve(process):
+        jobs = list(jobs)
+        replies = []
+        if self.process is not None:
             try:
-                if pickle.load(process.stdout)[0] != "ready":
-                    return
-                while True:
-                    try:
-                        name, arguments = waiting.get_nowait()
-                    except queue.Empty:
-                        return
-                    pickle.dump((name, plot.plain(arguments)), process.stdin)
-                    process.stdin.flush()
-                    if pickle.load(process.stdout)[0] != "ok":
-                        undrawn.append((name, arguments))
-            except (EOFError, OSError, pickle.PickleError):  # the process ended: this one draws what is left
-                return
-
-        threads = [threading.Thread(target=serve, args=(process,)) for process in self.processes]
-        for thread in threads:
-            thread.start()
-        for thread in threads:
-            thread.join()
-        while not waiting.empty():
-            undrawn.append(waiting.get_nowait())
-        for name, arguments in undrawn:
-            plot.render(name, arguments)
+                self.ready = self.ready or pickle.load(self.process.stdout)[0] == "ready"
+                if self.ready:
+                    pickle.dump([(name, plot.plain(arguments)) for name, arguments in jobs], self.process.stdin)
+                    self.process.stdin.flush()
+                    replies = pickle.load(self.process.stdout)
+            except (EOFError, OSError, pickle.PickleError):  # the process ended: this one draws
+                replies, self.ready = [], False
+                self.close()
+        for job, reply in zip(jobs, replies + [None] * (len(jobs) - len(replies))):
+            if reply is None or reply[0] != "ok":
+                plot.render(*job)
 
     def close(self) -> None:
-        for process in self.processes:
-            try:
-                process.stdin.close()
-                process.wait(timeout=5)
-            except Exception:
-                process.kill()
-        self.processes = []
+        if self.process is None:
+            return
+        try:
+            self.process.stdin.close()
+            self.process.wait(timeout=5)
+        except Exception:
+            self.process.kill()
+        self.process = None
 
 
 def main(run, program: str) -> int:

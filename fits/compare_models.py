@@ -59,7 +59,7 @@ def run(argv=None) -> int:
     _cli.data_file(args.data)
     fix = _cli.assignments("--fix", args.fix)
     per = list(dict.fromkeys(args.per))  # one variant each; the same one asked twice is fitted once
-    with _cli.figures_for(args, 1) as figures:
+    with _cli.figures_for(args) as figures:
         return compare_and_report(args, fix, per, figures)
 
 

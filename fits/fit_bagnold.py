@@ -68,7 +68,7 @@ def run(argv=None) -> int:
     args = parse_arguments(argv)
     _cli.check_writable(args.out)
     _cli.data_file(args.data)
-    with _cli.figures_for(args, len(FIGURES)) as figures:
+    with _cli.figures_for(args) as figures:
         return fit_and_report(args, figures)
 
 

@@ -92,7 +92,7 @@ def run(argv=None) -> int:
     _cli.data_file(args.data)
     if importlib.util.find_spec("blackjax") is None:
         raise _cli.UsageError("the sampler needs blackjax, which is not installed: pip install -e \".[bayes]\"")
-    with _cli.figures_for(args, len(FIGURES)) as figures:
+    with _cli.figures_for(args) as figures:
         return sample_and_report(args, figures)
 
 

@@ -64,16 +64,21 @@ def test_the_figure_processes_draw_the_same_bytes_as_this_one(jobs, tmp_path):
     here.mkdir(), there.mkdir()
     for name, arguments in jobs.items():
         plot.render(name, {**arguments, "path": here / f"{name}.png"})
-    with _cli().Figures(len(jobs)) as figures:
-        assert len(figures.processes) == len(jobs)
+    with _cli().Figures() as figures:
+        assert figures.process is not None
         figures.render([(name, {**arguments, "path": there / f"{name}.png"}) for name, arguments in jobs.items()])
+        # A second set of figures from the same process.
+        figures.render([("convergence", {**jobs["convergence"], "path": there / "again.png"})])
+    assert (there / "again.png").read_bytes() == (here / "convergence.png").read_bytes()
     for name in jobs:
         assert (there / f"{name}.png").read_bytes() == (here / f"{name}.png").read_bytes(), name
 
 
 def test_the_figure_process_imports_neither_granjax_nor_jax(jobs, tmp_path):
-    """What the command's figure processes run: plot.py from its file, arguments made plain."""
-    request = pickle.dumps(("convergence", plot.plain({**jobs["convergence"], "path": tmp_path / "c.png"})))
+    """What the command's figure process runs: plot.py from its file, arguments made plain, the figures forked
+    (on Linux), a failure reported and the rest drawn."""
+    job = ("convergence", plot.plain({**jobs["convergence"], "path": tmp_path / "c.png"}))
+    request = pickle.dumps([("no such figure", {"path": tmp_path / "x.png"}), job, job])
     program = (
         "import importlib.util, io, pickle, sys\n"
         f"spec = importlib.util.spec_from_file_location('_granjax_plot', {plot.__file__!r})\n"
@@ -82,8 +87,9 @@ def test_the_figure_process_imports_neither_granjax_nor_jax(jobs, tmp_path):
         "plot.serve(io.BytesIO(sys.stdin.buffer.read()), replies, exit_at_the_end=False)\n"
         "replies.seek(0)\n"
         "assert pickle.load(replies)[0] == 'ready'\n"
-        "status, path = pickle.load(replies)\n"
-        "assert status == 'ok', path\n"
+        "replies = pickle.load(replies)\n"
+        "assert [status for status, _ in replies] == ['error', 'ok', 'ok'], replies\n"
+        "assert 'no such figure' in replies[0][1]\n"
         "heavy = sorted(name for name in sys.modules if name.split('.')[0] in ('jax', 'jaxlib', 'granjax', 'optax'))\n"
         "assert not heavy, heavy\n"
     )
@@ -95,7 +101,7 @@ def test_the_figure_process_imports_neither_granjax_nor_jax(jobs, tmp_path):
 def test_a_figure_that_fails_there_is_drawn_here_and_raises_as_it_would_here(jobs, tmp_path):
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
-    with _cli().Figures(2) as figures:
+    with _cli().Figures() as figures:
         with pytest.raises(OSError):
             figures.render([("convergence", {**jobs["convergence"], "path": blocker / "c.png"}),
                             ("convergence", {**jobs["convergence"], "path": tmp_path / "c.png"})])
@@ -105,27 +111,30 @@ def test_a_figure_that_fails_there_is_drawn_here_and_raises_as_it_would_here(job
 def test_without_processes_this_one_draws_everything(jobs, tmp_path, monkeypatch):
     cli = _cli()
     monkeypatch.setattr(subprocess, "Popen", lambda *args, **kwargs: (_ for _ in ()).throw(OSError("no process")))
-    with cli.Figures(3) as figures:
-        assert figures.processes == []
+    with cli.Figures() as figures:
+        assert figures.process is None
         figures.render([(name, {**arguments, "path": tmp_path / f"{name}.png"}) for name, arguments in jobs.items()])
     assert sorted(path.name for path in tmp_path.glob("*.png")) == sorted(f"{name}.png" for name in jobs)
 
 
 def test_a_process_that_dies_leaves_its_figures_to_this_one(jobs, tmp_path):
-    with _cli().Figures(1) as figures:
-        figures.processes[0].kill()
-        figures.processes[0].wait()
+    with _cli().Figures() as figures:
+        figures.process.kill()
+        figures.process.wait()
         figures.render([("convergence", {**jobs["convergence"], "path": tmp_path / "c.png"})])
     assert (tmp_path / "c.png").stat().st_size > 10_000
 
 
 def test_serve_reports_a_failure_and_goes_on(jobs, tmp_path):
-    requests = io.BytesIO(pickle.dumps(("no such figure", {"path": tmp_path / "x.png"}))
-                          + pickle.dumps(("convergence", plot.plain({**jobs["convergence"], "path": tmp_path / "c.png"}))))
+    """One by one, in this process (which runs JAX's threads, and so must not fork); forked in the next test."""
+    convergence = ("convergence", plot.plain({**jobs["convergence"], "path": tmp_path / "c.png"}))
+    requests = io.BytesIO(pickle.dumps([("no such figure", {"path": tmp_path / "x.png"}), convergence])
+                          + pickle.dumps([convergence]))
     replies = io.BytesIO()
-    plot.serve(requests, replies, exit_at_the_end=False)
+    plot.serve(requests, replies, exit_at_the_end=False, fork=False)
     replies.seek(0)
     assert pickle.load(replies) == ("ready", None)
-    status, text = pickle.load(replies)
+    (status, text), drawn = pickle.load(replies)
     assert status == "error" and "no such figure" in text
-    assert pickle.load(replies) == ("ok", str(tmp_path / "c.png"))
+    assert drawn == ("ok", str(tmp_path / "c.png"))
+    assert pickle.load(replies) == [("ok", str(tmp_path / "c.png"))]

@@ -535,22 +535,26 @@ WARM_UP = r"$\varepsilon_{0}\ \mu = s/p$"
 """Text that makes matplotlib load its font and build its mathtext parser, the first figure's extra cost."""
 
 
-def serve(requests=None, replies=None, exit_at_the_end=True) -> None:
-    """Draw figures for another process: (name, arguments) pickled on ``requests``, ("ok", path) or ("error", text) back.
+def serve(requests=None, replies=None, exit_at_the_end=True, fork=None) -> None:
+    """Draw figures for another process: lists of (name, arguments) pickled on ``requests``, one list of replies back.
 
-    A command starts this in a process of its own before it imports JAX (fits/_cli.py), so
-    that matplotlib's import and the drawing run beside the computation, on another core.
-    This module is then loaded from its file, without its package: it imports nothing of
-    granjax, and its arguments come through `plain`. Ends when ``requests`` ends, by ending
-    the process unless ``exit_at_the_end`` is False.
+    Each reply is ("ok", path) or ("error", text). A command starts this in a process of its
+    own before it imports JAX (fits/_cli.py), so that matplotlib's import and the drawing run
+    beside the computation, on another core. This module is then loaded from its file,
+    without its package: it imports nothing of granjax, and its arguments come through
+    `plain`. Where ``fork`` (by default on Linux), every figure of a list is drawn in a
+    child forked from this process, matplotlib already loaded: side by side, without a start
+    of their own (this process has no threads, so forking it is safe). Ends when
+    ``requests`` ends, by ending the process unless ``exit_at_the_end`` is False.
     """
     import os
     import pickle
     import sys
-    import traceback
 
     requests = requests or sys.stdin.buffer
     replies = replies or sys.stdout.buffer
+    if fork is None:
+        fork = sys.platform.startswith("linux") and hasattr(os, "fork")
     figure, (axis,) = _figure(3.0, 2.0)
     axis.set_title(WARM_UP)
     figure.canvas.draw()
@@ -558,16 +562,49 @@ def serve(requests=None, replies=None, exit_at_the_end=True) -> None:
     replies.flush()
     while True:
         try:
-            name, arguments = pickle.load(requests)
+            jobs = pickle.load(requests)
         except EOFError:
             if exit_at_the_end:
                 # Every figure is written and every reply flushed: the interpreter's own teardown (a
                 # tenth of a second with matplotlib loaded) would only delay the command's end.
                 os._exit(0)
             return
-        try:
-            reply = ("ok", render(name, arguments))
-        except Exception as error:  # the parent reports it, as if it had drawn the figure itself
-            reply = ("error", f"{type(error).__name__}: {error}\n{traceback.format_exc()}")
-        pickle.dump(reply, replies)
+        pickle.dump(_forked(jobs) if fork and len(jobs) > 1 else [_drawn(job) for job in jobs], replies)
         replies.flush()
+
+
+def _drawn(job):
+    import traceback
+
+    name, arguments = job
+    try:
+        return ("ok", render(name, arguments))
+    except Exception as error:  # the parent reports it, as if it had drawn the figure itself
+        return ("error", f"{type(error).__name__}: {error}\n{traceback.format_exc()}")
+
+
+def _forked(jobs):
+    """The replies of `_drawn` for ``jobs``, each drawn in a child process of its own."""
+    import os
+    import pickle
+
+    children = []
+    for job in jobs:
+        read, write = os.pipe()
+        child = os.fork()
+        if child == 0:
+            os.close(read)
+            with os.fdopen(write, "wb") as reply:
+                pickle.dump(_drawn(job), reply)
+            os._exit(0)  # nothing of the parent's to flush or tear down
+        os.close(write)
+        children.append((child, read))
+    replies = []
+    for child, read in children:
+        with os.fdopen(read, "rb") as reply:
+            try:
+                replies.append(pickle.load(reply))
+            except EOFError:
+                replies.append(("error", "the process that drew it ended without a reply"))
+        os.waitpid(child, 0)
+    return replies
