@@ -32,6 +32,7 @@ import jax
 import numpy as np
 
 from ._result import Status
+from ._problem import QUICK_COMPILE
 from ._stored import compiled
 
 __all__ = ["MAX_ITERATIONS", "SCAN_CANDIDATES", "SEEDS", "TOLERANCE", "Polished", "polish", "scan"]
@@ -178,8 +179,9 @@ def _transform(optimizer, learning_rate, k):
                 gradient, jax.tree_util.tree_unflatten(structure, state), z, first)
             return (updates, *jax.tree_util.tree_leaves(state))
 
+        # A step on SEEDS x k numbers costs nothing beside the kernel: compile it for speed of compiling.
         program = compiled("optimizer", flat, (block, block, jax.ShapeDtypeStruct((), bool), *leaves),
-                           (optimizer, learning_rate, k, f"optax {optax.__version__}"))
+                           (optimizer, learning_rate, k, f"optax {optax.__version__}"), QUICK_COMPILE)
 
     def placeholder():
         return [np.zeros(leaf.shape, leaf.dtype) for leaf in leaves]
