@@ -109,3 +109,21 @@ def test_a_program_that_jaxs_own_cache_serves_is_never_stored_broken(tmp_path):
         assert again.returncode == 0, again.stderr
         assert again.stdout.split()[0] == first.stdout.split()[0]
     assert not stored(tmp_path), "an executable served by JAX's cache was stored"
+
+
+def test_after_lowering_runs_its_work_once_when_the_program_is_lowered_or_at_the_end():
+    import jax
+
+    from granjax.fit import _stored
+
+    calls = []
+    with _stored.after_lowering(lambda: calls.append("then")):
+        _stored.compiled("test-after-lowering", lambda x: (calls.append("traced"), x + 1)[1],
+                         (jax.ShapeDtypeStruct((3,), np.float64),), ("x + 1",))
+        calls.append("compiled")
+    # Traced unless a store (JAX_COMPILATION_CACHE_DIR set around the tests) held it already.
+    assert calls[-2:] == ["then", "compiled"] and calls.count("then") == 1
+    calls.clear()
+    with _stored.after_lowering(lambda: calls.append("then")):
+        calls.append("nothing compiled")
+    assert calls == ["nothing compiled", "then"]

@@ -17,6 +17,7 @@ from ._optimize import MAX_ITERATIONS, TOLERANCE, polish, prepare, scan
 from ._problem import BARNOCKI_DAVIS, FitError, Problem
 from ._profile import LEVELS, delta_chi2_threshold, minimum_on_a_kink, profile_intervals
 from ._result import LocalMinimum, Status, build
+from ._stored import after_lowering
 
 __all__ = ["DEFAULT_START", "SCAN_POINTS", "fit"]
 
@@ -77,10 +78,11 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     seeds_problem = problem if len(data) <= SCAN_POINTS else Problem(_spread_subset(data, SCAN_POINTS),
                                                                      model=model, fix=fix, per=per)
     timer = time.perf_counter()
-    # XLA compiles without the GIL: the optimizer's program compiles beside the kernel's.
+    # XLA compiles without the GIL: the optimizer's program is traced and compiled while XLA
+    # compiles the kernel, once the kernel's own tracing (which holds the GIL) is done.
     optimizer_ready = threading.Thread(target=prepare, args=(optimizer, learning_rate, problem.k))
-    optimizer_ready.start()
-    problem.compile()
+    with after_lowering(optimizer_ready.start):
+        problem.compile()
     if seeds_problem is not problem:
         seeds_problem.compile()
     optimizer_ready.join()

@@ -24,6 +24,7 @@ code, so the folder must be the user's own.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import os
@@ -34,7 +35,7 @@ import threading
 
 import jax
 
-__all__ = ["compiled"]
+__all__ = ["after_lowering", "compiled"]
 
 FOLDER = "granjax-compiled"
 SUFFIX = ".xla"
@@ -55,9 +56,12 @@ def compiled(name, function, arguments, static, compiler_options=None):
     path = _path(name, arguments, static, compiler_options)
     if path is not None and path.exists():
         try:
-            return serialize_executable.deserialize_and_load(*pickle.loads(path.read_bytes()))
+            program = serialize_executable.deserialize_and_load(*pickle.loads(path.read_bytes()))
         except Exception:  # a damaged or foreign file only costs the compilation
             pass
+        else:
+            _lowered()
+            return program
 
     def program(*flat):
         return function(*flat)
@@ -66,7 +70,9 @@ def compiled(name, function, arguments, static, compiler_options=None):
     # stored program never finds there an entry that another version of granjax left.
     program.__name__ = program.__qualname__ = name if path is None else path.stem.replace("-", "_")
     hits = _persistent_cache_hits()
-    program = jax.jit(program).lower(*arguments).compile(compiler_options=compiler_options)
+    lowered = jax.jit(program).lower(*arguments)
+    _lowered()
+    program = lowered.compile(compiler_options=compiler_options)
     # An executable that JAX's persistent cache served serializes without its machine code (jaxlib
     # 0.10: "Function ... not found" when a later process runs it): only one compiled here is stored.
     if path is not None and _persistent_cache_hits() == hits:
@@ -79,6 +85,28 @@ def compiled(name, function, arguments, static, compiler_options=None):
 
 
 _counted = threading.local()
+_waiting = threading.local()
+
+
+@contextlib.contextmanager
+def after_lowering(then):
+    """Run ``then()`` once, as soon as a program compiled in this block is lowered (or loaded), and at its end at latest.
+
+    Tracing and lowering hold the GIL; XLA's compiling does not. Work started from ``then``
+    (another program's tracing, in a thread) runs beside XLA instead of contending with the
+    tracing.
+    """
+    _waiting.then = then
+    try:
+        yield
+    finally:
+        _lowered()
+
+
+def _lowered():
+    then, _waiting.then = getattr(_waiting, "then", None), None
+    if then is not None:
+        then()
 
 
 @functools.cache
