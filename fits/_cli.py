@@ -222,13 +222,17 @@ class Figures:
                 plot.render(*job)
 
     def close(self) -> None:
+        """End the process: at once where it drew nothing (bad input ends a command before its figures)."""
         if self.process is None:
             return
         try:
             self.process.stdin.close()
+            if not self.ready:
+                self.process.kill()  # still importing matplotlib, or drawing a first text: nothing to keep
             self.process.wait(timeout=5)
         except Exception:
             self.process.kill()
+            self.process.wait()
         self.process = None
 
 

@@ -138,3 +138,11 @@ def test_serve_reports_a_failure_and_goes_on(jobs, tmp_path):
     assert status == "error" and "no such figure" in text
     assert drawn == ("ok", str(tmp_path / "c.png"))
     assert pickle.load(replies) == [("ok", str(tmp_path / "c.png"))]
+
+
+
+def test_closing_before_any_figure_ends_the_process():
+    figures = _cli().Figures()
+    process = figures.process
+    figures.close()
+    assert process.returncode is not None and figures.process is None
