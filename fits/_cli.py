@@ -186,9 +186,11 @@ class Figures:
         bootstrap = ("import importlib.util, os, sys; hasattr(os, 'nice') and os.nice(19); "
                      "spec = importlib.util.spec_from_file_location('_granjax_plot', sys.argv[1]); "
                      "plot = importlib.util.module_from_spec(spec); spec.loader.exec_module(plot); plot.serve()")
+        # One BLAS thread: the figures need no more, and a process without threads forks safely.
+        single = {name: "1" for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
         try:
             self.process = subprocess.Popen([sys.executable, "-c", bootstrap, str(folder / "plot.py")],
-                                            stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+                                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, env={**os.environ, **single})
         except OSError:
             self.process = None  # no process to spare: this one draws
         self.ready = False

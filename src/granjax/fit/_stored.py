@@ -51,9 +51,11 @@ def compiled(name, function, arguments, static, compiler_options=None):
     **Returns:** the compiled program (a `jax.stages.Compiled`), called with arrays of those
     shapes.
     """
-    from jax.experimental import serialize_executable
-
-    path = _path(name, arguments, static, compiler_options)
+    try:
+        from jax.experimental import serialize_executable
+    except ImportError:  # a JAX without it: compiled in the process, as without a cache directory
+        serialize_executable = None
+    path = None if serialize_executable is None else _path(name, arguments, static, compiler_options)
     if path is not None and path.exists():
         try:
             program = serialize_executable.deserialize_and_load(*pickle.loads(path.read_bytes()))
