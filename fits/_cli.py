@@ -168,12 +168,14 @@ def figures_for(args):
 class Figures:
     """A process that draws a command's figures beside it, started before the command imports JAX.
 
-    At the lowest priority, it imports matplotlib and draws a first text while the command
-    imports JAX and fits, on a core the command leaves idle; then it draws the figures side
-    by side, each in a child forked from it (`granjax.plot.serve`). A figure it could not
+    It imports matplotlib and draws a first text while the command imports JAX and fits, on a
+    core the command leaves idle; then it draws the figures side by side, each in a child
+    forked from it (`granjax.plot.serve`). (At a lower priority it would save the command
+    nothing on two cores or more, and on a busy machine it could wait without end.) A figure it could not
     draw (it did not start, or the figure raised) is drawn again in this process, so that
-    any error is the one `granjax.plot` raises, handled as without it. Use as a context
-    manager: leaving it ends the process.
+    any error is the one `granjax.plot` raises, handled as without it. `submit` returns at
+    once, so that the command computes on while its figures are drawn; `wait` returns once
+    they are written. Use as a context manager: leaving it ends the process.
     """
 
     def __init__(self):
@@ -183,7 +185,7 @@ class Figures:
         # granjax/plot.py, found without importing granjax (which imports JAX) and run from its file.
         spec = importlib.util.find_spec("granjax")
         folder = pathlib.Path(next(iter(spec.submodule_search_locations)))
-        bootstrap = ("import importlib.util, os, sys; hasattr(os, 'nice') and os.nice(19); "
+        bootstrap = ("import importlib.util, sys; "
                      "spec = importlib.util.spec_from_file_location('_granjax_plot', sys.argv[1]); "
                      "plot = importlib.util.module_from_spec(spec); spec.loader.exec_module(plot); plot.serve()")
         # One BLAS thread: the figures need no more, and a process without threads forks safely.
@@ -194,6 +196,7 @@ class Figures:
         except OSError:
             self.process = None  # no process to spare: this one draws
         self.ready = False
+        self.sent, self.unsent = [], []  # the lists of jobs submitted, and those no process took
 
     def __enter__(self):
         return self
@@ -203,25 +206,47 @@ class Figures:
 
     def render(self, jobs) -> None:
         """Draw ``jobs``, (name, arguments) for `granjax.plot.render`, and return once all are written."""
+        self.submit(jobs)
+        self.wait()
+
+    def submit(self, jobs) -> None:
+        """Send ``jobs`` to be drawn, and return at once (once the process is ready); `wait` for them."""
         import pickle
 
         from granjax import plot
 
         jobs = list(jobs)
-        replies = []
         if self.process is not None:
             try:
                 self.ready = self.ready or pickle.load(self.process.stdout)[0] == "ready"
                 if self.ready:
                     pickle.dump([(name, plot.plain(arguments)) for name, arguments in jobs], self.process.stdin)
                     self.process.stdin.flush()
-                    replies = pickle.load(self.process.stdout)
+                    self.sent.append(jobs)
+                    return
+            except (EOFError, OSError, pickle.PickleError):  # the process ended: this one draws (`wait`)
+                self.ready = False
+        self.unsent.append(jobs)
+
+    def wait(self) -> None:
+        """Return once every job submitted is written: drawn there, or here where it was not."""
+        import pickle
+
+        from granjax import plot
+
+        undrawn = [job for jobs in self.unsent for job in jobs]
+        for jobs in self.sent:
+            try:
+                replies = pickle.load(self.process.stdout) if self.ready else []
             except (EOFError, OSError, pickle.PickleError):  # the process ended: this one draws
                 replies, self.ready = [], False
-                self.close()
-        for job, reply in zip(jobs, replies + [None] * (len(jobs) - len(replies))):
-            if reply is None or reply[0] != "ok":
-                plot.render(*job)
+            undrawn += [job for job, reply in zip(jobs, replies + [None] * (len(jobs) - len(replies)))
+                        if reply is None or reply[0] != "ok"]
+        self.sent, self.unsent = [], []
+        if not self.ready:
+            self.close()
+        for job in undrawn:
+            plot.render(*job)
 
     def close(self) -> None:
         """End the process: at once where it drew nothing (bad input ends a command before its figures)."""

@@ -146,3 +146,43 @@ def test_closing_before_any_figure_ends_the_process():
     process = figures.process
     figures.close()
     assert process.returncode is not None and figures.process is None
+
+
+def test_submit_returns_at_once_and_wait_collects_every_batch(jobs, tmp_path):
+    with _cli().Figures() as figures:
+        figures.wait()  # nothing submitted
+        figures.submit([("convergence", {**jobs["convergence"], "path": tmp_path / "a.png"})])
+        figures.submit([("sensitivities", {**jobs["sensitivities"], "path": tmp_path / "b.png"}),
+                        ("convergence", {**jobs["convergence"], "path": tmp_path / "c.png"})])
+        figures.wait()
+        assert figures.sent == [] and figures.unsent == []
+    assert all((tmp_path / name).stat().st_size > 10_000 for name in ("a.png", "b.png", "c.png"))
+
+
+def test_figures_drawn_for_an_optimum_that_a_restart_replaced_are_drawn_again(tmp_path, monkeypatch):
+    """fit_bagnold.py draws while the profile runs; where the fit returns another optimum, it draws that one."""
+    import dataclasses
+
+    spec = importlib.util.spec_from_file_location("fit_bagnold_under_test", ROOT / "fits" / "fit_bagnold.py")
+    sys.path.insert(0, str(ROOT / "fits"))
+    try:
+        command = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(command)
+    finally:
+        sys.path.remove(str(ROOT / "fits"))
+    real_fit, shown = fit.fit, []
+
+    def restarted(*args, before_intervals, **kwargs):
+        def elsewhere(optimum):  # as if the profile had then found a lower chi^2 at other values
+            before_intervals(dataclasses.replace(optimum, values={**optimum.values, "a": 4.0}))
+        return real_fit(*args, before_intervals=elsewhere, **kwargs)
+
+    real_shown = command._shown
+    monkeypatch.setattr(command, "_shown", lambda *a: shown.append(a[1].values) or real_shown(*a))
+    assert command.run(["--no-cache", "--out", str(tmp_path / "plain")]) == 0
+    assert len(shown) == 1
+    monkeypatch.setattr(fit, "fit", restarted)
+    assert command.run(["--no-cache", "--out", str(tmp_path / "restarted")]) == 0
+    assert len(shown) == 3 and shown[1]["a"] == 4.0 and shown[2] == shown[0]
+    for name in ("figure2.png", "sensitivities.png"):
+        assert (tmp_path / "restarted" / name).read_bytes() == (tmp_path / "plain" / name).read_bytes(), name

@@ -36,7 +36,7 @@ RESTARTS = 3
 
 def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None = None,
         tolerance: float = TOLERANCE, learning_rate: float = 0.05, intervals: bool = True, *,
-        model=BARNOCKI_DAVIS, fix=None, per=None):
+        model=BARNOCKI_DAVIS, fix=None, per=None, before_intervals=None):
     """Fit the model's parameters (eps and a for the paper's) to a data set by weighted least squares.
 
     The search is global (``granjax.fit._optimize``): a scan of chi^2 over the parameters'
@@ -60,6 +60,11 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     - ``intervals``: compute the profile-likelihood intervals.
     - ``model``, ``fix``, ``per``: the closure, parameters held fixed {name: value}, and
       parameters fitted per label {name: column} (see `granjax.fit.Problem`).
+    - ``before_intervals``: a function called with the `FitResult` at the optimum, before the
+      profile intervals are computed, for work that needs only the optimum and can run
+      beside them (a command sends its figures then). The result returned equals it but for
+      its intervals and timings, unless a profile found a lower chi^2 and restarted the fit
+      (a note then says so).
 
     **Returns:** a `FitResult`. A fit that ends without converging warns (RuntimeWarning);
     ``result.status`` says whether it can be trusted.
@@ -118,6 +123,8 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     timings["fit"] = time.perf_counter() - timer
     notes = []
     result = _result(problem, ranked, optimizer, tolerance, start, timings, notes)
+    if before_intervals is not None:
+        before_intervals(result)
 
     if intervals:
         timer = time.perf_counter()
