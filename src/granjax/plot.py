@@ -593,10 +593,12 @@ def _forked(jobs):
         read, write = os.pipe()
         child = os.fork()
         if child == 0:
-            os.close(read)
-            with os.fdopen(write, "wb") as reply:
-                pickle.dump(_drawn(job), reply)
-            os._exit(0)  # nothing of the parent's to flush or tear down
+            try:
+                os.close(read)
+                with os.fdopen(write, "wb") as reply:
+                    pickle.dump(_drawn(job), reply)
+            finally:
+                os._exit(0)  # whatever happened, never back into the parent's loop; nothing of its to flush
         os.close(write)
         children.append((child, read))
     replies = []
