@@ -170,12 +170,13 @@ class Figures:
 
     It imports matplotlib and draws a first text while the command imports JAX and fits, on a
     core the command leaves idle; then it draws the figures side by side, each in a child
-    forked from it (`granjax.plot.serve`). (At a lower priority it would save the command
-    nothing on two cores or more, and on a busy machine it could wait without end.) A figure it could not
-    draw (it did not start, or the figure raised) is drawn again in this process, so that
-    any error is the one `granjax.plot` raises, handled as without it. `submit` returns at
-    once, so that the command computes on while its figures are drawn; `wait` returns once
-    they are written. Use as a context manager: leaving it ends the process.
+    forked from it (`granjax.plot.serve`). It runs at normal priority: lower, it would save
+    nothing on two cores or more, and on a busy machine it could wait without end. A figure
+    it could not draw (it did not start, or the figure raised) is drawn again in this
+    process, so that any error is the one `granjax.plot` raises, handled as without it.
+    `submit` returns at once, so that the command computes on while its figures are drawn;
+    `wait` returns once they are written. Use as a context manager: leaving it ends the
+    process.
     """
 
     def __init__(self):
@@ -195,7 +196,7 @@ class Figures:
                                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, env={**os.environ, **single})
         except OSError:
             self.process = None  # no process to spare: this one draws
-        self.ready = False
+        self.ready = self.ended = False
         self.sent, self.unsent = [], []  # the lists of jobs submitted, and those no process took
 
     def __enter__(self):
@@ -225,7 +226,7 @@ class Figures:
                     self.sent.append(jobs)
                     return
             except (EOFError, OSError, pickle.PickleError):  # the process ended: this one draws (`wait`)
-                self.ready = False
+                self.ready, self.ended = False, True
         self.unsent.append(jobs)
 
     def wait(self) -> None:
@@ -237,13 +238,13 @@ class Figures:
         undrawn = [job for jobs in self.unsent for job in jobs]
         for jobs in self.sent:
             try:
-                replies = pickle.load(self.process.stdout) if self.ready else []
+                replies = [] if self.ended else pickle.load(self.process.stdout)
             except (EOFError, OSError, pickle.PickleError):  # the process ended: this one draws
-                replies, self.ready = [], False
+                replies, self.ready, self.ended = [], False, True
             undrawn += [job for job, reply in zip(jobs, replies + [None] * (len(jobs) - len(replies)))
                         if reply is None or reply[0] != "ok"]
         self.sent, self.unsent = [], []
-        if not self.ready:
+        if self.ended:
             self.close()
         for job in undrawn:
             plot.render(*job)

@@ -1,4 +1,7 @@
-"""Figures drawn in processes of their own (fits/_cli.Figures, granjax.plot.serve): the same bytes, no JAX, every failure drawn here."""
+"""Figures drawn in a process of their own (fits/_cli.Figures, granjax.plot.serve).
+
+The same bytes as drawn in the command, no JAX there, and every failure drawn in the command.
+"""
 
 import importlib.util
 import io
@@ -150,11 +153,13 @@ def test_closing_before_any_figure_ends_the_process():
 
 def test_submit_returns_at_once_and_wait_collects_every_batch(jobs, tmp_path):
     with _cli().Figures() as figures:
-        figures.wait()  # nothing submitted
+        figures.wait()  # nothing submitted: the process stays
         figures.submit([("convergence", {**jobs["convergence"], "path": tmp_path / "a.png"})])
         figures.submit([("sensitivities", {**jobs["sensitivities"], "path": tmp_path / "b.png"}),
                         ("convergence", {**jobs["convergence"], "path": tmp_path / "c.png"})])
+        assert [len(batch) for batch in figures.sent] == [1, 2] and figures.unsent == [], "not sent to the process"
         figures.wait()
+        assert figures.process is not None and figures.process.poll() is None, "the process ended"
         assert figures.sent == [] and figures.unsent == []
     assert all((tmp_path / name).stat().st_size > 10_000 for name in ("a.png", "b.png", "c.png"))
 

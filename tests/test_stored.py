@@ -1,4 +1,7 @@
-"""granjax.fit._stored: a compiled program kept on disk is loaded by a later process, bit for bit, and never trusted blindly."""
+"""granjax.fit._stored: a compiled program kept on disk is loaded by a later process, bit for bit.
+
+A damaged file, or a program that JAX's own cache served, is compiled again rather than trusted.
+"""
 
 import os
 import pathlib

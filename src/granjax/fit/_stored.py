@@ -92,7 +92,7 @@ _waiting = threading.local()
 
 @contextlib.contextmanager
 def after_lowering(then):
-    """Run ``then()`` once, as soon as a program compiled in this block is lowered (or loaded), and at its end at latest.
+    """Run ``then()`` once: when a program compiled in this block is lowered (or loaded), or at its end at latest.
 
     Tracing and lowering hold the GIL; XLA's compiling does not. Work started from ``then``
     (another program's tracing, in a thread) runs beside XLA instead of contending with the
