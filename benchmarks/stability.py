@@ -44,9 +44,8 @@ def finite_difference_agreement(case, result):
     return f"{int((agree & usable).sum())}/{int(usable.sum())}"
 
 
-def masked_agreement(case, ref):
+def masked_agreement(case, ref, gradients):
     """Whether a masked batch's reverse-mode gradient is each point's forward-mode one (as the test asks)."""
-    gradients = stability_cases.masked_gradients(case)
     same = (bool(stability_cases.masked_agreement(case, ref, gradients).all())
             and not gradients["reverse"][len(case.N):].any())
     return f"{'yes' if same else 'NO'} ({len(stability_cases.BAD_ELEMENTS)} bad points masked)"
@@ -55,21 +54,23 @@ def masked_agreement(case, ref):
 def main():
     pairs = stability_cases.cases()
     case_list = [case for case, _ in pairs]
-    results = stability_cases.evaluate(case_list)
+    results = stability_cases.evaluate(case_list + stability_cases.widened(case_list))
     representable = stability_cases.representable_hessian(case_list, results)
+    results = results[:len(case_list)]
+    masked = stability_cases.masked_gradients(case_list)
     lines = [f"Measured on: {_common.machine()}", "",
              "| case | points (N <= 1e15) | worst e error / target | worst rel. error mu | NaN | inf | "
              "finite gradients | finite Hessians | d mu/d a agrees with a difference | masked reverse = forward | verdict |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for (case, ref), result, fits in zip(pairs, results, representable):
+    for (case, ref), result, fits, gradients in zip(pairs, results, representable, masked):
         verdict = stability_cases.check(case, ref, result)
         nan = int(np.isnan(result["e"]).sum() + np.isnan(result["mu"]).sum())
         inf = int(np.isinf(result["e"]).sum() + np.isinf(result["mu"]).sum())
         ok = verdict["e_ok"].all() and verdict["mu_ok"].all() and not verdict["nonfinite"].any()
         tier_one = verdict["tier_one"]
         ok &= bool(verdict["finite_gradient"][tier_one].all() and verdict["finite_hessian"][tier_one & fits].all())
-        masked = masked_agreement(case, ref)
-        ok &= masked.startswith("yes")
+        agreement = masked_agreement(case, ref, gradients)
+        ok &= agreement.startswith("yes")
         hessians = f"{int(verdict['finite_hessian'].sum())}/{len(case.N)}"
         if not fits.all():
             hessians += f" ({int((~fits).sum())} overflow {case.dtype.name})"
@@ -77,7 +78,7 @@ def main():
             f"| {case.name} | {len(case.N)} ({int(tier_one.sum())}) | {verdict['e_excess'].max():.2g} | "
             f"{np.max(verdict['mu_relative']):.2g} | {nan} | {inf} | "
             f"{int(verdict['finite_gradient'].sum())}/{len(case.N)} | {hessians} | "
-            f"{finite_difference_agreement(case, result)} | {masked} | {'pass' if ok else 'FAIL'} |"
+            f"{finite_difference_agreement(case, result)} | {agreement} | {'pass' if ok else 'FAIL'} |"
         )
     report = "\n".join(lines) + "\n"
     print(report)

@@ -14,8 +14,9 @@ CASES = stability_cases.cases()
 @pytest.fixture(scope="module")
 def evaluated():
     case_list = [case for case, _ in CASES]
-    results = stability_cases.evaluate(case_list)
+    results = stability_cases.evaluate(case_list + stability_cases.widened(case_list))
     representable = stability_cases.representable_hessian(case_list, results)
+    results = results[:len(case_list)]
     return dict(zip((case.name for case in case_list), zip(results, representable)))
 
 
@@ -40,10 +41,16 @@ def test_case(case, ref, evaluated):
         assert representable[tier_one].all()
 
 
+@pytest.fixture(scope="module")
+def masked():
+    case_list = [case for case, _ in CASES]
+    return dict(zip((case.name for case in case_list), stability_cases.masked_gradients(case_list)))
+
+
 @pytest.mark.parametrize("case,ref", CASES, ids=[case.name for case, _ in CASES])
-def test_masked_reverse_mode_equals_forward_mode(case, ref):
+def test_masked_reverse_mode_equals_forward_mode(case, ref, masked):
     """Out-of-range points, masked out of a loss, change no gradient, in reverse mode as in forward mode."""
-    gradients = stability_cases.masked_gradients(case)
+    gradients = masked[case.name]
     reverse, forward = gradients["reverse"], gradients["forward"]
     np.testing.assert_array_equal(reverse[len(case.N):], 0.0)
     assert np.array_equal(np.isfinite(reverse), np.isfinite(forward))

@@ -147,25 +147,34 @@ def _reference(case):
     return {"e": np.array(e), "gap": np.array(gap), "mu": np.array(mu)}
 
 
-def evaluate(case_list):
-    """granjax on the cases, under vmap: e, mu, and the gradient and Hessian of mu, per case.
+def _batched(case_list, columns, program):
+    """``program`` on the cases, one compiled call per group of cases of one dtype signature and law.
 
-    Cases of one input dtype signature are evaluated as one batch (one compilation each).
+    ``columns(case)`` gives a case's input arrays; a group's are concatenated, ``program``
+    (jitted, ``law`` static) runs once on them, and its outputs are split back per case.
     """
     groups = {}
     for index, case in enumerate(case_list):
         groups.setdefault((case.dtype, case.N_dtype, case.law), []).append(index)
     results = [None] * len(case_list)
     for (dtype, _, law), members in groups.items():
-        parts = [case_list[k].arrays() for k in members]
-        arguments = [jnp.concatenate(column) for column in zip(*parts)]
-        batch = _evaluate_batch(*arguments, jnp.asarray(NU_MAX, dtype), law)
+        parts = [columns(case_list[k]) for k in members]
+        batch = program(*(jnp.concatenate(column) for column in zip(*parts)), jnp.asarray(NU_MAX, dtype), law=law)
+        batch = {key: np.asarray(value, np.float64) for key, value in batch.items()}
         start = 0
         for k, part in zip(members, parts):
             stop = start + part[0].shape[0]
             results[k] = {key: value[start:stop] for key, value in batch.items()}
             start = stop
     return results
+
+
+def evaluate(case_list):
+    """granjax on the cases, under vmap: e, mu, and the gradient and Hessian of mu, per case.
+
+    Cases of one input dtype signature are evaluated as one batch (one compilation each).
+    """
+    return _batched(case_list, Case.arrays, _evaluate_batch)
 
 
 def with_law(function, law):
@@ -175,6 +184,7 @@ def with_law(function, law):
     return lambda N, eps, a, nu, nu_max=NU_MAX: function(N, eps, a, nu, nu_max, law=law)
 
 
+@functools.partial(jax.jit, static_argnames="law")
 def _evaluate_batch(N, eps, a, nu, nu_max, law="barnocki-davis"):
     def each(function):
         return jax.vmap(function, in_axes=(0, 0, 0, 0, None))(N, eps, a, nu, nu_max)
@@ -183,10 +193,10 @@ def _evaluate_batch(N, eps, a, nu, nu_max, law="barnocki-davis"):
     gradient = each(jax.grad(mu, argnums=(0, 1, 2, 3)))
     hessian = each(jax.hessian(mu, argnums=(1, 2)))
     return {
-        "e": np.asarray(each(restitution), np.float64),
-        "mu": np.asarray(each(mu), np.float64),
-        "gradient": np.stack([np.asarray(g, np.float64) for g in gradient], axis=1),
-        "hessian": np.asarray(jnp.stack([jnp.stack(row, axis=-1) for row in hessian], axis=-2), np.float64),
+        "e": each(restitution),
+        "mu": each(mu),
+        "gradient": jnp.stack([g.astype(jnp.float64) for g in gradient], axis=1),
+        "hessian": jnp.stack([jnp.stack(row, axis=-1) for row in hessian], axis=-2),
     }
 
 
@@ -224,40 +234,54 @@ def check(case, ref, result):
     }
 
 
+def widened(case_list):
+    """The cases not in float64, again in float64 (for `representable_hessian`)."""
+    return [dataclasses.replace(case, dtype=np.dtype(np.float64), N_dtype=None)
+            for case in case_list if case.dtype != np.float64]
+
+
 def representable_hessian(case_list, results):
     """Per case: True where the Hessian, computed in float64 at the same inputs, fits the case's dtype.
 
     Near eps = 1 the second derivative in eps grows like (eps - e)^(-3/2): in float32 it
     overflows (~1e38) at N ~ 1e13, and no float32 computation can return it. ``results``
-    are those of `evaluate` for ``case_list``: cases already in float64 reuse their own.
+    are those of `evaluate` for ``case_list + widened(case_list)`` (one call, so that the
+    widened cases join their float64 batches): cases already in float64 reuse their own.
     """
-    narrow = [k for k, case in enumerate(case_list) if case.dtype != np.float64]
-    widened = evaluate([dataclasses.replace(case_list[k], dtype=np.dtype(np.float64), N_dtype=None) for k in narrow])
-    float64_results = list(results)
-    for k, result in zip(narrow, widened):
-        float64_results[k] = result
+    widened_results = iter(results[len(case_list):])
+    float64_results = [result if case.dtype == np.float64 else next(widened_results)
+                       for case, result in zip(case_list, results)]
     return [
         np.max(np.abs(result["hessian"]), axis=(1, 2)) < 1e-3 * float(jnp.finfo(case.dtype).max)
         for case, result in zip(case_list, float64_results)
     ]
 
 
-def masked_gradients(case):
-    """Reverse mode over a whole masked batch against forward mode point by point.
+def masked_gradients(case_list):
+    """Reverse mode over a whole masked batch against forward mode point by point, per case.
 
-    The case gets `BAD_ELEMENTS` mixed in, and the loss sum(where(valid, (mu - 1)^2, 0)), the
+    Each case gets `BAD_ELEMENTS` mixed in, and the loss sum(where(valid, (mu - 1)^2, 0)), the
     naive mask a user writes. Its gradient in each element's eps and a by one jax.grad of the
-    whole batch must be each element's own derivative, which forward mode gives point by
-    point (a batch-wide jacfwd would not do: one infinite slope times another direction's
-    zero tangent is NaN in every direction).
+    whole batch (all the cases of one dtype signature and law together, bad elements and all)
+    must be each element's own derivative, which forward mode gives point by point (a
+    batch-wide jacfwd would not do: one infinite slope times another direction's zero
+    tangent is NaN in every direction).
 
-    **Returns:** {"reverse", "forward": (n, 2) float64 arrays, columns eps and a}.
+    **Returns:** per case, {"reverse", "forward": (n, 2) float64 arrays, columns eps and a},
+    the case's points followed by its bad elements.
     """
+    return _batched(case_list, _masked_columns, _masked_batch)
+
+
+def _masked_columns(case):
     N, eps, a, nu = (jnp.concatenate([x, jnp.asarray(np.array(b, np.float64), x.dtype)])
                      for x, b in zip(case.arrays(), zip(*BAD_ELEMENTS)))
-    nu_max = jnp.asarray(NU_MAX, case.dtype)
-    valid = jnp.asarray(np.arange(len(N)) < len(case.N))
-    mu = with_law(granjax.mu, case.law)
+    return N, eps, a, nu, jnp.asarray(np.arange(len(N)) < len(case.N))
+
+
+@functools.partial(jax.jit, static_argnames="law")
+def _masked_batch(N, eps, a, nu, valid, nu_max, law="barnocki-davis"):
+    mu = with_law(granjax.mu, law)
 
     def losses(eps, a, N, nu, valid):
         values = mu(N, eps, a, nu, nu_max)
@@ -265,8 +289,8 @@ def masked_gradients(case):
 
     reverse = jax.grad(lambda eps, a: jnp.sum(losses(eps, a, N, nu, valid)), argnums=(0, 1))(eps, a)
     forward = jax.vmap(jax.jacfwd(losses, argnums=(0, 1)))(eps, a, N, nu, valid)
-    return {"reverse": np.stack([np.asarray(x, np.float64) for x in reverse], axis=1),
-            "forward": np.stack([np.asarray(x, np.float64) for x in forward], axis=1)}
+    return {"reverse": jnp.stack([x.astype(jnp.float64) for x in reverse], axis=1),
+            "forward": jnp.stack([x.astype(jnp.float64) for x in forward], axis=1)}
 
 
 def masked_agreement(case, ref, gradients):
