@@ -59,11 +59,10 @@ def run(argv=None) -> int:
     _cli.data_file(args.data)
     fix = _cli.assignments("--fix", args.fix)
     per = list(dict.fromkeys(args.per))  # one variant each; the same one asked twice is fitted once
-    with _cli.figures_for(args) as figures:
-        return compare_and_report(args, fix, per, figures)
+    return compare_and_report(args, fix, per)
 
 
-def compare_and_report(args, fix, per, figures) -> int:
+def compare_and_report(args, fix, per) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -81,12 +80,14 @@ def compare_and_report(args, fix, per, figures) -> int:
 
     written = ["comparison.json"]
     args.out.mkdir(parents=True, exist_ok=True)
-    if figures is not None:
+    if not args.no_plot:
+        from granjax import plot
+
         grid = _figure_grid(dataset)
         models = [{"name": name, "curves": fitting.curves(result.problem, result.values, grid),
                    "residuals": result.residuals, "aic": result.aic, "best": name == comparison.best}
                   for name, result in comparison.results.items()]
-        figures.render([("comparison", {"data": dataset, "models": models, "path": args.out / "comparison.png"})])
+        plot.comparison(dataset, models, args.out / "comparison.png")
         written.append("comparison.png")
     finished = time.perf_counter()
 

@@ -68,11 +68,10 @@ def run(argv=None) -> int:
     args = parse_arguments(argv)
     _cli.check_writable(args.out)
     _cli.data_file(args.data)
-    with _cli.figures_for(args) as figures:
-        return fit_and_report(args, figures)
+    return fit_and_report(args)
 
 
-def fit_and_report(args, figures) -> int:
+def fit_and_report(args) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -86,36 +85,27 @@ def fit_and_report(args, figures) -> int:
     granjax.check_parameters(nu_max=args.nu_max)
     dataset = datasets.load(args.data, nu_max=args.nu_max)
     loaded = time.perf_counter()
-    grid = _figure_grid(dataset)
-    drawn = {}
-
-    def draw(optimum):
-        """The sensitivities and lines the figures and fit.json show, and the figures sent to be drawn."""
-        timer = time.perf_counter()
-        drawn.update(optimum=optimum, shown=_shown(fitting, optimum, grid))
-        if figures is not None:
-            args.out.mkdir(parents=True, exist_ok=True)
-            figures.submit(_figure_jobs(optimum, dataset, *drawn["shown"], args.out))
-        drawn["seconds"] = drawn.get("seconds", 0.0) + time.perf_counter() - timer
-
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
         options = _cli.model_options(args)
         start = None if args.start is None else {
             name: value for name, value in zip(options["model"].names, args.start) if name not in options["fix"]}
-        # The figures show the optimum, not its intervals: they are drawn while the profile runs.
-        result = fitting.fit(dataset, optimizer=args.optimizer, start=start, before_intervals=draw, **options)
+        result = fitting.fit(dataset, optimizer=args.optimizer, start=start, **options)
     fitted = time.perf_counter()
-    if "optimum" not in drawn or not _same_optimum(drawn["optimum"], result):
-        # A profile that found a lower chi^2 restarted the fit: the figures show the new optimum.
-        if figures is not None:
-            figures.wait()
-        draw(result)
-    sensitivity, _, _ = drawn["shown"]
+    sensitivity, paper, limits = _shown(fitting, result, _figure_grid(dataset))
+    computed = time.perf_counter()
 
     written = ["fit.json"]
-    if figures is not None:
-        figures.wait()
+    if not args.no_plot:
+        from granjax import plot
+
+        args.out.mkdir(parents=True, exist_ok=True)
+        plot.figure2(dataset, result.values, sensitivity.curves, paper, limits, args.out / "figure2.png")
+        plot.convergence(result.history, {"chi2": result.chi2, "tolerance": result.tolerance,
+                                          "optimizer": result.optimizer, "iterations": result.iterations,
+                                          "scan": result.timings["scan"]},
+                         args.out / "convergence.png", synthetic=dataset.synthetic)
+        plot.sensitivities(sensitivity, dataset, args.out / "sensitivities.png")
         written += list(FIGURES)
     finished = time.perf_counter()
 
@@ -126,9 +116,8 @@ def fit_and_report(args, figures) -> int:
         "scan": result.timings["scan"],
         "fit": result.timings["fit"],
         "intervals": result.timings.get("intervals", 0.0),
-        "sensitivities": drawn["seconds"],
-        # Beside the profile intervals, the figures were drawn; this is what they took beyond them.
-        "plot": finished - fitted,
+        "sensitivities": computed - fitted,
+        "plot": finished - computed,
         "total": finished - _started,
     }
     status = _cli.RESULT if result.status is fitting.Status.CONVERGED else _cli.UNTRUSTED
@@ -156,24 +145,6 @@ def _shown(fitting, result, grid):
     ends = fitting.curves(result.problem, result.values, [0.0, 1e300])[0]
     limits = {"$e$ = 0": float(ends.mu[0]), r"$e = \varepsilon$ (fit)": float(ends.mu[1])}
     return sensitivity, paper, limits
-
-
-def _figure_jobs(result, dataset, sensitivity, paper, limits, out):
-    summary = {"chi2": result.chi2, "tolerance": result.tolerance, "optimizer": result.optimizer,
-               "iterations": result.iterations, "scan": result.timings["scan"]}
-    return [
-        ("figure2", dict(data=dataset, values=result.values, curves=sensitivity.curves, paper=paper, limits=limits,
-                         path=out / "figure2.png")),
-        ("convergence", dict(history=result.history, fit=summary, path=out / "convergence.png",
-                             synthetic=dataset.synthetic)),
-        ("sensitivities", dict(sensitivity=sensitivity, data=dataset, path=out / "sensitivities.png")),
-    ]
-
-
-def _same_optimum(drawn, result):
-    """Whether the figures drawn for ``drawn`` (the optimum before the intervals) show ``result`` too."""
-    return (drawn.values == result.values and drawn.chi2 == result.chi2 and drawn.iterations == result.iterations
-            and drawn.history is result.history)
 
 
 def _figure_grid(dataset):

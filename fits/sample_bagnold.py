@@ -92,11 +92,10 @@ def run(argv=None) -> int:
     _cli.data_file(args.data)
     if importlib.util.find_spec("blackjax") is None:
         raise _cli.UsageError("the sampler needs blackjax, which is not installed: pip install -e \".[bayes]\"")
-    with _cli.figures_for(args) as figures:
-        return sample_and_report(args, figures)
+    return sample_and_report(args)
 
 
-def sample_and_report(args, figures) -> int:
+def sample_and_report(args) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -138,16 +137,15 @@ def sample_and_report(args, figures) -> int:
 
     written = ["posterior.json"]
     args.out.mkdir(parents=True, exist_ok=True)
-    if figures is not None:
+    if not args.no_plot:
+        from granjax import plot
+
         title = (f"posterior ({problem.model.name}; NUTS, {result.chains} chains x {result.samples} draws) beside "
                  "the profile likelihood (granjax.fit)")
-        figures.render([
-            ("corner", {"names": result.names, "draws": result.flat, "path": args.out / "corner.png",
-                        "intervals": profile.intervals, "estimate": profile.values, "synthetic": dataset.synthetic,
-                        "title": title}),
-            ("predictive", {"data": dataset, "bands": bands, "path": args.out / "predictive.png",
-                            "title": f"Fig. 2 with the posterior median and {100 * BAND:g} % band of mu(N)"}),
-        ])
+        plot.corner(result.names, result.flat, args.out / "corner.png", intervals=profile.intervals,
+                    estimate=profile.values, synthetic=dataset.synthetic, title=title)
+        plot.predictive(dataset, bands, args.out / "predictive.png",
+                        title=f"Fig. 2 with the posterior median and {100 * BAND:g} % band of mu(N)")
         written += list(FIGURES)
     finished = time.perf_counter()
 

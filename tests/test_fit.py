@@ -150,16 +150,3 @@ def test_fit_does_not_warn_when_converged(default_data):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         fit.fit(default_data, intervals=False)
-
-
-def test_before_intervals_sees_the_optimum_the_fit_returns(default_data):
-    seen = []
-    result = fit.fit(default_data, before_intervals=seen.append)
-    [optimum] = seen
-    assert optimum.intervals is None and result.intervals is not None
-    assert optimum.values == result.values and optimum.chi2 == result.chi2
-    np.testing.assert_array_equal(optimum.jacobian, result.jacobian)
-    assert optimum.history is result.history
-    quiet = []
-    fit.fit(default_data, intervals=False, before_intervals=quiet.append)
-    assert len(quiet) == 1 and quiet[0].values == result.values

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import threading
 import time
 import warnings
 from collections.abc import Mapping
@@ -17,7 +16,6 @@ from ._optimize import MAX_ITERATIONS, TOLERANCE, polish, prepare, scan
 from ._problem import BARNOCKI_DAVIS, FitError, Problem
 from ._profile import LEVELS, delta_chi2_threshold, minimum_on_a_kink, profile_intervals
 from ._result import LocalMinimum, Status, build
-from ._stored import after_lowering
 
 __all__ = ["DEFAULT_START", "SCAN_POINTS", "fit"]
 
@@ -36,7 +34,7 @@ RESTARTS = 3
 
 def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None = None,
         tolerance: float = TOLERANCE, learning_rate: float = 0.05, intervals: bool = True, *,
-        model=BARNOCKI_DAVIS, fix=None, per=None, before_intervals=None):
+        model=BARNOCKI_DAVIS, fix=None, per=None):
     """Fit the model's parameters (eps and a for the paper's) to a data set by weighted least squares.
 
     The search is global (``granjax.fit._optimize``): a scan of chi^2 over the parameters'
@@ -60,11 +58,6 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     - ``intervals``: compute the profile-likelihood intervals.
     - ``model``, ``fix``, ``per``: the closure, parameters held fixed {name: value}, and
       parameters fitted per label {name: column} (see `granjax.fit.Problem`).
-    - ``before_intervals``: a function called with the `FitResult` at the optimum, before the
-      profile intervals are computed, for work that needs only the optimum and can run
-      beside them (a command sends its figures then). The result returned equals it but for
-      its intervals and timings, unless a profile found a lower chi^2 and restarted the fit
-      (a note then says so).
 
     **Returns:** a `FitResult`. A fit that ends without converging warns (RuntimeWarning);
     ``result.status`` says whether it can be trusted.
@@ -83,14 +76,10 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     seeds_problem = problem if len(data) <= SCAN_POINTS else Problem(_spread_subset(data, SCAN_POINTS),
                                                                      model=model, fix=fix, per=per)
     timer = time.perf_counter()
-    # XLA compiles without the GIL: the optimizer's program is traced and compiled while XLA
-    # compiles the kernel, once the kernel's own tracing (which holds the GIL) is done.
-    optimizer_ready = threading.Thread(target=prepare, args=(optimizer, learning_rate, problem.k))
-    with after_lowering(optimizer_ready.start):
-        problem.compile()
+    problem.compile()
     if seeds_problem is not problem:
         seeds_problem.compile()
-    optimizer_ready.join()
+    prepare(optimizer, learning_rate, problem.k)
     timings = {"compile": time.perf_counter() - timer}
     timer = time.perf_counter()
     r, _ = problem.evaluate(start_z[None])
@@ -123,8 +112,6 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     timings["fit"] = time.perf_counter() - timer
     notes = []
     result = _result(problem, ranked, optimizer, tolerance, start, timings, notes)
-    if before_intervals is not None:
-        before_intervals(result)
 
     if intervals:
         timer = time.perf_counter()

@@ -33,7 +33,6 @@ import numpy as np
 
 from ._result import Status
 from ._problem import QUICK_COMPILE
-from ._stored import compiled
 
 __all__ = ["MAX_ITERATIONS", "SCAN_CANDIDATES", "SEEDS", "TOLERANCE", "Polished", "polish", "scan"]
 
@@ -151,8 +150,7 @@ def _transform(optimizer, learning_rate, k):
     ``init`` (inside the same program, so that a fit compiles one optax program, not two);
     before it, any state of the right structure will do, and ``placeholder()`` makes one of
     zeros from the structure alone. Polishing any number of seeds runs it on blocks of
-    `SEEDS`, so that it is compiled once per optimizer and k, and `prepare` can do that
-    while the model's kernel compiles.
+    `SEEDS`, so that it is compiled once per optimizer and k.
     """
     import optax
 
@@ -180,8 +178,7 @@ def _transform(optimizer, learning_rate, k):
             return (updates, *jax.tree_util.tree_leaves(state))
 
         # A step on SEEDS x k numbers costs nothing beside the kernel: compile it for speed of compiling.
-        program = compiled("optimizer", flat, (block, block, jax.ShapeDtypeStruct((), bool), *leaves),
-                           (optimizer, learning_rate, k, f"optax {optax.__version__}"), QUICK_COMPILE)
+        program = jax.jit(flat).lower(block, block, jax.ShapeDtypeStruct((), bool), *leaves).compile(QUICK_COMPILE)
 
     def placeholder():
         return [np.zeros(leaf.shape, leaf.dtype) for leaf in leaves]
@@ -194,7 +191,7 @@ def _transform(optimizer, learning_rate, k):
 
 
 def prepare(optimizer, learning_rate, k) -> None:
-    """Compile (or load) the optimizer's program now: `fit` runs this in a thread beside the kernel's compilation."""
+    """Compile the optimizer's program now, so that a fit times its compilation apart from its iterations."""
     _transform(optimizer, learning_rate, k)
 
 
@@ -211,7 +208,7 @@ def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOL
     padding = blocks * SEEDS - m
     r, J = problem.evaluate(Z)  # the real rows only: on many points each row is a kernel call of its own
     Z, r, J = (np.concatenate([x, np.repeat(x[-1:], padding, axis=0)]) for x in (Z, r, J))
-    # Loaded (or compiled) before the clock starts: "error against run time" is the optimizer's.
+    # Compiled before the clock starts: "error against run time" is the optimizer's.
     placeholder, update = _transform(optimizer, learning_rate, Z.shape[1])
     states = [placeholder() for _ in range(blocks)]
     first = True
