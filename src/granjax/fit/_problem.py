@@ -30,7 +30,6 @@ from .._bagnold import linear_concentration_on_host
 from .._domain import DOMAINS
 from .._inverse import mu as stress_ratio_at
 from ..data import LABEL_COLUMNS, BagnoldData
-from ._stored import compiled
 
 __all__ = [
     "BARNOCKI_DAVIS",
@@ -185,9 +184,8 @@ BARNOCKI_DAVIS = Model(
 class ClosureStressRatio:
     """mu(N) for one closure of `granjax.mu` (``law``, ``correlation_length``): a Model's ``stress_ratio``.
 
-    A dataclass rather than a nested function, so that a built-in closure has a stable
-    description and its compiled programs can be stored (``_stored``); a user's function
-    in it has none, and its programs are traced anew in each process.
+    A dataclass rather than a nested function, so that two models of the same closure are
+    equal and share one compiled kernel in a process.
     """
 
     law: object
@@ -254,6 +252,23 @@ MODELS = {model.name: model for model in (BARNOCKI_DAVIS, EXPONENTIAL)}
 
 KERNEL_ROWS = 32768
 """Rows x points per kernel call, roughly: the batch of parameter vectors shrinks as the data grow."""
+BUCKET = 4096
+"""The kernel's compiled length: the data's length rounded up to a power of two up to this, to a multiple of it
+beyond (`compiled_length`)."""
+
+
+def compiled_length(n: int) -> int:
+    """The number of points the kernel is compiled for, n rounded up (at least 8).
+
+    Data sets of nearby lengths share one compiled program, in a process and in JAX's
+    persistent cache (a file of 37 points and one of 40 both run on 64), at the cost of at
+    most twice the arithmetic on small sets, where a kernel call costs little beside its
+    compilation, and of under 4096 points on large ones. The extra points are the data's
+    own, repeated (`Points.padded`), and their residuals are dropped.
+    """
+    if n <= BUCKET:
+        return max(8, 1 << (n - 1).bit_length())
+    return -(-n // BUCKET) * BUCKET
 
 
 @dataclasses.dataclass(frozen=True)
@@ -270,7 +285,8 @@ class Points:
         return len(self.N)
 
     def padded(self, size):
-        """The points repeated cyclically to ``size`` (the kernel's compiled length)."""
+        """The points repeated cyclically to ``size`` (the kernel's compiled length): real points, whose
+        residuals are computed and dropped, so that no padding value can make a NaN or slow a solve."""
         take = np.arange(size) % len(self.N)
         return Points(self.N[take], self.nu[take], self.mu[take], self.inverse_sigma[take],
                       tuple(group[take] for group in self.groups))
@@ -320,7 +336,8 @@ class Problem:
         self.points = Points(data.N, data.nu, data.mu, 1 / sigma, groups)
         self.absolute_sigma = data.mu_err is not None
         self.nu_max = float(data.nu_max)
-        self.rows = int(2 ** np.clip(np.floor(np.log2(KERNEL_ROWS / len(data))), 0, 5))
+        self.size = compiled_length(len(data))
+        self.rows = int(2 ** np.clip(np.floor(np.log2(KERNEL_ROWS / self.size)), 0, 5))
 
     # -- the transform, on the host ------------------------------------------------------------
 
@@ -402,26 +419,26 @@ class Problem:
 
     @functools.cached_property
     def _data_on_device(self):
-        return jax.device_put(self.points)
+        return jax.device_put(self.points.padded(self.size))
 
     def compile(self):
-        """The kernel compiled for this problem's shapes (once per structure and shape, for the process)."""
-        return _compiled_kernel(self.structure, self.rows, self.k, len(self.points), len(self.per))
+        """The kernel compiled for this problem's shapes (once per structure and `compiled_length`, for the process)."""
+        return _compiled_kernel(self.structure, self.rows, self.k, self.size, len(self.per))
 
     def evaluate(self, Z, points: Points | None = None):
         """Residuals and their Jacobian in z at each row of Z, on the host.
 
         **Arguments:** ``Z``, an (m, k) array of unconstrained parameter vectors; ``points``,
-        where to evaluate (default: the data), of at most the data's length.
+        where to evaluate (default: the data), at most ``size`` of them (the kernel's compiled length).
 
         **Returns:** (r, J), arrays of shapes (m, n) and (m, n, k), float64, n = len(points).
         """
         if points is None:
             points, padded = self.points, self._data_on_device
-        elif len(points) > len(self.points):
-            raise ValueError(f"{len(points)} points, more than the {len(self.points)} the kernel is compiled for")
+        elif len(points) > self.size:
+            raise ValueError(f"{len(points)} points, more than the {self.size} the kernel is compiled for")
         else:
-            padded = points.padded(len(self.points))
+            padded = points.padded(self.size)
         n = len(points)
         Z = np.atleast_2d(np.asarray(Z, np.float64))
         m = len(Z)
@@ -498,7 +515,7 @@ def _compiled_kernel(structure, rows, k, n, groups):
     vector = jax.ShapeDtypeStruct((n,), jnp.float64)
     arguments = (jax.ShapeDtypeStruct((rows, k), jnp.float64), vector, vector, vector, vector,
                  *(jax.ShapeDtypeStruct((n,), jnp.int32),) * groups)
-    return compiled("kernel", flat, arguments, (structure,), QUICK_COMPILE if n <= SMALL_PROBLEM else None)
+    return jax.jit(flat).lower(*arguments).compile(QUICK_COMPILE if n <= SMALL_PROBLEM else None)
 
 
 def _check_names(model, fix, per):

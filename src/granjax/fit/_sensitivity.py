@@ -67,10 +67,10 @@ def along(problem, Z, N, nu, labels):
     """mu along the grid ``N`` at concentration ``nu`` and ``labels``, and d mu/dz, for each row of ``Z``.
 
     Through the fit's compiled kernel, with mu = 0 and unit weights (its residuals are then mu
-    itself), in chunks of the data's size. **Returns:** arrays (m, len(N)) and (m, len(N), k).
+    itself), in chunks of the kernel's compiled length. **Returns:** arrays (m, len(N)) and (m, len(N), k).
     """
     N = np.asarray(N, np.float64)
-    size = len(problem.points)
+    size = problem.size
     index = tuple(np.full(len(N), problem.labels[name].index(labels[name]), np.int32) for name in problem.per)
     mu, dmu = [], []
     for start in range(0, len(N), size):
