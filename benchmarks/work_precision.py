@@ -42,6 +42,7 @@ from tests.support import closure_reference, reference  # noqa: E402
 from tests.support import scipy_fit  # noqa: E402
 from granjax import _closures  # noqa: E402
 from granjax._inverse import restitution_and_complement  # noqa: E402
+from granjax._solver import NEWTON_STEPS  # noqa: E402
 
 PARAMETERS = [(0.5, 5.0, 0.4), (0.95, 5.0, 0.4), (1.0, 5.0, 0.4), (0.95, 1e-3, 0.7399), (1.0, 1e3, 1e-3)]
 NU_MAX = 0.74
@@ -260,19 +261,24 @@ def main():
         rows.append(dict(method=name, family=family, dtype=np.dtype(dtype).name, work=work, law=law or "barnocki-davis",
                          seconds_per_point=per_point, compile_seconds=compile_seconds, **result))
 
+    def granjax_steps(dtype):
+        """Steps 0 to 6; in a quick run the default and one fewer, which show that the default is the fewest."""
+        default = NEWTON_STEPS[jnp.dtype(dtype)]
+        return (default - 1, default) if args.quick else range(0, 7)
+
     for dtype in (np.float64, np.float32):
-        for steps in range(0, 7):
+        for steps in granjax_steps(dtype):
             measure(f"granjax, {steps} Newton steps", f"granjax ({np.dtype(dtype).name})", dtype,
                     granjax_method(steps), steps)
-    for steps in (10, 20, 30, 40, 50, 60):
+    for steps in (60,) if args.quick else (10, 20, 30, 40, 50, 60):
         measure(f"bisection on e, {steps} steps", "bisection on e", np.float64, bisection_method(steps), steps)
-    for steps in (5, 10, 20, 40):
+    for steps in (5,) if args.quick else (5, 10, 20, 40):
         measure(f"Newton on e, {steps} steps", "Newton on e", np.float64, newton_on_e_method(steps), steps)
     measure("scipy brentq loop", "scipy brentq", np.float64, brentq_method, 0, python_loop=True)
     for name, method in optimistix_methods().items():
         measure(name, name, np.float64, method, 0, size=batch // 8)
     for dtype in (np.float64, np.float32):
-        for steps in range(0, 7):
+        for steps in granjax_steps(dtype):
             measure(f"exponential law, granjax, {steps} Newton steps", f"exponential, granjax ({np.dtype(dtype).name})",
                     dtype, exponential_method(steps), steps, law="exponential")
     measure("exponential law, scipy brentq loop", "exponential, scipy brentq", np.float64, exponential_brentq_method,

@@ -1,4 +1,10 @@
-"""fits/fit_bagnold.py as a user runs it: outputs, --no-plot, and bad input with exit status 2."""
+"""fits/fit_bagnold.py as a user runs it: outputs, --no-plot, and bad input with exit status 2.
+
+The default run, a fit that gives no result to trust, one bad file, --no-plot's imports and the
+start from an empty cache run in a process of their own (the exit status as the shell sees it, and
+what a fresh process imports and prints); the rest run through the command's own ``main`` here
+(tests/support/commands.py).
+"""
 
 import json
 import os
@@ -8,27 +14,22 @@ import sys
 
 import pytest
 
+from tests.support import commands
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "fits" / "fit_bagnold.py"
 GOOD_ROWS = ["N,mu,nu,mu_err", "100,0.6,0.4,0.03", "300,0.35,0.4,0.02", "1000,0.25,0.4,0.01", "3000,0.23,0.5,0.01"]
 
 
-@pytest.fixture(scope="module")
-def environment(tmp_path_factory):
-    """A compilation cache of the tests' own, shared by the runs of this module."""
-    return dict(os.environ, GRANJAX_CACHE_DIR=str(tmp_path_factory.mktemp("xla-cache")))
-
-
-def run(arguments, environment, code=None):
-    command = [sys.executable, str(SCRIPT), *arguments] if code is None else [sys.executable, "-c", code, *arguments]
-    return subprocess.run(command, capture_output=True, text=True, env=environment, cwd=ROOT, timeout=600)
+def run(arguments):
+    return commands.in_process("fit_bagnold", arguments)
 
 
 @pytest.fixture(scope="module")
-def default_run(tmp_path_factory, environment):
+def default_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("results")
     (out / "notes.txt").write_text("the user's own file\n")
-    completed = run(["--out", str(out)], environment)
+    completed = commands.in_a_process("fit_bagnold", ["--out", out])
     return completed, out
 
 
@@ -58,7 +59,7 @@ def test_json_schema(default_run):
     assert abs(record["eps"] - 0.95) < 3 * record["eps_std"] and abs(record["a"] - 5) < 3 * record["a_std"]
 
 
-def test_no_plot_never_imports_matplotlib(tmp_path, environment):
+def test_no_plot_never_imports_matplotlib(tmp_path):
     code = (
         "import runpy, sys\n"
         f"sys.argv = [{str(SCRIPT)!r}, *sys.argv[1:]]\n"
@@ -69,13 +70,14 @@ def test_no_plot_never_imports_matplotlib(tmp_path, environment):
         "    assert stop.code == 0, stop.code\n"
         "assert 'matplotlib' not in sys.modules, 'matplotlib was imported'\n"
     )
-    completed = run(["--no-plot", "--out", str(tmp_path)], environment, code=code)
+    completed = subprocess.run([sys.executable, "-c", code, "--no-plot", "--out", str(tmp_path)],
+                               capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert completed.returncode == 0, completed.stderr
     assert (tmp_path / "fit.json").exists() and not list(tmp_path.glob("*.png"))
 
 
-def test_adam_from_the_command_line(tmp_path, environment):
-    completed = run(["--optimizer", "adam", "--start", "0.8,2", "--no-plot", "--out", str(tmp_path)], environment)
+def test_adam_from_the_command_line(tmp_path):
+    completed = run(["--optimizer", "adam", "--start", "0.8,2", "--no-plot", "--out", str(tmp_path)])
     assert completed.returncode == 0, completed.stderr
     record = json.loads((tmp_path / "fit.json").read_text())
     assert record["optimizer"] == "adam" and record["converged"] and record["start"] == [0.8, 2.0]
@@ -101,16 +103,25 @@ BAD_FILES = {
 
 
 @pytest.mark.parametrize("case", BAD_FILES)
-def test_bad_file_exits_2_with_a_message(tmp_path, environment, case):
+def test_bad_file_exits_2_with_a_message(tmp_path, case):
     rows, expected = BAD_FILES[case]
     path = tmp_path / f"{case}.csv"
     path.write_text("# a user's file\n" + "\n".join(rows) + ("\n" if rows else ""))
-    completed = run(["--data", str(path), "--no-plot", "--out", str(tmp_path / "out")], environment)
+    completed = run(["--data", str(path), "--no-plot", "--out", str(tmp_path / "out")])
     assert completed.returncode == 2
     assert expected in completed.stderr, completed.stderr
     assert path.name in completed.stderr
     assert "Traceback" not in completed.stderr
     assert not (tmp_path / "out").exists(), "nothing is written for a bad file"
+
+
+def test_a_bad_file_exits_2_from_the_shell_too(tmp_path):
+    rows, expected = BAD_FILES["non_numeric"]
+    path = tmp_path / "non_numeric.csv"
+    path.write_text("# a user's file\n" + "\n".join(rows) + "\n")
+    completed = commands.in_a_process("fit_bagnold", ["--data", path, "--no-plot", "--out", tmp_path / "out"])
+    assert completed.returncode == 2 and expected in completed.stderr, completed.stderr
+    assert len(completed.stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
 
 
 @pytest.mark.parametrize(
@@ -135,18 +146,18 @@ def test_bad_file_exits_2_with_a_message(tmp_path, environment, case):
         (["--law", "hertz"], "invalid choice: 'hertz'"),
     ],
 )
-def test_bad_argument_exits_2_with_one_line(tmp_path, environment, arguments, expected):
-    completed = run([*arguments, "--no-plot", "--out", str(tmp_path / "out")], environment)
+def test_bad_argument_exits_2_with_one_line(tmp_path, arguments, expected):
+    completed = run([*arguments, "--no-plot", "--out", str(tmp_path / "out")])
     assert completed.returncode == 2
     assert expected in completed.stderr, completed.stderr
     assert len(completed.stderr.strip().splitlines()) == 1, completed.stderr
     assert "Traceback" not in completed.stderr
 
 
-def test_out_must_be_a_folder(tmp_path, environment):
+def test_out_must_be_a_folder(tmp_path):
     target = tmp_path / "a_file"
     target.write_text("keep me")
-    completed = run(["--no-plot", "--out", str(target)], environment)
+    completed = run(["--no-plot", "--out", str(target)])
     assert completed.returncode == 2 and "not a folder" in completed.stderr
     assert target.read_text() == "keep me"
 
@@ -164,12 +175,12 @@ def _write(path, rows):
     return path
 
 
-def test_a_fit_that_gives_no_result_to_trust_exits_3_and_still_writes_why(tmp_path, environment):
+def test_a_fit_that_gives_no_result_to_trust_exits_3_and_still_writes_why(tmp_path):
     # Every point below the onset N0: the parameters are not identifiable.
     rows = ["N,mu,nu,mu_err"] + [f"{n},{0.8195 * f:.6f},0.4,0.02" for n, f in
                                   zip((1, 2, 4, 8, 16, 30), (1.01, 0.99, 1.0, 1.02, 0.98, 1.0))]
     path = _write(tmp_path / "flat.csv", rows)
-    completed = run(["--data", str(path), "--no-plot", "--out", str(tmp_path / "out")], environment)
+    completed = commands.in_a_process("fit_bagnold", ["--data", path, "--no-plot", "--out", tmp_path / "out"])
     assert completed.returncode == 3, completed.stderr
     assert "likely cause: the data" in completed.stderr
     record = _strict_json(tmp_path / "out" / "fit.json")
@@ -178,28 +189,28 @@ def test_a_fit_that_gives_no_result_to_trust_exits_3_and_still_writes_why(tmp_pa
     assert "Traceback" not in completed.stderr
 
 
-def test_a_start_far_away_still_reaches_the_optimum(tmp_path, environment):
-    completed = run(["--start", "0.01,1000", "--no-plot", "--out", str(tmp_path)], environment)
+def test_a_start_far_away_still_reaches_the_optimum(tmp_path):
+    completed = run(["--start", "0.01,1000", "--no-plot", "--out", str(tmp_path)])
     assert completed.returncode == 0, completed.stderr
     record = _strict_json(tmp_path / "fit.json")
     assert record["status"] == "converged" and record["start"] == [0.01, 1000.0]
     assert abs(record["eps"] - 0.9511655) < 1e-6 and abs(record["a"] - 5.171196) < 1e-5
 
 
-def test_no_degrees_of_freedom_give_strict_json(tmp_path, environment):
+def test_no_degrees_of_freedom_give_strict_json(tmp_path):
     path = _write(tmp_path / "two.csv", ["N,mu,nu", "300,0.5,0.4", "3000,0.3,0.4"])
-    completed = run(["--data", str(path), "--no-plot", "--out", str(tmp_path / "out")], environment)
+    completed = run(["--data", str(path), "--no-plot", "--out", str(tmp_path / "out")])
     record = _strict_json(tmp_path / "out" / "fit.json")
     assert record["dof"] == 0 and record["reduced_chi2"] is None and record["converged"] is True
     assert completed.returncode == 0, completed.stderr
 
 
-def test_labels_with_hash_and_unusual_concentrations_draw_their_figures(tmp_path, environment):
+def test_labels_with_hash_and_unusual_concentrations_draw_their_figures(tmp_path):
     rows = ["N,mu,nu,mu_err,source"] + [
         f"{n},{m},0.4012345,{0.05 * m:.5f},\"Hunt 2002, Fig. #3\"" for n, m in
         ((150, 0.62), (300, 0.41), (800, 0.30), (2000, 0.25), (6000, 0.23), (20000, 0.22))]
     path = _write(tmp_path / "digitised.csv", rows)
-    completed = run(["--data", str(path), "--nu-max", "0.64", "--out", str(tmp_path / "out")], environment)
+    completed = run(["--data", str(path), "--nu-max", "0.64", "--out", str(tmp_path / "out")])
     assert completed.returncode in (0, 3), completed.stderr
     assert "Traceback" not in completed.stderr
     for name in ("figure2.png", "convergence.png", "sensitivities.png"):
@@ -221,16 +232,16 @@ def test_the_default_run_says_nothing_it_should_not(default_run):
 @pytest.mark.parametrize("make,expected", [
     (lambda tmp: tmp, "is a folder, not a CSV file"),
 ])
-def test_data_that_is_a_folder_is_one_line(tmp_path, environment, make, expected):
-    completed = run(["--data", str(make(tmp_path)), "--no-plot", "--out", str(tmp_path / "out")], environment)
+def test_data_that_is_a_folder_is_one_line(tmp_path, make, expected):
+    completed = run(["--data", str(make(tmp_path)), "--no-plot", "--out", str(tmp_path / "out")])
     assert completed.returncode == 2 and expected in completed.stderr
     assert len(completed.stderr.strip().splitlines()) == 1, completed.stderr
 
 
-def test_out_that_cannot_be_created_is_one_line_naming_it(tmp_path, environment):
+def test_out_that_cannot_be_created_is_one_line_naming_it(tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("keep me")
-    completed = run(["--no-plot", "--out", str(blocker / "results")], environment)
+    completed = run(["--no-plot", "--out", str(blocker / "results")])
     assert completed.returncode == 2 and "--out" in completed.stderr and "is a file, not a folder" in completed.stderr
     assert len(completed.stderr.strip().splitlines()) == 1, completed.stderr
     locked = tmp_path / "locked"
@@ -239,21 +250,21 @@ def test_out_that_cannot_be_created_is_one_line_naming_it(tmp_path, environment)
     try:
         if os.access(locked, os.W_OK):
             pytest.skip("running as a user who may write anywhere (root): an unwritable folder cannot be made")
-        completed = run(["--no-plot", "--out", str(locked / "results")], environment)
+        completed = run(["--no-plot", "--out", str(locked / "results")])
         assert completed.returncode == 2 and "--out" in completed.stderr and "not writable" in completed.stderr
     finally:
         locked.chmod(0o700)
 
 
-def test_semicolon_files_are_read(tmp_path, environment):
+def test_semicolon_files_are_read(tmp_path):
     path = _write(tmp_path / "semicolons.csv", [row.replace(",", ";") for row in GOOD_ROWS])
-    completed = run(["--data", str(path), "--no-plot", "--out", str(tmp_path / "out")], environment)
+    completed = run(["--data", str(path), "--no-plot", "--out", str(tmp_path / "out")])
     assert completed.returncode in (0, 3), completed.stderr
     assert _strict_json(tmp_path / "out" / "fit.json")["n_points"] == 4
 
 
-def test_help_documents_the_exit_statuses(environment):
-    completed = run(["--help"], environment)
+def test_help_documents_the_exit_statuses():
+    completed = run(["--help"])
     assert completed.returncode == 0
     assert "exit status: 0" in completed.stdout and "3 for" in completed.stdout and "2 for bad input" in completed.stdout
 
@@ -263,17 +274,17 @@ def test_a_first_and_a_later_run_give_the_same_numbers(tmp_path):
     environment = dict(os.environ, GRANJAX_CACHE_DIR=str(tmp_path / "cache"))
     records = []
     for name in ("first", "later"):
-        completed = run(["--no-plot", "--out", str(tmp_path / name)], environment)
+        completed = commands.in_a_process("fit_bagnold", ["--no-plot", "--out", tmp_path / name], environment)
         assert completed.returncode == 0, completed.stderr
         record = _strict_json(tmp_path / name / "fit.json")
         record.pop("timings")
         records.append(record)
-    assert list((tmp_path / "cache" / "granjax-compiled").glob("kernel-*.xla")), "the kernel was not stored"
+    assert any((tmp_path / "cache").iterdir()), "JAX's persistent cache kept nothing"
     assert records[0] == records[1]
 
 
-def test_per_fluid_records_one_value_per_label_with_eps_shared(tmp_path, environment):
-    completed = run(["--per", "a=fluid", "--no-plot", "--out", str(tmp_path)], environment)
+def test_per_fluid_records_one_value_per_label_with_eps_shared(tmp_path):
+    completed = run(["--per", "a=fluid", "--no-plot", "--out", str(tmp_path)])
     assert completed.returncode == 0, completed.stderr
     record = _strict_json(tmp_path / "fit.json")
     assert record["names"] == ["eps", "a[mixture]", "a[water]"]
@@ -285,8 +296,8 @@ def test_per_fluid_records_one_value_per_label_with_eps_shared(tmp_path, environ
     assert record["law"] == "barnocki-davis"
 
 
-def test_fix_holds_a_parameter_and_records_it(tmp_path, environment):
-    completed = run(["--fix", "eps=0.95", "--start", "0.5,2", "--no-plot", "--out", str(tmp_path)], environment)
+def test_fix_holds_a_parameter_and_records_it(tmp_path):
+    completed = run(["--fix", "eps=0.95", "--start", "0.5,2", "--no-plot", "--out", str(tmp_path)])
     assert completed.returncode == 0, completed.stderr
     record = _strict_json(tmp_path / "fit.json")
     assert record["names"] == ["a"] and record["fixed"] == {"eps": 0.95} and record["per"] == {}
@@ -294,9 +305,9 @@ def test_fix_holds_a_parameter_and_records_it(tmp_path, environment):
     assert "eps          = 0.95 (fixed)" in completed.stdout
 
 
-def test_law_exponential_fits_the_exponential_set(tmp_path, environment):
+def test_law_exponential_fits_the_exponential_set(tmp_path):
     data = ROOT / "data" / "synthetic_exponential.csv"
-    completed = run(["--law", "exponential", "--data", str(data), "--out", str(tmp_path)], environment)
+    completed = run(["--law", "exponential", "--data", str(data), "--out", str(tmp_path)])
     assert completed.returncode == 0, completed.stderr
     record = _strict_json(tmp_path / "fit.json")
     assert record["law"] == "exponential" and record["synthetic"] is True

@@ -1,45 +1,33 @@
 """Closures in the fit, and fits/compare_models.py: the law that made the data wins, nested models are tested."""
 
 import json
-import os
 import pathlib
-import subprocess
-import sys
 
-import jax.numpy as jnp
 import numpy as np
 import pytest
 from scipy import stats
 
 import granjax
 from granjax import data, fit
-from granjax.fit import _stored
-from tests.support import scipy_fit
+from tests.support import commands, scipy_fit
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SCRIPT = ROOT / "fits" / "compare_models.py"
 SETS = {"barnocki-davis": ROOT / "data" / "synthetic_bagnold.csv",
         "exponential": ROOT / "data" / "synthetic_exponential.csv"}
 
 
-@pytest.fixture(scope="module")
-def environment(tmp_path_factory):
-    return dict(os.environ, GRANJAX_CACHE_DIR=str(tmp_path_factory.mktemp("xla-cache")))
-
-
-def run(arguments, environment):
-    return subprocess.run([sys.executable, str(SCRIPT), *arguments], capture_output=True, text=True,
-                          env=environment, cwd=ROOT, timeout=600)
+def run(arguments):
+    return commands.in_process("compare_models", arguments)
 
 
 @pytest.fixture(scope="module")
-def compared(tmp_path_factory, environment):
+def compared(tmp_path_factory):
     """compare_models.py on each bundled set, with the per-fluid variant; figures for the paper's set only."""
     runs = {}
     for law, path in SETS.items():
         out = tmp_path_factory.mktemp(law)
         plotting = [] if law == "barnocki-davis" else ["--no-plot"]
-        completed = run(["--data", str(path), "--out", str(out), "--per", "a=fluid", *plotting], environment)
+        completed = run(["--data", str(path), "--out", str(out), "--per", "a=fluid", *plotting])
         runs[law] = (completed, out)
     return runs
 
@@ -47,12 +35,7 @@ def compared(tmp_path_factory, environment):
 # -- the closures as fit models ------------------------------------------------------------------
 
 def test_the_command_line_laws_are_the_models():
-    sys.path.insert(0, str(ROOT / "fits"))
-    try:
-        import _cli
-    finally:
-        sys.path.remove(str(ROOT / "fits"))
-    assert _cli.LAWS == tuple(fit.MODELS)
+    assert commands.script("_cli").LAWS == tuple(fit.MODELS)
 
 
 def test_exponential_fit_agrees_with_scipy_least_squares_and_brentq():
@@ -128,42 +111,19 @@ def test_a_closure_that_ignores_a_has_no_a():
                                   granjax.mu(N, 0.9, 1.0, nu, law=saturating, parameters={"b": 3.0}))
 
 
-def test_stored_programs_are_keyed_only_by_what_names_them_uniquely():
-    """A built-in closure has a stable description; a user's function, or one nested in granjax, has none."""
-    assert _stored._describe(fit.EXPONENTIAL) is not None
-    assert _stored._describe(fit.BARNOCKI_DAVIS) is not None
-    assert _stored._describe(fit.EXPONENTIAL) != _stored._describe(fit.BARNOCKI_DAVIS)
-
+def test_closures_of_the_same_source_never_share_a_kernel():
+    """Two laws with the same source text but different closed-over values give their own residuals."""
     def made(power):
         def law(St, eps, a):
             return eps * (St / (St + a)) ** power  # same source, different value of power
         return law
 
-    first, second = (fit.closure_model(made(p)) for p in (1.0, 2.0))
-    assert _stored._describe(first) is None and _stored._describe(second) is None
-    assert _stored._describe(fit.closure_model(softening_law, parameters=(
-        fit.ModelParameter("b", 0.0, np.inf, (0.1, 10.0)),))) is None
+    dataset = data.BagnoldData.from_arrays(N=[300.0, 3e3, 3e4], mu=[0.5, 0.3, 0.25], nu=0.5, name="three points")
+    z = np.array([[1.5, 0.5]])
+    first, second = (fit.Problem(dataset, model=fit.closure_model(made(p))).evaluate(z)[0] for p in (1.0, 2.0))
+    assert not np.allclose(first, second)
+    np.testing.assert_array_equal(first, fit.Problem(dataset, model=fit.closure_model(made(1.0))).evaluate(z)[0])
 
-
-def test_only_a_closure_with_a_stable_description_gets_a_stored_program(tmp_path):
-    import jax
-
-    def made(power):
-        def law(St, eps, a):
-            return eps * (St / (St + a)) ** power
-        return law
-
-    previous = jax.config.jax_compilation_cache_dir
-    jax.config.update("jax_compilation_cache_dir", str(tmp_path))
-    try:  # no compilation runs in between, so JAX's own cache is never started here
-        arguments = (jnp.zeros(3),)
-        assert _stored._path("kernel", arguments, (fit.EXPONENTIAL, 0.74)) is not None
-        assert _stored._path("kernel", arguments, (fit.closure_model(made(1.0)), 0.74)) is None
-    finally:
-        jax.config.update("jax_compilation_cache_dir", previous)
-
-
-# -- compare ---------------------------------------------------------------------------------------
 
 def test_compare_gives_each_models_own_fit():
     dataset = data.load(SETS["exponential"])
@@ -228,9 +188,9 @@ def test_comparison_json_schema(compared):
     (["--fix", "eps=2"], "eps"),
     (["--data", "no/such.csv"], "no such file"),
 ])
-def test_bad_input_is_one_line_and_exit_2(tmp_path, environment, arguments, message):
+def test_bad_input_is_one_line_and_exit_2(tmp_path, arguments, message):
     out = tmp_path / "out"
-    completed = run([*arguments, "--out", str(out), "--no-plot"], environment)
+    completed = run([*arguments, "--out", str(out), "--no-plot"])
     assert completed.returncode == 2, completed.stdout + completed.stderr
     assert message in completed.stderr and "Traceback" not in completed.stderr
     assert len(completed.stderr.strip().splitlines()) == 1, completed.stderr

@@ -151,25 +151,38 @@ def _batch(name):
 
 @pytest.mark.parametrize("name", PUBLIC)
 def test_masked_loss_has_the_same_gradient_in_reverse_and_forward_mode(name):
-    """One bad element, masked out of a loss, leaves every gradient exact in both modes (the NaN never leaks)."""
+    """One bad element, masked out of a loss, leaves every gradient exact in both modes (the NaN never leaks).
+
+    The gradients in every argument come from one reverse-mode and one forward-mode program; a
+    shared (scalar) parameter per argument is a scale of that argument, all of them in one vector.
+    """
     function, columns = _batch(name)
     spoiled = SPOILERS[name][0]
     valid = np.array([True, False, True])
     observed = jnp.asarray(np.asarray(function(**columns)) * 1.1)
-    for parameter in columns:
-        def loss(x, parameter=parameter):
-            values = function(**dict(columns, **{parameter: x}))
-            return jnp.sum(jnp.where(valid, (values - observed) ** 2, 0.0))
+    names = list(columns)
 
-        x = columns[parameter]
-        reverse, forward = jax.grad(loss)(x), jax.jacfwd(loss)(x)
+    def loss(*arrays):
+        values = function(**dict(zip(names, arrays)))
+        return jnp.sum(jnp.where(valid, (values - observed) ** 2, 0.0))
+
+    every = tuple(range(len(names)))
+    arrays = [columns[parameter] for parameter in names]
+    reverse_all = jax.jit(jax.grad(loss, argnums=every))(*arrays)
+    forward_all = jax.jit(jax.jacfwd(loss, argnums=every))(*arrays)
+    for parameter, reverse, forward in zip(names, reverse_all, forward_all):
         assert np.all(np.isfinite(reverse)), (parameter, reverse)
         np.testing.assert_allclose(reverse, forward, rtol=1e-13, atol=0, err_msg=parameter)
         assert reverse[1] == 0.0
-        if parameter != spoiled:  # a shared (scalar) parameter sees the valid elements only
-            shared = lambda s, parameter=parameter: loss(x * s)  # noqa: E731
-            np.testing.assert_allclose(jax.grad(shared)(1.0), jax.jacfwd(shared)(1.0), rtol=1e-13)
-            assert np.isfinite(jax.grad(shared)(1.0))
+    shared = [parameter for parameter in names if parameter != spoiled]  # they see the valid elements only
+
+    def scaled(scales):
+        return loss(*(columns[p] * scales[shared.index(p)] if p in shared else columns[p] for p in names))
+
+    ones = jnp.ones(len(shared))
+    reverse, forward = jax.jit(jax.grad(scaled))(ones), jax.jit(jax.jacfwd(scaled))(ones)
+    np.testing.assert_allclose(reverse, forward, rtol=1e-13, err_msg=str(shared))
+    assert np.all(np.isfinite(reverse)), (shared, reverse)
 
 
 @pytest.mark.parametrize("name", PUBLIC)

@@ -34,7 +34,6 @@ near-Gaussian posterior, sqrt((C_ii C_jj + C_ij^2) / ESS); again 5 of them.
 
 import json
 import math
-import os
 import pathlib
 import subprocess
 import sys
@@ -46,13 +45,13 @@ import pytest
 
 import granjax
 from granjax import data, fit, posterior
+from tests.support import commands
 from tests.support.exact_posterior import exact
 from tests.support.synthetic import write_csv
 
 pytest.importorskip("blackjax")
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SCRIPT = ROOT / "fits" / "sample_bagnold.py"
 BUNDLED = ROOT / "data" / "synthetic_bagnold.csv"
 SIGMAS = 5.0
 QUANTILES = (0.05, 0.5, 0.95)
@@ -250,19 +249,13 @@ def test_import_granjax_and_the_fit_do_not_import_blackjax():
 
 # The command line.
 
-def _run(arguments, environment):
-    return subprocess.run([sys.executable, str(SCRIPT), *arguments], capture_output=True, text=True, cwd=ROOT,
-                          env=environment, timeout=600, check=False)
+def _run(arguments):
+    return commands.in_process("sample_bagnold", arguments)
 
 
-@pytest.fixture(scope="module")
-def environment(tmp_path_factory):
-    return dict(os.environ, GRANJAX_CACHE_DIR=str(tmp_path_factory.mktemp("xla-cache")))
-
-
-def test_default_command_writes_everything_and_mixes(tmp_path, environment):
+def test_default_command_writes_everything_and_mixes(tmp_path):
     (tmp_path / "notes.txt").write_text("the user's own file\n")
-    completed = _run(["--data", str(BUNDLED), "--out", str(tmp_path)], environment)
+    completed = _run(["--data", str(BUNDLED), "--out", str(tmp_path)])
     assert completed.returncode == 0, completed.stderr[-3000:]
     record = json.loads((tmp_path / "posterior.json").read_text())
     assert {"params", "rhat", "ess", "n_samples", "chains", "seed", "prior", "data", "synthetic", "timings"} <= set(
@@ -282,19 +275,19 @@ def test_default_command_writes_everything_and_mixes(tmp_path, environment):
     assert "draws" in completed.stderr  # the progress report
 
 
-def test_missing_mu_err_exits_2_with_one_line(tmp_path, environment):
+def test_missing_mu_err_exits_2_with_one_line(tmp_path):
     csv = tmp_path / "no_errors.csv"
     write_csv(csv, 0.95, 5.0, (0.4,), with_errors=False)
-    completed = _run(["--data", str(csv), "--out", str(tmp_path / "out"), "--no-plot"], environment)
+    completed = _run(["--data", str(csv), "--out", str(tmp_path / "out"), "--no-plot"])
     assert completed.returncode == 2
     lines = completed.stderr.strip().splitlines()
     assert len(lines) == 1 and "mu_err" in lines[0] and "Traceback" not in completed.stderr
     assert not (tmp_path / "out").exists()
 
 
-def test_chains_that_did_not_mix_exit_3_and_say_why(tmp_path, environment):
+def test_chains_that_did_not_mix_exit_3_and_say_why(tmp_path):
     completed = _run(["--data", str(BUNDLED), "--out", str(tmp_path), "--samples", "8", "--warmup", "0",
-                      "--no-plot"], environment)
+                      "--no-plot"])
     assert completed.returncode == 3, completed.stderr[-3000:]
     record = json.loads((tmp_path / "posterior.json").read_text())
     assert record["status"] != "mixed" and record["problems"]

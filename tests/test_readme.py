@@ -5,25 +5,29 @@ import re
 import subprocess
 import sys
 
+import pytest
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
 BLOCKS = re.findall(r"```(\w*)\n(.*?)```", README, flags=re.S)
 
 
-def _run(code):
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=600)
+PYTHON = [k for k, (language, _) in enumerate(BLOCKS) if language == "python"]
 
 
-def test_every_python_example_runs_without_a_traceback():
-    examples = [code for language, code in BLOCKS if language == "python"]
-    assert len(examples) >= 2
-    for code in examples:
-        completed = _run(code)
+@pytest.fixture(scope="module")
+def runs():
+    """Each Python block of README.md run once, in a new process, by its index in BLOCKS."""
+    return {k: subprocess.run([sys.executable, "-c", BLOCKS[k][1]], capture_output=True, text=True, cwd=ROOT,
+                              timeout=600) for k in PYTHON}
+
+
+def test_every_python_example_runs_without_a_traceback(runs):
+    assert len(runs) >= 2
+    for completed in runs.values():
         assert completed.returncode == 0 and "Traceback" not in completed.stderr, completed.stderr
 
 
-def test_the_usage_example_prints_what_the_readme_shows():
-    index = next(k for k, (language, _) in enumerate(BLOCKS) if language == "python")
-    code, shown = BLOCKS[index][1], BLOCKS[index + 1][1]
-    completed = _run(code)
+def test_the_usage_example_prints_what_the_readme_shows(runs):
+    completed, shown = runs[PYTHON[0]], BLOCKS[PYTHON[0] + 1][1]
     assert completed.stdout == shown, completed.stdout
