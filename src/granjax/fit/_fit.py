@@ -163,8 +163,7 @@ def _rescued(problem, ends):
     if not ends:
         return ends
     lowest = min(end.chi2 for end in ends)
-    threshold = delta_chi2_threshold(LEVELS["95%"], len(problem.points), lowest, problem.absolute_sigma, problem.k) \
-        if len(problem.points) > problem.k else 0.0
+    threshold = _threshold_95(problem, lowest)
     return [(minimum_on_a_kink(problem, end) or end)
             if end.status is Status.STALLED and end.chi2 - lowest <= 2 * threshold else end for end in ends]
 
@@ -202,7 +201,7 @@ def _nearby_minima(problem, best, **arguments):
     for axis in range(problem.k):
         for shift in (-1, 1):
             lowest &= chi2 < np.roll(padded, shift, axis=axis)[interior]
-    threshold = delta_chi2_threshold(LEVELS["95%"], len(problem.points), best.chi2, problem.absolute_sigma, problem.k)
+    threshold = _threshold_95(problem, best.chi2)
     seeds = [grid[index] for index in np.flatnonzero(lowest.ravel())
              if chi2.flat[index] - best.chi2 <= 2 * threshold and not np.allclose(grid[index], best.z, atol=1e-12)]
     return polish(problem, np.array(seeds), **arguments) if seeds else []
@@ -210,8 +209,7 @@ def _nearby_minima(problem, best, **arguments):
 
 def _result(problem, ranked, optimizer, tolerance, start, timings, notes):
     best = ranked[0]
-    threshold = delta_chi2_threshold(LEVELS["95%"], len(problem.points), best.chi2, problem.absolute_sigma,
-                                     problem.k) if len(problem.points) > problem.k else 0.0
+    threshold = _threshold_95(problem, best.chi2)
     minima = [LocalMinimum(dict(zip(problem.names, problem.natural(end.z).tolist())), end.chi2, end.chi2 - best.chi2)
               for end in ranked[1:] if end.status is Status.CONVERGED and end.chi2 - best.chi2 <= threshold]
     result = build(problem, best, optimizer=optimizer, tolerance=tolerance, start=start, local_minima=minima,
@@ -220,6 +218,13 @@ def _result(problem, ranked, optimizer, tolerance, start, timings, notes):
         result = dataclasses.replace(result, problems=result.problems + (
             f"stopped after max_iterations = {best.iterations}",))
     return result
+
+
+def _threshold_95(problem, chi2):
+    """The 95 % rise of chi^2 above ``chi2``; 0 with unit weights and no degrees of freedom, where it is undefined."""
+    if not problem.absolute_sigma and len(problem.points) <= problem.k:
+        return 0.0
+    return delta_chi2_threshold(LEVELS["95%"], len(problem.points), chi2, problem.absolute_sigma, problem.k)
 
 
 def _ranked(ends):

@@ -15,7 +15,8 @@ a decaying step. Both run on the host around the one compiled kernel of `Problem
 optimizer is compiled with the model inside it.
 
 Stopping. A seed has converged when the Gauss-Newton estimate of its distance to the
-optimum, (g^T (J^T J)^-1 g)^(1/2) with g = J^T r, is below ``tolerance`` standard errors;
+optimum, (g^T (J^T J)^-1 g)^(1/2) with g = J^T r, is below ``tolerance`` standard errors
+(with unit weights and no degrees of freedom, below ``tolerance`` in the units of mu);
 or, whatever the scale of the errors, when the Gauss-Newton step is below the rounding of z
 itself: the optimum is then located as well as floating point can (exact data, or no
 degrees of freedom, where chi^2 -> 0 and "standard errors" lose their meaning).
@@ -89,7 +90,8 @@ def gauss_newton(r, J, absolute_sigma):
     """Per row: the Gauss-Newton step in z, the estimated distance to the optimum in standard errors.
 
     The distance is (g^T (J^T J)^-1 g)^(1/2), g = J^T r, divided by the reduced chi^2's square
-    root when the weights are unit (the errors scale with it). Where J^T J is singular
+    root when the weights are unit (the errors scale with it) and there are degrees of freedom
+    (without them, sigma = 1 in the units of mu). Where J^T J is singular
     (scaled condition number above `CONDITION_LIMIT`) the step is NaN and the distance inf.
     """
     g, H = normal_equations(r, J)
@@ -106,7 +108,9 @@ def gauss_newton(r, J, absolute_sigma):
         step = -np.linalg.solve(scaled, g[row] / scale) / scale
         decrement = max(float(-g[row] @ step), 0.0)
         chi2 = float(r[row] @ r[row])
-        unit = 1.0 if absolute_sigma else (chi2 / (n - k) if n > k and chi2 > 0 else np.inf)
+        # Without degrees of freedom unit weights leave no chi^2 to scale the errors by: sigma = 1 (in
+        # mu's units) then, so that the polish goes on to the exact solution rather than stop at once.
+        unit = 1.0 if absolute_sigma or n <= k else (chi2 / (n - k) if chi2 > 0 else np.inf)
         steps[row] = step
         distances[row] = np.sqrt(decrement / unit) if unit > 0 else np.inf
     return steps, distances

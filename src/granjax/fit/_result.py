@@ -251,8 +251,8 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
             std = dict(zip(problem.names, (float(x) for x in errors)))
             correlation = covariance / np.outer(errors, errors)
         else:
-            problems.append(f"{n} points leave no degrees of freedom for {k} parameters: with unit weights "
-                            "there is no estimate of the errors")
+            problems.append(f"{n} points leave no degrees of freedom for {k} parameters: the standard errors are "
+                            "undetermined (with unit weights they are scaled by the reduced chi^2, and there is none)")
     return FitResult(
         names=problem.names, values=values, std=std, covariance=covariance, correlation=correlation,
         chi2=chi2, dof=dof, reduced_chi2=reduced, aic=aic, bic=bic, n_points=n, status=status,
