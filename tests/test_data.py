@@ -84,13 +84,16 @@ def test_every_problem_is_reported_on_its_own_line(tmp_path):
 
 def test_ragged_rows_binary_files_and_inline_comments(tmp_path):
     ragged = tmp_path / "ragged.csv"
-    ragged.write_text("N,mu,nu\n100,0.5,0.4\n200,0.4\n300,0.3,0.4 # a note\n")
+    # A short row ends in empty cells, as a spreadsheet writes it; a long one has a cell with no column.
+    ragged.write_text("N,mu,nu\n100,0.5,0.4\n200,0.4\n300,0.3,0.4,7 # a note\n")
     with pytest.raises(data.DataError) as error:
         data.load(ragged)
-    assert error.value.problems == ["ragged.csv, line 3 (data row 2): 2 cells, but the header names 3 columns"]
+    assert error.value.problems == ["ragged.csv, line 4: 4 cells, but the header names 3 columns"]
+    ragged.write_text("N,mu,nu\n100,0.5,0.4\n200,0.4\n")
+    assert problems_of(data.load, ragged) == ["ragged.csv, line 3 (data row 2), column 'nu': empty cell"]
     binary = tmp_path / "binary.csv"
     binary.write_bytes(b"N,mu,nu\n\xff\xfe\x00\n")
-    with pytest.raises(data.DataError, match="binary.csv: not a UTF-8 text file"):
+    with pytest.raises(data.DataError, match="binary.csv, line 2: not a UTF-8 text file"):
         data.load(binary)
     ragged.write_text("N,mu,nu\n100,0.5,0.4\n300,0.3,0.4 # a note\n")
     assert list(data.load(ragged).nu) == [0.4, 0.4]
@@ -140,7 +143,7 @@ def problems_of(make, *args, **kwargs):
 def test_public_names():
     assert sorted(data.__all__) == [
         "BagnoldData", "COLUMN_RANGES", "DELIMITERS", "DataError", "FLOW_COLUMNS", "LABEL_COLUMNS",
-        "MIN_POINTS", "NUMERIC_COLUMNS", "load",
+        "MIN_POINTS", "NUMERIC_COLUMNS", "SHOWN_PROBLEMS", "as_data", "load",
     ]
     assert all(hasattr(data, name) for name in data.__all__)
 
@@ -190,14 +193,17 @@ def test_tabs_beside_commas_are_padding(tmp_path):
     assert list(dataset.mu) == [0.5, 0.4] and list(dataset.source) == ["Fig. 2", "Fig. 3"]
 
 
-def test_decimal_commas_are_problems_not_other_numbers(tmp_path):
+def test_decimal_commas_mixed_with_points_are_one_problem_and_in_comma_files_one_per_cell(tmp_path):
     path = tmp_path / "german.csv"
     path.write_text("N;mu;nu\n100;0,5;0.4\n200;0,4;3,5e-1\n")
     assert problems_of(data.load, path) == [
-        "german.csv, line 2 (data row 1), column 'mu': '0,5' is not a number (a decimal comma: write 0.5)",
-        "german.csv, line 3 (data row 2), column 'mu': '0,4' is not a number (a decimal comma: write 0.4)",
-        ("german.csv, line 3 (data row 2), column 'nu': '3,5e-1' is not a number "
-         "(a decimal comma: write 3.5e-1)"),
+        "german.csv: numbers with decimal commas (line 2, column 'mu': '0,5') and with decimal points (line 2, "
+        "column 'nu': '0.4') in one file; write every number with the same one",
+    ]
+    path.write_text('N,mu,nu\n100,"0,5",0.4\n200,0.4,0.4\n')
+    assert problems_of(data.load, path) == [
+        "german.csv, line 2 (data row 1), column 'mu': '0,5' is not a number (a decimal comma: write 0.5; decimal "
+        "commas are read only in files separated by semicolons or tabs)",
     ]
 
 
