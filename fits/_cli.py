@@ -38,10 +38,14 @@ class Parser(argparse.ArgumentParser):
 
 
 def add_data_options(parser, default_data: pathlib.Path, default_out: pathlib.Path, data_help: str = "") -> None:
-    """--data CSV and --out DIR, as every command here takes them."""
+    """--data CSV, --column NAME=HEADER and --out DIR, as every command here takes them."""
     parser.add_argument("--data", type=pathlib.Path, default=default_data,
                         help=f"CSV of mu against N{data_help} (schema: data/README.md); default {default_data.name} "
                              "(synthetic)")
+    parser.add_argument("--column", action="append", default=[], metavar="NAME=HEADER",
+                        type=_assignment("--column", str, "N='Bagnold number'"),
+                        help="read the file's column HEADER as the schema's column NAME, e.g. --column "
+                             "N='Bagnold number' --column mu='stress ratio' (repeatable)")
     parser.add_argument("--out", type=pathlib.Path, default=default_out, help="output folder, created if missing")
 
 
@@ -59,19 +63,20 @@ def add_model_options(parser, law=True, per_help=None) -> None:
         parser.add_argument("--law", choices=LAWS, default=LAWS[0],
                             help="restitution law: barnocki-davis (the paper's Eq. 7, default) or exponential "
                                  "(e = eps exp(-a/St))")
-    parser.add_argument("--fix", action="append", default=[], type=_assignment("--fix", float), metavar="NAME=VALUE",
+    parser.add_argument("--fix", action="append", default=[], type=_assignment("--fix", float, "eps=0.95"),
+                        metavar="NAME=VALUE",
                         help="hold a parameter fixed, e.g. --fix eps=0.95 (repeatable)")
-    parser.add_argument("--per", action="append", default=[], type=_assignment("--per", str), metavar="NAME=COLUMN",
+    parser.add_argument("--per", action="append", default=[], type=_assignment("--per", str, "a=fluid"),
+                        metavar="NAME=COLUMN",
                         help=per_help or "fit one value of a parameter per label of a column (series, fluid or "
                                          "source), e.g. --per a=fluid; the others are shared (repeatable)")
 
 
-def _assignment(option, kind):
+def _assignment(option, kind, example):
     def parse(text):
         name, equals, value = text.partition("=")
         if not equals or not name.strip() or not value.strip():
-            raise argparse.ArgumentTypeError(f"{option} takes NAME=VALUE, e.g. {option} "
-                                             f"{'eps=0.95' if kind is float else 'a=fluid'}; not {text!r}")
+            raise argparse.ArgumentTypeError(f"{option} takes NAME=VALUE, e.g. {option} {example}; not {text!r}")
         try:
             return name.strip(), kind(value.strip())
         except ValueError:
@@ -88,6 +93,13 @@ def assignments(option, pairs) -> dict:
             raise UsageError(f"{option} {name} given twice ({seen[name]} and {value})")
         seen[name] = value
     return seen
+
+
+def load_data(args):
+    """The data set of --data, --column and --nu-max (granjax.data.load; DataError for bad data)."""
+    from granjax import data
+
+    return data.load(args.data, nu_max=args.nu_max, columns=assignments("--column", args.column))
 
 
 def model_options(args) -> dict:

@@ -1,6 +1,6 @@
 """Fit every built-in restitution law to the same data, and say which explains it best.
 
-    python fits/compare_models.py [--data CSV] [--out DIR] [--per NAME=COLUMN] [--fix NAME=VALUE]
+    python fits/compare_models.py [--data CSV] [--column NAME=HEADER] [--out DIR] [--per NAME=COLUMN] [--fix NAME=VALUE]
                                   [--nu-max 0.74] [--no-plot] [--no-cache]
 
 Fits each law of granjax.fit.MODELS (barnocki-davis, the paper's Eq. 7, and exponential,
@@ -70,11 +70,10 @@ def compare_and_report(args, fix, per, figures) -> int:
     if not args.no_cache:
         _cli.enable_compilation_cache(jax)
     import granjax
-    from granjax import data as datasets
     from granjax import fit as fitting
 
     granjax.check_parameters(nu_max=args.nu_max)
-    dataset = datasets.load(args.data, nu_max=args.nu_max)
+    dataset = _cli.load_data(args)
     loaded = time.perf_counter()
     comparison = fitting.compare(dataset, variants(fitting, fix, per))
     fitted = time.perf_counter()

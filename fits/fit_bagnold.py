@@ -1,7 +1,7 @@
 """Fit eps and a of Berzi's kinetic theory to stress ratio against Bagnold number.
 
-    python fits/fit_bagnold.py [--data CSV] [--out DIR] [--law barnocki-davis|exponential]
-                               [--fix NAME=VALUE] [--per NAME=COLUMN] [--optimizer lbfgs|adam]
+    python fits/fit_bagnold.py [--data CSV] [--column NAME=HEADER] [--out DIR]
+                               [--law barnocki-davis|exponential] [--fix NAME=VALUE] [--per NAME=COLUMN] [--optimizer lbfgs|adam]
                                [--start eps,a] [--nu-max 0.74] [--no-plot] [--no-cache]
 
 Reads a data set (default: the bundled SYNTHETIC set data/synthetic_bagnold.csv), finds the
@@ -79,12 +79,11 @@ def fit_and_report(args, figures) -> int:
     if not args.no_cache:
         _cli.enable_compilation_cache(jax)
     import granjax
-    from granjax import data as datasets
     from granjax import fit as fitting
 
     imported = time.perf_counter()
     granjax.check_parameters(nu_max=args.nu_max)
-    dataset = datasets.load(args.data, nu_max=args.nu_max)
+    dataset = _cli.load_data(args)
     loaded = time.perf_counter()
     grid = _figure_grid(dataset)
     drawn = {}

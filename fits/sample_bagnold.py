@@ -1,6 +1,6 @@
 """Sample the posterior of eps and a of Berzi's kinetic theory given stress ratio against Bagnold number.
 
-    python fits/sample_bagnold.py [--data CSV] [--out DIR] [--samples N] [--chains K] [--seed S]
+    python fits/sample_bagnold.py [--data CSV] [--column NAME=HEADER] [--out DIR] [--samples N] [--chains K] [--seed S]
                                   [--warmup W] [--target-acceptance 0.8] [--law barnocki-davis|exponential]
                                   [--fix NAME=VALUE]
                                   [--per NAME=COLUMN] [--nu-max 0.74] [--no-plot] [--no-cache]
@@ -103,13 +103,12 @@ def sample_and_report(args, figures) -> int:
     if not args.no_cache:
         _cli.enable_compilation_cache(jax)
     import granjax
-    from granjax import data as datasets
     from granjax import fit as fitting
     from granjax import posterior
 
     imported = time.perf_counter()
     granjax.check_parameters(nu_max=args.nu_max)
-    dataset = datasets.load(args.data, nu_max=args.nu_max)
+    dataset = _cli.load_data(args)
     if dataset.mu_err is None:
         raise _cli.UsageError(f"--data {args.data}: no mu_err column; the posterior needs the measurement error of "
                               "each mu (column mu_err, one standard deviation, > 0), from which its likelihood is "

@@ -234,7 +234,7 @@ class BagnoldData:
         stripped = [column.strip() if isinstance(column, str) else column for column in originals]
         names, problems = _renamed(name, name, stripped, columns)
         comments, provenance_problems = _provenance(name, provenance)
-        problems = provenance_problems + problems + _column_problems(name, names)
+        problems = provenance_problems + (problems or _column_problems(name, names))
         if problems:
             raise DataError(problems)
         cells = {column: _frame_column(frame[original]) for column, original in zip(names, originals)}
@@ -310,7 +310,8 @@ def load(path, nu_max: float = NU_MAX, columns: Mapping[str, str] | None = None)
     delimiter = _delimiter(name, header_line, lines.text(lines.header))
     header = _split(name, header_line, lines.text(lines.header), delimiter)
     named, problems = _renamed(name, f"{name}, line {header_line}", header, columns)
-    problems += _column_problems(name, [column for column in named if column != ""])
+    # A mapping that went wrong is the cause of the columns' problems: told alone.
+    problems = problems or _column_problems(name, [column for column in named if column != ""])
     if problems:
         raise DataError(problems)
     table, problems = _table(name, raw, lines, delimiter, named)

@@ -21,6 +21,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from ..data import as_data
 from ._result import FitResult, Status
 
 __all__ = ["Comparison", "LikelihoodRatio", "compare", "likelihood_ratio"]
@@ -105,7 +106,7 @@ def _nested(small: FitResult, large: FitResult) -> bool:
 def compare(data, variants: Mapping[str, Mapping] | Sequence[tuple[str, Mapping]], **options) -> Comparison:
     """Fit every variant to ``data`` and compare them (module docstring).
 
-    **Arguments:** the `BagnoldData`; ``variants``, {name: keyword arguments of `granjax.fit.fit`}
+    **Arguments:** the data, as `granjax.fit.fit` takes them (read once for every fit); ``variants``, {name: keyword arguments of `granjax.fit.fit`}
     (``model``, ``fix``, ``per``, ...), or (name, arguments) pairs; ``options``, further
     keyword arguments for every fit.
 
@@ -113,6 +114,7 @@ def compare(data, variants: Mapping[str, Mapping] | Sequence[tuple[str, Mapping]
     """
     from ._fit import fit
 
+    data = as_data(data)
     pairs = list(variants.items()) if isinstance(variants, Mapping) else list(variants)
     names = [name for name, _ in pairs]
     if len(set(names)) != len(names):

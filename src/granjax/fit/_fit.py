@@ -13,6 +13,7 @@ import jax
 import numpy as np
 
 from .._domain import check_parameters
+from ..data import as_data
 from ._optimize import MAX_ITERATIONS, TOLERANCE, polish, prepare, scan
 from ._problem import BARNOCKI_DAVIS, FitError, Problem
 from ._profile import LEVELS, delta_chi2_threshold, minimum_on_a_kink, profile_intervals
@@ -50,7 +51,8 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     minimum to the tolerance of a fit).
 
     **Arguments:**
-    - ``data``: a validated `granjax.data.BagnoldData`.
+    - ``data``: a `granjax.data.BagnoldData`, a pandas DataFrame, a path to a CSV file or a
+      mapping of column arrays, validated by `granjax.data.as_data`.
     - ``optimizer``: ``"lbfgs"`` (optax's L-BFGS direction with a batched line search) or
       ``"adam"`` (optax's Adam, step ``learning_rate`` halved every 1000 steps).
     - ``start``: the model's parameter values to start from, in the order of its free
@@ -69,9 +71,11 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     **Returns:** a `FitResult`. A fit that ends without converging warns (RuntimeWarning);
     ``result.status`` says whether it can be trusted.
 
-    **Raises:** `FitError` for an invalid optimizer, start, fix or per, for a start where
+    **Raises:** `granjax.data.DataError` for bad data, TypeError for data of another kind;
+    `FitError` for an invalid optimizer, start, fix or per, for a start where
     chi^2 is not finite, or when float64 is off.
     """
+    data = as_data(data)
     if not jax.config.jax_enable_x64:
         raise FitError("granjax.fit needs float64: call jax.config.update('jax_enable_x64', True) "
                        "before any JAX computation")

@@ -8,7 +8,7 @@ import time
 import jax
 import numpy as np
 
-from ..data import BagnoldData
+from ..data import as_data
 from ..fit import BARNOCKI_DAVIS, Problem
 from . import _nuts
 from ._density import log_density
@@ -42,7 +42,7 @@ def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warm
     Runs in float64 and refuses to run without it, as the fit does.
 
     **Arguments:**
-    - ``data``: a validated `granjax.data.BagnoldData` with ``mu_err``, or a `granjax.fit.Problem`
+    - ``data``: data with ``mu_err``, as `granjax.fit.fit` takes them, or a `granjax.fit.Problem`
       (``model``, ``fix`` and ``per`` are then its own).
     - ``priors``: {name: prior} by model parameter or free parameter name; default
       `granjax.posterior.DEFAULT_PRIORS` (eps uniform on (0, 1), ln a uniform on
@@ -60,7 +60,8 @@ def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warm
 
     **Raises:** `PosteriorError` for data without ``mu_err``, bad settings or priors, float64
     off, or a density that is nowhere finite among the candidate starts; `granjax.fit.FitError`
-    for bad ``fix`` or ``per``; ModuleNotFoundError without blackjax.
+    for bad ``fix`` or ``per``; `granjax.data.DataError` for bad data, TypeError for data of
+    another kind; ModuleNotFoundError without blackjax.
     """
     if not jax.config.jax_enable_x64:
         raise PosteriorError("granjax.posterior needs float64: call jax.config.update('jax_enable_x64', True) "
@@ -69,7 +70,7 @@ def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warm
     if isinstance(target_acceptance, bool) or not isinstance(target_acceptance, (int, float)) or \
             not 0 < target_acceptance < 1:
         raise PosteriorError(f"target_acceptance must lie in (0, 1), not {target_acceptance!r}")
-    problem = data if isinstance(data, Problem) else Problem(_data(data), model=model, fix=fix, per=per)
+    problem = data if isinstance(data, Problem) else Problem(as_data(data), model=model, fix=fix, per=per)
     density = log_density(problem, priors)
     timer = time.perf_counter()
     starts = _starts(density, chains, np.random.default_rng(seed))
@@ -79,13 +80,6 @@ def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warm
     timings.update(run.timings)
     return build(problem, run, density.priors, seed=seed, samples=samples, warmup=warmup, timings=timings,
                  target_acceptance=float(target_acceptance))
-
-
-def _data(data):
-    if not isinstance(data, BagnoldData):
-        raise PosteriorError(f"data must be a granjax.data.BagnoldData or a granjax.fit.Problem, not "
-                             f"{type(data).__name__}")
-    return data
 
 
 def _settings(samples, chains, warmup, seed):
