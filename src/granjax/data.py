@@ -503,7 +503,8 @@ def _table(name, raw, lines, delimiter, header):
 
 
 def _stripped(values):
-    return np.array([cell.strip() if isinstance(cell, str) else "" for cell in values], dtype=object)
+    """Text cells stripped, as a NumPy string array (NumPy's string functions: no Python loop per cell)."""
+    return np.char.strip(np.asarray(values, dtype=str))
 
 
 def _kept(name, header, cells, line):
@@ -520,7 +521,7 @@ def _kept(name, header, cells, line):
             if len(values) and (values != "").any():
                 row = int(np.flatnonzero(values != "")[0])
                 problems.append(f"{name}, line {line[row]}: column {k + 1} has no name in the header but holds "
-                                f"{values[row]!r}; name it in the header, or delete the column")
+                                f"{str(values[row])!r}; name it in the header, or delete the column")
             continue
         kept[column] = values
     if problems:
@@ -589,12 +590,12 @@ def _decimal_commas(name, table, numeric):
         (comma_column, comma_row), (point_column, point_row) = commas, points
         table.mixed_decimals = True
         return [f"{name}: numbers with decimal commas (line {table.line[comma_row]}, column '{comma_column}': "
-                f"{table.cells[comma_column][comma_row]!r}) and with decimal points (line {table.line[point_row]}, "
-                f"column '{point_column}': {table.cells[point_column][point_row]!r}) in one file; write every "
+                f"{str(table.cells[comma_column][comma_row])!r}) and with decimal points (line {table.line[point_row]}, "
+                f"column '{point_column}': {str(table.cells[point_column][point_row])!r}) in one file; write every "
                 "number with the same one"]
     for column in numeric:
         table.cells[column] = np.array([cell.replace(",", ".") if _DECIMAL_COMMA.fullmatch(cell) else cell
-                                        for cell in table.cells[column]], dtype=object)
+                                        for cell in table.cells[column]], dtype=str)
     return []
 
 
@@ -821,6 +822,8 @@ def _real(cell, text):
 def _label_column(cells, rows, column, locate):
     if cells is None:
         return np.full(rows, "", dtype=str), []
+    if isinstance(cells, np.ndarray) and cells.dtype.kind == "U":
+        return cells, []  # a file's cells, already stripped
     labels, problems = [], []
     for row, cell in enumerate(cells):
         if isinstance(cell, str):

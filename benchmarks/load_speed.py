@@ -1,0 +1,112 @@
+"""Reading a big data file: granjax.data.load against pandas.read_csv, and the default command on it.
+
+    python -m benchmarks.load_speed [--rows 1000000] [--rounds 5] [--command] [--out benchmarks/results]
+
+Writes a file of ``--rows`` points made by the model (N from 10 to 1e4 at Bagnold's three
+concentrations, mu with 5 % log-normal noise, mu_err = 0.05 mu, a fluid label) to a temporary
+folder, then times, in interleaved rounds, ``pandas.read_csv(path, comment="#")`` (pandas'
+own reading, numbers and all, nothing validated) and ``granjax.data.load(path)`` (the same
+tokenizer, then every check and Eq. 8's columns). The aim (issue 20): load within 3 times
+read_csv. With ``--command``, also ``python fits/fit_bagnold.py --data FILE --no-plot`` from a
+new process, warm (a first run fills the compilation cache), intervals included: aim 20 s.
+Results: load_speed.json and load_speed.md in ``--out``.
+"""
+
+import argparse
+import json
+import os
+import pathlib
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from benchmarks import _common
+
+
+def write_file(path, rows, seed=20):
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    import granjax
+
+    rng = np.random.default_rng(seed)
+    N = 10 ** rng.uniform(1, 4, rows)
+    nu = rng.choice([0.375, 0.45, 0.555], rows)
+    mu = np.asarray(granjax.mu(N, 0.95, 5.0, nu)) * rng.lognormal(0.0, 0.05, rows)
+    fluid = np.where(rng.random(rows) < 0.5, "water", "mixture")
+    with open(path, "w") as handle:
+        handle.write("# SYNTHETIC: benchmarks/load_speed.py, eps = 0.95, a = 5, 5 % noise\n# synthetic: true\n")
+        handle.write("N,mu,nu,mu_err,fluid\n")
+        handle.writelines(f"{n:.6g},{m:.6g},{v},{0.05 * m:.4g},{f}\n" for n, m, v, f in zip(N, mu, nu, fluid))
+
+
+def time_loads(path, rounds):
+    import pandas
+
+    from granjax import data
+
+    times = {"pandas.read_csv": [], "granjax.data.load": []}
+    calls = {"pandas.read_csv": lambda: pandas.read_csv(path, comment="#"), "granjax.data.load": lambda: data.load(path)}
+    for call in calls.values():
+        call()  # warm: the file in the page cache, the modules imported
+    for _ in range(rounds):
+        for key, call in calls.items():
+            start = time.perf_counter()
+            call()
+            times[key].append(time.perf_counter() - start)
+    return {key: statistics.median(values) for key, values in times.items()}
+
+
+def time_command(path, out):
+    command = [sys.executable, str(_common.ROOT / "fits" / "fit_bagnold.py"), "--data", str(path), "--no-plot",
+               "--out", str(out)]
+    environment = dict(os.environ, GRANJAX_CACHE_DIR=str(out / "cache"))
+    runs = []
+    for _ in range(2):  # the first fills the compilation cache
+        start = time.perf_counter()
+        completed = subprocess.run(command, capture_output=True, text=True, env=environment, cwd=_common.ROOT)
+        runs.append(time.perf_counter() - start)
+        if completed.returncode != 0:
+            raise SystemExit(completed.stderr[-3000:])
+    record = json.loads((out / "fit.json").read_text())
+    return {"cold_seconds": runs[0], "warm_seconds": runs[1], "status": record["status"],
+            "timings": record["timings"], "intervals": record["intervals"]}
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--rows", type=int, default=1_000_000)
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--command", action="store_true", help="also time fits/fit_bagnold.py on the file")
+    parser.add_argument("--out", type=pathlib.Path, default=_common.RESULTS)
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory() as folder:
+        path = pathlib.Path(folder) / "big.csv"
+        write_file(path, args.rows)
+        loads = time_loads(path, args.rounds)
+        command = time_command(path, pathlib.Path(folder)) if args.command else None
+        size = path.stat().st_size
+    ratio = loads["granjax.data.load"] / loads["pandas.read_csv"]
+    results = {"rows": args.rows, "bytes": size, "rounds": args.rounds, "median_seconds": loads,
+               "ratio": ratio, "command": command, "machine": _common.machine()}
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "load_speed.json").write_text(json.dumps(results, indent=1) + "\n")
+    lines = [f"# Loading {args.rows:,} rows ({size / 1e6:.1f} MB)", "",
+             "| reader | median of {} rounds, s |".format(args.rounds), "|---|---|",
+             *(f"| `{key}` | {value:.3f} |" for key, value in loads.items()), "",
+             f"granjax.data.load / pandas.read_csv = {ratio:.2f} (aim: at most 3)."]
+    if command is not None:
+        lines += ["", f"`fits/fit_bagnold.py --no-plot` on the file: {command['warm_seconds']:.1f} s warm, "
+                      f"{command['cold_seconds']:.1f} s cold (aim: 20 s), status {command['status']}; timings of "
+                      "the warm run (s): " + ", ".join(f"{key} {value:.2f}" for key, value in command["timings"].items())]
+    lines += ["", f"Measured on: {results['machine']}"]
+    (args.out / "load_speed.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,240 @@
+"""A lab's own file fits as it is: spreadsheet exports, headers of one's own, what users hold, exact data.
+
+Each repaired file is checked against its clean twin: the same points, bit for bit, and so the
+same fit to the last digit (one fit per kind of input, reusing one compiled kernel).
+"""
+
+import contextlib
+import dataclasses
+import io
+import warnings
+
+import numpy as np
+import pytest
+
+from granjax import data, fit
+from tests.support import scipy_fit
+from tests.test_data import assert_same_points, problems_of
+
+CLEAN = """# digitised: Fig. 2 of the seed paper
+N,mu,nu,mu_err,fluid
+120,0.62,0.555,0.031,water
+340,0.41,0.555,0.0205,water
+900,0.3,0.555,0.015,mixture
+2500,0.26,0.375,0.013,mixture
+7000,0.235,0.375,0.01175,water
+"""
+# What a spreadsheet in a decimal-comma locale writes for the same table ("CSV UTF-8", semicolons):
+# a byte-order mark, CRLF line ends, the lab's own headers, a units row, empty columns to the right
+# of the table, rows of bare separators below it. Its units row is commented out by hand (below).
+EXPORT = (
+    "\ufeff# digitised: Fig. 2 of the seed paper\r\n"
+    "Bagnold number;stress ratio;nu;mu_err;fluid;;;\r\n"
+    "(-);(-);(-);(-);;;;\r\n"
+    "120;0,62;0,555;0,031;water;;;\r\n"
+    "340;0,41;0,555;0,0205;water;;;\r\n"
+    "900;0,3;0,555;0,015;mixture;;;\r\n"
+    "2500;0,26;0,375;0,013;mixture;;;\r\n"
+    "7000;0,235;0,375;0,01175;water;;;\r\n"
+    ";;;;;;;\r\n"
+    ";;;;;;;\r\n"
+)
+OWN_HEADERS = {"N": "Bagnold number", "mu": "stress ratio"}
+
+
+def write(folder, name, text, encoding="utf-8"):
+    path = folder / name
+    path.write_bytes(text.encode(encoding))
+    return path
+
+
+def commented_units(text):
+    return text.replace("(-);(-)", "# (-);(-)", 1)
+
+
+@pytest.fixture(scope="module")
+def clean(tmp_path_factory):
+    return write(tmp_path_factory.mktemp("clean"), "clean.csv", CLEAN)
+
+
+def test_a_units_row_is_one_line_that_says_how_to_comment_it_out(tmp_path):
+    path = write(tmp_path, "export.csv", EXPORT)
+    assert problems_of(data.load, path, columns=OWN_HEADERS) == [
+        "export.csv, line 3: this row looks like units ((-);(-);(-);(-)), not data; comment it out with '#' at its "
+        "start ('# (-);(-);(-);(-)'), or delete it"
+    ]
+
+
+@pytest.mark.parametrize("variant", ["export", "tabs", "trailing columns", "bare rows", "own headers", "short rows"])
+def test_repaired_files_give_the_points_of_their_clean_twin(tmp_path, clean, variant):
+    text = {
+        "export": commented_units(EXPORT),
+        "tabs": commented_units(EXPORT).replace(";", "\t"),
+        "trailing columns": CLEAN.replace("fluid\n", "fluid,,,\n").replace("water\n", "water,,,\n"),
+        "bare rows": CLEAN.replace("water\n", "water\n,,,,\n\n  ,  ,,,\n"),
+        "own headers": CLEAN.replace("N,mu,", "Bagnold number,stress ratio,"),
+        "short rows": CLEAN.replace("mu_err,fluid", "mu_err,fluid,,") .replace("water\n", "water,\n"),
+    }[variant]
+    columns = OWN_HEADERS if variant in ("export", "tabs", "own headers") else None
+    repaired, twin = data.load(write(tmp_path, "repaired.csv", text), columns=columns), data.load(clean)
+    if variant in ("export", "tabs"):
+        assert repaired.comments[1:] == ("(-);(-);(-);(-);;;;".replace(";", "\t" if variant == "tabs" else ";").strip(),)
+        repaired = dataclasses.replace(repaired, comments=repaired.comments[:1])  # the units row, commented out
+    assert_same_points(repaired, twin)
+
+
+def test_every_input_users_hold_gives_the_same_fit_to_the_last_digit(tmp_path, clean):
+    pandas = pytest.importorskip("pandas")
+    export = write(tmp_path, "export.csv", commented_units(EXPORT))
+    reference = fit.fit(data.load(clean))
+    assert reference.status is fit.Status.CONVERGED
+    frame = pandas.read_csv(clean, comment="#")
+    mapping = {column: frame[column].to_numpy() for column in frame.columns}
+    for given in (str(clean), clean, frame, mapping, data.load(export, columns=OWN_HEADERS)):
+        result = fit.fit(given)
+        assert (result.values, result.std, result.chi2, result.intervals) == \
+            (reference.values, reference.std, reference.chi2, reference.intervals), type(given)
+        np.testing.assert_array_equal(result.covariance, reference.covariance, strict=True)
+    with pytest.raises(TypeError, match="a pandas DataFrame, a path to a CSV file .str or os.PathLike. or a mapping"):
+        fit.fit([1.0, 2.0])
+    with pytest.raises(TypeError, match="not int"):
+        fit.compare(42, {"shared": {}})
+
+
+def test_decimal_commas_are_read_in_semicolon_and_tab_files_only(tmp_path):
+    semicolons = write(tmp_path, "comma.csv", "N;mu;nu\n100;0,5;0,4\n200;0,4;3,5e-1\n300;1;0,4\n")
+    points = write(tmp_path, "point.csv", "N;mu;nu\n100;0.5;0.4\n200;0.4;3.5e-1\n300;1;0.4\n")
+    assert_same_points(data.load(semicolons), data.load(points))
+    tabs = write(tmp_path, "tabs.csv", "N\tmu\tnu\n100\t0,5\t0,4\n200\t0,4\t3,5e-1\n300\t1\t0,4\n")
+    assert_same_points(data.load(tabs), data.load(points))
+
+
+def test_a_flood_of_problems_is_summarised_and_every_one_kept(tmp_path):
+    rows = "\n".join(f"{100 + k},x{k},0.4" for k in range(500))
+    path = write(tmp_path, "flood.csv", f"N,mu,nu\n{rows}\n")
+    with pytest.raises(data.DataError) as error:
+        data.load(path)
+    assert len(error.value.problems) == 500
+    lines = str(error.value).splitlines()
+    assert lines[:10] == error.value.problems[:10] and lines[10] == "... and 490 more problems"
+    assert error.value.problems[-1] == "flood.csv, line 501 (data row 500), column 'mu': 'x499' is not a number"
+
+
+def test_headers_that_differ_only_by_case_spaces_or_underscores_get_did_you_mean(tmp_path):
+    path = write(tmp_path, "cases.csv", "n, Mu ,NU,mu err\n100,0.5,0.4,0.1\n200,0.4,0.4,0.1\n")
+    problem = problems_of(data.load, path)[0]
+    assert problem.startswith("cases.csv: unknown column(s) 'n' (did you mean 'N'?), 'Mu' (did you mean 'mu'?), "
+                              "'NU' (did you mean 'nu'?), 'mu err' (did you mean 'mu_err'?); the known columns are")
+    assert "columns={'N': 'Bagnold number'}" in problem and "--column N='Bagnold number'" in problem
+
+
+def test_a_column_mapping_that_names_nothing_is_a_located_error(tmp_path):
+    pandas = pytest.importorskip("pandas")
+    path = write(tmp_path, "own.csv", "# a comment\nBagnold number,mu,nu\n100,0.5,0.4\n200,0.4,0.4\n")
+    assert problems_of(data.load, path, columns={"Mu": "mu"}) == [
+        "own.csv: the column mapping Mu='mu' names no known column (did you mean 'mu'?); the known columns are N, mu, "
+        "nu, mu_err, shear_rate, viscosity, rho_p, d, series, fluid, source"
+    ]
+    assert problems_of(data.load, path, columns={"N": "Bagnold"}) == [
+        "own.csv, line 2: the column mapping N='Bagnold' names a header the data do not have; the header has "
+        "'Bagnold number', 'mu', 'nu'"
+    ]
+    frame = pandas.DataFrame({"Bagnold number": [100.0, 200.0], "mu": [0.5, 0.4], "nu": 0.4})
+    assert_same_points(data.BagnoldData.from_dataframe(frame, columns={"N": "Bagnold number"}, provenance="a comment"),
+                       data.load(path, columns={"N": "Bagnold number"}))
+
+
+def test_a_nameless_column_with_values_is_named(tmp_path):
+    path = write(tmp_path, "nameless.csv", "N,mu,nu,\n100,0.5,0.4,\n200,0.4,0.4,note\n")
+    assert problems_of(data.load, path) == [
+        "nameless.csv, line 3: column 4 has no name in the header but holds 'note'; name it in the header, or "
+        "delete the column"
+    ]
+
+
+def test_underscores_other_encodings_and_a_tiny_mu_err_are_located(tmp_path):
+    path = write(tmp_path, "grouped.csv", "N,mu,nu\n1_000,0.5,0.4\n2000,0.4,0.4\n")
+    assert problems_of(data.load, path) == [
+        "grouped.csv, line 2 (data row 1), column 'N': '1_000' is not a number (digits grouped by '_': write 1000)"
+    ]
+    table = "# from a Windows tool\nN,mu,nu\n100,0.5,0.4\n200,0.4,0.4\n"
+    save = "; save it as UTF-8 text (spreadsheets: 'CSV UTF-8')"
+    assert problems_of(data.load, write(tmp_path, "utf16.csv", table, "utf-16-le")) == [
+        f"utf16.csv, line 1: not a UTF-8 text file (a NUL byte at byte 1: UTF-16 or another encoding?){save}"
+    ]
+    assert problems_of(data.load, write(tmp_path, "bom.csv", table, "utf-16")) == [
+        f"bom.csv, line 1: UTF-16 text, not UTF-8{save}"
+    ]
+    latin = write(tmp_path, "latin.csv", "N,mu,nu,source\n100,0.5,0.4,Müller\n200,0.4,0.4,x\n", "latin-1")
+    assert problems_of(data.load, latin)[0].startswith("latin.csv, line 2: not a UTF-8 text file (invalid")
+    tiny = write(tmp_path, "tiny.csv", "N,mu,nu,mu_err\n100,0.5,0.4,0.01\n200,0.4,0.4,1e-320\n")
+    assert problems_of(data.load, tiny) == [
+        "tiny.csv, line 3 (data row 2), column 'mu_err': 1e-320 is outside the valid range [1e-150, inf) "
+        "(chi^2 = sum ((mu_model - mu)/mu_err)^2 cannot be finite)"
+    ]
+
+
+def test_two_points_with_unit_weights_give_the_exact_solution_and_no_warning():
+    """The data README's own example: dof = 0, and the exact solution scipy's least_squares reaches."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        result = fit.fit(data.BagnoldData.from_arrays(N=[120, 900], mu=[0.5, 0.3], nu=0.6, fluid="water"))
+    exact, _, _ = scipy_fit.fit(np.array([120.0, 900.0]), np.array([0.5, 0.3]), np.array([0.6, 0.6]),
+                                sigma=np.ones(2), start=(0.9, 1.0))
+    np.testing.assert_allclose([result["eps"], result["a"]], exact, rtol=1e-8)
+    assert result["eps"] == pytest.approx(0.91894501, abs=1e-8) and result["a"] == pytest.approx(1.7798416, abs=1e-7)
+    assert result.chi2 < 1e-15 and result.dof == 0 and result.status is fit.Status.CONVERGED
+    assert result.std is None and result.intervals is None
+    assert any("standard errors are undetermined" in problem for problem in result.problems)
+
+
+@pytest.fixture
+def commands(monkeypatch):
+    """The commands of fits/, run in this process: main(argv) -> (exit status, stdout, stderr)."""
+    import pathlib
+
+    monkeypatch.syspath_prepend(str(pathlib.Path(__file__).resolve().parents[1] / "fits"))
+    import _cli
+    import compare_models
+    import fit_bagnold
+    import sample_bagnold
+
+    def run(module, argv):
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            status = _cli.main(lambda: module.run([*argv, "--no-plot", "--no-cache"]), module.__name__)
+        return status, out.getvalue(), err.getvalue()
+
+    return {"fit": lambda argv: run(fit_bagnold, argv), "compare": lambda argv: run(compare_models, argv),
+            "sample": lambda argv: run(sample_bagnold, argv)}
+
+
+def test_every_command_takes_column_and_reports_a_bad_one_in_one_line(tmp_path, commands):
+    path = write(tmp_path, "own.csv", "Bagnold number,mu,nu,mu_err\n100,0.5,0.4,0.02\n300,0.35,0.4,0.02\n")
+    out = str(tmp_path / "out")
+    for command in ("fit", "compare", "sample"):
+        status, _, err = commands[command](["--data", str(path), "--out", out, "--column", "N=Bagnold"])
+        assert status == 2 and err.count("\n") == 1, err
+        assert "own.csv, line 1: the column mapping N='Bagnold' names a header the data do not have" in err
+        status, _, err = commands[command](["--data", str(path), "--out", out, "--column", "Bagnold number"])
+        assert status == 2 and "--column takes NAME=VALUE, e.g. --column N='Bagnold number'" in err, err
+    status, _, err = commands["fit"](["--data", str(path), "--out", out, "--column", "N=x", "--column", "N=y"])
+    assert status == 2 and "--column N given twice" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_command_prints_the_summary_of_a_flood(tmp_path, commands):
+    rows = "\n".join(f"{100 + k},0.5,{k}" for k in range(1, 41))
+    status, _, err = commands["fit"](["--data", str(write(tmp_path, "flood.csv", f"N,mu,nu\n{rows}\n")),
+                                      "--out", str(tmp_path / "out")])
+    lines = err.splitlines()
+    assert status == 2 and len(lines) == 11 and lines[-1] == "... and 30 more problems", err
+    assert lines[0].startswith("fit_bagnold: error: flood.csv, line 2 (data row 1), column 'nu': 1 is outside")
+
+
+def test_two_points_from_the_command_exit_0_with_undetermined_errors_and_no_warning(tmp_path, commands):
+    path = write(tmp_path, "two.csv", "N,mu,nu\n120,0.5,0.6\n900,0.3,0.6\n")
+    status, report, err = commands["fit"](["--data", str(path), "--out", str(tmp_path / "out")])
+    assert status == 0 and err == "", err
+    assert "eps          = 0.91894501  (no standard error)" in report
+    assert "standard errors are undetermined" in report
