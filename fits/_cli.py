@@ -14,6 +14,7 @@ import json
 import math
 import os
 import pathlib
+import re
 import sys
 
 import numpy as np
@@ -135,6 +136,10 @@ def data_file(path: pathlib.Path, argument: str = "--data") -> pathlib.Path:
     return path
 
 
+class _Numbers(list):
+    """A 1-D array of finite floats as a list: `write_json` writes it on one line, by json's C encoder."""
+
+
 def plain(value):
     """A JSON-ready copy of ``value``: arrays to lists, NumPy scalars to numbers, NaN and inf to null."""
     if isinstance(value, dict):
@@ -142,6 +147,9 @@ def plain(value):
     if isinstance(value, (list, tuple)):
         return [plain(item) for item in value]
     if isinstance(value, np.ndarray):
+        if value.ndim == 1 and value.dtype.kind == "f" and np.isfinite(value).all():
+            # A million points' floats: one conversion, not a Python call per number.
+            return _Numbers(value.tolist())
         return plain(value.tolist())
     if isinstance(value, (np.floating, float)):
         value = float(value)
@@ -154,8 +162,28 @@ def plain(value):
 
 
 def write_json(path: pathlib.Path, record: dict) -> None:
-    """Strict JSON (null, never NaN or Infinity)."""
-    path.write_text(json.dumps(plain(record), indent=1, allow_nan=False) + "\n")
+    """Strict JSON (null, never NaN or Infinity), indented, with each array of numbers on one line.
+
+    json indents by a Python loop per value; the arrays go through its C encoder instead, each
+    in place of a token (a data set of a million points writes in seconds, not tens of them).
+    """
+    import uuid
+
+    arrays, mark = [], uuid.uuid4().hex
+
+    def tokens(value):
+        if isinstance(value, _Numbers):
+            arrays.append(json.dumps(value, allow_nan=False))
+            return f"{mark}{len(arrays) - 1}"
+        if isinstance(value, dict):
+            return {key: tokens(item) for key, item in value.items()}
+        if isinstance(value, list):
+            return [tokens(item) for item in value]
+        return value
+
+    text = json.dumps(tokens(plain(record)), indent=1, allow_nan=False)
+    text = re.sub(f'"{mark}(\\d+)"', lambda match: arrays[int(match.group(1))], text)
+    path.write_text(text + "\n")
 
 
 def enable_compilation_cache(jax) -> None:

@@ -105,8 +105,12 @@ def test_every_interval_end_is_where_a_brute_force_profile_crosses(kind, seed):
     _assert_ends_match(result)
 
 
-def test_interval_ends_with_1e5_points():
-    """With many points every 68 % end used to be reported as a bound."""
+def test_interval_ends_with_1e5_points(monkeypatch):
+    """With many points every 68 % end used to be reported as a bound. Here the profile passes the check that
+    it is nearly quadratic, and its ends come from the few evaluations that check allows."""
+    quick = []
+    real = fit._profile._quadratic_ends
+    monkeypatch.setattr(fit._profile, "_quadratic_ends", lambda *arguments: quick.append(real(*arguments)) or quick[-1])
     rng = np.random.default_rng(5)
     n = 100_000
     nu = rng.choice([0.375, 0.45, 0.555], n)
@@ -115,6 +119,7 @@ def test_interval_ends_with_1e5_points():
     dataset = data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, mu_err=0.05 * mu, name="1e5 points")
     result = quiet_fit(dataset)
     assert result.status is fit.Status.CONVERGED
+    assert len(quick) == 1 and quick[0] is not None
     problem = result.problem
     z = problem.unconstrained([result[name] for name in problem.names])
     std_z = np.sqrt(np.diag(result.covariance)) / np.abs(problem.derivative(z))

@@ -26,6 +26,15 @@ How the ends are found:
    over it even where the N0 clamp makes chi^2 multimodal; then a bracketed minimisation
    that is robust to chi^2's kinks refines it. With more parameters the inner problem is
    solved by Levenberg-Marquardt from the optimum and from the previous march point.
+With more than `SMALL_PROBLEM` points and a covariance, the profile is first checked for being
+nearly quadratic, P(x) ~ (x - x_best)^2 / sigma_x^2: at each end the covariance predicts (the
+other coordinates on its valley, then one Gauss-Newton step to their minimum), P
+and its slope must agree with a quadratic about the optimum, P'(x) (x - x_best) = 2 P, and with
+one curvature at both levels of a side, each within `QUADRATIC`. Where they do, a cubic through
+the optimum with P's value and slope there gives each end, and it is kept where P there is
+within `END_TOLERANCE` of its threshold, with the others at their minimum to that tolerance:
+16 to 24 evaluations in all, where the march takes hundreds. Anything else (a check that fails,
+a lower chi^2) runs the march.
 A P that is not finite is never read as a bound: that end is None and a note says why.
 A P below zero means a lower chi^2 than the fit's: `profile_intervals` returns that point,
 and the fit restarts from it.
@@ -37,7 +46,7 @@ import statistics
 
 import numpy as np
 
-from ._optimize import minimize_along_one, minimize_with_one_fixed
+from ._optimize import minimize_along_one, minimize_with_one_fixed, normal_equations
 
 __all__ = ["LEVELS", "delta_chi2_threshold", "minimum_on_a_kink", "profile", "profile_intervals"]
 
@@ -64,6 +73,14 @@ REFINED = 3
 """The inner minimisation refines this many of its lowest candidates, `TRY_STEPS` steps each,
 and the best of them to the end."""
 TRY_STEPS = 6
+QUADRATIC = 0.01
+"""The check that a profile of many points is nearly quadratic: P and its slope at the quadratic's ends
+within this fraction of the quadratic's own (module docstring) ..."""
+END_TOLERANCE = 1e-4
+"""... and an end found from there kept where P is within this fraction of its threshold (the end is then
+within 1e-4 standard errors of the crossing: P rises by 2 P dt / t), ..."""
+QUADRATIC_ROUNDS = 2
+"""... within this many evaluations of the ends after the check."""
 
 
 def delta_chi2_threshold(level: float, n_points: int, chi2_min: float, absolute_sigma: bool,
@@ -243,6 +260,12 @@ def profile_intervals(result, levels=LEVELS):
     index = np.array([j for j, _ in searches])
     side = np.array([s for _, s in searches])
     lower_limit = -1e-6 * thresholds.min()
+    if len(problem.points) > SMALL_PROBLEM and result.covariance is not None:
+        derivative = problem.derivative(best)
+        ends = _quadratic_ends(problem, best, result.covariance / np.outer(derivative, derivative), thresholds,
+                               chi2_min, searches)
+        if ends is not None:
+            return _intervals(problem, levels, searches, ends), [], None
     # With many points the profile is smooth and near quadratic: coarser steps see all of it.
     step = FINE_STEP if len(problem.points) <= SMALL_PROBLEM else LARGE_STEP
 
@@ -305,8 +328,13 @@ def profile_intervals(result, levels=LEVELS):
     ends = {}
     if keys:
         ends = dict(zip(keys, _refine(problem, best, keys, brackets, index, thresholds, chi2_min)))
+    return _intervals(problem, levels, searches, ends), notes, None
+
+
+def _intervals(problem, levels, searches, ends):
+    """{name: {level: (low, high)}} in natural units from the ends {(search, level): x}; None where there is none."""
     intervals = {}
-    for j, name in enumerate(names):
+    for j, name in enumerate(problem.names):
         intervals[name] = {}
         for level_index, level in enumerate(levels):
             pair = []
@@ -316,7 +344,64 @@ def profile_intervals(result, levels=LEVELS):
                 x = ends.get((s, level_index))
                 pair.append(None if x is None else float(problem.transforms[j].to_natural(x)))
             intervals[name][level] = tuple(pair)
-    return intervals, notes, None
+    return intervals
+
+
+def _quadratic_ends(problem, best, covariance, thresholds, chi2_min, searches):
+    """Every end by Newton from the quadratic's, where the profile is checked to be nearly quadratic (module
+    docstring); None where a check fails. ``covariance`` is in the unconstrained coordinates."""
+    keys = [(s, level) for s in range(len(searches)) for level in range(len(thresholds))]
+    index = np.array([searches[s][0] for s, _ in keys])
+    side = np.array([searches[s][1] for s, _ in keys])
+    threshold = thresholds[[level for _, level in keys]]
+    # On the quadratic's valley the others follow the held coordinate linearly.
+    valley = covariance[:, index].T / covariance[index, index][:, None]
+    t = np.sqrt(threshold * covariance[index, index])  # distance from the optimum, in the held coordinate
+    Z, P, slope, _ = _gauss_newton_profile(problem, best + (side * t)[:, None] * valley, index, chi2_min)
+    rising = side * slope
+    # Nearly quadratic: P = c t^2 says slope t / (2 P) = 1, and the same c at every level of a side.
+    curvature = (P / t**2).reshape(len(searches), len(thresholds))
+    spread = np.ptp(curvature, axis=1) / np.min(curvature, axis=1)
+    if not (np.all(P > 0) and np.all(np.abs(rising * t / (2 * P) - 1) <= QUADRATIC) and np.all(spread <= QUADRATIC)):
+        return None
+    for _ in range(QUADRATIC_ROUNDS):
+        # P = a t^2 + b t^3, with P's value and slope where it was evaluated, then its crossing (by Newton, on the
+        # host): the cubic term carries the rest of the profile's small departure from the quadratic.
+        a, b = (3 * P - rising * t) / t**2, (rising * t - 2 * P) / t**3
+        u = t * np.sqrt(threshold / P)
+        for _ in range(8):
+            u = u - (a * u**2 + b * u**3 - threshold) / (2 * a * u + 3 * b * u**2)
+        Z, P, slope, decrease = _gauss_newton_profile(problem, Z + (side * (u - t))[:, None] * valley, index,
+                                                      chi2_min)
+        t, rising = u, side * slope
+        if np.all(np.abs(P - threshold) <= END_TOLERANCE * threshold) and np.all(decrease <= END_TOLERANCE * threshold):
+            return dict(zip(keys, (best[index] + side * t).tolist()))
+    return None
+
+
+def _gauss_newton_profile(problem, Z, index, chi2_min):
+    """Per row, one Gauss-Newton step of every coordinate but ``index`` towards chi^2's minimum over them.
+
+    **Returns:** (Z after the step, P = chi^2 - chi2_min there as the Gauss-Newton model has it, P's slope in
+    the held coordinate by the envelope theorem, the fall of chi^2 the step makes).
+    """
+    m, k = Z.shape
+    rows = np.arange(m)
+    r, J = problem.evaluate(Z)
+    free = np.ones((m, k), bool)
+    free[rows, index] = False
+    # The held coordinate's row and column of J^T J become the identity's and its gradient 0, so that one
+    # batched solve steps the others alone.
+    g, H = normal_equations(r, J * free[:, None, :])
+    H = H + np.eye(k)[None] * (~free)[:, :, None]
+    with np.errstate(all="ignore"):
+        step = -np.linalg.solve(H, g[:, :, None])[..., 0]
+    decrease = -np.einsum("mk,mk->m", g, step)
+    moved = r + np.einsum("mnk,mk->mn", J, step)
+    slope = 2 * np.einsum("mn,mn->m", moved, J[rows, :, index])
+    P = np.sum(r * r, axis=1) - decrease - chi2_min
+    ok = np.isfinite(P) & np.isfinite(slope) & np.all(np.isfinite(step), axis=1)
+    return Z + step, np.where(ok, P, np.nan), np.where(ok, slope, np.nan), np.where(ok, decrease, np.inf)
 
 
 def _peak(problem, best, index, side, x_low, x_high, warm, chi2_min, iterations=40):
