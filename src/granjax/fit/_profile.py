@@ -73,7 +73,7 @@ REFINED = 3
 """The inner minimisation refines this many of its lowest candidates, `TRY_STEPS` steps each,
 and the best of them to the end."""
 TRY_STEPS = 6
-QUADRATIC = 0.01
+QUADRATIC = 0.1
 """The check that a profile of many points is nearly quadratic: P and its slope at the quadratic's ends
 within this fraction of the quadratic's own (module docstring) ..."""
 END_TOLERANCE = 1e-4
