@@ -14,6 +14,7 @@ import json
 import math
 import os
 import pathlib
+import re
 import sys
 
 import numpy as np
@@ -38,10 +39,14 @@ class Parser(argparse.ArgumentParser):
 
 
 def add_data_options(parser, default_data: pathlib.Path, default_out: pathlib.Path, data_help: str = "") -> None:
-    """--data CSV and --out DIR, as every command here takes them."""
+    """--data CSV, --column NAME=HEADER and --out DIR, as every command here takes them."""
     parser.add_argument("--data", type=pathlib.Path, default=default_data,
                         help=f"CSV of mu against N{data_help} (schema: data/README.md); default {default_data.name} "
                              "(synthetic)")
+    parser.add_argument("--column", action="append", default=[], metavar="NAME=HEADER",
+                        type=_assignment("--column", str, "N='Bagnold number'"),
+                        help="read the file's column HEADER as the schema's column NAME, e.g. --column "
+                             "N='Bagnold number' --column mu='stress ratio' (repeatable)")
     parser.add_argument("--out", type=pathlib.Path, default=default_out, help="output folder, created if missing")
 
 
@@ -59,19 +64,20 @@ def add_model_options(parser, law=True, per_help=None) -> None:
         parser.add_argument("--law", choices=LAWS, default=LAWS[0],
                             help="restitution law: barnocki-davis (the paper's Eq. 7, default) or exponential "
                                  "(e = eps exp(-a/St))")
-    parser.add_argument("--fix", action="append", default=[], type=_assignment("--fix", float), metavar="NAME=VALUE",
+    parser.add_argument("--fix", action="append", default=[], type=_assignment("--fix", float, "eps=0.95"),
+                        metavar="NAME=VALUE",
                         help="hold a parameter fixed, e.g. --fix eps=0.95 (repeatable)")
-    parser.add_argument("--per", action="append", default=[], type=_assignment("--per", str), metavar="NAME=COLUMN",
+    parser.add_argument("--per", action="append", default=[], type=_assignment("--per", str, "a=fluid"),
+                        metavar="NAME=COLUMN",
                         help=per_help or "fit one value of a parameter per label of a column (series, fluid or "
                                          "source), e.g. --per a=fluid; the others are shared (repeatable)")
 
 
-def _assignment(option, kind):
+def _assignment(option, kind, example):
     def parse(text):
         name, equals, value = text.partition("=")
         if not equals or not name.strip() or not value.strip():
-            raise argparse.ArgumentTypeError(f"{option} takes NAME=VALUE, e.g. {option} "
-                                             f"{'eps=0.95' if kind is float else 'a=fluid'}; not {text!r}")
+            raise argparse.ArgumentTypeError(f"{option} takes NAME=VALUE, e.g. {option} {example}; not {text!r}")
         try:
             return name.strip(), kind(value.strip())
         except ValueError:
@@ -88,6 +94,13 @@ def assignments(option, pairs) -> dict:
             raise UsageError(f"{option} {name} given twice ({seen[name]} and {value})")
         seen[name] = value
     return seen
+
+
+def load_data(args):
+    """The data set of --data, --column and --nu-max (granjax.data.load; DataError for bad data)."""
+    from granjax import data
+
+    return data.load(args.data, nu_max=args.nu_max, columns=assignments("--column", args.column))
 
 
 def model_options(args) -> dict:
@@ -123,6 +136,10 @@ def data_file(path: pathlib.Path, argument: str = "--data") -> pathlib.Path:
     return path
 
 
+class _Numbers(list):
+    """A 1-D array of finite floats as a list: `write_json` writes it on one line, by json's C encoder."""
+
+
 def plain(value):
     """A JSON-ready copy of ``value``: arrays to lists, NumPy scalars to numbers, NaN and inf to null."""
     if isinstance(value, dict):
@@ -130,6 +147,9 @@ def plain(value):
     if isinstance(value, (list, tuple)):
         return [plain(item) for item in value]
     if isinstance(value, np.ndarray):
+        if value.ndim == 1 and value.dtype.kind == "f" and np.isfinite(value).all():
+            # A million points' floats: one conversion, not a Python call per number.
+            return _Numbers(value.tolist())
         return plain(value.tolist())
     if isinstance(value, (np.floating, float)):
         value = float(value)
@@ -142,8 +162,28 @@ def plain(value):
 
 
 def write_json(path: pathlib.Path, record: dict) -> None:
-    """Strict JSON (null, never NaN or Infinity)."""
-    path.write_text(json.dumps(plain(record), indent=1, allow_nan=False) + "\n")
+    """Strict JSON (null, never NaN or Infinity), indented, with each array of numbers on one line.
+
+    json indents by a Python loop per value; the arrays go through its C encoder instead, each
+    in place of a token (a data set of a million points writes in seconds, not tens of them).
+    """
+    import uuid
+
+    arrays, mark = [], uuid.uuid4().hex
+
+    def tokens(value):
+        if isinstance(value, _Numbers):
+            arrays.append(json.dumps(value, allow_nan=False))
+            return f"{mark}{len(arrays) - 1}"
+        if isinstance(value, dict):
+            return {key: tokens(item) for key, item in value.items()}
+        if isinstance(value, list):
+            return [tokens(item) for item in value]
+        return value
+
+    text = json.dumps(tokens(plain(record)), indent=1, allow_nan=False)
+    text = re.sub(f'"{mark}(\\d+)"', lambda match: arrays[int(match.group(1))], text)
+    path.write_text(text + "\n")
 
 
 def enable_compilation_cache(jax) -> None:

@@ -12,6 +12,7 @@ import jax
 import numpy as np
 
 from .._domain import check_parameters
+from ..data import as_data
 from ._optimize import MAX_ITERATIONS, TOLERANCE, polish, prepare, scan
 from ._problem import BARNOCKI_DAVIS, FitError, Problem
 from ._profile import LEVELS, delta_chi2_threshold, minimum_on_a_kink, profile_intervals
@@ -48,7 +49,8 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     minimum to the tolerance of a fit).
 
     **Arguments:**
-    - ``data``: a validated `granjax.data.BagnoldData`.
+    - ``data``: a `granjax.data.BagnoldData`, a pandas DataFrame, a path to a CSV file or a
+      mapping of column arrays, validated by `granjax.data.as_data`.
     - ``optimizer``: ``"lbfgs"`` (optax's L-BFGS direction with a batched line search) or
       ``"adam"`` (optax's Adam, step ``learning_rate`` halved every 1000 steps).
     - ``start``: the model's parameter values to start from, in the order of its free
@@ -62,9 +64,11 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     **Returns:** a `FitResult`. A fit that ends without converging warns (RuntimeWarning);
     ``result.status`` says whether it can be trusted.
 
-    **Raises:** `FitError` for an invalid optimizer, start, fix or per, for a start where
+    **Raises:** `granjax.data.DataError` for bad data, TypeError for data of another kind;
+    `FitError` for an invalid optimizer, start, fix or per, for a start where
     chi^2 is not finite, or when float64 is off.
     """
+    data = as_data(data)
     if not jax.config.jax_enable_x64:
         raise FitError("granjax.fit needs float64: call jax.config.update('jax_enable_x64', True) "
                        "before any JAX computation")
@@ -150,8 +154,7 @@ def _rescued(problem, ends):
     if not ends:
         return ends
     lowest = min(end.chi2 for end in ends)
-    threshold = delta_chi2_threshold(LEVELS["95%"], len(problem.points), lowest, problem.absolute_sigma, problem.k) \
-        if len(problem.points) > problem.k else 0.0
+    threshold = _threshold_95(problem, lowest)
     return [(minimum_on_a_kink(problem, end) or end)
             if end.status is Status.STALLED and end.chi2 - lowest <= 2 * threshold else end for end in ends]
 
@@ -189,7 +192,7 @@ def _nearby_minima(problem, best, **arguments):
     for axis in range(problem.k):
         for shift in (-1, 1):
             lowest &= chi2 < np.roll(padded, shift, axis=axis)[interior]
-    threshold = delta_chi2_threshold(LEVELS["95%"], len(problem.points), best.chi2, problem.absolute_sigma, problem.k)
+    threshold = _threshold_95(problem, best.chi2)
     seeds = [grid[index] for index in np.flatnonzero(lowest.ravel())
              if chi2.flat[index] - best.chi2 <= 2 * threshold and not np.allclose(grid[index], best.z, atol=1e-12)]
     return polish(problem, np.array(seeds), **arguments) if seeds else []
@@ -197,8 +200,7 @@ def _nearby_minima(problem, best, **arguments):
 
 def _result(problem, ranked, optimizer, tolerance, start, timings, notes):
     best = ranked[0]
-    threshold = delta_chi2_threshold(LEVELS["95%"], len(problem.points), best.chi2, problem.absolute_sigma,
-                                     problem.k) if len(problem.points) > problem.k else 0.0
+    threshold = _threshold_95(problem, best.chi2)
     minima = [LocalMinimum(dict(zip(problem.names, problem.natural(end.z).tolist())), end.chi2, end.chi2 - best.chi2)
               for end in ranked[1:] if end.status is Status.CONVERGED and end.chi2 - best.chi2 <= threshold]
     result = build(problem, best, optimizer=optimizer, tolerance=tolerance, start=start, local_minima=minima,
@@ -207,6 +209,13 @@ def _result(problem, ranked, optimizer, tolerance, start, timings, notes):
         result = dataclasses.replace(result, problems=result.problems + (
             f"stopped after max_iterations = {best.iterations}",))
     return result
+
+
+def _threshold_95(problem, chi2):
+    """The 95 % rise of chi^2 above ``chi2``; 0 with unit weights and no degrees of freedom, where it is undefined."""
+    if not problem.absolute_sigma and len(problem.points) <= problem.k:
+        return 0.0
+    return delta_chi2_threshold(LEVELS["95%"], len(problem.points), chi2, problem.absolute_sigma, problem.k)
 
 
 def _ranked(ends):
