@@ -318,10 +318,34 @@ def test_law_exponential_fits_the_exponential_set(tmp_path):
 
 
 def test_import_works_beside_a_clone_named_granjax(tmp_path):
-    """A folder named granjax in the working directory (a clone) must not shadow the installed package."""
-    (tmp_path / "granjax" / "src" / "granjax").mkdir(parents=True)
-    (tmp_path / "granjax" / "README.md").write_text("a clone\n")
-    completed = subprocess.run([sys.executable, "-c", "import granjax; print(granjax.mu(1e3, 0.95, 5.0, 0.4))"],
+    """From the folder that holds a clone named granjax, installed as README.md says, the package is the clone's.
+
+    The clone's folder is on sys.path first (the working directory) and holds no __init__.py:
+    an editable install by an import hook would lose to it (an empty namespace package);
+    hatchling's .pth entry puts the clone's root on sys.path, where granjax/ is a package.
+    """
+    import shutil
+    import sysconfig
+
+    clone = tmp_path / "granjax"
+    clone.mkdir()
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, clone / name)
+    shutil.copytree(ROOT / "granjax", clone / "granjax", ignore=shutil.ignore_patterns("__pycache__"))
+    environment = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(environment)], check=True, timeout=300)
+    python = environment / "bin" / "python"
+    # jax, numpy and the build backend from this environment, so that nothing is downloaded.
+    site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    (pathlib.Path(site) / "parent.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    installed = subprocess.run([str(python), "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
+                                "-e", "."], capture_output=True, text=True, cwd=clone, timeout=600)
+    assert installed.returncode == 0, installed.stderr
+    completed = subprocess.run([str(python), "-c", "import granjax; print(granjax.__file__); "
+                                "print(granjax.mu(1e3, 0.95, 5.0, 0.4))"],
                                capture_output=True, text=True, cwd=tmp_path, timeout=300)
     assert completed.returncode == 0, completed.stderr
-    assert float(completed.stdout) > 0
+    where, value = completed.stdout.split()
+    assert pathlib.Path(where) == clone / "granjax" / "__init__.py"
+    assert float(value) > 0
