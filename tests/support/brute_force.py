@@ -1,23 +1,49 @@
 """Brute-force references for the fit: the global minimum of chi^2 and profile-likelihood ends.
 
-They share only the model's residuals with granjax.fit (evaluated through a `Problem`'s
-kernel, itself tested against mpmath): the search is dense grids and scipy's optimizers,
-with none of the fit's scan, line search, Levenberg-Marquardt, march or Newton iteration.
-Everything is in the unconstrained coordinates z of the problem.
+They share only the model's residuals with granjax.fit (`Problem.residuals`, the function
+the fit's kernel differentiates, itself tested against mpmath; evaluated here without the
+Jacobian, which a brute force has no use for): the search is dense grids and scipy's
+optimizers, with none of the fit's scan, line search, Levenberg-Marquardt, march or Newton
+iteration. Everything is in the unconstrained coordinates z of the problem.
 """
 
 import copy
 import functools
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 from scipy.optimize import brentq, minimize, minimize_scalar
 
+from granjax.fit._problem import _residuals
 from tests.support import reference
+
+CHUNK = 1024
+"""Rows of z per call; fewer are padded to a power of two, so that a few programs serve every call."""
+
+
+@functools.cache
+def _chi2_program(structure):
+    def program(Z, points, real):
+        r = jax.vmap(lambda z: _residuals(structure, z, points))(Z)
+        return jnp.sum(jnp.where(real, r * r, 0.0), axis=1)
+
+    return jax.jit(program)
 
 
 def chi2(problem, Z):
-    r, _ = problem.evaluate(np.atleast_2d(Z))
-    values = np.sum(r * r, axis=1)
+    """chi^2 at each row of Z (inf where it is not finite), over the data's points (the padding is left out)."""
+    Z = np.atleast_2d(np.asarray(Z, np.float64))
+    program = _chi2_program(problem.structure)
+    points = problem.points.padded(problem.size)
+    real = np.arange(problem.size) < len(problem.points)
+    values = []
+    for start in range(0, len(Z), CHUNK):
+        block = Z[start:start + CHUNK]
+        rows = 1 << (len(block) - 1).bit_length()
+        padded = np.concatenate([block, np.repeat(block[-1:], rows - len(block), axis=0)])
+        values.append(np.asarray(program(padded, points, real))[:len(block)])
+    values = np.concatenate(values)
     return np.where(np.isfinite(values), values, np.inf)
 
 
