@@ -97,17 +97,37 @@ def _line_styles(curves):
     return dict(zip(label_sets, ("--", "-", ":", "-.") * len(label_sets) if len(label_sets) > 1 else ("-",)))
 
 
-def _data_points(axis, data, colours, markers):
+SHOWN_POINTS = 2000
+"""At most this many data points are drawn: of more, an evenly spread subset, and the figure says so (a million
+error bars take over a minute to draw and show nothing that a few thousand do not)."""
+
+
+def _shown(n):
+    """Which of n points are drawn: all, or `SHOWN_POINTS` spread evenly through the data's order."""
+    mask = np.zeros(n, bool)
+    mask[np.unique(np.linspace(0, n - 1, min(n, SHOWN_POINTS)).round().astype(int))] = True
+    return mask
+
+
+def _say_if_thinned(axis, n):
+    if n > SHOWN_POINTS:
+        axis.text(0.01, 0.01, f"{SHOWN_POINTS:,} of the {n:,} data points shown, spread evenly",
+                  transform=axis.transAxes, fontsize=7, va="bottom")
+
+
+def _data_points(axis, data, colours, markers, ms=6):
     """The data with their error bars, one marker per concentration, open for water and filled otherwise."""
+    shown = _shown(len(data.N))
     for series in dict.fromkeys(zip(data.series, data.fluid, data.nu.tolist())):
         label, fluid, nu = series
-        where = (data.series == label) & (data.fluid == fluid) & (data.nu == nu)
+        where = (data.series == label) & (data.fluid == fluid) & (data.nu == nu) & shown
         filled = fluid not in ("", "water")
         axis.errorbar(
             data.N[where], data.mu[where], yerr=None if data.mu_err is None else data.mu_err[where],
-            fmt=markers[nu], color=colours[nu], mfc=colours[nu] if filled else "white", ms=6, lw=0.8, capsize=2,
+            fmt=markers[nu], color=colours[nu], mfc=colours[nu] if filled else "white", ms=ms, lw=0.8, capsize=2,
             zorder=4, label=rf"{label or 'data'} ({fluid or 'fluid not given'}, $\nu$ = {nu:g})",
         )
+    _say_if_thinned(axis, len(data.N))
 
 
 def figure2(data, values, curves, paper, limits, path) -> None:
@@ -213,8 +233,9 @@ def sensitivities(sensitivity, data, path) -> None:
             axis.plot(*_broken_at_the_onset(curve.N, curve.dmu[:, k], clamped), color=colours[curve.nu], lw=1.5,
                       ls=styles[tuple(curve.labels.values())],
                       label=rf"$\nu$ = {curve.nu:g}{_labels(curve.labels)}")
+    shown = _shown(len(sensitivity.N))
     for nu in colours:
-        where = np.isclose(sensitivity.nu, nu)
+        where = np.isclose(sensitivity.nu, nu) & shown
         for k, axis in enumerate(axes):
             axis.plot(sensitivity.N[where], sensitivity.dmu[where, k], markers[nu], color=colours[nu], mfc="white",
                       ms=5, ls="none", label=rf"data points, $\nu$ = {nu:g}")
@@ -224,6 +245,7 @@ def sensitivities(sensitivity, data, path) -> None:
         axis.set_xlabel(r"Bagnold number $N$")
         axis.set_ylabel(rf"$\partial\mu / \partial {symbol(name)}$")
         _shade_regimes(axis, labels=False)
+        _say_if_thinned(axis, len(sensitivity.N))
         axis.legend(fontsize=7)
         if data.synthetic:
             _mark_synthetic(axis)
@@ -264,21 +286,16 @@ def comparison(data, models, path) -> None:
         for k, curve in enumerate(model["curves"]):
             top.plot(curve.N, curve.mu, color=colours[curve.nu], ls=style, lw=2.2 if model["best"] else 1.2,
                      zorder=3, label=f"{model['name']}{aic}{' (best)' if model['best'] else ''}" if k == 0 else None)
-    for series in dict.fromkeys(zip(data.series, data.fluid, data.nu.tolist())):
-        label, fluid, nu = series
-        where = (data.series == label) & (data.fluid == fluid) & (data.nu == nu)
-        filled = fluid not in ("", "water")
-        top.errorbar(data.N[where], data.mu[where], yerr=None if data.mu_err is None else data.mu_err[where],
-                     fmt=markers[nu], color=colours[nu], mfc=colours[nu] if filled else "white", ms=5, lw=0.8,
-                     capsize=2, zorder=4, label=rf"{label or 'data'} ({fluid or 'fluid not given'}, $\nu$ = {nu:g})")
+    _data_points(top, data, colours, markers, ms=5)
     top.set_ylabel(r"stress ratio $\mu = s/p$")
     top.set_ylim(0, 1.05)
     top.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0),
                title="lines: models (colour: $\\nu$)", title_fontsize=7)
     # Each model's residuals a little apart along N, so that none hides another's.
     spread = np.exp(0.035 * (np.arange(len(models)) - (len(models) - 1) / 2))
+    shown = _shown(len(data.N))
     for model, shift, marker in zip(models, spread, RESIDUAL_MARKERS * len(models)):
-        bottom.plot(data.N * shift, model["residuals"], marker=marker, ls="none", ms=4, mfc="none",
+        bottom.plot(data.N[shown] * shift, model["residuals"][shown], marker=marker, ls="none", ms=4, mfc="none",
                     label=model["name"])
     for level, style in ((0, "-"), (-2, ":"), (2, ":")):
         bottom.axhline(level, color="0.4", lw=0.8, ls=style)
@@ -474,7 +491,7 @@ def predictive(data, bands, path, title="") -> None:
         relative.fill_between(band.N, 100 * (band.low / band.median - 1), 100 * (band.high / band.median - 1),
                               color=colour, alpha=0.25, lw=0, zorder=2)
         relative.plot(band.N, np.zeros_like(band.N), color=colour, lw=1.2, ls=style, zorder=3)
-        points = np.isclose(data.nu, band.nu)
+        points = np.isclose(data.nu, band.nu) & _shown(len(data.N))
         for name, label in band.labels.items():
             points &= getattr(data, band.columns[name]) == label
         median = np.interp(np.log(data.N[points]), np.log(band.N), band.median)
