@@ -23,6 +23,7 @@ work_precision_quick.*).
 """
 
 import argparse
+import functools
 import json
 import math
 import pathlib
@@ -206,14 +207,14 @@ def derivative_reference(points):
     return np.array(rows)
 
 
-def derivative_methods():
+def derivative_methods(steps):
     def jac(implicit):
         def mu_of(N, eps, a, nu):
             return restitution_and_complement(N, eps, a, nu, NU_MAX, implicit=implicit)[4]
         return jax.jit(jax.vmap(jax.jacfwd(mu_of, argnums=(1, 2))))
 
     methods = {"implicit custom_jvp (granjax)": jac(True), "autodiff through the iterations": jac(False)}
-    for step in (1e-2, 1e-4, 1e-6, 1e-8, 1e-10):
+    for step in steps:
         def central(N, eps, a, nu, step=step):
             # Relative steps; one-sided (backward) in eps at eps = 1, where eps + h leaves the domain.
             h_eps, h_a = step * eps, step * a
@@ -233,6 +234,9 @@ def main():
     started = time.perf_counter()
     per_triple, batch, derivative_points = (12, 4096, 10) if args.quick else (60, 1 << 17, 40)
     throughput_points = 1 << 14 if args.quick else 1_000_000
+    # A quick run shows that every measurement runs; its timings are not kept, so one repeat does.
+    seconds = functools.partial(_common.seconds, repeats=1 if args.quick else 9)
+    ratio = functools.partial(_common.ratio, rounds=1 if args.quick else 15)
 
     test_sets = {np.float64: test_set(per_triple), np.float32: test_set(per_triple, np.float32),
                  ("exponential", np.float64): exponential_test_set(per_triple),
@@ -257,7 +261,7 @@ def main():
             e, gap = method(*arguments)
             result = errors(e, gap, e_ref, gap_ref, dtype)
             big = tiled(points, size, dtype)
-            per_point = _common.seconds(method, *big) / size
+            per_point = seconds(method, *big) / size
         rows.append(dict(method=name, family=family, dtype=np.dtype(dtype).name, work=work, law=law or "barnocki-davis",
                          seconds_per_point=per_point, compile_seconds=compile_seconds, **result))
 
@@ -288,14 +292,14 @@ def main():
     subset = points[np.linspace(0, len(points) - 1, derivative_points).astype(int)]
     exact = derivative_reference(subset)
     derivative_rows = []
-    for name, method in derivative_methods().items():
+    for name, method in derivative_methods(steps=(1e-6,) if args.quick else (1e-2, 1e-4, 1e-6, 1e-8, 1e-10)).items():
         arguments = [jnp.asarray(c) for c in subset.T]
         d_eps, d_a = (np.asarray(x) for x in method(*arguments))
         relative = np.abs(np.stack([d_eps, d_a], axis=1) - exact) / np.abs(exact)
         nonfinite = int((~np.isfinite(relative)).any(axis=1).sum())
         relative[~np.isfinite(relative)] = np.inf
         big = tiled(subset, batch, np.float64)
-        per_point = _common.seconds(method, *big) / batch
+        per_point = seconds(method, *big) / batch
         finite = np.isfinite(relative).all(axis=1)
         derivative_rows.append(dict(method=name, seconds_per_point=per_point, nonfinite=nonfinite,
                                     max_eps=float(relative[finite, 0].max()), max_a=float(relative[finite, 1].max()),
@@ -314,9 +318,9 @@ def main():
     explicit = jax.jit(lambda e, eps, a, nu: (granjax.stress_ratio(e), granjax.bagnold_number(e, eps, a, nu)))
     # As in a fit: one (eps, a) for all points, d mu_i/d(eps, a) at every point by jacfwd.
     jacobian = jax.jit(jax.jacfwd(granjax.mu, argnums=(1, 2)))
-    t_inverse = _common.seconds(inverse, N, eps, a, nu)
-    t_explicit = _common.seconds(explicit, e_given, eps, a, nu)
-    jacobian_over_mu = _common.ratio(jacobian, inverse, N, 0.95, 5.0, nu)
+    t_inverse = seconds(inverse, N, eps, a, nu)
+    t_explicit = seconds(explicit, e_given, eps, a, nu)
+    jacobian_over_mu = ratio(jacobian, inverse, N, 0.95, 5.0, nu)
     # The brentq loop on the same kind of points (a subset: it runs at microseconds per point).
     subset = slice(0, 200 if args.quick else 2000)
     start = time.perf_counter()
@@ -334,11 +338,11 @@ def main():
         start = time.perf_counter()
         jax.jit(function).lower(N, eps, a, nu).compile()
         compile_seconds[key] = time.perf_counter() - start
-    t_exponential = _common.seconds(exponential, N, eps, a, nu)
+    t_exponential = seconds(exponential, N, eps, a, nu)
     throughput_exponential = {
         "points_per_second": n / t_exponential,
-        "over_default": _common.ratio(exponential, inverse, N, eps, a, nu),
-        "jacfwd_over_mu": _common.ratio(exponential_jacobian, exponential, N, 0.95, 5.0, nu),
+        "over_default": ratio(exponential, inverse, N, eps, a, nu),
+        "jacfwd_over_mu": ratio(exponential_jacobian, exponential, N, 0.95, 5.0, nu),
         "compile_seconds": compile_seconds["exponential"],
         "default_compile_seconds": compile_seconds["default"],
     }
