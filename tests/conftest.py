@@ -29,3 +29,5 @@ jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 jax.config.update("jax_numpy_rank_promotion", "raise")
 jax.config.update("jax_compilation_cache_dir", CACHE)
+# The fit's kernels compile in under a second; kept too, they serve the other worker and the processes tests start.
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.1)

@@ -333,14 +333,16 @@ def test_import_works_beside_a_clone_named_granjax(tmp_path):
         shutil.copy(ROOT / name, clone / name)
     shutil.copytree(ROOT / "granjax", clone / "granjax", ignore=shutil.ignore_patterns("__pycache__"))
     environment = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", str(environment)], check=True, timeout=300)
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(environment)], check=True, timeout=300)
     python = environment / "bin" / "python"
-    # jax, numpy and the build backend from this environment, so that nothing is downloaded.
+    # jax, numpy and the build backend from this environment, so that nothing is downloaded; this
+    # environment's pip installs into the new one (pip's --python).
     site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
                           capture_output=True, text=True, check=True).stdout.strip()
     (pathlib.Path(site) / "parent.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    installed = subprocess.run([str(python), "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
-                                "-e", "."], capture_output=True, text=True, cwd=clone, timeout=600)
+    installed = subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "--quiet",
+                                "--no-deps", "--no-build-isolation", "-e", "."], capture_output=True, text=True,
+                               cwd=clone, timeout=600)
     assert installed.returncode == 0, installed.stderr
     completed = subprocess.run([str(python), "-c", "import granjax; print(granjax.__file__); "
                                 "print(granjax.mu(1e3, 0.95, 5.0, 0.4))"],
