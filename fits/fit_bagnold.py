@@ -99,11 +99,8 @@ def fit_and_report(args) -> int:
         from granjax import plot
 
         args.out.mkdir(parents=True, exist_ok=True)
-        plot.figure2(dataset, result.values, sensitivity.curves, paper, limits, args.out / "figure2.png")
-        plot.convergence(result.history, {"chi2": result.chi2, "tolerance": result.tolerance,
-                                          "optimizer": result.optimizer, "iterations": result.iterations,
-                                          "scan": result.timings["scan"]},
-                         args.out / "convergence.png", synthetic=dataset.synthetic)
+        plot.figure2(dataset, result, sensitivity, args.out / "figure2.png", paper=paper, limits=limits)
+        plot.convergence(result, args.out / "convergence.png", synthetic=dataset.synthetic)
         plot.sensitivities(sensitivity, dataset, args.out / "sensitivities.png")
         written += list(FIGURES)
     finished = time.perf_counter()
@@ -111,15 +108,15 @@ def fit_and_report(args) -> int:
     timings = {
         "import": imported - _started,
         "load": loaded - imported,
-        "compile": result.timings["compile"],
-        "scan": result.timings["scan"],
-        "fit": result.timings["fit"],
-        "intervals": result.timings.get("intervals", 0.0),
+        "compile": result.search.timings["compile"],
+        "scan": result.search.timings["scan"],
+        "fit": result.search.timings["fit"],
+        "intervals": result.search.timings.get("intervals", 0.0),
         "sensitivities": computed - fitted,
         "plot": finished - computed,
         "total": finished - _started,
     }
-    status = _cli.RESULT if result.status is fitting.Status.CONVERGED else _cli.UNTRUSTED
+    status = _cli.RESULT if result.trusted else _cli.UNTRUSTED
     args.out.mkdir(parents=True, exist_ok=True)
     _cli.write_json(args.out / "fit.json", record(result, sensitivity, dataset, args, timings, status, granjax))
 
@@ -131,7 +128,7 @@ def fit_and_report(args) -> int:
         print(f"WARNING: {warning.message}", file=sys.stderr)
     print(f"wrote {', '.join(written)} to {args.out}")
     if status != _cli.RESULT:
-        print(f"fit_bagnold.py: no result to trust ({result.status.message}); likely cause: {result.status.cause}",
+        print(f"fit_bagnold.py: no result to trust ({result.message}); likely cause: {result.cause}",
               file=sys.stderr)
     return status
 
@@ -139,9 +136,9 @@ def fit_and_report(args) -> int:
 def _shown(fitting, result, grid):
     """What the figures show of a fit: its sensitivities along ``grid``, the paper's lines, mu's two limits."""
     sensitivity = fitting.sensitivities(result, N=grid)
-    paper = _paper_curves(fitting, result.problem, grid)
+    paper = _paper_curves(fitting, result.search.problem, grid)
     # mu's two limits, e = 0 (N = 0) and e = eps (N -> infinity), through the fit's own kernel.
-    ends = fitting.curves(result.problem, result.values, [0.0, 1e300])[0]
+    ends = fitting.curves(result.search.problem, result.values, [0.0, 1e300])[0]
     limits = {"$e$ = 0": float(ends.mu[0]), r"$e = \varepsilon$ (fit)": float(ends.mu[1])}
     return sensitivity, paper, limits
 
@@ -178,14 +175,14 @@ def record(result, sensitivity, dataset, args, timings, status, granjax):
         "intervals": intervals,
         "n_points": result.n_points,
         "status": result.status.value,
-        "message": result.status.message,
-        "cause": result.status.cause or None,
+        "identifiability": result.identifiability.value,
+        "message": result.message,
+        "cause": result.cause or None,
         "converged": result.converged,
-        "identifiable": result.identifiable,
         "exit_status": status,
-        "iterations": result.iterations,
-        "optimizer": result.optimizer,
-        "tolerance": result.tolerance,
+        "iterations": result.search.iterations,
+        "optimizer": result.search.optimizer,
+        "tolerance": result.search.tolerance,
         "problems": list(result.problems),
         "notes": list(result.notes),
         "local_minima": [{"values": m.values, "chi2": m.chi2, "delta_chi2": m.delta_chi2}

@@ -110,7 +110,7 @@ def _data_points(axis, data, colours, markers):
         )
 
 
-def figure2(data, values, curves, paper, limits, path) -> None:
+def figure2(data, result, sensitivity, path, paper=(), limits=None) -> None:
     """The paper's Fig. 2 with the fit: mu against N, data, fitted and paper curves, limits, regimes.
 
     Symbols follow the paper: one marker per concentration (squares for the lowest, circles
@@ -118,10 +118,11 @@ def figure2(data, values, curves, paper, limits, path) -> None:
     the colour of their concentration's fitted curve. The paper's lines (eps = 0.95, a = 5)
     are drawn broad and grey beneath the fit's, so that both show where they coincide.
 
-    **Arguments:** the `BagnoldData`; the fitted ``values`` {name: value}; the fit's `Curve`s;
-    ``paper``, the curves of the paper's parameters; ``limits``, {label: mu} for the
-    horizontal lines; the file to write.
+    **Arguments:** the `BagnoldData`; the `FitResult`; its `Sensitivities` (whose curves are
+    drawn); the file to write; ``paper``, `Curve`s of the paper's parameters; ``limits``,
+    {label: mu} for horizontal lines.
     """
+    values, curves, limits = result.values, sensitivity.curves, limits or {}
     figure, (axis,) = _figure(10.3, 5.4, right=3.1)
     N = np.concatenate([curve.N for curve in curves])
     _logarithmic(axis)
@@ -158,14 +159,17 @@ def figure2(data, values, curves, paper, limits, path) -> None:
     figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
 
 
-def convergence(history, fit, path, synthetic=False) -> None:
+def convergence(result, path, synthetic=False) -> None:
     """The fit's error against wall time: excess chi^2, and the estimated distance to the optimum.
 
-    **Arguments:** the polish's ``history`` of the winning seed ({"seconds", "chi2",
-    "distance"}); ``fit`` = {"chi2", "tolerance", "optimizer", "iterations", "scan"} (the
-    optimum's chi^2, the convergence test, the optimizer, its iterations and the seconds of
-    the global scan before the polish); the file to write.
+    **Arguments:** the `FitResult` (the polish's history of the winning seed, in
+    ``result.search``, against the optimum's chi^2); the file to write; whether the data are
+    synthetic.
     """
+    search = result.search
+    history = search.history
+    fit = {"chi2": result.chi2, "tolerance": search.tolerance, "optimizer": search.optimizer,
+           "iterations": search.iterations, "scan": search.timings["scan"]}
     seconds = np.maximum(np.asarray(history["seconds"]), 1e-6)
     chi2 = np.asarray(history["chi2"])
     # Below these floors the differences are rounding: chi^2 carries ~16 digits.
