@@ -57,8 +57,8 @@ def granjax_fit(dataset, repeats=3):
         start = time.perf_counter()
         result = fit.fit(dataset, intervals=False)
         seconds.append(time.perf_counter() - start)
-    return {"seconds": statistics.median(seconds), "compile_seconds": first.timings["compile"],
-            "iterations": result.iterations, "converged": result.converged, "eps": result.eps, "a": result.a}
+    return {"seconds": statistics.median(seconds), "compile_seconds": first.search.timings["compile"],
+            "iterations": result.search.iterations, "converged": result.converged, "eps": result["eps"], "a": result["a"]}
 
 
 def scipy_least_squares(dataset):
@@ -88,7 +88,7 @@ def main():
     fit.fit(default)
     start = time.perf_counter()
     warm = fit.fit(default)
-    results["warm_40_points"] = {"total_seconds": time.perf_counter() - start, **warm.timings}
+    results["warm_40_points"] = {"total_seconds": time.perf_counter() - start, **warm.search.timings}
 
     results["scaling"] = []
     for n in sizes:

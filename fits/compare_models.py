@@ -83,7 +83,7 @@ def compare_and_report(args, fix, per) -> int:
         from granjax import plot
 
         grid = _figure_grid(dataset)
-        models = [{"name": name, "curves": fitting.curves(result.problem, result.values, grid),
+        models = [{"name": name, "curves": fitting.curves(result.search.problem, result.values, grid),
                    "residuals": result.residuals, "aic": result.aic, "best": name == comparison.best}
                   for name, result in comparison.results.items()]
         plot.comparison(dataset, models, args.out / "comparison.png")
@@ -101,7 +101,7 @@ def compare_and_report(args, fix, per) -> int:
     print("timings (s): " + ", ".join(f"{key} {value:.3f}" for key, value in timings.items()))
     print(f"wrote {', '.join(written)} to {args.out}")
     if status != _cli.RESULT:
-        causes = "; ".join(f"{name}: {result.status.message}" for name, result in comparison.results.items())
+        causes = "; ".join(f"{name}: {result.message}" for name, result in comparison.results.items())
         print(f"compare_models.py: no fit gives a result to trust ({causes})", file=sys.stderr)
     return status
 
@@ -130,13 +130,14 @@ def record(comparison, dataset, args, timings, status, granjax):
             "per": result.per_label,
             "per_columns": result.per,
             "status": result.status.value,
-            "message": result.status.message,
+            "identifiability": result.identifiability.value,
+            "message": result.message,
             "problems": list(result.problems),
         })
     return {
         "models": models,
         "best": comparison.best,
-        "criterion": "AIC = n ln(chi2/n) + 2k (lmfit), lowest among fits with status 'converged'",
+        "criterion": "AIC = n ln(chi2/n) + 2k (lmfit), lowest among the fits to trust (status 'converged', identifiability 'identifiable')",
         "likelihood_ratio_tests": [
             {"null": t.null, "alternative": t.alternative, "statistic": t.statistic, "dof": t.dof,
              "p_value": t.p_value} for t in comparison.tests],

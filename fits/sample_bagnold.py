@@ -128,7 +128,7 @@ def sample_and_report(args) -> int:
     fitted = time.perf_counter()
     sampler_ready.join()
     ready = time.perf_counter()
-    result = posterior.sample(profile.problem, samples=args.samples, chains=args.chains, warmup=args.warmup,
+    result = posterior.sample(profile.search.problem, samples=args.samples, chains=args.chains, warmup=args.warmup,
                               seed=args.seed, target_acceptance=args.target_acceptance)
     sampled = time.perf_counter()
     bands = posterior.predictive(result, _figure_grid(dataset), level=BAND)
@@ -244,7 +244,8 @@ def record(result, profile, bands, dataset, args, timings, status, granjax):
             "covariance": profile.covariance,
             "intervals": intervals,
             "status": profile.status.value,
-            "message": profile.status.message,
+            "identifiability": profile.identifiability.value,
+            "message": profile.message,
         },
         "predictive": [{"nu": band.nu, "labels": band.labels, "level": band.level, "N": band.N,
                         "median": band.median, "low": band.low, "high": band.high} for band in bands],

@@ -140,7 +140,7 @@ print("largest shift of mu from a 0.01 error in nu:", {k: round(v, 4) for k, v i
 # %%
 dataset = data.load(ROOT / "data" / "synthetic_bagnold.csv")
 result = fit.fit(dataset)
-J = result.jacobian  # dr/d(eps, a) at the optimum, weighted by 1/sigma
+J = result.search.jacobian  # dr/d(eps, a) at the optimum, weighted by 1/sigma
 order = np.argsort(dataset.N)
 contributions = np.einsum("ij,ik->ijk", J, J)[order]  # each point's J_i^T J_i
 cumulative = np.cumsum(contributions, axis=0)
@@ -172,14 +172,14 @@ print(f"fitted correlation of eps and a: {result.correlation[0, 1]:+.3f}")
 
 # %%
 print(result.report(synthetic=dataset.synthetic))
-eps_grid = np.linspace(result.eps - 5 * result.eps_std, min(result.eps + 5 * result.eps_std, 0.9999), 81)
-a_grid = np.linspace(result.a - 5 * result.a_std, result.a + 5 * result.a_std, 81)
+eps_grid = np.linspace(result["eps"] - 5 * result.std["eps"], min(result["eps"] + 5 * result.std["eps"], 0.9999), 81)
+a_grid = np.linspace(result["a"] - 5 * result.std["a"], result["a"] + 5 * result.std["a"], 81)
 E, Agrid = np.meshgrid(eps_grid, a_grid)
-problem = result.problem  # the fit's own residuals, through its compiled kernel
+problem = result.search.problem  # the fit's own residuals, through its compiled kernel
 residuals, _ = problem.evaluate(problem.unconstrained(np.stack([E.ravel(), Agrid.ravel()], axis=1)))
 surface = np.sum(residuals**2, axis=1).reshape(E.shape) - result.chi2
 inverse = np.linalg.inv(np.asarray(result.covariance))
-offset = np.stack([E - result.eps, Agrid - result.a], axis=-1)
+offset = np.stack([E - result["eps"], Agrid - result["a"]], axis=-1)
 quadratic = np.einsum("...i,ij,...j->...", offset, inverse, offset)
 levels = [2.2957, 5.9915]  # chi^2 quantiles with 2 degrees of freedom at 68.27 % and 95 %: joint regions
 figure, axes = plt.subplots(1, 2, figsize=(11, 4.5), layout="constrained")
@@ -189,7 +189,7 @@ axes[0].set_title(r"loss landscape over $(\varepsilon, a)$")
 for axis in axes:
     axis.contour(E, Agrid, quadratic, levels, colors="w" if axis is axes[0] else "C0", linestyles="--")
     axis.contour(E, Agrid, surface, levels, colors="r")
-    axis.plot(result.eps, result.a, "k+", ms=12, label="fit (the optimum)")
+    axis.plot(result["eps"], result["a"], "k+", ms=12, label="fit (the optimum)")
     axis.plot(0.95, 5.0, "kx", ms=8, label=r"truth ($\varepsilon$ = 0.95, $a$ = 5)")
     axis.set_xlabel(r"$\varepsilon$")
     axis.set_ylabel("$a$")
@@ -225,8 +225,8 @@ NU_NEW, NEW_POINTS, NOISE = 0.40, 3, 0.05
 fisher_now = J.T @ J
 candidates = np.geomspace(10.0, 1e5, 2000)
 gradient = jax.jit(jax.vmap(jax.grad(granjax.mu, argnums=(1, 2)), in_axes=(0, None, None, None)))
-g = np.stack([np.asarray(x) for x in gradient(jnp.asarray(candidates), result.eps, result.a, NU_NEW)], axis=1)
-g /= NOISE * np.asarray(granjax.mu(jnp.asarray(candidates), result.eps, result.a, NU_NEW))[:, None]
+g = np.stack([np.asarray(x) for x in gradient(jnp.asarray(candidates), result["eps"], result["a"], NU_NEW)], axis=1)
+g /= NOISE * np.asarray(granjax.mu(jnp.asarray(candidates), result["eps"], result["a"], NU_NEW))[:, None]
 
 
 def log_det(fisher):
@@ -246,7 +246,7 @@ figure, axis = plt.subplots(figsize=(6.5, 4), layout="constrained")
 for k, gain in enumerate(gains):
     axis.semilogx(candidates, gain, label=f"gain of new point {k + 1}")
     axis.axvline(chosen[k], color=f"C{k}", ls="--")
-axis.axvline(float(granjax.bagnold_number(0.0, result.eps, result.a, NU_NEW)), color="0.5", lw=0.8, label="$N_0$")
+axis.axvline(float(granjax.bagnold_number(0.0, result["eps"], result["a"], NU_NEW)), color="0.5", lw=0.8, label="$N_0$")
 axis.set_xlabel(rf"Bagnold number $N$ of the new point ($\nu$ = {NU_NEW})")
 axis.set_ylabel(r"increase of $\log\det J^T W J$")
 axis.legend(fontsize=8)
@@ -277,9 +277,9 @@ print("D-optimal Bagnold numbers at nu = 0.40:", np.round(chosen, 1))
 # %%
 check_points = [(120.0, 0.40), (500.0, 0.40), (3000.0, 0.56), (2e4, 0.56)]
 for n, nu in check_points:
-    exact = np.array(jax.grad(granjax.mu, argnums=(1, 2, 3))(n, result.eps, result.a, nu))
-    steps = np.array([1e-6, 1e-6 * result.a, 1e-6])
-    base = np.array([result.eps, result.a, nu])
+    exact = np.array(jax.grad(granjax.mu, argnums=(1, 2, 3))(n, result["eps"], result["a"], nu))
+    steps = np.array([1e-6, 1e-6 * result["a"], 1e-6])
+    base = np.array([result["eps"], result["a"], nu])
     difference = []
     for k in range(3):
         up, down = base.copy(), base.copy()
@@ -379,7 +379,7 @@ for name in ("synthetic_bagnold.csv", "synthetic_exponential.csv"):
 from granjax import posterior  # blackjax: the "bayes" extra
 
 profile = fit.fit(dataset)
-draws = posterior.sample(profile.problem, samples=1000, chains=4, seed=0, progress=False)
+draws = posterior.sample(profile.search.problem, samples=1000, chains=4, seed=0, progress=False)
 print(draws.report(synthetic=dataset.synthetic))
 for name in draws.names:
     low, high = draws.quantile(name, [0.025, 0.975])
@@ -397,7 +397,7 @@ for name in draws.names:
 eps_draws, a_draws = draws["eps"], draws["a"]
 span = [np.quantile(eps_draws, [0.0005, 0.9995]), np.quantile(a_draws, [0.0005, 0.9995])]
 E, A = np.meshgrid(np.linspace(*span[0], 121), np.linspace(*span[1], 121))
-problem = profile.problem
+problem = profile.search.problem
 residuals, _ = problem.evaluate(problem.unconstrained(np.stack([E.ravel(), A.ravel()], axis=1)))
 delta_chi2 = np.sum(residuals**2, axis=1).reshape(E.shape) - profile.chi2
 

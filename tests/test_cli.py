@@ -184,7 +184,7 @@ def test_a_fit_that_gives_no_result_to_trust_exits_3_and_still_writes_why(tmp_pa
     assert completed.returncode == 3, completed.stderr
     assert "likely cause: the data" in completed.stderr
     record = _strict_json(tmp_path / "out" / "fit.json")
-    assert record["status"] in ("singular", "on_bound", "unbounded") and record["exit_status"] == 3
+    assert record["identifiability"] in ("singular", "on_bound", "unbounded") and record["exit_status"] == 3
     assert record["problems"] and record["cause"].startswith("the data")
     assert "Traceback" not in completed.stderr
 
@@ -224,7 +224,8 @@ def test_the_default_run_says_nothing_it_should_not(default_run):
     completed, out = default_run
     assert completed.stderr == "", completed.stderr  # no warnings, no source lines
     record = _strict_json(out / "fit.json")
-    assert record["status"] == "converged" and record["exit_status"] == 0 and record["local_minima"] == []
+    assert record["status"] == "converged" and record["identifiability"] == "identifiable"
+    assert record["exit_status"] == 0 and record["local_minima"] == []
     timings = record["timings"]
     assert timings["plot"] > 0 and timings["total"] >= sum(v for k, v in timings.items() if k != "total") - 1e-9
 

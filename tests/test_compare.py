@@ -41,7 +41,7 @@ def test_the_command_line_laws_are_the_models():
 def test_exponential_fit_agrees_with_scipy_least_squares_and_brentq():
     dataset = data.load(SETS["exponential"])
     result = fit.fit(dataset, model=fit.EXPONENTIAL)
-    assert result.status is fit.Status.CONVERGED and result.model == "exponential"
+    assert result.trusted and result.model == "exponential"
     params, covariance, chi2 = scipy_fit.fit(dataset.N, dataset.mu, dataset.nu, dataset.mu_err, law="exponential",
                                              start=(0.9, 10.0))
     np.testing.assert_allclose([result["eps"], result["a"]], params, rtol=1e-6)
@@ -80,7 +80,7 @@ def test_a_users_closure_is_fitted_with_its_own_parameters(tmp_path):
     noisy = mu * np.random.default_rng(7).lognormal(0.0, 0.002, mu.shape)
     dataset = data.BagnoldData.from_arrays(N=N, mu=noisy, nu=nu, mu_err=0.002 * noisy)
     result = fit.fit(dataset, model=model)
-    assert result.status is fit.Status.CONVERGED, result.problems
+    assert result.trusted, result.problems
     for name, value in truth.items():
         assert abs(result[name] - value) < 4 * result.std[name], (name, result[name], result.std[name])
     # The fitted curve is granjax.mu's at the fitted values: one model, not a copy.
@@ -159,7 +159,7 @@ def test_the_comparison_picks_the_law_that_made_each_set(compared, law):
     assert set(by_name) == {"barnocki-davis", "barnocki-davis, a per fluid", "exponential",
                             "exponential, a per fluid"}
     assert by_name[record["best"]]["law"] == law
-    converged = [m for m in record["models"] if m["status"] == "converged"]
+    converged = [m for m in record["models"] if m["status"] == "converged" and m["identifiability"] == "identifiable"]
     assert record["best"] == min(converged, key=lambda m: m["aic"])["name"]
     other = next(m for m in record["models"] if m["law"] != law and "per" not in m["name"])
     assert other["aic"] - by_name[law]["aic"] > 4, "the wrong law should lose clearly on 40 points at 5 % noise"

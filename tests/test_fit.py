@@ -24,7 +24,7 @@ def test_agrees_with_scipy_least_squares_and_brentq(tmp_path, weighted):
     assert result.converged
     params, covariance, chi2 = scipy_fit.fit(dataset.N, dataset.mu, dataset.nu,
                                              None if dataset.mu_err is None else dataset.mu_err)
-    np.testing.assert_allclose([result.eps, result.a], params, rtol=1e-6)
+    np.testing.assert_allclose([result["eps"], result["a"]], params, rtol=1e-6)
     np.testing.assert_allclose(result.covariance, covariance, rtol=1e-4)
     assert result.chi2 == pytest.approx(chi2, rel=1e-9)
     assert result.absolute_sigma is weighted
@@ -54,17 +54,17 @@ def test_recovers_the_truth_within_three_sigma(tmp_path, optimizer, case):
     dataset = data.load(synthetic.write_csv(tmp_path / "set.csv", eps, a, concentrations, N_range, seed=11))
     result = fit.fit(dataset, optimizer=optimizer, intervals=False)
     assert result.converged, result.message
-    assert result.identifiable, result.problems
-    assert abs(result.eps - eps) <= 3 * result.eps_std
-    assert abs(result.a - a) <= 3 * result.a_std
+    assert result.trusted, result.problems
+    assert abs(result["eps"] - eps) <= 3 * result.std["eps"]
+    assert abs(result["a"] - a) <= 3 * result.std["a"]
 
 
 def test_lbfgs_and_adam_reach_the_same_optimum(default_data):
     lbfgs = fit.fit(default_data, intervals=False)
     adam = fit.fit(default_data, optimizer="adam", intervals=False)
     assert lbfgs.converged and adam.converged
-    assert abs(lbfgs.eps - adam.eps) <= 1e-6 * lbfgs.eps_std
-    assert abs(lbfgs.a - adam.a) <= 1e-6 * lbfgs.a_std
+    assert abs(lbfgs["eps"] - adam["eps"]) <= 1e-6 * lbfgs.std["eps"]
+    assert abs(lbfgs["a"] - adam["a"]) <= 1e-6 * lbfgs.std["a"]
 
 
 def test_report_and_statistics(default_data):
@@ -82,7 +82,7 @@ def test_report_and_statistics(default_data):
 def test_profile_intervals_bracket_the_optimum_and_match_the_quadratic_approximation(default_data):
     result = fit.fit(default_data)
     for name in result.names:
-        value, std = getattr(result, name), getattr(result, f"{name}_std")
+        value, std = result.values[name], result.std[name]
         (low68, high68), (low95, high95) = result.intervals[name].values()
         assert low95 < low68 < value < high68 < high95
         # With 40 points at 5 % the likelihood is nearly Gaussian: 1 sigma and 1.96 sigma, to ~15 %.
@@ -113,8 +113,8 @@ def test_all_points_below_the_onset_are_not_identifiable(tmp_path):
     path = synthetic.write_csv(tmp_path / "flat.csv", 0.9, 5.0, [0.4], N_range=(1.0, 30.0), noise=0.02, seed=1)
     with pytest.warns(RuntimeWarning, match="singular"):
         result = fit.fit(data.load(path))
-    assert not result.converged and not result.identifiable
-    assert result.covariance is None and result.eps_std is None and result.intervals is None
+    assert not result.trusted and result.identifiability is not fit.Identifiability.IDENTIFIABLE
+    assert result.covariance is None and result.std is None and result.intervals is None
     assert any("singular" in problem or "bound" in problem for problem in result.problems)
 
 
@@ -138,9 +138,9 @@ def test_sensitivities_match_finite_differences(default_data):
     sensitivity = fit.sensitivities(result)
     N, nu = sensitivity.N, sensitivity.nu
     step = 1e-6
-    for key, shift in (("eps", (step, 0.0)), ("a", (0.0, step * result.a))):
-        up = np.asarray(granjax.mu(N, result.eps + shift[0], result.a + shift[1], nu))
-        down = np.asarray(granjax.mu(N, result.eps - shift[0], result.a - shift[1], nu))
+    for key, shift in (("eps", (step, 0.0)), ("a", (0.0, step * result["a"]))):
+        up = np.asarray(granjax.mu(N, result["eps"] + shift[0], result["a"] + shift[1], nu))
+        down = np.asarray(granjax.mu(N, result["eps"] - shift[0], result["a"] - shift[1], nu))
         difference = (up - down) / (2 * max(shift))
         np.testing.assert_allclose(sensitivity.of(key), difference, rtol=1e-6, atol=1e-9)
     assert {curve.nu for curve in sensitivity.curves} == {0.375, 0.555}

@@ -60,10 +60,10 @@ def test_reaches_the_global_minimum_where_chi2_is_multimodal(seed):
     """Seed 0 is a draw where the previous fit settled 40 % above the global chi^2 and said "converged"."""
     dataset = multimodal(seed)
     result = quiet_fit(dataset, intervals=False)
-    assert result.status is fit.Status.CONVERGED
-    reference_chi2, reference_z = brute_force.global_minimum(brute_force.widened(result.problem))
+    assert result.trusted
+    reference_chi2, reference_z = brute_force.global_minimum(brute_force.widened(result.search.problem))
     assert result.chi2 <= reference_chi2 * (1 + 1e-6)
-    np.testing.assert_allclose([result["eps"], result["a"]], result.problem.natural(reference_z), rtol=1e-5)
+    np.testing.assert_allclose([result["eps"], result["a"]], result.search.problem.natural(reference_z), rtol=1e-5)
 
 
 @pytest.mark.parametrize("start", [(0.01, 1000.0), (0.999, 1e-3), (0.5, 50.0), (0.9, 1.0)])
@@ -71,7 +71,7 @@ def test_every_start_inside_the_domain_reaches_the_same_optimum(start):
     dataset = multimodal(0)
     result = quiet_fit(dataset, start=start, intervals=False)
     default = quiet_fit(dataset, intervals=False)
-    assert result.status is fit.Status.CONVERGED and result.start == start
+    assert result.trusted and result.start == start
     assert result.chi2 == pytest.approx(default.chi2, rel=1e-9)
     np.testing.assert_allclose([result["eps"], result["a"]], [default["eps"], default["a"]], rtol=1e-6)
 
@@ -79,10 +79,10 @@ def test_every_start_inside_the_domain_reaches_the_same_optimum(start):
 def test_local_minima_within_the_threshold_are_reported_and_are_real():
     dataset = near_the_onset(1)
     result = quiet_fit(dataset, intervals=False)
-    assert result.status is fit.Status.CONVERGED
+    assert result.trusted
     assert result.local_minima, "this data set has a second optimum within the 95 % threshold"
     threshold = fit.delta_chi2_threshold(0.95, result.n_points, result.chi2, True)
-    problem = result.problem
+    problem = result.search.problem
     for minimum in result.local_minima:
         assert 0 < minimum.delta_chi2 <= threshold
         z = problem.unconstrained([minimum.values[name] for name in problem.names])
@@ -101,7 +101,7 @@ BATTERY = ([("ordinary", seed) for seed in range(10)] + [("near the onset", seed
 def test_every_interval_end_is_where_a_brute_force_profile_crosses(kind, seed):
     dataset = {"ordinary": ordinary, "near the onset": near_the_onset, "multimodal": multimodal}[kind](seed)
     result = quiet_fit(dataset)
-    assert result.status is fit.Status.CONVERGED, result.problems
+    assert result.trusted, result.problems
     _assert_ends_match(result)
 
 
@@ -118,9 +118,9 @@ def test_interval_ends_with_1e5_points(monkeypatch):
     mu = np.asarray(granjax.mu(N, 0.95, 5.0, nu)) * rng.lognormal(0.0, 0.05, n)
     dataset = data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, mu_err=0.05 * mu, name="1e5 points")
     result = quiet_fit(dataset)
-    assert result.status is fit.Status.CONVERGED
+    assert result.trusted
     assert len(quick) == 1 and quick[0] is not None
-    problem = result.problem
+    problem = result.search.problem
     z = problem.unconstrained([result[name] for name in problem.names])
     std_z = np.sqrt(np.diag(result.covariance)) / np.abs(problem.derivative(z))
     for j, name in enumerate(problem.names):
@@ -140,7 +140,7 @@ def test_interval_ends_with_1e5_points(monkeypatch):
 
 
 def _assert_ends_match(result):
-    problem = brute_force.widened(result.problem)
+    problem = brute_force.widened(result.search.problem)
     z = problem.unconstrained([result[name] for name in problem.names])
     std_z = np.sqrt(np.diag(result.covariance)) / np.abs(problem.derivative(z))
     for j, name in enumerate(problem.names):
@@ -190,7 +190,7 @@ def test_exact_data_converge_with_unit_weights_and_say_so():
     nu = np.full(12, 0.5)
     mu = np.asarray(granjax.mu(N, 0.9, 3.0, nu))
     result = quiet_fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, name="exact"))
-    assert result.converged and result.status is fit.Status.CONVERGED
+    assert result.converged and result.trusted
     assert result.chi2 < 1e-25
     np.testing.assert_allclose([result["eps"], result["a"]], [0.9, 3.0], rtol=1e-10)
     assert result.intervals is None and any("rounding" in note for note in result.notes)
@@ -206,7 +206,7 @@ def test_no_degrees_of_freedom_converge_and_report_honestly():
     assert unit.std is None and unit.intervals is None
     assert any("no degrees of freedom" in problem for problem in unit.problems)
     weighted = quiet_fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, mu_err=0.02 * mu, name="two points"))
-    assert weighted.status is fit.Status.CONVERGED and weighted.std is not None
+    assert weighted.trusted and weighted.std is not None
 
 
 def test_without_float64_the_fit_is_a_clear_error():
@@ -225,10 +225,12 @@ def test_without_float64_the_fit_is_a_clear_error():
 
 def test_the_result_is_immutable_and_keyed_by_name():
     result = quiet_fit(ordinary(0), intervals=False)
-    assert result.names == ("eps", "a") and result["eps"] == result.eps == result.values["eps"]
-    assert result.std["a"] == result.a_std and result.covariance.shape == (2, 2)
-    assert result.residuals.shape == (30,) and result.jacobian.shape == (30, 2)
+    assert result.names == ("eps", "a") and result["eps"] == result.values["eps"]
+    assert set(result.std) == {"eps", "a"} and result.covariance.shape == (2, 2)
+    assert not hasattr(result, "a_std") and not hasattr(result, "eps"), "values are keyed, not attributes"
+    assert result.residuals.shape == (30,) and result.search.jacobian.shape == (30, 2)
     assert result.nu_max == 0.74 and result.start == fit.DEFAULT_START
     with pytest.raises(dataclasses.FrozenInstanceError):
         result.chi2 = 0.0
     assert isinstance(result.status, fit.Status) and result.status.message.startswith("converged")
+    assert result.identifiability is fit.Identifiability.IDENTIFIABLE and result.trusted

@@ -87,7 +87,7 @@ def test_every_input_users_hold_gives_the_same_fit_to_the_last_digit(tmp_path, c
     pandas = pytest.importorskip("pandas")
     export = write(tmp_path, "export.csv", commented_units(EXPORT))
     reference = fit.fit(data.load(clean))
-    assert reference.status is fit.Status.CONVERGED
+    assert reference.trusted
     frame = pandas.read_csv(clean, comment="#")
     mapping = {column: frame[column].to_numpy() for column in frame.columns}
     for given in (str(clean), clean, frame, mapping, data.load(export, columns=OWN_HEADERS)):
@@ -183,7 +183,7 @@ def test_two_points_with_unit_weights_give_the_exact_solution_and_no_warning():
                                 sigma=np.ones(2), start=(0.9, 1.0))
     np.testing.assert_allclose([result["eps"], result["a"]], exact, rtol=1e-8)
     assert result["eps"] == pytest.approx(0.91894501, abs=1e-8) and result["a"] == pytest.approx(1.7798416, abs=1e-7)
-    assert result.chi2 < 1e-15 and result.dof == 0 and result.status is fit.Status.CONVERGED
+    assert result.chi2 < 1e-15 and result.dof == 0 and result.trusted
     assert result.std is None and result.intervals is None
     assert any("standard errors are undetermined" in problem for problem in result.problems)
 

@@ -213,8 +213,8 @@ def test_every_other_closure_samples_on_the_fits_problem(law):
     """
     dataset = data.load(ROOT / "data" / "synthetic_exponential.csv" if law == "exponential" else BUNDLED)
     fitted = fit.fit(dataset, model=fit.MODELS[law])
-    result = posterior.sample(fitted.problem, samples=500, warmup=300, chains=4, seed=0, progress=False)
-    assert result.problem is fitted.problem and result.status is posterior.Status.MIXED, result.report()
+    result = posterior.sample(fitted.search.problem, samples=500, warmup=300, chains=4, seed=0, progress=False)
+    assert result.problem is fitted.search.problem and result.status is posterior.Status.MIXED, result.report()
     for name in result.names:
         assert abs(result.quantile(name, 0.5) - fitted.values[name]) < 0.5 * result.summary[name]["std"], name
 

@@ -12,22 +12,13 @@ Needs optax (imported when a fit runs) and float64.
 from ._compare import Comparison, LikelihoodRatio, compare, likelihood_ratio
 from ._fit import DEFAULT_START, SCAN_POINTS, fit
 from ._optimize import MAX_ITERATIONS, SCAN_CANDIDATES, SEEDS, TOLERANCE
-from ._problem import (
-    BARNOCKI_DAVIS,
-    EXPONENTIAL,
-    MODELS,
-    ClosureStressRatio,
-    FitError,
-    Model,
-    ModelParameter,
-    Points,
-    Problem,
-    Transform,
-    closure_model,
-)
+from ._errors import FitError
+from ._models import BARNOCKI_DAVIS, EXPONENTIAL, MODELS, ClosureStressRatio, Model, ModelParameter, closure_model
+from ._problem import Points, Problem
 from ._profile import LEVELS, delta_chi2_threshold, profile, profile_intervals
-from ._result import FitResult, LocalMinimum, Status
+from ._result import FitResult, Identifiability, LocalMinimum, Search, Status
 from ._sensitivity import Curve, Sensitivities, curves, sensitivities
+from ._transform import Transform
 
 __all__ = [
     "BARNOCKI_DAVIS",
@@ -45,12 +36,14 @@ __all__ = [
     "Curve",
     "FitError",
     "FitResult",
+    "Identifiability",
     "LikelihoodRatio",
     "LocalMinimum",
     "Model",
     "ModelParameter",
     "Points",
     "Problem",
+    "Search",
     "Sensitivities",
     "Status",
     "Transform",

@@ -4,7 +4,7 @@ Each model is fitted by `granjax.fit.fit` exactly as on its own, so that a compa
 numbers are those of the single fits. Two criteria answer two questions:
 - **AIC** (and BIC), as `FitResult` defines them (lmfit's, n ln(chi^2/n) + 2k), rank
   models that need not be nested, such as two restitution laws. The best model is the one
-  of lowest AIC among the fits whose status is `Status.CONVERGED`: a fit that gives no
+  of lowest AIC among the fits to trust (`FitResult.trusted`): a fit that gives no
   result to trust cannot win. The Akaike weights exp(-Delta/2) / sum say how strongly.
 - A **likelihood-ratio test** decides between nested models: the same law and fixed
   values, one with parameters shared and one with some of them per label (``per``). By
@@ -22,7 +22,8 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from ..data import as_data
-from ._result import FitResult, Status
+from ._fit import fit
+from ._result import FitResult
 
 __all__ = ["Comparison", "LikelihoodRatio", "compare", "likelihood_ratio"]
 
@@ -62,7 +63,8 @@ class Comparison:
                 "-" if aic is None or best_aic is None else f"{aic - best_aic:.3f}",
                 f"{self.weights[name]:.3f}" if name in self.weights else "-",
                 "-" if result.bic is None else f"{result.bic:.3f}",
-                parameters, result.status.value,
+                parameters, "trusted" if result.trusted else result.status.value if not result.converged
+                else result.identifiability.value,
             ))
         widths = [max(len(row[j]) for row in rows) for j in range(len(rows[0]))]
         lines = ["  ".join(cell.ljust(width) for cell, width in zip(row, widths)).rstrip() for row in rows]
@@ -112,7 +114,6 @@ def compare(data, variants: Mapping[str, Mapping] | Sequence[tuple[str, Mapping]
 
     **Returns:** a `Comparison`. Every nested pair among the variants is tested.
     """
-    from ._fit import fit
 
     data = as_data(data)
     pairs = list(variants.items()) if isinstance(variants, Mapping) else list(variants)
@@ -121,7 +122,7 @@ def compare(data, variants: Mapping[str, Mapping] | Sequence[tuple[str, Mapping]
         raise ValueError(f"compare: variant names must differ; given {names}")
     results = {name: fit(data, **{**options, **arguments}) for name, arguments in pairs}
     trusted = {name: r.aic for name, r in results.items()
-               if r.status is Status.CONVERGED and r.aic is not None and math.isfinite(r.aic)}
+               if r.trusted and r.aic is not None and math.isfinite(r.aic)}
     best = min(trusted, key=trusted.get) if trusted else None
     weights = {}
     if trusted:

@@ -13,8 +13,10 @@ import numpy as np
 
 from .._domain import check_parameters
 from ..data import as_data
-from ._optimize import MAX_ITERATIONS, TOLERANCE, polish, prepare, scan
-from ._problem import BARNOCKI_DAVIS, FitError, Problem
+from ._errors import FitError
+from ._models import BARNOCKI_DAVIS
+from ._optimize import MAX_ITERATIONS, TOLERANCE, grid_minima, polish, prepare, scan
+from ._problem import Problem
 from ._profile import LEVELS, delta_chi2_threshold, minimum_on_a_kink, profile_intervals
 from ._result import LocalMinimum, Status, build
 
@@ -62,7 +64,7 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
       parameters fitted per label {name: column} (see `granjax.fit.Problem`).
 
     **Returns:** a `FitResult`. A fit that ends without converging warns (RuntimeWarning);
-    ``result.status`` says whether it can be trusted.
+    ``result.trusted`` says whether it can be trusted (``status`` and ``identifiability`` say why not).
 
     **Raises:** `granjax.data.DataError` for bad data, TypeError for data of another kind;
     `FitError` for an invalid optimizer, start, fix or per, for a start where
@@ -139,9 +141,9 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
         reason = next((problem for problem in result.problems if "max_iterations" in problem), result.status.message)
         warnings.warn(f"the {optimizer} fit did not converge: {reason} (likely cause: {result.status.cause})",
                       RuntimeWarning, stacklevel=2)
-    elif result.status is not Status.CONVERGED:
-        warnings.warn(f"the fit gives no result to trust: {result.status.message} (likely cause: "
-                      f"{result.status.cause})", RuntimeWarning, stacklevel=2)
+    elif not result.trusted:
+        warnings.warn(f"the fit gives no result to trust: {result.message} (likely cause: {result.cause})",
+                      RuntimeWarning, stacklevel=2)
     return result
 
 
@@ -186,12 +188,7 @@ def _nearby_minima(problem, best, **arguments):
     r, _ = problem.evaluate(grid)
     chi2 = np.sum(r * r, axis=1)
     chi2 = np.where(np.isfinite(chi2), chi2, np.inf).reshape((count,) * problem.k)
-    padded = np.pad(chi2, 1, constant_values=np.inf)
-    interior = tuple(slice(1, -1) for _ in range(problem.k))
-    lowest = np.ones(chi2.shape, bool)
-    for axis in range(problem.k):
-        for shift in (-1, 1):
-            lowest &= chi2 < np.roll(padded, shift, axis=axis)[interior]
+    lowest = grid_minima(chi2)
     threshold = _threshold_95(problem, best.chi2)
     seeds = [grid[index] for index in np.flatnonzero(lowest.ravel())
              if chi2.flat[index] - best.chi2 <= 2 * threshold and not np.allclose(grid[index], best.z, atol=1e-12)]
@@ -230,7 +227,7 @@ def _ranked(ends):
 
 def _resolvable(result):
     """False for data fitted to rounding with unit weights: the profile's thresholds are then below chi^2's rounding."""
-    return result.absolute_sigma or result.chi2 > result.problem.chi2_floor
+    return result.absolute_sigma or result.chi2 > result.search.problem.chi2_floor
 
 
 def _start(problem, start):

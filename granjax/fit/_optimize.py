@@ -32,10 +32,10 @@ import time
 import jax
 import numpy as np
 
-from ._result import Status
 from ._problem import QUICK_COMPILE
+from ._result import CONDITION_LIMIT, Status
 
-__all__ = ["MAX_ITERATIONS", "SCAN_CANDIDATES", "SEEDS", "TOLERANCE", "Polished", "polish", "scan"]
+__all__ = ["MAX_ITERATIONS", "SCAN_CANDIDATES", "SEEDS", "TOLERANCE", "Polished", "grid_minima", "polish", "scan"]
 
 TOLERANCE = 1e-8
 """Converged when the estimated distance to the optimum is below this many standard errors."""
@@ -55,12 +55,6 @@ LARGEST_STEP = 4.0
 """No trial step moves a coordinate of z by more than this (a factor e^4 in a, say)."""
 ROUNDING = 16 * np.finfo(np.float64).eps
 """A Gauss-Newton step below this times (1 + |z|) in every coordinate is rounding: converged."""
-ALONG_TOLERANCE = 1e-10
-"""`minimize_along_one` stops when the minimum is known to this (relative to 1 + |z|): chi^2 is then
-exact to ~1e-10 of its slope on a kink, and far better on a smooth minimum, below what the profile's
-ends (to 1e-6) need."""
-CONDITION_LIMIT = 1e12
-"""J^T J with a larger condition number (after scaling to unit diagonal) counts as singular."""
 
 
 @dataclasses.dataclass
@@ -134,16 +128,21 @@ def scan(problem, start_z):
     r, _ = problem.evaluate(candidates)
     chi2 = np.sum(r * r, axis=1)
     chi2 = np.where(np.isfinite(chi2), chi2, np.inf).reshape((count,) * len(bases))
-    # A grid point no higher than its neighbours along every axis is a local minimum.
-    padded = np.pad(chi2, 1, constant_values=np.inf)
-    interior = tuple(slice(1, -1) for _ in bases)
-    lowest = np.ones(chi2.shape, bool)
-    for axis in range(len(bases)):
-        for shift in (-1, 1):
-            lowest &= chi2 <= np.roll(padded, shift, axis=axis)[interior]
+    lowest = grid_minima(chi2)
     order = [index for index in np.argsort(chi2, axis=None) if lowest.flat[index] and np.isfinite(chi2.flat[index])]
     seeds = [np.asarray(start_z, np.float64)] + [candidates[index] for index in order[: SEEDS - 1]]
     return np.array(seeds)
+
+
+def grid_minima(chi2):
+    """Where chi^2 on a grid (one axis per coordinate) is no higher than its neighbours along every axis."""
+    padded = np.pad(chi2, 1, constant_values=np.inf)
+    interior = tuple(slice(1, -1) for _ in range(chi2.ndim))
+    lowest = np.ones(chi2.shape, bool)
+    for axis in range(chi2.ndim):
+        for shift in (-1, 1):
+            lowest &= chi2 <= np.roll(padded, shift, axis=axis)[interior]
+    return lowest
 
 
 @functools.cache
@@ -330,129 +329,3 @@ def _try_steps(problem, Z, r, J, directions, distance, rows, lengths):
     return np.array(unmoved, int)
 
 
-def minimize_with_one_fixed(problem, Z, fixed, iterations=30):
-    """chi^2 minimised over all coordinates of z but one, row by row: the inner problem of a profile.
-
-    Levenberg-Marquardt on the free coordinates, several damping values tried at once in one
-    batched kernel call per iteration, each row stopping when its Gauss-Newton step is below
-    rounding or its chi^2 stops falling.
-
-    **Arguments:** ``Z`` (m, k) starts; ``fixed`` (m,) the index of each row's fixed coordinate.
-
-    **Returns:** (Z, chi2, r, J) at the rows' minima.
-    """
-    dampings = np.array([0.0, 1e-2, 1.0])
-    Z = np.array(Z, np.float64)
-    m, k = Z.shape
-    free = np.ones((m, k), bool)
-    free[np.arange(m), fixed] = False
-    r, J = problem.evaluate(Z)
-    active = np.ones(m, bool)
-    for _ in range(iterations):
-        chi2 = np.sum(r * r, axis=1)
-        rows = np.flatnonzero(active & np.isfinite(chi2))
-        if not len(rows):
-            break
-        # The fixed coordinate's row and column of J^T J become the identity's, its gradient 0:
-        # one batched solve then gives every row's step with that coordinate held.
-        Jf = J[rows] * free[rows][:, None, :]
-        g, H = normal_equations(r[rows], Jf)
-        diagonal = np.einsum("mkk->mk", H)
-        identity = np.eye(k)[None] * (~free[rows])[:, :, None]
-        systems = H[:, None] + dampings[None, :, None, None] * (diagonal[:, None, :, None] * np.eye(k))
-        systems = systems + identity[:, None] + 1e-300 * np.eye(k)
-        with np.errstate(all="ignore"):
-            steps = -np.linalg.solve(systems, np.repeat(g[:, None, :, None], len(dampings), 1))[..., 0]
-        steps = np.where(np.isfinite(steps), np.clip(steps, -LARGEST_STEP, LARGEST_STEP), 0.0)
-        trials = (Z[rows][:, None, :] + steps).reshape(-1, k)
-        r_trial, J_trial = problem.evaluate(trials)
-        chi2_trial = np.sum(r_trial * r_trial, axis=1).reshape(len(rows), len(dampings))
-        chi2_trial = np.where(np.isfinite(chi2_trial), chi2_trial, np.inf)
-        best = np.argmin(chi2_trial, axis=1)
-        flat = np.arange(len(rows)) * len(dampings) + best
-        lower = chi2_trial[np.arange(len(rows)), best] < chi2[rows]
-        moved = rows[lower]
-        Z[moved], r[moved], J[moved] = trials[flat[lower]], r_trial[flat[lower]], J_trial[flat[lower]]
-        step = steps[np.arange(len(rows)), best]
-        at_rounding = np.all(np.abs(step) <= ROUNDING * (1 + np.abs(Z[rows])), axis=1)
-        active[rows[~lower | at_rounding]] = False
-    return Z, np.sum(r * r, axis=1), r, J
-
-
-def minimize_along_one(problem, Z, free, low, high, iterations=100):
-    """chi^2 minimised along one coordinate per row, inside a bracket: robust where chi^2 has a kink.
-
-    chi^2 is continuous but has a kink wherever a data point's N crosses its onset N0
-    (Eq. 9): there a one-sided derivative jumps, and a minimum can sit on the kink itself,
-    where Gauss-Newton steps overshoot back and forth for ever. This keeps a bracket
-    [low, high] around the minimum and the lowest point found, shrinks the bracket with the
-    sign of the derivative there, and steps by Gauss-Newton where that lands well inside the
-    bracket, by bisection otherwise: it converges to the minimum, smooth or on a kink.
-
-    **Arguments:** ``Z`` (m, k) points, ``free`` (m,) the coordinate to move in each row,
-    ``low``, ``high`` (m,) brackets of that coordinate, widened in the downhill direction
-    where the minimum lies beyond them.
-
-    **Returns:** (Z, chi2, r, J) at the minima.
-    """
-    Z = np.array(Z, np.float64)
-    m = len(Z)
-    rows = np.arange(m)
-    low, high = np.array(low, np.float64), np.array(high, np.float64)
-    # With the start, two probes a hair to either side: a start no higher than both is a
-    # minimum already (a kink's corner, typically, which bisection would take 30 steps to close).
-    probes = np.repeat(Z[None], 3, 0)
-    hair = np.sqrt(ALONG_TOLERANCE) * 1e-4 * (1 + np.abs(Z[rows, free]))
-    probes[1, rows, free] += hair
-    probes[2, rows, free] -= hair
-    r_all, J_all = problem.evaluate(probes.reshape(-1, Z.shape[1]))
-    r, J = r_all[:m], J_all[:m]
-    chi2_all = np.sum(r_all * r_all, axis=1).reshape(3, m)
-    chi2_all = np.where(np.isfinite(chi2_all), chi2_all, np.inf)
-    chi2 = chi2_all[0]
-    active = np.isfinite(chi2) & ~((chi2_all[1] >= chi2) & (chi2_all[2] >= chi2))
-    last_step = np.full(m, np.inf)
-    for _ in range(iterations):
-        y = Z[rows, free]
-        column = J[rows, :, free]
-        slope = np.einsum("mn,mn->m", r, column)  # half the derivative of chi^2
-        curvature = np.einsum("mn,mn->m", column, column)
-        # A minimum beyond the bracket (the lowest point on its edge, going down outwards): widen it there.
-        width = high - low
-        edge = ROUNDING * (1 + np.abs(y))
-        high = np.where((slope < 0) & (y >= high - edge), y + 2 * width, high)
-        low = np.where((slope > 0) & (y <= low + edge), y - 2 * width, low)
-        low = np.where(slope < 0, np.maximum(low, y), low)
-        high = np.where(slope > 0, np.minimum(high, y), high)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            newton = y - slope / curvature
-        width = high - low
-        # Newton's step where it stays in the bracket and at least halves the step before it (it
-        # is converging); bisection otherwise, which at worst halves the bracket each time.
-        inside = np.isfinite(newton) & (newton > low) & (newton < high) & (np.abs(newton - y) <= 0.5 * last_step)
-        proposal = np.where(inside, newton, 0.5 * (low + high))
-        last_step = np.where(inside, np.abs(newton - y), 0.5 * width)
-        # Done when the bracket is closed, the slope vanishes, or Newton's step from the lowest
-        # point is rounding (a smooth minimum; on a kink Newton overshoots and the bracket closes).
-        tolerance = ALONG_TOLERANCE * (1 + np.abs(y))
-        active &= (width > tolerance) & (slope != 0) & ~(np.abs(newton - y) <= tolerance)
-        live = np.flatnonzero(active)
-        if not len(live):
-            break
-        trial = Z[live].copy()
-        trial[np.arange(len(live)), free[live]] = proposal[live]
-        r_trial, J_trial = problem.evaluate(trial)
-        chi2_trial = np.sum(r_trial * r_trial, axis=1)
-        better = np.isfinite(chi2_trial) & (chi2_trial < chi2[live])
-        # A short Newton step that does not lower chi^2 is at chi^2's rounding: the minimum is
-        # found. (A long one overshot across a kink; bisection takes over.)
-        short = np.abs(proposal[live] - Z[live, free[live]]) <= np.sqrt(ALONG_TOLERANCE) * (1 + np.abs(y[live]))
-        active[live[~better & inside[live] & short]] = False
-        moved = live[better]
-        Z[moved], r[moved], J[moved], chi2[moved] = trial[better], r_trial[better], J_trial[better], chi2_trial[better]
-        # A higher trial bounds the minimum on its side of the lowest point.
-        worse = live[~better]
-        above = proposal[worse] > Z[worse, free[worse]]
-        high[worse[above]] = proposal[worse[above]]
-        low[worse[~above]] = proposal[worse[~above]]
-    return Z, chi2, r, J

@@ -1,254 +1,34 @@
-"""The fitting problem: the data as arrays, the model and its parameters, their transform, one compiled kernel.
+"""The fitting problem: the data as arrays, the model's free and fixed parameters, one compiled kernel.
 
-Residuals are r_i = (mu(N_i; theta) - mu_i) / sigma_i, with mu(N) the inverse of Eq. (9)
-composed with Eq. (6). With ``mu_err`` given, sigma = mu_err and the covariance is
-absolute; without it, sigma = 1 and the covariance is scaled by the reduced chi^2
+Residuals are r_i = (mu(N_i; theta) - mu_i) / sigma_i, with mu(N) the model's (for the paper's,
+the inverse of Eq. (9) composed with Eq. (6)). With ``mu_err`` given, sigma = mu_err and the
+covariance is absolute; without it, sigma = 1 and the covariance is scaled by the reduced chi^2
 (scipy.optimize.curve_fit's ``absolute_sigma`` convention).
 
-The optimizer sees unconstrained coordinates z, one per free parameter: each parameter's
-open interval is mapped onto the real line (`Transform`: logit for (0, 1), log for
-(0, inf)). `Problem` is the one home of that map, its inverse and its derivative, and of
-the kernel that every stage of a fit calls: residuals and their Jacobian in z for a batch
-of parameter vectors. One jitted program serves the global scan, the polish, the profile
+The optimizer sees unconstrained coordinates z, one per free parameter (`granjax.fit.Transform`).
+`Problem` holds the kernel that every stage of a fit calls: residuals and their Jacobian in z for
+a batch of parameter vectors. One jitted program serves the global scan, the polish, the profile
 likelihood, the sensitivities and the figures' curves: the points it is evaluated at are
-arguments, not constants, so the same compiled program takes any set of points of the
-data's size.
+arguments, not constants, so the same compiled program takes any set of points up to its
+compiled length.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
-import math
 from collections.abc import Mapping
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._bagnold import linear_concentration_on_host
 from .._domain import DOMAINS
-from .._inverse import mu as stress_ratio_at
 from ..data import LABEL_COLUMNS, BagnoldData
+from ._errors import FitError
+from ._models import BARNOCKI_DAVIS, Model
 
-__all__ = [
-    "BARNOCKI_DAVIS",
-    "EXPONENTIAL",
-    "MODELS",
-    "ClosureStressRatio",
-    "FitError",
-    "Model",
-    "ModelParameter",
-    "Points",
-    "Problem",
-    "Transform",
-    "closure_model",
-]
-
-
-class FitError(ValueError):
-    """A fit that cannot start: bad arguments, or a data set the model cannot evaluate."""
-
-
-@dataclasses.dataclass(frozen=True)
-class Transform:
-    """The map of a parameter's open interval (low, high) onto the real line, its inverse and derivative.
-
-    (0, 1) and any finite (low, high): a scaled logistic, z = logit((theta - low)/(high - low)).
-    (low, inf): z = ln(theta - low). (-inf, inf): the identity. The functions take ``xp``,
-    NumPy on the host and jax.numpy in traced code, so that both use the same formulas.
-    """
-
-    low: float
-    high: float
-
-    def to_natural(self, z, xp=np):
-        if math.isfinite(self.low) and math.isfinite(self.high):
-            return self.low + (self.high - self.low) / (1 + xp.exp(-z))
-        if math.isfinite(self.low):
-            return self.low + xp.exp(z)
-        if math.isfinite(self.high):
-            return self.high - xp.exp(-z)
-        return z
-
-    def to_unconstrained(self, theta, xp=np):
-        if math.isfinite(self.low) and math.isfinite(self.high):
-            fraction = (theta - self.low) / (self.high - self.low)
-            # log1p keeps its digits as theta -> high (eps -> 1).
-            return xp.log(fraction) - xp.log1p(-fraction)
-        if math.isfinite(self.low):
-            return xp.log(theta - self.low)
-        if math.isfinite(self.high):
-            return -xp.log(self.high - theta)
-        return theta
-
-    def derivative(self, z, xp=np):
-        """d theta / dz."""
-        if math.isfinite(self.low) and math.isfinite(self.high):
-            logistic = 1 / (1 + xp.exp(-z))
-            return (self.high - self.low) * logistic * (1 - logistic)
-        if math.isfinite(self.low):
-            return xp.exp(z)
-        if math.isfinite(self.high):
-            return xp.exp(-z)
-        return xp.ones_like(z)
-
-    def log_derivative(self, z, xp=np):
-        """ln(d theta / dz), formed without underflow: the Jacobian term of a density in z."""
-        if math.isfinite(self.low) and math.isfinite(self.high):
-            # ln[(high - low) s (1 - s)] with s the logistic of z, as two softplus terms.
-            return math.log(self.high - self.low) - xp.logaddexp(0.0, -z) - xp.logaddexp(0.0, z)
-        if math.isfinite(self.low):
-            return z
-        if math.isfinite(self.high):
-            return -z
-        return xp.zeros_like(z)
-
-
-@dataclasses.dataclass(frozen=True)
-class ModelParameter:
-    """One parameter of a model: its name, its open range, and where the global scan looks for it.
-
-    ``scan`` is the range (natural units) of the global scan's grid; the polish may leave it.
-    """
-
-    name: str
-    low: float
-    high: float
-    scan: tuple[float, float]
-
-    @property
-    def transform(self) -> Transform:
-        return Transform(self.low, self.high)
-
-
-@dataclasses.dataclass(frozen=True)
-class Model:
-    """A closure of the paper's chain: its parameters, and mu(N) at given parameter arrays.
-
-    ``stress_ratio(N, nu, nu_max, **parameters)`` is traced; each parameter is a scalar or an
-    array of the points' shape. ``onset``, for a model whose e is clamped to 0 below an onset
-    N0 (as Eq. 9's is), gives on the host, per point, the value of one parameter at which
-    that point sits on its onset, the others given: ``onset(name, N, nu, nu_max, **others)``,
-    NaN where there is none. chi^2 has a kink there; the profile likelihood looks at them.
-    """
-
-    name: str
-    parameters: tuple[ModelParameter, ...]
-    stress_ratio: object
-    onset: object = None
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        return tuple(parameter.name for parameter in self.parameters)
-
-    def parameter(self, name) -> ModelParameter:
-        return next(parameter for parameter in self.parameters if parameter.name == name)
-
-
-def _barnocki_davis(N, nu, nu_max, eps, a):
-    return stress_ratio_at(N, eps, a, nu, nu_max)
-
-
-MACRO_VISCOUS_H = math.sqrt(15 / (1 - math.pi / 26))
-"""h(0) = (15 / (2 J(0)))^(1/2) with J(0) = 1/2 - pi/52, Eq. (3): Eq. (9) at e = 0 is N0 = a lambda^(1/2) (1 + eps) h(0) / eps."""
-
-
-def _barnocki_davis_onset(name, N, nu, nu_max, eps=None, a=None):
-    # N = N0 = a lambda^(1/2) (1 + eps) h(0) / eps, solved for the parameter asked for.
-    scale = np.sqrt(linear_concentration_on_host(nu, nu_max)) * MACRO_VISCOUS_H
-    if name == "a":
-        return N * eps / (scale * (1 + eps))
-    c = a * scale
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(N > 2 * c, c / (N - c), np.nan)
-
-
-# eps in (0, 1): the dry, elastic limit eps = 1 is the edge the optimizer cannot reach.
-EPS_PARAMETER = ModelParameter("eps", 0.0, 1.0, (0.01, 1 - 1e-6))
-A_PARAMETER = ModelParameter("a", 0.0, math.inf, (1e-3, 1e3))
-
-BARNOCKI_DAVIS = Model(
-    "barnocki-davis",
-    (
-        EPS_PARAMETER,
-        A_PARAMETER,
-    ),
-    _barnocki_davis,
-    _barnocki_davis_onset,
-)
-"""The seed paper's model: Eq. (7), eps - e = a (1 + eps)/St, through Eqs. (6) and (9)."""
-
-
-@dataclasses.dataclass(frozen=True)
-class ClosureStressRatio:
-    """mu(N) for one closure of `granjax.mu` (``law``, ``correlation_length``): a Model's ``stress_ratio``.
-
-    A dataclass rather than a nested function, so that two models of the same closure are
-    equal and share one compiled kernel in a process.
-    """
-
-    law: object
-    correlation_length: object = None
-    takes_a: bool = True
-
-    def __call__(self, N, nu, nu_max, eps, a=None, **parameters):
-        if not self.takes_a:
-            a = jnp.ones_like(eps)  # the positional a of granjax.mu, which this closure ignores
-        return stress_ratio_at(N, eps, a, nu, nu_max, law=self.law, correlation_length=self.correlation_length,
-                               parameters=parameters or None)
-
-
-def closure_model(law, correlation_length=None, parameters=(), name=None) -> Model:
-    """A fittable `Model` for any closure that `granjax.mu` takes: a restitution law and a correlation length.
-
-    **Arguments:**
-    - ``law``: ``"barnocki-davis"``, ``"exponential"`` or a function ``law(St, eps, ...)``
-      (`granjax.restitution`);
-    - ``correlation_length``: None (L = d) or a function ``L(e, nu, ...)`` giving L/d >= 1;
-    - ``parameters``: a `ModelParameter` (name, open range, scan range) for every parameter
-      of the law and of the correlation length other than eps, a and nu;
-    - ``name``: the model's name in results and comparisons (default: the law's name, with
-      the correlation length's).
-
-    eps is always a parameter; so is a, where the law or the correlation length takes it.
-    The model has no onset (chi^2's kinks are only known for Eq. 9's clamp).
-
-    **Raises:** `FitError` for a parameter missing, unused or given twice.
-    """
-    from .._closures import _length_names, _unit_length, restitution_law
-
-    try:
-        law_object = restitution_law(law)
-        length = _unit_length if correlation_length is None else correlation_length
-        if not callable(length):
-            raise TypeError(f"correlation_length must be a function L(e, nu, ...), not {type(length).__name__}")
-        needed = list(dict.fromkeys([*law_object.parameters, *_length_names(length)]))
-    except (TypeError, ValueError) as error:
-        raise FitError(str(error)) from None
-    takes_a = "a" in needed
-    extra = [n for n in needed if n not in ("a", "nu", "eps")]
-    given = [p.name for p in parameters]
-    for problem, names in (("given twice", {n for n in given if given.count(n) > 1}),
-                           ("not arguments of the law or the correlation length",
-                            set(given) - set(extra)),
-                           ("needed: give a ModelParameter(name, low, high, scan) for each",
-                            set(extra) - set(given))):
-        if names:
-            raise FitError(f"closure_model parameters {', '.join(sorted(names))}: {problem}")
-    ordered = (EPS_PARAMETER, *((A_PARAMETER,) if takes_a else ()),
-               *sorted(parameters, key=lambda p: extra.index(p.name)))
-    if name is None:
-        name = law_object.name + ("" if correlation_length is None else
-                                  f"+{getattr(correlation_length, '__name__', 'length')}")
-    return Model(name, ordered, ClosureStressRatio(law, correlation_length, takes_a))
-
-
-EXPONENTIAL = closure_model("exponential")
-"""e = eps exp(-a/St) (Legendre, Daniel and Guiraud 2005) through Eqs. (6) and (8): smooth, no onset."""
-
-MODELS = {model.name: model for model in (BARNOCKI_DAVIS, EXPONENTIAL)}
-"""The built-in models by name (the command lines' ``--law``)."""
+__all__ = ["Points", "Problem", "compiled_length"]
 
 KERNEL_ROWS = 32768
 """Rows x points per kernel call, roughly: the batch of parameter vectors shrinks as the data grow."""
@@ -500,7 +280,7 @@ def _kernel(Z, points, structure):
     return jax.vmap(one)(Z)
 
 
-SMALL_PROBLEM = 4096
+QUICK_COMPILE_POINTS = 4096
 """Up to this many points a kernel call costs little and compiling it most: compile for speed of compiling."""
 QUICK_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
 """XLA options for small problems: compiling takes 0.48 s instead of 0.75 s, a call 0.46 ms instead of
@@ -515,7 +295,7 @@ def _compiled_kernel(structure, rows, k, n, groups):
     vector = jax.ShapeDtypeStruct((n,), jnp.float64)
     arguments = (jax.ShapeDtypeStruct((rows, k), jnp.float64), vector, vector, vector, vector,
                  *(jax.ShapeDtypeStruct((n,), jnp.int32),) * groups)
-    return jax.jit(flat).lower(*arguments).compile(QUICK_COMPILE if n <= SMALL_PROBLEM else None)
+    return jax.jit(flat).lower(*arguments).compile(QUICK_COMPILE if n <= QUICK_COMPILE_POINTS else None)
 
 
 def _check_names(model, fix, per):

@@ -26,7 +26,7 @@ How the ends are found:
    over it even where the N0 clamp makes chi^2 multimodal; then a bracketed minimisation
    that is robust to chi^2's kinks refines it. With more parameters the inner problem is
    solved by Levenberg-Marquardt from the optimum and from the previous march point.
-With more than `SMALL_PROBLEM` points and a covariance, the profile is first checked for being
+With more than `MANY_POINTS` points and a covariance, the profile is first checked for being
 nearly quadratic, P(x) ~ (x - x_best)^2 / sigma_x^2: at each end the covariance predicts (the
 other coordinates on its valley, then one Gauss-Newton step to their minimum), P
 and its slope must agree with a quadratic about the optimum, P'(x) (x - x_best) = 2 P, and with
@@ -46,7 +46,8 @@ import statistics
 
 import numpy as np
 
-from ._optimize import minimize_along_one, minimize_with_one_fixed, normal_equations
+from ._optimize import LARGEST_STEP, ROUNDING, Polished, normal_equations
+from ._result import Status
 
 __all__ = ["LEVELS", "delta_chi2_threshold", "minimum_on_a_kink", "profile", "profile_intervals"]
 
@@ -56,7 +57,7 @@ FINE_STEP = 0.35
 FINE_RANGE = 6.0
 """The march steps by `FINE_STEP` standard errors out to `FINE_RANGE` of them, then grows by `GROWTH`."""
 LARGE_STEP = 0.5
-SMALL_PROBLEM = 4096
+MANY_POINTS = 4096
 """Beyond this many points the march steps by `LARGE_STEP` and the inner problem is not scanned."""
 GROWTH = 1.5
 REACH = 40.0
@@ -121,7 +122,7 @@ def profile(result, name, values):
 
     **Returns:** chi^2 at each value, an array (subtract ``result.chi2`` for Delta chi^2).
     """
-    problem = result.problem
+    problem = result.search.problem
     index = problem.names.index(name)
     best = problem.unconstrained([result.values[n] for n in problem.names])
     x = problem.transforms[index].to_unconstrained(np.asarray(values, np.float64))
@@ -145,7 +146,7 @@ def _inner_minimum(problem, best, index, x, warm):
     rows = np.arange(m)
     starts = np.stack([warm, np.repeat(best[None], m, 0)], axis=1)
     starts[rows, :, index] = x[:, None]
-    many = len(problem.points) > SMALL_PROBLEM
+    many = len(problem.points) > MANY_POINTS
     if k != 2 or many:
         r, _ = problem.evaluate(starts.reshape(-1, k))
         chi2 = np.sum(r * r, axis=1).reshape(m, -1)
@@ -246,7 +247,7 @@ def profile_intervals(result, levels=LEVELS):
     ends that could not be found and on regions that are not connected; and ``lower``, None
     or the unconstrained point where the profile found a lower chi^2 than the fit's.
     """
-    problem = result.problem
+    problem = result.search.problem
     names, k = problem.names, problem.k
     best = problem.unconstrained([result.values[n] for n in names])
     chi2_min = result.chi2
@@ -260,14 +261,14 @@ def profile_intervals(result, levels=LEVELS):
     index = np.array([j for j, _ in searches])
     side = np.array([s for _, s in searches])
     lower_limit = -1e-6 * thresholds.min()
-    if len(problem.points) > SMALL_PROBLEM and result.covariance is not None:
+    if len(problem.points) > MANY_POINTS and result.covariance is not None:
         derivative = problem.derivative(best)
         ends = _quadratic_ends(problem, best, result.covariance / np.outer(derivative, derivative), thresholds,
                                chi2_min, searches)
         if ends is not None:
             return _intervals(problem, levels, searches, ends), [], None
     # With many points the profile is smooth and near quadratic: coarser steps see all of it.
-    step = FINE_STEP if len(problem.points) <= SMALL_PROBLEM else LARGE_STEP
+    step = FINE_STEP if len(problem.points) <= MANY_POINTS else LARGE_STEP
 
     def name_at(s, x):
         j = index[s]
@@ -480,7 +481,6 @@ def minimum_on_a_kink(problem, end, iterations=60):
     **Returns:** a `Polished`, ``kink`` True and CONVERGED where the probe confirms it; or
     None where the search does not apply (not two parameters) or finds no minimum there.
     """
-    from ._optimize import Polished, Status
 
     if problem.k != 2:
         return None
@@ -519,3 +519,139 @@ def minimum_on_a_kink(problem, end, iterations=60):
         return None
     return Polished(z, float(chi2[0]), r[0], J[0], end.iterations, Status.CONVERGED, end.distance, end.history,
                     kink=True)
+
+
+ALONG_TOLERANCE = 1e-10
+"""`minimize_along_one` stops when the minimum is known to this (relative to 1 + |z|): chi^2 is then
+exact to ~1e-10 of its slope on a kink, and far better on a smooth minimum, below what the profile's
+ends (to 1e-6) need."""
+
+
+
+def minimize_with_one_fixed(problem, Z, fixed, iterations=30):
+    """chi^2 minimised over all coordinates of z but one, row by row: the inner problem of a profile.
+
+    Levenberg-Marquardt on the free coordinates, several damping values tried at once in one
+    batched kernel call per iteration, each row stopping when its Gauss-Newton step is below
+    rounding or its chi^2 stops falling.
+
+    **Arguments:** ``Z`` (m, k) starts; ``fixed`` (m,) the index of each row's fixed coordinate.
+
+    **Returns:** (Z, chi2, r, J) at the rows' minima.
+    """
+    dampings = np.array([0.0, 1e-2, 1.0])
+    Z = np.array(Z, np.float64)
+    m, k = Z.shape
+    free = np.ones((m, k), bool)
+    free[np.arange(m), fixed] = False
+    r, J = problem.evaluate(Z)
+    active = np.ones(m, bool)
+    for _ in range(iterations):
+        chi2 = np.sum(r * r, axis=1)
+        rows = np.flatnonzero(active & np.isfinite(chi2))
+        if not len(rows):
+            break
+        # The fixed coordinate's row and column of J^T J become the identity's, its gradient 0:
+        # one batched solve then gives every row's step with that coordinate held.
+        Jf = J[rows] * free[rows][:, None, :]
+        g, H = normal_equations(r[rows], Jf)
+        diagonal = np.einsum("mkk->mk", H)
+        identity = np.eye(k)[None] * (~free[rows])[:, :, None]
+        systems = H[:, None] + dampings[None, :, None, None] * (diagonal[:, None, :, None] * np.eye(k))
+        systems = systems + identity[:, None] + 1e-300 * np.eye(k)
+        with np.errstate(all="ignore"):
+            steps = -np.linalg.solve(systems, np.repeat(g[:, None, :, None], len(dampings), 1))[..., 0]
+        steps = np.where(np.isfinite(steps), np.clip(steps, -LARGEST_STEP, LARGEST_STEP), 0.0)
+        trials = (Z[rows][:, None, :] + steps).reshape(-1, k)
+        r_trial, J_trial = problem.evaluate(trials)
+        chi2_trial = np.sum(r_trial * r_trial, axis=1).reshape(len(rows), len(dampings))
+        chi2_trial = np.where(np.isfinite(chi2_trial), chi2_trial, np.inf)
+        best = np.argmin(chi2_trial, axis=1)
+        flat = np.arange(len(rows)) * len(dampings) + best
+        lower = chi2_trial[np.arange(len(rows)), best] < chi2[rows]
+        moved = rows[lower]
+        Z[moved], r[moved], J[moved] = trials[flat[lower]], r_trial[flat[lower]], J_trial[flat[lower]]
+        step = steps[np.arange(len(rows)), best]
+        at_rounding = np.all(np.abs(step) <= ROUNDING * (1 + np.abs(Z[rows])), axis=1)
+        active[rows[~lower | at_rounding]] = False
+    return Z, np.sum(r * r, axis=1), r, J
+
+
+
+def minimize_along_one(problem, Z, free, low, high, iterations=100):
+    """chi^2 minimised along one coordinate per row, inside a bracket: robust where chi^2 has a kink.
+
+    chi^2 is continuous but has a kink wherever a data point's N crosses its onset N0
+    (Eq. 9): there a one-sided derivative jumps, and a minimum can sit on the kink itself,
+    where Gauss-Newton steps overshoot back and forth for ever. This keeps a bracket
+    [low, high] around the minimum and the lowest point found, shrinks the bracket with the
+    sign of the derivative there, and steps by Gauss-Newton where that lands well inside the
+    bracket, by bisection otherwise: it converges to the minimum, smooth or on a kink.
+
+    **Arguments:** ``Z`` (m, k) points, ``free`` (m,) the coordinate to move in each row,
+    ``low``, ``high`` (m,) brackets of that coordinate, widened in the downhill direction
+    where the minimum lies beyond them.
+
+    **Returns:** (Z, chi2, r, J) at the minima.
+    """
+    Z = np.array(Z, np.float64)
+    m = len(Z)
+    rows = np.arange(m)
+    low, high = np.array(low, np.float64), np.array(high, np.float64)
+    # With the start, two probes a hair to either side: a start no higher than both is a
+    # minimum already (a kink's corner, typically, which bisection would take 30 steps to close).
+    probes = np.repeat(Z[None], 3, 0)
+    hair = np.sqrt(ALONG_TOLERANCE) * 1e-4 * (1 + np.abs(Z[rows, free]))
+    probes[1, rows, free] += hair
+    probes[2, rows, free] -= hair
+    r_all, J_all = problem.evaluate(probes.reshape(-1, Z.shape[1]))
+    r, J = r_all[:m], J_all[:m]
+    chi2_all = np.sum(r_all * r_all, axis=1).reshape(3, m)
+    chi2_all = np.where(np.isfinite(chi2_all), chi2_all, np.inf)
+    chi2 = chi2_all[0]
+    active = np.isfinite(chi2) & ~((chi2_all[1] >= chi2) & (chi2_all[2] >= chi2))
+    last_step = np.full(m, np.inf)
+    for _ in range(iterations):
+        y = Z[rows, free]
+        column = J[rows, :, free]
+        slope = np.einsum("mn,mn->m", r, column)  # half the derivative of chi^2
+        curvature = np.einsum("mn,mn->m", column, column)
+        # A minimum beyond the bracket (the lowest point on its edge, going down outwards): widen it there.
+        width = high - low
+        edge = ROUNDING * (1 + np.abs(y))
+        high = np.where((slope < 0) & (y >= high - edge), y + 2 * width, high)
+        low = np.where((slope > 0) & (y <= low + edge), y - 2 * width, low)
+        low = np.where(slope < 0, np.maximum(low, y), low)
+        high = np.where(slope > 0, np.minimum(high, y), high)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            newton = y - slope / curvature
+        width = high - low
+        # Newton's step where it stays in the bracket and at least halves the step before it (it
+        # is converging); bisection otherwise, which at worst halves the bracket each time.
+        inside = np.isfinite(newton) & (newton > low) & (newton < high) & (np.abs(newton - y) <= 0.5 * last_step)
+        proposal = np.where(inside, newton, 0.5 * (low + high))
+        last_step = np.where(inside, np.abs(newton - y), 0.5 * width)
+        # Done when the bracket is closed, the slope vanishes, or Newton's step from the lowest
+        # point is rounding (a smooth minimum; on a kink Newton overshoots and the bracket closes).
+        tolerance = ALONG_TOLERANCE * (1 + np.abs(y))
+        active &= (width > tolerance) & (slope != 0) & ~(np.abs(newton - y) <= tolerance)
+        live = np.flatnonzero(active)
+        if not len(live):
+            break
+        trial = Z[live].copy()
+        trial[np.arange(len(live)), free[live]] = proposal[live]
+        r_trial, J_trial = problem.evaluate(trial)
+        chi2_trial = np.sum(r_trial * r_trial, axis=1)
+        better = np.isfinite(chi2_trial) & (chi2_trial < chi2[live])
+        # A short Newton step that does not lower chi^2 is at chi^2's rounding: the minimum is
+        # found. (A long one overshot across a kink; bisection takes over.)
+        short = np.abs(proposal[live] - Z[live, free[live]]) <= np.sqrt(ALONG_TOLERANCE) * (1 + np.abs(y[live]))
+        active[live[~better & inside[live] & short]] = False
+        moved = live[better]
+        Z[moved], r[moved], J[moved], chi2[moved] = trial[better], r_trial[better], J_trial[better], chi2_trial[better]
+        # A higher trial bounds the minimum on its side of the lowest point.
+        worse = live[~better]
+        above = proposal[worse] > Z[worse, free[worse]]
+        high[worse[above]] = proposal[worse[above]]
+        low[worse[~above]] = proposal[worse[~above]]
+    return Z, chi2, r, J

@@ -14,20 +14,38 @@ import math
 
 import numpy as np
 
-__all__ = ["FitResult", "LocalMinimum", "Status"]
+__all__ = ["CONDITION_LIMIT", "FitResult", "Identifiability", "LocalMinimum", "Search", "Status"]
 
+CONDITION_LIMIT = 1e12
+"""J^T J with a larger condition number (after scaling to unit diagonal) counts as singular."""
 BOUND_MARGIN = 1e-7
 """A parameter within this fraction of its range's edge (or, on a log scale, beyond 1e7 or
 1e-7 of its scale) counts as on its bound."""
 
 
 class Status(enum.Enum):
-    """How a fit ended. Only `CONVERGED` is a result to trust; each status carries its message."""
+    """How the optimizer's search ended: located the optimum (`CONVERGED`) or why not. Each carries its message."""
 
     CONVERGED = "converged"
     MAX_ITERATIONS = "max_iterations"
     STALLED = "stalled"
     NONFINITE = "nonfinite"
+    SINGULAR = "singular"
+
+    @property
+    def message(self) -> str:
+        return _MESSAGES[self]
+
+    @property
+    def cause(self) -> str:
+        """The likely cause where the search did not converge: the start, or the data."""
+        return _CAUSES[self]
+
+
+class Identifiability(enum.Enum):
+    """Whether the data determine every parameter at the optimum (`IDENTIFIABLE`), or why not."""
+
+    IDENTIFIABLE = "identifiable"
     SINGULAR = "singular"
     ON_BOUND = "on_bound"
     UNBOUNDED = "unbounded"
@@ -38,18 +56,20 @@ class Status(enum.Enum):
 
     @property
     def cause(self) -> str:
-        """The likely cause when the result is not to be trusted: the start, or the data."""
         return _CAUSES[self]
 
 
 _MESSAGES = {
-    Status.CONVERGED: "converged: the optimum is located to the tolerance, and every parameter is determined",
+    Status.CONVERGED: "converged: the optimum is located to the tolerance",
     Status.MAX_ITERATIONS: "not converged: stopped at max_iterations, before reaching the tolerance",
     Status.STALLED: "not converged: the optimizer stopped making progress",
     Status.NONFINITE: "not converged: chi^2 is not finite at the parameters reached",
-    Status.SINGULAR: "not identifiable: J^T W J is singular, so the data do not determine every parameter",
-    Status.ON_BOUND: "not identifiable: a parameter runs to the edge of its range",
-    Status.UNBOUNDED: "not identifiable: the profile likelihood does not bound a parameter on either side at 68.27 %",
+    Status.SINGULAR: "not converged: J^T W J is singular where the optimizer stopped, so it has no step to take",
+    Identifiability.IDENTIFIABLE: "every parameter is determined by the data",
+    Identifiability.SINGULAR: "not identifiable: J^T W J is singular, so the data do not determine every parameter",
+    Identifiability.ON_BOUND: "not identifiable: a parameter runs to the edge of its range",
+    Identifiability.UNBOUNDED: "not identifiable: the profile likelihood does not bound a parameter on either side "
+                               "at 68.27 %",
 }
 _CAUSES = {
     Status.CONVERGED: "",
@@ -57,9 +77,25 @@ _CAUSES = {
     Status.STALLED: "the start or the optimizer: try another start or optimizer",
     Status.NONFINITE: "the start or the data: the model cannot be evaluated there",
     Status.SINGULAR: "the data: they do not constrain every parameter (are all points below the onset N0?)",
-    Status.ON_BOUND: "the data: they push a parameter to the edge of its range",
-    Status.UNBOUNDED: "the data: they leave a parameter free to run to both edges of its range",
+    Identifiability.IDENTIFIABLE: "",
+    Identifiability.SINGULAR: "the data: they do not constrain every parameter (are all points below the onset N0?)",
+    Identifiability.ON_BOUND: "the data: they push a parameter to the edge of its range",
+    Identifiability.UNBOUNDED: "the data: they leave a parameter free to run to both edges of its range",
 }
+
+
+@dataclasses.dataclass(frozen=True)
+class Search:
+    """How the optimum was found: the optimizer, its test and iterations, its error against time, the Jacobian
+    (natural units, weighted) at the optimum, the timings, and the `Problem` (for profiles and curves)."""
+
+    optimizer: str
+    tolerance: float
+    iterations: int
+    history: dict
+    timings: dict
+    jacobian: np.ndarray
+    problem: object
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,18 +111,18 @@ class LocalMinimum:
 class FitResult:
     """The outcome of `granjax.fit.fit`, in natural units, with the conventions of scipy and lmfit.
 
-    Keyed by parameter name: ``result["eps"]`` is eps, ``result.std["a"]`` its standard
-    error, ``result.intervals["a"]["95%"]`` its profile-likelihood interval (low, high).
-    ``covariance`` and ``correlation`` are (k, k) arrays in the order of ``names``; they,
-    ``std`` and ``intervals`` are None where they are not defined (a singular J^T W J, or
-    unit weights with no degrees of freedom). An interval end is None where the profile
-    does not cross its threshold before the parameter's bound.
+    Keyed by parameter name: ``result.values["eps"]`` (or ``result["eps"]``) is eps,
+    ``result.std["a"]`` its standard error, ``result.intervals["a"]["95%"]`` its
+    profile-likelihood interval (low, high). ``covariance`` and ``correlation`` are (k, k)
+    arrays in the order of ``names``; they, ``std`` and ``intervals`` are None where they
+    are not defined (a singular J^T W J, or unit weights with no degrees of freedom). An
+    interval end is None where the profile does not cross its threshold before the
+    parameter's bound. ``residuals`` are (model - data)/sigma at the optimum.
 
-    ``status`` says whether the result can be trusted (`Status.CONVERGED`); ``converged``
-    whether the optimizer located the optimum at all (a singular or bounded optimum is
-    located but not to be trusted); ``problems`` says why not, ``notes`` what else a reader
-    should know. ``residuals`` and ``jacobian``
-    (natural units, weighted) are those at the optimum.
+    ``status`` says how the search ended (`Status.CONVERGED`: the optimum is located), and
+    ``identifiability`` whether the data determine every parameter there; ``trusted`` is
+    both. ``problems`` says why not, ``notes`` what else a reader should know; ``search``
+    holds how the optimum was found.
     """
 
     names: tuple
@@ -94,53 +130,47 @@ class FitResult:
     std: dict | None
     covariance: np.ndarray | None
     correlation: np.ndarray | None
+    intervals: dict | None
     chi2: float
     dof: int
     reduced_chi2: float | None
     aic: float | None
     bic: float | None
     n_points: int
+    absolute_sigma: bool
+    residuals: np.ndarray
     status: Status
-    converged: bool
-    iterations: int
-    optimizer: str
-    tolerance: float
+    identifiability: Identifiability
     problems: tuple
     notes: tuple
-    absolute_sigma: bool
-    nu_max: float
     model: str
     fixed: dict
     per: dict
+    nu_max: float
     start: tuple
-    residuals: np.ndarray
-    jacobian: np.ndarray
-    intervals: dict | None
     local_minima: tuple
-    history: dict
-    timings: dict
-    problem: object = dataclasses.field(repr=False, compare=False)
+    search: Search = dataclasses.field(repr=False, compare=False)
 
     def __getitem__(self, name):
         return self.values[name]
 
-    def __getattr__(self, name):
-        # result.eps, result.a_std: the attribute form of the name-keyed fields.
-        values = self.__dict__.get("values", {})
-        if name in values:
-            return values[name]
-        if name.endswith("_std") and name[:-4] in values:
-            std = self.__dict__.get("std")
-            return None if std is None else std[name[:-4]]
-        raise AttributeError(name)
+    @property
+    def converged(self) -> bool:
+        return self.status is Status.CONVERGED
 
     @property
-    def identifiable(self) -> bool:
-        return self.status not in (Status.SINGULAR, Status.ON_BOUND, Status.UNBOUNDED) and self.std is not None
+    def trusted(self) -> bool:
+        """A result to trust: the optimum is located and the data determine every parameter."""
+        return self.converged and self.identifiability is Identifiability.IDENTIFIABLE
 
     @property
     def message(self) -> str:
-        return self.status.message
+        return self.status.message if not self.converged else self.identifiability.message
+
+    @property
+    def cause(self) -> str:
+        """The likely cause where the result is not to be trusted: the start, or the data."""
+        return self.status.cause if not self.converged else self.identifiability.cause
 
     @property
     def per_label(self) -> dict:
@@ -148,34 +178,36 @@ class FitResult:
         out = {}
         for name in self.per:
             out[name] = {}
-            for label in self.problem.labels[name]:
+            for label in self.search.problem.labels[name]:
                 key = f"{name}[{label}]"
                 out[name][label] = {"value": self.values[key], "std": None if self.std is None else self.std[key]}
         return out
 
     def with_timings(self, **timings) -> FitResult:
-        return dataclasses.replace(self, timings=dict(self.timings, **timings))
+        return dataclasses.replace(self, search=dataclasses.replace(self.search,
+                                                                    timings=dict(self.search.timings, **timings)))
 
     def with_intervals(self, intervals, notes=()) -> FitResult:
         """The result with its profile-likelihood intervals; UNBOUNDED where one reaches both bounds at 68.27 %."""
-        status, problems = self.status, self.problems
+        identifiability, problems = self.identifiability, self.problems
         for name, levels in (intervals or {}).items():
             if levels.get("68.27%") == (None, None):
                 problems += (f"the profile likelihood of {name} stays below its 68.27 % threshold out to both ends of "
                              "its range: the data do not determine it",)
-                status = Status.UNBOUNDED if status is Status.CONVERGED else status
-        return dataclasses.replace(self, intervals=intervals, notes=self.notes + tuple(notes), status=status,
-                                   problems=problems)
+                if identifiability is Identifiability.IDENTIFIABLE:
+                    identifiability = Identifiability.UNBOUNDED
+        return dataclasses.replace(self, intervals=intervals, notes=self.notes + tuple(notes),
+                                   identifiability=identifiability, problems=problems)
 
     def report(self, synthetic: bool = False) -> str:
         """A compact printed report: values +- standard errors, intervals, correlations, statistics, status."""
         lines = []
         if synthetic:
             lines.append("SYNTHETIC DATA (made by a model, not measured): a test of the machinery, not of the physics.")
-        lines.append(f"model {self.model}, optimizer {self.optimizer}: {self.status.message} "
-                     f"({self.iterations} iterations)")
-        if self.status is not Status.CONVERGED:
-            lines.append(f"  likely cause: {self.status.cause}")
+        lines.append(f"model {self.model}, optimizer {self.search.optimizer}: {self.message} "
+                     f"({self.search.iterations} iterations)")
+        if not self.trusted:
+            lines.append(f"  likely cause: {self.cause}")
         sigma = "absolute (mu_err)" if self.absolute_sigma else "unit weights, scaled by reduced chi^2"
         lines.append(f"{self.n_points} points, weights: {sigma}, nu_max = {self.nu_max:g}")
         for name in self.names:
@@ -239,9 +271,9 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
     singular = _singular(fisher)
     if singular:
         problems.append(singular)
-    if status is Status.CONVERGED:
-        status = Status.ON_BOUND if on_bound else Status.SINGULAR if singular else status
-    elif status is not Status.SINGULAR:
+    identifiability = (Identifiability.ON_BOUND if on_bound else Identifiability.SINGULAR if singular
+                       else Identifiability.IDENTIFIABLE)
+    if status is not Status.CONVERGED and status is not Status.SINGULAR:
         problems.append(f"{polished.status.message}; the estimated distance to the optimum is "
                         f"{polished.distance:.2g} standard errors, above the tolerance {tolerance:g}")
     if not singular:
@@ -254,13 +286,13 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
             problems.append(f"{n} points leave no degrees of freedom for {k} parameters: the standard errors are "
                             "undetermined (with unit weights they are scaled by the reduced chi^2, and there is none)")
     return FitResult(
-        names=problem.names, values=values, std=std, covariance=covariance, correlation=correlation,
-        chi2=chi2, dof=dof, reduced_chi2=reduced, aic=aic, bic=bic, n_points=n, status=status,
-        converged=polished.status is Status.CONVERGED, iterations=polished.iterations, optimizer=optimizer, tolerance=tolerance, problems=tuple(problems),
-        notes=tuple(notes), absolute_sigma=problem.absolute_sigma, nu_max=problem.nu_max,
-        model=problem.model.name, fixed=dict(problem.fixed), per=dict(problem.per), start=tuple(start),
-        residuals=r, jacobian=J, intervals=None, local_minima=tuple(local_minima), history=history,
-        timings=dict(timings), problem=problem,
+        names=problem.names, values=values, std=std, covariance=covariance, correlation=correlation, intervals=None,
+        chi2=chi2, dof=dof, reduced_chi2=reduced, aic=aic, bic=bic, n_points=n, absolute_sigma=problem.absolute_sigma,
+        residuals=r, status=status, identifiability=identifiability, problems=tuple(problems), notes=tuple(notes),
+        model=problem.model.name, fixed=dict(problem.fixed), per=dict(problem.per), nu_max=problem.nu_max,
+        start=tuple(start), local_minima=tuple(local_minima),
+        search=Search(optimizer=optimizer, tolerance=tolerance, iterations=polished.iterations, history=history,
+                      timings=dict(timings), jacobian=J, problem=problem),
     )
 
 
@@ -286,6 +318,6 @@ def _singular(fisher):
                 "(are all points below the onset N0 of the grain-inertia branch?)")
     scaled = fisher / np.sqrt(np.outer(diagonal, diagonal))
     condition = np.linalg.cond(scaled)
-    if not condition < 1e12:
+    if not condition < CONDITION_LIMIT:
         return f"J^T W J is singular (condition number {condition:.3g}): the parameters are not separately determined"
     return None

@@ -98,10 +98,10 @@ def sensitivities(result, N=None, points_per_curve: int = 200) -> Sensitivities:
     the data's N range widened by a factor 3 each way). The curves are drawn at each
     concentration (and set of per-parameter labels) in the data.
     """
-    problem = result.problem
+    problem = result.search.problem
     data = problem.data
     sigma = 1 / problem.points.inverse_sigma
     mu = data.mu + result.residuals * sigma
-    dmu = result.jacobian * sigma[:, None]
+    dmu = result.search.jacobian * sigma[:, None]
     grid = np.geomspace(data.N.min() / 3, data.N.max() * 3, points_per_curve) if N is None else N
     return Sensitivities(problem.names, data.N, data.nu, mu, dmu, curves(problem, result.values, grid))
