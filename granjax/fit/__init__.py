@@ -11,8 +11,8 @@ Needs optax (imported when a fit runs) and float64.
 
 from ._compare import Comparison, LikelihoodRatio, compare, likelihood_ratio
 from ._fit import DEFAULT_START, SCAN_POINTS, fit
-from ._optimize import MAX_ITERATIONS, SCAN_CANDIDATES, SEEDS, TOLERANCE
 from ._errors import FitError
+from ._optimize import MAX_ITERATIONS, SCAN_CANDIDATES, SEEDS, TOLERANCE
 from ._models import BARNOCKI_DAVIS, EXPONENTIAL, MODELS, ClosureStressRatio, Model, ModelParameter, closure_model
 from ._problem import Points, Problem
 from ._profile import LEVELS, delta_chi2_threshold, profile, profile_intervals
@@ -20,40 +20,9 @@ from ._result import FitResult, Identifiability, LocalMinimum, Search, Status
 from ._sensitivity import Curve, Sensitivities, curves, sensitivities
 from ._transform import Transform
 
-__all__ = [
-    "BARNOCKI_DAVIS",
-    "DEFAULT_START",
-    "EXPONENTIAL",
-    "LEVELS",
-    "MAX_ITERATIONS",
-    "MODELS",
-    "SCAN_CANDIDATES",
-    "SCAN_POINTS",
-    "SEEDS",
-    "TOLERANCE",
-    "ClosureStressRatio",
-    "Comparison",
-    "Curve",
-    "FitError",
-    "FitResult",
-    "Identifiability",
-    "LikelihoodRatio",
-    "LocalMinimum",
-    "Model",
-    "ModelParameter",
-    "Points",
-    "Problem",
-    "Search",
-    "Sensitivities",
-    "Status",
-    "Transform",
-    "closure_model",
-    "compare",
-    "curves",
-    "delta_chi2_threshold",
-    "fit",
-    "likelihood_ratio",
-    "profile",
-    "profile_intervals",
-    "sensitivities",
-]
+__all__ = ["BARNOCKI_DAVIS", "DEFAULT_START", "EXPONENTIAL", "LEVELS", "MAX_ITERATIONS", "MODELS",
+    "SCAN_CANDIDATES", "SCAN_POINTS", "SEEDS", "TOLERANCE", "ClosureStressRatio", "Comparison", "Curve",
+    "FitError", "FitResult", "Identifiability", "LikelihoodRatio", "LocalMinimum", "Model", "ModelParameter",
+    "Points", "Problem", "Search", "Sensitivities", "Status", "Transform", "closure_model", "compare",
+    "curves", "delta_chi2_threshold", "fit", "likelihood_ratio", "profile", "profile_intervals",
+    "sensitivities"]
