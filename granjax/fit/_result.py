@@ -23,8 +23,20 @@ BOUND_MARGIN = 1e-7
 1e-7 of its scale) counts as on its bound."""
 
 
-class Status(enum.Enum):
-    """How the optimizer's search ended: located the optimum (`CONVERGED`) or why not. Each carries its message."""
+class _Explained(enum.Enum):
+    """An outcome with its message and, where it is not a success, its likely cause (the start, or the data)."""
+
+    @property
+    def message(self) -> str:
+        return _MESSAGES[self]
+
+    @property
+    def cause(self) -> str:
+        return _CAUSES[self]
+
+
+class Status(_Explained):
+    """How the optimizer's search ended: located the optimum (`CONVERGED`) or why not."""
 
     CONVERGED = "converged"
     MAX_ITERATIONS = "max_iterations"
@@ -32,31 +44,14 @@ class Status(enum.Enum):
     NONFINITE = "nonfinite"
     SINGULAR = "singular"
 
-    @property
-    def message(self) -> str:
-        return _MESSAGES[self]
 
-    @property
-    def cause(self) -> str:
-        """The likely cause where the search did not converge: the start, or the data."""
-        return _CAUSES[self]
-
-
-class Identifiability(enum.Enum):
+class Identifiability(_Explained):
     """Whether the data determine every parameter at the optimum (`IDENTIFIABLE`), or why not."""
 
     IDENTIFIABLE = "identifiable"
     SINGULAR = "singular"
     ON_BOUND = "on_bound"
     UNBOUNDED = "unbounded"
-
-    @property
-    def message(self) -> str:
-        return _MESSAGES[self]
-
-    @property
-    def cause(self) -> str:
-        return _CAUSES[self]
 
 
 _MESSAGES = {
