@@ -150,3 +150,30 @@ def test_fit_does_not_warn_when_converged(default_data):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         fit.fit(default_data, intervals=False)
+
+
+def test_p_value_is_the_chi2_survival_function_with_absolute_weights(default_data):
+    from scipy import stats
+
+    result = fit.fit(default_data, intervals=False)
+    assert result.p_value == pytest.approx(stats.chi2.sf(result.chi2, result.dof), rel=1e-10)
+    assert f"p = {result.p_value:.3g}" in result.report() and not result.misfit
+
+
+def test_no_p_value_with_unit_weights_and_the_report_says_why(tmp_path):
+    # 40 points, as many as the bundled set: the same compiled kernel.
+    dataset = data.load(synthetic.write_csv(tmp_path / "set.csv", 0.9, 3.0, [0.45, 0.6], per_series=20, seed=3,
+                                            with_errors=False))
+    result = fit.fit(dataset, intervals=False)
+    assert result.p_value is None and "unit weights" in result.p_value_reason
+    assert f"no p-value ({result.p_value_reason})" in result.report()
+
+
+def test_a_model_that_misses_the_data_is_warned_of_but_still_converged(default_data):
+    """mu_err a tenth of the scatter the data were made with: chi^2 ~ 100 dof, p far below 0.001."""
+    dataset = data.as_data({"N": default_data.N, "mu": default_data.mu, "nu": default_data.nu,
+                            "mu_err": default_data.mu_err / 10})
+    result = fit.fit(dataset, intervals=False)
+    assert result.p_value < 1e-3 and result.trusted and result.status is fit.Status.CONVERGED
+    warnings_shown = [line for line in result.report().splitlines() if "does not describe the data" in line]
+    assert len(warnings_shown) == 1 and "within mu_err" in warnings_shown[0]

@@ -2,8 +2,8 @@
 
 Data flow: `granjax.data.BagnoldData` -> `Problem` (arrays, parameters, one compiled
 kernel) -> global scan and optax polish (``_optimize``) -> `FitResult` (``_result``) ->
-profile-likelihood intervals (``_profile``) -> sensitivities and curves (``_sensitivity``);
-several models on the same data -> `Comparison` (``_compare``).
+profile-likelihood intervals (``_profile``) -> sensitivities and curves (``_sensitivity``) ->
+the fitted curve's standard error (``_prediction``); several models on the same data -> `Comparison` (``_compare``).
 Nothing here writes files or JSON: that is the command line's business.
 
 Needs optax (imported when a fit runs) and float64.
@@ -14,6 +14,7 @@ from ._fit import DEFAULT_START, SCAN_POINTS, fit
 from ._optimize import MAX_ITERATIONS, SCAN_CANDIDATES, SEEDS, TOLERANCE
 from ._errors import FitError
 from ._models import BARNOCKI_DAVIS, EXPONENTIAL, MODELS, ClosureStressRatio, Model, ModelParameter, closure_model
+from ._prediction import Prediction, prediction
 from ._problem import Points, Problem
 from ._profile import LEVELS, delta_chi2_threshold, profile, profile_intervals
 from ._result import FitResult, Identifiability, LocalMinimum, Search, Status
@@ -42,6 +43,7 @@ __all__ = [
     "Model",
     "ModelParameter",
     "Points",
+    "Prediction",
     "Problem",
     "Search",
     "Sensitivities",
@@ -53,6 +55,7 @@ __all__ = [
     "delta_chi2_threshold",
     "fit",
     "likelihood_ratio",
+    "prediction",
     "profile",
     "profile_intervals",
     "sensitivities",

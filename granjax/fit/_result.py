@@ -14,13 +14,15 @@ import math
 
 import numpy as np
 
-__all__ = ["CONDITION_LIMIT", "FitResult", "Identifiability", "LocalMinimum", "Search", "Status"]
+__all__ = ["CONDITION_LIMIT", "MISFIT_P_VALUE", "FitResult", "Identifiability", "LocalMinimum", "Search", "Status"]
 
 CONDITION_LIMIT = 1e12
 """J^T J with a larger condition number (after scaling to unit diagonal) counts as singular."""
 BOUND_MARGIN = 1e-7
 """A parameter within this fraction of its range's edge (or, on a log scale, beyond 1e7 or
 1e-7 of its scale) counts as on its bound."""
+MISFIT_P_VALUE = 1e-3
+"""Below this chi^2 p-value the report warns that the model does not describe the data within mu_err."""
 
 
 class Status(enum.Enum):
@@ -119,6 +121,12 @@ class FitResult:
     interval end is None where the profile does not cross its threshold before the
     parameter's bound. ``residuals`` are (model - data)/sigma at the optimum.
 
+    ``p_value`` is the goodness of fit: P(chi^2_dof >= chi2), the chi^2 distribution's
+    survival function at the fit's chi^2, defined only with absolute weights (``mu_err``)
+    and dof > 0; otherwise None, and ``p_value_reason`` says why. A small p-value is a
+    finding about the model (``misfit``), not a failed fit: it changes neither ``status``
+    nor ``trusted``.
+
     ``status`` says how the search ended (`Status.CONVERGED`: the optimum is located), and
     ``identifiability`` whether the data determine every parameter there; ``trusted`` is
     both. ``problems`` says why not, ``notes`` what else a reader should know; ``search``
@@ -136,6 +144,8 @@ class FitResult:
     reduced_chi2: float | None
     aic: float | None
     bic: float | None
+    p_value: float | None
+    p_value_reason: str
     n_points: int
     absolute_sigma: bool
     residuals: np.ndarray
@@ -171,6 +181,15 @@ class FitResult:
     def cause(self) -> str:
         """The likely cause where the result is not to be trusted: the start, or the data."""
         return self.status.cause if not self.converged else self.identifiability.cause
+
+    @property
+    def misfit(self) -> str:
+        """One line where p < `MISFIT_P_VALUE`: the model does not describe the data within mu_err; else ""."""
+        if self.p_value is None or not self.p_value < MISFIT_P_VALUE:
+            return ""
+        return (f"chi2 = {self.chi2:.4g} on {self.dof} dof (p = {self.p_value:.2g} < {MISFIT_P_VALUE:g}): the model "
+                "does not describe the data within mu_err (a finding about the model or the errors, not a failed "
+                "fit)")
 
     @property
     def per_label(self) -> dict:
@@ -226,6 +245,10 @@ class FitResult:
         reduced = "undefined" if self.reduced_chi2 is None else f"{self.reduced_chi2:.4g}"
         criteria = "" if self.aic is None else f", AIC = {self.aic:.4g}, BIC = {self.bic:.4g}"
         lines.append(f"  chi2 = {self.chi2:.6g}, dof = {self.dof}, reduced chi2 = {reduced}{criteria}")
+        lines.append(f"  goodness of fit: p = {self.p_value:.3g} (P(chi2_dof >= chi2))" if self.p_value is not None
+                     else f"  goodness of fit: no p-value ({self.p_value_reason})")
+        if self.misfit:
+            lines.append(f"  warning: {self.misfit}")
         for minimum in self.local_minima:
             shown = ", ".join(f"{name} = {value:.6g}" for name, value in minimum.values.items())
             lines.append(f"  another local minimum: {shown}, chi2 higher by {minimum.delta_chi2:.3g}")
@@ -257,6 +280,7 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
     else:
         notes = (*notes, "the data are fitted to the rounding of mu (chi^2 at its floor): AIC and BIC are undefined")
     values = dict(zip(problem.names, (float(x) for x in theta)))
+    p_value, p_value_reason = _p_value(chi2, dof, problem.absolute_sigma)
 
     problems, status = [], polished.status
     if polished.kink:
@@ -287,13 +311,30 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
                             "undetermined (with unit weights they are scaled by the reduced chi^2, and there is none)")
     return FitResult(
         names=problem.names, values=values, std=std, covariance=covariance, correlation=correlation, intervals=None,
-        chi2=chi2, dof=dof, reduced_chi2=reduced, aic=aic, bic=bic, n_points=n, absolute_sigma=problem.absolute_sigma,
+        chi2=chi2, dof=dof, reduced_chi2=reduced, aic=aic, bic=bic, p_value=p_value,
+        p_value_reason=p_value_reason, n_points=n, absolute_sigma=problem.absolute_sigma,
         residuals=r, status=status, identifiability=identifiability, problems=tuple(problems), notes=tuple(notes),
         model=problem.model.name, fixed=dict(problem.fixed), per=dict(problem.per), nu_max=problem.nu_max,
         start=tuple(start), local_minima=tuple(local_minima),
         search=Search(optimizer=optimizer, tolerance=tolerance, iterations=polished.iterations, history=history,
                       timings=dict(timings), jacobian=J, problem=problem),
     )
+
+
+def _p_value(chi2, dof, absolute_sigma):
+    """P(chi^2_dof >= chi2) = Q(dof/2, chi2/2), the regularized upper incomplete gamma function; or None and why.
+
+    With unit weights sigma is estimated from the residuals themselves (the covariance is
+    scaled by chi^2/dof), so chi^2 tests nothing and there is no p-value.
+    """
+    if not absolute_sigma:
+        return None, ("unit weights: without mu_err sigma is estimated from the residuals, so chi2 cannot test "
+                      "the model; give mu_err for a p-value")
+    if dof <= 0:
+        return None, f"{dof} degrees of freedom: chi2 cannot test the model"
+    from jax.scipy.special import gammaincc
+
+    return float(gammaincc(dof / 2, chi2 / 2)), ""
 
 
 def _on_bound(problem, theta):

@@ -67,21 +67,34 @@ def along(problem, Z, N, nu, labels):
     """mu along the grid ``N`` at concentration ``nu`` and ``labels``, and d mu/dz, for each row of ``Z``.
 
     Through the fit's compiled kernel, with mu = 0 and unit weights (its residuals are then mu
-    itself), in chunks of the kernel's compiled length. **Returns:** arrays (m, len(N)) and (m, len(N), k).
+    itself), in chunks of the kernel's compiled length. ``nu`` is a number or an array of N's
+    shape. **Returns:** arrays (m, len(N)) and (m, len(N), k).
     """
     N = np.asarray(N, np.float64)
+    nu = np.broadcast_to(np.asarray(nu, np.float64), N.shape)
     size = problem.size
-    index = tuple(np.full(len(N), problem.labels[name].index(labels[name]), np.int32) for name in problem.per)
+    index = tuple(np.full(len(N), _label_index(problem, name, labels), np.int32) for name in problem.per)
     mu, dmu = [], []
     for start in range(0, len(N), size):
         part = slice(start, start + size)
         count = len(N[part])
-        points = Points(N[part], np.full(count, float(nu)), np.zeros(count), np.ones(count),
+        points = Points(N[part], nu[part], np.zeros(count), np.ones(count),
                         tuple(group[part] for group in index))
         r, J = problem.evaluate(Z, points)
         mu.append(r)
         dmu.append(J)
     return np.concatenate(mu, axis=1), np.concatenate(dmu, axis=1)
+
+
+def _label_index(problem, name, labels):
+    """The index of ``labels[name]`` among the fit's labels of per-label parameter ``name``; ValueError if absent."""
+    if name not in (labels or {}):
+        raise ValueError(f"{name} is fitted per label of {problem.per[name]!r}: give labels={{{name!r}: ...}}, one "
+                         f"of {', '.join(map(repr, problem.labels[name]))}")
+    if labels[name] not in problem.labels[name]:
+        raise ValueError(f"labels: {name} has no fitted value for {labels[name]!r}; the fit's labels are "
+                         f"{', '.join(map(repr, problem.labels[name]))}")
+    return problem.labels[name].index(labels[name])
 
 
 def _groups(problem):

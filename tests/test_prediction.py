@@ -1,0 +1,109 @@
+"""The fitted curve's standard error (`granjax.fit.prediction`) against independent computations.
+
+The delta method's sqrt(g^T C g) is checked two ways that share nothing with the fit's
+kernel but the covariance C: g by central differences of the public `granjax.mu`, and the
+spread of `granjax.mu` over parameter vectors drawn from N(theta, C). The data set is made
+here at (eps, a) = (0.85, 3), unlike the bundled one, and is fitted three ways: shared,
+a per series, eps fixed.
+"""
+
+import numpy as np
+import pytest
+
+import granjax
+from granjax import data, fit
+from tests.support import synthetic
+
+TRUTH = (0.85, 3.0)
+CONCENTRATIONS = (0.35, 0.5)
+VARIANTS = {"shared": {}, "per": {"per": {"a": "series"}}, "fixed": {"fix": {"eps": 0.85}}}
+
+
+@pytest.fixture(scope="module")
+def fits(tmp_path_factory):
+    path = synthetic.write_csv(tmp_path_factory.mktemp("prediction") / "set.csv", *TRUTH, list(CONCENTRATIONS),
+                               N_range=(5.0, 3e4), per_series=12, seed=22)
+    dataset = data.load(path)
+    results = {name: fit.fit(dataset, intervals=False, **options) for name, options in VARIANTS.items()}
+    for result in results.values():
+        assert result.trusted, result.problems
+    return results
+
+
+def _natural(result, nu):
+    """(eps, a) of the curve at ``nu``: fixed, shared or the series' own, as the model sees them."""
+    label = f"nu{nu}"
+    values = {**result.fixed, **result.values}
+    return values["eps"], values.get("a", values.get(f"a[{label}]")), ({"a": label} if result.per else {})
+
+
+def _grid(result, nu):
+    """N from twice the onset N0 upward (the delta method does not hold at the kink), and two points below it."""
+    eps, a, _ = _natural(result, nu)
+    onset = float(granjax.bagnold_number(0.0, eps, a, nu))
+    return np.concatenate([[onset / 4, onset / 2], np.geomspace(2 * onset, 1e5, 9)])
+
+
+def _free(result, nu):
+    """The free parameters the curve at ``nu`` depends on, and how each enters granjax.mu (eps or a)."""
+    label = f"nu{nu}"
+    return [(name, name.partition("[")[0]) for name in result.names
+            if "[" not in name or name == f"a[{label}]"]
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_standard_error_matches_central_differences_of_granjax_mu(fits, variant):
+    result = fits[variant]
+    for nu in CONCENTRATIONS:
+        eps, a, labels = _natural(result, nu)
+        N = _grid(result, nu)
+        predicted = fit.prediction(result, N, nu, labels)
+        np.testing.assert_allclose(predicted.mu, granjax.mu(N, eps, a, nu), rtol=1e-13)
+        g = np.zeros((len(N), len(result.names)))
+        for name, base in _free(result, nu):
+            step = 1e-6 * (1.0 if base == "eps" else a)
+            shifted = [dict(eps=eps, a=a) for _ in range(2)]
+            shifted[0][base] += step
+            shifted[1][base] -= step
+            up, down = (np.asarray(granjax.mu(N, p["eps"], p["a"], nu)) for p in shifted)
+            g[:, result.names.index(name)] = (up - down) / (2 * step)
+        expected = np.sqrt(np.einsum("ni,ij,nj->n", g, result.covariance, g))
+        # Central differences at a step of 1e-6: truncation ~1e-12, rounding ~1e-10 relative.
+        np.testing.assert_allclose(predicted.std, expected, rtol=1e-6)
+        assert np.all(predicted.std[:2] == 0.0), "below N0 mu is clamped and depends on no parameter"
+        assert np.all(predicted.std[2:] > 0.0)
+        low, high = predicted.band()
+        np.testing.assert_allclose(high - predicted.mu, 1.959963984540054 * predicted.std, rtol=1e-12)  # (mu + z s) - mu rounds
+
+
+DRAWS = 20000
+
+
+@pytest.mark.parametrize("variant", ["shared", "per"])
+def test_standard_error_matches_the_spread_of_mu_over_parameters_drawn_from_the_covariance(fits, variant):
+    """The draws' standard deviation of mu(N) against sqrt(g^T C g).
+
+    With 20000 draws the sample standard deviation has a relative standard error of
+    1/sqrt(2 (n - 1)) = 0.5 %; 5 of them allow 2.5 %. The fit's relative standard errors
+    are ~0.5 % (eps) and ~4 % (a), so the second-order terms the delta method drops are of
+    the order of their square, well inside that.
+    """
+    result = fits[variant]
+    rng = np.random.default_rng(7)
+    theta = rng.multivariate_normal([result.values[name] for name in result.names], result.covariance, DRAWS)
+    for nu in CONCENTRATIONS:
+        _, _, labels = _natural(result, nu)
+        N = _grid(result, nu)[2:]
+        column = {base: theta[:, result.names.index(name)] for name, base in _free(result, nu)}
+        mu = np.asarray(granjax.mu(N[None, :], column["eps"][:, None], column["a"][:, None], nu))
+        spread = mu.std(axis=0, ddof=1)
+        np.testing.assert_allclose(fit.prediction(result, N, nu, labels).std, spread, rtol=5 / np.sqrt(2 * DRAWS))
+
+
+def test_labels_are_checked(fits):
+    with pytest.raises(ValueError, match="per label"):
+        fit.prediction(fits["per"], [100.0], 0.35)
+    with pytest.raises(ValueError, match="no fitted value"):
+        fit.prediction(fits["per"], [100.0], 0.35, {"a": "glycerol"})
+    with pytest.raises(ValueError, match="not fitted per label"):
+        fit.prediction(fits["shared"], [100.0], 0.35, {"a": "nu0.35"})
