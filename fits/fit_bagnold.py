@@ -91,7 +91,7 @@ def fit_and_report(args) -> int:
             name: value for name, value in zip(options["model"].names, args.start) if name not in options["fix"]}
         result = fitting.fit(dataset, optimizer=args.optimizer, start=start, **options)
     fitted = time.perf_counter()
-    sensitivity, paper, limits = _shown(fitting, result, _figure_grid(dataset))
+    sensitivity, paper, limits, bands = _shown(fitting, result, _figure_grid(dataset))
     computed = time.perf_counter()
 
     written = ["fit.json"]
@@ -99,7 +99,8 @@ def fit_and_report(args) -> int:
         from granjax import plot
 
         args.out.mkdir(parents=True, exist_ok=True)
-        plot.figure2(dataset, result, sensitivity, args.out / "figure2.png", paper=paper, limits=limits)
+        plot.figure2(dataset, result, sensitivity, args.out / "figure2.png", paper=paper, limits=limits,
+                     bands=bands)
         plot.convergence(result, args.out / "convergence.png", synthetic=dataset.synthetic)
         plot.sensitivities(sensitivity, dataset, args.out / "sensitivities.png")
         written += list(FIGURES)
@@ -134,13 +135,16 @@ def fit_and_report(args) -> int:
 
 
 def _shown(fitting, result, grid):
-    """What the figures show of a fit: its sensitivities along ``grid``, the paper's lines, mu's two limits."""
+    """What the figures show of a fit: its sensitivities along ``grid``, the paper's lines, mu's two limits, and
+    each curve's standard error (none where the fit has no covariance)."""
     sensitivity = fitting.sensitivities(result, N=grid)
+    bands = [] if result.covariance is None else [fitting.prediction(result, curve.N, curve.nu, curve.labels)
+                                                  for curve in sensitivity.curves]
     paper = _paper_curves(fitting, result.search.problem, grid)
     # mu's two limits, e = 0 (N = 0) and e = eps (N -> infinity), through the fit's own kernel.
     ends = fitting.curves(result.search.problem, result.values, [0.0, 1e300])[0]
     limits = {"$e$ = 0": float(ends.mu[0]), r"$e = \varepsilon$ (fit)": float(ends.mu[1])}
-    return sensitivity, paper, limits
+    return sensitivity, paper, limits, bands
 
 
 def _figure_grid(dataset):
@@ -194,11 +198,15 @@ def record(result, sensitivity, dataset, args, timings, status, granjax):
         "fixed": result.fixed,
         "per": result.per_label,
         "per_columns": result.per,
-        "start": list(result.start),
+        "start": dict(zip(names, result.start)),
+        "p_value": result.p_value,
+        "p_value_reason": result.p_value_reason or None,
+        "misfit": result.misfit or None,
+        "points": _points(result, sensitivity, dataset),
     }
-    points = {"N": sensitivity.N, "nu": sensitivity.nu, "mu": sensitivity.mu,
+    points = {"N": sensitivity.N, "nu": sensitivity.nu, "mu_model": sensitivity.mu,
               **{f"dmu_d{name}": sensitivity.of(name) for name in names}}
-    curves = [{"nu": curve.nu, "labels": curve.labels, "N": curve.N, "mu": curve.mu,
+    curves = [{"nu": curve.nu, "labels": curve.labels, "N": curve.N, "mu_model": curve.mu,
                **{f"dmu_d{name}": curve.dmu[:, k] for k, name in enumerate(names)}} for curve in sensitivity.curves]
     return {
         **fields,
@@ -209,6 +217,26 @@ def record(result, sensitivity, dataset, args, timings, status, granjax):
         "sensitivities": {"names": names, "points": points, "curves": curves},
         "granjax_version": granjax.__version__,
     }
+
+
+def _points(result, sensitivity, dataset):
+    """One record per data point: the data, the model's mu there, the residual (mu - mu_model)/mu_err, the labels.
+
+    The residual is data minus model, the sign a reader plots; with unit weights it is
+    mu - mu_model and mu_err is null. Label columns the data leave empty are left out.
+    """
+    import numpy as np
+
+    mu_err = dataset.mu_err
+    residual = (dataset.mu - sensitivity.mu) / (1.0 if mu_err is None else mu_err)
+    columns = {"N": dataset.N.tolist(), "nu": dataset.nu.tolist(), "mu": dataset.mu.tolist(),
+               "mu_err": [None] * len(dataset) if mu_err is None else mu_err.tolist(),
+               "mu_model": sensitivity.mu.tolist(), "residual": residual.tolist()}
+    for column in ("series", "fluid", "source"):
+        labels = getattr(dataset, column)
+        if np.any(labels != ""):
+            columns[column] = labels.tolist()
+    return [dict(zip(columns, row)) for row in zip(*columns.values())]
 
 
 if __name__ == "__main__":

@@ -8,6 +8,8 @@ data says so across its axes.
 
 from __future__ import annotations
 
+import pathlib
+
 import numpy as np
 
 __all__ = ["comparison", "convergence", "corner", "figure2", "predictive", "sensitivities"]
@@ -116,32 +118,69 @@ def _say_if_thinned(axis, n):
 
 
 def _data_points(axis, data, colours, markers, ms=6):
-    """The data with their error bars, one marker per concentration, open for water and filled otherwise."""
+    """The data with their error bars, one marker per concentration, open for water and filled otherwise.
+
+    Each set is labelled once by what tells it apart, its fluid and concentration; a series
+    name is added only where several series share both.
+    """
     shown = _shown(len(data.N))
-    for series in dict.fromkeys(zip(data.series, data.fluid, data.nu.tolist())):
-        label, fluid, nu = series
+    sets = list(dict.fromkeys(zip(data.series, data.fluid, data.nu.tolist())))
+    shared = {}
+    for _, fluid, nu in sets:
+        shared[fluid, nu] = shared.get((fluid, nu), 0) + 1
+    for label, fluid, nu in sets:
         where = (data.series == label) & (data.fluid == fluid) & (data.nu == nu) & shown
         filled = fluid not in ("", "water")
+        name = rf"{fluid or 'data'}, $\nu$ = {nu:g}" + (f" ({label})" if shared[fluid, nu] > 1 and label else "")
         axis.errorbar(
             data.N[where], data.mu[where], yerr=None if data.mu_err is None else data.mu_err[where],
             fmt=markers[nu], color=colours[nu], mfc=colours[nu] if filled else "white", ms=ms, lw=0.8, capsize=2,
-            zorder=4, label=rf"{label or 'data'} ({fluid or 'fluid not given'}, $\nu$ = {nu:g})",
+            zorder=4, label=name,
         )
     _say_if_thinned(axis, len(data.N))
 
 
-def figure2(data, result, sensitivity, path, paper=(), limits=None) -> None:
-    """The paper's Fig. 2 with the fit: mu against N, data, fitted and paper curves, limits, regimes.
+BUNDLED = pathlib.Path(__file__).resolve().parents[1] / "data" / "synthetic_bagnold.csv"
+"""The bundled data set, whose Fig. 2 is the paper's redrawn; any other set's figures are titled by its file."""
+
+
+def _data_title(data) -> str:
+    """What a figure's title calls the data: the paper's Fig. 2 for the bundled set, the user's file otherwise."""
+    try:
+        bundled = bool(data.path) and pathlib.Path(data.path).resolve() == BUNDLED
+    except OSError:
+        bundled = False
+    if bundled:
+        return "Fig. 2 of the seed paper, redrawn with the fit"
+    name = pathlib.Path(data.path).name if data.path else "data given as arrays"
+    return f"{name} ({len(data.N)} points): the fit, with the seed paper's Fig. 2 lines"
+
+
+PAPER_STYLES = ((0, (6, 2)), (0, (1, 1.3)), (0, (4, 1.5, 1, 1.5, 1, 1.5)))
+"""The paper's lines: black, thin, on top, in dash patterns that no fitted curve or limit uses."""
+LIMIT_STYLES = ("-.", (0, (10, 3)))
+"""mu's limits e = 0 (the paper's dot-dashed line) and e = eps: grey, so that they read as references."""
+BAND_Z = 1.959963984540054
+"""The fitted curves' band: +- this many standard errors, 95 % for a normal error."""
+
+
+def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) -> None:
+    """The paper's Fig. 2 with the fit: mu against N, data, fitted curves with their 95 % band, paper lines, limits.
 
     Symbols follow the paper: one marker per concentration (squares for the lowest, circles
     for the next), open for water and filled for any other fluid (the paper's mixture), in
-    the colour of their concentration's fitted curve. The paper's lines (eps = 0.95, a = 5)
-    are drawn broad and grey beneath the fit's, so that both show where they coincide.
+    the colour of their concentration's fitted curve. Around each fitted curve, its 95 %
+    band (mu +- 1.96 standard errors, the delta method, `granjax.fit.prediction`). The
+    paper's lines (eps = 0.95, a = 5) are drawn thin and black on top, each in a dash
+    pattern of its own, so that they show where they lie on a fitted curve.
 
     **Arguments:** the `BagnoldData`; the `FitResult`; its `Sensitivities` (whose curves are
     drawn); the file to write; ``paper``, `Curve`s of the paper's parameters; ``limits``,
-    {label: mu} for horizontal lines.
+    {label: mu} for horizontal lines; ``bands``, a `granjax.fit.Prediction` per curve (in
+    the order of the curves; none where the fit has no covariance).
     """
+    from matplotlib.patches import Patch
+
     values, curves, limits = result.values, sensitivity.curves, limits or {}
     figure, (axis,) = _figure(10.3, 5.4, right=3.1)
     N = np.concatenate([curve.N for curve in curves])
@@ -149,32 +188,43 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None) -> None:
     axis.set_xlim(N.min(), N.max())
     colours = _colours(data.nu)
     markers = {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
-    for curve, style in zip(paper, ("--", "-.", ":")):
-        axis.plot(curve.N, curve.mu, color="0.55", ls=style, lw=3.2, alpha=0.55, zorder=1,
-                  label=rf"paper: $\varepsilon$ = 0.95, $a$ = 5, $\nu$ = {curve.nu:.2f}")
     styles = _line_styles(curves)
+    shared = ", ".join(rf"${symbol(name)}$ = {value:.4g}" for name, value in values.items() if "[" not in name)
+    shared = ", ".join(filter(None, [shared, *(rf"${symbol(name)}$ = {value:.4g} (fixed)"
+                                              for name, value in result.fixed.items())]))
     for curve in curves:
-        shown = []
-        for name, value in values.items():
-            base, _, label = name.partition("[")
-            if not label or label[:-1] == curve.labels.get(base):
-                shown.append(rf"${symbol(base)}$ = {value:.4g}")
+        own = [rf"${symbol(name)}$ = {value:.4g}" for name, value in values.items()
+               if "[" in name and name.partition("[")[2][:-1] == curve.labels.get(name.partition("[")[0])]
         where = ", ".join(curve.labels.values())
         axis.plot(curve.N, curve.mu, color=colours[curve.nu], lw=1.6, zorder=3,
                   ls=styles[tuple(curve.labels.values())],
-                  label=rf"fit, $\nu$ = {curve.nu:g}{', ' + where if where else ''}: {', '.join(shown)}")
+                  label=rf"fit, $\nu$ = {curve.nu:g}{', ' + where if where else ''}"
+                        + (f": {', '.join(own)}" if own else ""))
+    for curve, band in zip(curves, bands):
+        low, high = band.band(BAND_Z)
+        axis.fill_between(curve.N, low, high, color=colours[curve.nu], alpha=0.3, lw=0, zorder=2)
     _data_points(axis, data, colours, markers)
-    for (text, value), style in zip(limits.items(), ("-.", ":")):
-        axis.axhline(value, color="k", ls=style, lw=0.9, label=f"{text}, Eq. (6)")
+    for curve, style in zip(paper, PAPER_STYLES):
+        axis.plot(curve.N, curve.mu, color="k", ls=style, lw=1.0, zorder=6,
+                  label=rf"paper, $\nu$ = {curve.nu:.2f}")
+    for (text, value), style in zip(limits.items(), LIMIT_STYLES):
+        axis.axhline(value, color="0.45", ls=style, lw=0.9, zorder=1, label=f"{text}, Eq. (6)")
     _shade_regimes(axis)
     axis.set_xlabel(r"Bagnold number $N$, Eq. (8)")
     axis.set_ylabel(r"stress ratio $\mu = s/p$")
-    title = "Fig. 2 of the seed paper, redrawn with the fit"
+    title = _data_title(data)
     if data.synthetic:
         title = "SYNTHETIC DATA (not measurements): " + title
         _mark_synthetic(axis)
     axis.set_title(title, fontsize=10)
-    axis.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    handles, labels = axis.get_legend_handles_labels()
+    if any(True for _ in bands):
+        handles.append(Patch(color="0.5", alpha=0.3, lw=0))
+        labels.append("95 % band of each fit\n(delta method, fit's covariance)")
+    paper_note = r"paper: $\varepsilon$ = 0.95, $a$ = 5" if paper else None
+    title_lines = [f"fit: {shared}" if shared else "fit", paper_note]
+    axis.legend(handles, labels, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                title="\n".join(filter(None, title_lines)), title_fontsize=7, alignment="left")
     axis.set_ylim(0, 1.05)
     figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
 

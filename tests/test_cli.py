@@ -56,6 +56,34 @@ def test_json_schema(default_run):
     assert {"import", "compile", "fit"} <= set(record["timings"])
     assert set(record["intervals"]) == {"eps", "a"}
     assert len(record["sensitivities"]["points"]["dmu_deps"]) == 40
+    assert record["p_value"] == pytest.approx(__import__("scipy").stats.chi2.sf(record["chi2"], 38), rel=1e-10)
+    assert record["misfit"] is None and record["p_value_reason"] is None
+
+
+def test_json_points_one_record_per_data_point(default_run):
+    """Each point's data, the model's mu there and its residual, checked against granjax.mu at the fitted values."""
+    import granjax
+    import numpy as np
+
+    from granjax import data
+
+    _, out = default_run
+    record = json.loads((out / "fit.json").read_text())
+    points = record["points"]
+    dataset = data.load(ROOT / "data" / "synthetic_bagnold.csv")
+    assert len(points) == len(dataset) == 40
+    assert set(points[0]) == {"N", "nu", "mu", "mu_err", "mu_model", "residual", "series", "fluid"}
+    column = {key: np.array([point[key] for point in points]) for key in ("N", "nu", "mu", "mu_err", "mu_model",
+                                                                          "residual")}
+    np.testing.assert_array_equal(column["mu"], dataset.mu)
+    np.testing.assert_array_equal(column["mu_err"], dataset.mu_err)
+    np.testing.assert_allclose(column["mu_model"], granjax.mu(column["N"], record["eps"], record["a"], column["nu"]),
+                               rtol=1e-12)
+    np.testing.assert_allclose(column["residual"], (column["mu"] - column["mu_model"]) / column["mu_err"], rtol=1e-12)
+    assert sum(r * r for r in column["residual"]) == pytest.approx(record["chi2"], rel=1e-10)
+    assert [point["fluid"] for point in points] == dataset.fluid.tolist()
+    assert record["sensitivities"]["points"]["mu_model"] == column["mu_model"].tolist()
+    assert "mu" not in record["sensitivities"]["points"], "the model's mu under the data column's name"
     assert abs(record["eps"] - 0.95) < 3 * record["eps_std"] and abs(record["a"] - 5) < 3 * record["a_std"]
 
 
@@ -80,7 +108,7 @@ def test_adam_from_the_command_line(tmp_path):
     completed = run(["--optimizer", "adam", "--start", "0.8,2", "--no-plot", "--out", str(tmp_path)])
     assert completed.returncode == 0, completed.stderr
     record = json.loads((tmp_path / "fit.json").read_text())
-    assert record["optimizer"] == "adam" and record["converged"] and record["start"] == [0.8, 2.0]
+    assert record["optimizer"] == "adam" and record["converged"] and record["start"] == {"eps": 0.8, "a": 2.0}
 
 
 BAD_FILES = {
@@ -193,7 +221,7 @@ def test_a_start_far_away_still_reaches_the_optimum(tmp_path):
     completed = run(["--start", "0.01,1000", "--no-plot", "--out", str(tmp_path)])
     assert completed.returncode == 0, completed.stderr
     record = _strict_json(tmp_path / "fit.json")
-    assert record["status"] == "converged" and record["start"] == [0.01, 1000.0]
+    assert record["status"] == "converged" and record["start"] == {"eps": 0.01, "a": 1000.0}
     assert abs(record["eps"] - 0.9511655) < 1e-6 and abs(record["a"] - 5.171196) < 1e-5
 
 
@@ -302,7 +330,7 @@ def test_fix_holds_a_parameter_and_records_it(tmp_path):
     assert completed.returncode == 0, completed.stderr
     record = _strict_json(tmp_path / "fit.json")
     assert record["names"] == ["a"] and record["fixed"] == {"eps": 0.95} and record["per"] == {}
-    assert record["start"] == [2.0]
+    assert record["start"] == {"a": 2.0}
     assert "eps          = 0.95 (fixed)" in completed.stdout
 
 
