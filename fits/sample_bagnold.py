@@ -31,7 +31,6 @@ import argparse
 import importlib.util
 import pathlib
 import sys
-import threading
 import warnings
 
 import _cli
@@ -119,23 +118,24 @@ def sample_and_report(args) -> int:
     problem = fitting.Problem(dataset, **options)
     density = posterior.log_density(problem)
     loaded = time.perf_counter()
-    # The sampler compiles beside the fit (XLA compiles without the GIL, and they share no program).
-    sampler_ready = threading.Thread(target=posterior.prepare, args=(density, args.chains))
-    sampler_ready.start()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
         profile = fitting.fit(dataset, **options)
     fitted = time.perf_counter()
-    sampler_ready.join()
-    ready = time.perf_counter()
+    # The sampler compiles inside `sample`, after the fit, so that its progress line and timings["compile"] time
+    # the compilation itself (compiled in a thread beside the fit, it was reported as 0.0 s).
     result = posterior.sample(profile.search.problem, samples=args.samples, chains=args.chains, warmup=args.warmup,
-                              seed=args.seed, target_acceptance=args.target_acceptance)
+                              seed=args.seed, target_acceptance=args.target_acceptance, progress=True)
     sampled = time.perf_counter()
     bands = posterior.predictive(result, _figure_grid(dataset), level=BAND)
     computed = time.perf_counter()
 
-    written = ["posterior.json"]
+    written = ["posterior.json", "draws.npz"]
     args.out.mkdir(parents=True, exist_ok=True)
+    write_draws(result, args.out / "draws.npz")
+    if importlib.util.find_spec("arviz") is not None:
+        write_netcdf(result, dataset, args.out / "posterior.nc")
+        written.append("posterior.nc")
     if not args.no_plot:
         from granjax import plot
 
@@ -152,8 +152,6 @@ def sample_and_report(args) -> int:
         "import": imported - _started,
         "load": loaded - imported,
         "fit": fitted - loaded,
-        # The sampler compiles beside the fit; this is the part of its compilation that outlasted the fit.
-        "compile_after_fit": ready - fitted,
         "compile": result.timings["compile"],
         "starts": result.timings["starts"],
         "warmup": result.timings["warmup"],
@@ -178,6 +176,47 @@ def sample_and_report(args) -> int:
         print(f"sample_bagnold.py: no result to trust ({result.status.message}); likely cause: "
               f"{result.status.cause}", file=sys.stderr)
     return status
+
+
+def _statistics(result):
+    """The sampler's statistics per chain and draw, under ArviZ's names (step_size repeated along the draws)."""
+    import numpy as np
+
+    shape = result.divergent.shape
+    return {"diverging": result.divergent, "lp": result.log_density, "n_steps": result.integration_steps,
+            "step_size": np.broadcast_to(result.step_size[:, None], shape).copy()}
+
+
+def write_draws(result, path):
+    """draws.npz: one (chains, draws) array per parameter (natural units, by name), and the sampler's statistics.
+
+    numpy.load(path)["eps"] is eps; "diverging", "lp" (log posterior density), "n_steps"
+    (leapfrog steps) and "step_size" are per chain and draw; "inverse_mass_matrix" is
+    (chains, k, k) in the sampler's coordinates, in the order of "names".
+    """
+    import numpy as np
+
+    arrays = {name: result.draws[:, :, j] for j, name in enumerate(result.names)}
+    np.savez(path, **arrays, **_statistics(result), inverse_mass_matrix=result.inverse_mass_matrix,
+             names=np.array(result.names))
+
+
+def write_netcdf(result, dataset, path):
+    """posterior.nc through ArviZ's own converter (arviz.from_dict), for arviz.from_netcdf: groups posterior,
+    sample_stats and observed_data (mu, with N, nu and mu_err as constant_data)."""
+    with warnings.catch_warnings():
+        # arviz 0.2x announces its coming refactor on import, a FutureWarning about arviz itself, not these draws.
+        warnings.simplefilter("ignore", FutureWarning)
+        import arviz
+
+    inference = arviz.from_dict(
+        posterior={name: result.draws[:, :, j] for j, name in enumerate(result.names)},
+        sample_stats=_statistics(result),
+        observed_data={"mu": dataset.mu},
+        constant_data={"N": dataset.N, "nu": dataset.nu, "mu_err": dataset.mu_err},
+        dims={"mu": ["point"], "N": ["point"], "nu": ["point"], "mu_err": ["point"]},
+    )
+    inference.to_netcdf(str(path))
 
 
 def _figure_grid(dataset):

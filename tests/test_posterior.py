@@ -35,6 +35,7 @@ near-Gaussian posterior, sqrt((C_ii C_jj + C_ij^2) / ESS); again 5 of them.
 import json
 import math
 import pathlib
+import re
 import subprocess
 import sys
 
@@ -238,10 +239,11 @@ def test_bad_settings_and_priors_are_one_clear_error():
         posterior.Uniform(1.0, 0.0)
 
 
-def test_import_granjax_and_the_fit_do_not_import_blackjax():
+def test_import_granjax_and_the_fit_do_not_import_blackjax_or_arviz():
     code = ("import sys, jax; jax.config.update('jax_enable_x64', True); import granjax, granjax.fit, "
-            "granjax.data; granjax.fit.fit(granjax.data.load(sys.argv[1])); "
-            "assert 'blackjax' not in sys.modules, 'blackjax imported'; print('ok')")
+            "granjax.data, granjax.posterior; granjax.fit.fit(granjax.data.load(sys.argv[1])); "
+            "assert 'blackjax' not in sys.modules, 'blackjax imported'; "
+            "assert 'arviz' not in sys.modules, 'arviz imported'; print('ok')")
     completed = subprocess.run([sys.executable, "-c", code, str(BUNDLED)], capture_output=True, text=True,
                                cwd=ROOT, timeout=300, check=False)
     assert completed.returncode == 0 and completed.stdout.strip() == "ok", completed.stderr[-2000:]
@@ -273,6 +275,29 @@ def test_default_command_writes_everything_and_mixes(tmp_path):
         assert (tmp_path / name).stat().st_size > 10_000
     assert (tmp_path / "notes.txt").read_text() == "the user's own file\n"
     assert "draws" in completed.stderr  # the progress report
+    # The compilation is timed where it happens: the progress line says what timings["compile"] says.
+    printed = float(re.search(r"compiled \((\d+\.\d) s\)", completed.stderr).group(1))
+    assert printed == pytest.approx(record["timings"]["compile"], abs=0.15)
+    assert "compile_after_fit" not in record["timings"]
+    _check_saved_draws(tmp_path, record)
+
+
+def _check_saved_draws(out, record):
+    """draws.npz and posterior.nc hold the draws the summaries were made from, and the sampler's statistics."""
+    saved = np.load(out / "draws.npz")
+    for name in ("eps", "a"):
+        assert saved[name].shape == (4, 1000)
+        assert float(saved[name].mean()) == pytest.approx(record["params"][name]["mean"], rel=1e-12)
+        assert float(np.quantile(saved[name], 0.95)) == pytest.approx(record["params"][name]["q95"], rel=1e-12)
+    assert int(saved["diverging"].sum()) == record["divergences"]
+    np.testing.assert_array_equal(saved["step_size"][:, 0], record["step_size"])
+    assert list(saved["names"]) == ["eps", "a"]
+    arviz = pytest.importorskip("arviz")
+    inference = arviz.from_netcdf(out / "posterior.nc")
+    assert {"posterior", "sample_stats", "observed_data"} <= set(inference.groups())
+    np.testing.assert_array_equal(inference.posterior["eps"].values, saved["eps"])
+    np.testing.assert_array_equal(inference.sample_stats["diverging"].values, saved["diverging"])
+    np.testing.assert_array_equal(inference.observed_data["mu"].values, data.load(BUNDLED).mu)
 
 
 def test_missing_mu_err_exits_2_with_one_line(tmp_path):
