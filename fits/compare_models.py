@@ -11,7 +11,8 @@ unless --no-plot, comparison.png (the data with every model's curves, and the re
 Files of other names in --out are left alone. A table goes to stdout.
 
 The best model is the one of lowest AIC (lmfit's, n ln(chi^2/n) + 2k, as in fit.json)
-among the fits that give a result to trust. Nested pairs (a law shared against the same
+among the fits that give a result to trust; a model within dAIC < 2 of it cannot be told
+apart from it, and the table says so. Nested pairs (a law shared against the same
 law per label) get a likelihood-ratio test.
 
 Exit status: 0 when the best model's fit is one to trust; 3 when no fit is (the outputs are
@@ -84,7 +85,8 @@ def compare_and_report(args, fix, per) -> int:
 
         grid = _figure_grid(dataset)
         models = [{"name": name, "curves": fitting.curves(result.search.problem, result.values, grid),
-                   "residuals": result.residuals, "aic": result.aic, "best": name == comparison.best}
+                   "residuals": result.residuals, "aic": result.aic, "best": name == comparison.best,
+                   "tied": name in comparison.indistinguishable}
                   for name, result in comparison.results.items()]
         plot.comparison(dataset, models, args.out / "comparison.png")
         written.append("comparison.png")
@@ -137,6 +139,8 @@ def record(comparison, dataset, args, timings, status, granjax):
     return {
         "models": models,
         "best": comparison.best,
+        "indistinguishable": list(comparison.indistinguishable),
+        "verdict": comparison.verdict,
         "criterion": "AIC = n ln(chi2/n) + 2k (lmfit), lowest among the fits to trust (status 'converged', identifiability 'identifiable')",
         "likelihood_ratio_tests": [
             {"null": t.null, "alternative": t.alternative, "statistic": t.statistic, "dof": t.dof,

@@ -309,60 +309,76 @@ def sensitivities(sensitivity, data, path) -> None:
     figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
 
 
-MODEL_STYLES = ("-", "--", ":", "-.", (0, (5, 1, 1, 1)), (0, (1, 3)))
-RESIDUAL_MARKERS = ("o", "s", "^", "v", "D", "P")
-
-
 def comparison(data, models, path) -> None:
-    """Several models fitted to the same data: the data with each model's curves, and each model's residuals.
+    """Several models fitted to the same data: one column per model, its curves over the data above, its residuals
+    below.
+
+    Colour means concentration everywhere (curves, data, residuals), and the data's symbols
+    are those of Fig. 2 (open for water). Each column's title names the model, its AIC and
+    its difference from the best; all columns share their axes, so that they compare at a glance.
 
     **Arguments:** the `BagnoldData`; ``models``, one dict per model {"name", "curves" (its
     `Curve`s), "residuals" (r_i = (mu_model - mu_i) / sigma_i at the data points, in data
-    order), "aic", "best" (bool)}; the file to write. One line style per model, one colour
-    per concentration; the data's symbols as in Fig. 2 (open for water).
+    order), "aic", "best" (bool), optionally "tied" (bool: AIC cannot tell it from the
+    best)}; the file to write.
     """
+    import textwrap
+
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    width, height = 10.3, 7.2
+    count = len(models)
+    panel, left, right, gap = 3.0, 0.8, 2.2, 0.45  # the gap keeps one panel's last tick label off the next's first
+    width, height = left + count * panel + (count - 1) * gap + right, 6.4
     figure = Figure(figsize=(width, height))
     FigureCanvasAgg(figure)
-    figure.subplots_adjust(left=0.8 / width, right=1 - 3.3 / width, bottom=0.6 / height, top=1 - 0.45 / height,
-                           hspace=0.08)
-    top, bottom = figure.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": (2.2, 1)})
+    figure.subplots_adjust(left=left / width, right=1 - right / width, bottom=0.6 / height, top=1 - 0.95 / height,
+                           hspace=0.08, wspace=gap / panel)
+    axes = figure.subplots(2, count, sharex=True, sharey="row", squeeze=False,
+                           gridspec_kw={"height_ratios": (2.2, 1)})
     N = np.concatenate([curve.N for model in models for curve in model["curves"]])
-    _logarithmic(top)
-    top.set_xlim(N.min(), N.max())
     colours = _colours(data.nu)
     markers = {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
-    for model, style in zip(models, MODEL_STYLES * len(models)):
-        aic = "" if model["aic"] is None else f", AIC = {model['aic']:.2f}"
-        for k, curve in enumerate(model["curves"]):
-            top.plot(curve.N, curve.mu, color=colours[curve.nu], ls=style, lw=2.2 if model["best"] else 1.2,
-                     zorder=3, label=f"{model['name']}{aic}{' (best)' if model['best'] else ''}" if k == 0 else None)
-    _data_points(top, data, colours, markers, ms=5)
-    top.set_ylabel(r"stress ratio $\mu = s/p$")
-    top.set_ylim(0, 1.05)
-    top.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0),
-               title="lines: models (colour: $\\nu$)", title_fontsize=7)
-    # Each model's residuals a little apart along N, so that none hides another's.
-    spread = np.exp(0.035 * (np.arange(len(models)) - (len(models) - 1) / 2))
+    aics = [model["aic"] for model in models if model["aic"] is not None and model["best"]]
+    best_aic = aics[0] if aics else None
     shown = _shown(len(data.N))
-    for model, shift, marker in zip(models, spread, RESIDUAL_MARKERS * len(models)):
-        bottom.plot(data.N[shown] * shift, model["residuals"][shown], marker=marker, ls="none", ms=4, mfc="none",
-                    label=model["name"])
-    for level, style in ((0, "-"), (-2, ":"), (2, ":")):
-        bottom.axhline(level, color="0.4", lw=0.8, ls=style)
-    bottom.set_xlabel(r"Bagnold number $N$, Eq. (8)")
-    bottom.set_ylabel("(model - data) / $\\sigma$" if data.mu_err is not None else "model - data")
-    bottom.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="residuals (dotted: $\\pm 2$)",
-                  title_fontsize=7)
-    title = "models fitted to the same data"
+    for model, (top, bottom) in zip(models, axes.T):
+        _logarithmic(top)
+        top.set_xlim(N.min(), N.max())
+        styles = _line_styles(model["curves"])
+        for curve in model["curves"]:
+            where = ", ".join(curve.labels.values())
+            top.plot(curve.N, curve.mu, color=colours[curve.nu], ls=styles[tuple(curve.labels.values())], lw=1.4,
+                     zorder=3, label=rf"model, $\nu$ = {curve.nu:g}{', ' + where if where else ''}")
+        _data_points(top, data, colours, markers, ms=4)
+        top.set_ylim(0, 1.05)
+        for nu in colours:
+            where = np.isclose(data.nu, nu) & shown
+            bottom.plot(data.N[where], model["residuals"][where], markers[nu], color=colours[nu], mfc="none", ms=4,
+                        ls="none")
+        for level, style in ((0, "-"), (-2, ":"), (2, ":")):
+            bottom.axhline(level, color="0.4", lw=0.8, ls=style)
+        bottom.set_xlabel(r"Bagnold number $N$")
+        aic = "" if model["aic"] is None else f"AIC = {model['aic']:.2f}"
+        if model["aic"] is not None and best_aic is not None:
+            aic += " (best)" if model["best"] else f", dAIC = {model['aic'] - best_aic:.2f}"
+            aic += ": AIC cannot tell it from the best" if model.get("tied") else ""
+        top.set_title(textwrap.fill(model["name"], 34) + ("\n" + textwrap.fill(aic, 40) if aic else ""),
+                      fontsize=8, fontweight="bold" if model["best"] else "normal")
+        if data.synthetic:
+            _mark_synthetic(top, fontsize=14)
+            _mark_synthetic(bottom, fontsize=9)
+    axes[0, 0].set_ylabel(r"stress ratio $\mu = s/p$")
+    axes[1, 0].set_ylabel("(model - data) / $\\sigma$" if data.mu_err is not None else "model - data")
+    axes[0, -1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.04, 1.0),
+                       title="colour: concentration $\\nu$\nline styles: labels of a per-label fit",
+                       title_fontsize=7)
+    axes[1, -1].text(1.04, 1.0, "residuals at the data,\nsymbols as above;\ndotted: $\\pm 2$", fontsize=7,
+                     transform=axes[1, -1].transAxes, va="top")
+    title = "models fitted to the same data, one column each"
     if data.synthetic:
         title = "SYNTHETIC DATA (not measurements): " + title
-        _mark_synthetic(top)
-        _mark_synthetic(bottom)
-    top.set_title(title, fontsize=10)
+    figure.suptitle(title, fontsize=10, y=1 - 0.12 / height, va="top")
     figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
 
 

@@ -165,6 +165,13 @@ def test_the_comparison_picks_the_law_that_made_each_set(compared, law):
     assert other["aic"] - by_name[law]["aic"] > 4, "the wrong law should lose clearly on 40 points at 5 % noise"
     assert record["synthetic"] is True and "SYNTHETIC" in completed.stdout
     assert "best by AIC: " + record["best"] in completed.stdout
+    best_aic = by_name[record["best"]]["aic"]
+    tied = [m["name"] for m in converged if m["name"] != record["best"] and m["aic"] - best_aic < 2]
+    assert record["indistinguishable"] == tied
+    assert ("AIC cannot tell" in completed.stdout) == bool(tied) and record["verdict"] in completed.stdout
+    # On each set, the law's fit with a per fluid adds a parameter that the set (one a for both fluids) does not
+    # need: its AIC lies within 2 of the shared fit's, and the comparison must say that AIC cannot tell them apart.
+    assert {law, f"{law}, a per fluid"} == {record["best"], *tied}
 
 
 def test_comparison_json_schema(compared):

@@ -9,7 +9,7 @@ Nothing here writes files or JSON: that is the command line's business.
 Needs optax (imported when a fit runs) and float64.
 """
 
-from ._compare import Comparison, LikelihoodRatio, compare, likelihood_ratio
+from ._compare import AIC_TIE, Comparison, LikelihoodRatio, compare, likelihood_ratio
 from ._fit import DEFAULT_START, SCAN_POINTS, fit
 from ._optimize import MAX_ITERATIONS, SCAN_CANDIDATES, SEEDS, TOLERANCE
 from ._errors import FitError
@@ -22,6 +22,7 @@ from ._sensitivity import Curve, Sensitivities, curves, sensitivities
 from ._transform import Transform
 
 __all__ = [
+    "AIC_TIE",
     "BARNOCKI_DAVIS",
     "DEFAULT_START",
     "EXPONENTIAL",

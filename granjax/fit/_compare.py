@@ -6,6 +6,9 @@ numbers are those of the single fits. Two criteria answer two questions:
   models that need not be nested, such as two restitution laws. The best model is the one
   of lowest AIC among the fits to trust (`FitResult.trusted`): a fit that gives no
   result to trust cannot win. The Akaike weights exp(-Delta/2) / sum say how strongly.
+  A model within `AIC_TIE` of the best cannot be told apart from it (Burnham & Anderson
+  2002, Model Selection and Multimodel Inference, sec. 2.6: Delta < 2 is substantial
+  support for both), and the comparison says so rather than name a winner alone.
 - A **likelihood-ratio test** decides between nested models: the same law and fixed
   values, one with parameters shared and one with some of them per label (``per``). By
   Wilks' theorem the statistic is chi^2-distributed with as many degrees of freedom as
@@ -25,7 +28,10 @@ from ..data import as_data
 from ._fit import fit
 from ._result import FitResult
 
-__all__ = ["Comparison", "LikelihoodRatio", "compare", "likelihood_ratio"]
+__all__ = ["AIC_TIE", "Comparison", "LikelihoodRatio", "compare", "likelihood_ratio"]
+
+AIC_TIE = 2.0
+"""Models whose AIC differs from the best's by less than this cannot be told apart by AIC."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,12 +47,28 @@ class LikelihoodRatio:
 
 @dataclasses.dataclass(frozen=True)
 class Comparison:
-    """The fits by name (in the order asked for), the best by AIC, Akaike weights and the nested tests."""
+    """The fits by name (in the order asked for), the best by AIC, Akaike weights and the nested tests.
+
+    ``indistinguishable`` names the other fits to trust whose AIC lies within `AIC_TIE` of the
+    best's: AIC cannot tell them from it.
+    """
 
     results: Mapping[str, FitResult]
     best: str | None
     weights: Mapping[str, float]
     tests: tuple[LikelihoodRatio, ...]
+    indistinguishable: tuple[str, ...] = ()
+
+    @property
+    def verdict(self) -> str:
+        """One line: the best by AIC, and whether AIC can tell it from the others."""
+        if self.best is None:
+            return "best by AIC: none (no fit gives a result to trust)"
+        if not self.indistinguishable:
+            return f"best by AIC: {self.best} (every other fit to trust lies {AIC_TIE:g} or more above it)"
+        others = ", ".join(self.indistinguishable)
+        return (f"best by AIC: {self.best}, but {others} within dAIC < {AIC_TIE:g}: AIC cannot tell "
+                f"{'these models' if len(self.indistinguishable) > 1 else 'the two'} apart")
 
     def table(self, synthetic: bool = False) -> str:
         """A plain-text table a reader can quote: one row per model, then the tests and the verdict."""
@@ -74,8 +96,7 @@ class Comparison:
         for test in self.tests:
             lines.append(f"likelihood ratio, {test.null} inside {test.alternative}: statistic {test.statistic:.4g} "
                          f"on {test.dof} dof, p = {test.p_value:.3g}")
-        lines.append("best by AIC: " + (self.best if self.best is not None else
-                                        "none (no fit gives a result to trust)"))
+        lines.append(self.verdict)
         return "\n".join(lines)
 
 
@@ -131,4 +152,5 @@ def compare(data, variants: Mapping[str, Mapping] | Sequence[tuple[str, Mapping]
         weights = dict(zip(trusted, (float(x) for x in w / w.sum())))
     tests = tuple(likelihood_ratio(results[a], results[b], (a, b))
                   for a in names for b in names if a != b and _nested(results[a], results[b]))
-    return Comparison(results, best, weights, tests)
+    tied = tuple(name for name in trusted if name != best and trusted[name] - trusted[best] < AIC_TIE)
+    return Comparison(results, best, weights, tests, tied)
