@@ -408,10 +408,12 @@ def _spans_decades(values):
 def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, title="") -> None:
     """The posterior's marginals (diagonal) and joint densities (below it), with the profile-likelihood intervals.
 
-    Diagonal: each parameter's histogram, its 5, 50 and 95 % quantiles (dotted), and its
+    Diagonal: each parameter's histogram, its 5 and 95 % quantiles (dotted), its median, and its
     profile-likelihood intervals as bands (darker 68.27 %, lighter 95 %; an open end runs to
     the panel's edge). Below: the regions that hold 68.27 % and 95 % of the draws, and the
-    fit's optimum (+). A parameter whose draws span more than a decade is drawn on a log axis.
+    fit's optimum (+). On the diagonal the posterior median is drawn in red dashes over the
+    optimum's broader black line (marked by a triangle above the panel), so that both show
+    where they coincide. A parameter whose draws span more than a decade is drawn on a log axis.
 
     **Arguments:** the parameters' ``names`` (k); ``draws``, an (n, k) array in natural units;
     the file; ``intervals``, {name: {level: (low, high)}} of the profile likelihood (an end
@@ -422,6 +424,7 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
 
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
     from matplotlib.ticker import MaxNLocator
 
@@ -468,15 +471,20 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
                 values = draws[:, j]
                 axis.hist(values, bins=edges(j, 40), histtype="stepfilled", color="C0", alpha=0.35)
                 axis.hist(values, bins=edges(j, 40), histtype="step", color="C0", lw=1.0)
-                for q in np.quantile(values, [0.05, 0.5, 0.95]):
+                low_q, median, high_q = np.quantile(values, [0.05, 0.5, 0.95])
+                for q in (low_q, high_q):
                     axis.axvline(q, color="C0", ls=":", lw=1.3)
+                # The median and the optimum often coincide: red dashes on top of a broader black line show both.
+                axis.axvline(median, color="C3", ls=(0, (3, 2)), lw=1.3, zorder=5)
                 for level, alpha in INTERVAL_SHADES.items():
                     low, high = (intervals or {}).get(names[j], {}).get(level, (None, None))
                     if low is not None or high is not None:
                         axis.axvspan(ranges[j][0] if low is None else low, ranges[j][1] if high is None else high,
                                      color="C1", alpha=alpha, lw=0, zorder=0)
                 if estimate and names[j] in estimate:
-                    axis.axvline(estimate[names[j]], color="k", lw=1.0)
+                    axis.axvline(estimate[names[j]], color="k", lw=2.4, zorder=4)
+                    axis.plot(estimate[names[j]], 1.0, "v", color="k", ms=7, transform=axis.get_xaxis_transform(),
+                              clip_on=False, zorder=6)
                 axis.set_yticks([])
             else:
                 if logarithmic[i]:
@@ -508,13 +516,15 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
             elif j > 0:
                 axis.set_yticklabels([])
             axis.tick_params(labelsize=8)
-    handles = [Patch(color="C0", alpha=0.35, label="posterior (NUTS draws);\ndotted: 5, 50 and 95 % quantiles"),
+    handles = [Patch(color="C0", alpha=0.35, label="posterior (NUTS draws);\ndotted: 5 and 95 % quantiles"),
+               Line2D([], [], color="C3", ls=(0, (3, 2)), lw=1.3, label="posterior median"),
                Patch(color="C1", alpha=INTERVAL_SHADES["68.27%"], label="profile likelihood,\n68.27 % interval"),
                Patch(color="C1", alpha=INTERVAL_SHADES["95%"], label="profile likelihood,\n95 % interval")]
     if k > 1:
         handles.append(Patch(color="C0", alpha=0.3, label="regions holding 68.27 %\nand 95 % of the draws"))
     if estimate:
-        handles.append(Patch(color="k", label="the fit's optimum (line, +)"))
+        handles.append(Line2D([], [], color="k", lw=2.4, marker="v", ms=7,
+                              label="the fit's optimum\n(broad line, triangle, +)"))
     if k > 1:
         axes[0, k - 1].legend(handles=handles, loc="upper right", fontsize=8, frameon=False, borderaxespad=0)
     else:
@@ -528,8 +538,10 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
 def predictive(data, bands, path, title="") -> None:
     """The paper's Fig. 2 with the posterior: data, and the posterior median and central band of mu(N).
 
-    Above, mu against N as in Fig. 2; below, the band and the data relative to the median at
-    each concentration, where a narrow band shows. Markers as in `figure2`.
+    Above, mu against N as in Fig. 2; in the middle, the data relative to the median at each
+    concentration, with the band; below, the band alone on its own scale, where it shows
+    however narrow it is. Markers as in `figure2` (one per concentration, open for water,
+    filled for any other fluid).
 
     **Arguments:** the `BagnoldData`; ``bands``, one per concentration (and labels), each with
     ``nu``, ``labels`` {parameter: label}, ``columns`` {parameter: the data column of its
@@ -539,47 +551,54 @@ def predictive(data, bands, path, title="") -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    width, height = 10.3, 7.0
+    width, height = 10.3, 8.2
     figure = Figure(figsize=(width, height))
     FigureCanvasAgg(figure)
     figure.subplots_adjust(left=0.8 / width, right=1 - 3.1 / width, bottom=0.6 / height, top=1 - 0.45 / height,
-                           hspace=0.08)
-    axis, relative = figure.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.4]})
+                           hspace=0.1)
+    axis, relative, width_axis = figure.subplots(3, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.5, 1.1]})
     N = np.concatenate([band.N for band in bands])
     _logarithmic(axis)
     axis.set_xlim(N.min(), N.max())
     colours = _colours(data.nu)
     markers = {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
     styles = _line_styles(bands)
+    shown = _shown(len(data.N))
     for band in bands:
         where = ", ".join(band.labels.values())
         colour, style = colours.get(band.nu, "0.3"), styles[tuple(band.labels.values())]
         group = rf"$\nu$ = {band.nu:g}{', ' + where if where else ''}"
-        axis.fill_between(band.N, band.low, band.high, color=colour, alpha=0.25, lw=0, zorder=2,
+        lower, upper = 100 * (band.low / band.median - 1), 100 * (band.high / band.median - 1)
+        axis.fill_between(band.N, band.low, band.high, color=colour, alpha=0.35, lw=0, zorder=2,
                           label=f"{100 * band.level:g} % band, {group}")
         axis.plot(band.N, band.median, color=colour, lw=1.5, ls=style, zorder=3, label=f"posterior median, {group}")
-        relative.fill_between(band.N, 100 * (band.low / band.median - 1), 100 * (band.high / band.median - 1),
-                              color=colour, alpha=0.25, lw=0, zorder=2)
-        relative.plot(band.N, np.zeros_like(band.N), color=colour, lw=1.2, ls=style, zorder=3)
-        points = np.isclose(data.nu, band.nu) & _shown(len(data.N))
+        for panel in (relative, width_axis):
+            panel.fill_between(band.N, lower, upper, color=colour, alpha=0.3, lw=0, zorder=2)
+            panel.plot(band.N, lower, band.N, upper, color=colour, lw=0.8, ls=style, zorder=3)
+        points = np.isclose(data.nu, band.nu) & shown
         for name, label in band.labels.items():
             points &= getattr(data, band.columns[name]) == label
-        median = np.interp(np.log(data.N[points]), np.log(band.N), band.median)
-        error = None if data.mu_err is None else 100 * data.mu_err[points] / median
-        relative.errorbar(data.N[points], 100 * (data.mu[points] / median - 1), yerr=error, fmt=markers[band.nu],
-                          color=colour, mfc="white", ms=4, lw=0.7, capsize=1.5, zorder=4)
+        for fluid in dict.fromkeys(data.fluid[points].tolist()):
+            chosen = points & (data.fluid == fluid)
+            median = np.interp(np.log(data.N[chosen]), np.log(band.N), band.median)
+            error = None if data.mu_err is None else 100 * data.mu_err[chosen] / median
+            relative.errorbar(data.N[chosen], 100 * (data.mu[chosen] / median - 1), yerr=error, fmt=markers[band.nu],
+                              color=colour, mfc=colour if fluid not in ("", "water") else "white", ms=4, lw=0.7,
+                              capsize=1.5, zorder=4)
     _data_points(axis, data, colours, markers)
-    _shade_regimes(axis)
-    _shade_regimes(relative, labels=False)
-    relative.axhline(0.0, color="k", lw=0.6)
-    relative.set_xlabel(r"Bagnold number $N$, Eq. (8)")
-    relative.set_ylabel("relative to the\nposterior median, %", fontsize=9)
+    for panel in (axis, relative, width_axis):
+        _shade_regimes(panel, labels=panel is axis)
+    for panel in (relative, width_axis):
+        panel.axhline(0.0, color="k", lw=0.6)
+    width_axis.set_xlabel(r"Bagnold number $N$, Eq. (8)")
+    relative.set_ylabel("data relative to the\nposterior median, %", fontsize=8)
+    width_axis.set_ylabel("the band alone,\n% of the median", fontsize=8)
     axis.set_ylabel(r"stress ratio $\mu = s/p$")
     text = title or "Fig. 2 of the seed paper with the posterior of mu(N)"
     if data.synthetic:
         text = "SYNTHETIC DATA: " + text
         _mark_synthetic(axis)
-        _mark_synthetic(relative, fontsize=16)
+        _mark_synthetic(relative, fontsize=14)
     axis.set_title(text, fontsize=10)
     axis.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     axis.set_ylim(0, 1.05)
