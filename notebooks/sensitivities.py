@@ -270,6 +270,29 @@ print("D-optimal Bagnold numbers at nu = 0.40:", np.round(chosen, 1))
 # per cent. Points on the plateau would instead tighten eps (by about a tenth) and leave a almost as it is.
 # Which is better depends on which parameter one cares about; D-optimality weighs both by the volume of the
 # ellipse.
+#
+# **Why the points sit just above N0, and what that assumes.** g / sigma is largest where mu falls most
+# steeply with N: just above the onset N0, where e leaves 0 and mu drops from its e = 0 plateau. There a
+# small change of a moves the whole knee along N, so mu changes by a large fraction of itself. The criterion
+# is the Fisher information at the fitted parameters, so the choice assumes
+# - that the model is right, including its sharp onset (the Barnocki-Davis law has one; the exponential law,
+#   and perhaps the real fluid, has none);
+# - that the parameters are close to the fitted ones: N0 itself moves with them (next cell), so a point
+#   planned a few per cent above N0 may in fact lie below it, where it adds nothing;
+# - that N can be set to within a few per cent, and that sigma is 5 % of mu there as elsewhere;
+# - that a linearised (local) information describes the gain, while at N0 mu has a kink.
+#
+# A design that does not stake everything on these spreads the points over the knee (say 1.2 to 3 N0), or
+# averages the criterion over the posterior of (eps, a) (Bayesian design).
+
+# %%
+onset_gradient = jax.grad(granjax.bagnold_number, argnums=(1, 2))(0.0, result["eps"], result["a"], NU_NEW)
+onset = float(granjax.bagnold_number(0.0, result["eps"], result["a"], NU_NEW))
+onset_g = np.array([float(x) for x in onset_gradient])
+onset_error = float(np.sqrt(onset_g @ result.covariance @ onset_g))
+print(f"N0 at nu = {NU_NEW}: {onset:.1f} +/- {onset_error:.1f} ({100 * onset_error / onset:.1f} %, delta method)")
+print("D-optimal points relative to N0:", np.round(np.array(chosen) / onset, 3),
+      f"= {np.round((np.array(chosen) / onset - 1) / (onset_error / onset), 1)} standard errors of N0 above it")
 
 # %% [markdown]
 # ## 7. Check: the implicit Jacobians against finite differences
