@@ -380,3 +380,28 @@ def test_import_works_beside_a_clone_named_granjax(tmp_path):
     where, value = completed.stdout.split()
     assert pathlib.Path(where) == clone / "granjax" / "__init__.py"
     assert float(value) > 0
+
+
+def test_figure_titles_name_the_users_data_and_the_paper_only_for_the_bundled_set(tmp_path):
+    from granjax import data, plot
+
+    path = tmp_path / "my_runs.csv"
+    path.write_text("\n".join(GOOD_ROWS) + "\n")
+    assert plot._data_title(data.load(path)) == "my_runs.csv (4 points): the fit, with the seed paper's Fig. 2 lines"
+    assert plot._data_title(data.load(ROOT / "data" / "synthetic_bagnold.csv")).startswith("Fig. 2 of the seed paper")
+
+
+def test_a_misfit_is_warned_of_in_one_line_and_the_exit_status_stays_0(tmp_path):
+    """mu_err a tenth of the bundled set's: the model cannot describe the data within it, yet the fit is sound."""
+    rows = [row for row in (ROOT / "data" / "synthetic_bagnold.csv").read_text().splitlines()
+            if row and not row.startswith("#")]
+    assert rows[0].endswith(",mu_err")
+    path = tmp_path / "tight.csv"
+    path.write_text("\n".join([rows[0]] + [f"{row.rpartition(',')[0]},{float(row.rpartition(',')[2]) / 10!r}"
+                                           for row in rows[1:]]) + "\n")
+    completed = run(["--data", str(path), "--no-plot", "--out", str(tmp_path / "out")])
+    assert completed.returncode == 0, completed.stderr
+    lines = [line for line in completed.stdout.splitlines() if "does not describe the data within mu_err" in line]
+    assert len(lines) == 1
+    record = _strict_json(tmp_path / "out" / "fit.json")
+    assert record["p_value"] < 1e-3 and record["misfit"] and record["status"] == "converged"
