@@ -9,10 +9,12 @@ Reads a data set with mu_err (default: the bundled SYNTHETIC set data/synthetic_
 draws from the posterior of the model's parameters by NUTS (K chains under vmap, Stan's window
 adaptation; granjax.posterior), with the default prior eps uniform on (0, 1) and ln a uniform
 on [ln 1e-3, ln 1e3], and fits the same problem by granjax.fit for the profile-likelihood
-intervals to set beside it. Writes to --out (default fits/results/): posterior.json, and unless
---no-plot corner.png (the joint and marginal posteriors with the profile-likelihood intervals)
-and predictive.png (Fig. 2 with the posterior median and 90 % band of mu(N) at each
-concentration). Files of other names in --out are left alone; these three are replaced.
+intervals to set beside it. Writes to --out (default fits/results/): posterior.json, draws.npz
+(one (chains, draws) array per parameter, and the sampler's statistics), with arviz installed
+posterior.nc (for arviz.from_netcdf), and unless --no-plot corner.png (the joint and marginal
+posteriors with the profile-likelihood intervals) and predictive.png (Fig. 2 with the posterior
+median and 90 % band of mu(N) at each concentration). Files of other names in --out are left
+alone; these are replaced.
 Progress goes to stderr, a compact report to stdout.
 
 Exit status: 0 for a result to trust; 3 for a run whose chains did not mix (split R-hat above
@@ -133,7 +135,8 @@ def sample_and_report(args) -> int:
     written = ["posterior.json", "draws.npz"]
     args.out.mkdir(parents=True, exist_ok=True)
     write_draws(result, args.out / "draws.npz")
-    if importlib.util.find_spec("arviz") is not None:
+    arviz = importlib.util.find_spec("arviz") is not None
+    if arviz:
         write_netcdf(result, dataset, args.out / "posterior.nc")
         written.append("posterior.nc")
     if not args.no_plot:
@@ -172,6 +175,8 @@ def sample_and_report(args) -> int:
     for warning in caught:
         print(f"WARNING (profile likelihood): {warning.message}", file=sys.stderr)
     print(f"wrote {', '.join(written)} to {args.out}")
+    if not arviz:
+        print("posterior.nc not written: arviz is not installed (pip install -e \".[bayes]\" or pip install arviz)")
     if status != _cli.RESULT:
         print(f"sample_bagnold.py: no result to trust ({result.status.message}); likely cause: "
               f"{result.status.cause}", file=sys.stderr)
