@@ -189,17 +189,16 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
     colours = _colours(data.nu)
     markers = {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
     styles = _line_styles(curves)
-    shared = ", ".join(rf"${symbol(name)}$ = {value:.4g}" for name, value in values.items() if "[" not in name)
-    shared = ", ".join(filter(None, [shared, *(rf"${symbol(name)}$ = {value:.4g} (fixed)"
-                                              for name, value in result.fixed.items())]))
+    # Every fitted value once, in the legend's title; the curves are told apart by concentration and labels.
+    fitted = [*(rf"${symbol(name)}$ = {value:.4g}" for name, value in values.items()),
+              *(rf"${symbol(name)}$ = {value:.4g} (fixed)" for name, value in result.fixed.items())]
+    # Two values a line: a wrap by characters would count mathtext's markup.
+    shared = ",\n     ".join(", ".join(fitted[k:k + 2]) for k in range(0, len(fitted), 2))
     for curve in curves:
-        own = [rf"${symbol(name)}$ = {value:.4g}" for name, value in values.items()
-               if "[" in name and name.partition("[")[2][:-1] == curve.labels.get(name.partition("[")[0])]
         where = ", ".join(curve.labels.values())
         axis.plot(curve.N, curve.mu, color=colours[curve.nu], lw=1.6, zorder=3,
                   ls=styles[tuple(curve.labels.values())],
-                  label=rf"fit, $\nu$ = {curve.nu:g}{', ' + where if where else ''}"
-                        + (f": {', '.join(own)}" if own else ""))
+                  label=rf"fit, $\nu$ = {curve.nu:g}{', ' + where if where else ''}")
     for curve, band in zip(curves, bands):
         low, high = band.band(BAND_Z)
         axis.fill_between(curve.N, low, high, color=colours[curve.nu], alpha=0.3, lw=0, zorder=2)
