@@ -8,6 +8,8 @@ data says so across its axes.
 
 from __future__ import annotations
 
+import pathlib
+
 import numpy as np
 
 __all__ = ["comparison", "convergence", "corner", "figure2", "predictive", "sensitivities"]
@@ -116,32 +118,69 @@ def _say_if_thinned(axis, n):
 
 
 def _data_points(axis, data, colours, markers, ms=6):
-    """The data with their error bars, one marker per concentration, open for water and filled otherwise."""
+    """The data with their error bars, one marker per concentration, open for water and filled otherwise.
+
+    Each set is labelled once by what tells it apart, its fluid and concentration; a series
+    name is added only where several series share both.
+    """
     shown = _shown(len(data.N))
-    for series in dict.fromkeys(zip(data.series, data.fluid, data.nu.tolist())):
-        label, fluid, nu = series
+    sets = list(dict.fromkeys(zip(data.series, data.fluid, data.nu.tolist())))
+    shared = {}
+    for _, fluid, nu in sets:
+        shared[fluid, nu] = shared.get((fluid, nu), 0) + 1
+    for label, fluid, nu in sets:
         where = (data.series == label) & (data.fluid == fluid) & (data.nu == nu) & shown
         filled = fluid not in ("", "water")
+        name = rf"{fluid or 'data'}, $\nu$ = {nu:g}" + (f" ({label})" if shared[fluid, nu] > 1 and label else "")
         axis.errorbar(
             data.N[where], data.mu[where], yerr=None if data.mu_err is None else data.mu_err[where],
             fmt=markers[nu], color=colours[nu], mfc=colours[nu] if filled else "white", ms=ms, lw=0.8, capsize=2,
-            zorder=4, label=rf"{label or 'data'} ({fluid or 'fluid not given'}, $\nu$ = {nu:g})",
+            zorder=4, label=name,
         )
     _say_if_thinned(axis, len(data.N))
 
 
-def figure2(data, result, sensitivity, path, paper=(), limits=None) -> None:
-    """The paper's Fig. 2 with the fit: mu against N, data, fitted and paper curves, limits, regimes.
+BUNDLED = pathlib.Path(__file__).resolve().parents[1] / "data" / "synthetic_bagnold.csv"
+"""The bundled data set, whose Fig. 2 is the paper's redrawn; any other set's figures are titled by its file."""
+
+
+def _data_title(data) -> str:
+    """What a figure's title calls the data: the paper's Fig. 2 for the bundled set, the user's file otherwise."""
+    try:
+        bundled = bool(data.path) and pathlib.Path(data.path).resolve() == BUNDLED
+    except OSError:
+        bundled = False
+    if bundled:
+        return "Fig. 2 of the seed paper, redrawn with the fit"
+    name = pathlib.Path(data.path).name if data.path else "data given as arrays"
+    return f"{name} ({len(data.N)} points): the fit, with the seed paper's Fig. 2 lines"
+
+
+PAPER_STYLES = ((0, (6, 2)), (0, (1, 1.3)), (0, (4, 1.5, 1, 1.5, 1, 1.5)))
+"""The paper's lines: black, thin, on top, in dash patterns that no fitted curve or limit uses."""
+LIMIT_STYLES = ("-.", (0, (10, 3)))
+"""mu's limits e = 0 (the paper's dot-dashed line) and e = eps: grey, so that they read as references."""
+BAND_Z = 1.959963984540054
+"""The fitted curves' band: +- this many standard errors, 95 % for a normal error."""
+
+
+def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) -> None:
+    """The paper's Fig. 2 with the fit: mu against N, data, fitted curves with their 95 % band, paper lines, limits.
 
     Symbols follow the paper: one marker per concentration (squares for the lowest, circles
     for the next), open for water and filled for any other fluid (the paper's mixture), in
-    the colour of their concentration's fitted curve. The paper's lines (eps = 0.95, a = 5)
-    are drawn broad and grey beneath the fit's, so that both show where they coincide.
+    the colour of their concentration's fitted curve. Around each fitted curve, its 95 %
+    band (mu +- 1.96 standard errors, the delta method, `granjax.fit.prediction`). The
+    paper's lines (eps = 0.95, a = 5) are drawn thin and black on top, each in a dash
+    pattern of its own, so that they show where they lie on a fitted curve.
 
     **Arguments:** the `BagnoldData`; the `FitResult`; its `Sensitivities` (whose curves are
     drawn); the file to write; ``paper``, `Curve`s of the paper's parameters; ``limits``,
-    {label: mu} for horizontal lines.
+    {label: mu} for horizontal lines; ``bands``, a `granjax.fit.Prediction` per curve (in
+    the order of the curves; none where the fit has no covariance).
     """
+    from matplotlib.patches import Patch
+
     values, curves, limits = result.values, sensitivity.curves, limits or {}
     figure, (axis,) = _figure(10.3, 5.4, right=3.1)
     N = np.concatenate([curve.N for curve in curves])
@@ -149,32 +188,42 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None) -> None:
     axis.set_xlim(N.min(), N.max())
     colours = _colours(data.nu)
     markers = {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
-    for curve, style in zip(paper, ("--", "-.", ":")):
-        axis.plot(curve.N, curve.mu, color="0.55", ls=style, lw=3.2, alpha=0.55, zorder=1,
-                  label=rf"paper: $\varepsilon$ = 0.95, $a$ = 5, $\nu$ = {curve.nu:.2f}")
     styles = _line_styles(curves)
+    # Every fitted value once, in the legend's title; the curves are told apart by concentration and labels.
+    fitted = [*(rf"${symbol(name)}$ = {value:.4g}" for name, value in values.items()),
+              *(rf"${symbol(name)}$ = {value:.4g} (fixed)" for name, value in result.fixed.items())]
+    # Two values a line: a wrap by characters would count mathtext's markup.
+    shared = ",\n     ".join(", ".join(fitted[k:k + 2]) for k in range(0, len(fitted), 2))
     for curve in curves:
-        shown = []
-        for name, value in values.items():
-            base, _, label = name.partition("[")
-            if not label or label[:-1] == curve.labels.get(base):
-                shown.append(rf"${symbol(base)}$ = {value:.4g}")
         where = ", ".join(curve.labels.values())
         axis.plot(curve.N, curve.mu, color=colours[curve.nu], lw=1.6, zorder=3,
                   ls=styles[tuple(curve.labels.values())],
-                  label=rf"fit, $\nu$ = {curve.nu:g}{', ' + where if where else ''}: {', '.join(shown)}")
+                  label=rf"fit, $\nu$ = {curve.nu:g}{', ' + where if where else ''}")
+    for curve, band in zip(curves, bands):
+        low, high = band.band(BAND_Z)
+        axis.fill_between(curve.N, low, high, color=colours[curve.nu], alpha=0.3, lw=0, zorder=2)
     _data_points(axis, data, colours, markers)
-    for (text, value), style in zip(limits.items(), ("-.", ":")):
-        axis.axhline(value, color="k", ls=style, lw=0.9, label=f"{text}, Eq. (6)")
+    for curve, style in zip(paper, PAPER_STYLES):
+        axis.plot(curve.N, curve.mu, color="k", ls=style, lw=1.0, zorder=6,
+                  label=rf"paper, $\nu$ = {curve.nu:.2f}")
+    for (text, value), style in zip(limits.items(), LIMIT_STYLES):
+        axis.axhline(value, color="0.45", ls=style, lw=0.9, zorder=1, label=f"{text}, Eq. (6)")
     _shade_regimes(axis)
     axis.set_xlabel(r"Bagnold number $N$, Eq. (8)")
     axis.set_ylabel(r"stress ratio $\mu = s/p$")
-    title = "Fig. 2 of the seed paper, redrawn with the fit"
+    title = _data_title(data)
     if data.synthetic:
         title = "SYNTHETIC DATA (not measurements): " + title
         _mark_synthetic(axis)
     axis.set_title(title, fontsize=10)
-    axis.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    handles, labels = axis.get_legend_handles_labels()
+    if any(True for _ in bands):
+        handles.append(Patch(color="0.5", alpha=0.3, lw=0))
+        labels.append("95 % band of each fit\n(delta method, fit's covariance)")
+    paper_note = r"paper: $\varepsilon$ = 0.95, $a$ = 5" if paper else None
+    title_lines = [f"fit: {shared}" if shared else "fit", paper_note]
+    axis.legend(handles, labels, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                title="\n".join(filter(None, title_lines)), title_fontsize=7, alignment="left")
     axis.set_ylim(0, 1.05)
     figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
 
@@ -259,60 +308,76 @@ def sensitivities(sensitivity, data, path) -> None:
     figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
 
 
-MODEL_STYLES = ("-", "--", ":", "-.", (0, (5, 1, 1, 1)), (0, (1, 3)))
-RESIDUAL_MARKERS = ("o", "s", "^", "v", "D", "P")
-
-
 def comparison(data, models, path) -> None:
-    """Several models fitted to the same data: the data with each model's curves, and each model's residuals.
+    """Several models fitted to the same data: one column per model, its curves over the data above, its residuals
+    below.
+
+    Colour means concentration everywhere (curves, data, residuals), and the data's symbols
+    are those of Fig. 2 (open for water). Each column's title names the model, its AIC and
+    its difference from the best; all columns share their axes, so that they compare at a glance.
 
     **Arguments:** the `BagnoldData`; ``models``, one dict per model {"name", "curves" (its
     `Curve`s), "residuals" (r_i = (mu_model - mu_i) / sigma_i at the data points, in data
-    order), "aic", "best" (bool)}; the file to write. One line style per model, one colour
-    per concentration; the data's symbols as in Fig. 2 (open for water).
+    order), "aic", "best" (bool), optionally "tied" (bool: AIC cannot tell it from the
+    best)}; the file to write.
     """
+    import textwrap
+
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    width, height = 10.3, 7.2
+    count = len(models)
+    panel, left, right, gap = 3.0, 0.8, 2.2, 0.45  # the gap keeps one panel's last tick label off the next's first
+    width, height = left + count * panel + (count - 1) * gap + right, 6.4
     figure = Figure(figsize=(width, height))
     FigureCanvasAgg(figure)
-    figure.subplots_adjust(left=0.8 / width, right=1 - 3.3 / width, bottom=0.6 / height, top=1 - 0.45 / height,
-                           hspace=0.08)
-    top, bottom = figure.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": (2.2, 1)})
+    figure.subplots_adjust(left=left / width, right=1 - right / width, bottom=0.6 / height, top=1 - 0.95 / height,
+                           hspace=0.08, wspace=gap / panel)
+    axes = figure.subplots(2, count, sharex=True, sharey="row", squeeze=False,
+                           gridspec_kw={"height_ratios": (2.2, 1)})
     N = np.concatenate([curve.N for model in models for curve in model["curves"]])
-    _logarithmic(top)
-    top.set_xlim(N.min(), N.max())
     colours = _colours(data.nu)
     markers = {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
-    for model, style in zip(models, MODEL_STYLES * len(models)):
-        aic = "" if model["aic"] is None else f", AIC = {model['aic']:.2f}"
-        for k, curve in enumerate(model["curves"]):
-            top.plot(curve.N, curve.mu, color=colours[curve.nu], ls=style, lw=2.2 if model["best"] else 1.2,
-                     zorder=3, label=f"{model['name']}{aic}{' (best)' if model['best'] else ''}" if k == 0 else None)
-    _data_points(top, data, colours, markers, ms=5)
-    top.set_ylabel(r"stress ratio $\mu = s/p$")
-    top.set_ylim(0, 1.05)
-    top.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0),
-               title="lines: models (colour: $\\nu$)", title_fontsize=7)
-    # Each model's residuals a little apart along N, so that none hides another's.
-    spread = np.exp(0.035 * (np.arange(len(models)) - (len(models) - 1) / 2))
+    aics = [model["aic"] for model in models if model["aic"] is not None and model["best"]]
+    best_aic = aics[0] if aics else None
     shown = _shown(len(data.N))
-    for model, shift, marker in zip(models, spread, RESIDUAL_MARKERS * len(models)):
-        bottom.plot(data.N[shown] * shift, model["residuals"][shown], marker=marker, ls="none", ms=4, mfc="none",
-                    label=model["name"])
-    for level, style in ((0, "-"), (-2, ":"), (2, ":")):
-        bottom.axhline(level, color="0.4", lw=0.8, ls=style)
-    bottom.set_xlabel(r"Bagnold number $N$, Eq. (8)")
-    bottom.set_ylabel("(model - data) / $\\sigma$" if data.mu_err is not None else "model - data")
-    bottom.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="residuals (dotted: $\\pm 2$)",
-                  title_fontsize=7)
-    title = "models fitted to the same data"
+    for model, (top, bottom) in zip(models, axes.T):
+        _logarithmic(top)
+        top.set_xlim(N.min(), N.max())
+        styles = _line_styles(model["curves"])
+        for curve in model["curves"]:
+            where = ", ".join(curve.labels.values())
+            top.plot(curve.N, curve.mu, color=colours[curve.nu], ls=styles[tuple(curve.labels.values())], lw=1.4,
+                     zorder=3, label=rf"model, $\nu$ = {curve.nu:g}{', ' + where if where else ''}")
+        _data_points(top, data, colours, markers, ms=4)
+        top.set_ylim(0, 1.05)
+        for nu in colours:
+            where = np.isclose(data.nu, nu) & shown
+            bottom.plot(data.N[where], model["residuals"][where], markers[nu], color=colours[nu], mfc="none", ms=4,
+                        ls="none")
+        for level, style in ((0, "-"), (-2, ":"), (2, ":")):
+            bottom.axhline(level, color="0.4", lw=0.8, ls=style)
+        bottom.set_xlabel(r"Bagnold number $N$")
+        aic = "" if model["aic"] is None else f"AIC = {model['aic']:.2f}"
+        if model["aic"] is not None and best_aic is not None:
+            aic += " (best)" if model["best"] else f", dAIC = {model['aic'] - best_aic:.2f}"
+            aic += ": AIC cannot tell it from the best" if model.get("tied") else ""
+        top.set_title(textwrap.fill(model["name"], 34) + ("\n" + textwrap.fill(aic, 40) if aic else ""),
+                      fontsize=8, fontweight="bold" if model["best"] else "normal")
+        if data.synthetic:
+            _mark_synthetic(top, fontsize=14)
+            _mark_synthetic(bottom, fontsize=9)
+    axes[0, 0].set_ylabel(r"stress ratio $\mu = s/p$")
+    axes[1, 0].set_ylabel("(model - data) / $\\sigma$" if data.mu_err is not None else "model - data")
+    axes[0, -1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.04, 1.0),
+                       title="colour: concentration $\\nu$\nline styles: labels of a per-label fit",
+                       title_fontsize=7)
+    axes[1, -1].text(1.04, 1.0, "residuals at the data,\nsymbols as above;\ndotted: $\\pm 2$", fontsize=7,
+                     transform=axes[1, -1].transAxes, va="top")
+    title = "models fitted to the same data, one column each"
     if data.synthetic:
         title = "SYNTHETIC DATA (not measurements): " + title
-        _mark_synthetic(top)
-        _mark_synthetic(bottom)
-    top.set_title(title, fontsize=10)
+    figure.suptitle(title, fontsize=10, y=1 - 0.12 / height, va="top")
     figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
 
 
@@ -342,10 +407,12 @@ def _spans_decades(values):
 def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, title="") -> None:
     """The posterior's marginals (diagonal) and joint densities (below it), with the profile-likelihood intervals.
 
-    Diagonal: each parameter's histogram, its 5, 50 and 95 % quantiles (dotted), and its
+    Diagonal: each parameter's histogram, its 5 and 95 % quantiles (dotted), its median, and its
     profile-likelihood intervals as bands (darker 68.27 %, lighter 95 %; an open end runs to
     the panel's edge). Below: the regions that hold 68.27 % and 95 % of the draws, and the
-    fit's optimum (+). A parameter whose draws span more than a decade is drawn on a log axis.
+    fit's optimum (+). On the diagonal the posterior median is drawn in red dashes over the
+    optimum's broader black line (marked by a triangle above the panel), so that both show
+    where they coincide. A parameter whose draws span more than a decade is drawn on a log axis.
 
     **Arguments:** the parameters' ``names`` (k); ``draws``, an (n, k) array in natural units;
     the file; ``intervals``, {name: {level: (low, high)}} of the profile likelihood (an end
@@ -356,6 +423,7 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
 
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
     from matplotlib.ticker import MaxNLocator
 
@@ -402,15 +470,20 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
                 values = draws[:, j]
                 axis.hist(values, bins=edges(j, 40), histtype="stepfilled", color="C0", alpha=0.35)
                 axis.hist(values, bins=edges(j, 40), histtype="step", color="C0", lw=1.0)
-                for q in np.quantile(values, [0.05, 0.5, 0.95]):
+                low_q, median, high_q = np.quantile(values, [0.05, 0.5, 0.95])
+                for q in (low_q, high_q):
                     axis.axvline(q, color="C0", ls=":", lw=1.3)
+                # The median and the optimum often coincide: red dashes on top of a broader black line show both.
+                axis.axvline(median, color="C3", ls=(0, (3, 2)), lw=1.3, zorder=5)
                 for level, alpha in INTERVAL_SHADES.items():
                     low, high = (intervals or {}).get(names[j], {}).get(level, (None, None))
                     if low is not None or high is not None:
                         axis.axvspan(ranges[j][0] if low is None else low, ranges[j][1] if high is None else high,
                                      color="C1", alpha=alpha, lw=0, zorder=0)
                 if estimate and names[j] in estimate:
-                    axis.axvline(estimate[names[j]], color="k", lw=1.0)
+                    axis.axvline(estimate[names[j]], color="k", lw=2.4, zorder=4)
+                    axis.plot(estimate[names[j]], 1.0, "v", color="k", ms=7, transform=axis.get_xaxis_transform(),
+                              clip_on=False, zorder=6)
                 axis.set_yticks([])
             else:
                 if logarithmic[i]:
@@ -442,13 +515,15 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
             elif j > 0:
                 axis.set_yticklabels([])
             axis.tick_params(labelsize=8)
-    handles = [Patch(color="C0", alpha=0.35, label="posterior (NUTS draws);\ndotted: 5, 50 and 95 % quantiles"),
+    handles = [Patch(color="C0", alpha=0.35, label="posterior (NUTS draws);\ndotted: 5 and 95 % quantiles"),
+               Line2D([], [], color="C3", ls=(0, (3, 2)), lw=1.3, label="posterior median"),
                Patch(color="C1", alpha=INTERVAL_SHADES["68.27%"], label="profile likelihood,\n68.27 % interval"),
                Patch(color="C1", alpha=INTERVAL_SHADES["95%"], label="profile likelihood,\n95 % interval")]
     if k > 1:
         handles.append(Patch(color="C0", alpha=0.3, label="regions holding 68.27 %\nand 95 % of the draws"))
     if estimate:
-        handles.append(Patch(color="k", label="the fit's optimum (line, +)"))
+        handles.append(Line2D([], [], color="k", lw=2.4, marker="v", ms=7,
+                              label="the fit's optimum\n(broad line, triangle, +)"))
     if k > 1:
         axes[0, k - 1].legend(handles=handles, loc="upper right", fontsize=8, frameon=False, borderaxespad=0)
     else:
@@ -462,8 +537,10 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
 def predictive(data, bands, path, title="") -> None:
     """The paper's Fig. 2 with the posterior: data, and the posterior median and central band of mu(N).
 
-    Above, mu against N as in Fig. 2; below, the band and the data relative to the median at
-    each concentration, where a narrow band shows. Markers as in `figure2`.
+    Above, mu against N as in Fig. 2; in the middle, the data relative to the median at each
+    concentration, with the band; below, the band alone on its own scale, where it shows
+    however narrow it is. Markers as in `figure2` (one per concentration, open for water,
+    filled for any other fluid).
 
     **Arguments:** the `BagnoldData`; ``bands``, one per concentration (and labels), each with
     ``nu``, ``labels`` {parameter: label}, ``columns`` {parameter: the data column of its
@@ -473,47 +550,54 @@ def predictive(data, bands, path, title="") -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    width, height = 10.3, 7.0
+    width, height = 10.3, 8.2
     figure = Figure(figsize=(width, height))
     FigureCanvasAgg(figure)
     figure.subplots_adjust(left=0.8 / width, right=1 - 3.1 / width, bottom=0.6 / height, top=1 - 0.45 / height,
-                           hspace=0.08)
-    axis, relative = figure.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.4]})
+                           hspace=0.1)
+    axis, relative, width_axis = figure.subplots(3, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.5, 1.1]})
     N = np.concatenate([band.N for band in bands])
     _logarithmic(axis)
     axis.set_xlim(N.min(), N.max())
     colours = _colours(data.nu)
     markers = {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
     styles = _line_styles(bands)
+    shown = _shown(len(data.N))
     for band in bands:
         where = ", ".join(band.labels.values())
         colour, style = colours.get(band.nu, "0.3"), styles[tuple(band.labels.values())]
         group = rf"$\nu$ = {band.nu:g}{', ' + where if where else ''}"
-        axis.fill_between(band.N, band.low, band.high, color=colour, alpha=0.25, lw=0, zorder=2,
+        lower, upper = 100 * (band.low / band.median - 1), 100 * (band.high / band.median - 1)
+        axis.fill_between(band.N, band.low, band.high, color=colour, alpha=0.35, lw=0, zorder=2,
                           label=f"{100 * band.level:g} % band, {group}")
         axis.plot(band.N, band.median, color=colour, lw=1.5, ls=style, zorder=3, label=f"posterior median, {group}")
-        relative.fill_between(band.N, 100 * (band.low / band.median - 1), 100 * (band.high / band.median - 1),
-                              color=colour, alpha=0.25, lw=0, zorder=2)
-        relative.plot(band.N, np.zeros_like(band.N), color=colour, lw=1.2, ls=style, zorder=3)
-        points = np.isclose(data.nu, band.nu) & _shown(len(data.N))
+        for panel in (relative, width_axis):
+            panel.fill_between(band.N, lower, upper, color=colour, alpha=0.3, lw=0, zorder=2)
+            panel.plot(band.N, lower, band.N, upper, color=colour, lw=0.8, ls=style, zorder=3)
+        points = np.isclose(data.nu, band.nu) & shown
         for name, label in band.labels.items():
             points &= getattr(data, band.columns[name]) == label
-        median = np.interp(np.log(data.N[points]), np.log(band.N), band.median)
-        error = None if data.mu_err is None else 100 * data.mu_err[points] / median
-        relative.errorbar(data.N[points], 100 * (data.mu[points] / median - 1), yerr=error, fmt=markers[band.nu],
-                          color=colour, mfc="white", ms=4, lw=0.7, capsize=1.5, zorder=4)
+        for fluid in dict.fromkeys(data.fluid[points].tolist()):
+            chosen = points & (data.fluid == fluid)
+            median = np.interp(np.log(data.N[chosen]), np.log(band.N), band.median)
+            error = None if data.mu_err is None else 100 * data.mu_err[chosen] / median
+            relative.errorbar(data.N[chosen], 100 * (data.mu[chosen] / median - 1), yerr=error, fmt=markers[band.nu],
+                              color=colour, mfc=colour if fluid not in ("", "water") else "white", ms=4, lw=0.7,
+                              capsize=1.5, zorder=4)
     _data_points(axis, data, colours, markers)
-    _shade_regimes(axis)
-    _shade_regimes(relative, labels=False)
-    relative.axhline(0.0, color="k", lw=0.6)
-    relative.set_xlabel(r"Bagnold number $N$, Eq. (8)")
-    relative.set_ylabel("relative to the\nposterior median, %", fontsize=9)
+    for panel in (axis, relative, width_axis):
+        _shade_regimes(panel, labels=panel is axis)
+    for panel in (relative, width_axis):
+        panel.axhline(0.0, color="k", lw=0.6)
+    width_axis.set_xlabel(r"Bagnold number $N$, Eq. (8)")
+    relative.set_ylabel("data relative to the\nposterior median, %", fontsize=8)
+    width_axis.set_ylabel("the band alone,\n% of the median", fontsize=8)
     axis.set_ylabel(r"stress ratio $\mu = s/p$")
     text = title or "Fig. 2 of the seed paper with the posterior of mu(N)"
     if data.synthetic:
         text = "SYNTHETIC DATA: " + text
         _mark_synthetic(axis)
-        _mark_synthetic(relative, fontsize=16)
+        _mark_synthetic(relative, fontsize=14)
     axis.set_title(text, fontsize=10)
     axis.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     axis.set_ylim(0, 1.05)

@@ -2,27 +2,28 @@
 
 Data flow: `granjax.data.BagnoldData` -> `Problem` (arrays, parameters, one compiled
 kernel) -> global scan and optax polish (``_optimize``) -> `FitResult` (``_result``) ->
-profile-likelihood intervals (``_profile``) -> sensitivities and curves (``_sensitivity``);
-several models on the same data -> `Comparison` (``_compare``).
+profile-likelihood intervals (``_profile``) -> sensitivities and curves (``_sensitivity``) ->
+the fitted curve's standard error (``_prediction``); several models on the same data -> `Comparison` (``_compare``).
 Nothing here writes files or JSON: that is the command line's business.
 
 Needs optax (imported when a fit runs) and float64.
 """
 
-from ._compare import Comparison, LikelihoodRatio, compare, likelihood_ratio
+from ._compare import AIC_TIE, Comparison, LikelihoodRatio, compare, likelihood_ratio
 from ._fit import DEFAULT_START, SCAN_POINTS, fit
 from ._errors import FitError
 from ._optimize import MAX_ITERATIONS, SCAN_CANDIDATES, SEEDS, TOLERANCE
 from ._models import BARNOCKI_DAVIS, EXPONENTIAL, MODELS, ClosureStressRatio, Model, ModelParameter, closure_model
+from ._prediction import Prediction, prediction
 from ._problem import Points, Problem
 from ._profile import LEVELS, delta_chi2_threshold, profile, profile_intervals
 from ._result import FitResult, Identifiability, LocalMinimum, Search, Status
 from ._sensitivity import Curve, Sensitivities, curves, sensitivities
 from ._transform import Transform
 
-__all__ = ["BARNOCKI_DAVIS", "DEFAULT_START", "EXPONENTIAL", "LEVELS", "MAX_ITERATIONS", "MODELS",
+__all__ = ["AIC_TIE", "BARNOCKI_DAVIS", "DEFAULT_START", "EXPONENTIAL", "LEVELS", "MAX_ITERATIONS", "MODELS",
     "SCAN_CANDIDATES", "SCAN_POINTS", "SEEDS", "TOLERANCE", "ClosureStressRatio", "Comparison", "Curve",
     "FitError", "FitResult", "Identifiability", "LikelihoodRatio", "LocalMinimum", "Model", "ModelParameter",
-    "Points", "Problem", "Search", "Sensitivities", "Status", "Transform", "closure_model", "compare",
-    "curves", "delta_chi2_threshold", "fit", "likelihood_ratio", "profile", "profile_intervals",
-    "sensitivities"]
+    "Points", "Prediction", "Problem", "Search", "Sensitivities", "Status", "Transform", "closure_model",
+    "compare", "curves", "delta_chi2_threshold", "fit", "likelihood_ratio", "prediction", "profile",
+    "profile_intervals", "sensitivities"]
