@@ -170,6 +170,8 @@ class FitResult:
 
     @property
     def message(self) -> str:
+        if self.trusted:
+            return f"{self.status.message}, and {self.identifiability.message}"
         return self.status.message if not self.converged else self.identifiability.message
 
     @property
