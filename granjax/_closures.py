@@ -60,7 +60,7 @@ import jax
 import jax.numpy as jnp
 
 from ._bagnold import linear_concentration_from
-from ._domain import guarded
+from ._domain import _poison, guarded
 from ._kinetic import fluctuation_factor_squared_per_gap, stress_ratio_per_root_gap
 from ._stable import quotient
 
@@ -104,6 +104,13 @@ class RestitutionLaw:
     (L/d)^(1/2) at e = 0; an s of a regular point to stand in there). There every derivative is
     exactly 0, and the solve runs at the stand-in (double where): at N -> 0, s = lambda^(1/2)/N
     and its derivative overflow, and inf times a zero slope would be NaN."""
+    optional: tuple = ()
+    """Further parameters the law takes but need not be given: those with a default, such as the
+    ones a `functools.partial` binds by keyword."""
+
+    def arguments(self, named):
+        """The law's parameters out of ``named``: every required one, and the optional ones given."""
+        return {name: named[name] for name in (*self.parameters, *self.optional) if name in named}
 
 
 def _quadratic_start(beta, eps):
@@ -194,8 +201,19 @@ LAWS = {
 """The built-in restitution laws by name."""
 
 
+def _label(function):
+    inner = function.func if isinstance(function, functools.partial) else function
+    return getattr(inner, "__name__", repr(function))
+
+
 def _parameter_names(function, skip, what):
-    label = getattr(function, "__name__", repr(function))
+    """(required, optional) names of the parameters of ``function`` after its first ``skip``.
+
+    Optional are those with a default: a `functools.partial` that binds a parameter by keyword
+    leaves it in the signature with the bound value as its default, and one that binds it by
+    position removes it, so that both are read as what they are.
+    """
+    label = _label(function)
     try:
         signature = inspect.signature(function)
     except (TypeError, ValueError):
@@ -203,21 +221,23 @@ def _parameter_names(function, skip, what):
     parameters = list(signature.parameters.values())
     if any(p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD) for p in parameters):
         raise TypeError(f"{what} {label} must name its parameters; *args and **kwargs are not supported")
-    if len(parameters) < skip:
-        raise TypeError(f"{what} {label} must take at least {skip} arguments")
-    return tuple(p.name for p in parameters[skip:])
+    if len(parameters) < skip or any(p.kind is p.KEYWORD_ONLY for p in parameters[:skip]):
+        raise TypeError(f"{what} {label} must take at least {skip} positional arguments")
+    rest = parameters[skip:]
+    return (tuple(p.name for p in rest if p.default is p.empty),
+            tuple(p.name for p in rest if p.default is not p.empty))
 
 
 @functools.cache
 def _user_law(function):
-    names = _parameter_names(function, 2, "law")
+    required, optional = _parameter_names(function, 2, "law")
 
     def state(H, s, eps, **parameters):
         e = function(1 / (s * H), eps, **parameters)
         gap = 1 - e
         return e, gap, gap / H
 
-    return RestitutionLaw(getattr(function, "__name__", "user law"), state, names)
+    return RestitutionLaw(_label(function), state, required, optional=optional)
 
 
 def restitution_law(law) -> RestitutionLaw:
@@ -257,17 +277,59 @@ def _unit_length(e, nu):
 
 
 def _length_names(length):
-    return () if length is _unit_length else _correlation_length_names(length)
+    """(required, optional) parameter names of a correlation length, as `_parameter_names`."""
+    return ((), ()) if length is _unit_length else _correlation_length_names(length)
 
 
-def _state(H, s, eps, law, length, named):
-    """(e, 1 - e, (1 - e)/H, L/d) at H, e clamped to 0 where the law gives e <= 0."""
-    e, gap, gap_per_H = law.state(H, s, eps, **{name: named[name] for name in law.parameters})
+def _length_of(length, e, named):
+    """L/d at e, the correlation length given its parameters out of ``named`` (nu among them)."""
+    required, optional = _length_names(length)
+    return length(e, named["nu"], **{name: named[name] for name in (*required, *optional) if name in named})
+
+
+def _trusted(law, length):
+    """Whether a closure meets its conditions by construction: a built-in law with L = d."""
+    return law in LAWS.values() and length is _unit_length
+
+
+def _usable_length(L):
+    return jnp.isfinite(L) & (L >= 1)
+
+
+ABOVE_EPS = 8
+"""How many ulp a user's law's e may exceed eps by and still count as e <= eps: its own rounding."""
+
+
+def _state(H, s, eps, law, length, named, with_validity=False):
+    """(e, 1 - e, (1 - e)/H, L/d) at H, e clamped to 0 where the law gives e <= 0.
+
+    A user's closure may break its conditions at H: e above eps (or NaN), L/d NaN or below 1.
+    There the state is replaced by the clamped one, e = 0 with L/d = 1 (a double where): the
+    solve and the implicit rule then see finite numbers only, so that no NaN of a broken point
+    reaches a reverse-mode cotangent of the others; with ``with_validity``, a sixth value says
+    where the state is the closure's own, and the public functions give NaN elsewhere. e <= 0 is
+    not a fault: it is the law's macro-viscous limit.
+    """
+    e, gap, gap_per_H = law.state(H, s, eps, **law.arguments(named))
     clamped = e <= 0
+    valid = None
+    if not _trusted(law, length):
+        valid = e <= eps * (1 + ABOVE_EPS * jnp.finfo(eps.dtype).eps)  # False for NaN
+        clamped = clamped | ~valid
     e = jnp.where(clamped, jnp.zeros_like(e), e)
     gap = jnp.where(clamped, jnp.ones_like(gap), gap)
     gap_per_H = jnp.where(clamped, quotient(jnp.ones_like(H), H), gap_per_H)
-    return e, gap, gap_per_H, length(e, named["nu"], **{name: named[name] for name in _length_names(length)})
+    L = _length_of(length, e, named)
+    if valid is not None:
+        usable = _usable_length(L)
+        valid = valid & usable
+        e, gap, gap_per_H = (jnp.where(usable, x, stand_in) for x, stand_in in
+                             ((e, jnp.zeros_like(e)), (gap, jnp.ones_like(gap)),
+                              (gap_per_H, quotient(jnp.ones_like(H), H))))
+        L = jnp.where(usable, L, jnp.ones_like(L))
+    if with_validity:
+        return e, gap, gap_per_H, L, jnp.ones(jnp.shape(e), bool) if valid is None else valid
+    return e, gap, gap_per_H, L
 
 
 def _residual(H, s, eps, named, law, length):
@@ -293,7 +355,7 @@ def _solve(s, eps, named, law, length, steps=None):
     if law.start is None:
         start = 0.5 * high
     else:
-        start = jnp.minimum(law.start(s, eps, **{name: named[name] for name in law.parameters}), high)
+        start = jnp.minimum(law.start(s, eps, **law.arguments(named)), high)
         start = jnp.where(start > 0, start, 0.5 * high)
     start = jnp.broadcast_to(start, shape)
     tolerance = CONVERGED_STEP * jnp.finfo(s.dtype).eps
@@ -358,15 +420,19 @@ def _root_jvp(law, length, primals, tangents):
 
 
 def closure_values(N, eps, nu, nu_max, named, law, length):
-    """(e, mu) at N for a restitution law and a correlation length; float arrays inside their domains.
+    """(e, mu, valid) at N for a restitution law and a correlation length; float arrays inside their domains.
 
     ``named`` holds the closures' parameters by name (``a`` and any a user's closures
     take). N = 0 is the limit St -> 0, where e is 0; so is, for a built-in law, every N
     where e is 0 to the last bit (`RestitutionLaw.at_rest`), with exactly zero derivatives.
+    ``valid`` is False where a user's closure breaks its own conditions at the root (`_state`)
+    or L/d at e = 0 is NaN or below 1: e and mu there are stand-ins, not values of the model.
     """
     named = dict(named, nu=nu)
     zero, one = jnp.zeros_like(eps), jnp.ones_like(eps)
-    root_length = jnp.sqrt(length(zero, nu, **{name: named[name] for name in _length_names(length)}))
+    length_at_rest = _length_of(length, zero, named)
+    usable_at_rest = _usable_length(length_at_rest)
+    root_length = jnp.sqrt(jnp.where(usable_at_rest, length_at_rest, jnp.ones_like(length_at_rest)))
     root_lambda = jnp.sqrt(linear_concentration_from(nu, nu_max))
     at_rest = N == 0
     stand_in = None
@@ -376,22 +442,26 @@ def closure_values(N, eps, nu, nu_max, named, law, length):
         held = jax.lax.stop_gradient
         s_value = held(root_lambda) / jnp.where(at_rest, jnp.zeros_like(N), held(N))
         resting, stand_in = law.at_rest(s_value, held(eps), held(root_length),
-                                        **{name: held(named[name]) for name in law.parameters})
+                                        **{name: held(value) for name, value in law.arguments(named).items()})
         at_rest = at_rest | resting
     s = root_lambda / jnp.where(at_rest, jnp.ones_like(N), N)
     if stand_in is not None:
         s = jnp.where(at_rest, stand_in, s)
     H = _root(law, length, s, eps, named)
-    e, gap, _, _ = _state(H, s, eps, law, length, named)
+    e, gap, _, _, valid = _state(H, s, eps, law, length, named, with_validity=True)
     mu = stress_ratio_per_root_gap(e, gap) * H / jnp.sqrt(fluctuation_factor_squared_per_gap(e, gap))
     mu_at_rest = stress_ratio_per_root_gap(zero, one) / root_length
-    return jnp.where(at_rest, zero, e), jnp.where(at_rest, mu_at_rest, mu)
+    # At rest the root was solved at a stand-in point: there only L/d at e = 0 is the model's.
+    valid = usable_at_rest & (at_rest | valid)
+    return jnp.where(at_rest, zero, e), jnp.where(at_rest, mu_at_rest, mu), valid
 
 
 @functools.cache
 def _closure_function(law, length, output):
     def formula(N, eps, a, nu, nu_max, **parameters):
-        return closure_values(N, eps, nu, nu_max, dict(parameters, a=a), law, length)[output]
+        e, mu, valid = closure_values(N, eps, nu, nu_max, dict(parameters, a=a), law, length)
+        value = (e, mu)[output]
+        return _poison(jnp.broadcast_to(valid, value.shape), value, (N, eps, a, nu, nu_max, *parameters.values()))
 
     def public(N, eps, a, nu, nu_max, parameters):
         return guarded(formula, dict(N=N, eps=eps, a=a, nu=nu, nu_max=nu_max, **parameters))
@@ -412,7 +482,9 @@ def evaluate(output, N, eps, a, nu, nu_max, law, correlation_length, parameters)
     parameters = dict(parameters or {})
     if not isinstance(parameters, Mapping):
         raise TypeError("parameters must be a mapping {name: value}")
-    needed = set(law.parameters) | set(_length_names(length))
+    required, optional = _length_names(length)
+    needed = set(law.parameters) | set(required)
+    accepted = needed | set(law.optional) | set(optional)
     reserved = sorted(set(parameters) & {"N", "eps", "a", "nu", "nu_max"})
     if reserved:
         raise TypeError(f"parameters: {', '.join(reserved)} are arguments of their own; pass them as such")
@@ -420,7 +492,7 @@ def evaluate(output, N, eps, a, nu, nu_max, law, correlation_length, parameters)
     if missing:
         raise TypeError(f"the closure needs parameter(s) {', '.join(missing)}: pass parameters="
                         f"{{{', '.join(repr(name) + ': ...' for name in missing)}}}")
-    unused = sorted(set(parameters) - needed)
+    unused = sorted(set(parameters) - accepted)
     if unused:
         raise TypeError(f"parameters: {', '.join(unused)} are not arguments of the law or the correlation length")
     return _closure_function(law, length, output)(N, eps, a, nu, nu_max, parameters)
@@ -453,8 +525,7 @@ def check_closure(law, correlation_length=None, parameters=None, *, eps=1.0, a=1
     dtype = St_array.dtype
     cast = {name: jnp.asarray(value, dtype) for name, value in named.items()}
     eps_array = jnp.asarray(eps, dtype)
-    e, gap, _ = law_object.state(jnp.ones_like(St_array), 1 / St_array, eps_array,
-                                 **{name: cast[name] for name in law_object.parameters})
+    e, gap, _ = law_object.state(jnp.ones_like(St_array), 1 / St_array, eps_array, **law_object.arguments(cast))
     e = np.asarray(e, np.float64)
     label = f"law {law_object.name}"
     where = f"(eps = {eps:g}, a = {a:g}, nu = {nu:g}{''.join(f', {k} = {v:g}' for k, v in (parameters or {}).items())})"
@@ -474,15 +545,14 @@ def check_closure(law, correlation_length=None, parameters=None, *, eps=1.0, a=1
                          f"St -> 0 {where}")
     clamped = np.maximum(e, 0)
     grid_e = jnp.asarray(np.linspace(0, eps, 101), dtype)
-    L = np.asarray(length(grid_e, jnp.asarray(nu, dtype),
-                          **{name: cast[name] for name in _length_names(length)}), np.float64)
+    L = np.asarray(_length_of(length, grid_e, cast), np.float64)
     bad = np.flatnonzero(~(np.isfinite(L) & (L >= 1)))
     if bad.size:
         raise ValueError(f"correlation length: L/d = {L[bad[0]]:.6g} at e = {float(grid_e[bad[0]]):.6g} "
                          f"{where}; it must be finite and >= 1")
     e_j = jnp.asarray(clamped, dtype)
     gap_j = jnp.where(e_j > 0, jnp.asarray(np.where(e > 0, np.asarray(gap, np.float64), 1.0), dtype), 1.0)
-    L_at = length(e_j, jnp.asarray(nu, dtype), **{name: cast[name] for name in _length_names(length)})
+    L_at = _length_of(length, e_j, cast)
     lam = linear_concentration_from(jnp.asarray(nu, dtype), jnp.asarray(nu_max, dtype))
     N = np.asarray(jnp.sqrt(lam * gap_j * fluctuation_factor_squared_per_gap(e_j, gap_j) / L_at) * St_array,
                    np.float64)

@@ -364,3 +364,72 @@ def test_exponential_second_derivative_in_a_where_u_underflows_against_one(N):
                                                  np.float32(0.74), law="exponential"))(np.float32(1e-3))
     assert np.isfinite(hessian32)
 
+
+
+# -- a user's closure that breaks its conditions gives NaN, never a finite wrong number ----------
+
+def _above_eps(St, eps, a):
+    """e = 1.05 eps St/(St + a): above eps for St > 20 a."""
+    return 1.05 * eps * St / (St + a)
+
+
+def _nan_above_half(e, nu):
+    return jnp.where(e > 0.5, jnp.nan, 1 + e)
+
+
+def _below_one(e, nu):
+    return jnp.where(e > 0.5, 0.99, 1 + e)
+
+
+@pytest.mark.parametrize("law,length", [(_above_eps, None), ("barnocki-davis", _nan_above_half),
+                                        ("exponential", _below_one), ("exponential", _nan_above_half)])
+def test_a_closure_broken_at_the_root_gives_nan_there_with_nan_derivatives(law, length):
+    """Where the root's e lies above eps or L/d is NaN or below 1: NaN in value, jacfwd and grad; exact elsewhere.
+
+    Low N (e = 0 or small) is inside every condition; high N (e near eps = 0.9) breaks each one. The
+    finite values are those of the same closure repaired above the break, which it never reaches there.
+    """
+    N = jnp.array([1e-2, 1.0, 1e5, 1e7])
+    broken = np.array([False, False, True, True])
+    closure = dict(law=law, correlation_length=length)
+    repaired = dict(law=(lambda St, eps, a: jnp.minimum(_above_eps(St, eps, a), eps)) if law is _above_eps else law,
+                    correlation_length=None if length is None else (lambda e, nu: jnp.where(e > 0.5, 1.5, 1 + e)))
+    np.testing.assert_array_equal(np.isnan(granjax.restitution(N, 0.9, 0.5, 0.4, **closure)), broken)
+    values = granjax.mu(N, 0.9, 0.5, 0.4, **closure)
+    assert np.array_equal(np.isnan(values), broken), values
+    np.testing.assert_allclose(values[~broken], granjax.mu(N, 0.9, 0.5, 0.4, **repaired)[~broken], rtol=1e-13)
+    # jacrev pulls back one element's cotangent at a time: a NaN of a broken element that leaked
+    # into the shared eps or a would show up in the rows of the others.
+    for jacobian in (jax.jacfwd, jax.jacrev):
+        slopes = jacobian(lambda eps, a: granjax.mu(N, eps, a, 0.4, **closure), argnums=(0, 1))(0.9, 0.5)
+        assert all(np.array_equal(np.isnan(slope), broken) for slope in slopes), slopes
+
+
+def _power_law(St, eps, a, b):
+    return eps * (St / (St + a)) ** b
+
+
+class _PowerLaw:
+    """A callable object with a bound exponent: its signature is (St, eps, a)."""
+
+    def __init__(self, b):
+        self.b = b
+
+    def __call__(self, St, eps, a):
+        return _power_law(St, eps, a, self.b)
+
+
+def test_bound_arguments_are_accepted_and_give_the_same_numbers():
+    N = jnp.geomspace(1e-1, 1e6, 9)
+    expected = granjax.mu(N, 0.9, 2.0, 0.4, law=_power_law, parameters={"b": 1.5})
+    for law in (functools.partial(_power_law, b=1.5), _PowerLaw(1.5)):
+        np.testing.assert_array_equal(granjax.mu(N, 0.9, 2.0, 0.4, law=law), expected)
+        granjax.check_closure(law, eps=0.9, a=2.0)
+    # A keyword bound by partial stays a parameter that may still be given.
+    np.testing.assert_array_equal(granjax.mu(N, 0.9, 2.0, 0.4, law=functools.partial(_power_law, b=0.5),
+                                             parameters={"b": 1.5}), expected)
+    length = functools.partial(lambda e, nu, c: 1 + c * nu * e * e, c=3.0)
+    np.testing.assert_array_equal(
+        granjax.mu(N, 0.9, 2.0, 0.4, law=_power_law, correlation_length=length, parameters={"b": 1.5}),
+        granjax.mu(N, 0.9, 2.0, 0.4, law=_power_law, correlation_length=lambda e, nu, c: 1 + c * nu * e * e,
+                   parameters={"b": 1.5, "c": 3.0}))

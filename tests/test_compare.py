@@ -1,6 +1,7 @@
 """Closures in the fit, and fits/compare_models.py: the law that made the data wins, nested models are tested."""
 
 import json
+import re
 import pathlib
 
 import numpy as np
@@ -195,3 +196,39 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, arguments, message):
     assert message in completed.stderr and "Traceback" not in completed.stderr
     assert len(completed.stderr.strip().splitlines()) == 1, completed.stderr
     assert not out.exists()
+
+
+def _above_eps(St, eps, a):
+    return 1.05 * eps * St / (St + a)
+
+
+def _folding_length(e, nu):
+    """L/d = 1 + 1e3 e^8: N(St) then falls over a range of St, and the inverse has several roots."""
+    return 1 + 1e3 * e**8
+
+
+def test_fit_compare_and_sample_refuse_a_closure_that_fails_check_closure():
+    """The condition is named, before anything is compiled (a FitError: exit 2 from the commands)."""
+    from granjax import posterior
+
+    dataset = data.BagnoldData.from_arrays(N=np.geomspace(1.0, 1e5, 12), mu=np.linspace(0.8, 0.3, 12), nu=0.4,
+                                           mu_err=np.full(12, 0.01))
+    for model, condition in ((fit.closure_model(_above_eps), "exceeds eps"),
+                             (fit.closure_model("exponential", _folding_length), "N(St) does not rise")):
+        for run in (lambda: fit.fit(dataset, model=model), lambda: fit.compare(dataset, {"m": {"model": model}}),
+                    lambda: posterior.sample(dataset, model=model, progress=False)):
+            with pytest.raises(fit.FitError, match=f"check_closure over the data's range.*{re.escape(condition)}"):
+                run()
+
+
+def test_a_law_with_a_bound_parameter_is_a_model_without_it():
+    import functools
+
+    bound = fit.closure_model(functools.partial(softening_law, b=1.5))
+    assert bound.names == ("eps", "a")
+    free = fit.closure_model(functools.partial(softening_law, b=1.5),
+                             parameters=(fit.ModelParameter("b", 0.0, np.inf, (0.1, 10.0)),))
+    assert free.names == ("eps", "a", "b")
+    N, nu = np.geomspace(1, 1e4, 5), np.full(5, 0.4)
+    np.testing.assert_array_equal(bound.stress_ratio(N, nu, 0.74, eps=0.9, a=2.0),
+                                  free.stress_ratio(N, nu, 0.74, eps=0.9, a=2.0, b=1.5))

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 import warnings
 from collections.abc import Mapping
@@ -14,7 +13,7 @@ import numpy as np
 from .._domain import check_parameters
 from ..data import as_data
 from ._errors import FitError
-from ._models import BARNOCKI_DAVIS
+from ._models import BARNOCKI_DAVIS, TYPICAL
 from ._optimize import MAX_ITERATIONS, TOLERANCE, grid_minima, polish, prepare, scan
 from ._problem import Problem
 from ._profile import LEVELS, delta_chi2_threshold, minimum_on_a_kink, profile_intervals
@@ -22,7 +21,7 @@ from ._result import LocalMinimum, Status, build
 
 __all__ = ["DEFAULT_START", "SCAN_POINTS", "fit"]
 
-DEFAULT_START = (0.9, 1.0)
+DEFAULT_START = (TYPICAL["eps"], TYPICAL["a"])
 """Start (eps, a) when none is given: a dissipative but not extreme dry restitution, a = 1."""
 SCAN_POINTS = 1024
 """Beyond this many data points the global scan and the first polish use an evenly spread subset."""
@@ -246,16 +245,8 @@ def _start(problem, start):
                            f"{', '.join(problem.names)}")
         given, start = dict(start), None
     if start is None:
-        defaults = dict(zip(("eps", "a"), DEFAULT_START))
-        start = []
-        for name, base in zip(problem.names, problem.bases):
-            if name in given or base in given:
-                start.append(given.get(name, given.get(base)))
-            elif base in defaults:
-                start.append(defaults[base])
-            else:
-                low, high = problem.model.parameter(base).scan
-                start.append(math.sqrt(low * high) if low > 0 else 0.5 * (low + high))
+        start = [given.get(name, given.get(base)) if name in given or base in given
+                 else problem.model.parameter(base).typical for name, base in zip(problem.names, problem.bases)]
     start = tuple(float(x) for x in start)
     if len(start) != problem.k:
         raise FitError(f"start must give {problem.k} numbers ({', '.join(problem.names)}); got {len(start)}")

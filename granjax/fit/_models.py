@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._bagnold import linear_concentration_on_host
-from .._closures import _length_names, _unit_length, restitution_law
+from .._closures import _label, _length_names, _unit_length, restitution_law
 from .._inverse import mu as stress_ratio_at
 from ._errors import FitError
 from ._transform import Transform
@@ -34,6 +34,18 @@ class ModelParameter:
     @property
     def transform(self) -> Transform:
         return Transform(self.low, self.high)
+
+    @property
+    def typical(self) -> float:
+        """Where a fit starts by default: `TYPICAL` for eps and a, else the middle of the scan (geometric where it can)."""
+        if self.name in TYPICAL:
+            return TYPICAL[self.name]
+        low, high = self.scan
+        return math.sqrt(low * high) if low > 0 else 0.5 * (low + high)
+
+
+TYPICAL = {"eps": 0.9, "a": 1.0}
+"""eps and a where a fit starts by default: a dissipative but not extreme dry restitution, a = 1."""
 
 
 
@@ -116,6 +128,11 @@ class ClosureStressRatio:
     correlation_length: object = None
     takes_a: bool = True
 
+    @property
+    def users(self) -> bool:
+        """Whether the law or the correlation length is a user's function, which `granjax.check_closure` should vet."""
+        return not isinstance(self.law, str) or self.correlation_length is not None
+
     def __call__(self, N, nu, nu_max, eps, a=None, **parameters):
         if not self.takes_a:
             a = jnp.ones_like(eps)  # the positional a of granjax.mu, which this closure ignores
@@ -136,8 +153,9 @@ def closure_model(law, correlation_length=None, parameters=(), name=None) -> Mod
     - ``name``: the model's name in results and comparisons (default: the law's name, with
       the correlation length's).
 
-    eps is always a parameter; so is a, where the law or the correlation length takes it.
-    The model has no onset (chi^2's kinks are only known for Eq. 9's clamp).
+    eps is always a parameter; so is a, where the law or the correlation length takes it
+    without a default. A parameter with a default (one that ``functools.partial`` binds by
+    keyword) keeps it, unless a ModelParameter is given for it. The model has no onset (chi^2's kinks are only known for Eq. 9's clamp).
 
     **Raises:** `FitError` for a parameter missing, unused or given twice.
     """
@@ -146,24 +164,27 @@ def closure_model(law, correlation_length=None, parameters=(), name=None) -> Mod
         length = _unit_length if correlation_length is None else correlation_length
         if not callable(length):
             raise TypeError(f"correlation_length must be a function L(e, nu, ...), not {type(length).__name__}")
-        needed = list(dict.fromkeys([*law_object.parameters, *_length_names(length)]))
+        required, optional = _length_names(length)
+        needed = list(dict.fromkeys([*law_object.parameters, *required]))
+        # A parameter with a default (one a functools.partial binds by keyword) is fitted only if asked for.
+        allowed = list(dict.fromkeys([*needed, *law_object.optional, *optional]))
     except (TypeError, ValueError) as error:
         raise FitError(str(error)) from None
-    takes_a = "a" in needed
-    extra = [n for n in needed if n not in ("a", "nu", "eps")]
     given = [p.name for p in parameters]
+    takes_a = "a" in needed
+    extra = [n for n in allowed if n not in ("a", "nu", "eps")]
     for problem, names in (("given twice", {n for n in given if given.count(n) > 1}),
                            ("not arguments of the law or the correlation length",
                             set(given) - set(extra)),
                            ("needed: give a ModelParameter(name, low, high, scan) for each",
-                            set(extra) - set(given))):
+                            set(n for n in needed if n in extra) - set(given))):
         if names:
             raise FitError(f"closure_model parameters {', '.join(sorted(names))}: {problem}")
     ordered = (EPS_PARAMETER, *((A_PARAMETER,) if takes_a else ()),
                *sorted(parameters, key=lambda p: extra.index(p.name)))
     if name is None:
         name = law_object.name + ("" if correlation_length is None else
-                                  f"+{getattr(correlation_length, '__name__', 'length')}")
+                                  f"+{_label(correlation_length)}")
     return Model(name, ordered, ClosureStressRatio(law, correlation_length, takes_a))
 
 

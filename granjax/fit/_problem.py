@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from collections.abc import Mapping
 
 import jax
@@ -94,6 +95,7 @@ class Problem:
         fix, per = dict(fix or {}), dict(per or {})
         self.data, self.model, self.fixed, self.per = data, model, fix, per
         _check_names(model, fix, per)
+        _check_closure(model, fix, data)
         self.labels = {name: tuple(sorted(set(getattr(data, column).tolist()))) for name, column in per.items()}
         for name, labels in self.labels.items():
             if labels == ("",):
@@ -296,6 +298,33 @@ def _compiled_kernel(structure, rows, k, n, groups):
     arguments = (jax.ShapeDtypeStruct((rows, k), jnp.float64), vector, vector, vector, vector,
                  *(jax.ShapeDtypeStruct((n,), jnp.int32),) * groups)
     return jax.jit(flat).lower(*arguments).compile(QUICK_COMPILE if n <= QUICK_COMPILE_POINTS else None)
+
+
+def _check_closure(model, fix, data):
+    """`granjax.check_closure` on a user's closure, at the fit's default start, over the data's nu and N.
+
+    Where a closure breaks its conditions mu is NaN (e above eps, L/d below 1) or one of several
+    roots (N(St) not monotone): a fit would wander among NaN or fit a function that is not the
+    model. Checked at one point of parameter space, the default start with the fixed values, at
+    the smallest and largest nu of the data, over Stokes numbers past the data's largest N.
+    """
+    if not getattr(model.stress_ratio, "users", False):
+        return
+    from .._bagnold import linear_concentration_on_host
+    from .._closures import check_closure
+
+    stress_ratio = model.stress_ratio
+    values = {p.name: float(fix.get(p.name, p.typical)) for p in model.parameters}
+    eps, a = values.pop("eps"), values.pop("a", 1.0)
+    nu_max = float(data.nu_max)
+    for nu in sorted({float(np.min(data.nu)), float(np.max(data.nu))}):
+        # St = N / (lambda^(1/2) H) with H <= h(0) < 4.2: past 1e3 times the largest N's St, e is at eps.
+        stokes_high = max(1e12, 1e3 * float(np.max(data.N)) / math.sqrt(linear_concentration_on_host(nu, nu_max)))
+        try:
+            check_closure(stress_ratio.law, stress_ratio.correlation_length, values or None, eps=eps, a=a, nu=nu,
+                          nu_max=nu_max, stokes=(1e-8, stokes_high))
+        except ValueError as error:
+            raise FitError(f"the closure fails granjax.check_closure over the data's range: {error}") from None
 
 
 def _check_names(model, fix, per):
