@@ -16,7 +16,8 @@ concentration). Files of other names in --out are left alone; these three are re
 Progress goes to stderr, a compact report to stdout.
 
 Exit status: 0 for a result to trust; 3 for a run whose chains did not mix (split R-hat above
-1.01, or an ESS below 100 per chain; posterior.json is still written, with the reason); 2 for
+1.01, an ESS below 100 per chain, or more than 1 % of the transitions divergent; posterior.json is
+still written, with the reason and the advice); 2 for
 bad input (one line per problem, no traceback, nothing written), data without mu_err among it.
 
 JAX's persistent compilation cache (in $GRANJAX_CACHE_DIR, default ~/.cache/granjax/jax)

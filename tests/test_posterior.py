@@ -292,3 +292,47 @@ def test_chains_that_did_not_mix_exit_3_and_say_why(tmp_path):
     record = json.loads((tmp_path / "posterior.json").read_text())
     assert record["status"] != "mixed" and record["problems"]
     assert "no result to trust" in completed.stderr
+
+
+def test_the_divergent_fraction_decides_the_status():
+    """Independent normal draws (split R-hat ~1, ESS ~ the draws) with divergences marked: trusted up to 1 %."""
+    from types import SimpleNamespace
+
+    dataset = data.load(BUNDLED)
+    problem = fit.Problem(dataset)
+    rng = np.random.default_rng(3)
+    shape = (4, 1000)
+    for marked, status in ((40, posterior.Status.MIXED), (41, posterior.Status.DIVERGENT)):
+        divergent = np.zeros(shape, bool)
+        divergent.flat[rng.choice(divergent.size, marked, replace=False)] = True
+        chains = SimpleNamespace(z=rng.normal(size=(*shape, 2)), divergent=divergent,
+                                 integration_steps=np.full(shape, 3), log_density=np.zeros(shape),
+                                 step_size=np.full(4, 0.5), inverse_mass_matrix=np.ones((4, 2)))
+        result = posterior._result.build(problem, chains, (None, None), seed=0, samples=1000, warmup=0, timings={})
+        assert result.status is status, (marked, result.report())
+        assert (status is posterior.Status.DIVERGENT) == any("divergent, above 1%" in p for p in result.problems)
+
+
+def test_a_set_below_the_onset_is_divergent_and_exits_3_with_advice(tmp_path):
+    """Every point below N0: the data bound a from one side only; half the transitions diverge at the defaults.
+
+    Measured with the default settings (seed 0): 2018 of 4000 transitions divergent, split R-hat and ESS
+    passing; before the divergent status this run exited 0. Exit 0 is allowed only with the exact grid's
+    quantiles (5 Monte Carlo errors, as above)."""
+    csv = write_csv(tmp_path / "below_onset.csv", 0.95, 5.0, (0.375, 0.555), N_range=(3.0, 60.0), seed=1)
+    dataset = data.load(csv)
+    onset = granjax.bagnold_number(0.0, 0.95, 5.0, dataset.nu)
+    assert np.all(dataset.N < onset)
+    completed = _run(["--data", str(csv), "--out", str(tmp_path / "out"), "--no-plot"])
+    record = json.loads((tmp_path / "out" / "posterior.json").read_text())
+    if completed.returncode == 0:
+        reference, coarse = exact(dataset, 400), exact(dataset, 200)
+        for parameter in ("eps", "a"):
+            for q, key in zip(QUANTILES, ("q05", "q50", "q95")):
+                expected = reference.quantile(parameter, q)
+                error = math.sqrt(q * (1 - q) / record["ess"][parameter]) / reference.density_at(parameter, expected)
+                assert abs(record["params"][parameter][key] - expected) <= SIGMAS * error + abs(
+                    expected - coarse.quantile(parameter, q))
+    assert completed.returncode == 3, completed.stderr[-3000:]
+    assert record["status"] == "divergent" and record["divergences"] > 0.01 * 4 * 1000
+    assert "target acceptance" in completed.stderr and "reparametrisation" in completed.stderr

@@ -27,7 +27,7 @@ from ._diagnostics import effective_sample_size, split_rhat
 from ._nuts import prepare
 from ._predictive import Band, predictive
 from ._prior import DEFAULT_PRIORS, LogUniform, Normal, PosteriorError, Uniform, default_prior, resolve
-from ._result import MIN_ESS_PER_CHAIN, QUANTILES, RHAT_LIMIT, Posterior, Status
+from ._result import MAX_DIVERGENT, MIN_ESS_PER_CHAIN, QUANTILES, RHAT_LIMIT, Posterior, Status
 from ._sample import CHAINS, SAMPLES, WARMUP, sample
 
 __all__ = [
@@ -35,6 +35,7 @@ __all__ = [
     "DEFAULT_PRIORS",
     "MIN_ESS_PER_CHAIN",
     "QUANTILES",
+    "MAX_DIVERGENT",
     "RHAT_LIMIT",
     "SAMPLES",
     "WARMUP",

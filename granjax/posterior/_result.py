@@ -1,8 +1,9 @@
 """The result of sampling: the draws in natural units, their summaries and diagnostics, and a status.
 
 Everything is computed once, when the result is built (`build`). A run is to be trusted
-(`Status.MIXED`) when every parameter's split R-hat is at most `RHAT_LIMIT` and its effective
-sample size at least `MIN_ESS_PER_CHAIN` per chain (Vehtari et al. 2021, "Rank-normalization,
+(`Status.MIXED`) when every parameter's split R-hat is at most `RHAT_LIMIT`, its effective
+sample size at least `MIN_ESS_PER_CHAIN` per chain, and at most `MAX_DIVERGENT` of the transitions
+after warm-up diverged (Vehtari et al. 2021, "Rank-normalization,
 folding, and localization", Bayesian Analysis 16, 667: R-hat below 1.01, ESS above 100 per chain).
 """
 
@@ -16,9 +17,15 @@ import numpy as np
 from ._diagnostics import effective_sample_size, split_rhat
 from ._nuts import MAX_DOUBLINGS
 
-__all__ = ["MIN_ESS_PER_CHAIN", "QUANTILES", "RHAT_LIMIT", "Posterior", "Status"]
+__all__ = ["MAX_DIVERGENT", "MIN_ESS_PER_CHAIN", "QUANTILES", "RHAT_LIMIT", "Posterior", "Status"]
 
 RHAT_LIMIT = 1.01
+MAX_DIVERGENT = 0.01
+"""The largest fraction of divergent transitions after warm-up in a run to trust. A divergence marks a region
+that the trajectories cannot enter at the adapted step size, so the draws under-represent it; a few (Stan's
+runs of a sound model show some in a thousand) move no quantile past its Monte Carlo error, but on a posterior
+with a kink (a point at its onset N0) half the transitions diverged and a's 5 % quantile was 0.094 against an
+exact 0.75 (tests/test_posterior.py), with split R-hat and ESS both passing."""
 MIN_ESS_PER_CHAIN = 100
 QUANTILES = {"q05": 0.05, "q50": 0.5, "q95": 0.95}
 
@@ -28,6 +35,7 @@ class Status(enum.Enum):
 
     MIXED = "mixed"
     NOT_MIXED = "not_mixed"
+    DIVERGENT = "divergent"
     FEW_EFFECTIVE_DRAWS = "few_effective_draws"
 
     @property
@@ -42,12 +50,18 @@ class Status(enum.Enum):
 _MESSAGES = {
     Status.MIXED: f"mixed: split R-hat <= {RHAT_LIMIT} and ESS >= {MIN_ESS_PER_CHAIN} per chain for every parameter",
     Status.NOT_MIXED: f"not mixed: split R-hat above {RHAT_LIMIT}, the chains (or their halves) disagree",
+    Status.DIVERGENT: f"divergent: more than {MAX_DIVERGENT:.0%} of the transitions after warm-up were divergent, "
+                      "so the draws miss part of the posterior",
     Status.FEW_EFFECTIVE_DRAWS: f"too few effective draws: ESS below {MIN_ESS_PER_CHAIN} per chain",
 }
 _CAUSES = {
     Status.MIXED: "",
     Status.NOT_MIXED: "too short a run, or a posterior with separate modes: sample longer (more warm-up and "
                       "draws), and look at the corner plot",
+    Status.DIVERGENT: "a posterior whose curvature changes faster than the step size can follow (a kink where a "
+                      "point sits at its onset N0, or a funnel): a higher target acceptance (0.95 to 0.99: "
+                      "target_acceptance=, --target-acceptance) for smaller steps, or a reparametrisation "
+                      "(fix or bound the parameter the data leave open, a prior that keeps it off the flat region)",
     Status.FEW_EFFECTIVE_DRAWS: "too few draws for the correlation between them: sample longer",
 }
 
@@ -164,15 +178,21 @@ def build(problem, chains, priors, *, seed, samples, warmup, timings, target_acc
     for name in names:
         if not ess[name] >= MIN_ESS_PER_CHAIN * count:
             problems.append(f"ESS of {name} is {ess[name]:.0f}, below {MIN_ESS_PER_CHAIN} x {count} chains")
+    divergent = int(chains.divergent.sum())
+    fraction = divergent / chains.divergent.size
+    if fraction > MAX_DIVERGENT:
+        problems.append(f"{divergent} of {chains.divergent.size} transitions after warm-up ({fraction:.1%}) were "
+                        f"divergent, above {MAX_DIVERGENT:.0%}")
     if any(not rhat[name] <= RHAT_LIMIT for name in names):
         status = Status.NOT_MIXED
+    elif fraction > MAX_DIVERGENT:
+        status = Status.DIVERGENT
     elif any(not ess[name] >= MIN_ESS_PER_CHAIN * count for name in names):
         status = Status.FEW_EFFECTIVE_DRAWS
     else:
         status = Status.MIXED
     notes = []
-    divergent = int(chains.divergent.sum())
-    if divergent:
+    if divergent and fraction <= MAX_DIVERGENT:
         notes.append(f"{divergent} of {chains.divergent.size} transitions after warm-up were divergent (the "
                      "trajectory met a region the step size cannot follow, or the edge of the prior): the draws "
                      f"near them may be biased; a higher target_acceptance than {target_acceptance:g} (0.95, "
