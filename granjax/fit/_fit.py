@@ -16,7 +16,7 @@ from ._errors import FitError
 from ._models import BARNOCKI_DAVIS, TYPICAL
 from ._optimize import MAX_ITERATIONS, TOLERANCE, grid_minima, polish, prepare, scan
 from ._problem import Problem
-from ._profile import LEVELS, delta_chi2_threshold, minimum_on_a_kink, profile_intervals
+from ._profile import LEVELS, delta_chi2_threshold, minimum_on_a_kink, minimum_on_kinks, profile_intervals
 from ._result import LocalMinimum, Status, build
 
 __all__ = ["DEFAULT_START", "SCAN_POINTS", "fit"]
@@ -156,7 +156,7 @@ def _rescued(problem, ends):
         return ends
     lowest = min(end.chi2 for end in ends)
     threshold = _threshold_95(problem, lowest)
-    return [(minimum_on_a_kink(problem, end) or end)
+    return [(minimum_on_kinks(problem, end, TOLERANCE) or minimum_on_a_kink(problem, end) or end)
             if end.status is Status.STALLED and end.chi2 - lowest <= 2 * threshold else end for end in ends]
 
 

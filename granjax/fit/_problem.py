@@ -38,6 +38,11 @@ BUCKET = 4096
 beyond (`compiled_length`)."""
 
 
+AT_ONSET = 1e-6
+"""A point sits at its onset where its onset lies within this (in z) of the coordinate's value: an optimizer
+that stalls on a kink is that close to it, while the data's N lie orders of magnitude further apart."""
+
+
 def compiled_length(n: int) -> int:
     """The number of points the kernel is compiled for, n rounded up (at least 8).
 
@@ -186,6 +191,26 @@ class Problem:
             with np.errstate(divide="ignore", invalid="ignore"):
                 out[row] = np.where(inside, transform.to_unconstrained(np.where(inside, onset, 0.5)), np.nan)
         return out
+
+    def at_onset(self, z, within=None) -> dict:
+        """{coordinate j: point i} for the points that sit at their onset N0 along coordinate j at z.
+
+        Per coordinate, the point whose onset lies nearest z_j, if within ``within`` (default
+        `AT_ONSET`). Empty for a model without an onset.
+        """
+        within = AT_ONSET if within is None else within
+        kinks = self.kinks(np.repeat(np.asarray(z, np.float64)[None], self.k, axis=0), np.arange(self.k))
+        if kinks is None:
+            return {}
+        found = {}
+        with np.errstate(invalid="ignore"):
+            gaps = np.abs(kinks - np.asarray(z)[:, None])
+        for j in range(self.k):
+            if np.any(np.isfinite(gaps[j])):
+                i = int(np.nanargmin(gaps[j]))
+                if gaps[j, i] <= within:
+                    found[j] = i
+        return found
 
     # -- the model, traced -----------------------------------------------------------------
 

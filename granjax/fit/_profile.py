@@ -49,7 +49,7 @@ import numpy as np
 from ._optimize import LARGEST_STEP, ROUNDING, Polished, normal_equations
 from ._result import Status
 
-__all__ = ["LEVELS", "delta_chi2_threshold", "minimum_on_a_kink", "profile", "profile_intervals"]
+__all__ = ["LEVELS", "delta_chi2_threshold", "minimum_on_a_kink", "minimum_on_kinks", "profile", "profile_intervals"]
 
 LEVELS = {"68.27%": 0.6826894921370859, "95%": 0.95}
 """Confidence levels of the profile-likelihood intervals (one standard deviation, and 95 %)."""
@@ -467,6 +467,115 @@ def _refine(problem, best, keys, brackets, index, thresholds, chi2_min, iteratio
 
 
 GOLDEN = (np.sqrt(5) - 1) / 2
+SAME_CHI2 = 1e-10
+"""chi^2 values within this (relative to 1 + chi^2) of each other are one minimum located twice: a kink
+located to 1e-10 in z moves chi^2 by 1e-10 of its slope there."""
+def minimum_on_kinks(problem, end, tolerance, iterations=40):
+    """The active-set step at a stalled end: chi^2 minimised on the kink surface it stalled on, and tested there.
+
+    At a stall, the points at their onset (`Problem.at_onset`) define the surface: each holds
+    one coordinate z_j at the value that keeps its point i at N0, a function of the others
+    (`Problem.kinks`). chi^2 is smooth on that surface, so Levenberg-Marquardt on the remaining
+    coordinates finds its minimum there, with the Jacobian of the surface by central
+    differences. The optimality test is the multipliers' signs: the one-sided slopes of chi^2
+    along z_j, into the clamped side (z_j up) and into the other (z_j down), must both be
+    non-negative, to within the slope that moves the optimum by ``tolerance`` standard errors.
+    A constraint whose multiplier has the wrong sign is dropped, and the surface of the rest is
+    solved again (the active-set method).
+
+    **Returns:** a `Polished`, CONVERGED with ``kink`` True, or None where there is no point at
+    its onset or no surface passes the test (the stall is then not at a minimum on a kink).
+    """
+    active = problem.at_onset(end.z)
+    z = end.z.copy()
+    while active:
+        z, chi2, r, J = _minimize_on_surface(problem, z, active, tolerance, iterations)
+        if not np.isfinite(chi2):
+            return None
+        wrong = _wrong_multipliers(problem, z, J, active, tolerance)
+        if not wrong:
+            # Confirmed without the surface too: no point a hair away in any coordinate is lower.
+            hair = 1e-8 * (1 + np.abs(z))
+            probes = np.concatenate([z + np.diag(hair), z - np.diag(hair)])
+            rp, _ = problem.evaluate(probes)
+            if np.all(np.sum(rp * rp, axis=1) >= chi2 - SAME_CHI2 * (1 + chi2)) and \
+                    chi2 <= end.chi2 + SAME_CHI2 * (1 + end.chi2):
+                return Polished(z, chi2, r, J, end.iterations, Status.CONVERGED, 0.0, end.history, kink=True)
+            return None
+        active = {j: i for j, i in active.items() if j not in wrong}
+    return None
+
+
+def _on_surface(problem, y, active):
+    """z with every active coordinate j set where its point i sits at its onset, given the others (rows of y)."""
+    Z = np.array(y, np.float64, ndmin=2)
+    for j, i in active.items():
+        Z[:, j] = problem.kinks(Z, np.full(len(Z), j))[:, i]
+    return Z
+
+
+def _minimize_on_surface(problem, z, active, tolerance, iterations):
+    """Levenberg-Marquardt on the coordinates that are not active, z held on the kink surface."""
+    free = np.array([j for j in range(problem.k) if j not in active])
+    dampings = np.array([0.0, 1e-3, 1e-1, 10.0])
+    z = _on_surface(problem, z, active)[0]
+    r, J = problem.evaluate(z[None])
+    r, J, chi2 = r[0], J[0], float(r[0] @ r[0])
+    for _ in range(iterations):
+        if not len(free):
+            break
+        # dz/dy on the surface, y the free coordinates: the identity on them, central differences for the rest.
+        h = 1e-6 * (1 + np.abs(z[free]))
+        plus, minus = (np.repeat(z[None], len(free), axis=0) for _ in range(2))
+        plus[np.arange(len(free)), free] += h
+        minus[np.arange(len(free)), free] -= h
+        D = ((_on_surface(problem, plus, active) - _on_surface(problem, minus, active)) / (2 * h)[:, None]).T
+        Jy = J @ D
+        g, H = Jy.T @ r, Jy.T @ Jy
+        scale = np.sqrt(np.maximum(np.diag(H), 1e-300))
+        steps = []
+        for damping in dampings:
+            try:
+                steps.append(-np.linalg.solve(H / np.outer(scale, scale) + damping * np.eye(len(free)),
+                                              g / scale) / scale)
+            except np.linalg.LinAlgError:
+                steps.append(np.zeros(len(free)))
+        candidates = np.repeat(z[None], len(steps), axis=0)
+        candidates[:, free] += np.clip(np.array(steps), -LARGEST_STEP, LARGEST_STEP)
+        candidates = _on_surface(problem, candidates, active)
+        rc, Jc = problem.evaluate(candidates)
+        values = np.sum(rc * rc, axis=1)
+        values = np.where(np.isfinite(values), values, np.inf)
+        best = int(np.argmin(values))
+        # The Gauss-Newton step in standard errors of the surface's coordinates: converged below the tolerance.
+        undamped = steps[0] * scale
+        if not values[best] < chi2:
+            break
+        z, r, J, chi2 = candidates[best], rc[best], Jc[best], float(values[best])
+        if np.all(np.isfinite(undamped)) and np.linalg.norm(undamped) <= tolerance:
+            break
+    return z, chi2, r, J
+
+
+def _wrong_multipliers(problem, z, J, active, tolerance):
+    """The active coordinates along which chi^2 falls on one side of the kink: their multipliers have the wrong sign.
+
+    The slopes 2 r^T dr/dz_j a hair into each side, from the kernel's Jacobian there. A slope
+    that would move the optimum by less than ``tolerance`` standard errors counts as zero.
+    """
+    wrong = []
+    for j in active:
+        hair = 1e-7 * (1 + abs(z[j]))
+        sides = np.repeat(z[None], 2, axis=0)
+        sides[0, j] += hair
+        sides[1, j] -= hair
+        r, Js = problem.evaluate(sides)
+        slopes = 2 * np.einsum("sn,sn->s", r, Js[:, :, j])
+        allowed = 2 * tolerance * np.sqrt(J[:, j] @ J[:, j])
+        # Into the clamped side the slope must rise; into the other, chi^2 must rise as z_j falls.
+        if slopes[0] < -allowed or -slopes[1] < -allowed or not np.all(np.isfinite(slopes)):
+            wrong.append(j)
+    return wrong
 
 
 def minimum_on_a_kink(problem, end, iterations=60):
@@ -515,7 +624,10 @@ def minimum_on_a_kink(problem, end, iterations=60):
     directions = np.array([[1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [1, -1], [-1, 1], [-1, -1]], float)
     r, J = problem.evaluate(np.concatenate([z[None], z + hair * directions]))
     chi2 = np.sum(r * r, axis=1)
-    if not (np.isfinite(chi2[0]) and chi2[0] <= end.chi2 and np.all(chi2[1:] >= chi2[0])):
+    # The golden section locates the kink to ~1e-10 in z, so its chi^2 may lie a rounding above the stalled
+    # end's (5e-12 at chi^2 = 70 was seen) at the same minimum: what is asked is that it found no worse a point.
+    if not (np.isfinite(chi2[0]) and chi2[0] <= end.chi2 + SAME_CHI2 * (1 + end.chi2)
+            and np.all(chi2[1:] >= chi2[0])):
         return None
     return Polished(z, float(chi2[0]), r[0], J[0], end.iterations, Status.CONVERGED, end.distance, end.history,
                     kink=True)

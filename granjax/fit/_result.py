@@ -261,7 +261,8 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
     problems, status = [], polished.status
     if polished.kink:
         notes = (*notes, "the optimum lies on a kink of chi^2, where a data point sits at its onset N0: it was "
-                         "located along the profile, and the Jacobian there is one-sided, so the standard errors "
+                         "located on the kink (the points at their onset held there, the signs of the multipliers "
+                         "tested), and the Jacobian there is one-sided (from below the onset), so the standard errors "
                          "are approximate (the profile intervals are not)")
     on_bound = _on_bound(problem, theta)
     if on_bound:
@@ -274,8 +275,16 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
     identifiability = (Identifiability.ON_BOUND if on_bound else Identifiability.SINGULAR if singular
                        else Identifiability.IDENTIFIABLE)
     if status is not Status.CONVERGED and status is not Status.SINGULAR:
-        problems.append(f"{polished.status.message}; the estimated distance to the optimum is "
-                        f"{polished.distance:.2g} standard errors, above the tolerance {tolerance:g}")
+        at_onset = problem.at_onset(polished.z) if status is Status.STALLED else {}
+        if at_onset:
+            # The Gauss-Newton distance assumes chi^2 smooth at the end; on a kink it is meaningless (1.2 was
+            # printed where the optimum lay 1e-9 away, 0.066 where it lay 2.5 standard errors away).
+            problems.append(f"{polished.status.message}, where {len(at_onset)} data point(s) sit at their onset N0 "
+                            "(a kink of chi^2) and no minimum on that kink passes the test of its multipliers: the "
+                            "distance to the optimum is unknown")
+        else:
+            problems.append(f"{polished.status.message}; the estimated distance to the optimum is "
+                            f"{polished.distance:.2g} standard errors, above the tolerance {tolerance:g}")
     if not singular:
         if problem.absolute_sigma or reduced is not None:
             covariance = np.linalg.inv(fisher) * (1.0 if problem.absolute_sigma else reduced)
