@@ -42,6 +42,8 @@ TOLERANCE = 1e-8
 MAX_ITERATIONS = {"lbfgs": 500, "adam": 20000}
 SCAN_CANDIDATES = 1024
 """Grid points of the global scan (32 x 32 for two parameters)."""
+SEPARABLE_OWN = 256
+"""Points of a per-label scan along each label's own parameters (`_separable_seeds`)."""
 SEEDS = 8
 """Starting points of the polish: the user's start and the scan's deepest local minima."""
 PATIENCE = 200
@@ -130,8 +132,64 @@ def scan(problem, start_z):
     chi2 = np.where(np.isfinite(chi2), chi2, np.inf).reshape((count,) * len(bases))
     lowest = grid_minima(chi2)
     order = [index for index in np.argsort(chi2, axis=None) if lowest.flat[index] and np.isfinite(chi2.flat[index])]
-    seeds = [np.asarray(start_z, np.float64)] + [candidates[index] for index in order[: SEEDS - 1]]
+    separable = _separable_seeds(problem, bases, ranges)
+    seeds = [np.asarray(start_z, np.float64)] + separable[: SEEDS // 2]
+    seeds += [candidates[index] for index in order[: SEEDS - len(seeds)]]
     return np.array(seeds)
+
+
+def _separable_seeds(problem, bases, ranges):
+    """Seeds in which every label's parameters take their own best values, the shared ones shared.
+
+    Every label's points depend only on the shared parameters and that label's own copies. So on
+    a grid that gives all labels' copies one value, each label's part of chi^2 (summed over its
+    points) is a table over the shared values and its own, and the shared ones' profile is the
+    sum over the labels of each table's minimum over its own values. The profile's deepest
+    local minima, each label at its own best, are seeds the joint grid cannot reach: a per-label
+    scan with the shared values held in common (one label's a = 39 among others near 1 was missed
+    without it). The own axes are finer (`SEPARABLE_OWN` points) than the joint grid's, as
+    chi^2 of one label can have minima a tenth of a unit of ln a apart, on either side of a
+    point's onset. Only for per-label parameters of one column, whose labels split the points;
+    none otherwise.
+    """
+    per = [base for base in bases if base in problem.per]
+    if not per or len({problem.per[base] for base in per}) != 1:
+        return []
+    groups = problem.points.groups[list(problem.per).index(per[0])]
+    shared_bases = [base for base in bases if base not in per]
+    own_count = max(2, int(SEPARABLE_OWN ** (1 / len(per))))
+    shared_count = max(2, int(SCAN_CANDIDATES ** (1 / len(shared_bases)))) if shared_bases else 1
+    own_axes = [np.linspace(*ranges[base], own_count) for base in per]
+    shared_axes = [np.linspace(*ranges[base], shared_count) for base in shared_bases]
+    shared_grid = np.array(list(itertools.product(*shared_axes))) if shared_bases else np.zeros((1, 0))
+    own_grid = np.array(list(itertools.product(*own_axes)))
+    # Rows: every shared cell with every own cell, the labels' copies all at the own cell's values.
+    natural = {base: np.repeat(shared_grid[:, i], len(own_grid)) for i, base in enumerate(shared_bases)}
+    natural.update({base: np.tile(own_grid[:, i], len(shared_grid)) for i, base in enumerate(per)})
+    candidates = np.stack([natural[base] for base in problem.bases], axis=1)
+    r, _ = problem.evaluate(candidates)
+    squares = np.where(np.isfinite(r), r * r, np.inf)
+    profile, best = 0.0, []
+    for label in range(len(problem.labels[per[0]])):
+        table = squares[:, groups == label].sum(axis=1).reshape(len(shared_grid), len(own_grid))
+        best.append(np.argmin(table, axis=1))
+        profile = profile + np.min(table, axis=1)
+    profile = np.asarray(profile)
+    lowest = grid_minima(profile.reshape((shared_count,) * len(shared_bases))).ravel() if shared_bases \
+        else np.ones(1, bool)
+    seeds = []
+    for cell in np.argsort(profile):
+        if not (lowest[cell] and np.isfinite(profile[cell])):
+            continue
+        z = np.empty(problem.k)
+        for j, (name, base) in enumerate(zip(problem.names, problem.bases)):
+            if base in per:
+                label = problem.labels[base].index(name[len(base) + 1:-1])
+                z[j] = own_grid[best[label][cell], per.index(base)]
+            else:
+                z[j] = shared_grid[cell, shared_bases.index(base)]
+        seeds.append(z)
+    return seeds
 
 
 def grid_minima(chi2):
