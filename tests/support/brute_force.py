@@ -154,3 +154,53 @@ def profile_end(problem, z_best, chi2_min, std_z, index, side, threshold, reach=
             return z_best[index] + side * brentq(excess, previous, offset, xtol=1e-12, rtol=1e-14)
         previous = offset
     return None
+
+
+def per_label_minimum(problem, per_axis=300, polish=4):
+    """(chi2, z) of the global minimum of a problem whose only per-label parameter is a, eps shared.
+
+    chi^2 is a sum over labels, each term depending on eps and that label's a only. So on a
+    dense grid of (z_eps, z_a) per label (each label's points alone), the profile over eps is
+    the sum of the labels' minima over a at each z_eps; Nelder-Mead in all coordinates then
+    polishes from the `polish` lowest grid points of that profile that are local minima.
+    """
+    assert set(problem.per) == {"a"} and problem.bases.count("eps") == 1 and set(problem.bases) == {"eps", "a"}
+    from granjax.fit import Problem
+
+    column = problem.per["a"]
+    labels = problem.labels["a"]
+    e = problem.bases.index("eps")
+    (low_e, high_e), (low_a, high_a) = [problem.scan_ranges()[problem.bases.index(name)] for name in ("eps", "a")]
+    u = np.linspace(low_e - 1, high_e + 1, per_axis)
+    v = np.linspace(low_a - 1, high_a + 1, per_axis)
+    U, V = (x.ravel() for x in np.meshgrid(u, v, indexing="ij"))
+    profile, best_v = np.zeros(per_axis), []
+    for label in labels:
+        keep = getattr(problem.data, column) == label
+        subset = _subset(problem.data, keep)
+        sub = widened(Problem(subset, model=problem.model, fix=problem.fixed))
+        table = chi2(sub, np.stack([U, V], axis=1)).reshape(per_axis, per_axis)
+        profile += table.min(axis=1)
+        best_v.append(v[np.argmin(table, axis=1)])
+    interior = np.r_[True, profile[1:] <= profile[:-1]] & np.r_[profile[:-1] <= profile[1:], True]
+    order = [i for i in np.argsort(profile) if interior[i]][:polish]
+    results = []
+    for i in order:
+        z0 = np.empty(problem.k)
+        z0[e] = u[i]
+        for slot, label in enumerate(labels):
+            z0[problem.names.index(f"a[{label}]")] = best_v[slot][i]
+        solution = minimize(lambda z: float(chi2(problem, z)[0]), z0, method="Nelder-Mead",
+                            options={"xatol": 1e-11, "fatol": 1e-14, "maxiter": 20000, "maxfev": 20000,
+                                     "adaptive": True})
+        results.append((float(solution.fun), solution.x))
+    return min(results, key=lambda pair: pair[0])
+
+
+def _subset(dataset, keep):
+    import dataclasses
+
+    arrays = {field: getattr(dataset, field)[keep] for field in ("N", "mu", "nu", "series", "fluid", "source", "line")}
+    if dataset.mu_err is not None:
+        arrays["mu_err"] = dataset.mu_err[keep]
+    return dataclasses.replace(dataset, **arrays)
