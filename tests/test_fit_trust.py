@@ -15,7 +15,7 @@ from scipy.optimize import brentq
 
 import granjax
 from granjax import data, fit
-from tests.support import brute_force
+from tests.support import brute_force, random_sets
 
 
 def multimodal(seed, eps=0.8, a=12.0, concentrations=(0.3, 0.5, 0.7), noise=0.03, points=10):
@@ -234,3 +234,92 @@ def test_the_result_is_immutable_and_keyed_by_name():
         result.chi2 = 0.0
     assert isinstance(result.status, fit.Status) and result.status.message.startswith("converged")
     assert result.identifiability is fit.Identifiability.IDENTIFIABLE and result.trusted
+
+
+# -- optima on a kink, and per-label fits, against brute force ------------------------------------
+
+def _drawn(draw, seed, index):
+    """The index-th set that ``draw`` makes from default_rng(seed) (benchmarks/kink_battery.py draws them so)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(index + 1):
+        dataset, per = draw(rng)
+    return dataset, per
+
+
+@pytest.fixture(scope="module")
+def per_fluid_fits():
+    """Two sets with four fluids (5 parameters, 32 points: one compiled kernel): the first's optimum lies on a
+    kink; the second's has one fluid whose a the scan missed (chi^2 37.88 against 37.09) before the separable
+    pass."""
+    fits = {}
+    for index in (5, 1):
+        dataset, per = _drawn(random_sets.per_fluid, 2026, index)
+        fits[index] = quiet_fit(dataset, per=per, intervals=False)
+    return fits
+
+
+@pytest.mark.parametrize("index", [5, 1])
+def test_per_fluid_fits_reach_the_brute_force_optimum(per_fluid_fits, index):
+    result = per_fluid_fits[index]
+    assert result.trusted and result.status is fit.Status.CONVERGED, result.problems
+    reference, _ = brute_force.per_label_minimum(brute_force.widened(result.search.problem))
+    assert result.chi2 <= reference * (1 + 1e-7), (result.chi2, reference)
+    on_kink = any("kink" in note for note in result.notes)
+    assert on_kink == (index == 5)
+    if on_kink:
+        problem = result.search.problem
+        z = problem.unconstrained([result[name] for name in problem.names])
+        assert problem.at_onset(z), "the note says a point sits at its onset: one does"
+
+
+def test_a_stall_on_a_kink_that_is_not_the_optimum_is_not_converged(per_fluid_fits):
+    """A stalled end put on the crease of a point's onset a little off the optimum: the active-set step finds
+    the minimum on that crease, its multiplier has the wrong sign (chi^2 falls off the crease towards the
+    optimum), and the end stays stalled, without a Gauss-Newton distance that means nothing there."""
+    result = per_fluid_fits[1]
+    problem = result.search.problem
+    z = problem.unconstrained([result[name] for name in problem.names])
+    assert not problem.at_onset(z)
+    # The point whose onset along a[fluid0] lies nearest the optimum, and z moved onto that onset.
+    j = problem.names.index("a[fluid0]")
+    kinks = problem.kinks(z[None], [j])[0]
+    i = int(np.nanargmin(np.abs(kinks - z[j])))
+    moved = z.copy()
+    moved[j] = kinks[i]
+    r, J = problem.evaluate(moved[None])
+    stalled = fit._optimize.Polished(moved, float(r[0] @ r[0]), r[0], J[0], 10, fit.Status.STALLED, 0.5, {})
+    assert problem.at_onset(moved) == {j: i}
+    assert fit._profile.minimum_on_kinks(problem, stalled, fit.TOLERANCE) is None
+    report = fit._result.build(problem, stalled, optimizer="lbfgs", tolerance=fit.TOLERANCE, start=(),
+                               local_minima=(), history={}, timings={}, notes=())
+    assert not report.trusted and any("distance to the optimum is unknown" in p for p in report.problems)
+    assert not any("estimated distance" in p for p in report.problems)
+
+
+def test_a_one_series_optimum_on_a_kink_is_converged_with_intervals_that_match_brute_force():
+    dataset, _ = _drawn(random_sets.one_series, 2026, 1)
+    result = quiet_fit(dataset)
+    assert result.trusted and any("kink" in note for note in result.notes), (result.problems, result.notes)
+    reference, _ = brute_force.global_minimum(brute_force.widened(result.search.problem))
+    assert result.chi2 <= reference * (1 + 1e-7)
+    _assert_ends_match(result)
+
+
+def test_the_active_set_step_finds_the_optimum_on_the_kink_from_a_stall_elsewhere_on_it(per_fluid_fits):
+    """From a stalled end on the same crease, 1e-2 off in every free coordinate, the step returns the fit's
+    optimum on the kink: the surface solved, the multipliers' signs right."""
+    result = per_fluid_fits[5]
+    problem = result.search.problem
+    z = problem.unconstrained([result[name] for name in problem.names])
+    active = problem.at_onset(z)
+    assert active
+    moved = z + 1e-2 * np.where(np.isin(np.arange(problem.k), list(active)), 0.0, 1.0)
+    for j, i in active.items():
+        moved[j] = problem.kinks(moved[None], [j])[0, i]
+    r, J = problem.evaluate(moved[None])
+    stalled = fit._optimize.Polished(moved, float(r[0] @ r[0]), r[0], J[0], 10, fit.Status.STALLED, 0.5, {})
+    assert stalled.chi2 > result.chi2 + 1e-3
+    found = fit._profile.minimum_on_kinks(problem, stalled, fit.TOLERANCE)
+    assert found is not None and found.status is fit.Status.CONVERGED and found.kink
+    assert found.chi2 == pytest.approx(result.chi2, rel=1e-10)
+    np.testing.assert_allclose(found.z, z, atol=1e-6)

@@ -196,7 +196,7 @@ class Problem:
         """{coordinate j: point i} for the points that sit at their onset N0 along coordinate j at z.
 
         Per coordinate, the point whose onset lies nearest z_j, if within ``within`` (default
-        `AT_ONSET`). Empty for a model without an onset.
+        `AT_ONSET`), each point under one coordinate only. Empty for a model without an onset.
         """
         within = AT_ONSET if within is None else within
         kinks = self.kinks(np.repeat(np.asarray(z, np.float64)[None], self.k, axis=0), np.arange(self.k))
@@ -205,12 +205,16 @@ class Problem:
         found = {}
         with np.errstate(invalid="ignore"):
             gaps = np.abs(kinks - np.asarray(z)[:, None])
-        for j in range(self.k):
+        # A point at its onset sits on one surface, met along every coordinate its onset depends on: it is
+        # one constraint, held by the coordinate that the fewest points depend on (a label's own a rather
+        # than the shared eps), so that the other coordinates stay free to move on the surface.
+        reach = np.sum(np.isfinite(kinks), axis=1)
+        for j in np.argsort(reach, kind="stable"):
             if np.any(np.isfinite(gaps[j])):
                 i = int(np.nanargmin(gaps[j]))
-                if gaps[j, i] <= within:
-                    found[j] = i
-        return found
+                if gaps[j, i] <= within and i not in found.values():
+                    found[int(j)] = i
+        return dict(sorted(found.items()))
 
     # -- the model, traced -----------------------------------------------------------------
 
