@@ -112,8 +112,8 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
                                          problem.absolute_sigma, problem.k)
         close = [end.z for end in ranked if end.chi2 - ranked[0].chi2 <= threshold]
         ends = polish(problem, np.array(close), **arguments)
-    ranked = _ranked(_rescued(problem, ends))
-    ranked = _ranked(ranked + _rescued(problem, _nearby_minima(problem, ranked[0], **arguments)))
+    ranked = _ranked(_rescued(problem, ends, tolerance))
+    ranked = _ranked(ranked + _rescued(problem, _nearby_minima(problem, ranked[0], **arguments), tolerance))
     timings["fit"] = time.perf_counter() - timer
     notes = []
     result = _result(problem, ranked, optimizer, tolerance, start, timings, notes)
@@ -146,8 +146,11 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     return result
 
 
-def _rescued(problem, ends):
+def _rescued(problem, ends, tolerance):
     """The ends, those that stalled near the lowest polished onto the kink of chi^2 they stalled at.
+
+    First the active-set step (`minimum_on_kinks`, any number of parameters); for two parameters,
+    where it finds nothing, the golden section along the profile (`minimum_on_a_kink`).
 
     Only an end that could be the optimum or a reported local minimum is worth it: one within
     twice the 95 % threshold of the lowest chi^2 reached.
@@ -156,7 +159,7 @@ def _rescued(problem, ends):
         return ends
     lowest = min(end.chi2 for end in ends)
     threshold = _threshold_95(problem, lowest)
-    return [(minimum_on_kinks(problem, end, TOLERANCE) or minimum_on_a_kink(problem, end) or end)
+    return [(minimum_on_kinks(problem, end, tolerance) or minimum_on_a_kink(problem, end) or end)
             if end.status is Status.STALLED and end.chi2 - lowest <= 2 * threshold else end for end in ends]
 
 
