@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 import warnings
 from collections.abc import Mapping
@@ -14,15 +13,15 @@ import numpy as np
 from .._domain import check_parameters
 from ..data import as_data
 from ._errors import FitError
-from ._models import BARNOCKI_DAVIS
+from ._models import BARNOCKI_DAVIS, TYPICAL
 from ._optimize import MAX_ITERATIONS, TOLERANCE, grid_minima, polish, prepare, scan
 from ._problem import Problem
-from ._profile import LEVELS, delta_chi2_threshold, minimum_on_a_kink, profile_intervals
+from ._profile import LEVELS, delta_chi2_threshold, minimum_on_a_kink, minimum_on_kinks, profile_intervals
 from ._result import LocalMinimum, Status, build
 
 __all__ = ["DEFAULT_START", "SCAN_POINTS", "fit"]
 
-DEFAULT_START = (0.9, 1.0)
+DEFAULT_START = (TYPICAL["eps"], TYPICAL["a"])
 """Start (eps, a) when none is given: a dissipative but not extreme dry restitution, a = 1."""
 SCAN_POINTS = 1024
 """Beyond this many data points the global scan and the first polish use an evenly spread subset."""
@@ -113,8 +112,8 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
                                          problem.absolute_sigma, problem.k)
         close = [end.z for end in ranked if end.chi2 - ranked[0].chi2 <= threshold]
         ends = polish(problem, np.array(close), **arguments)
-    ranked = _ranked(_rescued(problem, ends))
-    ranked = _ranked(ranked + _rescued(problem, _nearby_minima(problem, ranked[0], **arguments)))
+    ranked = _ranked(_rescued(problem, ends, tolerance))
+    ranked = _ranked(ranked + _rescued(problem, _nearby_minima(problem, ranked[0], **arguments), tolerance))
     timings["fit"] = time.perf_counter() - timer
     notes = []
     result = _result(problem, ranked, optimizer, tolerance, start, timings, notes)
@@ -147,8 +146,11 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     return result
 
 
-def _rescued(problem, ends):
+def _rescued(problem, ends, tolerance):
     """The ends, those that stalled near the lowest polished onto the kink of chi^2 they stalled at.
+
+    First the active-set step (`minimum_on_kinks`, any number of parameters); for two parameters,
+    where it finds nothing, the golden section along the profile (`minimum_on_a_kink`).
 
     Only an end that could be the optimum or a reported local minimum is worth it: one within
     twice the 95 % threshold of the lowest chi^2 reached.
@@ -157,7 +159,7 @@ def _rescued(problem, ends):
         return ends
     lowest = min(end.chi2 for end in ends)
     threshold = _threshold_95(problem, lowest)
-    return [(minimum_on_a_kink(problem, end) or end)
+    return [(minimum_on_kinks(problem, end, tolerance) or minimum_on_a_kink(problem, end) or end)
             if end.status is Status.STALLED and end.chi2 - lowest <= 2 * threshold else end for end in ends]
 
 
@@ -246,16 +248,8 @@ def _start(problem, start):
                            f"{', '.join(problem.names)}")
         given, start = dict(start), None
     if start is None:
-        defaults = dict(zip(("eps", "a"), DEFAULT_START))
-        start = []
-        for name, base in zip(problem.names, problem.bases):
-            if name in given or base in given:
-                start.append(given.get(name, given.get(base)))
-            elif base in defaults:
-                start.append(defaults[base])
-            else:
-                low, high = problem.model.parameter(base).scan
-                start.append(math.sqrt(low * high) if low > 0 else 0.5 * (low + high))
+        start = [given.get(name, given.get(base)) if name in given or base in given
+                 else problem.model.parameter(base).typical for name, base in zip(problem.names, problem.bases)]
     start = tuple(float(x) for x in start)
     if len(start) != problem.k:
         raise FitError(f"start must give {problem.k} numbers ({', '.join(problem.names)}); got {len(start)}")
