@@ -140,8 +140,15 @@ class _Numbers(list):
     """A 1-D array of finite floats as a list: `write_json` writes it on one line, by json's C encoder."""
 
 
+class Records(list):
+    """A list of flat records (dicts of numbers, strings and None): `write_json` writes one per line, each by
+    json's C encoder, and `plain` passes them as they are (the one who builds them makes them JSON-ready)."""
+
+
 def plain(value):
     """A JSON-ready copy of ``value``: arrays to lists, NumPy scalars to numbers, NaN and inf to null."""
+    if isinstance(value, Records):
+        return value
     if isinstance(value, dict):
         return {str(key): plain(item) for key, item in value.items()}
     if isinstance(value, (list, tuple)):
@@ -174,6 +181,16 @@ def write_json(path: pathlib.Path, record: dict) -> None:
     def tokens(value):
         if isinstance(value, _Numbers):
             arrays.append(json.dumps(value, allow_nan=False))
+            return f"{mark}{len(arrays) - 1}"
+        if isinstance(value, Records):
+            text = json.dumps(value, allow_nan=False)
+            # One record a line: between records the C encoder writes "}, {", and where no label holds that
+            # text too (the count tells), a replace puts the line breaks in; otherwise record by record.
+            if text.count("}, {") == len(value) - 1:
+                text = text[1:-1].replace("}, {", "},\n  {")
+            else:
+                text = ",\n  ".join(json.dumps(record, allow_nan=False) for record in value)
+            arrays.append(f"[\n  {text}\n ]" if value else "[]")
             return f"{mark}{len(arrays) - 1}"
         if isinstance(value, dict):
             return {key: tokens(item) for key, item in value.items()}

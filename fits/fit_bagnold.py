@@ -227,16 +227,21 @@ def _points(result, sensitivity, dataset):
     """
     import numpy as np
 
+    def numbers(values):
+        """As a list of floats, None where not finite (strict JSON)."""
+        values = np.asarray(values, np.float64)
+        return values.tolist() if np.isfinite(values).all() else np.where(np.isfinite(values), values, None).tolist()
+
     mu_err = dataset.mu_err
     residual = (dataset.mu - sensitivity.mu) / (1.0 if mu_err is None else mu_err)
-    columns = {"N": dataset.N.tolist(), "nu": dataset.nu.tolist(), "mu": dataset.mu.tolist(),
-               "mu_err": [None] * len(dataset) if mu_err is None else mu_err.tolist(),
-               "mu_model": sensitivity.mu.tolist(), "residual": residual.tolist()}
+    columns = {"N": numbers(dataset.N), "nu": numbers(dataset.nu), "mu": numbers(dataset.mu),
+               "mu_err": [None] * len(dataset) if mu_err is None else numbers(mu_err),
+               "mu_model": numbers(sensitivity.mu), "residual": numbers(residual)}
     for column in ("series", "fluid", "source"):
         labels = getattr(dataset, column)
         if np.any(labels != ""):
             columns[column] = labels.tolist()
-    return [dict(zip(columns, row)) for row in zip(*columns.values())]
+    return _cli.Records(dict(zip(columns, row)) for row in zip(*columns.values()))
 
 
 if __name__ == "__main__":

@@ -405,3 +405,13 @@ def test_a_misfit_is_warned_of_in_one_line_and_the_exit_status_stays_0(tmp_path)
     assert len(lines) == 1
     record = _strict_json(tmp_path / "out" / "fit.json")
     assert record["p_value"] < 1e-3 and record["misfit"] and record["status"] == "converged"
+
+
+def test_records_are_written_one_a_line_and_stay_json_whatever_their_labels(tmp_path):
+    cli = commands.script("_cli")
+    for label in ("water", "Hunt 2002}, {Fig. 3"):  # the second holds the text between records
+        records = cli.Records([{"N": 1.5, "fluid": label}, {"N": 2.5, "fluid": label}, {"N": None, "fluid": ""}])
+        cli.write_json(tmp_path / "out.json", {"points": records, "n": 3})
+        text = (tmp_path / "out.json").read_text()
+        assert json.loads(text) == {"points": list(records), "n": 3}
+        assert sum(line.lstrip().startswith('{"N"') for line in text.splitlines()) == 3, text
