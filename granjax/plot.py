@@ -88,6 +88,12 @@ def _colours(concentrations):
     return {nu: f"C{k}" for k, nu in enumerate(sorted(set(float(x) for x in concentrations)))}
 
 
+def _symbols(concentrations):
+    """Per concentration, its colour and its marker: the same in every figure."""
+    colours = _colours(concentrations)
+    return colours, {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
+
+
 def _labels(labels):
     return "".join(f", {value}" for value in labels.values())
 
@@ -186,8 +192,7 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
     N = np.concatenate([curve.N for curve in curves])
     _logarithmic(axis)
     axis.set_xlim(N.min(), N.max())
-    colours = _colours(data.nu)
-    markers = {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
+    colours, markers = _symbols(data.nu)
     styles = _line_styles(curves)
     # Every fitted value once, in the legend's title; the curves are told apart by concentration and labels.
     fitted = [*(rf"${symbol(name)}$ = {value:.4g}" for name, value in values.items()),
@@ -277,8 +282,7 @@ def sensitivities(sensitivity, data, path) -> None:
     """
     names = sensitivity.names
     figure, axes = _figure(4.8 * len(names) + 0.6, 4.5, ncols=len(names), left=0.9, wspace=1.0, top=0.65)
-    colours = _colours(data.nu)
-    markers = {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
+    colours, markers = _symbols(data.nu)
     styles = _line_styles(sensitivity.curves)
     for curve in sensitivity.curves:
         clamped = np.all(curve.dmu == 0, axis=1)
@@ -336,8 +340,7 @@ def comparison(data, models, path) -> None:
     axes = figure.subplots(2, count, sharex=True, sharey="row", squeeze=False,
                            gridspec_kw={"height_ratios": (2.2, 1)})
     N = np.concatenate([curve.N for model in models for curve in model["curves"]])
-    colours = _colours(data.nu)
-    markers = {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
+    colours, markers = _symbols(data.nu)
     aics = [model["aic"] for model in models if model["aic"] is not None and model["best"]]
     best_aic = aics[0] if aics else None
     shown = _shown(len(data.N))
@@ -559,8 +562,7 @@ def predictive(data, bands, path, title="") -> None:
     N = np.concatenate([band.N for band in bands])
     _logarithmic(axis)
     axis.set_xlim(N.min(), N.max())
-    colours = _colours(data.nu)
-    markers = {nu: MARKERS[k % len(MARKERS)] for k, nu in enumerate(colours)}
+    colours, markers = _symbols(data.nu)
     styles = _line_styles(bands)
     shown = _shown(len(data.N))
     for band in bands:
