@@ -167,8 +167,7 @@ def _separable_seeds(problem, bases, ranges):
     natural = {base: np.repeat(shared_grid[:, i], len(own_grid)) for i, base in enumerate(shared_bases)}
     natural.update({base: np.tile(own_grid[:, i], len(shared_grid)) for i, base in enumerate(per)})
     candidates = np.stack([natural[base] for base in problem.bases], axis=1)
-    r, _ = problem.evaluate(candidates)
-    squares = np.where(np.isfinite(r), r * r, np.inf)
+    squares = problem.chi2_terms(candidates)
     profile, best = 0.0, []
     for label in range(len(problem.labels[per[0]])):
         table = squares[:, groups == label].sum(axis=1).reshape(len(shared_grid), len(own_grid))

@@ -262,6 +262,25 @@ class Problem:
         J = np.concatenate([np.asarray(p[1]) for p in parts])[:m, :n]
         return r, J
 
+    def chi2_terms(self, Z):
+        """The squared residuals r^2, (m, n), at each row of Z, without the Jacobian: for scans of many rows.
+
+        A scan of 10^5 rows spends its time in the Jacobian and in kernel calls of a few rows;
+        this program computes r alone, `SCAN_ROWS` rows a call. It is compiled on first use (the
+        fit's first scan, of few rows, uses `evaluate`, so the default command never compiles it).
+        Rows where r is not finite give inf.
+        """
+        Z = np.atleast_2d(np.asarray(Z, np.float64))
+        m, n = len(Z), len(self.points)
+        rows = max(1, min(SCAN_ROWS // self.size, m))
+        blocks = -(-m // rows) * rows
+        Z = np.concatenate([Z, np.repeat(Z[-1:], blocks - m, axis=0)]) if blocks > m else Z
+        program = _compiled_squares(self.structure, rows, self.k, self.size, len(self.per))
+        padded = self._data_on_device
+        flat = (padded.N, padded.nu, padded.mu, padded.inverse_sigma, *padded.groups)
+        parts = [program(Z[start:start + rows], *flat) for start in range(0, blocks, rows)]
+        return np.concatenate([np.asarray(part) for part in parts])[:m, :n]
+
 
 jax.tree_util.register_dataclass(Points, data_fields=["N", "nu", "mu", "inverse_sigma", "groups"], meta_fields=[])
 
@@ -327,6 +346,22 @@ def _compiled_kernel(structure, rows, k, n, groups):
     arguments = (jax.ShapeDtypeStruct((rows, k), jnp.float64), vector, vector, vector, vector,
                  *(jax.ShapeDtypeStruct((n,), jnp.int32),) * groups)
     return jax.jit(flat).lower(*arguments).compile(QUICK_COMPILE if n <= QUICK_COMPILE_POINTS else None)
+
+
+SCAN_ROWS = 2**20
+"""Rows x points per call of `Problem.chi2_terms`."""
+
+
+@functools.cache
+def _compiled_squares(structure, rows, k, n, groups):
+    def squares(Z, N, nu, mu, inverse_sigma, *group):
+        r = jax.vmap(lambda z: _residuals(structure, z, Points(N, nu, mu, inverse_sigma, group)))(Z)
+        return jnp.where(jnp.isfinite(r), r * r, jnp.inf)
+
+    vector = jax.ShapeDtypeStruct((n,), jnp.float64)
+    arguments = (jax.ShapeDtypeStruct((rows, k), jnp.float64), vector, vector, vector, vector,
+                 *(jax.ShapeDtypeStruct((n,), jnp.int32),) * groups)
+    return jax.jit(squares).lower(*arguments).compile()
 
 
 def _check_closure(model, fix, data):
