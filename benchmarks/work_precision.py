@@ -101,6 +101,9 @@ def errors(e, gap, e_ref, gap_ref, dtype=np.float64):
 
 
 def tiled(points, size, dtype):
+    """The points repeated to ``size`` rows; as they are where ``size`` is None (a quick run times the shapes it
+    compiled for, rather than compiling every method twice)."""
+    size = len(points) if size is None else size
     reps = math.ceil(size / len(points))
     big = np.tile(points, (reps, 1))[:size]
     return [jnp.asarray(column.astype(dtype)) for column in big.T]
@@ -232,7 +235,7 @@ def main():
     parser.add_argument("--out", type=pathlib.Path, default=_common.RESULTS, help="folder for the table and figure")
     args = parser.parse_args()
     started = time.perf_counter()
-    per_triple, batch, derivative_points = (12, 4096, 10) if args.quick else (60, 1 << 17, 40)
+    per_triple, batch, derivative_points = (12, None, 10) if args.quick else (60, 1 << 17, 40)
     throughput_points = 1 << 14 if args.quick else 1_000_000
     # A quick run shows that every measurement runs; its timings are not kept, so one repeat does.
     seconds = functools.partial(_common.seconds, repeats=1 if args.quick else 9)
@@ -256,12 +259,13 @@ def main():
         else:
             arguments = [jnp.asarray(c.astype(dtype)) for c in points.T]
             start = time.perf_counter()
-            jax.block_until_ready(method.lower(*arguments).compile()(*arguments))
+            compiled = method.lower(*arguments).compile()
+            e, gap = jax.block_until_ready(compiled(*arguments))
             compile_seconds = time.perf_counter() - start
-            e, gap = method(*arguments)
             result = errors(e, gap, e_ref, gap_ref, dtype)
             big = tiled(points, size, dtype)
-            per_point = seconds(method, *big) / size
+            # The compiled program serves the test set's shape only; jit compiles the tiled batch's.
+            per_point = seconds(compiled if size is None else method, *big) / len(big[0])
         rows.append(dict(method=name, family=family, dtype=np.dtype(dtype).name, work=work, law=law or "barnocki-davis",
                          seconds_per_point=per_point, compile_seconds=compile_seconds, **result))
 
@@ -280,7 +284,7 @@ def main():
         measure(f"Newton on e, {steps} steps", "Newton on e", np.float64, newton_on_e_method(steps), steps)
     measure("scipy brentq loop", "scipy brentq", np.float64, brentq_method, 0, python_loop=True)
     for name, method in optimistix_methods().items():
-        measure(name, name, np.float64, method, 0, size=batch // 8)
+        measure(name, name, np.float64, method, 0, size=None if batch is None else batch // 8)
     for dtype in (np.float64, np.float32):
         for steps in granjax_steps(dtype):
             measure(f"exponential law, granjax, {steps} Newton steps", f"exponential, granjax ({np.dtype(dtype).name})",
@@ -299,7 +303,7 @@ def main():
         nonfinite = int((~np.isfinite(relative)).any(axis=1).sum())
         relative[~np.isfinite(relative)] = np.inf
         big = tiled(subset, batch, np.float64)
-        per_point = seconds(method, *big) / batch
+        per_point = seconds(method, *big) / len(big[0])
         finite = np.isfinite(relative).all(axis=1)
         derivative_rows.append(dict(method=name, seconds_per_point=per_point, nonfinite=nonfinite,
                                     max_eps=float(relative[finite, 0].max()), max_a=float(relative[finite, 1].max()),
