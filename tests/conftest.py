@@ -24,6 +24,8 @@ if "GRANJAX_CACHE_DIR" not in os.environ:
     os.environ["GRANJAX_CACHE_DIR"] = _made
 CACHE = os.environ["GRANJAX_CACHE_DIR"]
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", CACHE)
+# Processes the tests start (the notebook's kernel, the benchmarks) keep what takes 0.1 s too, as this one does.
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.1")
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "strict")

@@ -8,20 +8,26 @@ import pytest
 import granjax
 from tests.support import stability_cases
 
-CASES = stability_cases.cases()
+CASES = stability_cases.built_cases()
+
+
+@pytest.fixture(scope="module")
+def references():
+    return {case.name: ref for case, ref in stability_cases.cases()}
 
 
 @pytest.fixture(scope="module")
 def evaluated():
-    case_list = [case for case, _ in CASES]
+    case_list = list(CASES)
     results = stability_cases.evaluate(case_list + stability_cases.widened(case_list))
     representable = stability_cases.representable_hessian(case_list, results)
     results = results[:len(case_list)]
     return dict(zip((case.name for case in case_list), zip(results, representable)))
 
 
-@pytest.mark.parametrize("case,ref", CASES, ids=[case.name for case, _ in CASES])
-def test_case(case, ref, evaluated):
+@pytest.mark.parametrize("case", CASES, ids=[case.name for case in CASES])
+def test_case(case, references, evaluated):
+    ref = references[case.name]
     result, representable = evaluated[case.name]
     verdict = stability_cases.check(case, ref, result)
     assert result["e"].dtype == np.float64  # (compared in float64; the dtype itself is tested below)
@@ -43,13 +49,13 @@ def test_case(case, ref, evaluated):
 
 @pytest.fixture(scope="module")
 def masked():
-    case_list = [case for case, _ in CASES]
-    return dict(zip((case.name for case in case_list), stability_cases.masked_gradients(case_list)))
+    return dict(zip((case.name for case in CASES), stability_cases.masked_gradients(list(CASES))))
 
 
-@pytest.mark.parametrize("case,ref", CASES, ids=[case.name for case, _ in CASES])
-def test_masked_reverse_mode_equals_forward_mode(case, ref, masked):
+@pytest.mark.parametrize("case", CASES, ids=[case.name for case in CASES])
+def test_masked_reverse_mode_equals_forward_mode(case, references, masked):
     """Out-of-range points, masked out of a loss, change no gradient, in reverse mode as in forward mode."""
+    ref = references[case.name]
     gradients = masked[case.name]
     reverse, forward = gradients["reverse"], gradients["forward"]
     np.testing.assert_array_equal(reverse[len(case.N):], 0.0)
@@ -59,14 +65,14 @@ def test_masked_reverse_mode_equals_forward_mode(case, ref, masked):
 
 
 def test_mixed_precision_promotes_to_float64():
-    case = next(case for case, _ in CASES if case.N_dtype is not None)
+    case = next(case for case in CASES if case.N_dtype is not None)
     N, eps, a, nu = case.arrays()
     assert N.dtype == jnp.float32 and eps.dtype == jnp.float64
     assert granjax.mu(N, eps, a, nu).dtype == jnp.float64
 
 
 def test_float32_case_stays_float32():
-    case = next(case for case, _ in CASES if case.dtype == np.float32)
+    case = next(case for case in CASES if case.dtype == np.float32)
     assert granjax.mu(*case.arrays(), np.float32(0.74)).dtype == jnp.float32
 
 

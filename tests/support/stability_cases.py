@@ -78,7 +78,14 @@ def _along_N(eps, a, nu, top=TIER_ONE_N, count=8):
 
 @functools.cache
 def cases():
-    """The named cases, each with its reference (computed once per session)."""
+    """The named cases, each with its reference (computed once per process)."""
+    return [(case, _reference(case)) for case in built_cases()]
+
+
+@functools.cache
+def built_cases():
+    """The named cases, without their references: cheap, for collecting tests (the references, by mpmath, take
+    seconds, paid only where the cases run)."""
     largest = float(np.finfo(np.float64).max)
     largest32 = float(np.finfo(np.float32).max)
     N0 = _onset(0.95, 5.0, 0.4)
@@ -128,7 +135,7 @@ def cases():
         _exponential("bfloat16", [(0.95, 5.0, 0.4), (0.5, 1.0, 0.56)], np.geomspace(1e-3, 1e15, 8),
                      dtype=jnp.bfloat16),
     ]
-    return [(case, _reference(case)) for case in built]
+    return built
 
 
 def _reference(case):
