@@ -215,6 +215,20 @@ def enable_compilation_cache(jax) -> None:
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
+def exit(status: int) -> None:
+    """End the command's process with ``status``, without the final garbage collections' walk over every object.
+
+    A command that has imported JAX, pandas and matplotlib spends about 0.4 s of its exit in
+    those collections; its objects die with the process anyway. ``gc.freeze`` moves them out of
+    the collector's reach (atexit handlers, flushing and closing still run as usual). Only for
+    a process that ends here: in a test's process the frozen objects would never be collected.
+    """
+    import gc
+
+    gc.freeze()
+    sys.exit(status)
+
+
 def main(run, program: str) -> int:
     """Run ``run()`` and turn bad input into one line on stderr and exit status 2."""
     try:

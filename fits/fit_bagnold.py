@@ -245,4 +245,4 @@ def _points(result, sensitivity, dataset):
 
 
 if __name__ == "__main__":
-    sys.exit(_cli.main(run, "fit_bagnold.py"))
+    _cli.exit(_cli.main(run, "fit_bagnold.py"))
