@@ -138,8 +138,7 @@ def _shown(fitting, result, grid):
     """What the figures show of a fit: its sensitivities along ``grid``, the paper's lines, mu's two limits, and
     each curve's standard error (none where the fit has no covariance)."""
     sensitivity = fitting.sensitivities(result, N=grid)
-    bands = [] if result.covariance is None else [fitting.prediction(result, curve.N, curve.nu, curve.labels)
-                                                  for curve in sensitivity.curves]
+    bands = [] if result.covariance is None else [fitting.predicted(result, curve) for curve in sensitivity.curves]
     paper = _paper_curves(fitting, result.search.problem, grid)
     # mu's two limits, e = 0 (N = 0) and e = eps (N -> infinity), through the fit's own kernel.
     ends = fitting.curves(result.search.problem, result.values, [0.0, 1e300])[0]
@@ -204,8 +203,8 @@ def record(result, sensitivity, dataset, args, timings, status, granjax):
         "misfit": result.misfit or None,
         "points": _points(result, sensitivity, dataset),
     }
-    points = {"N": sensitivity.N, "nu": sensitivity.nu, "mu_model": sensitivity.mu,
-              **{f"dmu_d{name}": sensitivity.of(name) for name in names}}
+    # At the data, only what `points` lacks: d mu/d theta, one array per parameter, in the order of `points`.
+    points = {f"dmu_d{name}": sensitivity.of(name) for name in names}
     curves = [{"nu": curve.nu, "labels": curve.labels, "N": curve.N, "mu_model": curve.mu,
                **{f"dmu_d{name}": curve.dmu[:, k] for k, name in enumerate(names)}} for curve in sensitivity.curves]
     return {

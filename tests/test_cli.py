@@ -63,6 +63,7 @@ def test_json_schema(default_run):
 def test_json_points_one_record_per_data_point(default_run):
     """Each point's data, the model's mu there and its residual, checked against granjax.mu at the fitted values."""
     import granjax
+    import jax
     import numpy as np
 
     from granjax import data
@@ -82,8 +83,12 @@ def test_json_points_one_record_per_data_point(default_run):
     np.testing.assert_allclose(column["residual"], (column["mu"] - column["mu_model"]) / column["mu_err"], rtol=1e-12)
     assert sum(r * r for r in column["residual"]) == pytest.approx(record["chi2"], rel=1e-10)
     assert [point["fluid"] for point in points] == dataset.fluid.tolist()
-    assert record["sensitivities"]["points"]["mu_model"] == column["mu_model"].tolist()
-    assert "mu" not in record["sensitivities"]["points"], "the model's mu under the data column's name"
+    # d mu/d theta at the points, in their order: the other columns are the records' own, not repeated.
+    assert set(record["sensitivities"]["points"]) == {"dmu_deps", "dmu_da"}
+    dmu = np.array(jax.vmap(jax.grad(granjax.mu, argnums=(1, 2)), in_axes=(0, None, None, 0))(
+        column["N"], record["eps"], record["a"], column["nu"])).T
+    np.testing.assert_allclose(np.array([record["sensitivities"]["points"][key] for key in ("dmu_deps", "dmu_da")]).T,
+                               dmu, rtol=1e-10, atol=1e-300)
     assert abs(record["eps"] - 0.95) < 3 * record["eps_std"] and abs(record["a"] - 5) < 3 * record["a_std"]
 
 

@@ -107,3 +107,21 @@ def test_labels_are_checked(fits):
         fit.prediction(fits["per"], [100.0], 0.35, {"a": "glycerol"})
     with pytest.raises(ValueError, match="not fitted per label"):
         fit.prediction(fits["shared"], [100.0], 0.35, {"a": "nu0.35"})
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_a_curves_prediction_is_the_prediction_along_its_grid(fits, variant):
+    """`predicted` on the curves of `fit.curves` (all groups in one evaluation) gives `prediction`'s numbers, group by
+    group: the labels, concentrations and slices of the shared evaluation line up."""
+    result = fits[variant]
+    N = np.geomspace(3.0, 3e4, 37)
+    curves = fit.curves(result.search.problem, result.values, N)
+    assert len(curves) == len(CONCENTRATIONS)
+    for curve in curves:
+        one = fit.prediction(result, N, curve.nu, curve.labels)
+        from_curve = fit.predicted(result, curve)
+        np.testing.assert_array_equal(from_curve.mu, one.mu)
+        np.testing.assert_array_equal(from_curve.std, one.std)
+        np.testing.assert_array_equal(from_curve.jacobian, one.jacobian)
+        eps, a, _ = _natural(result, curve.nu)
+        np.testing.assert_allclose(curve.mu, granjax.mu(N, eps, a, curve.nu), rtol=1e-13)

@@ -14,7 +14,7 @@ from ._fit import DEFAULT_START, SCAN_POINTS, fit
 from ._errors import FitError
 from ._optimize import MAX_ITERATIONS, SCAN_CANDIDATES, SEEDS, TOLERANCE
 from ._models import BARNOCKI_DAVIS, EXPONENTIAL, MODELS, ClosureStressRatio, Model, ModelParameter, closure_model
-from ._prediction import Prediction, prediction
+from ._prediction import Prediction, predicted, prediction
 from ._problem import Points, Problem
 from ._profile import LEVELS, delta_chi2_threshold, profile, profile_intervals
 from ._result import FitResult, Identifiability, LocalMinimum, Search, Status
@@ -25,5 +25,5 @@ __all__ = ["AIC_TIE", "BARNOCKI_DAVIS", "DEFAULT_START", "EXPONENTIAL", "LEVELS"
     "SCAN_CANDIDATES", "SCAN_POINTS", "SEEDS", "TOLERANCE", "ClosureStressRatio", "Comparison", "Curve",
     "FitError", "FitResult", "Identifiability", "LikelihoodRatio", "LocalMinimum", "Model", "ModelParameter",
     "Points", "Prediction", "Problem", "Search", "Sensitivities", "Status", "Transform", "closure_model",
-    "compare", "curves", "delta_chi2_threshold", "fit", "likelihood_ratio", "prediction", "profile",
+    "compare", "curves", "delta_chi2_threshold", "fit", "likelihood_ratio", "predicted", "prediction", "profile",
     "profile_intervals", "sensitivities"]

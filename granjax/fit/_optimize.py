@@ -81,15 +81,16 @@ def normal_equations(r, J):
     return (Jt @ r[:, :, None])[:, :, 0], Jt @ J
 
 
-def gauss_newton(r, J, absolute_sigma):
+def gauss_newton(r, J, absolute_sigma, normal=None):
     """Per row: the Gauss-Newton step in z, the estimated distance to the optimum in standard errors.
 
     The distance is (g^T (J^T J)^-1 g)^(1/2), g = J^T r, divided by the reduced chi^2's square
     root when the weights are unit (the errors scale with it) and there are degrees of freedom
     (without them, sigma = 1 in the units of mu). Where J^T J is singular
     (scaled condition number above `CONDITION_LIMIT`) the step is NaN and the distance inf.
+    ``normal`` is `normal_equations`' (g, J^T J) of r and J, where the caller has it.
     """
-    g, H = normal_equations(r, J)
+    g, H = normal_equations(r, J) if normal is None else normal
     n, k = r.shape[1], J.shape[2]
     steps, distances = np.full(g.shape, np.nan), np.full(len(r), np.inf)
     for row in range(len(r)):
@@ -263,11 +264,13 @@ def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOL
     max_iterations = MAX_ITERATIONS[optimizer] if max_iterations is None else max_iterations
     Z = np.array(seeds, np.float64)
     m = len(Z)
-    # Blocks of SEEDS rows for optax's one compiled program; the padding rows are discarded.
+    # Blocks of SEEDS rows for optax's one compiled program (vmapped: a row's step is its own); the rows that pad
+    # the last block repeat the last seed's z and gradient, and their steps are discarded. Only z and the gradient
+    # are padded: r and J, of the data's length, are m rows.
     blocks = -(-m // SEEDS)
     padding = blocks * SEEDS - m
-    r, J = problem.evaluate(Z)  # the real rows only: on many points each row is a kernel call of its own
-    Z, r, J = (np.concatenate([x, np.repeat(x[-1:], padding, axis=0)]) for x in (Z, r, J))
+    r, J = problem.evaluate(Z)  # on many points each row is a kernel call of its own
+    padded_z, padded_gradient = None, None
     # Compiled before the clock starts: "error against run time" is the optimizer's.
     placeholder, update = _transform(optimizer, learning_rate, Z.shape[1])
     states = [placeholder() for _ in range(blocks)]
@@ -278,7 +281,8 @@ def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOL
     timer = time.perf_counter()
     for iteration in range(max_iterations + 1):
         chi2 = np.sum(r * r, axis=1)
-        steps, distance = gauss_newton(r, J, problem.absolute_sigma)
+        normal = normal_equations(r, J)
+        steps, distance = gauss_newton(r, J, problem.absolute_sigma, normal)
         elapsed = time.perf_counter() - timer
         for row in range(m):
             if done[row] is not None:
@@ -304,15 +308,17 @@ def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOL
         active = np.array([row for row in range(m) if done[row] is None], int)
         if not len(active):
             break
-        gradient = normal_equations(r, J)[0]
+        if padded_z is None:  # the padding rows stay where the first iteration put them, as the rows they copy
+            padded_z, padded_gradient = (np.repeat(x[-1:], padding, axis=0) for x in (Z, normal[0]))
+        gradient, z = np.concatenate([normal[0], padded_gradient]), np.concatenate([Z, padded_z])
         updates = []
         with jax.numpy_dtype_promotion("standard"):
             for b in range(blocks):
                 rows = slice(b * SEEDS, (b + 1) * SEEDS)
-                block, states[b] = update(gradient[rows], states[b], Z[rows], first)
+                block, states[b] = update(gradient[rows], states[b], z[rows], first)
                 updates.append(np.asarray(block))
         first = False
-        updates = np.concatenate(updates)
+        updates = np.concatenate(updates)[:m]
         if optimizer == "lbfgs":
             Z, r, J, stalled = _line_search(problem, Z, r, J, updates, distance, active)
             for row in stalled:

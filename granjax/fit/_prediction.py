@@ -17,9 +17,9 @@ import dataclasses
 
 import numpy as np
 
-from ._sensitivity import along
+from ._sensitivity import Curve, along
 
-__all__ = ["Prediction", "prediction"]
+__all__ = ["Prediction", "predicted", "prediction"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,10 +69,15 @@ def prediction(result, N, nu, labels=None) -> Prediction:
     N = np.atleast_1d(np.asarray(N, np.float64))
     z = problem.unconstrained([result.values[name] for name in problem.names])
     mu, dmu_dz = along(problem, z[None], N, nu, labels)
-    g = dmu_dz[0] / problem.derivative(z)[None, :]
+    nu = np.broadcast_to(np.asarray(nu, np.float64), N.shape).copy()
+    return predicted(result, Curve(nu, labels, N, mu[0], dmu_dz[0] / problem.derivative(z)[None, :]))
+
+
+def predicted(result, curve) -> Prediction:
+    """The `Prediction` along a `Curve` of `granjax.fit.curves` at the fit's values: its mu and g, no new evaluation."""
     std = None
     if result.covariance is not None:
         # g^T C g per point; clipped at 0 against rounding where g is 0 (below N0).
-        std = np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", g, result.covariance, g), 0.0))
-    return Prediction(problem.names, N, np.broadcast_to(np.asarray(nu, np.float64), N.shape).copy(), labels, mu[0],
-                      std, g)
+        std = np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", curve.dmu, result.covariance, curve.dmu), 0.0))
+    nu = np.broadcast_to(np.asarray(curve.nu, np.float64), curve.N.shape).copy()
+    return Prediction(result.search.problem.names, curve.N, nu, dict(curve.labels), curve.mu, std, curve.dmu)

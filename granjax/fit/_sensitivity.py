@@ -56,24 +56,32 @@ def curves(problem, values, N, groups=None) -> tuple:
     z = problem.unconstrained([values[name] for name in problem.names])
     scale = problem.derivative(z)
     N = np.asarray(N, np.float64)
-    result = []
-    for nu, labels in groups:
-        mu, dmu_dz = along(problem, z[None], N, nu, labels)
-        result.append(Curve(float(nu), dict(labels), N, mu[0], dmu_dz[0] / scale[None, :]))
-    return tuple(result)
+    if not groups:
+        return ()
+    # Every curve in one evaluation: a kernel compiled for a million data points costs as much for 300 as for
+    # all of them, so that a call per curve would cost a fit's evaluation each.
+    count = len(N)
+    mu, dmu_dz = along(problem, z[None], np.tile(N, len(groups)), np.repeat([nu for nu, _ in groups], count),
+                       [labels for _, labels in groups], repeat=count)
+    return tuple(Curve(float(nu), dict(labels), N, mu[0, k * count:(k + 1) * count],
+                       dmu_dz[0, k * count:(k + 1) * count] / scale[None, :]) for k, (nu, labels) in enumerate(groups))
 
 
-def along(problem, Z, N, nu, labels):
+def along(problem, Z, N, nu, labels, repeat=None):
     """mu along the grid ``N`` at concentration ``nu`` and ``labels``, and d mu/dz, for each row of ``Z``.
 
     Through the fit's compiled kernel, with mu = 0 and unit weights (its residuals are then mu
     itself), in chunks of the kernel's compiled length. ``nu`` is a number or an array of N's
-    shape. **Returns:** arrays (m, len(N)) and (m, len(N), k).
+    shape. ``labels`` is one mapping {parameter: label}, or, with ``repeat``, a list of them,
+    each for ``repeat`` consecutive points of N. **Returns:** arrays (m, len(N)) and (m, len(N), k).
     """
     N = np.asarray(N, np.float64)
     nu = np.broadcast_to(np.asarray(nu, np.float64), N.shape)
     size = problem.size
-    index = tuple(np.full(len(N), _label_index(problem, name, labels), np.int32) for name in problem.per)
+    labels = [labels] if repeat is None else labels
+    repeat = len(N) if repeat is None else repeat
+    index = tuple(np.repeat([_label_index(problem, name, each) for each in labels], repeat).astype(np.int32)
+                  for name in problem.per)
     mu, dmu = [], []
     for start in range(0, len(N), size):
         part = slice(start, start + size)
