@@ -140,14 +140,18 @@ def test_interval_ends_with_1e5_points(monkeypatch):
 
 
 def _assert_ends_match(result):
+    """Every interval end against the brute-force profile's crossing; returns those crossings (natural units)."""
     problem = brute_force.widened(result.search.problem)
+    crossings = {}
     z = problem.unconstrained([result[name] for name in problem.names])
     std_z = np.sqrt(np.diag(result.covariance)) / np.abs(problem.derivative(z))
     for j, name in enumerate(problem.names):
         for level, probability in fit.LEVELS.items():
             threshold = fit.delta_chi2_threshold(probability, result.n_points, result.chi2, result.absolute_sigma)
+            pair = []
             for side, end in zip((-1.0, 1.0), result.intervals[name][level]):
                 expected = brute_force.profile_end(problem, z, result.chi2, std_z, j, side, threshold)
+                pair.append(None if expected is None else float(problem.transforms[j].to_natural(expected)))
                 if expected is None:
                     assert end is None, (name, level, side, end)
                     continue
@@ -155,6 +159,8 @@ def _assert_ends_match(result):
                                          problem.transforms[j].to_natural(expected))
                 value = problem.transforms[j].to_natural(expected)
                 assert end == pytest.approx(value, abs=1e-6 * max(1.0, abs(value))), (name, level, side)
+            crossings.setdefault(name, {})[level] = tuple(pair)
+    return crossings
 
 
 def test_a_profile_that_finds_a_lower_chi2_restarts_the_fit(monkeypatch):
@@ -294,15 +300,79 @@ def test_a_stall_on_a_kink_that_is_not_the_optimum_is_not_converged(per_fluid_fi
                                local_minima=(), history={}, timings={}, notes=())
     assert not report.trusted and any("distance to the optimum is unknown" in p for p in report.problems)
     assert not any("estimated distance" in p for p in report.problems)
+    assert "estimated distance" not in report.report() and "distance to the optimum is unknown" in report.report()
+    # At max_iterations on the same crease the distance means nothing either.
+    stopped = dataclasses.replace(stalled, status=fit.Status.MAX_ITERATIONS)
+    report = fit._result.build(problem, stopped, optimizer="lbfgs", tolerance=fit.TOLERANCE, start=(),
+                               local_minima=(), history={}, timings={}, notes=())
+    assert "estimated distance" not in report.report() and "distance to the optimum is unknown" in report.report()
 
 
 def test_a_one_series_optimum_on_a_kink_is_converged_with_intervals_that_match_brute_force():
-    dataset, _ = _drawn(random_sets.one_series, 2026, 1)
+    """Set 20 of seed 2: one of 210 one-series draws whose optimum sits on a kink (eps holds point 2 at its
+    onset, and point 12, at the same N / N0 at the other concentration, with it). Its standard errors are the
+    clamped side's, and they bound the brute-force profile's half-widths."""
+    dataset, _ = _drawn(random_sets.one_series, 2, 20)
     result = quiet_fit(dataset)
     assert result.trusted and any("kink" in note for note in result.notes), (result.problems, result.notes)
     reference, _ = brute_force.global_minimum(brute_force.widened(result.search.problem))
     assert result.chi2 <= reference * (1 + 1e-7)
-    _assert_ends_match(result)
+    ends = _assert_ends_match(result)
+    _assert_clamped_side_errors(result)
+    for name in result.names:
+        low, high = ends[name]["68.27%"]
+        assert max(result[name] - low, high - result[name]) <= result.std[name], (name, low, high, result.std)
+
+
+def test_a_minimum_the_golden_section_reaches_off_any_kink_is_not_called_one():
+    """Set 1 of seed 2026 stalls near a kink, and the golden section along the profile ends on a smooth minimum
+    0.17 in z (two standard errors) from the nearest onset: no note of a kink, and no one-sided Jacobian."""
+    dataset, _ = _drawn(random_sets.one_series, 2026, 1)
+    result = quiet_fit(dataset, intervals=False)
+    problem = result.search.problem
+    z = problem.unconstrained([result[name] for name in problem.names])
+    assert result.trusted and not problem.at_onset(z, within=1e-2)
+    assert not any("kink" in note for note in result.notes), result.notes
+
+
+def test_standard_errors_at_a_per_fluid_kink_are_the_clamped_sides(per_fluid_fits):
+    """Set 5: a[fluid1] holds point 10 at its onset. The unclamped side's standard error of a[fluid1] is 1.58
+    against the clamped side's 2.74; the profile's 68 % half-widths are 1.22 (unclamped) and 1.78 (clamped)."""
+    result = per_fluid_fits[5]
+    _assert_clamped_side_errors(result)
+    note = next(note for note in result.notes if "kink" in note)
+    assert "clamped side's" in note and "approximate (the profile" not in note
+    assert note in result.report()
+
+
+def _assert_clamped_side_errors(result):
+    """The covariance is symmetric positive definite and is J^T J's inverse for J by central differences of the
+    residuals a step into the clamped side of every kink: none of the kernel's derivatives."""
+    problem = result.search.problem
+    z = problem.unconstrained([result[name] for name in problem.names])
+    at_onset = problem.points_at_onset(z)
+    assert at_onset
+    covariance = result.covariance
+    np.testing.assert_allclose(covariance, covariance.T, rtol=1e-12, atol=0)
+    assert np.all(np.linalg.eigvalsh(covariance) > 0)
+    std_z = np.sqrt(np.diag(covariance)) / np.abs(problem.derivative(z))
+    step, h = 1e-4 * std_z, 1e-7 * std_z
+    # The clamped side of each kink is the one where the point's residual does not move.
+    probes = np.concatenate([z[None], z + np.diag(step), z - np.diag(step)])
+    r, _ = problem.evaluate(probes)
+    clamped = z.copy()
+    for i, j in at_onset.items():
+        up, down = abs(r[1 + j, i] - r[0, i]), abs(r[1 + problem.k + j, i] - r[0, i])
+        assert min(up, down) == 0 and max(up, down) > 0, (up, down)
+        toward = z[j] + (step[j] if up == 0 else -step[j])
+        assert clamped[j] in (z[j], toward), "points on one coordinate clamp on the same side"
+        clamped[j] = toward
+    r, _ = problem.evaluate(np.concatenate([clamped + np.diag(h), clamped - np.diag(h)]))
+    J_z = ((r[:problem.k] - r[problem.k:]) / (2 * h[:, None])).T
+    for i in at_onset:
+        assert np.all(J_z[i] == 0), "the step stays on the clamped side"
+    J = J_z / problem.derivative(z)[None, :]
+    np.testing.assert_allclose(covariance, np.linalg.inv(J.T @ J), rtol=2e-3, atol=0)
 
 
 def test_the_active_set_step_finds_the_optimum_on_the_kink_from_a_stall_elsewhere_on_it(per_fluid_fits):

@@ -216,6 +216,23 @@ class Problem:
                     found[int(j)] = i
         return dict(sorted(found.items()))
 
+    def points_at_onset(self, z, within=None) -> dict:
+        """{point i: coordinate j} for every data point at its onset N0 at z, along the coordinate where its
+        onset lies nearest z_j (within ``within``, default `AT_ONSET`).
+
+        Unlike `at_onset`, which names one point per constraint, this names every point whose Jacobian row is
+        one-sided there: points of equal N / N0 (the same place in a series of each concentration) share one
+        kink surface, and all of them sit at their onset together.
+        """
+        within = AT_ONSET if within is None else within
+        kinks = self.kinks(np.repeat(np.asarray(z, np.float64)[None], self.k, axis=0), np.arange(self.k))
+        if kinks is None:
+            return {}
+        with np.errstate(invalid="ignore"):
+            gaps = np.where(np.isfinite(kinks), np.abs(kinks - np.asarray(z)[:, None]), np.inf)
+        nearest = np.argmin(gaps, axis=0)
+        return {int(i): int(nearest[i]) for i in np.flatnonzero(gaps[nearest, np.arange(gaps.shape[1])] <= within)}
+
     # -- the model, traced -----------------------------------------------------------------
 
     @functools.cached_property

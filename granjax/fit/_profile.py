@@ -587,7 +587,8 @@ def minimum_on_a_kink(problem, end, iterations=60):
     minimum taken robustly, kinks and all, by `_inner_minimum`) finds that minimum; a probe
     in eight directions around it then confirms that no point nearby is lower.
 
-    **Returns:** a `Polished`, ``kink`` True and CONVERGED where the probe confirms it; or
+    **Returns:** a `Polished`, CONVERGED where the probe confirms it (``kink`` True where a point sits at
+    its onset there: the minimum the stall was near may be smooth); or
     None where the search does not apply (not two parameters) or finds no minimum there.
     """
 
@@ -629,8 +630,10 @@ def minimum_on_a_kink(problem, end, iterations=60):
     if not (np.isfinite(chi2[0]) and chi2[0] <= end.chi2 + SAME_CHI2 * (1 + end.chi2)
             and np.all(chi2[1:] >= chi2[0])):
         return None
+    # The golden section also ends on a smooth minimum, where the stall near a kink was short of it: only a
+    # point at its onset makes a kink (one-series sets 1, 2 and 23 of seed 2026 end 0.17 to 0.21 in z from any).
     return Polished(z, float(chi2[0]), r[0], J[0], end.iterations, Status.CONVERGED, end.distance, end.history,
-                    kink=True)
+                    kink=bool(problem.at_onset(z)))
 
 
 ALONG_TOLERANCE = 1e-10
