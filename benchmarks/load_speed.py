@@ -7,8 +7,9 @@ concentrations, mu with 5 % log-normal noise, mu_err = 0.05 mu, a fluid label) t
 folder, then times, in interleaved rounds, ``pandas.read_csv(path, comment="#")`` (pandas'
 own reading, numbers and all, nothing validated) and ``granjax.data.load(path)`` (the same
 tokenizer, then every check and Eq. 8's columns). The aim (issue 20): load within 3 times
-read_csv. With ``--command``, also ``python fits/fit_bagnold.py --data FILE --no-plot`` from a
-new process, warm (a first run fills the compilation cache), intervals included: aim 20 s.
+read_csv. With ``--command``, also the default command ``python fits/fit_bagnold.py --data FILE`` from
+a new process, cold (an empty compilation cache) and warm (the cache the cold run left), intervals, figures
+and fit.json's per-point records included: aim 20 s warm.
 Results: load_speed.json and load_speed.md in ``--out``.
 """
 
@@ -62,8 +63,7 @@ def time_loads(path, rounds):
 
 
 def time_command(path, out):
-    command = [sys.executable, str(_common.ROOT / "fits" / "fit_bagnold.py"), "--data", str(path), "--no-plot",
-               "--out", str(out)]
+    command = [sys.executable, str(_common.ROOT / "fits" / "fit_bagnold.py"), "--data", str(path), "--out", str(out)]
     environment = dict(os.environ, GRANJAX_CACHE_DIR=str(out / "cache"))
     runs = []
     for _ in range(2):  # the first fills the compilation cache
@@ -74,6 +74,7 @@ def time_command(path, out):
             raise SystemExit(completed.stderr[-3000:])
     record = json.loads((out / "fit.json").read_text())
     return {"cold_seconds": runs[0], "warm_seconds": runs[1], "status": record["status"],
+            "fit_json_bytes": (out / "fit.json").stat().st_size,
             "timings": record["timings"], "intervals": record["intervals"]}
 
 
@@ -81,7 +82,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rows", type=int, default=1_000_000)
     parser.add_argument("--rounds", type=int, default=5)
-    parser.add_argument("--command", action="store_true", help="also time fits/fit_bagnold.py on the file")
+    parser.add_argument("--command", action="store_true", help="also time the default command on the file")
     parser.add_argument("--out", type=pathlib.Path, default=_common.RESULTS)
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as folder:
@@ -100,7 +101,8 @@ def main(argv=None):
              *(f"| `{key}` | {value:.3f} |" for key, value in loads.items()), "",
              f"granjax.data.load / pandas.read_csv = {ratio:.2f} (aim: at most 3)."]
     if command is not None:
-        lines += ["", f"`fits/fit_bagnold.py --no-plot` on the file: {command['warm_seconds']:.1f} s warm, "
+        lines += ["", f"`fits/fit_bagnold.py --data FILE` (figures included) on the file: "
+                      f"{command['warm_seconds']:.1f} s warm, "
                       f"{command['cold_seconds']:.1f} s cold (aim: 20 s), status {command['status']}; timings of "
                       "the warm run (s): " + ", ".join(f"{key} {value:.2f}" for key, value in command["timings"].items())]
     lines += ["", f"Measured on: {results['machine']}"]
