@@ -140,9 +140,41 @@ class _Numbers(list):
     """A 1-D array of finite floats as a list: `write_json` writes it on one line, by json's C encoder."""
 
 
-class Records(list):
-    """A list of flat records (dicts of numbers, strings and None): `write_json` writes one per line, each by
-    json's C encoder, and `plain` passes them as they are (the one who builds them makes them JSON-ready)."""
+class Records:
+    """Flat records given by their columns {key: list of numbers, strings and None, one per record}:
+    `write_json` writes one record a line, and `plain` passes them as they are (the one who builds them makes
+    them JSON-ready).
+
+    Each column goes through json's C encoder at once and is split into its values' texts; a
+    line is then one %-format of them. A million records built as dicts and encoded one by one
+    took 3 s more, most of it the dicts.
+    """
+
+    def __init__(self, columns: dict):
+        self.columns = dict(columns)
+        if len({len(values) for values in self.columns.values()}) > 1:
+            raise ValueError("Records: columns of different lengths")
+
+    def __len__(self):
+        return len(next(iter(self.columns.values()), ()))
+
+    def rows(self) -> list:
+        """The records as dicts, in order."""
+        return [dict(zip(self.columns, row)) for row in zip(*self.columns.values())]
+
+    def lines(self) -> list:
+        """Each record's JSON text, the same as json.dumps gives for its dict."""
+        template = "{" + ", ".join(json.dumps(key).replace("%", "%%") + ": %s" for key in self.columns) + "}"
+        return [template % row for row in zip(*(_value_texts(values) for values in self.columns.values()))]
+
+
+def _value_texts(values: list) -> list:
+    """The JSON text of each value, by one call of the C encoder where the column's texts split apart at ", "
+    (numbers and null always do; a string that holds ", " is encoded on its own)."""
+    if not values:
+        return []
+    texts = json.dumps(values, allow_nan=False)[1:-1].split(", ")
+    return texts if len(texts) == len(values) else [json.dumps(value, allow_nan=False) for value in values]
 
 
 def plain(value):
@@ -183,14 +215,7 @@ def write_json(path: pathlib.Path, record: dict) -> None:
             arrays.append(json.dumps(value, allow_nan=False))
             return f"{mark}{len(arrays) - 1}"
         if isinstance(value, Records):
-            text = json.dumps(value, allow_nan=False)
-            # One record a line: between records the C encoder writes "}, {", and where no label holds that
-            # text too (the count tells), a replace puts the line breaks in; otherwise record by record.
-            if text.count("}, {") == len(value) - 1:
-                text = text[1:-1].replace("}, {", "},\n  {")
-            else:
-                text = ",\n  ".join(json.dumps(record, allow_nan=False) for record in value)
-            arrays.append(f"[\n  {text}\n ]" if value else "[]")
+            arrays.append("[\n  " + ",\n  ".join(value.lines()) + "\n ]" if len(value) else "[]")
             return f"{mark}{len(arrays) - 1}"
         if isinstance(value, dict):
             return {key: tokens(item) for key, item in value.items()}

@@ -240,7 +240,7 @@ def _points(result, sensitivity, dataset):
         labels = getattr(dataset, column)
         if np.any(labels != ""):
             columns[column] = labels.tolist()
-    return _cli.Records(dict(zip(columns, row)) for row in zip(*columns.values()))
+    return _cli.Records(columns)
 
 
 if __name__ == "__main__":

@@ -85,7 +85,7 @@ def _shade_regimes(axis, labels=True):
 
 
 def _colours(concentrations):
-    return {nu: f"C{k}" for k, nu in enumerate(sorted(set(float(x) for x in concentrations)))}
+    return {nu: f"C{k}" for k, nu in enumerate(np.unique(np.asarray(concentrations, np.float64)).tolist())}
 
 
 def _symbols(concentrations):
@@ -123,6 +123,15 @@ def _say_if_thinned(axis, n):
                   transform=axis.transAxes, fontsize=7, va="bottom")
 
 
+def _sets(data):
+    """The distinct (series, fluid, nu) of the data, in the order each first appears; by NumPy, not a Python loop
+    over the points (a million of them took a second)."""
+    columns = [np.unique(column, return_inverse=True) for column in (data.series, data.fluid, data.nu)]
+    code = np.ravel_multi_index([inverse.ravel() for _, inverse in columns], [len(values) for values, _ in columns])
+    first = np.sort(np.unique(code, return_index=True)[1])
+    return [(str(data.series[i]), str(data.fluid[i]), float(data.nu[i])) for i in first]
+
+
 def _data_points(axis, data, colours, markers, ms=6):
     """The data with their error bars, one marker per concentration, open for water and filled otherwise.
 
@@ -130,7 +139,7 @@ def _data_points(axis, data, colours, markers, ms=6):
     name is added only where several series share both.
     """
     shown = _shown(len(data.N))
-    sets = list(dict.fromkeys(zip(data.series, data.fluid, data.nu.tolist())))
+    sets = _sets(data)
     shared = {}
     for _, fluid, nu in sets:
         shared[fluid, nu] = shared.get((fluid, nu), 0) + 1

@@ -414,9 +414,15 @@ def test_a_misfit_is_warned_of_in_one_line_and_the_exit_status_stays_0(tmp_path)
 
 def test_records_are_written_one_a_line_and_stay_json_whatever_their_labels(tmp_path):
     cli = commands.script("_cli")
-    for label in ("water", "Hunt 2002}, {Fig. 3"):  # the second holds the text between records
-        records = cli.Records([{"N": 1.5, "fluid": label}, {"N": 2.5, "fluid": label}, {"N": None, "fluid": ""}])
-        cli.write_json(tmp_path / "out.json", {"points": records, "n": 3})
+    # The second label holds the text between records, the third the separator between values, the fourth a %.
+    for label in ("water", "Hunt 2002}, {Fig. 3", 'a, "b", c', "100% %s"):
+        records = cli.Records({"N": [1.5, 2.5, None, 1e-300], "fluid": [label, label, "", "\u00e9, \n"],
+                               "%s": [1, 2, 3, 4]})
+        rows = records.rows()
+        assert records.lines() == [json.dumps(row, allow_nan=False) for row in rows]
+        cli.write_json(tmp_path / "out.json", {"points": records, "n": 4})
         text = (tmp_path / "out.json").read_text()
-        assert json.loads(text) == {"points": list(records), "n": 3}
-        assert sum(line.lstrip().startswith('{"N"') for line in text.splitlines()) == 3, text
+        assert json.loads(text) == {"points": rows, "n": 4}
+        assert sum(line.lstrip().startswith('{"N"') for line in text.splitlines()) == 4, text
+    cli.write_json(tmp_path / "empty.json", {"points": cli.Records({"N": []})})
+    assert json.loads((tmp_path / "empty.json").read_text()) == {"points": []}
