@@ -1,12 +1,13 @@
 """The fit against brute force on fresh random sets: one series near the onset, and a per fluid (2-4 fluids).
 
-    python -m benchmarks.kink_battery [--sets N] [--seed S]
+    python -m benchmarks.kink_battery [--sets N] [--seed S] [--fluids 2-4]
 
 Each set is drawn at random (eps, a per fluid, 2-8 % noise, N from below to above the onset N0, absolute
 weights), fitted by granjax.fit.fit, and held against an independent brute-force optimum
 (tests/support/brute_force.py: dense grids and Nelder-Mead, none of the fit's optimizer). A set counts
 as right when the fit exits 0 (trusted) at the brute force's chi^2 to 1e-7 relative (or below it).
-Writes benchmarks/results/kink_battery.md.
+Writes benchmarks/results/kink_battery.md (with --fluids other than 2-4, the per-fluid sets alone, to
+kink_battery_5_fluids.md for --fluids 5: six parameters, eps and five a).
 """
 
 from benchmarks import _common  # noqa: F401
@@ -43,12 +44,21 @@ def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--sets", type=int, default=20)
     parser.add_argument("--seed", type=int, default=2026)
+    parser.add_argument("--fluids", default="2-4", help="how many fluids a per-fluid set has, a range (default 2-4)")
     args = parser.parse_args()
+    low, _, high = args.fluids.partition("-")
+    fluids = (int(low), int(high or low))
     lines = ["# Fit against brute force on random sets", "",
-             f"{args.sets} sets per kind, seed {args.seed}; right = exit 0 at the brute-force chi^2 (1e-7 relative).",
+             f"{args.sets} sets per kind, seed {args.seed}, {fluids[0]}-{fluids[1]} fluids a per-fluid set; "
+             "right = exit 0 at the brute-force chi^2 (1e-7 relative).",
              "", "| kind | set | k | status | fit chi2 | brute chi2 | right | note |", "|---|---|---|---|---|---|---|---|"]
     counts = {}
-    for kind, draw in (("one series", one_series), ("per fluid", per_fluid)):
+    kinds = (("one series", one_series), ("per fluid", lambda rng: per_fluid(rng, fluids)))
+    if fluids != (2, 4):  # the one-series sets are the same whatever --fluids says
+        kinds = kinds[1:]
+    span = f"{fluids[0]}" if fluids[0] == fluids[1] else f"{fluids[0]}-{fluids[1]}"
+    out_name = "kink_battery.md" if fluids == (2, 4) else f"kink_battery_{span}_fluids.md"
+    for kind, draw in kinds:
         rng = np.random.default_rng(args.seed)
         right_count = 0
         for index in range(args.sets):
@@ -62,7 +72,7 @@ def main():
             print(lines[-1], flush=True)
         counts[kind] = right_count
     lines += ["", *(f"- {kind}: {count} of {args.sets} right" for kind, count in counts.items())]
-    out = pathlib.Path(__file__).parent / "results" / "kink_battery.md"
+    out = pathlib.Path(__file__).parent / "results" / out_name
     out.write_text("\n".join(lines) + "\n")
     print("\n".join(lines[-2:]))
 

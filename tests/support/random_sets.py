@@ -21,9 +21,10 @@ def one_series(rng):
     return data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, mu_err=noise * mu), {}
 
 
-def per_fluid(rng):
-    """2-4 fluids with their own a and a shared eps, 8 points each from 0.3 to 30 N0; per = {"a": "fluid"}."""
-    fluids = int(rng.integers(2, 5))
+def per_fluid(rng, fluids=(2, 4)):
+    """``fluids`` (a range, both ends included; 2-4) with their own a and a shared eps, 8 points each from 0.3 to
+    30 N0; per = {"a": "fluid"}."""
+    fluids = int(rng.integers(fluids[0], fluids[1] + 1))
     eps = rng.uniform(0.6, 0.98)
     noise = rng.uniform(0.02, 0.08)
     N, nu, mu, fluid = [], [], [], []
