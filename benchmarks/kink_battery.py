@@ -48,15 +48,15 @@ def main():
     args = parser.parse_args()
     low, _, high = args.fluids.partition("-")
     fluids = (int(low), int(high or low))
+    span = f"{fluids[0]}" if fluids[0] == fluids[1] else f"{fluids[0]}-{fluids[1]}"
     lines = ["# Fit against brute force on random sets", "",
-             f"{args.sets} sets per kind, seed {args.seed}, {fluids[0]}-{fluids[1]} fluids a per-fluid set; "
+             f"{args.sets} sets per kind, seed {args.seed}, {span} fluids a per-fluid set; "
              "right = exit 0 at the brute-force chi^2 (1e-7 relative).",
              "", "| kind | set | k | status | fit chi2 | brute chi2 | right | note |", "|---|---|---|---|---|---|---|---|"]
     counts = {}
     kinds = (("one series", one_series), ("per fluid", lambda rng: per_fluid(rng, fluids)))
     if fluids != (2, 4):  # the one-series sets are the same whatever --fluids says
         kinds = kinds[1:]
-    span = f"{fluids[0]}" if fluids[0] == fluids[1] else f"{fluids[0]}-{fluids[1]}"
     out_name = "kink_battery.md" if fluids == (2, 4) else f"kink_battery_{span}_fluids.md"
     for kind, draw in kinds:
         rng = np.random.default_rng(args.seed)
