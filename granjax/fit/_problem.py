@@ -199,12 +199,10 @@ class Problem:
         `AT_ONSET`), each point under one coordinate only. Empty for a model without an onset.
         """
         within = AT_ONSET if within is None else within
-        kinks = self.kinks(np.repeat(np.asarray(z, np.float64)[None], self.k, axis=0), np.arange(self.k))
+        kinks, gaps = self._gaps_to_onset(z)
         if kinks is None:
             return {}
         found = {}
-        with np.errstate(invalid="ignore"):
-            gaps = np.abs(kinks - np.asarray(z)[:, None])
         # A point at its onset sits on one surface, met along every coordinate its onset depends on: it is
         # one constraint, held by the coordinate that the fewest points depend on (a label's own a rather
         # than the shared eps), so that the other coordinates stay free to move on the surface.
@@ -225,13 +223,21 @@ class Problem:
         kink surface, and all of them sit at their onset together.
         """
         within = AT_ONSET if within is None else within
-        kinks = self.kinks(np.repeat(np.asarray(z, np.float64)[None], self.k, axis=0), np.arange(self.k))
+        kinks, gaps = self._gaps_to_onset(z)
         if kinks is None:
             return {}
-        with np.errstate(invalid="ignore"):
-            gaps = np.where(np.isfinite(kinks), np.abs(kinks - np.asarray(z)[:, None]), np.inf)
+        gaps = np.where(np.isfinite(gaps), gaps, np.inf)
         nearest = np.argmin(gaps, axis=0)
         return {int(i): int(nearest[i]) for i in np.flatnonzero(gaps[nearest, np.arange(gaps.shape[1])] <= within)}
+
+    def _gaps_to_onset(self, z):
+        """(kinks, gaps): where along each coordinate each point sits at its onset (`kinks`, (k, n)), and |that - z_j|
+        (NaN where a point has no onset along a coordinate); (None, None) for a model without an onset."""
+        kinks = self.kinks(np.repeat(np.asarray(z, np.float64)[None], self.k, axis=0), np.arange(self.k))
+        if kinks is None:
+            return None, None
+        with np.errstate(invalid="ignore"):
+            return kinks, np.abs(kinks - np.asarray(z)[:, None])
 
     # -- the model, traced -----------------------------------------------------------------
 
