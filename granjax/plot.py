@@ -196,8 +196,14 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
     """
     from matplotlib.patches import Patch
 
+    import textwrap
+
     values, curves, limits = result.values, sensitivity.curves, limits or {}
-    figure, (axis,) = _figure(10.3, 5.4, right=3.1)
+    title = ("SYNTHETIC DATA (not measurements): " if data.synthetic else "") + _data_title(data)
+    # The axes are 6.4 in wide, some 88 characters of the title's size: a longer title (a long file name) wraps,
+    # and the top margin grows by a line for each line it adds, rather than the title running off the figure.
+    title = textwrap.fill(title, 88)
+    figure, (axis,) = _figure(10.3, 5.4, right=3.1, top=0.45 + 0.17 * title.count("\n"))
     N = np.concatenate([curve.N for curve in curves])
     _logarithmic(axis)
     axis.set_xlim(N.min(), N.max())
@@ -225,9 +231,7 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
     _shade_regimes(axis)
     axis.set_xlabel(r"Bagnold number $N$, Eq. (8)")
     axis.set_ylabel(r"stress ratio $\mu = s/p$")
-    title = _data_title(data)
     if data.synthetic:
-        title = "SYNTHETIC DATA (not measurements): " + title
         _mark_synthetic(axis)
     axis.set_title(title, fontsize=10)
     handles, labels = axis.get_legend_handles_labels()
