@@ -24,12 +24,14 @@ if "GRANJAX_CACHE_DIR" not in os.environ:
     os.environ["GRANJAX_CACHE_DIR"] = _made
 CACHE = os.environ["GRANJAX_CACHE_DIR"]
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", CACHE)
-# Processes the tests start (the notebook's kernel, the benchmarks) keep what takes 0.1 s too, as this one does.
-os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.1")
+# Processes the tests start (the notebook's kernel, the benchmarks) keep every program too, as this one does.
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 jax.config.update("jax_numpy_rank_promotion", "raise")
 jax.config.update("jax_compilation_cache_dir", CACHE)
-# The fit's kernels compile in under a second; kept too, they serve the other worker and the processes tests start.
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.1)
+# Every program is kept, however quick to compile: the thousands of eager operations' programs that the
+# derivative tests compile one by one serve the other worker and the processes tests start (a suite run: 26 MB;
+# 482 s against 544 s with a threshold of 0.1 s, one run each on the same host).
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
