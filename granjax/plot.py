@@ -194,9 +194,9 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
     {label: mu} for horizontal lines; ``bands``, a `granjax.fit.Prediction` per curve (in
     the order of the curves; none where the fit has no covariance).
     """
-    from matplotlib.patches import Patch
-
     import textwrap
+
+    from matplotlib.patches import Patch
 
     values, curves, limits = result.values, sensitivity.curves, limits or {}
     title = ("SYNTHETIC DATA (not measurements): " if data.synthetic else "") + _data_title(data)

@@ -372,7 +372,9 @@ def _assert_clamped_side_errors(result):
     for i in at_onset:
         assert np.all(J_z[i] == 0), "the step stays on the clamped side"
     J = J_z / problem.derivative(z)[None, :]
-    np.testing.assert_allclose(covariance, np.linalg.inv(J.T @ J), rtol=2e-3, atol=0)
+    # J is taken 1e-4 standard errors into the clamped side, not at z: the smooth rows differ from z's by that
+    # order (the covariances differ by 4e-5 on both kink optima tested); the other side's is 11-40 % away.
+    np.testing.assert_allclose(covariance, np.linalg.inv(J.T @ J), rtol=2e-4, atol=0)
 
 
 def test_the_active_set_step_finds_the_optimum_on_the_kink_from_a_stall_elsewhere_on_it(per_fluid_fits):
