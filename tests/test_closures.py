@@ -17,11 +17,10 @@ import jax.numpy as jnp
 import mpmath as mp
 import numpy as np
 import pytest
-from jax.test_util import check_grads
 
 import granjax
 from tests.support import closure_reference as reference
-from tests.support import grids
+from tests.support import derivatives, grids
 
 TARGET = {np.float64: (1e-14, 1e-14, 4e-15), np.float32: (1e-5, 1e-5, 4e-6)}
 N_VALUES = [1e-3, 0.1, 10.0, 300.0, 1e4, 1e7, 1e11, 1e15]
@@ -208,10 +207,17 @@ def _exponential(quantity):
     return lambda *args: function(*args, law="exponential")
 
 
+@functools.cache
+def _exponential_directional(quantity):
+    return derivatives.directional(_exponential(quantity), EXPONENTIAL_POINTS)
+
+
 @pytest.mark.parametrize("quantity", ["e", "mu"])
 @pytest.mark.parametrize("point", EXPONENTIAL_POINTS)
-def test_exponential_check_grads_second_order(quantity, point):
-    check_grads(_exponential(quantity), point, order=2, modes=("fwd", "rev"))
+def test_exponential_second_order_derivatives_match_finite_differences(quantity, point):
+    """check_grads' order-2 checks in both modes (tests/support/derivatives.py), all points in one program."""
+    derivatives.assert_second_order(_exponential_directional(quantity), EXPONENTIAL_POINTS.index(point),
+                                    f"{quantity} at {point}")
 
 
 def _reference_derivatives(function, point):
@@ -346,24 +352,35 @@ def test_check_closure_accepts_the_built_in_laws():
             granjax.check_closure(law, eps=eps, a=5.0)
 
 
-@pytest.mark.parametrize("N", [1e9, 1e11])
+UNDERFLOW_N = (1e9, 1e11)
+
+
+@functools.cache
+def _second_derivatives_in_a(dtype):
+    """d2 mu/da2 at a = 1e-3, eps = 1, nu = 0.7399 and each of `UNDERFLOW_N`, three ways (reverse over forward,
+    forward over forward, reverse over reverse): one program for all."""
+    def seconds(N):
+        def mu(a):
+            return granjax.mu(N, dtype(1.0), a, dtype(0.7399), dtype(0.74), law="exponential")
+
+        return jnp.stack([jax.hessian(mu)(dtype(1e-3)), jax.jacfwd(jax.jacfwd(mu))(dtype(1e-3)),
+                          jax.grad(jax.grad(mu))(dtype(1e-3))])
+
+    return np.asarray(jax.jit(jax.vmap(seconds))(jnp.asarray(UNDERFLOW_N, dtype)))
+
+
+@pytest.mark.parametrize("N", UNDERFLOW_N)
 def test_exponential_second_derivative_in_a_where_u_underflows_against_one(N):
     """At eps = 1 and tiny u = a/St, (1 - e^-u)/u must keep its slope -1/2: d2 mu/da2 against mpmath.
 
     A quotient -expm1(-u)/u loses that slope (e^-u and the quotient both round to 1), which
     gave d2 mu/da2 the wrong sign here; and its reverse-mode second derivative squares u.
     """
-    point = dict(N=N, eps=1.0, nu=0.7399)
-    expected = float(mp.diff(lambda a: reference.inverse(point["N"], 1, point["nu"], reference.exponential,
+    expected = float(mp.diff(lambda a: reference.inverse(N, 1, 0.7399, reference.exponential,
                                                          law_parameters={"a": a})[1], mp.mpf("1e-3"), 2))
-    def mu(a):
-        return granjax.mu(point["N"], point["eps"], a, point["nu"], law="exponential")
-    for second in (jax.hessian(mu), jax.jacfwd(jax.jacfwd(mu)), jax.grad(jax.grad(mu))):
-        np.testing.assert_allclose(float(second(1e-3)), expected, rtol=1e-9)
-    hessian32 = jax.hessian(lambda a: granjax.mu(np.float32(N), np.float32(1.0), a, np.float32(0.7399),
-                                                 np.float32(0.74), law="exponential"))(np.float32(1e-3))
-    assert np.isfinite(hessian32)
-
+    index = UNDERFLOW_N.index(N)
+    np.testing.assert_allclose(_second_derivatives_in_a(np.float64)[index], expected, rtol=1e-9)
+    assert np.all(np.isfinite(_second_derivatives_in_a(np.float32)[index]))
 
 
 # -- a user's closure that breaks its conditions gives NaN, never a finite wrong number ----------

@@ -168,19 +168,21 @@ def test_masked_loss_has_the_same_gradient_in_reverse_and_forward_mode(name):
 
     every = tuple(range(len(names)))
     arrays = [columns[parameter] for parameter in names]
-    reverse_all = jax.jit(jax.grad(loss, argnums=every))(*arrays)
-    forward_all = jax.jit(jax.jacfwd(loss, argnums=every))(*arrays)
-    for parameter, reverse, forward in zip(names, reverse_all, forward_all):
-        assert np.all(np.isfinite(reverse)), (parameter, reverse)
-        np.testing.assert_allclose(reverse, forward, rtol=1e-13, atol=0, err_msg=parameter)
-        assert reverse[1] == 0.0
     shared = [parameter for parameter in names if parameter != spoiled]  # they see the valid elements only
 
     def scaled(scales):
         return loss(*(columns[p] * scales[shared.index(p)] if p in shared else columns[p] for p in names))
 
-    ones = jnp.ones(len(shared))
-    reverse, forward = jax.jit(jax.grad(scaled))(ones), jax.jit(jax.jacfwd(scaled))(ones)
+    @jax.jit  # one program for the four gradients
+    def gradients(arrays, ones):
+        return (jax.grad(loss, argnums=every)(*arrays), jax.jacfwd(loss, argnums=every)(*arrays),
+                jax.grad(scaled)(ones), jax.jacfwd(scaled)(ones))
+
+    reverse_all, forward_all, reverse, forward = gradients(arrays, jnp.ones(len(shared)))
+    for parameter, reverse_one, forward_one in zip(names, reverse_all, forward_all):
+        assert np.all(np.isfinite(reverse_one)), (parameter, reverse_one)
+        np.testing.assert_allclose(reverse_one, forward_one, rtol=1e-13, atol=0, err_msg=parameter)
+        assert reverse_one[1] == 0.0
     np.testing.assert_allclose(reverse, forward, rtol=1e-13, err_msg=str(shared))
     assert np.all(np.isfinite(reverse)), (shared, reverse)
 
@@ -188,13 +190,20 @@ def test_masked_loss_has_the_same_gradient_in_reverse_and_forward_mode(name):
 @pytest.mark.parametrize("name", PUBLIC)
 def test_jacobians_agree_element_by_element_and_the_bad_element_is_nan(name):
     function, columns = _batch(name)
-    for parameter in columns:
-        def values(x, parameter=parameter):
-            return function(**dict(columns, **{parameter: x}))
 
-        forward = np.asarray(jax.jacfwd(values)(columns[parameter]))
-        reverse = np.asarray(jax.jacrev(values)(columns[parameter]))
-        np.testing.assert_array_equal(np.isnan(forward), np.isnan(reverse))
+    @jax.jit  # every argument's two Jacobians in one program: eagerly, each is a compilation of its own
+    def jacobians(columns):
+        def along(parameter):
+            def values(x):
+                return function(**dict(columns, **{parameter: x}))
+
+            return jax.jacfwd(values)(columns[parameter]), jax.jacrev(values)(columns[parameter])
+
+        return {parameter: along(parameter) for parameter in columns}
+
+    for parameter, (forward, reverse) in jacobians(columns).items():
+        forward, reverse = np.asarray(forward), np.asarray(reverse)
+        np.testing.assert_array_equal(np.isnan(forward), np.isnan(reverse), err_msg=parameter)
         good = ~np.isnan(forward)
         np.testing.assert_allclose(forward[good], reverse[good], rtol=1e-13, atol=0)
         # The bad element's own derivative is NaN where it depends on the argument at all; it

@@ -1,20 +1,21 @@
 """Derivatives of the inverse e(N) and of mu(N): implicit, exact, and finite at the stiff end."""
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import mpmath as mp
 import numpy as np
 import pytest
-from jax.test_util import check_grads
 
 import granjax
-from tests.support import reference
+from tests.support import derivatives, reference
 
 ARGNUMS = (0, 1, 2, 3, 4)  # N, eps, a, nu, nu_max: every float argument
 FUNCTIONS = {"restitution": granjax.restitution, "mu": granjax.mu}
 
 # (N, eps, a, nu, nu_max), away from the kink at N0 and at least 1e-3 from every bound,
-# so that check_grads' finite differences (step 1e-4) stay inside the domain.
+# so that the finite differences of the second-order check (step 1e-4) stay inside the domain.
 SMOOTH_POINTS = [
     (500.0, 0.95, 5.0, 0.4, 0.74),
     (3.0e4, 0.5, 0.1, 0.7, 0.74),
@@ -30,10 +31,42 @@ STIFF_POINTS = [
 ]
 
 
+@functools.cache
+def _directional(name):
+    return derivatives.directional(FUNCTIONS[name], SMOOTH_POINTS)
+
+
 @pytest.mark.parametrize("name", FUNCTIONS)
 @pytest.mark.parametrize("point", SMOOTH_POINTS)
-def test_check_grads_second_order(name, point):
-    check_grads(FUNCTIONS[name], point, order=2, modes=("fwd", "rev"))
+def test_second_order_derivatives_match_finite_differences(name, point):
+    """check_grads' order-2 checks in both modes, every point of a function in one program."""
+    derivatives.assert_second_order(_directional(name), SMOOTH_POINTS.index(point), f"{name} at {point}")
+
+
+def _sine_with_second_derivative(sign):
+    """sin(x) whose first derivative, cos, is right and whose second is ``sign`` sin(x) (right for -1)."""
+    @jax.custom_jvp
+    def cosine(x):
+        return jnp.cos(x)
+
+    cosine.defjvp(lambda primals, tangents: (jnp.cos(primals[0]), sign * jnp.sin(primals[0]) * tangents[0]))
+
+    @jax.custom_jvp
+    def sine(x):
+        return jnp.sin(x)
+
+    sine.defjvp(lambda primals, tangents: (jnp.sin(primals[0]), cosine(primals[0]) * tangents[0]))
+    return lambda x, y: sine(x) * y
+
+
+def test_the_second_order_check_catches_a_wrong_second_derivative():
+    points = [(0.7, 1.3), (2.0, -0.4)]
+    right = derivatives.directional(_sine_with_second_derivative(-1.0), points)
+    wrong = derivatives.directional(_sine_with_second_derivative(+1.0), points)
+    for index in range(len(points)):
+        derivatives.assert_second_order(right, index)
+        with pytest.raises(AssertionError, match="second derivative"):
+            derivatives.assert_second_order(wrong, index)
 
 
 @pytest.mark.parametrize("name", FUNCTIONS)
