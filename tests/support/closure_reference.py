@@ -72,7 +72,7 @@ def inverse(N, eps, nu, law, length=unit_length, law_parameters=None, length_par
             low = 2 * low - 1
         while residual(high) > 0:
             high = 2 * high + 1
-        t = mp.findroot(residual, (low, high), solver="anderson", tol=mp.mpf(10) ** (-2 * reference.DIGITS + 10))
+        t = mp.findroot(residual, (low, high), solver="anderson")  # to the working precision (`reference`)
         St = scale / mp.exp(t)
         e, one_minus_e, L = _state(St, eps, law, length, parameters)
     mu = mp.sqrt(24 * reference.J(e) * one_minus_e * (1 + e) / (5 * mp.pi * (1 + e) ** 2)) / mp.sqrt(L)

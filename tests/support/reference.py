@@ -7,7 +7,11 @@ inverse branch 1 - e is formed as (1 - eps) + (eps - e), because the gap eps - e
 far smaller than 10^-DIGITS (down to 1e-600 at N = 1e300), where no fixed precision
 would resolve e itself. Both terms are exact at any precision, so this loses nothing.
 The root of Eq. (9) is bracketed in ln(eps - e) and solved by mpmath's own bracketing
-solver, so nothing here shares code or algorithm with granjax.
+solver, so nothing here shares code or algorithm with granjax. It is solved to mpmath's
+default tolerance, which follows the working precision: 60 digits for a value, and the
+higher precision mp.diff works at for a derivative. (A fixed 1e-110 cost three times the
+evaluations, to the same digits: the solver ran to its step limit wherever that was below
+the working precision.)
 """
 
 import mpmath as mp
@@ -90,7 +94,7 @@ def gap(N, eps, a, nu, nu_max=NU_MAX):
     low = high - 1
     while residual(low) < 0:
         low = high - 2 * (high - low)
-    return mp.exp(mp.findroot(residual, (low, high), solver="anderson", tol=mp.mpf(10) ** (-2 * DIGITS + 10)))
+    return mp.exp(mp.findroot(residual, (low, high), solver="anderson"))
 
 
 def inverse(N, eps, a, nu, nu_max=NU_MAX):
