@@ -193,18 +193,22 @@ def with_law(function, law):
 
 @functools.partial(jax.jit, static_argnames="law")
 def _evaluate_batch(N, eps, a, nu, nu_max, law="barnocki-davis"):
-    def each(function):
-        return jax.vmap(function, in_axes=(0, 0, 0, 0, None))(N, eps, a, nu, nu_max)
-
     mu, restitution = with_law(granjax.mu, law), with_law(granjax.restitution, law)
-    gradient = each(jax.grad(mu, argnums=(0, 1, 2, 3)))
-    hessian = each(jax.hessian(mu, argnums=(1, 2)))
-    return {
-        "e": each(restitution),
-        "mu": each(mu),
-        "gradient": jnp.stack([g.astype(jnp.float64) for g in gradient], axis=1),
-        "hessian": jnp.stack([jnp.stack(row, axis=-1) for row in hessian], axis=-2),
-    }
+
+    def at(N, eps, a, nu):
+        # mu, its gradient and its Hessian in (eps, a) from one pass: forward mode (along eps, then a) over
+        # reverse mode. jax.hessian beside jax.grad traced and compiled the reverse pass twice.
+        def gradient(eps, a):
+            return jax.value_and_grad(mu, argnums=(0, 1, 2, 3))(N, eps, a, nu, nu_max)
+
+        one, zero = jnp.ones_like(eps), jnp.zeros_like(eps)
+        (value, grad), (_, columns) = jax.vmap(lambda along: jax.jvp(gradient, (eps, a), along), out_axes=(None, 0))(
+            (jnp.stack([one, zero]), jnp.stack([zero, one])))
+        return {"e": restitution(N, eps, a, nu, nu_max), "mu": value,
+                "gradient": jnp.stack([g.astype(jnp.float64) for g in grad]),
+                "hessian": jnp.stack([columns[1], columns[2]], axis=-2)}  # [i, j]: d2 mu / d theta_i d theta_j
+
+    return jax.vmap(at)(N, eps, a, nu)
 
 
 def check(case, ref, result):
