@@ -270,9 +270,9 @@ def main():
                          seconds_per_point=per_point, compile_seconds=compile_seconds, **result))
 
     def granjax_steps(dtype):
-        """Steps 0 to 6; in a quick run the default and one fewer, which show that the default is the fewest."""
-        default = NEWTON_STEPS[jnp.dtype(dtype)]
-        return (default - 1, default) if args.quick else range(0, 7)
+        """Steps 0 to 6 (the table shows that the default is the fewest that reach full precision); in a quick run,
+        which shows that each measurement runs, the default alone."""
+        return (NEWTON_STEPS[jnp.dtype(dtype)],) if args.quick else range(0, 7)
 
     for dtype in (np.float64, np.float32):
         for steps in granjax_steps(dtype):

@@ -337,7 +337,7 @@ both = data.BagnoldData.from_arrays(
     N=np.concatenate([laws[nu].N for nu in CONCENTRATIONS]), mu=np.concatenate([laws[nu].mu for nu in CONCENTRATIONS]),
     nu=np.concatenate([laws[nu].nu for nu in CONCENTRATIONS]),
     mu_err=np.concatenate([laws[nu].mu_err for nu in CONCENTRATIONS]), provenance="the paper's model, no noise")
-closest = fit.fit(both, model=fit.EXPONENTIAL)
+closest = fit.fit(both, model=fit.EXPONENTIAL, intervals=False)  # its values only
 eps_x, a_x = closest["eps"], closest["a"]
 print(f"exponential law closest to the paper's curves: eps = {eps_x:.4f}, a = {a_x:.3f}")
 
@@ -401,7 +401,7 @@ for name in ("synthetic_bagnold.csv", "synthetic_exponential.csv"):
 # %%
 from granjax import posterior  # blackjax: the "bayes" extra
 
-profile = fit.fit(dataset)
+profile = result  # section 4's fit of the same data
 draws = posterior.sample(profile.search.problem, samples=1000, chains=4, seed=0, progress=False)
 print(draws.report(synthetic=dataset.synthetic))
 for name in draws.names:

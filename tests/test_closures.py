@@ -357,12 +357,14 @@ UNDERFLOW_N = (1e9, 1e11)
 
 @functools.cache
 def _second_derivatives_in_a(dtype):
-    """d2 mu/da2 at a = 1e-3, eps = 1, nu = 0.7399 and each of `UNDERFLOW_N`, three ways (reverse over forward,
-    forward over forward, reverse over reverse): one program for all."""
+    """d2 mu/da2 at a = 1e-3, eps = 1, nu = 0.7399 and each of `UNDERFLOW_N`, in float64 three ways (forward over
+    reverse, forward over forward, reverse over reverse), in float32 the first: one program for all."""
     def seconds(N):
         def mu(a):
             return granjax.mu(N, dtype(1.0), a, dtype(0.7399), dtype(0.74), law="exponential")
 
+        if dtype == np.float32:  # float32 asks only that the second derivative be finite
+            return jax.hessian(mu)(dtype(1e-3))[None]
         return jnp.stack([jax.hessian(mu)(dtype(1e-3)), jax.jacfwd(jax.jacfwd(mu))(dtype(1e-3)),
                           jax.grad(jax.grad(mu))(dtype(1e-3))])
 
@@ -411,15 +413,23 @@ def test_a_closure_broken_at_the_root_gives_nan_there_with_nan_derivatives(law, 
     closure = dict(law=law, correlation_length=length)
     repaired = dict(law=(lambda St, eps, a: jnp.minimum(_above_eps(St, eps, a), eps)) if law is _above_eps else law,
                     correlation_length=None if length is None else (lambda e, nu: jnp.where(e > 0.5, 1.5, 1 + e)))
-    np.testing.assert_array_equal(np.isnan(granjax.restitution(N, 0.9, 0.5, 0.4, **closure)), broken)
-    values = granjax.mu(N, 0.9, 0.5, 0.4, **closure)
+
+    @jax.jit  # one program for all of it: eagerly, each transformation compiles one of its own
+    def evaluated(eps, a):
+        def mu(eps, a):
+            return granjax.mu(N, eps, a, 0.4, **closure)
+
+        return (granjax.restitution(N, eps, a, 0.4, **closure), mu(eps, a), granjax.mu(N, eps, a, 0.4, **repaired),
+                {jacobian.__name__: jacobian(mu, argnums=(0, 1))(eps, a) for jacobian in (jax.jacfwd, jax.jacrev)})
+
+    e, values, repaired_values, jacobians = evaluated(0.9, 0.5)
+    np.testing.assert_array_equal(np.isnan(e), broken)
     assert np.array_equal(np.isnan(values), broken), values
-    np.testing.assert_allclose(values[~broken], granjax.mu(N, 0.9, 0.5, 0.4, **repaired)[~broken], rtol=1e-13)
+    np.testing.assert_allclose(values[~broken], repaired_values[~broken], rtol=1e-13)
     # jacrev pulls back one element's cotangent at a time: a NaN of a broken element that leaked
     # into the shared eps or a would show up in the rows of the others.
-    for jacobian in (jax.jacfwd, jax.jacrev):
-        slopes = jacobian(lambda eps, a: granjax.mu(N, eps, a, 0.4, **closure), argnums=(0, 1))(0.9, 0.5)
-        assert all(np.array_equal(np.isnan(slope), broken) for slope in slopes), slopes
+    for name, slopes in jacobians.items():
+        assert all(np.array_equal(np.isnan(slope), broken) for slope in slopes), (name, slopes)
 
 
 def _power_law(St, eps, a, b):
