@@ -3,20 +3,22 @@
 `directional` checks what ``jax.test_util.check_grads(f, point, order=2, modes=("fwd", "rev"))``
 checks, at many points in one compiled program: check_grads differentiates an already
 compiled function eagerly, and each of its dozen transformations is a compilation of its
-own, paid again for every function (10-30 s apiece here). Along random directions u and v
-(one pair for every point, seeded), with check_grads' own step and tolerances, but a
-difference one order better than its central one (Richardson's extrapolation of the central
-differences at steps h and h/2, error O(h^4) rather than O(h^2)): along another direction than
-check_grads' own, its plain difference at h = 1e-4 is off by 8e-5 relative at one of the smooth
-points (d2 e at N = 2e3, eps = 0.99, a = 20), which a test of the derivatives must not blame on them.
+own, paid again for every function (10-30 s apiece here). Along two random directions u and
+v (the same for every point, seeded), with check_grads' own step and tolerances:
 
-- first order: the forward-mode derivative along u against a central difference of f, and
-  the reverse-mode one against it;
+- first order: the forward-mode and the reverse-mode derivative along u, each against a
+  difference of f;
 - second order: u^T H v four ways (forward over forward, reverse over forward, forward over
-  reverse, reverse over reverse) against a central difference along v of the first
+  reverse, reverse over reverse), each against a difference along v of the forward-mode
   derivative along u.
 
-Every comparison is kept per point, so a failure names its point.
+The differences are one order better than check_grads' central one: Richardson's
+extrapolation of the central differences at steps h and h/2, error O(h^4) rather than
+O(h^2). Along another direction than check_grads' own, its plain difference at h = 1e-4 is
+off by 8e-5 relative at one of the smooth points (d2 e at N = 2e3, eps = 0.99, a = 20), an
+error a test of the derivatives must not blame on them. The points must lie more than a few
+steps from every bound of the domain. Every comparison is kept per point, so that a failure
+names its point.
 """
 
 import jax
