@@ -9,7 +9,7 @@ would resolve e itself. Both terms are exact at any precision, so this loses not
 The root of Eq. (9) is bracketed in ln(eps - e) and solved by mpmath's own bracketing
 solver, so nothing here shares code or algorithm with granjax. It is solved to mpmath's
 default tolerance, which follows the working precision: 60 digits for a value, and the
-higher precision mp.diff works at for a derivative. (A fixed 1e-110 cost three times the
+higher precision mp.diff works at for a derivative. (A fixed 1e-110 cost twice the
 evaluations, to the same digits: the solver ran to its step limit wherever that was below
 the working precision.)
 """
