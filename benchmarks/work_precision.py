@@ -125,8 +125,8 @@ def exponential_method(steps):
     def solve(N, eps, a, nu):
         s = jnp.sqrt(granjax.linear_concentration(nu, jnp.asarray(NU_MAX, N.dtype))) / N
         named = {"a": a, "nu": nu}
-        H = _closures._solve(s, eps, named, law, _closures._unit_length, steps)
-        e = _closures._state(H, s, eps, law, _closures._unit_length, named)[0]
+        H = _closures._solve(s, eps, named, law, _closures.unit_length, steps)
+        e = _closures._state(H, s, eps, law, _closures.unit_length, named)[0]
         return e, -eps * jnp.expm1(-a * s * H)
     return jax.jit(solve)
 

@@ -72,8 +72,11 @@ __all__ = [
     "check_closure",
     "closure_values",
     "evaluate",
+    "label",
+    "length_names",
     "restitution_law",
     "RestitutionLaw",
+    "unit_length",
 ]
 
 NEWTON_STEPS = {jnp.dtype("float64"): 4, jnp.dtype("float32"): 3}
@@ -201,7 +204,7 @@ LAWS = {
 """The built-in restitution laws by name."""
 
 
-def _label(function):
+def label(function):
     inner = function.func if isinstance(function, functools.partial) else function
     return getattr(inner, "__name__", repr(function))
 
@@ -213,7 +216,7 @@ def _parameter_names(function, skip, what):
     leaves it in the signature with the bound value as its default, and one that binds it by
     position removes it, so that both are read as what they are.
     """
-    label = _label(function)
+    label = label(function)
     try:
         signature = inspect.signature(function)
     except (TypeError, ValueError):
@@ -237,7 +240,7 @@ def _user_law(function):
         gap = 1 - e
         return e, gap, gap / H
 
-    return RestitutionLaw(_label(function), state, required, optional=optional)
+    return RestitutionLaw(label(function), state, required, optional=optional)
 
 
 def restitution_law(law) -> RestitutionLaw:
@@ -272,24 +275,24 @@ def _correlation_length_names(function):
     return _parameter_names(function, 2, "correlation_length")
 
 
-def _unit_length(e, nu):
+def unit_length(e, nu):
     return jnp.ones_like(e)
 
 
-def _length_names(length):
+def length_names(length):
     """(required, optional) parameter names of a correlation length, as `_parameter_names`."""
-    return ((), ()) if length is _unit_length else _correlation_length_names(length)
+    return ((), ()) if length is unit_length else _correlation_length_names(length)
 
 
 def _length_of(length, e, named):
     """L/d at e, the correlation length given its parameters out of ``named`` (nu among them)."""
-    required, optional = _length_names(length)
+    required, optional = length_names(length)
     return length(e, named["nu"], **{name: named[name] for name in (*required, *optional) if name in named})
 
 
 def _trusted(law, length):
     """Whether a closure meets its conditions by construction: a built-in law with L = d."""
-    return law in LAWS.values() and length is _unit_length
+    return law in LAWS.values() and length is unit_length
 
 
 def _usable_length(L):
@@ -394,7 +397,7 @@ def _root(law, length, s, eps, named):
     # for the slowest point costs several times more on CPU. Anything of a user's runs to
     # convergence.
     steps = None
-    if law in LAWS.values() and length is _unit_length:
+    if law in LAWS.values() and length is unit_length:
         steps = NEWTON_STEPS.get(jnp.dtype(s.dtype), max(NEWTON_STEPS.values()))
     return _solve(s, eps, named, law, length, steps)
 
@@ -473,7 +476,7 @@ def evaluate(output, N, eps, a, nu, nu_max, law, correlation_length, parameters)
     """The public functions' closure path: ``output`` 0 for e, 1 for mu."""
     law = restitution_law(law)
     if correlation_length is None:
-        length = _unit_length
+        length = unit_length
     elif callable(correlation_length):
         length = correlation_length
     else:
@@ -482,7 +485,7 @@ def evaluate(output, N, eps, a, nu, nu_max, law, correlation_length, parameters)
     parameters = dict(parameters or {})
     if not isinstance(parameters, Mapping):
         raise TypeError("parameters must be a mapping {name: value}")
-    required, optional = _length_names(length)
+    required, optional = length_names(length)
     needed = set(law.parameters) | set(required)
     accepted = needed | set(law.optional) | set(optional)
     reserved = sorted(set(parameters) & {"N", "eps", "a", "nu", "nu_max"})
@@ -518,7 +521,7 @@ def check_closure(law, correlation_length=None, parameters=None, *, eps=1.0, a=1
     import numpy as np
 
     law_object = restitution_law(law)
-    length = _unit_length if correlation_length is None else correlation_length
+    length = unit_length if correlation_length is None else correlation_length
     named = {"a": a, "nu": nu, **(parameters or {})}
     St = np.geomspace(*stokes, points)
     St_array = jnp.asarray(St)

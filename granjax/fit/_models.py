@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._bagnold import linear_concentration_on_host
-from .._closures import _label, _length_names, _unit_length, restitution_law
+from .._closures import _label, length_names, unit_length, restitution_law
 from .._inverse import mu as stress_ratio_at
 from ._errors import FitError
 from ._transform import Transform
@@ -161,10 +161,10 @@ def closure_model(law, correlation_length=None, parameters=(), name=None) -> Mod
     """
     try:
         law_object = restitution_law(law)
-        length = _unit_length if correlation_length is None else correlation_length
+        length = unit_length if correlation_length is None else correlation_length
         if not callable(length):
             raise TypeError(f"correlation_length must be a function L(e, nu, ...), not {type(length).__name__}")
-        required, optional = _length_names(length)
+        required, optional = length_names(length)
         needed = list(dict.fromkeys([*law_object.parameters, *required]))
         # A parameter with a default (one a functools.partial binds by keyword) is fitted only if asked for.
         allowed = list(dict.fromkeys([*needed, *law_object.optional, *optional]))
@@ -184,7 +184,7 @@ def closure_model(law, correlation_length=None, parameters=(), name=None) -> Mod
                *sorted(parameters, key=lambda p: extra.index(p.name)))
     if name is None:
         name = law_object.name + ("" if correlation_length is None else
-                                  f"+{_label(correlation_length)}")
+                                  f"+{label(correlation_length)}")
     return Model(name, ordered, ClosureStressRatio(law, correlation_length, takes_a))
 
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from ._problem import Points
 
-__all__ = ["Curve", "Sensitivities", "curves", "sensitivities"]
+__all__ = ["Curve", "Sensitivities", "along", "curves", "label_groups", "sensitivities"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,7 +52,7 @@ def curves(problem, values, N, groups=None) -> tuple:
     the data, ``labels`` mapping each per-label parameter to its label.
     """
     if groups is None:
-        groups = _groups(problem)
+        groups = label_groups(problem)
     z = problem.unconstrained([values[name] for name in problem.names])
     scale = problem.derivative(z)
     N = np.asarray(N, np.float64)
@@ -105,7 +105,7 @@ def _label_index(problem, name, labels):
     return problem.labels[name].index(labels[name])
 
 
-def _groups(problem):
+def label_groups(problem):
     data = problem.data
     keys = [data.nu] + [getattr(data, column) for column in problem.per.values()]
     seen = dict.fromkeys(zip(*(k.tolist() for k in keys)))

@@ -12,7 +12,7 @@ import dataclasses
 
 import numpy as np
 
-from ..fit._sensitivity import _groups, along
+from ..fit._sensitivity import along, label_groups
 
 __all__ = ["DRAWS", "Band", "predictive"]
 
@@ -57,7 +57,7 @@ def predictive(posterior, N, groups=None, level: float = 0.9, draws: int = DRAWS
     N = np.asarray(N, np.float64)
     tails = [(1 - level) / 2, 0.5, (1 + level) / 2]
     bands = []
-    for nu, labels in (_groups(problem) if groups is None else groups):
+    for nu, labels in (label_groups(problem) if groups is None else groups):
         low, median, high = np.quantile(along(problem, Z, N, nu, labels)[0], tails, axis=0)
         bands.append(Band(float(nu), dict(labels), dict(problem.per), N, median, low, high, level))
     return tuple(bands)
