@@ -167,7 +167,7 @@ def test_the_p_value_function_matches_high_precision_on_random_draws_and_corners
     of a p-value, and far below the error of a wrong argument order or formula (of order 1); scipy's chdtrc, which
     computes it, is measured at 2e-13 worst on these cases (deep in the tail)."""
     import mpmath
-    from granjax.fit._result import chi2_survival
+    from granjax.fit import chi2_survival
 
     rng = np.random.default_rng(20261219)
     dof = np.unique((10 ** rng.uniform(0, 4.5, 150)).astype(int))
@@ -186,23 +186,6 @@ def test_the_p_value_function_matches_high_precision_on_random_draws_and_corners
             assert abs(got - exact) <= 1e-12 * exact and got <= 1.0, (chi2, d, got, float(exact))
     assert chi2_survival(0.0, 3) == 1.0 and chi2_survival(math.inf, 3) == 0.0
     assert chi2_survival(1e5, 2) == 0.0  # e^-50000, below the smallest float
-
-
-def test_an_xla_option_this_release_lacks_costs_only_the_speed_of_compiling():
-    """The fit's XLA options are debug options, which come and go between releases: one that XLA does not know is
-    dropped, and the program is the one the other options give; one it knows, with a value it refuses, is an error."""
-    import jax
-    import jax.numpy as jnp
-    from granjax.fit import _problem
-
-    lowered = jax.jit(lambda x: jnp.exp(x) * jnp.sin(x)).lower(jnp.ones(5))
-    x = jnp.linspace(-3.0, 3.0, 5)
-    expected = np.asarray(_problem.compile_with(lowered, _problem.QUICK_COMPILE)(x))
-    options = {**_problem.QUICK_COMPILE, "xla_option_of_no_release": True}
-    assert np.array_equal(np.asarray(_problem.compile_with(lowered, options)(x)), expected)
-    assert "xla_option_of_no_release" in options  # the caller's options are left as they are
-    with pytest.raises(RuntimeError, match="xla_backend_optimization_level"):
-        _problem.compile_with(lowered, {**options, "xla_backend_optimization_level": "fast"})
 
 
 def test_no_p_value_with_unit_weights_and_the_report_says_why(tmp_path):

@@ -15,6 +15,7 @@ from scipy.optimize import brentq
 
 import granjax
 from granjax import data, fit
+from granjax.fit import _kinks
 from tests.support import brute_force, random_sets
 
 
@@ -105,12 +106,8 @@ def test_every_interval_end_is_where_a_brute_force_profile_crosses(kind, seed):
     _assert_ends_match(result)
 
 
-def test_interval_ends_with_1e5_points(monkeypatch):
-    """With many points every 68 % end used to be reported as a bound. Here the profile passes the check that
-    it is nearly quadratic, and its ends come from the few evaluations that check allows."""
-    quick = []
-    real = fit._profile._quadratic_ends
-    monkeypatch.setattr(fit._profile, "_quadratic_ends", lambda *arguments: quick.append(real(*arguments)) or quick[-1])
+def test_interval_ends_with_1e5_points():
+    """With many points every 68 % end is found, where a brute-force profile crosses its threshold."""
     rng = np.random.default_rng(5)
     n = 100_000
     nu = rng.choice([0.375, 0.45, 0.555], n)
@@ -119,7 +116,6 @@ def test_interval_ends_with_1e5_points(monkeypatch):
     dataset = data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, mu_err=0.05 * mu, name="1e5 points")
     result = quiet_fit(dataset)
     assert result.trusted
-    assert len(quick) == 1 and quick[0] is not None
     problem = result.search.problem
     z = problem.unconstrained([result[name] for name in problem.names])
     std_z = np.sqrt(np.diag(result.covariance)) / np.abs(problem.derivative(z))
@@ -181,9 +177,8 @@ def test_a_profile_that_finds_a_lower_chi2_restarts_the_fit(monkeypatch):
         return ends
 
     monkeypatch.setattr(fit._fit, "polish", stops_short)
-    monkeypatch.setattr(fit._fit, "_nearby_minima", lambda *arguments, **options: [])  # the other way back
     result = quiet_fit(dataset)
-    assert any("restarted" in note for note in result.notes)
+    assert any("went on from there" in note for note in result.notes)
     assert result.chi2 == pytest.approx(truth.chi2, rel=1e-10)
     assert result["eps"] == pytest.approx(truth["eps"], rel=1e-7)
     for name in truth.names:
@@ -275,7 +270,7 @@ def test_per_fluid_fits_reach_the_brute_force_optimum(per_fluid_fits, index):
     if on_kink:
         problem = result.search.problem
         z = problem.unconstrained([result[name] for name in problem.names])
-        assert problem.at_onset(z), "the note says a point sits at its onset: one does"
+        assert _kinks.at_onset(problem, z), "the note says a point sits at its onset: one does"
 
 
 def test_a_stall_on_a_kink_that_is_not_the_optimum_is_not_converged(per_fluid_fits):
@@ -285,17 +280,17 @@ def test_a_stall_on_a_kink_that_is_not_the_optimum_is_not_converged(per_fluid_fi
     result = per_fluid_fits[1]
     problem = result.search.problem
     z = problem.unconstrained([result[name] for name in problem.names])
-    assert not problem.at_onset(z)
+    assert not _kinks.at_onset(problem, z)
     # The point whose onset along a[fluid0] lies nearest the optimum, and z moved onto that onset.
     j = problem.names.index("a[fluid0]")
-    kinks = problem.kinks(z[None], [j])[0]
+    kinks = _kinks.kinks(problem, z[None], [j])[0]
     i = int(np.nanargmin(np.abs(kinks - z[j])))
     moved = z.copy()
     moved[j] = kinks[i]
     r, J = problem.evaluate(moved[None])
     stalled = fit._optimize.Polished(moved, float(r[0] @ r[0]), r[0], J[0], 10, fit.Status.STALLED, 0.5, {})
-    assert problem.at_onset(moved) == {j: i}
-    assert fit._profile.minimum_on_kinks(problem, stalled, fit.TOLERANCE) is None
+    assert _kinks.at_onset(problem, moved) == {j: i}
+    assert fit._optimize.minimum_on_kinks(problem, stalled, fit.TOLERANCE) is None
     report = fit._result.build(problem, stalled, optimizer="lbfgs", tolerance=fit.TOLERANCE, start=(),
                                local_minima=(), history={}, timings={}, notes=())
     assert not report.trusted and any("distance to the optimum is unknown" in p for p in report.problems)
@@ -324,14 +319,14 @@ def test_a_one_series_optimum_on_a_kink_is_converged_with_intervals_that_match_b
         assert max(result[name] - low, high - result[name]) <= result.std[name], (name, low, high, result.std)
 
 
-def test_a_minimum_the_golden_section_reaches_off_any_kink_is_not_called_one():
-    """Set 1 of seed 2026 stalls near a kink, and the golden section along the profile ends on a smooth minimum
-    0.17 in z (two standard errors) from the nearest onset: no note of a kink, and no one-sided Jacobian."""
+def test_a_smooth_minimum_near_a_kink_is_not_called_one():
+    """Set 1 of seed 2026 has its optimum near a kink, on a smooth minimum 0.17 in z (two standard errors) from
+    the nearest onset: no note of a kink, and no one-sided Jacobian."""
     dataset, _ = _drawn(random_sets.one_series, 2026, 1)
     result = quiet_fit(dataset, intervals=False)
     problem = result.search.problem
     z = problem.unconstrained([result[name] for name in problem.names])
-    assert result.trusted and not problem.at_onset(z, within=1e-2)
+    assert result.trusted and not _kinks.at_onset(problem, z, within=1e-2)
     assert not any("kink" in note for note in result.notes), result.notes
 
 
@@ -350,7 +345,7 @@ def _assert_clamped_side_errors(result):
     residuals a step into the clamped side of every kink: none of the kernel's derivatives."""
     problem = result.search.problem
     z = problem.unconstrained([result[name] for name in problem.names])
-    at_onset = problem.points_at_onset(z)
+    at_onset = _kinks.points_at_onset(problem, z)
     assert at_onset
     covariance = result.covariance
     np.testing.assert_allclose(covariance, covariance.T, rtol=1e-12, atol=0)
@@ -383,15 +378,15 @@ def test_the_active_set_step_finds_the_optimum_on_the_kink_from_a_stall_elsewher
     result = per_fluid_fits[5]
     problem = result.search.problem
     z = problem.unconstrained([result[name] for name in problem.names])
-    active = problem.at_onset(z)
+    active = _kinks.at_onset(problem, z)
     assert active
     moved = z + 1e-2 * np.where(np.isin(np.arange(problem.k), list(active)), 0.0, 1.0)
     for j, i in active.items():
-        moved[j] = problem.kinks(moved[None], [j])[0, i]
+        moved[j] = _kinks.kinks(problem, moved[None], [j])[0, i]
     r, J = problem.evaluate(moved[None])
     stalled = fit._optimize.Polished(moved, float(r[0] @ r[0]), r[0], J[0], 10, fit.Status.STALLED, 0.5, {})
     assert stalled.chi2 > result.chi2 + 1e-3
-    found = fit._profile.minimum_on_kinks(problem, stalled, fit.TOLERANCE)
+    found = fit._optimize.minimum_on_kinks(problem, stalled, fit.TOLERANCE)
     assert found is not None and found.status is fit.Status.CONVERGED and found.kink
     assert found.chi2 == pytest.approx(result.chi2, rel=1e-10)
     np.testing.assert_allclose(found.z, z, atol=1e-6)

@@ -26,7 +26,8 @@ import numpy as np
 
 from ..data import as_data
 from ._fit import fit
-from ._result import FitResult, chi2_survival
+from ._result import FitResult
+from ._statistics import chi2_survival
 
 __all__ = ["AIC_TIE", "Comparison", "LikelihoodRatio", "compare", "likelihood_ratio"]
 

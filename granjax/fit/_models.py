@@ -9,8 +9,8 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from .._bagnold import linear_concentration_on_host
-from .._closures import _label, length_names, unit_length, restitution_law
+from .._bagnold import linear_concentration_from, linear_concentration_on_host
+from .._closures import label, length_names, restitution_law, unit_length
 from .._inverse import mu as stress_ratio_at
 from ._errors import FitError
 from ._transform import Transform
@@ -56,8 +56,8 @@ class Model:
     ``stress_ratio(N, nu, nu_max, **parameters)`` is traced; each parameter is a scalar or an
     array of the points' shape. ``onset``, for a model whose e is clamped to 0 below an onset
     N0 (as Eq. 9's is), gives on the host, per point, the value of one parameter at which
-    that point sits on its onset, the others given: ``onset(name, N, nu, nu_max, **others)``,
-    NaN where there is none. chi^2 has a kink there; the profile likelihood looks at them.
+    that point sits on its onset, the others given: ``onset(name, N, nu, nu_max, xp=np, **others)``
+    (``xp`` jax.numpy in traced code), NaN where there is none. chi^2 has a kink there; the profile likelihood looks at them.
     """
 
     name: str
@@ -84,14 +84,15 @@ MACRO_VISCOUS_H = math.sqrt(15 / (1 - math.pi / 26))
 
 
 
-def _barnocki_davis_onset(name, N, nu, nu_max, eps=None, a=None):
+def _barnocki_davis_onset(name, N, nu, nu_max, eps=None, a=None, xp=np):
     # N = N0 = a lambda^(1/2) (1 + eps) h(0) / eps, solved for the parameter asked for.
-    scale = np.sqrt(linear_concentration_on_host(nu, nu_max)) * MACRO_VISCOUS_H
+    concentration = linear_concentration_on_host(nu, nu_max) if xp is np else linear_concentration_from(nu, nu_max)
+    scale = xp.sqrt(concentration) * MACRO_VISCOUS_H
     if name == "a":
         return N * eps / (scale * (1 + eps))
     c = a * scale
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(N > 2 * c, c / (N - c), np.nan)
+        return xp.where(N > 2 * c, c / (N - c), np.nan)
 
 
 

@@ -1,67 +1,68 @@
-"""The search for the optimum: a global scan, then optax's L-BFGS (or Adam) from the best few points.
+"""The local minimizer of every stage of a fit: optax's L-BFGS with its zoom line search, and the kink active set.
 
-chi^2 is neither smooth nor unimodal: below the onset N0 of Eq. (9) the model is clamped to
-e = 0, so a point's residual is flat on one side of the parameter values where it unclamps
-and a local optimizer can settle in a valley that is not the deepest. The search therefore
-starts global: chi^2 on a grid over the free parameters' scan ranges (`SCAN_CANDIDATES`
-points in the unconstrained coordinates z, per-label copies tied together), a few
-milliseconds through the batched kernel. The start and the grid's deepest local minima
-(`SEEDS` in all) are polished together, and the distinct optima they reach are ranked by
-chi^2.
+`minimize` polishes a batch of starting points in the unconstrained coordinates z. Each row
+may hold coordinates at given values (the profile likelihood's inner problem) and may keep
+data points at their onset N0 (a kink surface, ``granjax.fit._kinks``): the optimizer works
+on y, and the model sees z = embed(y), the held values and the surface put in. One jitted
+step per iteration, vmapped over `SEEDS` rows, advances optax's ``lbfgs`` (its value and
+gradient fed by ``optax.value_and_grad_from_state``, its line search calling chi^2 itself),
+or Adam with a decaying step, and returns the residuals and their Jacobian in y at the new
+point, for the stopping test on the host.
 
-The polish is optax's L-BFGS direction (`optax.scale_by_lbfgs`) with a line search that
-tries a ladder of step lengths in one batched kernel call and keeps the best; or Adam with
-a decaying step. Both run on the host around the one compiled kernel of `Problem`, so no
-optimizer is compiled with the model inside it.
+Stopping. A row has converged when the Gauss-Newton estimate of its distance to the
+optimum, (g^T (J^T J)^-1 g)^(1/2) with g = J^T r over the free coordinates, is below
+``tolerance`` standard errors (with unit weights and no degrees of freedom, below
+``tolerance`` in the units of mu); or, whatever the scale of the errors, when the
+Gauss-Newton step is below the rounding of z itself. It has stalled when the distance has
+not shrunk for `PATIENCE` iterations, or when an L-BFGS step raises chi^2 beyond rounding
+(the line search found no lower point: the row stays where it was).
 
-Stopping. A seed has converged when the Gauss-Newton estimate of its distance to the
-optimum, (g^T (J^T J)^-1 g)^(1/2) with g = J^T r, is below ``tolerance`` standard errors
-(with unit weights and no degrees of freedom, below ``tolerance`` in the units of mu);
-or, whatever the scale of the errors, when the Gauss-Newton step is below the rounding of z
-itself: the optimum is then located as well as floating point can (exact data, or no
-degrees of freedom, where chi^2 -> 0 and "standard errors" lose their meaning).
+The kink active set (`minimum_on_kinks`). chi^2 has a crease where a point sits at its
+onset; an optimum on one has a gradient that does not vanish, so L-BFGS stalls beside it.
+At a stall, the points at their onset there (`granjax.fit._kinks.at_onset`) define a
+surface z_j = kink_ij(z_others) on which chi^2 is smooth; `minimize` finds its minimum on
+it. That is a minimum of chi^2 where the Lagrange multipliers of the constraints have the
+right sign: the one-sided slopes of chi^2 along each constrained z_j, into the clamped side
+and into the other, must both be non-negative (to within the slope that moves the optimum
+by ``tolerance`` standard errors). A constraint whose multiplier has the wrong sign is
+dropped and the surface of the rest solved again: the active-set method. optax has no
+constrained minimizer for a surface that is not a box, hence this step.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
-import itertools
 import time
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
-from ._problem import QUICK_COMPILE, compile_with
+from ._kinks import at_onset, on_surface
+from ._problem import Points, residuals
 from ._result import CONDITION_LIMIT, Status
+from ._statistics import LEVELS, delta_chi2_threshold
 
-__all__ = ["MAX_ITERATIONS", "SCAN_CANDIDATES", "SEEDS", "TOLERANCE", "Polished", "grid_minima", "polish", "scan"]
+__all__ = ["MAX_ITERATIONS", "PATIENCE", "SEEDS", "TOLERANCE", "Polished", "gauss_newton", "minimize",
+           "minimum_on_kinks", "normal_equations", "polish", "prepare"]
 
 TOLERANCE = 1e-8
 """Converged when the estimated distance to the optimum is below this many standard errors."""
 MAX_ITERATIONS = {"lbfgs": 500, "adam": 20000}
-SCAN_CANDIDATES = 1024
-"""Grid points of the global scan (32 x 32 for two parameters)."""
-SEPARABLE_OWN = 256
-"""Points of a per-label scan along each label's own parameters (`_separable_seeds`)."""
 SEEDS = 8
-"""Starting points of the polish: the user's start and the scan's deepest local minima."""
-PATIENCE = 200
-"""Adam stops, not converged, after this many iterations without a new smallest distance."""
-FIRST_STEPS = np.array([1.0, 0.5])
-"""The line search tries the unit step along the L-BFGS direction (the one L-BFGS usually takes)
-and the Gauss-Newton model's best step first (or half the unit step where the model has none) ..."""
-STEP_LENGTHS = 2.0 ** np.arange(2, -31, -1)
-"""... and this ladder only where neither of them lowers chi^2."""
-LARGEST_STEP = 4.0
-"""No trial step moves a coordinate of z by more than this (a factor e^4 in a, say)."""
+"""Rows of the compiled step: the polish takes the user's start and the scan's best points, up to this many."""
+PATIENCE = {"lbfgs": 20, "adam": 200}
+"""A row stops, stalled, after this many iterations without a new smallest distance."""
 ROUNDING = 16 * np.finfo(np.float64).eps
 """A Gauss-Newton step below this times (1 + |z|) in every coordinate is rounding: converged."""
+SAME_CHI2 = 1e-10
+"""chi^2 values within this (relative to 1 + chi^2) of each other are one minimum located twice."""
 
 
 @dataclasses.dataclass
 class Polished:
-    """Where one seed's polish ended, with the kernel's residuals and Jacobian there."""
+    """Where one row's polish ended, with the residuals and Jacobian there (in the free coordinates)."""
 
     z: np.ndarray
     chi2: float
@@ -72,7 +73,7 @@ class Polished:
     distance: float
     history: dict
     kink: bool = False
-    """The optimum sits on a kink of chi^2 (a point at its onset N0), found along the profile."""
+    """The optimum sits on a kink of chi^2 (a point at its onset N0), located by the active set."""
 
 
 def normal_equations(r, J):
@@ -81,315 +82,276 @@ def normal_equations(r, J):
     return (Jt @ r[:, :, None])[:, :, 0], Jt @ J
 
 
-def gauss_newton(r, J, absolute_sigma, normal=None):
+def gauss_newton(r, J, absolute_sigma, free=None):
     """Per row: the Gauss-Newton step in z, the estimated distance to the optimum in standard errors.
 
-    The distance is (g^T (J^T J)^-1 g)^(1/2), g = J^T r, divided by the reduced chi^2's square
-    root when the weights are unit (the errors scale with it) and there are degrees of freedom
-    (without them, sigma = 1 in the units of mu). Where J^T J is singular
-    (scaled condition number above `CONDITION_LIMIT`) the step is NaN and the distance inf.
-    ``normal`` is `normal_equations`' (g, J^T J) of r and J, where the caller has it.
+    The distance is (g^T (J^T J)^-1 g)^(1/2), g = J^T r, over the ``free`` coordinates (an (m, k)
+    mask; all by default), divided by the reduced chi^2's square root when the weights are unit (the
+    errors scale with it) and there are degrees of freedom (without them, sigma = 1 in the units of
+    mu). Where J^T J is singular (scaled condition number above `CONDITION_LIMIT`) the step is NaN and
+    the distance inf.
     """
-    g, H = normal_equations(r, J) if normal is None else normal
+    g, H = normal_equations(r, J)
     n, k = r.shape[1], J.shape[2]
+    free = np.ones((len(r), k), bool) if free is None else free
     steps, distances = np.full(g.shape, np.nan), np.full(len(r), np.inf)
     for row in range(len(r)):
-        diagonal = np.diag(H[row])
-        if not (np.all(np.isfinite(H[row])) and np.all(diagonal > 0)):
+        on = free[row]
+        if not on.any():
+            steps[row], distances[row] = 0.0, 0.0
+            continue
+        h, gradient = H[row][np.ix_(on, on)], g[row][on]
+        diagonal = np.diag(h)
+        if not (np.all(np.isfinite(h)) and np.all(diagonal > 0)):
             continue
         scale = np.sqrt(diagonal)
-        scaled = H[row] / np.outer(scale, scale)
+        scaled = h / np.outer(scale, scale)
         if not np.linalg.cond(scaled) < CONDITION_LIMIT:
             continue
-        step = -np.linalg.solve(scaled, g[row] / scale) / scale
-        decrement = max(float(-g[row] @ step), 0.0)
+        step = -np.linalg.solve(scaled, gradient / scale) / scale
+        decrement = max(float(-gradient @ step), 0.0)
         chi2 = float(r[row] @ r[row])
+        dof = n - int(on.sum())
         # Without degrees of freedom unit weights leave no chi^2 to scale the errors by: sigma = 1 (in
         # mu's units) then, so that the polish goes on to the exact solution rather than stop at once.
-        unit = 1.0 if absolute_sigma or n <= k else (chi2 / (n - k) if chi2 > 0 else np.inf)
-        steps[row] = step
+        unit = 1.0 if absolute_sigma or dof <= 0 else (chi2 / dof if chi2 > 0 else np.inf)
+        steps[row] = 0.0
+        steps[row][on] = step
         distances[row] = np.sqrt(decrement / unit) if unit > 0 else np.inf
     return steps, distances
 
 
-def _located_to_rounding(z, step):
-    return bool(np.all(np.isfinite(step)) and np.all(np.abs(step) <= ROUNDING * (1 + np.abs(z))))
-
-
-def scan(problem, start_z):
-    """The polish's seeds: ``start_z`` and the grid's deepest local minima of chi^2 (module docstring).
-
-    **Returns:** an (m, k) array of seeds in z, m <= `SEEDS`, the start first.
-    """
-    bases = list(dict.fromkeys(problem.bases))
-    ranges = dict(zip(problem.bases, problem.scan_ranges()))
-    count = max(2, int(SCAN_CANDIDATES ** (1 / len(bases))))
-    axes = [np.linspace(*ranges[base], count) for base in bases]
-    grid = np.array(list(itertools.product(*axes)))
-    column = [bases.index(base) for base in problem.bases]
-    candidates = grid[:, column]
-    r, _ = problem.evaluate(candidates)
-    chi2 = np.sum(r * r, axis=1)
-    chi2 = np.where(np.isfinite(chi2), chi2, np.inf).reshape((count,) * len(bases))
-    lowest = grid_minima(chi2)
-    order = [index for index in np.argsort(chi2, axis=None) if lowest.flat[index] and np.isfinite(chi2.flat[index])]
-    separable = _separable_seeds(problem, bases, ranges)
-    seeds = [np.asarray(start_z, np.float64)] + separable[: SEEDS // 2]
-    seeds += [candidates[index] for index in order[: SEEDS - len(seeds)]]
-    return np.array(seeds)
-
-
-def _separable_seeds(problem, bases, ranges):
-    """Seeds in which every label's parameters take their own best values, the shared ones shared.
-
-    Every label's points depend only on the shared parameters and that label's own copies. So on
-    a grid that gives all labels' copies one value, each label's part of chi^2 (summed over its
-    points) is a table over the shared values and its own, and the shared ones' profile is the
-    sum over the labels of each table's minimum over its own values. The profile's deepest
-    local minima, each label at its own best, are seeds the joint grid cannot reach: a per-label
-    scan with the shared values held in common (one label's a = 39 among others near 1 was missed
-    without it). The own axes are finer (`SEPARABLE_OWN` points) than the joint grid's, as
-    chi^2 of one label can have minima a tenth of a unit of ln a apart, on either side of a
-    point's onset. Only for per-label parameters of one column, whose labels split the points;
-    none otherwise.
-    """
-    per = [base for base in bases if base in problem.per]
-    if not per or len({problem.per[base] for base in per}) != 1:
-        return []
-    groups = problem.points.groups[list(problem.per).index(per[0])]
-    shared_bases = [base for base in bases if base not in per]
-    own_count = max(2, int(SEPARABLE_OWN ** (1 / len(per))))
-    shared_count = max(2, int(SCAN_CANDIDATES ** (1 / len(shared_bases)))) if shared_bases else 1
-    own_axes = [np.linspace(*ranges[base], own_count) for base in per]
-    shared_axes = [np.linspace(*ranges[base], shared_count) for base in shared_bases]
-    shared_grid = np.array(list(itertools.product(*shared_axes))) if shared_bases else np.zeros((1, 0))
-    own_grid = np.array(list(itertools.product(*own_axes)))
-    # Rows: every shared cell with every own cell, the labels' copies all at the own cell's values.
-    natural = {base: np.repeat(shared_grid[:, i], len(own_grid)) for i, base in enumerate(shared_bases)}
-    natural.update({base: np.tile(own_grid[:, i], len(shared_grid)) for i, base in enumerate(per)})
-    candidates = np.stack([natural[base] for base in problem.bases], axis=1)
-    squares = problem.chi2_terms(candidates)
-    profile, best = 0.0, []
-    for label in range(len(problem.labels[per[0]])):
-        table = squares[:, groups == label].sum(axis=1).reshape(len(shared_grid), len(own_grid))
-        best.append(np.argmin(table, axis=1))
-        profile = profile + np.min(table, axis=1)
-    profile = np.asarray(profile)
-    lowest = grid_minima(profile.reshape((shared_count,) * len(shared_bases))).ravel() if shared_bases \
-        else np.ones(1, bool)
-    seeds = []
-    for cell in np.argsort(profile):
-        if not (lowest[cell] and np.isfinite(profile[cell])):
-            continue
-        z = np.empty(problem.k)
-        for j, (name, base) in enumerate(zip(problem.names, problem.bases)):
-            if base in per:
-                label = problem.labels[base].index(name[len(base) + 1:-1])
-                z[j] = own_grid[best[label][cell], per.index(base)]
-            else:
-                z[j] = shared_grid[cell, shared_bases.index(base)]
-        seeds.append(z)
-    return seeds
-
-
-def grid_minima(chi2):
-    """Where chi^2 on a grid (one axis per coordinate) is no higher than its neighbours along every axis."""
-    padded = np.pad(chi2, 1, constant_values=np.inf)
-    interior = tuple(slice(1, -1) for _ in range(chi2.ndim))
-    lowest = np.ones(chi2.shape, bool)
-    for axis in range(chi2.ndim):
-        for shift in (-1, 1):
-            lowest &= chi2 <= np.roll(padded, shift, axis=axis)[interior]
-    return lowest
-
-
 @functools.cache
-def _transform(optimizer, learning_rate, k):
-    """optax's transform as one compiled step for `SEEDS` seeds of k coordinates, and a placeholder state.
-
-    The step is step(gradient, state, z, first): on the first step the state is optax's own
-    ``init`` (inside the same program, so that a fit compiles one optax program, not two);
-    before it, any state of the right structure will do, and ``placeholder()`` makes one of
-    zeros from the structure alone. Polishing any number of seeds runs it on blocks of
-    `SEEDS`, so that it is compiled once per optimizer and k.
+def _step_program(structure, optimizer, learning_rate, k, size, groups):
+    """The compiled step for `SEEDS` rows: (y, state, first, value, gradient, held, constrained, points, real)
+    -> (y, state). On the first call (``first``) the state is optax's ``init`` and y stays; on the others,
+    one optax update from the value and gradient at y that the host computed from the kernel.
     """
     import optax
 
     if optimizer == "lbfgs":
-        transform = optax.scale_by_lbfgs()
+        transform = optax.lbfgs()
     else:
-        # A decaying step lets Adam settle on the optimum instead of circling it at the
-        # scale of its learning rate.
+        # A decaying step lets Adam settle on the optimum instead of circling it at the scale of its learning rate.
         transform = optax.adam(optax.exponential_decay(learning_rate, transition_steps=1000, decay_rate=0.5))
 
-    def step(gradient, state, z, first):
-        state = jax.lax.cond(first, lambda: transform.init(z), lambda: state)
-        return transform.update(gradient, state, z)
+    def one(y, state, first, value, gradient, held, constrained, points, real):
+        def chi2(y):
+            z = on_surface(structure, jnp.where(jnp.isnan(held), y, held), constrained, points)
+            r = residuals(structure, z, points) * real
+            return jnp.where(jnp.isfinite(r @ r), r @ r, jnp.inf)
 
-    block = jax.ShapeDtypeStruct((SEEDS, k), np.float64)
-    # optax mixes int32 and int64 counters internally; granjax's own code also runs under
-    # strict promotion, optax's only under the standard rules.
+        def advance():
+            extra = dict(value=value, grad=gradient, value_fn=chi2) if optimizer == "lbfgs" else {}
+            updates, new = transform.update(gradient, state, y, **extra)
+            return y + updates, new
+
+        return jax.lax.cond(first, lambda: (y, transform.init(y)), advance)
+
+    def step(Y, state, first, value, gradient, held, constrained, N, nu, mu, inverse_sigma, real, *group):
+        points = Points(N, nu, mu, inverse_sigma, group)
+        return jax.vmap(one, in_axes=(0, 0, None, 0, 0, 0, 0, None, None))(
+            Y, state, first, value, gradient, held, constrained, points, real)
+
+    block = jax.ShapeDtypeStruct((SEEDS, k), jnp.float64)
+    vector = jax.ShapeDtypeStruct((size,), jnp.float64)
+    # optax mixes int32 and int64 counters internally: its code runs under the standard promotion rules.
     with jax.numpy_dtype_promotion("standard"):
-        shapes = jax.eval_shape(jax.vmap(transform.init), block)
-        leaves, structure = jax.tree_util.tree_flatten(shapes)
-
-        def flat(gradient, z, first, *state):
-            updates, state = jax.vmap(step, in_axes=(0, 0, 0, None))(
-                gradient, jax.tree_util.tree_unflatten(structure, state), z, first)
-            return (updates, *jax.tree_util.tree_leaves(state))
-
-        # A step on SEEDS x k numbers costs nothing beside the kernel: compile it for speed of compiling.
-        program = compile_with(jax.jit(flat).lower(block, block, jax.ShapeDtypeStruct((), bool), *leaves),
-                               QUICK_COMPILE)
-
-    def placeholder():
-        return [np.zeros(leaf.shape, leaf.dtype) for leaf in leaves]
-
-    def update(gradient, state, z, first):
-        updates, *state = program(gradient, z, np.asarray(first), *state)
-        return updates, state
-
-    return placeholder, update
+        state = jax.eval_shape(jax.vmap(transform.init), block)
+        program = jax.jit(step).lower(block, state, jax.ShapeDtypeStruct((), bool),
+                                      jax.ShapeDtypeStruct((SEEDS,), jnp.float64), block, block,
+                                      jax.ShapeDtypeStruct((SEEDS, k), jnp.int32), vector, vector, vector, vector,
+                                      vector, *(jax.ShapeDtypeStruct((size,), jnp.int32),) * groups).compile()
+    placeholder = jax.tree_util.tree_map(lambda leaf: np.zeros(leaf.shape, leaf.dtype), state)
+    return program, placeholder
 
 
-def prepare(optimizer, learning_rate, k) -> None:
-    """Compile the optimizer's program now, so that a fit times its compilation apart from its iterations."""
-    _transform(optimizer, learning_rate, k)
+def prepare(problem, optimizer, learning_rate) -> None:
+    """Compile the step programs now, so that a fit times its compilation apart from its iterations."""
+    for name in dict.fromkeys((optimizer, "lbfgs")):
+        _program(problem, name, learning_rate)
 
 
-def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOLERANCE, learning_rate=0.05):
-    """Polish every seed with optax (module docstring); each seed stops on its own.
+def _program(problem, optimizer, learning_rate):
+    return _step_program(problem.structure, optimizer, learning_rate if optimizer == "adam" else None, problem.k,
+                         problem.size, len(problem.per))
 
-    **Returns:** one `Polished` per seed, in the order of ``seeds``.
+
+def _embedded(problem, Y, held, constrained):
+    """z = embed(y) per row, and r, J there with J in y: the held columns zero, a kink surface's by the chain
+    rule through `on_surface` (its derivative by central differences, as it is cheap and smooth)."""
+    free = np.isnan(held)
+    Z = np.where(free, Y, held)
+    surface = np.flatnonzero(np.any(constrained >= 0, axis=1))
+    for row in surface:
+        Z[row] = on_surface(problem.structure, Z[row], constrained[row], problem.points, np)
+    r, J = problem.evaluate(Z)
+    J = J * (free & (constrained < 0))[:, None, :]
+    for row in surface:
+        y, k = Z[row], problem.k
+        h = 1e-6 * (1 + np.abs(y))
+        columns = [j for j in range(k) if free[row, j] and constrained[row, j] < 0]
+        D = np.zeros((k, k))
+        for j in columns:
+            plus, minus = y.copy(), y.copy()
+            plus[j] += h[j]
+            minus[j] -= h[j]
+            D[:, j] = (on_surface(problem.structure, plus, constrained[row], problem.points, np)
+                       - on_surface(problem.structure, minus, constrained[row], problem.points, np)) / (2 * h[j])
+        _, J_full = problem.evaluate(Z[row][None])
+        J[row] = J_full[0] @ D
+    return Z, r, J
+
+
+def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_iterations=None, tolerance=TOLERANCE,
+             learning_rate=0.05):
+    """Polish every row of Z with optax (module docstring); each row stops on its own.
+
+    **Arguments:** ``Z``, (m, k) starts in z; ``held``, (m, k) values of held coordinates (NaN where
+    free); ``constrained``, (m, k) the point each coordinate keeps at its onset (-1 where none); the
+    optimizer, its iteration limit and the tolerance of the stopping test.
+
+    **Returns:** one `Polished` per row, in the order of Z.
     """
     max_iterations = MAX_ITERATIONS[optimizer] if max_iterations is None else max_iterations
-    Z = np.array(seeds, np.float64)
-    m = len(Z)
-    # Blocks of SEEDS rows for optax's one compiled program (vmapped: a row's step is its own); the rows that pad
-    # the last block repeat the last seed's z and gradient, and their steps are discarded. Only z and the gradient
-    # are padded: r and J, of the data's length, are m rows.
+    Z = np.array(Z, np.float64, ndmin=2)
+    m, k = Z.shape
+    held = np.full((m, k), np.nan) if held is None else np.asarray(held, np.float64)
+    constrained = np.full((m, k), -1, np.int32) if constrained is None else np.asarray(constrained, np.int32)
+    free = np.isnan(held) & (constrained < 0)
     blocks = -(-m // SEEDS)
-    padding = blocks * SEEDS - m
-    r, J = problem.evaluate(Z)  # on many points each row is a kernel call of its own
-    padded_z, padded_gradient = None, None
-    # Compiled before the clock starts: "error against run time" is the optimizer's.
-    placeholder, update = _transform(optimizer, learning_rate, Z.shape[1])
-    states = [placeholder() for _ in range(blocks)]
-    first = True
+    # The rows that pad the last block repeat the last row; their results are dropped.
+    pad = np.concatenate([np.arange(m), np.full(blocks * SEEDS - m, m - 1)])
+    Y, held_rows, constrained_rows = Z[pad], held[pad], constrained[pad]
+    program, placeholder = _program(problem, optimizer, learning_rate)
+    states = [placeholder] * blocks
+    points = problem.device_points
+    flat = (points.N, points.nu, points.mu, points.inverse_sigma, problem.real, *points.groups)
+    patience = PATIENCE[optimizer]
+
+    def advance(first, chi2, gradient):
+        with jax.numpy_dtype_promotion("standard"):
+            for b in range(blocks):
+                rows = slice(b * SEEDS, (b + 1) * SEEDS)
+                y, states[b] = program(Y[rows], states[b], np.asarray(first), chi2[rows], gradient[rows],
+                                       held_rows[rows], constrained_rows[rows], *flat)
+                Y[rows] = np.asarray(y)
+
+    timer = time.perf_counter()
+    advance(True, np.zeros(len(Y)), np.zeros(Y.shape))
     done = [None] * m
     best_distance, since_best = np.full(m, np.inf), np.zeros(m, int)
     histories = [{"seconds": [], "chi2": [], "distance": []} for _ in range(m)]
-    timer = time.perf_counter()
+    previous = None
     for iteration in range(max_iterations + 1):
+        z, r, J = _embedded(problem, Y[:m], held, constrained)
         chi2 = np.sum(r * r, axis=1)
-        normal = normal_equations(r, J)
-        steps, distance = gauss_newton(r, J, problem.absolute_sigma, normal)
+        steps, distance = gauss_newton(r, J, problem.absolute_sigma, free)
         elapsed = time.perf_counter() - timer
         for row in range(m):
             if done[row] is not None:
                 continue
+            if optimizer == "lbfgs" and previous is not None and \
+                    not chi2[row] <= previous[1][row] * (1 + 8 * np.finfo(np.float64).eps):
+                # The line search found no lower point: the row stays where it was.
+                z_before, chi2_before, r_before, J_before, distance_before = (part[row] for part in previous)
+                done[row] = Polished(z_before.copy(), float(chi2_before), r_before, J_before, iteration - 1,
+                                     Status.STALLED, float(distance_before), histories[row])
+                continue
             for key, value in zip(("seconds", "chi2", "distance"), (elapsed, chi2[row], distance[row])):
                 histories[row][key].append(float(value))
+            rounding = bool(np.all(np.isfinite(steps[row])) and np.all(np.abs(steps[row]) <= ROUNDING
+                                                                       * (1 + np.abs(z[row]))))
             status = None
             if not np.isfinite(chi2[row]):
                 status = Status.NONFINITE
-            elif distance[row] <= tolerance or _located_to_rounding(Z[row], steps[row]):
+            elif distance[row] <= tolerance or rounding:
                 status = Status.CONVERGED
             elif not np.isfinite(distance[row]):
                 status = Status.SINGULAR
             elif iteration == max_iterations:
                 status = Status.MAX_ITERATIONS
-            elif since_best[row] >= PATIENCE:
+            elif since_best[row] >= patience:
                 status = Status.STALLED
             if status is not None:
-                done[row] = Polished(Z[row].copy(), float(chi2[row]), r[row], J[row], iteration, status,
+                done[row] = Polished(z[row].copy(), float(chi2[row]), r[row], J[row], iteration, status,
                                      float(distance[row]), histories[row])
             best_distance[row], since_best[row] = ((distance[row], 0) if distance[row] < best_distance[row]
                                                    else (best_distance[row], since_best[row] + 1))
-        active = np.array([row for row in range(m) if done[row] is None], int)
-        if not len(active):
+        if all(end is not None for end in done):
             break
-        if padded_z is None:  # the padding rows stay where the first iteration put them, as the rows they copy
-            padded_z, padded_gradient = (np.repeat(x[-1:], padding, axis=0) for x in (Z, normal[0]))
-        gradient, z = np.concatenate([normal[0], padded_gradient]), np.concatenate([Z, padded_z])
-        updates = []
-        with jax.numpy_dtype_promotion("standard"):
-            for b in range(blocks):
-                rows = slice(b * SEEDS, (b + 1) * SEEDS)
-                block, states[b] = update(gradient[rows], states[b], z[rows], first)
-                updates.append(np.asarray(block))
-        first = False
-        updates = np.concatenate(updates)[:m]
-        if optimizer == "lbfgs":
-            Z, r, J, stalled = _line_search(problem, Z, r, J, updates, distance, active)
-            for row in stalled:
-                status = Status.CONVERGED if _located_to_rounding(Z[row], steps[row]) else Status.STALLED
-                done[row] = Polished(Z[row].copy(), float(chi2[row]), r[row], J[row], iteration, status,
-                                     float(distance[row]), histories[row])
-        else:
-            Z = Z.copy()
-            Z[active] = Z[active] + updates[active]
-            r_new, J_new = problem.evaluate(Z[active])
-            r, J = r.copy(), J.copy()
-            r[active], J[active] = r_new, J_new
+        previous = (z, chi2, r, J, distance)
+        gradient = 2 * np.einsum("mnk,mn->mk", J, r)
+        advance(False, np.concatenate([chi2, np.full(len(Y) - m, chi2[-1])]),
+                np.concatenate([gradient, np.repeat(gradient[-1:], len(Y) - m, axis=0)]))
     return done
 
 
-def _line_search(problem, Z, r, J, directions, distance, active):
-    """Move every active row along -direction by the best of a few step lengths, tried at once.
+def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOLERANCE, learning_rate=0.05):
+    """`minimize` from every seed; a seed that stalls on a kink goes on by the active set (`minimum_on_kinks`).
 
-    `FIRST_STEPS` first, then, for the rows they do not improve, the ladder `STEP_LENGTHS`,
-    each set in one batched kernel call. The best step is the one of lowest chi^2 if it is
-    lower by more than rounding. Within rounding of the optimum chi^2 cannot tell the trials
-    apart (at 1e-8 standard errors chi^2 differs by 1e-16 of itself): the trial closest to
-    the optimum by the Gauss-Newton estimate is then taken, among those whose chi^2 is level
-    within rounding, if it is closer than now.
-
-    **Returns:** (Z, r, J) with the active rows moved, and the rows that did not move.
+    Only a stall that could be the optimum or a reported local minimum is worth the active set: one within
+    twice the 95 % threshold of the lowest chi^2 reached.
     """
-    Z, r, J = Z.copy(), r.copy(), J.copy()
-    pending = np.asarray(active)
-    # The step that minimises the Gauss-Newton model |r - t J d|^2 along the direction d: where
-    # L-BFGS has no curvature yet (its first step), this is the length that fits.
-    along = np.einsum("mnk,mk->mn", J[pending], directions[pending])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        model = np.einsum("mn,mn->m", along, r[pending]) / np.einsum("mn,mn->m", along, along)
-    first = np.stack([np.where(np.isfinite(model) & (model > 0), model, FIRST_STEPS[1]),
-                      np.full(len(pending), FIRST_STEPS[0])], axis=1)
-    for lengths in (first, STEP_LENGTHS):
-        if not len(pending):
-            break
-        pending = _try_steps(problem, Z, r, J, directions, distance, pending, lengths)
-    return Z, r, J, list(pending)
+    ends = minimize(problem, seeds, optimizer=optimizer, max_iterations=max_iterations, tolerance=tolerance,
+                    learning_rate=learning_rate)
+    finite = [end.chi2 for end in ends if np.isfinite(end.chi2)]
+    if not finite:
+        return ends
+    lowest = min(finite)
+    reach = 2 * delta_chi2_threshold(LEVELS["95%"], len(problem.points), lowest, problem.absolute_sigma, problem.k) \
+        if problem.absolute_sigma or len(problem.points) > problem.k else 0.0
+    return [(minimum_on_kinks(problem, end, tolerance) or end)
+            if end.status is Status.STALLED and end.chi2 - lowest <= reach else end for end in ends]
 
 
-def _try_steps(problem, Z, r, J, directions, distance, rows, lengths):
-    """One batched try of ``lengths`` for ``rows``, moving those it improves in place; returns the others."""
-    chi2 = np.sum(r * r, axis=1)
-    largest = np.max(np.abs(directions[rows]), axis=1, keepdims=True)
-    lengths = np.minimum(np.broadcast_to(lengths, (len(rows), lengths.shape[-1])),
-                         LARGEST_STEP / np.where(largest > 0, largest, 1.0))
-    trials = Z[rows][:, None, :] - lengths[:, :, None] * directions[rows][:, None, :]
-    k, count = Z.shape[1], lengths.shape[1]
-    r_trial, J_trial = problem.evaluate(trials.reshape(-1, k))
-    chi2_trial = np.sum(r_trial * r_trial, axis=1).reshape(len(rows), count)
-    chi2_trial = np.where(np.isfinite(chi2_trial), chi2_trial, np.inf)
-    unmoved = []
-    for position, row in enumerate(rows):
-        level = 8 * np.finfo(np.float64).eps * chi2[row]
-        best = int(np.argmin(chi2_trial[position]))
-        if not chi2_trial[position, best] < chi2[row] - level:
-            flat_rows = position * count + np.flatnonzero(chi2_trial[position] <= chi2[row] + level)
-            best = None
-            if len(flat_rows):
-                _, distances = gauss_newton(r_trial[flat_rows], J_trial[flat_rows], problem.absolute_sigma)
-                if distances.min() < distance[row]:
-                    best = int(flat_rows[np.argmin(distances)]) - position * count
-            if best is None:
-                unmoved.append(row)
-                continue
-        flat = position * count + best
-        Z[row], r[row], J[row] = trials[position, best], r_trial[flat], J_trial[flat]
-    return np.array(unmoved, int)
+def minimum_on_kinks(problem, end, tolerance):
+    """The active-set step at a stalled end: chi^2 minimised on the kink surface it stalled on, and tested there.
+
+    **Returns:** a `Polished`, CONVERGED with ``kink`` True, or None where there is no point at its onset or no
+    surface passes the test of its multipliers (module docstring).
+    """
+    active = at_onset(problem, end.z)
+    z = end.z.copy()
+    while active:
+        constrained = np.full((1, problem.k), -1, np.int32)
+        for j, i in active.items():
+            constrained[0, j] = i
+        [on] = minimize(problem, z[None], constrained=constrained, tolerance=tolerance)
+        if not np.isfinite(on.chi2):
+            return None
+        z = on.z
+        wrong = _wrong_multipliers(problem, z, active, tolerance)
+        if not wrong:
+            # Confirmed without the surface too: no point a hair away in any coordinate is lower.
+            hair = 1e-8 * (1 + np.abs(z))
+            r, J = problem.evaluate(np.concatenate([z[None], z + np.diag(hair), z - np.diag(hair)]))
+            chi2 = np.sum(r * r, axis=1)
+            if np.all(chi2[1:] >= chi2[0] - SAME_CHI2 * (1 + chi2[0])) and \
+                    chi2[0] <= end.chi2 + SAME_CHI2 * (1 + end.chi2):
+                return Polished(z, float(chi2[0]), r[0], J[0], end.iterations + on.iterations, Status.CONVERGED,
+                                0.0, end.history, kink=True)
+            return None
+        active = {j: i for j, i in active.items() if j not in wrong}
+    return None
 
 
+def _wrong_multipliers(problem, z, active, tolerance):
+    """The active coordinates along which chi^2 falls on one side of the kink: their multipliers have the wrong sign.
+
+    The slopes 2 r^T dr/dz_j a hair into each side, from the kernel's Jacobian there. A slope that would
+    move the optimum by less than ``tolerance`` standard errors counts as zero.
+    """
+    wrong = []
+    for j in active:
+        hair = 1e-7 * (1 + abs(z[j]))
+        sides = np.repeat(z[None], 2, axis=0)
+        sides[0, j] += hair
+        sides[1, j] -= hair
+        r, J = problem.evaluate(sides)
+        slopes = 2 * np.einsum("sn,sn->s", r, J[:, :, j])
+        allowed = 2 * tolerance * np.sqrt(max(J[0, :, j] @ J[0, :, j], J[1, :, j] @ J[1, :, j]))
+        # Into the clamped side the slope must rise; into the other, chi^2 must rise as z_j falls.
+        if slopes[0] < -allowed or -slopes[1] < -allowed or not np.all(np.isfinite(slopes)):
+            wrong.append(j)
+    return wrong

@@ -29,18 +29,13 @@ from ..data import LABEL_COLUMNS, BagnoldData
 from ._errors import FitError
 from ._models import BARNOCKI_DAVIS, Model
 
-__all__ = ["Points", "Problem", "compiled_length"]
+__all__ = ["Points", "Problem", "Structure", "compiled_length", "residuals"]
 
 KERNEL_ROWS = 32768
 """Rows x points per kernel call, roughly: the batch of parameter vectors shrinks as the data grow."""
 BUCKET = 4096
 """The kernel's compiled length: the data's length rounded up to a power of two up to this, to a multiple of it
 beyond (`compiled_length`)."""
-
-
-AT_ONSET = 1e-6
-"""A point sits at its onset where its onset lies within this (in z) of the coordinate's value: an optimizer
-that stalls on a kink is that close to it, while the data's N lie orders of magnitude further apart."""
 
 
 def compiled_length(n: int) -> int:
@@ -124,9 +119,22 @@ class Problem:
         self.absolute_sigma = data.mu_err is not None
         self.nu_max = float(data.nu_max)
         self.size = compiled_length(len(data))
+        self._spread = {}
         self.rows = int(2 ** np.clip(np.floor(np.log2(KERNEL_ROWS / self.size)), 0, 5))
 
     # -- the transform, on the host ------------------------------------------------------------
+
+    def spread(self, size) -> Problem:
+        """This problem on ``size`` of its points spread evenly through the data (the order of the file);
+        itself where it has no more."""
+        if len(self.points) <= size:
+            return self
+        if size not in self._spread:
+            take = np.unique(np.linspace(0, len(self.data) - 1, size).round().astype(int))
+            fields = ("N", "mu", "nu", "series", "fluid", "source", "line") + (("mu_err",) if self.absolute_sigma else ())
+            data = dataclasses.replace(self.data, **{field: getattr(self.data, field)[take] for field in fields})
+            self._spread[size] = Problem(data, model=self.model, fix=self.fixed, per=self.per)
+        return self._spread[size]
 
     @property
     def k(self) -> int:
@@ -161,84 +169,6 @@ class Problem:
         return [tuple(t.to_unconstrained(np.array(self.model.parameter(base).scan)))
                 for t, base in zip(self.transforms, self.bases)]
 
-    def kinks(self, Z, free) -> np.ndarray | None:
-        """Per row of Z, where along coordinate ``free[row]`` each data point sits on its onset N0 (z units).
-
-        chi^2 has a kink there (the point's e unclamps from 0); None for a model without an onset.
-
-        **Returns:** an (m, n) array, NaN where a point has no onset inside the coordinate's range.
-        """
-        if self.model.onset is None:
-            return None
-        theta = self.natural(Z)
-        groups = dict(zip(self.per, self.points.groups))
-        out = np.full((len(Z), len(self.points)), np.nan)
-        for row, j in enumerate(free):
-            base, others = self.bases[j], {}
-            for parameter in self.model.parameters:
-                name = parameter.name
-                if name == base:
-                    continue
-                slots = [k for k, b in enumerate(self.bases) if b == name]
-                others[name] = (self.fixed[name] if name in self.fixed else theta[row, slots][groups[name]]
-                                if name in self.per else theta[row, slots[0]])
-            onset = self.model.onset(base, self.points.N, self.points.nu, self.nu_max, **others)
-            if base in self.per:  # only the points of this coordinate's label depend on it
-                label = self.labels[base].index(self.names[j][len(base) + 1:-1])
-                onset = np.where(groups[base] == label, onset, np.nan)
-            transform = self.transforms[j]
-            inside = (onset > transform.low) & (onset < transform.high)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                out[row] = np.where(inside, transform.to_unconstrained(np.where(inside, onset, 0.5)), np.nan)
-        return out
-
-    def at_onset(self, z, within=None) -> dict:
-        """{coordinate j: point i} for the points that sit at their onset N0 along coordinate j at z.
-
-        Per coordinate, the point whose onset lies nearest z_j, if within ``within`` (default
-        `AT_ONSET`), each point under one coordinate only. Empty for a model without an onset.
-        """
-        within = AT_ONSET if within is None else within
-        kinks, gaps = self._gaps_to_onset(z)
-        if kinks is None:
-            return {}
-        found = {}
-        # A point at its onset sits on one surface, met along every coordinate its onset depends on: it is
-        # one constraint, held by the coordinate that the fewest points depend on (a label's own a rather
-        # than the shared eps), so that the other coordinates stay free to move on the surface.
-        reach = np.sum(np.isfinite(kinks), axis=1)
-        for j in np.argsort(reach, kind="stable"):
-            if np.any(np.isfinite(gaps[j])):
-                i = int(np.nanargmin(gaps[j]))
-                if gaps[j, i] <= within and i not in found.values():
-                    found[int(j)] = i
-        return dict(sorted(found.items()))
-
-    def points_at_onset(self, z, within=None) -> dict:
-        """{point i: coordinate j} for every data point at its onset N0 at z, along the coordinate where its
-        onset lies nearest z_j (within ``within``, default `AT_ONSET`).
-
-        Unlike `at_onset`, which names one point per constraint, this names every point whose Jacobian row is
-        one-sided there: points of equal N / N0 (the same place in a series of each concentration) share one
-        kink surface, and all of them sit at their onset together.
-        """
-        within = AT_ONSET if within is None else within
-        kinks, gaps = self._gaps_to_onset(z)
-        if kinks is None:
-            return {}
-        gaps = np.where(np.isfinite(gaps), gaps, np.inf)
-        nearest = np.argmin(gaps, axis=0)
-        return {int(i): int(nearest[i]) for i in np.flatnonzero(gaps[nearest, np.arange(gaps.shape[1])] <= within)}
-
-    def _gaps_to_onset(self, z):
-        """(kinks, gaps): where along each coordinate each point sits at its onset (`kinks`, (k, n)), and |that - z_j|
-        (NaN where a point has no onset along a coordinate); (None, None) for a model without an onset."""
-        kinks = self.kinks(np.repeat(np.asarray(z, np.float64)[None], self.k, axis=0), np.arange(self.k))
-        if kinks is None:
-            return None, None
-        with np.errstate(invalid="ignore"):
-            return kinks, np.abs(kinks - np.asarray(z)[:, None])
-
     # -- the model, traced -----------------------------------------------------------------
 
     @functools.cached_property
@@ -249,11 +179,17 @@ class Problem:
 
     def residuals(self, z, points: Points | None = None):
         """Traced: r(z) at the points (default: the data's), weighted by 1/sigma."""
-        return _residuals(self.structure, z, self.points if points is None else points)
+        return residuals(self.structure, z, self.points if points is None else points)
 
     @functools.cached_property
-    def _data_on_device(self):
+    def device_points(self) -> Points:
+        """The points padded to the kernel's compiled length (`Points.padded`), on the device."""
         return jax.device_put(self.points.padded(self.size))
+
+    @functools.cached_property
+    def real(self) -> np.ndarray:
+        """1 for the data's points and 0 for the padding, over the compiled length: the weight of each in chi^2."""
+        return (np.arange(self.size) < len(self.points)).astype(np.float64)
 
     def compile(self):
         """The kernel compiled for this problem's shapes (once per structure and `compiled_length`, for the process)."""
@@ -268,7 +204,7 @@ class Problem:
         **Returns:** (r, J), arrays of shapes (m, n) and (m, n, k), float64, n = len(points).
         """
         if points is None:
-            points, padded = self.points, self._data_on_device
+            points, padded = self.points, self.device_points
         elif len(points) > self.size:
             raise ValueError(f"{len(points)} points, more than the {self.size} the kernel is compiled for")
         else:
@@ -299,7 +235,7 @@ class Problem:
         blocks = -(-m // rows) * rows
         Z = np.concatenate([Z, np.repeat(Z[-1:], blocks - m, axis=0)]) if blocks > m else Z
         program = _compiled_squares(self.structure, rows, self.k, self.size, len(self.per))
-        padded = self._data_on_device
+        padded = self.device_points
         flat = (padded.N, padded.nu, padded.mu, padded.inverse_sigma, *padded.groups)
         parts = [program(Z[start:start + rows], *flat) for start in range(0, blocks, rows)]
         return np.concatenate([np.asarray(part) for part in parts])[:m, :n]
@@ -320,7 +256,8 @@ class Structure:
     nu_max: float
 
 
-def _residuals(structure, z, points):
+def residuals(structure, z, points):
+    """Traced: r(z) = (mu(N; theta(z)) - mu) / sigma at the points, for the static part of a problem."""
     theta = [t.to_natural(z[j], jnp) for j, t in enumerate(structure.transforms)]
     slots = {}
     for j, base in enumerate(structure.bases):
@@ -344,47 +281,13 @@ def _kernel(Z, points, structure):
 
     def one(z):
         def with_aux(z):
-            r = _residuals(structure, z, points)
+            r = residuals(structure, z, points)
             return r, r
 
         J, r = jax.jacfwd(with_aux, has_aux=True)(z)
         return r, J
 
     return jax.vmap(one)(Z)
-
-
-LEAN_COMPILE_POINTS = 4096
-"""Up to this many (compiled) points the kernel is compiled with `LEAN_COMPILE`, beyond it with XLA's
-defaults, whose calls are faster."""
-LEAN_COMPILE = {"xla_llvm_disable_expensive_passes": True, "xla_cpu_use_fusion_emitters": False}
-"""XLA's optimizations, less LLVM's expensive passes and with XLA's older loop emitters in place of
-its MLIR fusion emitters. Measured on the kernel (2-core CPU, jaxlib 0.10.2), it gives the same
-bits as XLA's defaults and compiles in 0.32-0.36 s instead of 0.43-0.50 s, from 64 to 8192 points.
-A call costs more: 0.17 ms instead of 0.14 ms at 64 points (32 rows), 0.44 instead of 0.26 at
-4096 (2 rows), 1.6 instead of 1.0 at 32768 (1 row). A fit makes 200 to 500 calls, so by some
-10^4 points they cost more than the compilation saves, and a warm run (its programs in JAX's
-persistent cache) saves nothing: hence the cap."""
-QUICK_COMPILE = {**LEAN_COMPILE, "xla_backend_optimization_level": 0}
-"""`LEAN_COMPILE` without XLA's optimization passes, for a program whose calls cost nothing beside
-its compilation (the optax step, on a few numbers): it compiles in 0.08 s instead of 0.2 s at XLA's
-defaults."""
-
-
-def compile_with(lowered, options):
-    """``lowered`` compiled with the XLA ``options``, less any that this release of XLA does not know.
-
-    XLA's options are its debug options: the emitter switch is missing from older releases and
-    may leave later ones. An unknown option costs only the speed of compiling, never the fit.
-    """
-    options = dict(options)
-    while True:
-        try:
-            return lowered.compile(options)
-        except RuntimeError as error:  # jaxlib's JaxRuntimeError (XlaRuntimeError before it)
-            unknown = [name for name in options if f"No such compile option: '{name}'" in str(error)]
-            if not unknown:
-                raise
-            del options[unknown[0]]
 
 
 @functools.cache
@@ -395,8 +298,7 @@ def _compiled_kernel(structure, rows, k, n, groups):
     vector = jax.ShapeDtypeStruct((n,), jnp.float64)
     arguments = (jax.ShapeDtypeStruct((rows, k), jnp.float64), vector, vector, vector, vector,
                  *(jax.ShapeDtypeStruct((n,), jnp.int32),) * groups)
-    lowered = jax.jit(flat).lower(*arguments)
-    return compile_with(lowered, LEAN_COMPILE if n <= LEAN_COMPILE_POINTS else {})
+    return jax.jit(flat).lower(*arguments).compile()
 
 
 SCAN_ROWS = 2**20
@@ -406,7 +308,7 @@ SCAN_ROWS = 2**20
 @functools.cache
 def _compiled_squares(structure, rows, k, n, groups):
     def squares(Z, N, nu, mu, inverse_sigma, *group):
-        r = jax.vmap(lambda z: _residuals(structure, z, Points(N, nu, mu, inverse_sigma, group)))(Z)
+        r = jax.vmap(lambda z: residuals(structure, z, Points(N, nu, mu, inverse_sigma, group)))(Z)
         return jnp.where(jnp.isfinite(r), r * r, jnp.inf)
 
     vector = jax.ShapeDtypeStruct((n,), jnp.float64)

@@ -14,6 +14,9 @@ import math
 
 import numpy as np
 
+from ._kinks import at_onset, kink_note, points_at_onset, sides_of_the_kink
+from ._statistics import goodness_of_fit
+
 __all__ = ["CONDITION_LIMIT", "MISFIT_P_VALUE", "FitResult", "Identifiability", "LocalMinimum", "Search", "Status"]
 
 CONDITION_LIMIT = 1e12
@@ -277,13 +280,13 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
     else:
         notes = (*notes, "the data are fitted to the rounding of mu (chi^2 at its floor): AIC and BIC are undefined")
     values = dict(zip(problem.names, (float(x) for x in theta)))
-    p_value, p_value_reason = _p_value(chi2, dof, problem.absolute_sigma)
+    p_value, p_value_reason = goodness_of_fit(chi2, dof, problem.absolute_sigma)
 
     problems, status = [], polished.status
-    at_onset = problem.points_at_onset(z) if polished.kink else {}
-    if at_onset:
-        J, unclamped = _sides_of_the_kink(problem, z, J, at_onset)
-        notes = (*notes, _kink_note(problem, J, unclamped, at_onset))
+    on_kinks = points_at_onset(problem, z) if polished.kink else {}
+    if on_kinks:
+        J, unclamped = sides_of_the_kink(problem, z, J, on_kinks)
+        notes = (*notes, kink_note(problem, J, unclamped, on_kinks))
     on_bound = _on_bound(problem, theta)
     if on_bound:
         problems += on_bound
@@ -295,7 +298,7 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
     identifiability = (Identifiability.ON_BOUND if on_bound else Identifiability.SINGULAR if singular
                        else Identifiability.IDENTIFIABLE)
     if status is not Status.CONVERGED and status is not Status.SINGULAR:
-        ended_on_a_kink = problem.at_onset(polished.z) if status is not Status.NONFINITE else {}
+        ended_on_a_kink = at_onset(problem, polished.z) if status is not Status.NONFINITE else {}
         if ended_on_a_kink:
             # The Gauss-Newton distance assumes chi^2 smooth at the end; on a kink it is meaningless (1.2 was
             # printed where the optimum lay 1e-9 away, 0.066 where it lay 2.5 standard errors away).
@@ -325,80 +328,6 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
         search=Search(optimizer=optimizer, tolerance=tolerance, iterations=polished.iterations, history=history,
                       timings=dict(timings), jacobian=J, problem=problem),
     )
-
-
-KINK_HAIR = 1e-7
-"""How far (relative to 1 + |z_j|) into each side of a kink its Jacobian is taken: far past the rounding of
-the onset, close enough that the smooth rows do not move."""
-
-
-def _sides_of_the_kink(problem, z, J, at_onset):
-    """The Jacobian (natural units) on each side of the kinks at z: (clamped, unclamped); ``at_onset`` is
-    {point i: coordinate j} (`Problem.points_at_onset`).
-
-    Clamped, a point at its onset has e = 0 and mu constant: its row is zero. Unclamped, its row is the
-    one-sided derivative from the grain-inertia side, taken a hair into that side along the coordinate where
-    its onset lies nearest (whichever of the two hairs gives the point a nonzero row). The kernel's own J at the
-    kink is either, point by point, by the rounding of where each sits (points 2 and 12 of one-series set 20
-    of seed 2, on one surface, came out one clamped and one not).
-    """
-    clamped, unclamped = J.copy(), J.copy()
-    points, coordinates = (np.array(list(column)) for column in (at_onset.keys(), at_onset.values()))
-    hair = KINK_HAIR * (1 + np.abs(z[coordinates]))
-    sides = np.repeat(z[None], 2 * len(points), axis=0)
-    rows = np.arange(len(points))
-    sides[2 * rows, coordinates] += hair
-    sides[2 * rows + 1, coordinates] -= hair
-    _, J_sides = problem.evaluate(sides)
-    candidates = J_sides[np.arange(2 * len(points)), np.repeat(points, 2)]
-    candidates = candidates.reshape(len(points), 2, -1) / problem.derivative(z)[None, None, :]
-    clamped[points] = 0.0
-    unclamped[points] = candidates[rows, np.argmax(np.sum(np.abs(candidates), axis=2), axis=1)]
-    return clamped, unclamped
-
-
-def _kink_note(problem, clamped, unclamped, at_onset):
-    """What the note says of a kink optimum's standard errors, with how much smaller the other side's are."""
-    text = (f"the optimum lies on a kink of chi^2, where {len(at_onset)} data point(s) sit at their onset N0: it was "
-            "located on the kink (the points at their onset held there, the signs of the multipliers tested). chi^2 "
-            "has a different curvature on each side of a kink, and rises linearly off it on both: the standard "
-            "errors are the clamped side's (the points at their onset contributing nothing), the larger of the two "
-            "sides', so that they do not understate the side where the likelihood reaches further")
-    try:
-        ratio = np.sqrt(np.diag(np.linalg.inv(unclamped.T @ unclamped)) / np.diag(np.linalg.inv(clamped.T @ clamped)))
-    except np.linalg.LinAlgError:
-        ratio = np.full(problem.k, np.nan)
-    if np.all(np.isfinite(ratio)):
-        smallest = int(np.argmin(ratio))
-        text += (f"; on the other side (the points unclamped) they are smaller, by up to {1 - ratio[smallest]:.0%} "
-                 f"({problem.names[smallest]})")
-    return text + "; the profile intervals follow chi^2 on each side and are not approximate"
-
-
-def _p_value(chi2, dof, absolute_sigma):
-    """P(chi^2_dof >= chi2) (`chi2_survival`); or None and why.
-
-    With unit weights sigma is estimated from the residuals themselves (the covariance is
-    scaled by chi^2/dof), so chi^2 tests nothing and there is no p-value.
-    """
-    if not absolute_sigma:
-        return None, ("unit weights: without mu_err sigma is estimated from the residuals, so chi2 cannot test "
-                      "the model; give mu_err for a p-value")
-    if dof <= 0:
-        return None, f"{dof} degrees of freedom: chi2 cannot test the model"
-    return chi2_survival(chi2, dof), ""
-
-
-def chi2_survival(chi2: float, dof: int) -> float:
-    """P(chi^2_dof >= chi2): scipy's ``chdtrc`` (scipy comes with JAX), imported on first use.
-
-    On the host, so that no fit compiles jax.scipy's gammaincc for one number (0.13 s of a cold
-    run; the import costs 0.06 s). Within 2e-13 of mpmath on the test's draws and corners, where
-    gammaincc loses up to 4e-10 at large dof.
-    """
-    from scipy.special import chdtrc
-
-    return float(chdtrc(dof, chi2))
 
 
 def _on_bound(problem, theta):

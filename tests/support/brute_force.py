@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.optimize import brentq, minimize, minimize_scalar
 
-from granjax.fit._problem import _residuals
+from granjax.fit import residuals
 from tests.support import reference
 
 CHUNK = 1024
@@ -25,7 +25,7 @@ CHUNK = 1024
 @functools.cache
 def _chi2_program(structure):
     def program(Z, points, real):
-        r = jax.vmap(lambda z: _residuals(structure, z, points))(Z)
+        r = jax.vmap(lambda z: residuals(structure, z, points))(Z)
         return jnp.sum(jnp.where(real, r * r, 0.0), axis=1)
 
     return jax.jit(program)

@@ -1,0 +1,127 @@
+"""The global scan: where the polish starts, so that it finds the deepest of chi^2's valleys.
+
+chi^2 is neither smooth nor unimodal: below the onset N0 of Eq. (9) the model is clamped to
+e = 0, so a point's residual is flat on one side of the parameter values where it unclamps
+and a local optimizer can settle in a valley that is not the deepest. No library scans a
+bounded box for the basins of a least-squares problem, so the scan is this module's:
+chi^2 on a grid over the free parameters' scan ranges (`SCAN_CANDIDATES` points in the
+unconstrained coordinates z, per-label copies tied together), through the batched kernel;
+the grid's local minima (no higher than their neighbours along every axis,
+`grid_minima`) in order of chi^2 are the seeds, after the user's start.
+
+Per-label parameters of one column add seeds the joint grid cannot reach
+(`separable_seeds`): every label's points depend only on the shared parameters and that
+label's own copies, so on a grid that gives all copies one value, each label's part of
+chi^2 is a table over the shared values and its own, and the shared values' profile is the
+sum over the labels of each table's minimum over its own values. Each of that profile's
+local minima, every label at its own best, is a seed.
+
+With more than `SCAN_POINTS` points the scan evaluates an evenly spread subset of them: the
+seeds only have to fall in the right basins, and the polish runs on all the points.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+__all__ = ["SCAN_CANDIDATES", "SCAN_POINTS", "SEPARABLE_OWN", "grid_minima", "scan", "separable_seeds"]
+
+SCAN_CANDIDATES = 1024
+"""Grid points of the global scan (32 x 32 for two parameters)."""
+SEPARABLE_OWN = 256
+"""Points of a per-label scan along each label's own parameters (`separable_seeds`)."""
+SCAN_POINTS = 1024
+"""Beyond this many data points the scan evaluates an evenly spread subset of this many."""
+
+
+def grid_minima(chi2):
+    """Where chi^2 on a grid (one axis per coordinate) is no higher than its neighbours along every axis."""
+    padded = np.pad(chi2, 1, constant_values=np.inf)
+    interior = tuple(slice(1, -1) for _ in range(chi2.ndim))
+    lowest = np.ones(chi2.shape, bool)
+    for axis in range(chi2.ndim):
+        for shift in (-1, 1):
+            lowest &= chi2 <= np.roll(padded, shift, axis=axis)[interior]
+    return lowest
+
+
+def scan(problem, start_z, seeds, hold=None, candidates=SCAN_CANDIDATES):
+    """The polish's seeds: ``start_z`` first, then the grid's deepest local minima of chi^2 (module docstring).
+
+    **Arguments:** the `Problem`; the start in z; how many seeds at most; ``hold``, None or (j, x):
+    coordinate j held at x (the profile likelihood's inner problem); the grid's size.
+
+    **Returns:** an (m, k) array of seeds in z, m <= ``seeds``.
+    """
+    problem = problem.spread(SCAN_POINTS)
+    held_base = None if hold is None else problem.bases[hold[0]]
+    bases = [base for base in dict.fromkeys(problem.bases)
+             if not (base == held_base and problem.bases.count(base) == 1)]
+    ranges = dict(zip(problem.bases, problem.scan_ranges()))
+    count = max(2, int(candidates ** (1 / len(bases)))) if bases else 1
+    axes = [np.linspace(*ranges[base], count) for base in bases]
+    grid = np.array(list(itertools.product(*axes))) if bases else np.zeros((1, 0))
+    candidates = np.repeat(np.asarray(start_z, np.float64)[None], len(grid), axis=0)
+    for j, base in enumerate(problem.bases):
+        if base in bases:
+            candidates[:, j] = grid[:, bases.index(base)]
+    if hold is not None:
+        candidates[:, hold[0]] = hold[1]
+    r, _ = problem.evaluate(candidates)
+    chi2 = np.sum(r * r, axis=1)
+    chi2 = np.where(np.isfinite(chi2), chi2, np.inf).reshape((count,) * len(bases))
+    lowest = grid_minima(chi2)
+    order = [index for index in np.argsort(chi2, axis=None) if lowest.flat[index] and np.isfinite(chi2.flat[index])]
+    found = [np.asarray(start_z, np.float64)]
+    if hold is None:
+        found += separable_seeds(problem, bases, ranges)[: seeds // 2]
+    found += [candidates[index] for index in order[: seeds - len(found)]]
+    return np.array(found)
+
+
+def separable_seeds(problem, bases, ranges):
+    """Seeds in which every label's parameters take their own best values, the shared ones shared (module
+    docstring); none where the per-label parameters are not all of one column.
+
+    The own axes are finer (`SEPARABLE_OWN` points) than the joint grid's, as chi^2 of one label can have
+    minima a tenth of a unit of ln a apart, on either side of a point's onset.
+    """
+    per = [base for base in bases if base in problem.per]
+    if not per or len({problem.per[base] for base in per}) != 1:
+        return []
+    groups = problem.points.groups[list(problem.per).index(per[0])]
+    shared_bases = [base for base in bases if base not in per]
+    own_count = max(2, int(SEPARABLE_OWN ** (1 / len(per))))
+    shared_count = max(2, int(SCAN_CANDIDATES ** (1 / len(shared_bases)))) if shared_bases else 1
+    own_axes = [np.linspace(*ranges[base], own_count) for base in per]
+    shared_axes = [np.linspace(*ranges[base], shared_count) for base in shared_bases]
+    shared_grid = np.array(list(itertools.product(*shared_axes))) if shared_bases else np.zeros((1, 0))
+    own_grid = np.array(list(itertools.product(*own_axes)))
+    # Rows: every shared cell with every own cell, the labels' copies all at the own cell's values.
+    natural = {base: np.repeat(shared_grid[:, i], len(own_grid)) for i, base in enumerate(shared_bases)}
+    natural.update({base: np.tile(own_grid[:, i], len(shared_grid)) for i, base in enumerate(per)})
+    candidates = np.stack([natural[base] for base in problem.bases], axis=1)
+    squares = problem.chi2_terms(candidates)
+    profile, best = 0.0, []
+    for label in range(len(problem.labels[per[0]])):
+        table = squares[:, groups == label].sum(axis=1).reshape(len(shared_grid), len(own_grid))
+        best.append(np.argmin(table, axis=1))
+        profile = profile + np.min(table, axis=1)
+    profile = np.asarray(profile)
+    lowest = grid_minima(profile.reshape((shared_count,) * len(shared_bases))).ravel() if shared_bases \
+        else np.ones(1, bool)
+    seeds = []
+    for cell in np.argsort(profile):
+        if not (lowest[cell] and np.isfinite(profile[cell])):
+            continue
+        z = np.empty(problem.k)
+        for j, (name, base) in enumerate(zip(problem.names, problem.bases)):
+            if base in per:
+                label = problem.labels[base].index(name[len(base) + 1:-1])
+                z[j] = own_grid[best[label][cell], per.index(base)]
+            else:
+                z[j] = shared_grid[cell, shared_bases.index(base)]
+        seeds.append(z)
+    return seeds
