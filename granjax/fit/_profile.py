@@ -57,13 +57,12 @@ class _Lower(Exception):
         self.z = z
 
 
-def _inner(problem, best, index, x, warm, global_=True):
-    """Per row: (Z, chi2) of chi^2 minimised over every coordinate but ``index[row]``, held at ``x[row]``; from the
-    warm start and the optimum, and with ``global_`` from the held scan's deepest points too."""
+def _inner(problem, best, index, x, warm):
+    """Per row: (Z, chi2) of chi^2 minimised over every coordinate but ``index[row]``, held at ``x[row]``."""
     starts, rows = [], []
     for row, (j, value) in enumerate(zip(index, x)):
         candidates = [warm[row], best]
-        if global_ and len(problem.points) <= SCAN_POINTS:
+        if len(problem.points) <= SCAN_POINTS:
             candidates += list(scan(problem, best, INNER_SEEDS + 1, hold=(j, value), candidates=INNER_CANDIDATES)[1:])
         for z in candidates:
             z = np.array(z, np.float64)
@@ -121,8 +120,7 @@ def profile_intervals(result, levels=LEVELS):
     side = np.array([s for _, s in searches])
 
     def P(s, t, warm):
-        # Within a bracket the march's global starts have found the valley: warm starts follow it.
-        Z, chi2 = _inner(problem, best, [index[s]], [best[index[s]] + side[s] * t], warm[None], global_=False)
+        Z, chi2 = _inner(problem, best, [index[s]], [best[index[s]] + side[s] * t], warm[None])
         if chi2[0] - chi2_min < lower_limit:
             raise _Lower(Z[0])
         return chi2[0] - chi2_min, Z[0]

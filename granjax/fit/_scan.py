@@ -26,6 +26,8 @@ import itertools
 
 import numpy as np
 
+from ._kinks import kinks
+
 __all__ = ["SCAN_CANDIDATES", "SCAN_POINTS", "SEPARABLE_OWN", "grid_minima", "scan", "separable_seeds"]
 
 SCAN_CANDIDATES = 1024
@@ -67,18 +69,43 @@ def scan(problem, start_z, seeds, hold=None, candidates=SCAN_CANDIDATES):
     for j, base in enumerate(problem.bases):
         if base in bases:
             candidates[:, j] = grid[:, bases.index(base)]
+    beside = np.zeros((0, problem.k))
     if hold is not None:
         candidates[:, hold[0]] = hold[1]
-    r, _ = problem.evaluate(candidates)
+        beside = _beside_the_kinks(problem, np.asarray(start_z, np.float64), hold)
+    r, _ = problem.evaluate(np.concatenate([candidates, beside]))
     chi2 = np.sum(r * r, axis=1)
-    chi2 = np.where(np.isfinite(chi2), chi2, np.inf).reshape((count,) * len(bases))
-    lowest = grid_minima(chi2)
-    order = [index for index in np.argsort(chi2, axis=None) if lowest.flat[index] and np.isfinite(chi2.flat[index])]
+    chi2 = np.where(np.isfinite(chi2), chi2, np.inf)
+    lowest = grid_minima(chi2[:len(candidates)].reshape((count,) * len(bases))).ravel()
+    lowest = np.concatenate([lowest, np.ones(len(beside), bool)])
+    order = [index for index in np.argsort(chi2) if lowest[index] and np.isfinite(chi2[index])]
+    candidates = np.concatenate([candidates, beside])
     found = [np.asarray(start_z, np.float64)]
     if hold is None:
         found += separable_seeds(problem, bases, ranges)[: seeds // 2]
     found += [candidates[index] for index in order[: seeds - len(found)]]
     return np.array(found)
+
+
+def _beside_the_kinks(problem, z, hold):
+    """z with one free coordinate a hair to either side of a point's onset, for every point and coordinate.
+
+    Along a coordinate, a valley of chi^2 can lie between two neighbouring onsets, narrower than any grid:
+    each side of each kink is a candidate, so that the valley beside it is seen.
+    """
+    free = [j for j in range(problem.k) if j != hold[0]]
+    z = z.copy()
+    z[hold[0]] = hold[1]
+    onsets = kinks(problem, np.repeat(z[None], len(free), axis=0), free)
+    if onsets is None:
+        return np.zeros((0, problem.k))
+    rows = []
+    for position, j in enumerate(free):
+        at = onsets[position][np.isfinite(onsets[position])]
+        for x in np.concatenate([at - 1e-9 * (1 + np.abs(at)), at + 1e-9 * (1 + np.abs(at))]):
+            rows.append(z.copy())
+            rows[-1][j] = x
+    return np.array(rows).reshape(-1, problem.k)
 
 
 def separable_seeds(problem, bases, ranges):
