@@ -4,7 +4,8 @@
 may hold coordinates at given values (the profile likelihood's inner problem) and may keep
 data points at their onset N0 (a kink surface, ``granjax.fit._kinks``): the optimizer works
 on y, and the model sees z = embed(y), the held values and the surface put in. One jitted
-step per iteration, vmapped over `SEEDS` rows, advances optax's ``lbfgs`` (its value and
+step per iteration, vmapped over a block of rows (`SEEDS`, fewer on many points: the kernel's
+``Problem.rows``), advances optax's ``lbfgs`` (its value and
 gradient fed by ``optax.value_and_grad_from_state``, its line search calling chi^2 itself),
 or Adam with a decaying step, and returns the residuals and their Jacobian in y at the new
 point, for the stopping test on the host.
@@ -122,8 +123,8 @@ def gauss_newton(r, J, absolute_sigma, free=None):
 
 
 @functools.cache
-def _step_program(structure, optimizer, learning_rate, k, size, groups):
-    """The compiled step for `SEEDS` rows: (y, state, first, value, gradient, held, constrained, points, real)
+def _step_program(structure, optimizer, learning_rate, rows, k, size, groups):
+    """The compiled step for blocks of ``rows`` rows: (y, state, first, value, gradient, held, constrained, points, real)
     -> (y, state). On the first call (``first``) the state is optax's ``init`` and y stays; on the others,
     one optax update from the value and gradient at y that the host computed from the kernel.
     """
@@ -135,14 +136,30 @@ def _step_program(structure, optimizer, learning_rate, k, size, groups):
         # A decaying step lets Adam settle on the optimum instead of circling it at the scale of its learning rate.
         transform = optax.adam(optax.exponential_decay(learning_rate, transition_steps=1000, decay_rate=0.5))
 
+    def weighted(y, held, constrained, points, real):
+        z = on_surface(structure, jnp.where(jnp.isnan(held), y, held), constrained, points)
+        return residuals(structure, z, points) * real
+
+    # chi^2's derivative by forward mode, 2 r^T J t, as the kernel takes it: reverse mode through the model's
+    # solver would cost the line search several times the kernel's compilation.
+    @jax.custom_jvp
+    def chi2(y, held, constrained, points, real):
+        r = weighted(y, held, constrained, points, real)
+        return jnp.where(jnp.isfinite(r @ r), r @ r, jnp.inf)
+
+    @chi2.defjvp
+    def _(primals, tangents):
+        y, held, constrained, points, real = primals
+        J, r = jax.jacfwd(lambda y: (weighted(y, held, constrained, points, real),) * 2, has_aux=True)(y)
+        value = r @ r
+        return jnp.where(jnp.isfinite(value), value, jnp.inf), 2 * r @ (J @ tangents[0])
+
     def one(y, state, first, value, gradient, held, constrained, points, real):
-        def chi2(y):
-            z = on_surface(structure, jnp.where(jnp.isnan(held), y, held), constrained, points)
-            r = residuals(structure, z, points) * real
-            return jnp.where(jnp.isfinite(r @ r), r @ r, jnp.inf)
+        def value_fn(y):
+            return chi2(y, held, constrained, points, real)
 
         def advance():
-            extra = dict(value=value, grad=gradient, value_fn=chi2) if optimizer == "lbfgs" else {}
+            extra = dict(value=value, grad=gradient, value_fn=value_fn) if optimizer == "lbfgs" else {}
             updates, new = transform.update(gradient, state, y, **extra)
             return y + updates, new
 
@@ -153,14 +170,14 @@ def _step_program(structure, optimizer, learning_rate, k, size, groups):
         return jax.vmap(one, in_axes=(0, 0, None, 0, 0, 0, 0, None, None))(
             Y, state, first, value, gradient, held, constrained, points, real)
 
-    block = jax.ShapeDtypeStruct((SEEDS, k), jnp.float64)
+    block = jax.ShapeDtypeStruct((rows, k), jnp.float64)
     vector = jax.ShapeDtypeStruct((size,), jnp.float64)
     # optax mixes int32 and int64 counters internally: its code runs under the standard promotion rules.
     with jax.numpy_dtype_promotion("standard"):
         state = jax.eval_shape(jax.vmap(transform.init), block)
         program = jax.jit(step).lower(block, state, jax.ShapeDtypeStruct((), bool),
-                                      jax.ShapeDtypeStruct((SEEDS,), jnp.float64), block, block,
-                                      jax.ShapeDtypeStruct((SEEDS, k), jnp.int32), vector, vector, vector, vector,
+                                      jax.ShapeDtypeStruct((rows,), jnp.float64), block, block,
+                                      jax.ShapeDtypeStruct((rows, k), jnp.int32), vector, vector, vector, vector,
                                       vector, *(jax.ShapeDtypeStruct((size,), jnp.int32),) * groups).compile()
     placeholder = jax.tree_util.tree_map(lambda leaf: np.zeros(leaf.shape, leaf.dtype), state)
     return program, placeholder
@@ -173,33 +190,36 @@ def prepare(problem, optimizer, learning_rate) -> None:
 
 
 def _program(problem, optimizer, learning_rate):
-    return _step_program(problem.structure, optimizer, learning_rate if optimizer == "adam" else None, problem.k,
-                         problem.size, len(problem.per))
+    return _step_program(problem.structure, optimizer, learning_rate if optimizer == "adam" else None,
+                         _block(problem), problem.k, problem.size, len(problem.per))
+
+
+def _block(problem):
+    return min(SEEDS, problem.rows)
 
 
 def _embedded(problem, Y, held, constrained):
-    """z = embed(y) per row, and r, J there with J in y: the held columns zero, a kink surface's by the chain
-    rule through `on_surface` (its derivative by central differences, as it is cheap and smooth)."""
+    """z = embed(y) per row, and r, J there with J in y: the held columns zero, on a kink surface by the chain
+    rule through `on_surface` (its derivative by central differences: it is smooth, and cheap on the host)."""
     free = np.isnan(held)
     Z = np.where(free, Y, held)
     surface = np.flatnonzero(np.any(constrained >= 0, axis=1))
+
+    def put(rows, z):
+        return np.array([on_surface(problem.structure, zi, constrained[row], problem.points, np)
+                         for row, zi in zip(rows, z)])
+
+    if len(surface):
+        Z[surface] = put(surface, Z[surface])
+    r, J_z = problem.evaluate(Z)
+    J = J_z * (free & (constrained < 0))[:, None, :]
     for row in surface:
-        Z[row] = on_surface(problem.structure, Z[row], constrained[row], problem.points, np)
-    r, J = problem.evaluate(Z)
-    J = J * (free & (constrained < 0))[:, None, :]
-    for row in surface:
-        y, k = Z[row], problem.k
-        h = 1e-6 * (1 + np.abs(y))
-        columns = [j for j in range(k) if free[row, j] and constrained[row, j] < 0]
-        D = np.zeros((k, k))
-        for j in columns:
-            plus, minus = y.copy(), y.copy()
-            plus[j] += h[j]
-            minus[j] -= h[j]
-            D[:, j] = (on_surface(problem.structure, plus, constrained[row], problem.points, np)
-                       - on_surface(problem.structure, minus, constrained[row], problem.points, np)) / (2 * h[j])
-        _, J_full = problem.evaluate(Z[row][None])
-        J[row] = J_full[0] @ D
+        h = 1e-6 * (1 + np.abs(Z[row]))
+        D = np.zeros((problem.k, problem.k))
+        for j in np.flatnonzero(free[row] & (constrained[row] < 0)):
+            step = np.eye(problem.k)[j] * h[j]
+            D[:, j] = np.diff(put([row, row], [Z[row] - step, Z[row] + step]), axis=0)[0] / (2 * h[j])
+        J[row] = J_z[row] @ D
     return Z, r, J
 
 
@@ -219,9 +239,10 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
     held = np.full((m, k), np.nan) if held is None else np.asarray(held, np.float64)
     constrained = np.full((m, k), -1, np.int32) if constrained is None else np.asarray(constrained, np.int32)
     free = np.isnan(held) & (constrained < 0)
-    blocks = -(-m // SEEDS)
+    size = _block(problem)
+    blocks = -(-m // size)
     # The rows that pad the last block repeat the last row; their results are dropped.
-    pad = np.concatenate([np.arange(m), np.full(blocks * SEEDS - m, m - 1)])
+    pad = np.concatenate([np.arange(m), np.full(blocks * size - m, m - 1)])
     Y, held_rows, constrained_rows = Z[pad], held[pad], constrained[pad]
     program, placeholder = _program(problem, optimizer, learning_rate)
     states = [placeholder] * blocks
@@ -232,7 +253,7 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
     def advance(first, chi2, gradient):
         with jax.numpy_dtype_promotion("standard"):
             for b in range(blocks):
-                rows = slice(b * SEEDS, (b + 1) * SEEDS)
+                rows = slice(b * size, (b + 1) * size)
                 y, states[b] = program(Y[rows], states[b], np.asarray(first), chi2[rows], gradient[rows],
                                        held_rows[rows], constrained_rows[rows], *flat)
                 Y[rows] = np.asarray(y)

@@ -122,20 +122,6 @@ class Problem:
         self._spread = {}
         self.rows = int(2 ** np.clip(np.floor(np.log2(KERNEL_ROWS / self.size)), 0, 5))
 
-    # -- the transform, on the host ------------------------------------------------------------
-
-    def spread(self, size) -> Problem:
-        """This problem on ``size`` of its points spread evenly through the data (the order of the file);
-        itself where it has no more."""
-        if len(self.points) <= size:
-            return self
-        if size not in self._spread:
-            take = np.unique(np.linspace(0, len(self.data) - 1, size).round().astype(int))
-            fields = ("N", "mu", "nu", "series", "fluid", "source", "line") + (("mu_err",) if self.absolute_sigma else ())
-            data = dataclasses.replace(self.data, **{field: getattr(self.data, field)[take] for field in fields})
-            self._spread[size] = Problem(data, model=self.model, fix=self.fixed, per=self.per)
-        return self._spread[size]
-
     @property
     def k(self) -> int:
         return len(self.names)
@@ -163,6 +149,18 @@ class Problem:
         """
         scale = np.abs(self.points.mu * self.points.inverse_sigma)
         return float((64 * np.finfo(np.float64).eps) ** 2 * (scale @ scale))
+
+    def spread(self, size) -> Problem:
+        """This problem on ``size`` of its points spread evenly through the data (the order of the file);
+        itself where it has no more."""
+        if len(self.points) <= size:
+            return self
+        if size not in self._spread:
+            take = np.unique(np.linspace(0, len(self.data) - 1, size).round().astype(int))
+            fields = ("N", "mu", "nu", "series", "fluid", "source", "line") + (("mu_err",) if self.absolute_sigma else ())
+            data = dataclasses.replace(self.data, **{field: getattr(self.data, field)[take] for field in fields})
+            self._spread[size] = Problem(data, model=self.model, fix=self.fixed, per=self.per)
+        return self._spread[size]
 
     def scan_ranges(self) -> list[tuple[float, float]]:
         """Per free parameter, the global scan's range in z."""

@@ -1,4 +1,4 @@
-"""Profile-likelihood intervals, as lmfit's ``conf_interval`` finds them: scipy's brentq on a 1-D profile.
+"""Profile-likelihood intervals, as lmfit's ``conf_interval`` finds them: scipy's root finder on a 1-D profile.
 
 The profile of a parameter is chi^2 minimised over all the others with that one held,
 P(x) = min chi^2 - chi^2_min, a function of its unconstrained coordinate x. An interval at a
@@ -18,7 +18,7 @@ on each side of the optimum.
   level whose threshold the profile never reaches has no end on that side (None). Where the
   profile falls below a threshold again further out, the region is not connected, and a note
   says so.
-- Each bracket is closed by ``scipy.optimize.brentq`` on the host, to `X_TOLERANCE` in x.
+- Each bracket is closed by ``scipy.optimize.toms748`` on the host, to `X_TOLERANCE` in x.
 
 A P that is not finite is never read as a bound: that end is None and a note says why. A P
 below zero means a lower chi^2 than the fit's: `profile_intervals` returns that point, and
@@ -38,11 +38,13 @@ __all__ = ["profile", "profile_intervals"]
 FINE_STEP = 0.35
 FINE_RANGE = 6.0
 """The march steps by `FINE_STEP` standard errors out to `FINE_RANGE` of them, then grows by `GROWTH`."""
+LARGE_STEP = 0.5
+"""The march's step beyond `SCAN_POINTS` points, where the profile is smooth and near quadratic."""
 GROWTH = 1.5
 REACH = 40.0
 """How far, in the unconstrained coordinate, the march goes before the parameter counts as at its bound."""
 X_TOLERANCE = 1e-10
-"""brentq's tolerance on each end, in x (relative to 1 + |x|)."""
+"""toms748's tolerance on each end, in x (relative to 1 + |x|)."""
 INNER_CANDIDATES = 256
 INNER_SEEDS = 4
 """The inner minimum starts, besides the warm start and the optimum, from this many of the deepest points of a
@@ -102,7 +104,7 @@ def profile_intervals(result, levels=LEVELS):
     on regions that are not connected; and ``lower``, None or the point (z) where the profile found a lower
     chi^2 than the fit's.
     """
-    from scipy.optimize import brentq
+    from scipy.optimize import toms748
 
     problem = result.search.problem
     names, k = problem.names, problem.k
@@ -129,6 +131,7 @@ def profile_intervals(result, levels=LEVELS):
         j = index[s]
         return f"{names[j]} = {problem.transforms[j].to_natural(best[j] + side[s] * t):.6g}"
 
+    step = FINE_STEP if len(problem.points) <= SCAN_POINTS else LARGE_STEP
     brackets = {}  # (search, level) -> (t inside, t outside, warm start)
     notes, disconnected = [], set()
     try:
@@ -140,7 +143,7 @@ def profile_intervals(result, levels=LEVELS):
         while active.any():
             live = np.flatnonzero(active)
             scale = std_z[index[live]]
-            offset[live] = np.where(offset[live] < FINE_RANGE * scale, offset[live] + FINE_STEP * scale,
+            offset[live] = np.where(offset[live] < FINE_RANGE * scale, offset[live] + step * scale,
                                     np.maximum(offset[live] * GROWTH, FINE_RANGE * scale))
             Z, chi2 = _inner(problem, best, index[live], best[index[live]] + side[live] * offset[live], warm[live])
             delta = chi2 - chi2_min
@@ -166,7 +169,7 @@ def profile_intervals(result, levels=LEVELS):
                         or offset[s] >= REACH):
                     active[s] = False
 
-        # 2. Close every bracket with brentq.
+        # 2. Close every bracket with toms748.
         ends = {}
         for (s, level), (inside, outside, start) in sorted(brackets.items(), key=lambda item: item[0]):
             warm_start = [start]
@@ -176,7 +179,7 @@ def profile_intervals(result, levels=LEVELS):
                 return value - thresholds[level]
 
             scale = 1 + abs(best[index[s]])
-            t = brentq(excess, inside, outside, xtol=X_TOLERANCE * scale, rtol=4 * np.finfo(float).eps) \
+            t = toms748(excess, inside, outside, xtol=X_TOLERANCE * scale, rtol=4 * np.finfo(float).eps) \
                 if inside < outside else outside
             ends[(s, level)] = best[index[s]] + side[s] * t
     except _Lower as found:

@@ -16,6 +16,10 @@ chi^2 is a table over the shared values and its own, and the shared values' prof
 sum over the labels of each table's minimum over its own values. Each of that profile's
 local minima, every label at its own best, is a seed.
 
+With a coordinate held (the profile likelihood's inner problem), each free coordinate a hair
+to either side of every point's onset is a candidate too (`_beside_the_kinks`): a valley of
+chi^2 can lie between two neighbouring onsets, narrower than any grid.
+
 With more than `SCAN_POINTS` points the scan evaluates an evenly spread subset of them: the
 seeds only have to fall in the right basins, and the polish runs on all the points.
 """
