@@ -72,7 +72,7 @@ __all__ = [
     "check_closure",
     "closure_values",
     "evaluate",
-    "label",
+    "function_label",
     "length_names",
     "restitution_law",
     "RestitutionLaw",
@@ -204,7 +204,7 @@ LAWS = {
 """The built-in restitution laws by name."""
 
 
-def label(function):
+def function_label(function):
     inner = function.func if isinstance(function, functools.partial) else function
     return getattr(inner, "__name__", repr(function))
 
@@ -216,7 +216,7 @@ def _parameter_names(function, skip, what):
     leaves it in the signature with the bound value as its default, and one that binds it by
     position removes it, so that both are read as what they are.
     """
-    label = label(function)
+    label = function_label(function)
     try:
         signature = inspect.signature(function)
     except (TypeError, ValueError):
@@ -240,7 +240,7 @@ def _user_law(function):
         gap = 1 - e
         return e, gap, gap / H
 
-    return RestitutionLaw(label(function), state, required, optional=optional)
+    return RestitutionLaw(function_label(function), state, required, optional=optional)
 
 
 def restitution_law(law) -> RestitutionLaw:

@@ -14,12 +14,11 @@ from .._domain import check_parameters
 from ..data import as_data
 from ._errors import FitError
 from ._models import BARNOCKI_DAVIS, TYPICAL
-from ._optimize import MAX_ITERATIONS, SEEDS, TOLERANCE, polish, prepare
+from ._optimize import MAX_ITERATIONS, SEEDS, TOLERANCE, polish, prepare, threshold_95
 from ._problem import Problem
 from ._profile import profile_intervals
 from ._result import LocalMinimum, Status, build
 from ._scan import SCAN_POINTS, scan
-from ._statistics import LEVELS, delta_chi2_threshold
 
 __all__ = ["DEFAULT_START", "fit"]
 
@@ -123,7 +122,7 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
 
 def _result(problem, ranked, optimizer, tolerance, start, timings, notes):
     best = ranked[0]
-    threshold = _threshold_95(problem, best.chi2)
+    threshold = threshold_95(problem, best.chi2)
     minima = [LocalMinimum(dict(zip(problem.names, problem.natural(end.z).tolist())), end.chi2, end.chi2 - best.chi2)
               for end in ranked[1:] if end.status is Status.CONVERGED and end.chi2 - best.chi2 <= threshold]
     result = build(problem, best, optimizer=optimizer, tolerance=tolerance, start=start, local_minima=minima,
@@ -132,13 +131,6 @@ def _result(problem, ranked, optimizer, tolerance, start, timings, notes):
         result = dataclasses.replace(result, problems=result.problems + (
             f"stopped after max_iterations = {best.iterations}",))
     return result
-
-
-def _threshold_95(problem, chi2):
-    """The 95 % rise of chi^2 above ``chi2``; 0 with unit weights and no degrees of freedom, where it is undefined."""
-    if not problem.absolute_sigma and len(problem.points) <= problem.k:
-        return 0.0
-    return delta_chi2_threshold(LEVELS["95%"], len(problem.points), chi2, problem.absolute_sigma, problem.k)
 
 
 def _ranked(ends):

@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._bagnold import linear_concentration_from, linear_concentration_on_host
-from .._closures import label, length_names, restitution_law, unit_length
+from .._closures import function_label, length_names, restitution_law, unit_length
 from .._inverse import mu as stress_ratio_at
 from ._errors import FitError
 from ._transform import Transform
@@ -185,7 +185,7 @@ def closure_model(law, correlation_length=None, parameters=(), name=None) -> Mod
                *sorted(parameters, key=lambda p: extra.index(p.name)))
     if name is None:
         name = law_object.name + ("" if correlation_length is None else
-                                  f"+{label(correlation_length)}")
+                                  f"+{function_label(correlation_length)}")
     return Model(name, ordered, ClosureStressRatio(law, correlation_length, takes_a))
 
 

@@ -43,10 +43,11 @@ import numpy as np
 from ._kinks import at_onset, on_surface
 from ._problem import Points, residuals
 from ._result import CONDITION_LIMIT, Status
+from ._scan import SCAN_POINTS
 from ._statistics import LEVELS, delta_chi2_threshold
 
 __all__ = ["MAX_ITERATIONS", "PATIENCE", "SEEDS", "TOLERANCE", "Polished", "gauss_newton", "minimize",
-           "minimum_on_kinks", "normal_equations", "polish", "prepare"]
+           "minimum_on_kinks", "normal_equations", "polish", "prepare", "threshold_95"]
 
 TOLERANCE = 1e-8
 """Converged when the estimated distance to the optimum is below this many standard errors."""
@@ -57,6 +58,8 @@ PATIENCE = {"lbfgs": 20, "adam": 200}
 """A row stops, stalled, after this many iterations without a new smallest distance."""
 ROUNDING = 16 * np.finfo(np.float64).eps
 """A Gauss-Newton step below this times (1 + |z|) in every coordinate is rounding: converged."""
+COARSE_TOLERANCE = 1e-3
+"""How closely (in standard errors) the polish on the scan's subset locates its optima: enough to tell them apart."""
 SAME_CHI2 = 1e-10
 """chi^2 values within this (relative to 1 + chi^2) of each other are one minimum located twice."""
 
@@ -311,19 +314,33 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
 def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOLERANCE, learning_rate=0.05):
     """`minimize` from every seed; a seed that stalls on a kink goes on by the active set (`minimum_on_kinks`).
 
-    Only a stall that could be the optimum or a reported local minimum is worth the active set: one within
-    twice the 95 % threshold of the lowest chi^2 reached.
+    On more than `SCAN_POINTS` points the seeds are first polished on the scan's subset of them, to
+    `COARSE_TOLERANCE`: that tells the basins apart, and all the points then locate the optimum of each
+    basin whose chi^2 there lies within the 95 % threshold of the lowest. Only a stall that could be the
+    optimum or a reported local minimum is worth the active set: one within twice that threshold.
     """
-    ends = minimize(problem, seeds, optimizer=optimizer, max_iterations=max_iterations, tolerance=tolerance,
-                    learning_rate=learning_rate)
+    options = dict(optimizer=optimizer, max_iterations=max_iterations, learning_rate=learning_rate)
+    coarse = problem.spread(SCAN_POINTS)
+    if coarse is not problem:
+        ends = minimize(coarse, seeds, tolerance=max(tolerance, COARSE_TOLERANCE), **options)
+        lowest = min(end.chi2 for end in ends)
+        seeds = [end.z for end in sorted(ends, key=lambda end: end.chi2)
+                 if end.chi2 - lowest <= threshold_95(coarse, lowest)]
+    ends = minimize(problem, seeds, tolerance=tolerance, **options)
     finite = [end.chi2 for end in ends if np.isfinite(end.chi2)]
     if not finite:
         return ends
     lowest = min(finite)
-    reach = 2 * delta_chi2_threshold(LEVELS["95%"], len(problem.points), lowest, problem.absolute_sigma, problem.k) \
-        if problem.absolute_sigma or len(problem.points) > problem.k else 0.0
     return [(minimum_on_kinks(problem, end, tolerance) or end)
-            if end.status is Status.STALLED and end.chi2 - lowest <= reach else end for end in ends]
+            if end.status is Status.STALLED and end.chi2 - lowest <= 2 * threshold_95(problem, lowest) else end
+            for end in ends]
+
+
+def threshold_95(problem, chi2):
+    """The 95 % rise of chi^2 above ``chi2``; 0 with unit weights and no degrees of freedom, where it is undefined."""
+    if not problem.absolute_sigma and len(problem.points) <= problem.k:
+        return 0.0
+    return delta_chi2_threshold(LEVELS["95%"], len(problem.points), chi2, problem.absolute_sigma, problem.k)
 
 
 def minimum_on_kinks(problem, end, tolerance):
