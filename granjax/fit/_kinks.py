@@ -22,6 +22,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
+from ._problem import parameter_values
+
 __all__ = ["AT_ONSET", "at_onset", "kink_note", "kinks", "on_surface", "points_at_onset", "sides_of_the_kink"]
 
 AT_ONSET = 1e-6
@@ -30,25 +32,6 @@ that stalls on a kink is that close to it, while the data's N lie orders of magn
 KINK_HAIR = 1e-7
 """How far (relative to 1 + |z_j|) into each side of a kink its Jacobian is taken: far past the rounding of
 the onset, close enough that the smooth rows do not move."""
-
-
-def _others(structure, theta, base, groups, point, xp):
-    """The values of every parameter but ``base`` at ``point`` (an index, or all points where None)."""
-    fixed, per = dict(structure.fixed), dict(zip(structure.per, groups))
-    others = {}
-    for parameter in structure.model.parameters:
-        name = parameter.name
-        if name == base:
-            continue
-        slots = [k for k, b in enumerate(structure.bases) if b == name]
-        if name in fixed:
-            others[name] = fixed[name]
-        elif name in per:
-            copies = xp.stack([theta[..., s] for s in slots], axis=-1)
-            others[name] = copies[..., per[name] if point is None else per[name][point]]
-        else:
-            others[name] = theta[..., slots[0]]
-    return others
 
 
 def kinks(problem, Z, free) -> np.ndarray | None:
@@ -64,7 +47,8 @@ def kinks(problem, Z, free) -> np.ndarray | None:
     out = np.full((len(Z), len(points)), np.nan)
     for row, j in enumerate(free):
         base = structure.bases[j]
-        others = _others(structure, theta[row], base, points.groups, None, np)
+        others = parameter_values(structure, theta[row], points.groups, np)
+        del others[base]
         onset = structure.model.onset(base, points.N, points.nu, structure.nu_max, **others)
         if base in structure.per:  # only the points of this coordinate's label depend on it
             label = problem.labels[base].index(problem.names[j][len(base) + 1:-1])
@@ -133,8 +117,9 @@ def on_surface(structure, z, constrained, points, xp=jnp):
     z = [z[j] for j in range(len(structure.bases))]
     for j, (base, transform) in enumerate(zip(structure.bases, structure.transforms)):
         i = xp.maximum(constrained[j], 0)
-        theta = xp.stack([t.to_natural(z[s], xp) for s, t in enumerate(structure.transforms)])
-        others = _others(structure, theta, base, points.groups, i, xp)
+        theta = [t.to_natural(z[s], xp) for s, t in enumerate(structure.transforms)]
+        others = parameter_values(structure, theta, [group[i] for group in points.groups], xp)
+        del others[base]
         onset = structure.model.onset(base, points.N[i], points.nu[i], structure.nu_max, xp=xp, **others)
         with np.errstate(divide="ignore", invalid="ignore"):
             z[j] = xp.where(constrained[j] >= 0, transform.to_unconstrained(onset, xp), z[j])

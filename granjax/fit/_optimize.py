@@ -16,7 +16,7 @@ optimum, (g^T (J^T J)^-1 g)^(1/2) with g = J^T r over the free coordinates, is b
 ``tolerance`` in the units of mu); or, whatever the scale of the errors, when the
 Gauss-Newton step is below the rounding of z itself. It has stalled when the distance has
 not shrunk for `PATIENCE` iterations, or when an L-BFGS step raises chi^2 beyond rounding
-(the line search found no lower point: the row stays where it was).
+and the distance with it (the line search found no better point: the row stays where it was).
 
 The kink active set (`minimum_on_kinks`). chi^2 has a crease where a point sits at its
 onset; an optimum on one has a gradient that does not vanish, so L-BFGS stalls beside it.
@@ -275,9 +275,9 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
         for row in range(m):
             if done[row] is not None:
                 continue
-            if optimizer == "lbfgs" and previous is not None and \
+            if optimizer == "lbfgs" and previous is not None and not distance[row] < previous[4][row] and \
                     not chi2[row] <= previous[1][row] * (1 + 8 * np.finfo(np.float64).eps):
-                # The line search found no lower point: the row stays where it was.
+                # The line search found no point lower, or nearer the optimum: the row stays where it was.
                 z_before, chi2_before, r_before, J_before, distance_before = (part[row] for part in previous)
                 done[row] = Polished(z_before.copy(), float(chi2_before), r_before, J_before, iteration - 1,
                                      Status.STALLED, float(distance_before), histories[row])

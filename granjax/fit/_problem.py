@@ -29,7 +29,7 @@ from ..data import LABEL_COLUMNS, BagnoldData
 from ._errors import FitError
 from ._models import BARNOCKI_DAVIS, Model
 
-__all__ = ["Points", "Problem", "Structure", "compiled_length", "residuals"]
+__all__ = ["Points", "Problem", "Structure", "compiled_length", "parameter_values", "residuals"]
 
 KERNEL_ROWS = 32768
 """Rows x points per kernel call, roughly: the batch of parameter vectors shrinks as the data grow."""
@@ -254,22 +254,22 @@ class Structure:
     nu_max: float
 
 
-def residuals(structure, z, points):
-    """Traced: r(z) = (mu(N; theta(z)) - mu) / sigma at the points, for the static part of a problem."""
-    theta = [t.to_natural(z[j], jnp) for j, t in enumerate(structure.transforms)]
+def parameter_values(structure, theta, groups, xp=jnp):
+    """{name: value} of every parameter of the model: fixed, shared (one free coordinate) or per label (the copy
+    of each point's label, ``groups`` holding the points' labels per per-label parameter); ``theta`` is the free
+    coordinates' natural values."""
     slots = {}
     for j, base in enumerate(structure.bases):
         slots.setdefault(base, []).append(theta[j])
-    fixed, per_index = dict(structure.fixed), dict(zip(structure.per, points.groups))
-    values = {}
-    for parameter in structure.model.parameters:
-        name = parameter.name
-        if name in fixed:
-            values[name] = fixed[name]
-        elif name in per_index:
-            values[name] = jnp.stack(slots[name])[jnp.asarray(per_index[name])]
-        else:
-            values[name] = slots[name][0]
+    fixed, per_index = dict(structure.fixed), dict(zip(structure.per, groups))
+    return {name: fixed[name] if name in fixed else xp.stack(slots[name])[per_index[name]] if name in per_index
+            else slots[name][0] for name in structure.model.names}
+
+
+def residuals(structure, z, points):
+    """Traced: r(z) = (mu(N; theta(z)) - mu) / sigma at the points, for the static part of a problem."""
+    theta = [t.to_natural(z[j], jnp) for j, t in enumerate(structure.transforms)]
+    values = parameter_values(structure, theta, [jnp.asarray(group) for group in points.groups])
     mu = structure.model.stress_ratio(jnp.asarray(points.N), jnp.asarray(points.nu), structure.nu_max, **values)
     return (mu - jnp.asarray(points.mu)) * jnp.asarray(points.inverse_sigma)
 
