@@ -48,7 +48,6 @@ TYPICAL = {"eps": 0.9, "a": 1.0}
 """eps and a where a fit starts by default: a dissipative but not extreme dry restitution, a = 1."""
 
 
-
 @dataclasses.dataclass(frozen=True)
 class Model:
     """A closure of the paper's chain: its parameters, and mu(N) at given parameter arrays.
@@ -73,15 +72,12 @@ class Model:
         return next(parameter for parameter in self.parameters if parameter.name == name)
 
 
-
 def _barnocki_davis(N, nu, nu_max, eps, a):
     return stress_ratio_at(N, eps, a, nu, nu_max)
 
 
-
 MACRO_VISCOUS_H = math.sqrt(15 / (1 - math.pi / 26))
 """h(0) = (15 / (2 J(0)))^(1/2) with J(0) = 1/2 - pi/52, Eq. (3): Eq. (9) at e = 0 is N0 = a lambda^(1/2) (1 + eps) h(0) / eps."""
-
 
 
 def _barnocki_davis_onset(name, N, nu, nu_max, eps=None, a=None, xp=np):
@@ -95,13 +91,10 @@ def _barnocki_davis_onset(name, N, nu, nu_max, eps=None, a=None, xp=np):
         return xp.where(N > 2 * c, c / (N - c), np.nan)
 
 
-
 EPS_PARAMETER = ModelParameter("eps", 0.0, 1.0, (0.01, 1 - 1e-6))
 
 
-
 A_PARAMETER = ModelParameter("a", 0.0, math.inf, (1e-3, 1e3))
-
 
 
 BARNOCKI_DAVIS = Model(
@@ -114,7 +107,6 @@ BARNOCKI_DAVIS = Model(
     _barnocki_davis_onset,
 )
 """The seed paper's model: Eq. (7), eps - e = a (1 + eps)/St, through Eqs. (6) and (9)."""
-
 
 
 @dataclasses.dataclass(frozen=True)
@@ -139,7 +131,6 @@ class ClosureStressRatio:
             a = jnp.ones_like(eps)  # the positional a of granjax.mu, which this closure ignores
         return stress_ratio_at(N, eps, a, nu, nu_max, law=self.law, correlation_length=self.correlation_length,
                                parameters=parameters or None)
-
 
 
 def closure_model(law, correlation_length=None, parameters=(), name=None) -> Model:
@@ -189,10 +180,8 @@ def closure_model(law, correlation_length=None, parameters=(), name=None) -> Mod
     return Model(name, ordered, ClosureStressRatio(law, correlation_length, takes_a))
 
 
-
 EXPONENTIAL = closure_model("exponential")
 """e = eps exp(-a/St) (Legendre, Daniel and Guiraud 2005) through Eqs. (6) and (8): smooth, no onset."""
-
 
 
 MODELS = {model.name: model for model in (BARNOCKI_DAVIS, EXPONENTIAL)}

@@ -3,12 +3,15 @@
 `minimize` polishes a batch of starting points in the unconstrained coordinates z. Each row
 may hold coordinates at given values (the profile likelihood's inner problem) and may keep
 data points at their onset N0 (a kink surface, ``granjax.fit._kinks``): the optimizer works
-on y, and the model sees z = embed(y), the held values and the surface put in. One jitted
-step per iteration, vmapped over a block of rows (`SEEDS`, fewer on many points: the kernel's
-``Problem.rows``), advances optax's ``lbfgs`` (its value and
-gradient fed by ``optax.value_and_grad_from_state``, its line search calling chi^2 itself),
-or Adam with a decaying step, and returns the residuals and their Jacobian in y at the new
-point, for the stopping test on the host.
+on y, and the model sees z = embed(y), the held values and the surface put in. Each
+iteration, the host takes r and J at every row from the kernel (``Problem.evaluate``) for
+the stopping test below, and from them chi^2 and its gradient 2 J^T r; one jitted step,
+vmapped over a block of rows (`SEEDS`, fewer on many points: ``Problem.rows``), feeds
+these to optax's ``lbfgs`` update, whose zoom line search evaluates chi^2 itself (with
+its derivative by forward mode, as the kernel's), or to Adam with a decaying step. The
+value and gradient come from the kernel rather than from ``optax.value_and_grad_from_state``
+because the stopping test needs J at every iterate anyway: the state's copy would save no
+evaluation and would compile a second copy of the model into the step.
 
 Stopping. A row has converged when the Gauss-Newton estimate of its distance to the
 optimum, (g^T (J^T J)^-1 g)^(1/2) with g = J^T r over the free coordinates, is below

@@ -300,8 +300,7 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
     if status is not Status.CONVERGED and status is not Status.SINGULAR:
         ended_on_a_kink = at_onset(problem, polished.z) if status is not Status.NONFINITE else {}
         if ended_on_a_kink:
-            # The Gauss-Newton distance assumes chi^2 smooth at the end; on a kink it is meaningless (1.2 was
-            # printed where the optimum lay 1e-9 away, 0.066 where it lay 2.5 standard errors away).
+            # The Gauss-Newton distance assumes chi^2 smooth at the end: on a kink it says nothing.
             tested = (" and no minimum on that kink passes the test of its multipliers" if status is Status.STALLED
                       else "")
             problems.append(f"{polished.status.message}, where {len(ended_on_a_kink)} data point(s) sit at their "
