@@ -6,8 +6,8 @@
    data and the default prior, in the sampler's coordinates (logit eps, ln a) for both:
    - NUTS: `granjax.posterior.sample` with its defaults (4 chains under vmap, 500 warm-up
      steps, 1000 draws each); the time is that of warm-up and draws together (the adaptation
-     is part of the price of a draw), and the ESS the smallest over the parameters (split,
-     Stan's estimator, `granjax.posterior.effective_sample_size`).
+     is part of the price of a draw), and the ESS the smallest over the parameters (the bulk
+     ESS of `blackjax.diagnostics.ess_bulk`, rank-normalised and split).
    - emcee in its strongest setup: the same log density (`granjax.posterior.log_density` on
      the fit's Problem), jitted and vmapped over walkers, with ``vectorize=True`` (one call per
      ensemble step), walkers started in a small ball around the fit's optimum (no search for the

@@ -17,10 +17,14 @@ median and 90 % band of mu(N) at each concentration). Files of other names in --
 alone; these are replaced.
 Progress goes to stderr, a compact report to stdout.
 
-Exit status: 0 for a result to trust; 3 for a run whose chains did not mix (split R-hat above
-1.01, an ESS below 100 per chain, or more than 1 % of the transitions divergent; posterior.json is
-still written, with the reason and the advice); 2 for
-bad input (one line per problem, no traceback, nothing written), data without mu_err among it.
+The results (posterior.json, draws.npz, posterior.nc) are written before the figures, each
+whole or not at all (a temporary file beside it, then renamed over it).
+
+Exit status: 0 for a result to trust; 3 for a run whose chains did not mix (rank-normalised split
+R-hat above 1.01, a bulk ESS below 100 per chain, or more than 1 % of the transitions divergent;
+posterior.json is still written, with the reason and the advice); 2 for bad input (one line per
+problem, no traceback, nothing written), data without mu_err among it; 1 for a bug, a figure
+that cannot be drawn among them (its traceback; the results stay).
 
 JAX's persistent compilation cache (in $GRANJAX_CACHE_DIR, default ~/.cache/granjax/jax)
 makes the second and later runs start faster; --no-cache turns it off.
@@ -31,7 +35,11 @@ import time
 _started = time.perf_counter()
 
 import argparse
+import contextlib
 import importlib.util
+import json
+import math
+import os
 import pathlib
 import sys
 import warnings
@@ -98,6 +106,7 @@ def run(argv=None) -> int:
 
 
 def sample_and_report(args) -> int:
+    import blackjax
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -119,7 +128,6 @@ def sample_and_report(args) -> int:
                               f"{', '.join(fitting.MODELS)}")
     options = _cli.model_options(args)
     problem = fitting.Problem(dataset, **options)
-    density = posterior.log_density(problem)
     loaded = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
@@ -133,25 +141,6 @@ def sample_and_report(args) -> int:
     bands = posterior.predictive(result, _figure_grid(dataset), level=BAND)
     computed = time.perf_counter()
 
-    written = ["posterior.json", "draws.npz"]
-    args.out.mkdir(parents=True, exist_ok=True)
-    write_draws(result, args.out / "draws.npz")
-    arviz = importlib.util.find_spec("arviz") is not None
-    if arviz:
-        write_netcdf(result, dataset, args.out / "posterior.nc")
-        written.append("posterior.nc")
-    if not args.no_plot:
-        from granjax import plot
-
-        title = (f"posterior ({problem.model.name}; NUTS, {result.chains} chains x {result.samples} draws) beside "
-                 "the profile likelihood (granjax.fit)")
-        plot.corner(result.names, result.flat, args.out / "corner.png", intervals=profile.intervals,
-                    estimate=profile.values, synthetic=dataset.synthetic, title=title)
-        plot.predictive(dataset, bands, args.out / "predictive.png",
-                        title=f"Fig. 2 with the posterior median and {100 * BAND:g} % band of mu(N)")
-        written += list(FIGURES)
-    finished = time.perf_counter()
-
     timings = {
         "import": imported - _started,
         "load": loaded - imported,
@@ -161,12 +150,35 @@ def sample_and_report(args) -> int:
         "warmup": result.timings["warmup"],
         "sampling": result.timings["sampling"],
         "predictive": computed - sampled,
-        "plot": finished - computed,
-        "total": finished - _started,
+        "total": computed - _started,
     }
     status = _cli.RESULT if result.status is posterior.Status.MIXED else _cli.UNTRUSTED
-    _cli.write_json(args.out / "posterior.json", record(result, profile, bands, dataset, args, timings, status,
-                                                        granjax))
+    record = {**result.to_dict(), "profile_likelihood": _profile_record(profile),
+              "predictive": [band.to_dict() for band in bands], "data": str(args.data), "synthetic": dataset.synthetic,
+              "provenance": list(dataset.comments), "timings": timings, "exit_status": status,
+              "granjax_version": granjax.__version__, "blackjax_version": blackjax.__version__}
+    # The results first, each file whole or not at all; the figures after them.
+    args.out.mkdir(parents=True, exist_ok=True)
+    written = ["posterior.json", "draws.npz"]
+    replace(args.out / "posterior.json", lambda path: path.write_text(json.dumps(record, indent=1, allow_nan=False)))
+    replace(args.out / "draws.npz", lambda path: write_draws(result, path))
+    arviz = importlib.util.find_spec("arviz") is not None
+    if arviz:
+        replace(args.out / "posterior.nc", lambda path: write_netcdf(result, dataset, path))
+        written.append("posterior.nc")
+    if not args.no_plot:
+        from granjax import plot
+
+        title = (f"posterior ({problem.model.name}; NUTS, {result.chains} chains x {result.samples} draws) beside "
+                 "the profile likelihood (granjax.fit)")
+        with _figure("corner.png"):
+            plot.corner(result.names, result.flat, args.out / "corner.png", intervals=profile.intervals,
+                        estimate=profile.values, synthetic=dataset.synthetic, title=title)
+        with _figure("predictive.png"):
+            plot.predictive(dataset, bands, args.out / "predictive.png",
+                            title=f"Fig. 2 with the posterior median and {100 * BAND:g} % band of mu(N)")
+        written += list(FIGURES)
+    timings["plot"] = time.perf_counter() - computed
 
     synthetic = "  [SYNTHETIC - not measurements]" if dataset.synthetic else ""
     print(f"data: {args.data} ({len(dataset)} points){synthetic}")
@@ -249,61 +261,44 @@ def _end(value):
     return "bound" if value is None else f"{value:.6g}"
 
 
-def record(result, profile, bands, dataset, args, timings, status, granjax):
-    """posterior.json: the summaries and diagnostics by name, the profile likelihood beside them, the bands."""
-    import blackjax
-
-    names = list(result.names)
-    intervals = None
-    if profile.intervals is not None:
-        intervals = {name: {level: list(ends) for level, ends in levels.items()}
-                     for name, levels in profile.intervals.items()}
+def _profile_record(profile):
+    """The profile likelihood's estimates and intervals under fit.json's names (eps, eps_std, covariance, ...)."""
+    names = list(profile.values)
     return {
-        "params": {name: result.summary[name] for name in names},
-        "rhat": result.rhat,
-        "ess": result.ess,
-        "n_samples": result.samples,
-        "chains": result.chains,
-        "warmup": result.warmup,
-        "target_acceptance": result.target_acceptance,
-        "seed": result.seed,
-        "prior": {name: prior.describe() for name, prior in result.priors.items()},
-        "data": str(args.data),
-        "synthetic": dataset.synthetic,
-        "timings": timings,
-        "names": names,
-        "status": result.status.value,
-        "message": result.status.message,
-        "cause": result.status.cause or None,
-        "exit_status": status,
-        "problems": list(result.problems),
-        "notes": list(result.notes),
-        "divergences": result.divergences,
-        "step_size": result.step_size,
-        "mean": result.mean,
-        "covariance": result.covariance,
-        "correlation": result.correlation,
-        "profile_likelihood": {
-            "values": profile.values,
-            "std": profile.std,
-            "covariance": profile.covariance,
-            "intervals": intervals,
-            "status": profile.status.value,
-            "identifiability": profile.identifiability.value,
-            "message": profile.message,
-        },
-        "predictive": [{"nu": band.nu, "labels": band.labels, "level": band.level, "N": band.N,
-                        "median": band.median, "low": band.low, "high": band.high} for band in bands],
-        "n_points": len(dataset),
-        "nu_max": dataset.nu_max,
-        "model": result.problem.model.name,
-        "law": result.problem.model.name,
-        "fixed": dict(result.problem.fixed),
-        "per_columns": dict(result.problem.per),
-        "provenance": list(dataset.comments),
-        "granjax_version": granjax.__version__,
-        "blackjax_version": blackjax.__version__,
+        **{name: _number(profile.values[name]) for name in names},
+        **{f"{name}_std": None if profile.std is None else _number(profile.std[name]) for name in names},
+        "covariance": None if profile.covariance is None else [[_number(x) for x in row] for row in profile.covariance],
+        "intervals": None if profile.intervals is None else {
+            name: {level: [_number(end) for end in ends] for level, ends in levels.items()}
+            for name, levels in profile.intervals.items()},
+        "status": profile.status.value,
+        "identifiability": profile.identifiability.value,
+        "message": profile.message,
     }
+
+
+def _number(value):
+    return None if value is None or not math.isfinite(value) else float(value)
+
+
+def replace(path, write):
+    """``write(temporary)`` a file beside ``path`` (of the same suffix), then rename it over ``path``: a crash or a
+    kill leaves the old file or the new one, whole, never a cut one."""
+    temporary = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
+    try:
+        write(temporary)
+        os.replace(temporary, path)
+    finally:
+        temporary.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def _figure(name):
+    """A figure that cannot be drawn is a bug (exit 1, with its traceback), not bad input: the results stay."""
+    try:
+        yield
+    except Exception as error:
+        raise RuntimeError(f"{name} could not be drawn (the results are written)") from error
 
 
 if __name__ == "__main__":

@@ -38,6 +38,7 @@ import pathlib
 import re
 import subprocess
 import sys
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -45,6 +46,7 @@ import numpy as np
 import pytest
 
 import granjax
+import granjax.plot
 from granjax import data, fit, posterior
 from tests.support import commands
 from tests.support.exact_posterior import exact
@@ -177,18 +179,6 @@ def test_the_log_density_is_chi2_prior_and_jacobian_on_the_fits_problem():
     normal = posterior.log_density(problem, {"a": posterior.Normal(5.0, 1.0)})
     change = -0.5 * ((a - 5.0) / 1.0) ** 2 - math.log(math.sqrt(2 * math.pi)) + math.log(a) + math.log(math.log(1e6))
     assert float(normal(z)) - float(density(z)) == pytest.approx(change, rel=1e-10)
-    # Where chains start: the host's value and gradient (exact -J^T r, central differences of the prior and
-    # Jacobian terms, whose error is ~1e-10 relative) against JAX's, traced, per-label parameters included.
-    for case in (problem, fit.Problem(dataset, per={"a": "fluid"})):
-        for priors in (None, {"a": posterior.Normal(5.0, 1.0)}):
-            density = posterior.log_density(case, priors)
-            Z = np.array([[2.9, 1.6, 1.7][:case.k], [0.4, 0.5, 2.5][:case.k]])
-            value, gradient = density.on_host_with_gradient(Z)
-            for row in range(len(Z)):
-                traced, traced_gradient = jax.value_and_grad(density)(jnp.asarray(Z[row]))
-                assert value[row] == pytest.approx(float(traced), rel=1e-12)
-                np.testing.assert_allclose(gradient[row], np.asarray(traced_gradient), rtol=1e-8,
-                                           atol=1e-8 * float(np.max(np.abs(traced_gradient))))
 
 
 def test_fix_and_per_change_the_sampled_set(tmp_path):
@@ -203,6 +193,12 @@ def test_fix_and_per_change_the_sampled_set(tmp_path):
     fitted = fit.fit(dataset, per={"a": "fluid"})
     for name in per.names:
         assert abs(per.quantile(name, 0.5) - fitted.values[name]) < 0.5 * per.summary[name]["std"], name
+    # The record names each label's parameter as fit.json does: per[name][label] = {"value", "std"}.
+    record = json.loads(json.dumps(per.to_dict(), allow_nan=False))
+    assert record["per"] == {"a": {label: {"value": per.summary[f"a[{label}]"]["mean"],
+                                           "std": per.summary[f"a[{label}]"]["std"]} for label in ("mixture", "water")}}
+    assert record["per_columns"] == {"a": "fluid"} and record["fixed"] == {}
+    assert fixed.to_dict()["fixed"] == {"eps": 0.95} and fixed.to_dict()["names"] == ["a"]
 
 
 @pytest.mark.parametrize("law", [name for name in fit.MODELS if name != fit.BARNOCKI_DAVIS.name])
@@ -227,6 +223,18 @@ def test_same_seed_same_numbers_and_another_seed_other_numbers(cases):
                                      progress=False) for seed in (0, 1))
     assert np.array_equal(first.draws, again.draws) and first.summary == again.summary
     assert not np.array_equal(first.draws, other.draws)
+
+
+def test_rhat_and_ess_are_arviz_s_on_the_draws_in_natural_units(cases):
+    """blackjax's rank-normalised split R-hat and bulk ESS, in the sampler's program, against ArviZ's on the draws."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)  # arviz 0.2x announces its refactor on import
+        arviz = pytest.importorskip("arviz")
+    for name, (_, result, _, _) in cases.items():
+        for j, parameter in enumerate(result.names):
+            draws = result.draws[:, :, j]
+            assert result.rhat[parameter] == pytest.approx(float(arviz.rhat(draws, method="rank")), rel=1e-9), name
+            assert result.ess[parameter] == pytest.approx(float(arviz.ess(draws, method="bulk")), rel=1e-9), name
 
 
 def test_bad_settings_and_priors_are_one_clear_error():
@@ -260,12 +268,18 @@ def test_default_command_writes_everything_and_mixes(tmp_path):
     completed = _run(["--data", str(BUNDLED), "--out", str(tmp_path)])
     assert completed.returncode == 0, completed.stderr[-3000:]
     record = json.loads((tmp_path / "posterior.json").read_text())
-    assert {"params", "rhat", "ess", "n_samples", "chains", "seed", "prior", "data", "synthetic", "timings"} <= set(
+    assert {"summary", "rhat", "ess", "n_samples", "chains", "seed", "prior", "data", "synthetic", "timings"} <= set(
         record)
-    assert set(record["params"]) == {"eps", "a"}
-    for summary in record["params"].values():
+    assert set(record["summary"]) == {"eps", "a"}
+    for name, summary in record["summary"].items():
         assert set(summary) == {"mean", "std", "q05", "q50", "q95"}
         assert summary["q05"] < summary["q50"] < summary["q95"]
+        # fit.json's names for the same quantities, here and in the profile likelihood beside it.
+        assert (record[name], record[f"{name}_std"]) == (summary["mean"], summary["std"])
+        low, high = record["intervals"][name]["95%"]
+        assert low < summary["q05"] < summary["q95"] < high
+        assert set(record["profile_likelihood"]["intervals"][name]) == set(record["intervals"][name])
+        assert record["profile_likelihood"][name] == pytest.approx(summary["mean"], abs=summary["std"])
     # The issue's requirement on the defaults: ESS >= 2000 for every parameter on the bundled data.
     assert min(record["ess"].values()) >= 2000, record["ess"]
     assert max(record["rhat"].values()) <= 1.01
@@ -274,7 +288,9 @@ def test_default_command_writes_everything_and_mixes(tmp_path):
     for name in ("corner.png", "predictive.png"):
         assert (tmp_path / name).stat().st_size > 10_000
     assert (tmp_path / "notes.txt").read_text() == "the user's own file\n"
-    assert "draws" in completed.stderr  # the progress report
+    # The progress report: a line at each tenth of the warm-up and of the draws.
+    steps = re.findall(r"(warm-up|draws) (\d+)/", completed.stderr)
+    assert steps == [("warm-up", str(50 * j)) for j in range(1, 11)] + [("draws", str(100 * j)) for j in range(1, 11)]
     # The compilation is timed where it happens: the progress line says what timings["compile"] says.
     printed = float(re.search(r"compiled \((\d+\.\d) s\)", completed.stderr).group(1))
     assert printed == pytest.approx(record["timings"]["compile"], abs=0.15)
@@ -287,8 +303,8 @@ def _check_saved_draws(out, record):
     saved = np.load(out / "draws.npz")
     for name in ("eps", "a"):
         assert saved[name].shape == (4, 1000)
-        assert float(saved[name].mean()) == pytest.approx(record["params"][name]["mean"], rel=1e-12)
-        assert float(np.quantile(saved[name], 0.95)) == pytest.approx(record["params"][name]["q95"], rel=1e-12)
+        assert float(saved[name].mean()) == pytest.approx(record["summary"][name]["mean"], rel=1e-12)
+        assert float(np.quantile(saved[name], 0.95)) == pytest.approx(record["summary"][name]["q95"], rel=1e-12)
     assert int(saved["diverging"].sum()) == record["divergences"]
     np.testing.assert_array_equal(saved["step_size"][:, 0], record["step_size"])
     assert list(saved["names"]) == ["eps", "a"]
@@ -320,9 +336,7 @@ def test_chains_that_did_not_mix_exit_3_and_say_why(tmp_path):
 
 
 def test_the_divergent_fraction_decides_the_status():
-    """Independent normal draws (split R-hat ~1, ESS ~ the draws) with divergences marked: trusted up to 1 %."""
-    from types import SimpleNamespace
-
+    """Independent normal draws (R-hat 1, ESS the draws) with divergences marked: trusted up to 1 %."""
     dataset = data.load(BUNDLED)
     problem = fit.Problem(dataset)
     rng = np.random.default_rng(3)
@@ -330,12 +344,35 @@ def test_the_divergent_fraction_decides_the_status():
     for marked, status in ((40, posterior.Status.MIXED), (41, posterior.Status.DIVERGENT)):
         divergent = np.zeros(shape, bool)
         divergent.flat[rng.choice(divergent.size, marked, replace=False)] = True
-        chains = SimpleNamespace(z=rng.normal(size=(*shape, 2)), divergent=divergent,
-                                 integration_steps=np.full(shape, 3), log_density=np.zeros(shape),
-                                 step_size=np.full(4, 0.5), inverse_mass_matrix=np.ones((4, 2)))
-        result = posterior._result.build(problem, chains, (None, None), seed=0, samples=1000, warmup=0, timings={})
+        z = rng.normal(size=(*shape, 2))
+        chains = posterior.Chains(z=z, log_density=np.zeros(shape), divergent=divergent,
+                                  integration_steps=np.full(shape, 3), acceptance=np.full(shape, 0.8),
+                                  theta=problem.natural(z),
+                                  step_size=np.full(4, 0.5), inverse_mass_matrix=np.ones((4, 2, 2)),
+                                  rhat=np.ones(2), ess=np.full(2, 4000.0), timings={})
+        result = posterior.from_chains(problem, chains, (None, None), seed=0, samples=1000, warmup=0, timings={})
         assert result.status is status, (marked, result.report())
         assert (status is posterior.Status.DIVERGENT) == any("divergent, above 1%" in p for p in result.problems)
+
+
+def test_results_are_written_whole_before_the_figures(tmp_path, monkeypatch):
+    """A figure that fails is a bug (not bad input): the results are there, whole; a failed write leaves the old file."""
+    monkeypatch.setattr(granjax.plot, "corner", lambda *arguments, **options: math.log(-1.0))
+    with pytest.raises(RuntimeError, match="corner.png could not be drawn"):
+        _run(["--data", str(BUNDLED), "--out", str(tmp_path), "--samples", "8", "--warmup", "0"])
+    record = json.loads((tmp_path / "posterior.json").read_text())
+    assert record["n_samples"] == 8 and np.load(tmp_path / "draws.npz")["eps"].shape == (4, 8)
+    script = commands.script("sample_bagnold")
+
+    def cut(path):
+        path.write_text('{"cut": ')
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        script.replace(tmp_path / "posterior.json", cut)
+    assert json.loads((tmp_path / "posterior.json").read_text()) == record
+    names = {path.name for path in tmp_path.iterdir()}
+    assert {"draws.npz", "posterior.json"} <= names and not any(name.startswith(".") for name in names)
 
 
 def test_a_set_below_the_onset_is_divergent_and_exits_3_with_advice(tmp_path):
@@ -356,7 +393,7 @@ def test_a_set_below_the_onset_is_divergent_and_exits_3_with_advice(tmp_path):
             for q, key in zip(QUANTILES, ("q05", "q50", "q95")):
                 expected = reference.quantile(parameter, q)
                 error = math.sqrt(q * (1 - q) / record["ess"][parameter]) / reference.density_at(parameter, expected)
-                assert abs(record["params"][parameter][key] - expected) <= SIGMAS * error + abs(
+                assert abs(record["summary"][parameter][key] - expected) <= SIGMAS * error + abs(
                     expected - coarse.quantile(parameter, q))
     assert completed.returncode == 3, completed.stderr[-3000:]
     assert record["status"] == "divergent" and record["divergences"] > 0.01 * 4 * 1000

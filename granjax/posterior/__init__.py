@@ -2,8 +2,8 @@
 
 Data flow: `granjax.data.BagnoldData` -> `granjax.fit.Problem` (the fit's own residuals and
 coordinates) -> `log_density` (chi^2, priors ``_prior``, the transform's Jacobian) -> NUTS with
-Stan's window adaptation, chains under vmap (``_nuts``) -> `Posterior` with split R-hat and
-ESS (``_result``, ``_diagnostics``) -> predictive bands (``_predictive``). Nothing here writes
+blackjax's window adaptation, chains under vmap, and blackjax's R-hat and ESS (``_nuts``) ->
+`Posterior` (``_result``) -> predictive bands (``_predictive``). Nothing here writes
 files: that is the command line's business (``fits/sample_bagnold.py``).
 
 The sampler needs blackjax, an optional extra (``pip install -e ".[bayes]"``), imported only
@@ -19,15 +19,15 @@ Example::
     result = posterior.sample(dataset, samples=1000, chains=4, seed=0)
     print(result.report())                       # quantiles, R-hat, ESS, status
     result["eps"], result.summary["a"]["q95"]    # draws of eps; the 95 % quantile of a
+    result.to_dict()                             # posterior.json's record, under fit.json's names
     posterior.sample(dataset, priors={"a": posterior.Normal(5.0, 1.0)})  # another prior for a
 """
 
 from ._density import LogDensity, log_density
-from ._diagnostics import effective_sample_size, split_rhat
-from ._nuts import prepare
+from ._nuts import Chains
 from ._predictive import Band, predictive
 from ._prior import DEFAULT_PRIORS, LogUniform, Normal, PosteriorError, Uniform, default_prior, resolve
-from ._result import MAX_DIVERGENT, MIN_ESS_PER_CHAIN, QUANTILES, RHAT_LIMIT, Posterior, Status
+from ._result import MAX_DIVERGENT, MIN_ESS_PER_CHAIN, QUANTILES, RHAT_LIMIT, Posterior, Status, from_chains
 from ._sample import CHAINS, SAMPLES, WARMUP, sample
 
 __all__ = [
@@ -40,6 +40,7 @@ __all__ = [
     "SAMPLES",
     "WARMUP",
     "Band",
+    "Chains",
     "LogDensity",
     "LogUniform",
     "Normal",
@@ -48,11 +49,9 @@ __all__ = [
     "Status",
     "Uniform",
     "default_prior",
-    "effective_sample_size",
+    "from_chains",
     "log_density",
     "predictive",
-    "prepare",
     "resolve",
     "sample",
-    "split_rhat",
 ]

@@ -19,7 +19,6 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from ..fit._optimize import normal_equations
 from ._prior import PosteriorError, resolve
 
 __all__ = ["LogDensity", "log_density"]
@@ -68,28 +67,6 @@ class LogDensity:
         """ln pi_j(theta_j(z)) + ln |d theta_j / d z| on the host: coordinate j's prior and Jacobian terms."""
         prior, transform = self.priors[j], self.problem.transforms[j]
         return prior.log_density(transform.to_natural(z, np), np) + transform.log_derivative(z, np)
-
-    def on_host_with_gradient(self, Z) -> tuple[np.ndarray, np.ndarray]:
-        """ln p and its gradient in z at each row of the (m, k) array ``Z``, on the host: where chains start.
-
-        The likelihood's part of the gradient, -J^T r, is exact, from the fit's compiled kernel
-        (residuals and their Jacobian). The prior's and the Jacobian's terms depend on one z_j each
-        and are differentiated by central differences (step 1e-5 (1 + |z_j|), an error ~1e-10
-        relative). Only the first leapfrog half-step of warm-up uses this gradient, so that the
-        sampler's program needs no second copy of the density's gradient (a third of its compile time).
-        """
-        Z = np.atleast_2d(np.asarray(Z, np.float64))
-        r, J = self.problem.evaluate(Z)
-        value = -0.5 * np.sum(r * r, axis=1)
-        gradient = -normal_equations(r, J)[0]
-        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            for j in range(Z.shape[1]):
-                z = Z[:, j]
-                step = 1e-5 * (1 + np.abs(z))
-                value = value + self._host_term(j, z)
-                gradient[:, j] += (self._host_term(j, z + step) - self._host_term(j, z - step)) / (2 * step)
-        finite = np.isfinite(value) & np.all(np.isfinite(gradient), axis=1)
-        return np.where(finite, value, -math.inf), np.where(finite[:, None], gradient, 0.0)
 
 
 def log_density(problem, priors=None) -> LogDensity:

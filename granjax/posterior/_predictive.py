@@ -12,7 +12,7 @@ import dataclasses
 
 import numpy as np
 
-from ..fit._sensitivity import _groups, along
+from ..fit._sensitivity import along
 
 __all__ = ["DRAWS", "Band", "predictive"]
 
@@ -36,6 +36,11 @@ class Band:
     low: np.ndarray
     high: np.ndarray
     level: float
+
+    def to_dict(self) -> dict:
+        """The band as JSON values: nu, labels, level, and N, median, low and high as lists."""
+        return {"nu": self.nu, "labels": self.labels, "level": self.level,
+                **{name: getattr(self, name).tolist() for name in ("N", "median", "low", "high")}}
 
 
 def predictive(posterior, N, groups=None, level: float = 0.9, draws: int = DRAWS) -> tuple:
@@ -61,3 +66,10 @@ def predictive(posterior, N, groups=None, level: float = 0.9, draws: int = DRAWS
         low, median, high = np.quantile(along(problem, Z, N, nu, labels)[0], tails, axis=0)
         bands.append(Band(float(nu), dict(labels), dict(problem.per), N, median, low, high, level))
     return tuple(bands)
+
+
+def _groups(problem):
+    """Each distinct (nu, {per-label parameter: label}) of the data, in the order the data first give it."""
+    data = problem.data
+    rows = zip(data.nu.tolist(), *(getattr(data, column).tolist() for column in problem.per.values()))
+    return [(row[0], dict(zip(problem.per, row[1:]))) for row in dict.fromkeys(rows)]

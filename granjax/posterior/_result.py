@@ -1,8 +1,8 @@
 """The result of sampling: the draws in natural units, their summaries and diagnostics, and a status.
 
-Everything is computed once, when the result is built (`build`). A run is to be trusted
-(`Status.MIXED`) when every parameter's split R-hat is at most `RHAT_LIMIT`, its effective
-sample size at least `MIN_ESS_PER_CHAIN` per chain, and at most `MAX_DIVERGENT` of the transitions
+Everything is computed once, when the result is built (`from_chains`). A run is to be trusted
+(`Status.MIXED`) when every parameter's rank-normalised split R-hat is at most `RHAT_LIMIT`, its
+bulk effective sample size at least `MIN_ESS_PER_CHAIN` per chain, and at most `MAX_DIVERGENT` of the transitions
 after warm-up diverged (Vehtari et al. 2021, "Rank-normalization,
 folding, and localization", Bayesian Analysis 16, 667: R-hat below 1.01, ESS above 100 per chain).
 """
@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
 
 import numpy as np
 
-from ._diagnostics import effective_sample_size, split_rhat
+from ..fit import LEVELS
 from ._nuts import MAX_DOUBLINGS
 
-__all__ = ["MAX_DIVERGENT", "MIN_ESS_PER_CHAIN", "QUANTILES", "RHAT_LIMIT", "Posterior", "Status"]
+__all__ = ["MAX_DIVERGENT", "MIN_ESS_PER_CHAIN", "QUANTILES", "RHAT_LIMIT", "Posterior", "Status", "from_chains"]
 
 RHAT_LIMIT = 1.01
 MAX_DIVERGENT = 0.01
@@ -73,8 +74,8 @@ class Posterior:
     ``draws`` is (chains, samples, k) in natural units, in the order of ``names``;
     ``unconstrained`` the same draws in the sampler's coordinates z. ``posterior["eps"]``
     gives one parameter's draws, all chains together. ``summary[name]`` holds the mean,
-    standard deviation and the 5, 50 and 95 % quantiles; ``rhat`` and ``ess`` the split R-hat
-    and effective sample size (`granjax.posterior.split_rhat`, `effective_sample_size`).
+    standard deviation and the 5, 50 and 95 % quantiles; ``rhat`` and ``ess`` the rank-normalised
+    split R-hat and the bulk effective sample size (`blackjax.diagnostics.rhat`, ``ess_bulk``).
     ``status`` says whether the chains mixed, ``problems`` why not, ``notes`` what else a
     reader should know (divergent transitions, say). ``step_size`` and
     ``inverse_mass_matrix`` are each chain's adapted values (in z).
@@ -158,54 +159,91 @@ class Posterior:
             lines.append(f"  note: {note}")
         return "\n".join(lines)
 
+    def to_dict(self) -> dict:
+        """The result as JSON values (null where a number is not finite), for posterior.json.
 
-def build(problem, chains, priors, *, seed, samples, warmup, timings, target_acceptance=0.8) -> Posterior:
+        A quantity that fit.json also holds has its name there: ``eps`` and ``eps_std`` are the
+        posterior mean and standard deviation of eps; ``covariance`` and ``correlation`` the
+        posterior's; ``intervals[name][level]`` the central credible interval [low, high] at each
+        of fit.json's levels (`granjax.fit.LEVELS`); ``per`` {name: {label: {"value", "std"}}} for
+        each parameter sampled per label; ``status``, ``message``, ``cause``, ``problems``,
+        ``notes``, ``model``, ``fixed``, ``per_columns``, ``n_points`` and ``nu_max`` as there.
+        Beside them: ``summary`` (mean, std, q05, q50, q95 by name), ``rhat``, ``ess``, the
+        sampler's settings (``n_samples``, ``chains``, ``warmup``, ``target_acceptance``,
+        ``seed``), ``prior``, ``divergences`` and each chain's adapted ``step_size``.
+        """
+        names, problem = list(self.names), self.problem
+        tails = {level: ((1 - p) / 2, (1 + p) / 2) for level, p in LEVELS.items()}
+        return _plain({
+            **{name: self.summary[name]["mean"] for name in names},
+            **{f"{name}_std": self.summary[name]["std"] for name in names},
+            "names": names, "covariance": self.covariance, "correlation": self.correlation,
+            "intervals": {name: {level: self.quantile(name, q) for level, q in tails.items()} for name in names},
+            "per": {base: {label: {"value": self.summary[f"{base}[{label}]"]["mean"],
+                                   "std": self.summary[f"{base}[{label}]"]["std"]} for label in problem.labels[base]}
+                    for base in problem.per},
+            "summary": self.summary, "rhat": self.rhat, "ess": self.ess,
+            "status": self.status.value, "message": self.status.message, "cause": self.status.cause or None,
+            "problems": self.problems, "notes": self.notes,
+            "n_samples": self.samples, "chains": self.chains, "warmup": self.warmup,
+            "target_acceptance": self.target_acceptance, "seed": self.seed,
+            "prior": {name: prior.describe() for name, prior in self.priors.items()},
+            "divergences": self.divergences, "step_size": self.step_size,
+            "model": problem.model.name, "fixed": problem.fixed, "per_columns": problem.per,
+            "n_points": len(problem.data), "nu_max": problem.data.nu_max,
+        })
+
+
+def _plain(value):
+    """``value`` with NumPy arrays and scalars, tuples and dicts made JSON's: lists, floats (None if not finite)."""
+    if isinstance(value, dict):
+        return {str(key): _plain(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_plain(item) for item in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
+def from_chains(problem, chains, priors, *, seed, samples, warmup, timings, target_acceptance=0.8) -> Posterior:
     """The `Posterior` of the sampler's `Chains`: natural units, summaries, diagnostics and status."""
-    theta = problem.natural(chains.z)
+    theta = chains.theta
     names = problem.names
-    rhat = dict(zip(names, (float(x) for x in np.atleast_1d(split_rhat(theta)))))
-    ess = dict(zip(names, (float(x) for x in np.atleast_1d(effective_sample_size(theta)))))
+    rhat = dict(zip(names, (float(x) for x in chains.rhat)))
+    ess = dict(zip(names, (float(x) for x in chains.ess)))
     summary = {}
     for j, name in enumerate(names):
         values = theta[:, :, j].reshape(-1)
         summary[name] = {"mean": float(values.mean()), "std": float(values.std(ddof=1)),
                          **{key: float(np.quantile(values, q)) for key, q in QUANTILES.items()}}
-    count = theta.shape[0]
-    problems = []
-    for name in names:
-        if not rhat[name] <= RHAT_LIMIT:
-            problems.append(f"split R-hat of {name} is {rhat[name]:.4g}, above {RHAT_LIMIT}")
-    for name in names:
-        if not ess[name] >= MIN_ESS_PER_CHAIN * count:
-            problems.append(f"ESS of {name} is {ess[name]:.0f}, below {MIN_ESS_PER_CHAIN} x {count} chains")
-    divergent = int(chains.divergent.sum())
+    count, divergent = theta.shape[0], int(chains.divergent.sum())
     fraction = divergent / chains.divergent.size
-    if fraction > MAX_DIVERGENT:
-        problems.append(f"{divergent} of {chains.divergent.size} transitions after warm-up ({fraction:.1%}) were "
-                        f"divergent, above {MAX_DIVERGENT:.0%}")
-    if any(not rhat[name] <= RHAT_LIMIT for name in names):
-        status = Status.NOT_MIXED
-    elif fraction > MAX_DIVERGENT:
-        status = Status.DIVERGENT
-    elif any(not ess[name] >= MIN_ESS_PER_CHAIN * count for name in names):
-        status = Status.FEW_EFFECTIVE_DRAWS
-    else:
-        status = Status.MIXED
+    unmixed = [f"split R-hat of {name} is {rhat[name]:.4g}, above {RHAT_LIMIT}" for name in names
+               if not rhat[name] <= RHAT_LIMIT]
+    few = [f"ESS of {name} is {ess[name]:.0f}, below {MIN_ESS_PER_CHAIN} x {count} chains" for name in names
+           if not ess[name] >= MIN_ESS_PER_CHAIN * count]
+    diverged = [f"{divergent} of {chains.divergent.size} transitions after warm-up ({fraction:.1%}) were divergent, "
+                f"above {MAX_DIVERGENT:.0%}"] if fraction > MAX_DIVERGENT else []
+    status = (Status.NOT_MIXED if unmixed else Status.DIVERGENT if diverged else Status.FEW_EFFECTIVE_DRAWS if few
+              else Status.MIXED)
     notes = []
     if divergent and fraction <= MAX_DIVERGENT:
         notes.append(f"{divergent} of {chains.divergent.size} transitions after warm-up were divergent (the "
                      "trajectory met a region the step size cannot follow, or the edge of the prior): the draws "
                      f"near them may be biased; a higher target_acceptance than {target_acceptance:g} (0.95, "
                      "say) gives smaller steps")
-    deepest = int(chains.integration_steps.max())
-    if deepest >= 2**MAX_DOUBLINGS - 1:
+    if chains.integration_steps.max() >= 2**MAX_DOUBLINGS - 1:
         notes.append("some trajectories reached NUTS's largest tree: the posterior may be badly scaled")
     return Posterior(
-        names=names, draws=theta, unconstrained=np.asarray(chains.z), log_density=np.asarray(chains.log_density),
-        divergent=np.asarray(chains.divergent), integration_steps=np.asarray(chains.integration_steps),
-        summary=summary, rhat=rhat, ess=ess, status=status, problems=tuple(problems), notes=tuple(notes),
+        names=names, draws=theta, unconstrained=chains.z, log_density=chains.log_density,
+        divergent=chains.divergent, integration_steps=chains.integration_steps,
+        summary=summary, rhat=rhat, ess=ess, status=status, problems=(*unmixed, *few, *diverged), notes=tuple(notes),
         priors=dict(zip(names, priors)), seed=int(seed), samples=int(samples), chains=count, warmup=int(warmup),
         target_acceptance=float(target_acceptance),
-        step_size=np.asarray(chains.step_size), inverse_mass_matrix=np.asarray(chains.inverse_mass_matrix),
+        step_size=chains.step_size, inverse_mass_matrix=chains.inverse_mass_matrix,
         timings=dict(timings), problem=problem,
     )

@@ -10,10 +10,10 @@ import numpy as np
 
 from ..data import as_data
 from ..fit import BARNOCKI_DAVIS, Problem
-from . import _nuts
 from ._density import log_density
+from ._nuts import TARGET_ACCEPTANCE, run
 from ._prior import PosteriorError
-from ._result import build
+from ._result import from_chains
 
 __all__ = ["CHAINS", "SAMPLES", "STARTS_SCANNED", "WARMUP", "sample"]
 
@@ -29,15 +29,15 @@ STARTS_SCANNED = 1024
 
 def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warmup: int = WARMUP, seed: int = 0,
            progress=True, *, model=BARNOCKI_DAVIS, fix=None, per=None,
-           target_acceptance: float = _nuts.TARGET_ACCEPTANCE):
+           target_acceptance: float = TARGET_ACCEPTANCE):
     """Draw from the posterior of the model's parameters given stress-ratio data, by NUTS.
 
     The posterior is p(theta | data) proportional to exp(-chi^2/2) times the prior, with chi^2
     the fit's (`granjax.fit.Problem`), and sampled in the fit's unconstrained coordinates with
     the Jacobian of the transform (`granjax.posterior.log_density`). ``chains`` chains run
     under vmap, each from the best of its share of `STARTS_SCANNED` points drawn at random
-    over the fit's scan ranges, with Stan's window adaptation for ``warmup`` steps
-    (`granjax.posterior._nuts`). The same ``seed`` gives the same draws to the last digit.
+    over the fit's scan ranges, each with its own Stan window adaptation (blackjax's) for
+    ``warmup`` steps. The same ``seed`` gives the same draws to the last digit.
 
     Runs in float64 and refuses to run without it, as the fit does.
 
@@ -49,8 +49,9 @@ def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warm
       [ln 1e-3, ln 1e3]); see `granjax.posterior.resolve`.
     - ``samples``: draws per chain after warm-up (at least 4); ``chains``: at least 1;
       ``warmup``: warm-up steps per chain; ``seed``: an integer.
-    - ``progress``: True to report on stderr after each chunk of steps, False for silence, or
-      a function ``progress(done, warmup, total)`` of the steps done.
+    - ``progress``: True to report on stderr at each tenth of the warm-up and of the draws,
+      False for silence, or a function ``progress(done, warmup, total)`` of the steps done,
+      called at the same steps (and with 0 once the sampler is compiled).
     - ``model``, ``fix``, ``per``: the closure, the parameters held fixed and those fitted per
       label, as for `granjax.fit.fit`.
     - ``target_acceptance``: the step size adaptation's target mean acceptance, in (0, 1)
@@ -76,9 +77,9 @@ def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warm
     starts = _starts(density, chains, np.random.default_rng(seed))
     timings = {"starts": time.perf_counter() - timer}
     report = _printer(chains, samples) if progress is True else progress or None
-    run = _nuts.run(density, starts, samples, warmup, seed, report, float(target_acceptance))
-    timings.update(run.timings)
-    return build(problem, run, density.priors, seed=seed, samples=samples, warmup=warmup, timings=timings,
+    drawn = run(density, starts, samples, warmup, seed, report, float(target_acceptance))
+    timings.update(drawn.timings)
+    return from_chains(problem, drawn, density.priors, seed=seed, samples=samples, warmup=warmup, timings=timings,
                  target_acceptance=float(target_acceptance))
 
 
@@ -111,15 +112,10 @@ def _starts(density, chains, rng):
 
 
 def _printer(chains, samples):
-    """Progress on stderr: a line once the sampler is compiled, then one at each tenth of the run."""
+    """Progress on stderr: a line once the sampler is compiled, then one at each step `run` reports."""
     started = time.perf_counter()
-    shown = [-1]
 
     def report(done, warmup, total):
-        tenth = 10 * done // total
-        if tenth == shown[0]:
-            return
-        shown[0] = tenth
         phase = "compiled" if done == 0 else f"warm-up {done}/{warmup}" if done <= warmup else \
             f"draws {done - warmup}/{samples}"
         print(f"NUTS, {chains} chains: {phase} ({time.perf_counter() - started:.1f} s)", file=sys.stderr, flush=True)
