@@ -10,8 +10,8 @@ draws from the posterior of the model's parameters by NUTS (K chains under vmap,
 adaptation; granjax.posterior), with the default prior eps uniform on (0, 1) and ln a uniform
 on [ln 1e-3, ln 1e3], and fits the same problem by granjax.fit for the profile-likelihood
 intervals to set beside it. Writes to --out (default fits/results/): posterior.json, draws.npz
-(one (chains, draws) array per parameter, and the sampler's statistics), with arviz installed
-posterior.nc (for arviz.from_netcdf), and unless --no-plot corner.png (the joint and marginal
+(one (chains, draws) array per parameter, and the sampler's statistics), posterior.nc (for
+arviz.from_netcdf), and unless --no-plot corner.png (the joint and marginal
 posteriors with the profile-likelihood intervals) and predictive.png (Fig. 2 with the posterior
 median and 90 % band of mu(N) at each concentration). Files of other names in --out are left
 alone; these are replaced.
@@ -100,8 +100,9 @@ def run(argv=None) -> int:
     args = parse_arguments(argv)
     _cli.check_writable(args.out)
     _cli.data_file(args.data)
-    if importlib.util.find_spec("blackjax") is None:
-        raise _cli.UsageError("the sampler needs blackjax, which is not installed: pip install -e \".[bayes]\"")
+    missing = [name for name in ("blackjax", "arviz") if importlib.util.find_spec(name) is None]
+    if missing:
+        raise _cli.UsageError(f"the sampler needs {' and '.join(missing)}, not installed: pip install -e \".[bayes]\"")
     return sample_and_report(args)
 
 
@@ -159,13 +160,10 @@ def sample_and_report(args) -> int:
               "granjax_version": granjax.__version__, "blackjax_version": blackjax.__version__}
     # The results first, each file whole or not at all; the figures after them.
     args.out.mkdir(parents=True, exist_ok=True)
-    written = ["posterior.json", "draws.npz"]
+    written = ["posterior.json", "draws.npz", "posterior.nc"]
     replace(args.out / "posterior.json", lambda path: path.write_text(json.dumps(record, indent=1, allow_nan=False)))
     replace(args.out / "draws.npz", lambda path: write_draws(result, path))
-    arviz = importlib.util.find_spec("arviz") is not None
-    if arviz:
-        replace(args.out / "posterior.nc", lambda path: write_netcdf(result, dataset, path))
-        written.append("posterior.nc")
+    replace(args.out / "posterior.nc", lambda path: write_netcdf(result, dataset, path))
     if not args.no_plot:
         from granjax import plot
 
@@ -188,8 +186,6 @@ def sample_and_report(args) -> int:
     for warning in caught:
         print(f"WARNING (profile likelihood): {warning.message}", file=sys.stderr)
     print(f"wrote {', '.join(written)} to {args.out}")
-    if not arviz:
-        print("posterior.nc not written: arviz is not installed (pip install -e \".[bayes]\" or pip install arviz)")
     if status != _cli.RESULT:
         print(f"sample_bagnold.py: no result to trust ({result.status.message}); likely cause: "
               f"{result.status.cause}", file=sys.stderr)

@@ -38,7 +38,6 @@ import pathlib
 import re
 import subprocess
 import sys
-import warnings
 
 import jax
 import jax.numpy as jnp
@@ -225,16 +224,19 @@ def test_same_seed_same_numbers_and_another_seed_other_numbers(cases):
     assert not np.array_equal(first.draws, other.draws)
 
 
-def test_rhat_and_ess_are_arviz_s_on_the_draws_in_natural_units(cases):
-    """blackjax's rank-normalised split R-hat and bulk ESS, in the sampler's program, against ArviZ's on the draws."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)  # arviz 0.2x announces its refactor on import
-        arviz = pytest.importorskip("arviz")
+def test_rhat_and_ess_agree_with_blackjax_s_estimators(cases):
+    """ArviZ's rank-normalised split R-hat and bulk ESS, in the result, against blackjax's, another implementation."""
+    import blackjax.diagnostics
+
     for name, (_, result, _, _) in cases.items():
+        with jax.numpy_dtype_promotion("standard"), jax.numpy_rank_promotion("allow"):  # blackjax's own mixing
+            rhat, ess = (np.asarray(f(jnp.asarray(result.draws))) for f in (blackjax.diagnostics.rhat,
+                                                                             blackjax.diagnostics.ess_bulk))
         for j, parameter in enumerate(result.names):
-            draws = result.draws[:, :, j]
-            assert result.rhat[parameter] == pytest.approx(float(arviz.rhat(draws, method="rank")), rel=1e-9), name
-            assert result.ess[parameter] == pytest.approx(float(arviz.ess(draws, method="bulk")), rel=1e-9), name
+            assert result.rhat[parameter] == pytest.approx(float(rhat[j]), rel=1e-9), name
+            # The two cut Geyer's initial monotone sequence at slightly different lags: 2e-4 relative apart on the
+            # poorly determined case, equal to the last digits on the others.
+            assert result.ess[parameter] == pytest.approx(float(ess[j]), rel=1e-3), name
 
 
 def test_bad_settings_and_priors_are_one_clear_error():
@@ -288,9 +290,9 @@ def test_default_command_writes_everything_and_mixes(tmp_path):
     for name in ("corner.png", "predictive.png"):
         assert (tmp_path / name).stat().st_size > 10_000
     assert (tmp_path / "notes.txt").read_text() == "the user's own file\n"
-    # The progress report: a line at each tenth of the warm-up and of the draws.
+    # The progress report: a line at the end of the warm-up (one call of blackjax's), one at each tenth of the draws.
     steps = re.findall(r"(warm-up|draws) (\d+)/", completed.stderr)
-    assert steps == [("warm-up", str(50 * j)) for j in range(1, 11)] + [("draws", str(100 * j)) for j in range(1, 11)]
+    assert steps == [("warm-up", "500")] + [("draws", str(100 * j)) for j in range(1, 11)]
     # The compilation is timed where it happens: the progress line says what timings["compile"] says.
     printed = float(re.search(r"compiled \((\d+\.\d) s\)", completed.stderr).group(1))
     assert printed == pytest.approx(record["timings"]["compile"], abs=0.15)
@@ -336,7 +338,7 @@ def test_chains_that_did_not_mix_exit_3_and_say_why(tmp_path):
 
 
 def test_the_divergent_fraction_decides_the_status():
-    """Independent normal draws (R-hat 1, ESS the draws) with divergences marked: trusted up to 1 %."""
+    """Independent normal draws (R-hat ~1, ESS ~ the draws) with divergences marked: trusted up to 1 %."""
     dataset = data.load(BUNDLED)
     problem = fit.Problem(dataset)
     rng = np.random.default_rng(3)
@@ -344,12 +346,9 @@ def test_the_divergent_fraction_decides_the_status():
     for marked, status in ((40, posterior.Status.MIXED), (41, posterior.Status.DIVERGENT)):
         divergent = np.zeros(shape, bool)
         divergent.flat[rng.choice(divergent.size, marked, replace=False)] = True
-        z = rng.normal(size=(*shape, 2))
-        chains = posterior.Chains(z=z, log_density=np.zeros(shape), divergent=divergent,
+        chains = posterior.Chains(z=rng.normal(size=(*shape, 2)), log_density=np.zeros(shape), divergent=divergent,
                                   integration_steps=np.full(shape, 3), acceptance=np.full(shape, 0.8),
-                                  theta=problem.natural(z),
-                                  step_size=np.full(4, 0.5), inverse_mass_matrix=np.ones((4, 2, 2)),
-                                  rhat=np.ones(2), ess=np.full(2, 4000.0), timings={})
+                                  step_size=np.full(4, 0.5), inverse_mass_matrix=np.ones((4, 2, 2)), timings={})
         result = posterior.from_chains(problem, chains, (None, None), seed=0, samples=1000, warmup=0, timings={})
         assert result.status is status, (marked, result.report())
         assert (status is posterior.Status.DIVERGENT) == any("divergent, above 1%" in p for p in result.problems)
@@ -376,11 +375,9 @@ def test_results_are_written_whole_before_the_figures(tmp_path, monkeypatch):
 
 
 def test_a_set_below_the_onset_is_divergent_and_exits_3_with_advice(tmp_path):
-    """Every point below N0: the data bound a from one side only; half the transitions diverge at the defaults.
-
-    Measured with the default settings (seed 0): 2018 of 4000 transitions divergent, split R-hat and ESS
-    passing; before the divergent status this run exited 0. Exit 0 is allowed only with the exact grid's
-    quantiles (5 Monte Carlo errors, as above)."""
+    """Every point below N0: the data bound a from one side only; about half the transitions diverge at the defaults
+    (1728 of 4000 with seed 0, and R-hat of a 1.02). The divergences decide the status, and their advice is given.
+    Exit 0 is allowed only with the exact grid's quantiles (5 Monte Carlo errors, as above)."""
     csv = write_csv(tmp_path / "below_onset.csv", 0.95, 5.0, (0.375, 0.555), N_range=(3.0, 60.0), seed=1)
     dataset = data.load(csv)
     onset = granjax.bagnold_number(0.0, 0.95, 5.0, dataset.nu)

@@ -2,12 +2,13 @@
 
 Data flow: `granjax.data.BagnoldData` -> `granjax.fit.Problem` (the fit's own residuals and
 coordinates) -> `log_density` (chi^2, priors ``_prior``, the transform's Jacobian) -> NUTS with
-blackjax's window adaptation, chains under vmap, and blackjax's R-hat and ESS (``_nuts``) ->
-`Posterior` (``_result``) -> predictive bands (``_predictive``). Nothing here writes
+blackjax's window adaptation, chains under vmap (``_nuts``) -> `Posterior`, with ArviZ's R-hat
+and ESS (``_result``) -> predictive bands (``_predictive``). Nothing here writes
 files: that is the command line's business (``fits/sample_bagnold.py``).
 
-The sampler needs blackjax, an optional extra (``pip install -e ".[bayes]"``), imported only
-when a sampler is built: ``import granjax`` and ``granjax.fit`` never import it. Needs float64.
+The sampler needs blackjax and ArviZ, the optional extra ``pip install -e ".[bayes]"``, imported
+only when a sampler runs: ``import granjax``, ``granjax.fit`` and ``granjax.posterior`` never import
+them. Needs float64.
 
 Example::
 

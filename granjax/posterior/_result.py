@@ -1,10 +1,13 @@
 """The result of sampling: the draws in natural units, their summaries and diagnostics, and a status.
 
-Everything is computed once, when the result is built (`from_chains`). A run is to be trusted
-(`Status.MIXED`) when every parameter's rank-normalised split R-hat is at most `RHAT_LIMIT`, its
-bulk effective sample size at least `MIN_ESS_PER_CHAIN` per chain, and at most `MAX_DIVERGENT` of the transitions
-after warm-up diverged (Vehtari et al. 2021, "Rank-normalization,
-folding, and localization", Bayesian Analysis 16, 667: R-hat below 1.01, ESS above 100 per chain).
+Everything is computed once, when the result is built (`from_chains`). The diagnostics are
+ArviZ's (blackjax leaves storage, diagnostics and plots to it), as Vehtari et al. 2021
+("Rank-normalization, folding, and localization", Bayesian Analysis 16, 667) define them: the
+rank-normalised split R-hat (the larger of the bulk's and the folded draws') and the bulk
+effective sample size. A run is to be trusted (`Status.MIXED`) when every parameter's R-hat is at
+most `RHAT_LIMIT`, its ESS at least `MIN_ESS_PER_CHAIN` per chain (their advice: R-hat below 1.01,
+ESS above 100 per chain), and at most `MAX_DIVERGENT` of the transitions after warm-up diverged.
+ArviZ is imported when a result is built, so that `import granjax.posterior` does not import it.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+import warnings
 
 import numpy as np
 
@@ -26,7 +30,9 @@ MAX_DIVERGENT = 0.01
 that the trajectories cannot enter at the adapted step size, so the draws under-represent it; a few (Stan's
 runs of a sound model show some in a thousand) move no quantile past its Monte Carlo error, but on a posterior
 with a kink (a point at its onset N0) half the transitions diverged and a's 5 % quantile was 0.094 against an
-exact 0.75 (tests/test_posterior.py), with split R-hat and ESS both passing."""
+exact 0.75 (tests/test_posterior.py), where R-hat and ESS alone need not see it. Beyond this fraction the
+status is `Status.DIVERGENT`, whatever R-hat says: the divergences are then the likelier cause of chains that
+disagree."""
 MIN_ESS_PER_CHAIN = 100
 QUANTILES = {"q05": 0.05, "q50": 0.5, "q95": 0.95}
 
@@ -75,7 +81,8 @@ class Posterior:
     ``unconstrained`` the same draws in the sampler's coordinates z. ``posterior["eps"]``
     gives one parameter's draws, all chains together. ``summary[name]`` holds the mean,
     standard deviation and the 5, 50 and 95 % quantiles; ``rhat`` and ``ess`` the rank-normalised
-    split R-hat and the bulk effective sample size (`blackjax.diagnostics.rhat`, ``ess_bulk``).
+    split R-hat and the bulk effective sample size (ArviZ's ``rhat(method="rank")`` and
+    ``ess(method="bulk")``).
     ``status`` says whether the chains mixed, ``problems`` why not, ``notes`` what else a
     reader should know (divergent transitions, say). ``step_size`` and
     ``inverse_mass_matrix`` are each chain's adapted values (in z).
@@ -211,10 +218,16 @@ def _plain(value):
 
 def from_chains(problem, chains, priors, *, seed, samples, warmup, timings, target_acceptance=0.8) -> Posterior:
     """The `Posterior` of the sampler's `Chains`: natural units, summaries, diagnostics and status."""
-    theta = chains.theta
+    with warnings.catch_warnings():
+        # arviz 0.2x announces its coming refactor on import, a FutureWarning about arviz itself.
+        warnings.simplefilter("ignore", FutureWarning)
+        import arviz
+
+    theta = problem.natural(chains.z)
     names = problem.names
-    rhat = dict(zip(names, (float(x) for x in chains.rhat)))
-    ess = dict(zip(names, (float(x) for x in chains.ess)))
+    with np.errstate(divide="ignore", invalid="ignore"):  # chains that never moved: R-hat inf or NaN, ESS 0
+        rhat = {name: float(arviz.rhat(theta[:, :, j], method="rank")) for j, name in enumerate(names)}
+        ess = {name: float(arviz.ess(theta[:, :, j], method="bulk")) for j, name in enumerate(names)}
     summary = {}
     for j, name in enumerate(names):
         values = theta[:, :, j].reshape(-1)
@@ -228,7 +241,9 @@ def from_chains(problem, chains, priors, *, seed, samples, warmup, timings, targ
            if not ess[name] >= MIN_ESS_PER_CHAIN * count]
     diverged = [f"{divergent} of {chains.divergent.size} transitions after warm-up ({fraction:.1%}) were divergent, "
                 f"above {MAX_DIVERGENT:.0%}"] if fraction > MAX_DIVERGENT else []
-    status = (Status.NOT_MIXED if unmixed else Status.DIVERGENT if diverged else Status.FEW_EFFECTIVE_DRAWS if few
+    # Divergences first: where they pass the limit they are the likelier cause of chains that disagree, and the
+    # advice that goes with them (smaller steps, a reparametrisation) is what such a run needs.
+    status = (Status.DIVERGENT if diverged else Status.NOT_MIXED if unmixed else Status.FEW_EFFECTIVE_DRAWS if few
               else Status.MIXED)
     notes = []
     if divergent and fraction <= MAX_DIVERGENT:

@@ -49,9 +49,9 @@ def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warm
       [ln 1e-3, ln 1e3]); see `granjax.posterior.resolve`.
     - ``samples``: draws per chain after warm-up (at least 4); ``chains``: at least 1;
       ``warmup``: warm-up steps per chain; ``seed``: an integer.
-    - ``progress``: True to report on stderr at each tenth of the warm-up and of the draws,
-      False for silence, or a function ``progress(done, warmup, total)`` of the steps done,
-      called at the same steps (and with 0 once the sampler is compiled).
+    - ``progress``: True to report on stderr once the sampler is compiled, after the warm-up
+      and at each tenth of the draws, False for silence, or a function
+      ``progress(done, warmup, total)`` of the steps done, called at the same points.
     - ``model``, ``fix``, ``per``: the closure, the parameters held fixed and those fitted per
       label, as for `granjax.fit.fit`.
     - ``target_acceptance``: the step size adaptation's target mean acceptance, in (0, 1)
@@ -62,7 +62,7 @@ def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warm
     **Raises:** `PosteriorError` for data without ``mu_err``, bad settings or priors, float64
     off, or a density that is nowhere finite among the candidate starts; `granjax.fit.FitError`
     for bad ``fix`` or ``per``; `granjax.data.DataError` for bad data, TypeError for data of
-    another kind; ModuleNotFoundError without blackjax.
+    another kind; ModuleNotFoundError without blackjax or ArviZ.
     """
     if not jax.config.jax_enable_x64:
         raise PosteriorError("granjax.posterior needs float64: call jax.config.update('jax_enable_x64', True) "
