@@ -37,6 +37,11 @@ class Band:
     high: np.ndarray
     level: float
 
+    def to_dict(self) -> dict:
+        """The band as JSON values: nu, labels, level, and N, median, low and high as lists."""
+        return {"nu": self.nu, "labels": self.labels, "level": self.level,
+                **{name: getattr(self, name).tolist() for name in ("N", "median", "low", "high")}}
+
 
 def predictive(posterior, N, groups=None, level: float = 0.9, draws: int = DRAWS) -> tuple:
     """The posterior median and ``level`` band of mu along ``N``, one `Band` per concentration and labels.
@@ -61,3 +66,4 @@ def predictive(posterior, N, groups=None, level: float = 0.9, draws: int = DRAWS
         low, median, high = np.quantile(along(problem, Z, N, nu, labels)[0], tails, axis=0)
         bands.append(Band(float(nu), dict(labels), dict(problem.per), N, median, low, high, level))
     return tuple(bands)
+
