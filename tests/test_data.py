@@ -93,10 +93,11 @@ def test_ragged_rows_binary_files_and_inline_comments(tmp_path):
     assert problems_of(data.load, ragged) == ["ragged.csv, line 3 (data row 2), column 'nu': empty cell"]
     binary = tmp_path / "binary.csv"
     binary.write_bytes(b"N,mu,nu\n\xff\xfe\x00\n")
-    with pytest.raises(data.DataError, match="binary.csv, line 2: not a UTF-8 text file"):
+    with pytest.raises(data.DataError, match="binary.csv, line 2: a NUL character, which no text holds"):
         data.load(binary)
     ragged.write_text("N,mu,nu\n100,0.5,0.4\n300,0.3,0.4 # a note\n")
-    assert list(data.load(ragged).nu) == [0.4, 0.4]
+    assert problems_of(data.load, ragged) == [
+        "ragged.csv, line 3 (data row 2), column 'nu': '0.4 # a note' is not a number"]
 
 
 def test_N_and_flow_columns_together_are_ambiguous(tmp_path):
@@ -143,23 +144,24 @@ def problems_of(make, *args, **kwargs):
 def test_public_names():
     assert sorted(data.__all__) == [
         "BagnoldData", "COLUMN_RANGES", "DELIMITERS", "DataError", "FLOW_COLUMNS", "LABEL_COLUMNS",
-        "MIN_POINTS", "NUMERIC_COLUMNS", "SHOWN_PROBLEMS", "as_data", "load",
+        "MIN_POINTS", "NUMERIC_COLUMNS", "PLAUSIBLE_RANGES", "SHOWN_PROBLEMS", "SI_UNITS", "SPREADSHEETS",
+        "STRESS_COLUMNS", "as_data", "load",
     ]
     assert all(hasattr(data, name) for name in data.__all__)
 
 
-def test_quoted_hash_is_a_character_and_comments_still_work(tmp_path):
+def test_a_comment_is_a_line_that_starts_with_hash_and_a_hash_in_a_cell_is_data(tmp_path):
     path = tmp_path / "quoted.csv"
     path.write_text(
         "# digitised: Fig. 2\n"
-        "N,mu,nu,source  # the header may carry a comment too\n"
+        "N,mu,nu,source\n"
         '100,0.5,0.4,"Hunt 2002, Fig. #3"\n'
         '  # a whole comment line among the rows\n'
-        '200,0.4,0.4,"say ""#1"" twice" # a note after a quoted cell\n'
-        '300,0.3,0.4,12" pipe # an unquoted quote is a character, as in the csv module\n'
+        '200,0.4,0.4,"say ""#1"" twice"\n'
+        '300,0.3,0.4,Probe #2 neu eingefüllt\n'
     )
     dataset = data.load(path)
-    assert list(dataset.source) == ["Hunt 2002, Fig. #3", 'say "#1" twice', '12" pipe']
+    assert list(dataset.source) == ["Hunt 2002, Fig. #3", 'say "#1" twice', "Probe #2 neu eingefüllt"]
     assert list(dataset.N) == [100, 200, 300] and list(dataset.line) == [3, 5, 6]
     assert dataset.comments == ("digitised: Fig. 2", "a whole comment line among the rows")
 
@@ -224,7 +226,7 @@ def test_an_unread_delimiter_is_one_line_that_names_it(tmp_path, header, expecte
 
 
 def test_a_directory_or_an_unreadable_file_is_named_on_one_line(tmp_path, monkeypatch):
-    assert problems_of(data.load, tmp_path) == [f"{tmp_path} is a directory, not a CSV file"]
+    assert problems_of(data.load, tmp_path) == [f"{tmp_path} is a directory, not a data file"]
     with pytest.raises(FileNotFoundError):
         data.load(tmp_path / "absent.csv")
     locked = tmp_path / "locked.csv"
@@ -233,8 +235,8 @@ def test_a_directory_or_an_unreadable_file_is_named_on_one_line(tmp_path, monkey
     def refuse(*args, **kwargs):
         raise PermissionError(13, "Permission denied", args[0])
 
-    # chmod cannot lock out root, under whom tests may run; the loader only sees open() fail.
-    monkeypatch.setattr(data, "open", refuse, raising=False)
+    # chmod cannot lock out root, under whom tests may run; the loader only sees its read fail.
+    monkeypatch.setattr(pathlib.Path, "read_bytes", refuse)
     assert problems_of(data.load, locked) == [f"{locked} cannot be read (Permission denied)"]
 
 
@@ -347,7 +349,7 @@ def test_from_dataframe_names_rows_by_index_label():
     ]
     unknown = frame.assign(mu_error=0.1)
     assert problems_of(data.BagnoldData.from_dataframe, unknown)[0].startswith(
-        "DataFrame: unknown column(s) 'mu_error'; the known columns are N, mu, nu")
+        "DataFrame: unknown column(s) 'mu_error' (did you mean 'mu_err'?); the known columns are N, mu, nu")
     good = frame.assign(**{" mu ": [0.5, 0.4, 0.3], "nu": 0.4, "series": "A"})
     dataset = data.BagnoldData.from_dataframe(good)
     assert list(dataset.mu) == [0.5, 0.4, 0.3]

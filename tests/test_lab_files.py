@@ -26,7 +26,7 @@ N,mu,nu,mu_err,fluid
 """
 # What a spreadsheet in a decimal-comma locale writes for the same table ("CSV UTF-8", semicolons):
 # a byte-order mark, CRLF line ends, the lab's own headers, a units row, empty columns to the right
-# of the table, rows of bare separators below it. Its units row is commented out by hand (below).
+# of the table, rows of bare separators below it.
 EXPORT = (
     "\ufeff# digitised: Fig. 2 of the seed paper\r\n"
     "Bagnold number;stress ratio;nu;mu_err;fluid;;;\r\n"
@@ -57,12 +57,12 @@ def clean(tmp_path_factory):
     return write(tmp_path_factory.mktemp("clean"), "clean.csv", CLEAN)
 
 
-def test_a_units_row_is_one_line_that_says_how_to_comment_it_out(tmp_path):
-    path = write(tmp_path, "export.csv", EXPORT)
-    assert problems_of(data.load, path, columns=OWN_HEADERS) == [
-        "export.csv, line 3: this row looks like units ((-);(-);(-);(-)), not data; comment it out with '#' at its "
-        "start ('# (-);(-);(-);(-)'), or delete it"
-    ]
+def test_a_units_row_is_read_as_the_columns_units(tmp_path, clean):
+    assert_same_points(data.load(write(tmp_path, "export.csv", EXPORT), columns=OWN_HEADERS), data.load(clean))
+    in_percent = EXPORT.replace("(-);(-);(-)", "(-);(-);[%]").replace(";0,555;", ";55,5;").replace(";0,375;", ";37,5;")
+    percent = data.load(write(tmp_path, "percent.csv", in_percent), columns=OWN_HEADERS)
+    assert percent.notes == ("converted to SI: nu from % (a pure number)",)
+    assert_same_points(dataclasses.replace(percent, notes=()), data.load(clean))
 
 
 @pytest.mark.parametrize("variant", ["export", "tabs", "trailing columns", "bare rows", "own headers", "short rows"])
@@ -133,7 +133,8 @@ def test_a_column_mapping_that_names_nothing_is_a_located_error(tmp_path):
     path = write(tmp_path, "own.csv", "# a comment\nBagnold number,mu,nu\n100,0.5,0.4\n200,0.4,0.4\n")
     assert problems_of(data.load, path, columns={"Mu": "mu"}) == [
         "own.csv: the column mapping Mu='mu' names no known column (did you mean 'mu'?); the known columns are N, mu, "
-        "nu, mu_err, shear_rate, viscosity, rho_p, d, series, fluid, source"
+        "nu, mu_err, shear_rate, viscosity, rho_p, d, shear_stress, pressure, shear_stress_err, pressure_err, series, "
+        "fluid, source"
     ]
     assert problems_of(data.load, path, columns={"N": "Bagnold"}) == [
         "own.csv, line 2: the column mapping N='Bagnold' names a header the data do not have; the header has "
@@ -157,16 +158,27 @@ def test_underscores_other_encodings_and_a_tiny_mu_err_are_located(tmp_path):
     assert problems_of(data.load, path) == [
         "grouped.csv, line 2 (data row 1), column 'N': '1_000' is not a number (digits grouped by '_': write 1000)"
     ]
-    table = "# from a Windows tool\nN,mu,nu\n100,0.5,0.4\n200,0.4,0.4\n"
-    save = "; save it as UTF-8 text (spreadsheets: 'CSV UTF-8')"
+    table = "# from a Windows tool\nN,mu,nu,source\n100,0.5,0.4,Müller\n200,0.4,0.4,x\n"
+    utf8 = data.load(write(tmp_path, "utf8.csv", table))
     assert problems_of(data.load, write(tmp_path, "utf16.csv", table, "utf-16-le")) == [
-        f"utf16.csv, line 1: not a UTF-8 text file (a NUL byte at byte 1: UTF-16 or another encoding?){save}"
+        "utf16.csv, line 1: a NUL character, which no text holds (UTF-16 without a byte-order mark? name it: "
+        "--encoding utf-16-le, or encoding=)"
     ]
-    assert problems_of(data.load, write(tmp_path, "bom.csv", table, "utf-16")) == [
-        f"bom.csv, line 1: UTF-16 text, not UTF-8{save}"
+    named = data.load(tmp_path / "utf16.csv", encoding="utf-16-le")
+    found = data.load(write(tmp_path, "bom.csv", table, "utf-16"))
+    taken = data.load(write(tmp_path, "latin.csv", table, "cp1252"))
+    for dataset in (named, found, taken):
+        assert_same_points(dataset, dataclasses.replace(utf8, notes=dataset.notes))
+    assert named.notes == ("read as utf-16-le text (named; --encoding or encoding= names another)",)
+    assert found.notes == ("read as utf-16 text (found; --encoding or encoding= names another)",)
+    assert taken.notes == ("read as cp1252 text (taken, the file not being UTF-8; --encoding or encoding= names "
+                           "another)",) and utf8.notes == ()
+    assert problems_of(data.load, tmp_path / "latin.csv", encoding="utf-8") == [
+        "latin.csv, line 3: not utf-8 text (invalid start byte at byte 50); name its encoding (--encoding, "
+        "or encoding= in Python)"
     ]
-    latin = write(tmp_path, "latin.csv", "N,mu,nu,source\n100,0.5,0.4,Müller\n200,0.4,0.4,x\n", "latin-1")
-    assert problems_of(data.load, latin)[0].startswith("latin.csv, line 2: not a UTF-8 text file (invalid")
+    assert problems_of(data.load, tmp_path / "latin.csv", encoding="klingon") == [
+        "latin.csv: encoding 'klingon' is not one Python knows (e.g. utf-8, cp1252, utf-16)"]
     tiny = write(tmp_path, "tiny.csv", "N,mu,nu,mu_err\n100,0.5,0.4,0.01\n200,0.4,0.4,1e-320\n")
     assert problems_of(data.load, tiny) == [
         "tiny.csv, line 3 (data row 2), column 'mu_err': 1e-320 is outside the valid range [1e-150, inf) "

@@ -1,0 +1,357 @@
+"""A validated data set (`BagnoldData`), made from arrays, a data frame or a file's cells by one validation."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+import re
+from collections.abc import Mapping
+
+import numpy as np
+
+from .._bagnold import flow_bagnold_number_on_host
+from .._domain import DOMAINS, NU_MAX, _format_value
+from ._schema import (
+    COLUMN_RANGES, FLOW_COLUMNS, KNOWN_COLUMNS, LABEL_COLUMNS, MIN_POINTS, NUMERIC_COLUMNS, RANGE_REASONS, SI_UNITS,
+    DataError, column_problems, column_units, read_header, unknown_problem,
+)
+from ._units import implausible, si_factors
+
+__all__ = ["BagnoldData", "validated"]
+
+NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|inf|infinity|nan)", re.ASCII | re.IGNORECASE)
+DECIMAL_COMMA = re.compile(r"[+-]?\d*,\d+(?:[eE][+-]?\d+)?", re.ASCII)
+ERROR_OF_MU = ("mu_err = mu sqrt((shear_stress_err/shear_stress)^2 + (pressure_err/pressure)^2), to first order "
+               "for independent errors (a missing one taken as 0)")
+
+
+@dataclasses.dataclass(frozen=True)
+class BagnoldData:
+    """Validated arrays of one data set, float64 in SI units, one entry per point.
+
+    ``mu_err`` is None when the data give no uncertainties (unit weights; the covariance
+    of a fit is then scaled by the reduced chi^2). ``line`` is each point's line in the file
+    (its row in a spreadsheet), or its row counted from 1 for a set made by `from_arrays` or
+    `from_dataframe`; ``path`` is then the name given to those. ``notes`` says what reading
+    did that a user should know (columns left out, units converted, mu from s/p, the
+    encoding); ``warnings``, one line each, the flow columns outside their plausible
+    laboratory range (`granjax.data.PLAUSIBLE_RANGES`).
+    """
+
+    N: np.ndarray
+    mu: np.ndarray
+    nu: np.ndarray
+    mu_err: np.ndarray | None
+    series: np.ndarray
+    fluid: np.ndarray
+    source: np.ndarray
+    line: np.ndarray
+    path: str
+    comments: tuple[str, ...]
+    metadata: dict
+    synthetic: bool
+    nu_max: float = NU_MAX
+    notes: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
+
+    def __len__(self) -> int:
+        return len(self.mu)
+
+    @classmethod
+    def from_arrays(
+        cls, *, mu=None, nu, N=None, shear_rate=None, viscosity=None, rho_p=None, d=None, mu_err=None,
+        shear_stress=None, pressure=None, shear_stress_err=None, pressure_err=None, series=None, fluid=None,
+        source=None, nu_max: float = NU_MAX, synthetic: bool = False, provenance=(), name: str = "arrays",
+    ) -> BagnoldData:
+        """Validate arrays of one data set as `load` validates the columns of a file.
+
+        The columns are those of the schema (data/README.md), in SI units, given as keywords:
+        ``nu``; ``mu``, or ``shear_stress`` and ``pressure`` (mu = s/p, with ``mu_err`` to
+        first order from ``shear_stress_err`` and ``pressure_err``); and either ``N`` or all
+        four of ``shear_rate``, ``viscosity``, ``rho_p``, ``d`` (N by Eq. 8).
+
+        **Arguments:**
+        - the numeric columns: real numbers, each a sequence or a scalar; together they broadcast
+          to one length (a scalar, or a sequence of length 1, stands for every point). Strings,
+          complex numbers, booleans and NaN or inf are problems.
+        - ``series``, ``fluid``, ``source``: labels, each a sequence of strings or one string
+          for every point; absent, every label is "". None or NaN is an empty label, as an
+          empty cell in a file; any other non-string is a problem.
+        - ``nu_max``: maximum packing concentration for the range of ``nu`` and for Eq. (8).
+        - ``synthetic``: True for a set made by a model. It is so marked also when ``name``
+          contains "synthetic" or ``provenance`` says ``synthetic: true``, as for a file.
+        - ``provenance``: lines of provenance, kept as ``comments`` (a single string is split
+          into its lines); ``key: value`` lines are read as metadata as in a file.
+        - ``name``: names the set in messages and becomes its ``path``.
+
+        **Returns:** a `BagnoldData` whose ``line`` counts the rows from 1.
+
+        **Raises:** `DataError` listing every problem, one line each, located as
+        ``"<name>, row k, column 'mu'"`` with k counting from 1.
+        """
+        arguments = {
+            "N": N, "mu": mu, "nu": nu, "mu_err": mu_err, "shear_rate": shear_rate, "viscosity": viscosity,
+            "rho_p": rho_p, "d": d, "shear_stress": shear_stress, "pressure": pressure,
+            "shear_stress_err": shear_stress_err, "pressure_err": pressure_err, "series": series, "fluid": fluid,
+            "source": source,
+        }
+        given = {column: value for column, value in arguments.items() if value is not None}
+        comments, problems = _provenance(name, provenance)
+        problems += column_problems(name, list(given))
+        cells, shape_problems = _broadcast(name, given)
+        problems += shape_problems
+        if problems:
+            raise DataError(problems)
+        rows = len(next(iter(cells.values())))
+        return validated(name, name, cells, lambda row: f"{name}, row {row + 1}", np.arange(1, rows + 1),
+                         nu_max=nu_max, text=False, comments=comments, synthetic=synthetic)
+
+    @classmethod
+    def from_dataframe(
+        cls, frame, nu_max: float = NU_MAX, name: str = "DataFrame", synthetic: bool = False, provenance=(),
+        columns: Mapping[str, str] | None = None, units: Mapping[str, str] | None = None, ignore=None,
+    ) -> BagnoldData:
+        """Validate a data frame whose columns are those of the schema, as `load` validates a file.
+
+        pandas is not imported: any object with ``frame.columns`` and ``frame[column].to_numpy()``
+        will do. Column names are stripped of surrounding spaces and read as a file's header
+        is (`load`: units in the names, columns left out, near misses refused).
+
+        A problem in a cell is located by the row counted from 1 and by the frame's own index
+        label, ``"<name>, row 2 (index 'b'), column 'mu'"``, so that ``frame.loc['b']`` finds it;
+        a frame without an ``index`` gets the row alone.
+
+        **Arguments:**
+        - ``frame``: the data frame, one row per point.
+        - ``nu_max``: maximum packing concentration for the range of ``nu`` and for Eq. (8).
+        - ``name``: names the set in messages and becomes its ``path``.
+        - ``synthetic``, ``provenance``: as in `from_arrays`.
+        - ``columns``, ``units``, ``ignore``: as in `load`.
+
+        **Returns:** a `BagnoldData` whose ``line`` counts the rows from 1.
+
+        **Raises:** `DataError` listing every problem, one line each.
+        """
+        originals = list(frame.columns)
+        stripped = [column.strip() if isinstance(column, str) else column for column in originals]
+        names, header_units, notes, problems = read_header(name, name, stripped, columns, ignore)
+        kept = [column for column in names if column is not None]
+        found, unit_problems = column_units(name, kept, header_units, units=units)
+        comments, provenance_problems = _provenance(name, provenance)
+        problems = provenance_problems + (problems or column_problems(name, kept) + unit_problems)
+        if problems:
+            raise DataError(problems)
+        cells = {column: _frame_column(frame[original]) for column, original in zip(names, originals) if column}
+        rows = len(frame[originals[0]].to_numpy())
+        index = getattr(frame, "index", None)
+        labels = None if index is None else index.tolist()
+
+        def locate(row):
+            return f"{name}, row {row + 1}" + ("" if labels is None else f" (index {labels[row]!r})")
+
+        return validated(name, name, cells, locate, np.arange(1, rows + 1), nu_max=nu_max, text=False,
+                         comments=comments, synthetic=synthetic, units=found, notes=notes)
+
+
+def from_mapping(mapping, nu_max):
+    """`BagnoldData.from_arrays` of a mapping {column: arrays}; an unknown name is a problem, not a TypeError."""
+    unknown = [column for column in mapping if column not in KNOWN_COLUMNS]
+    if unknown:
+        raise DataError([unknown_problem("mapping", unknown)])
+    return BagnoldData.from_arrays(**mapping, nu_max=nu_max, name="mapping")
+
+
+def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthetic, units=None,
+              notes=()) -> BagnoldData:
+    """The one validation of every source: units, numbers, ranges, labels, the number of points.
+
+    ``cells`` maps each column present to its cells, one per row, already of one length;
+    ``locate(row)`` names a row in messages. ``text`` says the cells are a file's: text to be
+    read as numbers, or float64 where pandas read them, NaN for an empty cell; otherwise a
+    string in a numeric column is a problem. ``units`` maps columns to the units of their
+    cells (SI where absent); values are converted to SI before their ranges are checked.
+    """
+    # Out of range, nu_max would make every N of Eq. (8) NaN rather than fail.
+    valid = DOMAINS["nu_max"]
+    if not isinstance(nu_max, numbers.Real):
+        raise DataError([f"nu_max = {nu_max!r} is not a number; its valid range is {valid.describe()}"])
+    if not valid.contains(float(nu_max)):
+        raise DataError([f"nu_max = {_format_value(nu_max)} is outside its valid range {valid.describe()}"])
+    units = dict(units or {})
+    factors, problems = si_factors(name, units)
+    if problems:
+        raise DataError(problems)
+    notes = list(notes)
+    if factors:
+        notes.append("converted to SI: " + ", ".join(f"{column} from {units[column].strip()} "
+                                                     f"({SI_UNITS[column] or 'a pure number'})" for column in factors))
+    rows, values = len(line), {}
+    for column in NUMERIC_COLUMNS:
+        if column in cells:
+            values[column], column_problems = _numeric_column(cells[column], column, locate, nu_max, text,
+                                                              factors.get(column, 1.0), units.get(column))
+            problems += column_problems
+    labels = {}
+    for column in LABEL_COLUMNS:
+        labels[column], column_problems = _label_column(cells.get(column), rows, column, locate)
+        problems += column_problems
+    if rows < MIN_POINTS:
+        problems.append(f"{name}: {rows} data row{'' if rows == 1 else 's'}, fewer than the {MIN_POINTS} "
+                        "parameters (eps, a) to fit")
+    if problems:
+        raise DataError(problems)
+    if "shear_stress" in values:
+        notes.append(_stress_ratio(values, locate, nu_max))
+    N = values.get("N")
+    if N is None:
+        N = flow_bagnold_number_on_host(nu=values["nu"], nu_max=nu_max, **{c: values[c] for c in FLOW_COLUMNS})
+    metadata = _metadata(comments)
+    synthetic = (bool(synthetic) or "synthetic" in name.lower()
+                 or metadata.get("synthetic", "").lower() in ("true", "yes", "1"))
+    return BagnoldData(N=N, mu=values["mu"], nu=values["nu"], mu_err=values.get("mu_err"), line=line, path=path,
+                       comments=comments, metadata=metadata, synthetic=synthetic, nu_max=nu_max, notes=tuple(notes),
+                       warnings=tuple(implausible(values)), **labels)
+
+
+def _stress_ratio(values, locate, nu_max):
+    """mu = s/p (Eq. 4's ratio) into ``values``, and mu_err from the stresses' errors to first order; the note."""
+    s, p = values["shear_stress"], values["pressure"]
+    values["mu"] = s / p
+    note = "mu = shear_stress/pressure at every point"
+    if "shear_stress_err" in values or "pressure_err" in values:
+        relative = np.hypot(values.get("shear_stress_err", 0.0) / s, values.get("pressure_err", 0.0) / p)
+        values["mu_err"] = values["mu"] * relative
+        note += "; " + ERROR_OF_MU
+    problems = []
+    for column, derived in (("mu", "shear_stress/pressure"), ("mu_err", "the stresses' errors")):
+        if column in values:
+            _, found = _numeric_column(values[column], column, locate, nu_max, False)
+            problems += [f"{problem} (from {derived})" for problem in found]
+    if problems:
+        raise DataError(problems)
+    return note
+
+
+def _broadcast(name, given):
+    """The arguments of `BagnoldData.from_arrays` as lists of one length, or the problems of their shapes."""
+    # dtype=object keeps each value as given: a plain np.asarray would turn [0.5, "x"] into two strings.
+    arrays = {column: np.asarray(value, dtype=object) for column, value in given.items()}
+    problems = [f"{name}: argument '{column}' has shape {array.shape}; give a scalar or a 1-D sequence"
+                for column, array in arrays.items() if array.ndim > 1]
+    if problems:
+        return {}, problems
+    try:
+        broadcast = np.broadcast_arrays(*arrays.values())
+    except ValueError:
+        lengths = ", ".join(f"{column} {len(array)}" for column, array in arrays.items() if array.ndim == 1)
+        return {}, [f"{name}: the arguments do not broadcast to one length ({lengths}); give each as a scalar or "
+                    "as a sequence of the common length"]
+    return {column: np.atleast_1d(array).tolist() for column, array in zip(arrays, broadcast)}, []
+
+
+def _frame_column(column):
+    """A data frame's column: a float64 array where it holds numbers (checked at once), else its cells."""
+    values = column.to_numpy()
+    if values.dtype.kind in "fiu":
+        return values.astype(np.float64)
+    return values.tolist()
+
+
+def _provenance(name, provenance):
+    lines = provenance.splitlines() if isinstance(provenance, str) else list(provenance)
+    problems = [f"{name}: provenance line {k + 1} is {line!r}, not a string"
+                for k, line in enumerate(lines) if not isinstance(line, str)]
+    return tuple(lines), problems
+
+
+def _numeric_column(cells, column, locate, nu_max, text, factor=1.0, unit=None):
+    """A column's values in SI (times ``factor``, from ``unit``), and a problem for each cell out of range."""
+    interval = COLUMN_RANGES[column]
+    bounds = {"nu_max": nu_max}
+    reasons, shown = {}, {}
+    if isinstance(cells, np.ndarray) and cells.dtype.kind == "f":
+        values = cells.astype(np.float64)
+        if text:  # pandas reads an empty cell of a number column as NaN
+            reasons = dict.fromkeys(np.flatnonzero(np.isnan(values)).tolist(), "empty cell")
+    else:
+        values = np.full(len(cells), math.nan)
+        for row, cell in enumerate(cells):
+            value, shown[row], problem = _real(cell, text)
+            if problem is None:
+                values[row] = value
+            else:
+                reasons[row] = problem
+    if factor != 1.0:
+        values = values * factor
+    bad = np.flatnonzero(~(interval.contains(values, bounds) & np.isfinite(values)) | np.isnan(values))
+    problems = []
+    for row in bad.tolist():
+        problem = reasons.get(row)
+        if problem is None:
+            value = float(values[row])
+            number = shown.get(row) or _format_value(value / factor)
+            if factor != 1.0:
+                number += f" {unit.strip()} = {_format_value(value)} {SI_UNITS[column]}"
+            if not math.isfinite(value):
+                problem = f"{number} is not a finite number"
+            else:
+                problem = f"{number} is outside the valid range {interval.describe(bounds)}"
+                threshold, why = RANGE_REASONS.get(column, (math.inf, ""))
+                if value > threshold:
+                    problem += f" ({why})"
+        problems.append(f"{locate(row)}, column '{column}': {problem}")
+    return values, problems
+
+
+def _real(cell, text):
+    """A cell as (value, how to show it, None), or (None, None, the problem)."""
+    if isinstance(cell, str):
+        if not text:
+            return None, None, f"{cell!r} is a string, not a number"
+        shown = cell.strip()
+        if not shown:
+            return None, None, "empty cell"
+        if NUMBER.fullmatch(shown):
+            return float(shown), shown, None
+        hint = ""
+        if DECIMAL_COMMA.fullmatch(shown):
+            hint = (f" (a decimal comma: write {shown.replace(',', '.')}; decimal commas are read only in files "
+                    "separated by semicolons or tabs)")
+        elif "_" in shown and NUMBER.fullmatch(shown.replace("_", "")):
+            hint = f" (digits grouped by '_': write {shown.replace('_', '')})"
+        return None, None, f"{shown!r} is not a number{hint}"
+    # bool is an int to Python, but True in a column of numbers is a mistake, not a 1.
+    if isinstance(cell, numbers.Real) and not isinstance(cell, bool):
+        value = float(cell)
+        return value, _format_value(value), None
+    if isinstance(cell, numbers.Complex) and not isinstance(cell, numbers.Real):
+        return None, None, f"{complex(cell)!r} is a complex number, not a real one"
+    return None, None, f"{cell!r} is not a number"
+
+
+def _label_column(cells, rows, column, locate):
+    if cells is None:
+        return np.full(rows, "", dtype=str), []
+    if isinstance(cells, np.ndarray) and cells.dtype.kind == "U":
+        return cells, []  # a file's cells, already stripped
+    labels, problems = [], []
+    for row, cell in enumerate(cells):
+        if isinstance(cell, str):
+            labels.append(cell.strip())
+        elif cell is None or (isinstance(cell, float) and math.isnan(cell)):
+            # How pandas and arrays write the empty cell of a file.
+            labels.append("")
+        else:
+            problems.append(f"{locate(row)}, column '{column}': {cell!r} is not a string (labels are text)")
+    return np.array(labels, dtype=str), problems
+
+
+def _metadata(comments):
+    """``key: value`` pairs from the comment lines (keys lower-cased)."""
+    metadata = {}
+    for comment in comments:
+        key, separator, value = comment.partition(":")
+        if separator and key.strip() and " " not in key.strip():
+            metadata[key.strip().lower()] = value.strip()
+    return metadata

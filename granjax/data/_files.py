@@ -1,0 +1,382 @@
+"""Reading a lab's file: text (CSV, by `pandas.read_csv`) or a spreadsheet (`pandas.read_excel`); `as_data`."""
+
+from __future__ import annotations
+
+import codecs
+import io
+import os
+import pathlib
+import re
+import warnings
+from collections.abc import Mapping
+
+import numpy as np
+
+from .._domain import NU_MAX
+from ._dataset import DECIMAL_COMMA, NUMBER, BagnoldData, from_mapping, validated
+from ._schema import KNOWN_COLUMNS, NUMERIC_COLUMNS, DataError, column_problems, column_units, read_header
+
+__all__ = ["DELIMITERS", "SPREADSHEETS", "as_data", "load"]
+
+DELIMITERS = (",", ";", "\t")
+"""The column separators a text file may use, found from its header line."""
+SPREADSHEETS = (".xlsx", ".xlsm", ".xls", ".ods")
+"""The file name endings read as spreadsheets, by pandas.read_excel with python-calamine (the ``excel`` extra)."""
+_COMMENT = re.compile(r"^[ \t]*#(.*?)\r?$", re.MULTILINE)
+_DECIMAL_POINT = re.compile(r"[+-]?(?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
+
+
+def as_data(data, nu_max: float = NU_MAX, columns=None, units=None, ignore=None) -> BagnoldData:
+    """A validated data set from what a user holds: the one door of `granjax.fit.fit` and its kin.
+
+    **Arguments:**
+    - ``data``: a `BagnoldData` (returned as it is); a path to a data file, ``str`` or
+      ``os.PathLike`` (`load`); a pandas DataFrame, or any object with ``columns``
+      (`BagnoldData.from_dataframe`); or a mapping from column names to arrays or scalars
+      (`BagnoldData.from_arrays`).
+    - ``nu_max``: for the last three, as in `load`.
+    - ``columns``, ``units``, ``ignore``: for a path or a data frame, as in `load`.
+
+    **Returns:** a `BagnoldData`.
+
+    **Raises:** `DataError` as the function it goes through; TypeError for anything else,
+    naming the kinds accepted, or for ``columns``, ``units`` or ``ignore`` with data that
+    are not a file or a frame.
+    """
+    header = {"columns": columns, "units": units, "ignore": ignore}
+    if isinstance(data, (str, os.PathLike)):
+        return load(data, nu_max=nu_max, **header)
+    if hasattr(data, "columns") and hasattr(data, "__getitem__") and not isinstance(data, (BagnoldData, Mapping)):
+        return BagnoldData.from_dataframe(data, nu_max=nu_max, **header)
+    given = [key for key, value in header.items() if value is not None]
+    if given and isinstance(data, (BagnoldData, Mapping)):
+        raise TypeError(f"{', '.join(given)}: for a file or a data frame, not for a {type(data).__name__} (its "
+                        "columns are the schema's, in SI)")
+    if isinstance(data, BagnoldData):
+        return data
+    if isinstance(data, Mapping):
+        return from_mapping(data, nu_max)
+    raise TypeError(f"data must be a granjax.data.BagnoldData, a pandas DataFrame, a path to a CSV file (str or "
+                    f"os.PathLike) or a mapping of column names to arrays; not {type(data).__name__}")
+
+
+def load(path, nu_max: float = NU_MAX, columns: Mapping[str, str] | None = None, units: Mapping[str, str] | None = None,
+         ignore=None, encoding: str | None = None, sheet: str | None = None) -> BagnoldData:
+    """Read and validate a data file of stress ratio against Bagnold number (schema: data/README.md).
+
+    A text file has ``#`` comment lines (a line whose first non-blank character is ``#``;
+    one inside a cell is data), then a header, optionally a units row, then one row per point,
+    separated by commas, semicolons or tabs (whichever the header uses); decimal commas are
+    read in a file separated by semicolons or tabs. A spreadsheet is read from its first sheet.
+
+    **Arguments:**
+    - ``path``: the file: text (UTF-8, UTF-16 with a byte-order mark, else cp1252), or a
+      spreadsheet (`SPREADSHEETS`, with the ``excel`` extra).
+    - ``nu_max``: maximum packing concentration for the range of ``nu`` and for Eq. (8).
+    - ``columns``: {schema name: the file's own header}, e.g. ``{"N": "Bagnold number"}``.
+    - ``units``: {schema name: unit}, e.g. ``{"d": "mm"}``, read by pint; over a unit in the
+      header (``d [mm]``) or in a units row. A column without one is in SI.
+    - ``ignore``: headers to leave out, though they look like a schema name.
+    - ``encoding``: the text's encoding, over the one found; ``sheet``: a spreadsheet's sheet.
+
+    **Returns:** a `BagnoldData`, in SI units.
+
+    **Raises:** `DataError` (a ValueError) listing every problem, one line each, with file,
+    line (or sheet and row), data row and column, or naming the path when it is a directory
+    or cannot be read; FileNotFoundError if there is no such file.
+    """
+    path = os.fspath(path)
+    name = os.path.basename(path)
+    options = {"nu_max": nu_max, "columns": columns, "units": units, "ignore": ignore}
+    if path.lower().endswith(SPREADSHEETS):
+        return _spreadsheet(path, name, sheet, **options)
+    if sheet is not None:
+        raise DataError([f"{name}: a sheet ({sheet!r}) is for a spreadsheet ({', '.join(SPREADSHEETS)}), not a "
+                         "text file"])
+    text, notes = _decoded(name, _read_bytes(path, name), encoding)
+    return _text(name, path, text, notes, **options)
+
+
+def _read_bytes(path, name):
+    try:
+        return pathlib.Path(path).read_bytes()
+    except FileNotFoundError:
+        raise  # callers tell a missing file apart (the command line says "no such file")
+    except OSError as error:
+        # Asked after the fact because Windows reports a directory as PermissionError.
+        if os.path.isdir(path):
+            raise DataError([f"{path} is a directory, not a data file"]) from None
+        raise DataError([f"{path} cannot be read ({error.strerror or error})"]) from None
+
+
+def _decoded(name, raw, encoding):
+    """The text of a file and the note that names its encoding when it is not UTF-8."""
+    if encoding is not None:
+        try:
+            codecs.lookup(encoding)
+        except LookupError:
+            raise DataError([f"{name}: encoding {encoding!r} is not one Python knows (e.g. utf-8, cp1252, "
+                             "utf-16)"]) from None
+    utf16 = raw.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE))
+    for codec in [encoding] if encoding else ["utf-16"] if utf16 else ["utf-8-sig", "cp1252"]:
+        try:
+            text = raw.decode(codec)
+            break
+        except UnicodeDecodeError as error:
+            line = raw.count(b"\n", 0, error.start) + 1
+            problem = f"{name}, line {line}: not {codec} text ({error.reason} at byte {error.start})"
+    else:
+        raise DataError([f"{problem}; name its encoding (--encoding, or encoding= in Python)"])
+    nul = text.find("\x00")
+    if nul >= 0:
+        # UTF-16 without its byte-order mark writes a NUL beside each ASCII letter; no text file holds one.
+        raise DataError([f"{name}, line {text.count(chr(10), 0, nul) + 1}: a NUL character, which no text holds "
+                         "(UTF-16 without a byte-order mark? name it: --encoding utf-16-le, or encoding=)"])
+    if codec == "utf-8-sig":
+        return text, []
+    found = "named" if encoding else "found" if utf16 else "taken, the file not being UTF-8"
+    return text, [f"read as {codec} text ({found}; --encoding or encoding= names another)"]
+
+
+def _text(name, path, text, notes, *, nu_max, columns, units, ignore):
+    """A text file: its comments and header found line by line, its rows read by pandas, every problem located."""
+    if "\n" not in text:
+        text = text.replace("\r", "\n")  # a file with old Mac line ends
+    comments, header, start = [], None, 0
+    while start < len(text) and header is None:
+        end = text.find("\n", start) % (len(text) + 1)
+        line, number = text[start:end].strip(), text.count("\n", 0, start) + 1
+        if line.startswith("#"):
+            comments.append(line[1:].strip())
+        elif line:
+            header = number
+        start = end + 1
+    if header is None:
+        raise DataError([f"{name}: the file has no header and no data rows (an empty file?)"])
+    header_text = text[text.rfind("\n", 0, start - 1) + 1:start - 1].rstrip("\r")
+    delimiter = _delimiter(name, header, header_text)
+    cells = _split(name, header, header_text, delimiter)
+    names, header_units, header_notes, problems = read_header(name, f"{name}, line {header}", cells, columns, ignore)
+    kept = [column for column in names if column]
+    problems = problems or column_problems(name, kept)
+    body, first = text[start:], header + 1
+    if "#" in body:  # a comment line among the rows: blanked, so that every row keeps its line number
+        comments += [match[1].strip() for match in _COMMENT.finditer(body)]
+        body = _COMMENT.sub("", body)
+    numeric = [k for k, column in enumerate(names) if column in NUMERIC_COLUMNS]
+    below = body[:body.find("\n") % (len(body) + 1)].rstrip("\r")
+    row = _split(name, first, below, delimiter) if below.strip() else []
+    if any(row[k] for k in numeric if k < len(row)) and not any(
+            NUMBER.fullmatch(row[k]) or DECIMAL_COMMA.fullmatch(row[k]) for k in numeric if k < len(row)):
+        body, first = body[len(below) + 1:], first + 1  # a units row
+    else:
+        row = None
+    found, unit_problems = column_units(name, names, header_units, row, units)
+    problems += unit_problems
+    if problems:
+        raise DataError(problems)
+    decimal = "."
+    if delimiter != ",":
+        data = next((line for line in body[:100_000].splitlines() if line.strip()), "")
+        decimal = "," if any(DECIMAL_COMMA.fullmatch(cell) for cell in _split(name, first, data, delimiter)) else "."
+    table, line, locate, problems = _rows(name, body, first, delimiter, names, numeric, decimal)
+    try:
+        return validated(name, path, table, locate, line, nu_max=nu_max, text=True, comments=tuple(comments),
+                         synthetic=False, units=found, notes=notes + header_notes)
+    except DataError as error:
+        raise DataError(problems + [problem for problem in error.problems
+                                    if not (problems and "(a decimal comma:" in problem)]) from None
+
+
+def _split(name, number, line, delimiter):
+    """The cells of one line, as pandas reads them, stripped; a DataError for a quote left open."""
+    import pandas
+
+    try:
+        frame = pandas.read_csv(io.StringIO(line), sep=delimiter, header=None, dtype=object, keep_default_na=False,
+                                skipinitialspace=True, skip_blank_lines=False)
+    except pandas.errors.ParserError:
+        raise DataError([f"{name}, line {number}: a quote is not closed on its line (cells cannot span lines)"]) \
+            from None
+    return [cell.strip() for cell in frame.iloc[0].tolist()]
+
+
+def _delimiter(name, number, header):
+    """The delimiter of the header line, or a DataError naming what separates its names instead."""
+    def describe(char):
+        return {"\t": "tabs", " ": "spaces"}.get(char, repr(char))
+
+    found = [char for char in DELIMITERS if len(_split(name, number, header, char)) > 1]
+    if len(found) > 1 and "\t" in found:
+        # Tabs beside commas or semicolons align the columns; cells are stripped of them.
+        found.remove("\t")
+    if len(found) == 1:
+        return found[0]
+    where = f"{name}, line {number}: the header is separated by"
+    accepted = "commas, semicolons or tabs"
+    if found:
+        raise DataError([f"{where} both {' and '.join(map(describe, found))}; separate the columns by one of "
+                         f"{accepted}"])
+    # One name, or names joined by a separator this loader does not read ("N|mu|nu", "N mu nu"):
+    # a separator is taken to be one that splits off at least two column names.
+    content = _split(name, number, header, ",")[0]
+    for char in dict.fromkeys(re.findall(r"[^\w\"]", content)):
+        if sum(part.strip(' "') in KNOWN_COLUMNS for part in content.split(char)) >= 2:
+            raise DataError([f"{where} {describe(char)}; separate the columns by {accepted}"])
+    return ","
+
+
+def _read(body, delimiter, dtype, empty_is_nan, decimal="."):
+    """pandas' reading of the rows, one per line, and the lines (from 1) it skipped as having too many cells."""
+    import pandas
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", pandas.errors.ParserWarning)
+        frame = pandas.read_csv(io.StringIO(body), sep=delimiter, header=None, dtype=dtype, keep_default_na=False,
+                                na_values={k: [""] for k in empty_is_nan}, skipinitialspace=True, decimal=decimal,
+                                skip_blank_lines=False, on_bad_lines="warn")
+    text = "\n".join(str(warning.message) for warning in caught)
+    return frame, {int(line): int(saw) for line, saw in re.findall(r"line (\d+): expected \d+ fields, saw (\d+)", text)}
+
+
+def _rows(name, body, first, delimiter, names, numeric, decimal):
+    """The rows of a body whose first line is ``first``: cells by column, their lines, a locator, and problems.
+
+    First as float64 wherever the schema wants numbers: a clean file is then read at pandas'
+    speed. One that does not read so (a cell that is not a number, a row with too many cells,
+    a cell that spans lines) is read again as text, the header with it, to locate why.
+    """
+    import pandas
+
+    lines = body.count("\n") + (not body.endswith("\n"))
+    width = len(names)
+    try:
+        frame, long = _read(body, delimiter, {k: np.float64 if k in numeric else object for k in range(width)},
+                            numeric, decimal)
+    except (ValueError, pandas.errors.ParserError):
+        frame = None
+    if frame is not None and not long and frame.shape[1] == width and len(frame) == lines:
+        cells = [frame[k].to_numpy() if k in numeric else _stripped(frame[k].to_numpy()) for k in range(width)]
+        problems = []
+    else:
+        header = delimiter.join(['""'] * width)  # the header's width, without its names (one may be a number)
+        frame, long = _read(header + "\n" + body, delimiter, object, [])
+        long = {line + first - 2: saw for line, saw in long.items()}
+        problems = [f"{name}, line {line}: {saw} cells, but the header names {width} columns"
+                    for line, saw in sorted(long.items())]
+        if len(frame) - 1 + len(long) != lines:
+            # A quoted cell ran on past its line: rows and lines agree up to it.
+            spans = next(row for row, cells in enumerate(frame.itertuples(index=False))
+                         if any(isinstance(cell, str) and ("\n" in cell or "\r" in cell) for cell in cells))
+            line = np.setdiff1d(np.arange(first - 1, first + lines), list(long))[spans]
+            raise DataError(problems + [f"{name}, line {line}: a quote is not closed on its line (cells cannot "
+                                        "span lines)"])
+        if problems:
+            raise DataError(problems)
+        cells = [_stripped(frame[k].to_numpy()[1:]) for k in range(width)]
+    line = np.arange(first, first + lines)
+    empty = np.ones(len(line), bool)
+    for values in cells:
+        empty &= np.isnan(values) if values.dtype.kind == "f" else values == ""
+    keep = np.flatnonzero(~empty)  # rows of bare separators and blank or comment lines
+    line = line[keep]
+    table = {}
+    for k, column in enumerate(names):
+        values = cells[k][keep]
+        if column == "" and (values != "").any():
+            row = int(np.flatnonzero(values != "")[0])
+            raise DataError([f"{name}, line {line[row]}: column {k + 1} has no name in the header but holds "
+                             f"{str(values[row])!r}; name it in the header, or delete the column"])
+        if column:
+            table[column] = values
+    if not len(line):
+        raise DataError([f"{name}: the header is there but no data rows follow (an empty table)"])
+
+    def locate(row):
+        return f"{name}, line {line[row]} (data row {row + 1})"
+
+    if problems == [] and delimiter != "," and any(table[names[k]].dtype.kind == "U" for k in numeric):
+        problems = _decimal_commas(name, table, line, [names[k] for k in numeric])
+    return table, line, locate, problems
+
+
+def _stripped(values):
+    """Text cells stripped, as a NumPy string array (NumPy's string functions: no Python loop per cell)."""
+    return np.char.strip(np.asarray(values, dtype=str))
+
+
+def _decimal_commas(name, table, line, numeric):
+    """Decimal commas read as points where a file's numbers all use them; the problem where some use points."""
+    def first(pattern):
+        return next(((column, row) for column in numeric for row, cell in enumerate(table[column])
+                     if pattern.fullmatch(cell)), None)
+
+    commas, points = first(DECIMAL_COMMA), first(_DECIMAL_POINT)
+    if commas is not None and points is not None:
+        (comma_column, comma_row), (point_column, point_row) = commas, points
+        return [f"{name}: numbers with decimal commas (line {line[comma_row]}, column '{comma_column}': "
+                f"{str(table[comma_column][comma_row])!r}) and with decimal points (line {line[point_row]}, column "
+                f"'{point_column}': {str(table[point_column][point_row])!r}) in one file; write every number with "
+                "the same one"]
+    for column in numeric if commas is not None else ():
+        table[column] = np.array([cell.replace(",", ".") if DECIMAL_COMMA.fullmatch(cell) else cell
+                                  for cell in table[column]], dtype=str)
+    return []
+
+
+def _spreadsheet(path, name, sheet, *, nu_max, columns, units, ignore):
+    """A spreadsheet's sheet read as a text file's lines are: comment rows, header, units row, data rows."""
+    import pandas
+
+    try:
+        import python_calamine  # noqa: F401 (pandas' engine for every spreadsheet format)
+    except ImportError:
+        raise DataError([f"{name}: reading a spreadsheet needs python-calamine: pip install 'granjax[excel]' "
+                         "(or pip install python-calamine)"]) from None
+    _read_bytes(path, name)  # a missing, unreadable file or a folder, said as for a text file
+    try:
+        book = pandas.ExcelFile(path, engine="calamine")
+    except Exception as error:  # the engine's own error kinds, for a file that is no spreadsheet
+        raise DataError([f"{name}: cannot be read as a spreadsheet ({type(error).__name__}: {error})"]) from None
+    chosen = book.sheet_names[0] if sheet is None else sheet
+    if chosen not in book.sheet_names:
+        raise DataError([f"{name}: no sheet {sheet!r}; its sheets are {', '.join(map(repr, book.sheet_names))}"])
+    grid = pandas.read_excel(book, sheet_name=chosen, header=None, dtype=object).to_numpy(dtype=object)
+    where = f"{name}, sheet {chosen!r}"
+    text = [["" if pandas.isna(cell) else cell.strip() if isinstance(cell, str) else cell for cell in row]
+            for row in grid]
+    filled = [[cell for cell in row if cell != ""] for row in text]
+    comment = [bool(cells) and isinstance(cells[0], str) and cells[0].startswith("#") for cells in filled]
+    rows = [k for k, cells in enumerate(filled) if cells and not comment[k]]
+    if not rows:
+        raise DataError([f"{where}: no header and no data rows (an empty sheet?)"])
+    header = [cell if isinstance(cell, str) else str(cell) for cell in text[rows[0]]]
+    names, header_units, notes, problems = read_header(name, f"{where}, row {rows[0] + 1}", header, columns, ignore)
+    kept = [column for column in names if column]
+    problems = problems or column_problems(name, kept)
+    units_row = None
+    below = text[rows[0] + 1] if rows[0] + 1 < len(text) else []
+    numeric = [k for k, column in enumerate(names) if column in NUMERIC_COLUMNS]
+    if any(below[k] != "" for k in numeric) and all(isinstance(below[k], str) and not NUMBER.fullmatch(below[k])
+                                                    for k in numeric):
+        units_row, rows = below, [k for k in rows if k != rows[0] + 1]
+    found, unit_problems = column_units(name, names, header_units, units_row, units)
+    if problems + unit_problems:
+        raise DataError(problems + unit_problems)
+    rows = rows[1:]
+    line = np.array(rows, dtype=np.int64) + 1
+    table = {column: [text[row][k] if column in NUMERIC_COLUMNS or isinstance(text[row][k], str)
+                      else _shown_label(text[row][k]) for row in rows]
+             for k, column in enumerate(names) if column}
+    comments = tuple(str(cells[0])[1:].strip() for cells, is_comment in zip(filled, comment) if is_comment)
+
+    def locate(row):
+        return f"{where}, row {line[row]}"
+
+    return validated(name, path, table, locate, line, nu_max=nu_max, text=True, comments=comments, synthetic=False,
+                     units=found, notes=notes)
+
+
+def _shown_label(cell):
+    """A number in a label column (a run id) as the spreadsheet shows it: 7, not 7.0."""
+    return str(int(cell)) if isinstance(cell, float) and cell.is_integer() else str(cell)

@@ -1,0 +1,203 @@
+"""The columns of a data set (data/README.md lists them): names, SI units, ranges, and a header read against them."""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+from collections.abc import Mapping
+
+from .._domain import DOMAINS, Interval
+
+__all__ = [
+    "COLUMN_RANGES", "FLOW_COLUMNS", "LABEL_COLUMNS", "MIN_POINTS", "NUMERIC_COLUMNS", "PLAUSIBLE_RANGES",
+    "SHOWN_PROBLEMS", "SI_UNITS", "STRESS_COLUMNS", "DataError",
+]
+
+FLOW_COLUMNS = ("shear_rate", "viscosity", "rho_p", "d")
+STRESS_COLUMNS = ("shear_stress", "pressure", "shear_stress_err", "pressure_err")
+"""The raw stresses s and p (Eq. 4) and their standard deviations, from which mu = s/p and mu_err follow."""
+LABEL_COLUMNS = ("series", "fluid", "source")
+NUMERIC_COLUMNS = ("N", "mu", "nu", "mu_err", *FLOW_COLUMNS, *STRESS_COLUMNS)
+KNOWN_COLUMNS = NUMERIC_COLUMNS + LABEL_COLUMNS
+MIN_POINTS = 2
+"""A fit of (eps, a) needs at least as many points as parameters."""
+SHOWN_PROBLEMS = 10
+"""A `DataError`'s message shows this many problems, then the count of the rest (all are in ``problems``)."""
+
+_POSITIVE = Interval(0.0, math.inf, False, False)
+_ERROR = Interval(0.0, math.inf, True, False)
+COLUMN_RANGES = {
+    "N": _POSITIVE, "mu": _POSITIVE, "nu": DOMAINS["nu"],
+    # Below 1e-150, 1/mu_err^2 passes 1e300, and chi^2 of even a few points overflows.
+    "mu_err": Interval(1e-150, math.inf, True, False),
+    "shear_rate": _POSITIVE, "viscosity": DOMAINS["viscosity"], "rho_p": DOMAINS["rho_p"], "d": DOMAINS["d"],
+    # s = 0 would make mu = 0, outside mu's range.
+    "shear_stress": _POSITIVE, "pressure": _POSITIVE, "shear_stress_err": _ERROR, "pressure_err": _ERROR,
+}
+"""The valid range of each numeric column, in SI units."""
+RANGE_REASONS = {"mu_err": (0.0, "chi^2 = sum ((mu_model - mu)/mu_err)^2 cannot be finite")}
+"""Per column, (v, why): a value above v yet out of range gets the reason."""
+SI_UNITS = {
+    "N": "", "mu": "", "nu": "", "mu_err": "", "shear_rate": "1/s", "viscosity": "Pa s", "rho_p": "kg/m^3", "d": "m",
+    "shear_stress": "Pa", "pressure": "Pa", "shear_stress_err": "Pa", "pressure_err": "Pa",
+}
+"""The unit of each numeric column's values once read ("" for a pure number); a file may give others."""
+PLAUSIBLE_RANGES = {"d": (1e-6, 0.1), "rho_p": (100.0, 25e3), "viscosity": (1e-6, 1e3), "shear_rate": (1e-4, 1e6)}
+"""A laboratory's range of each flow column in SI: a value outside it is read, with a warning."""
+SLIPS = {"d": (("mm", 1e-3), ("um", 1e-6), ("cm", 1e-2)), "rho_p": (("g/cm^3", 1e3),),
+         "viscosity": (("mPa s", 1e-3),), "shear_rate": (("1/min", 1 / 60),)}
+"""The units a value outside its plausible range was likely written in, with their factors to SI."""
+
+
+class DataError(ValueError):
+    """A data set that cannot be used; ``problems`` holds every problem, one line each.
+
+    The message shows the first `SHOWN_PROBLEMS`, then one line with the count of the rest.
+    """
+
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        shown = self.problems[:SHOWN_PROBLEMS]
+        rest = len(self.problems) - len(shown)
+        if rest:
+            shown.append(f"... and {rest} more problem{'s' if rest > 1 else ''}")
+        super().__init__("\n".join(shown))
+
+
+_UNIT = re.compile(r"(.*?)\s*(?:\[([^\[\]]*)\]|\(([^()]*)\))")
+_UNIT_CELL = re.compile(r"\s*[\[(]?\s*(.*?)\s*[\])]?\s*")
+
+
+def split_unit(cell):
+    """A header cell as (name, unit): ``d [mm]`` and ``d (mm)`` carry the unit mm; a plain name has None."""
+    match = _UNIT.fullmatch(cell) if isinstance(cell, str) else None
+    if match is None or not match[1]:
+        return cell, None
+    return match[1], match[2] if match[2] is not None else match[3]
+
+
+def near_miss(name):
+    """The schema column a header is close to but not (case, spaces, underscores, a letter or two), or None."""
+    def plain(text):
+        return re.sub(r"[\s_\-]", "", text).lower()
+
+    if not isinstance(name, str) or name in KNOWN_COLUMNS:
+        return None
+    same = [known for known in KNOWN_COLUMNS if plain(known) == plain(name)]
+    # A ratio of 0.8 lets 'mu_error' and 'rho' through, but not 'ID' for 'd' or 'Run' for 'nu'.
+    close = difflib.get_close_matches(plain(name), [plain(known) for known in KNOWN_COLUMNS], n=1, cutoff=0.8)
+    close = [known for known in KNOWN_COLUMNS if close and plain(known) == close[0] and len(close[0]) > 2]
+    return (same or close or [None])[0]
+
+
+def unknown_problem(name, columns):
+    """One line naming the columns no schema name fits, each with its near miss."""
+    def shown(column):
+        near = near_miss(column)
+        return repr(column) + (f" (did you mean {near!r}?)" if near else "")
+
+    return (f"{name}: unknown column(s) {', '.join(map(shown, columns))}; the known columns are "
+            f"{', '.join(KNOWN_COLUMNS)} (names are exact; map a header of your own with columns={{'N': 'Bagnold "
+            "number'}, or --column N='Bagnold number' on the command line; leave one out with ignore=[...] or "
+            "--ignore HEADER)")
+
+
+def read_header(name, where, cells, columns=None, ignore=None):
+    """The schema name of each header cell (None where ignored), the units the header gives, and notes and problems.
+
+    A cell is a schema name, with or without a unit (``d [mm]``), or mapped by ``columns``
+    ({schema name: the header, with or without its unit}). Any other cell is left out and
+    listed in one note, unless it is a near miss of a schema name (`near_miss`): that is a
+    problem, unless ``ignore`` names it.
+    """
+    if columns is not None and not isinstance(columns, Mapping):
+        raise TypeError(f"columns must be a mapping {{schema name: header}}, not {type(columns).__name__}")
+    ignore = [ignore] if isinstance(ignore, str) else list(ignore or ())
+    split = [split_unit(cell) for cell in cells]
+    names, problems, taken = [None] * len(cells), [], {}
+    for column, own in (columns or {}).items():
+        mapping = f"the column mapping {column}={own!r}"
+        hits = [k for k, (cell, (label, _)) in enumerate(zip(cells, split)) if own in (cell, label)]
+        if column not in KNOWN_COLUMNS:
+            near = near_miss(column)
+            problems.append(f"{name}: {mapping} names no known column{f' (did you mean {near!r}?)' if near else ''}; "
+                            f"the known columns are {', '.join(KNOWN_COLUMNS)}")
+        elif not hits:
+            problems.append(f"{where}: {mapping} names a header the data do not have; the header has "
+                            f"{', '.join(map(repr, cells))}")
+        elif own in taken:
+            problems.append(f"{name}: {mapping}: {own!r} is already mapped to {taken[own]}")
+        else:
+            taken[own] = column
+            for k in hits:
+                names[k] = column
+    ignored, misses = [], []
+    for k, (cell, (label, _)) in enumerate(zip(cells, split)):
+        if names[k] is not None:
+            continue
+        if cell in ignore or label in ignore:
+            ignored.append(cell)
+        elif cell == "" or label in KNOWN_COLUMNS:
+            names[k] = label
+        elif near_miss(label):
+            misses.append(cell)
+        else:
+            ignored.append(cell)
+    problems += [f"{name}: ignore={text!r} names no column of the data" for text in ignore
+                 if text not in cells and text not in [label for label, _ in split]]
+    if misses:
+        problems.append(unknown_problem(name, misses))
+    notes = [f"columns left out (not in the schema): {', '.join(map(repr, ignored))}"] if ignored else []
+    units = {names[k]: unit for k, (_, unit) in enumerate(split) if names[k] and unit is not None}
+    return names, units, notes, problems
+
+
+def column_units(name, names, header_units, row=None, units=None):
+    """{column: unit text} from the header, else from a units row (one cell per header cell); ``units`` wins."""
+    found = dict(header_units)
+    for column, cell in zip(names, row or ()):
+        if column and column not in found and isinstance(cell, str):
+            found[column] = _UNIT_CELL.fullmatch(cell)[1]
+    if units is not None and not isinstance(units, Mapping):
+        raise TypeError(f"units must be a mapping {{schema name: unit}}, not {type(units).__name__}")
+    problems = [f"{name}: the unit {column}={text!r} names no numeric column of the data; the data have "
+                f"{', '.join(c for c in names if c in SI_UNITS)}" for column, text in (units or {}).items()
+                if column not in names or column not in SI_UNITS]
+    found.update(units or {})
+    return {column: text for column, text in found.items() if column in SI_UNITS}, problems
+
+
+def column_problems(name, columns):
+    """The problems of a set of columns as a whole: duplicates, what is missing, what is given twice over."""
+    problems = []
+    duplicated = sorted({column for column in columns if columns.count(column) > 1}, key=str)
+    if duplicated:
+        problems.append(f"{name}: column(s) {', '.join(map(repr, duplicated))} appear more than once")
+    stresses = [column for column in ("shear_stress", "pressure") if column in columns]
+    if "mu" in columns and stresses:
+        problems.append(f"{name}: give either column 'mu' or the stresses shear_stress and pressure (mu = s/p), "
+                        f"not both (found mu and {', '.join(stresses)}): drop 'mu' or drop {' and '.join(stresses)}")
+    elif len(stresses) == 1:
+        other = "pressure" if stresses == ["shear_stress"] else "shear_stress"
+        problems.append(f"{name}: column {stresses[0]!r} without {other!r}: mu = shear_stress/pressure needs both")
+    elif "mu" not in columns and not stresses:
+        problems.append(f"{name}: missing required column 'mu' (or else the stresses shear_stress and pressure, "
+                        "from which mu = s/p)")
+    for error, stress in (("shear_stress_err", "shear_stress"), ("pressure_err", "pressure")):
+        if error in columns and stress not in columns:
+            problems.append(f"{name}: column {error!r} without {stress!r}")
+        elif error in columns and "mu_err" in columns:
+            problems.append(f"{name}: give either column 'mu_err' or the stresses' errors it follows from, not "
+                            f"both (found mu_err and {error}): drop one")
+    if "nu" not in columns:
+        problems.append(f"{name}: missing required column 'nu'")
+    flow_present = [column for column in FLOW_COLUMNS if column in columns]
+    if "N" in columns and flow_present:
+        problems.append(f"{name}: give either column 'N' or the flow columns {', '.join(FLOW_COLUMNS)}, not both "
+                        f"(found N and {', '.join(flow_present)})")
+    elif "N" not in columns and len(flow_present) < len(FLOW_COLUMNS):
+        missing = [column for column in FLOW_COLUMNS if column not in columns]
+        problems.append(f"{name}: missing column 'N', or else the flow column(s) {', '.join(missing)} "
+                        f"(N follows from {', '.join(FLOW_COLUMNS)} by Eq. 8)")
+    return problems

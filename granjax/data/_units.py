@@ -1,0 +1,71 @@
+"""A lab's units converted to SI by pint, and the plausible laboratory range of each flow column.
+
+pint is imported by the first unit to convert, so that `import granjax`, and a file in SI,
+need no pint.
+"""
+
+from __future__ import annotations
+
+import functools
+
+from ._schema import PLAUSIBLE_RANGES, SI_UNITS, SLIPS
+
+__all__ = ["implausible", "si_factors"]
+
+_PURE = ("", "-", "1")
+"""A pure number's unit as labs write it (pint reads '%' by itself, as 0.01)."""
+
+
+@functools.cache
+def _registry():
+    import pint
+
+    return pint.UnitRegistry()
+
+
+def si_factors(name, units):
+    """{column: the factor that takes its values to SI} for {column: unit text}, and one problem per bad unit.
+
+    A column without a unit, or with a pure number's (``-``, ``1``, empty) where the column is
+    one, is in SI already and has no factor.
+    """
+    factors, problems = {}, []
+    for column, text in units.items():
+        text, si = text.strip(), SI_UNITS[column]
+        expected = f"{column} is a pure number (-, 1, % or no unit)" if not si else f"{column} is in {si}"
+        if text in _PURE and (not si or not text):
+            continue
+        registry = _registry()
+        try:
+            quantity = registry.Quantity(1.0, "dimensionless" if text in _PURE else text)
+        except Exception as error:  # pint's parser raises many kinds (AssertionError, TokenError, ...) on text
+            problems.append(f"{name}, column {column!r}: pint cannot read the unit {text!r} ({type(error).__name__}"
+                            f"{': ' + str(error) if str(error) else ''}); {expected}")
+            continue
+        target = registry.Quantity(1.0, si or "dimensionless")
+        if quantity.dimensionality != target.dimensionality:
+            problems.append(f"{name}, column {column!r}: the unit {text!r} has the dimension {quantity.dimensionality},"
+                            f" not {target.dimensionality}; {expected}")
+            continue
+        factor = float(quantity.to(target.units).magnitude)
+        if factor != 1.0:
+            factors[column] = factor
+    return factors, problems
+
+
+def implausible(values):
+    """One warning line per flow column that leaves its plausible laboratory range (`PLAUSIBLE_RANGES`), in SI."""
+    warnings = []
+    for column, (low, high) in PLAUSIBLE_RANGES.items():
+        if column not in values or not len(values[column]):
+            continue
+        smallest, largest = float(values[column].min()), float(values[column].max())
+        if low <= smallest and largest <= high:
+            continue
+        unit = SI_UNITS[column]
+        runs = f"runs to {largest:.3g} {unit}" if largest > high else f"runs down to {smallest:.3g} {unit}"
+        slips = [slip for slip, factor in SLIPS[column] if low <= smallest * factor and largest * factor <= high]
+        question = f"is it in {slips[0]}?" if slips else "check its unit"
+        warnings.append(f"{column} {runs}, outside the plausible laboratory range {low:g} to {high:g} {unit}: "
+                        f"{question}")
+    return warnings
