@@ -39,7 +39,8 @@ class Parser(argparse.ArgumentParser):
 
 
 def add_data_options(parser, default_data: pathlib.Path, default_out: pathlib.Path, data_help: str = "") -> None:
-    """--data CSV, --column NAME=HEADER and --out DIR, as every command here takes them."""
+    """--data FILE, --column NAME=HEADER, --unit NAME=UNIT, --ignore, --encoding, --sheet and --out DIR, as every
+    command here takes them."""
     parser.add_argument("--data", type=pathlib.Path, default=default_data,
                         help=f"CSV of mu against N{data_help} (schema: data/README.md); default {default_data.name} "
                              "(synthetic)")
@@ -47,6 +48,16 @@ def add_data_options(parser, default_data: pathlib.Path, default_out: pathlib.Pa
                         type=_assignment("--column", str, "N='Bagnold number'"),
                         help="read the file's column HEADER as the schema's column NAME, e.g. --column "
                              "N='Bagnold number' --column mu='stress ratio' (repeatable)")
+    parser.add_argument("--unit", action="append", default=[], metavar="NAME=UNIT",
+                        type=_assignment("--unit", str, "d=mm"),
+                        help="the unit of the schema's column NAME in the file, read by pint, e.g. --unit d=mm "
+                             "--unit viscosity='mPa s' (repeatable; over a unit in the header, d [mm], or in a "
+                             "units row; a column without one is in SI)")
+    parser.add_argument("--ignore", action="append", default=[], metavar="HEADER",
+                        help="leave the file's column HEADER out, though it looks like a schema name (repeatable)")
+    parser.add_argument("--encoding", help="the text file's encoding (default: UTF-8, UTF-16 with a byte-order "
+                                           "mark, else cp1252)")
+    parser.add_argument("--sheet", help="the sheet of a spreadsheet (.xlsx, .ods) to read (default: the first)")
     parser.add_argument("--out", type=pathlib.Path, default=default_out, help="output folder, created if missing")
 
 
@@ -97,10 +108,18 @@ def assignments(option, pairs) -> dict:
 
 
 def load_data(args):
-    """The data set of --data, --column and --nu-max (granjax.data.load; DataError for bad data)."""
+    """The data set of --data and its options (granjax.data.load; DataError for bad data); what reading did is
+    printed, one line each: notes to stdout, plausibility warnings to stderr."""
     from granjax import data
 
-    return data.load(args.data, nu_max=args.nu_max, columns=assignments("--column", args.column))
+    dataset = data.load(args.data, nu_max=args.nu_max, columns=assignments("--column", args.column),
+                        units=assignments("--unit", args.unit), ignore=args.ignore, encoding=args.encoding,
+                        sheet=args.sheet)
+    for note in dataset.notes:
+        print(f"data: {note}")
+    for warning in dataset.warnings:
+        print(f"WARNING: data: {warning}", file=sys.stderr)
+    return dataset
 
 
 def model_options(args) -> dict:

@@ -212,6 +212,7 @@ def record(result, sensitivity, dataset, args, timings, status, granjax):
         "data": str(args.data),
         "synthetic": dataset.synthetic,
         "provenance": list(dataset.comments),
+        "warnings": list(dataset.warnings),
         "timings": timings,
         "sensitivities": {"names": names, "points": points, "curves": curves},
         "granjax_version": granjax.__version__,

@@ -142,18 +142,16 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore):
     """A text file: its comments and header found line by line, its rows read by pandas, every problem located."""
     if "\n" not in text:
         text = text.replace("\r", "\n")  # a file with old Mac line ends
-    comments, header, start = [], None, 0
+    comments, header, start, number = [], None, 0, 0
     while start < len(text) and header is None:
-        end = text.find("\n", start) % (len(text) + 1)
-        line, number = text[start:end].strip(), text.count("\n", 0, start) + 1
-        if line.startswith("#"):
-            comments.append(line[1:].strip())
-        elif line:
+        end, number = text.find("\n", start) % (len(text) + 1), number + 1
+        header_text, start = text[start:end].rstrip("\r"), end + 1
+        if header_text.strip().startswith("#"):
+            comments.append(header_text.strip()[1:].strip())
+        elif header_text.strip():
             header = number
-        start = end + 1
     if header is None:
         raise DataError([f"{name}: the file has no header and no data rows (an empty file?)"])
-    header_text = text[text.rfind("\n", 0, start - 1) + 1:start - 1].rstrip("\r")
     delimiter = _delimiter(name, header, header_text)
     cells = _split(name, header, header_text, delimiter)
     names, header_units, header_notes, problems = read_header(name, f"{name}, line {header}", cells, columns, ignore)
@@ -164,11 +162,11 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore):
         comments += [match[1].strip() for match in _COMMENT.finditer(body)]
         body = _COMMENT.sub("", body)
     numeric = [k for k, column in enumerate(names) if column in NUMERIC_COLUMNS]
-    below = body[:body.find("\n") % (len(body) + 1)].rstrip("\r")
-    row = _split(name, first, below, delimiter) if below.strip() else []
+    end = body.find("\n") % (len(body) + 1)
+    row = _split(name, first, body[:end].rstrip("\r"), delimiter) if body[:end].strip() else []
     if any(row[k] for k in numeric if k < len(row)) and not any(
             NUMBER.fullmatch(row[k]) or DECIMAL_COMMA.fullmatch(row[k]) for k in numeric if k < len(row)):
-        body, first = body[len(below) + 1:], first + 1  # a units row
+        body, first = body[end + 1:], first + 1  # a units row
     else:
         row = None
     found, unit_problems = column_units(name, names, header_units, row, units)

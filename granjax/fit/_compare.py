@@ -124,17 +124,18 @@ def _nested(small: FitResult, large: FitResult) -> bool:
             and set(small.per.items()) < set(large.per.items()))
 
 
-def compare(data, variants: Mapping[str, Mapping] | Sequence[tuple[str, Mapping]], **options) -> Comparison:
+def compare(data, variants: Mapping[str, Mapping] | Sequence[tuple[str, Mapping]], *, columns=None, units=None,
+            ignore=None, **options) -> Comparison:
     """Fit every variant to ``data`` and compare them (module docstring).
 
-    **Arguments:** the data, as `granjax.fit.fit` takes them (read once for every fit); ``variants``, {name: keyword arguments of `granjax.fit.fit`}
+    **Arguments:** the data, as `granjax.fit.fit` takes them (read once for every fit), with ``columns``, ``units`` and ``ignore`` as `granjax.data.load` takes them; ``variants``, {name: keyword arguments of `granjax.fit.fit`}
     (``model``, ``fix``, ``per``, ...), or (name, arguments) pairs; ``options``, further
     keyword arguments for every fit.
 
     **Returns:** a `Comparison`. Every nested pair among the variants is tested.
     """
 
-    data = as_data(data)
+    data = as_data(data, columns=columns, units=units, ignore=ignore)
     pairs = list(variants.items()) if isinstance(variants, Mapping) else list(variants)
     names = [name for name, _ in pairs]
     if len(set(names)) != len(names):

@@ -36,7 +36,7 @@ RESTARTS = 3
 
 def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None = None,
         tolerance: float = TOLERANCE, learning_rate: float = 0.05, intervals: bool = True, *,
-        model=BARNOCKI_DAVIS, fix=None, per=None):
+        model=BARNOCKI_DAVIS, fix=None, per=None, columns=None, units=None, ignore=None):
     """Fit the model's parameters (eps and a for the paper's) to a data set by weighted least squares.
 
     The search is global (``granjax.fit._optimize``): a scan of chi^2 over the parameters'
@@ -61,6 +61,8 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     - ``intervals``: compute the profile-likelihood intervals.
     - ``model``, ``fix``, ``per``: the closure, parameters held fixed {name: value}, and
       parameters fitted per label {name: column} (see `granjax.fit.Problem`).
+    - ``columns``, ``units``, ``ignore``: for data from a file or a data frame, as `granjax.data.load`
+      takes them.
 
     **Returns:** a `FitResult`. A fit that ends without converging warns (RuntimeWarning);
     ``result.trusted`` says whether it can be trusted (``status`` and ``identifiability`` say why not).
@@ -69,7 +71,7 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     `FitError` for an invalid optimizer, start, fix or per, for a start where
     chi^2 is not finite, or when float64 is off.
     """
-    data = as_data(data)
+    data = as_data(data, columns=columns, units=units, ignore=ignore)
     if not jax.config.jax_enable_x64:
         raise FitError("granjax.fit needs float64: call jax.config.update('jax_enable_x64', True) "
                        "before any JAX computation")

@@ -29,7 +29,7 @@ STARTS_SCANNED = 1024
 
 def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warmup: int = WARMUP, seed: int = 0,
            progress=True, *, model=BARNOCKI_DAVIS, fix=None, per=None,
-           target_acceptance: float = _nuts.TARGET_ACCEPTANCE):
+           target_acceptance: float = _nuts.TARGET_ACCEPTANCE, columns=None, units=None, ignore=None):
     """Draw from the posterior of the model's parameters given stress-ratio data, by NUTS.
 
     The posterior is p(theta | data) proportional to exp(-chi^2/2) times the prior, with chi^2
@@ -53,6 +53,8 @@ def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warm
       a function ``progress(done, warmup, total)`` of the steps done.
     - ``model``, ``fix``, ``per``: the closure, the parameters held fixed and those fitted per
       label, as for `granjax.fit.fit`.
+    - ``columns``, ``units``, ``ignore``: for data from a file or a data frame, as `granjax.data.load`
+      takes them.
     - ``target_acceptance``: the step size adaptation's target mean acceptance, in (0, 1)
       (default 0.8, Stan's); 0.9 to 0.95 where divergent transitions are reported.
 
@@ -70,7 +72,7 @@ def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warm
     if isinstance(target_acceptance, bool) or not isinstance(target_acceptance, (int, float)) or \
             not 0 < target_acceptance < 1:
         raise PosteriorError(f"target_acceptance must lie in (0, 1), not {target_acceptance!r}")
-    problem = data if isinstance(data, Problem) else Problem(as_data(data), model=model, fix=fix, per=per)
+    problem = data if isinstance(data, Problem) else Problem(as_data(data, columns=columns, units=units, ignore=ignore), model=model, fix=fix, per=per)
     density = log_density(problem, priors)
     timer = time.perf_counter()
     starts = _starts(density, chains, np.random.default_rng(seed))

@@ -1,0 +1,324 @@
+"""A rheology lab's exports, fitted as they are written: units, raw stresses, extra columns, encodings, spreadsheets.
+
+Every lab file here holds the same twelve points as one file written by hand in SI (`si_file`),
+in the lab's units; each fits with only ``columns`` maps at the optimum of the SI file. The
+points are made by the model (eps = 0.93, a = 6) with a fixed pseudo-random scatter of 4 %.
+"""
+
+import json
+import sys
+
+import numpy as np
+import pytest
+
+import granjax
+from granjax import data, fit, posterior
+from tests.support import commands
+from tests.test_data import problems_of
+
+EPS, A = 0.93, 6.0
+SHEAR_RATES = ("20", "100", "500", "2000")
+GROUPS = (("water", "1", "55,5"), ("mixture", "7", "55,5"), ("water", "1", "37,5"))
+"""(fluid, viscosity in mPa s, nu in % with a decimal comma), each at every shear rate."""
+PRESSURES_KPA = ("0.25", "0.5", "1.25", "2.5")
+GERMAN = {"shear_rate": "Scherrate", "viscosity": "Viskosität", "rho_p": "Dichte", "d": "Durchmesser",
+          "nu": "Konzentration", "mu": "Reibung", "mu_err": "Fehler", "fluid": "Fluid"}
+RAW = {"shear_rate": "shear rate", "shear_stress": "shear stress", "pressure": "normal stress",
+       "shear_stress_err": "shear stress error", "pressure_err": "normal stress error"}
+
+
+def points():
+    """The points in the lab's units, as text: shear rate, viscosity, nu, fluid, s (Pa), p (kPa), s_err, p_err."""
+    rows = [(rate, viscosity, nu, fluid, p) for fluid, viscosity, nu in GROUPS
+            for rate, p in zip(SHEAR_RATES, PRESSURES_KPA)]
+    N = granjax.flow_bagnold_number(
+        np.array([float(nu.replace(",", ".")) / 100 for *_, nu, _, _ in rows]), 1000.0, 1.3e-3,
+        np.array([float(rate) for rate, *_ in rows]), np.array([float(viscosity) * 1e-3 for _, viscosity, *_ in rows]))
+    nu = np.array([float(row[2].replace(",", ".")) / 100 for row in rows])
+    scatter = np.exp(0.04 * np.sin(np.arange(len(rows)) * 2.3))
+    mu = np.asarray(granjax.mu(N, EPS, A, nu)) * scatter
+    return [(rate, viscosity, nu_text, fluid, f"{m * float(p) * 1e3:.6g}", p, f"{0.03 * m * float(p) * 1e3:.3g}",
+             f"{0.02 * float(p):.3g}") for (rate, viscosity, nu_text, fluid, p), m in zip(rows, mu)]
+
+
+def si_values():
+    """The same points in SI, each number as the lab's text reads: mu = s/p and mu_err to first order."""
+    table = []
+    for rate, viscosity, nu, fluid, s, p, s_err, p_err in points():
+        s, p, s_err, p_err = float(s), float(p) * 1e3, float(s_err), float(p_err) * 1e3
+        mu = s / p
+        table.append((float(rate), float(viscosity) * 1e-3, float(nu.replace(",", ".")) / 100, fluid, mu,
+                      float(mu * np.hypot(s_err / s, p_err / p))))
+    return table
+
+
+def german_export():
+    """A spreadsheet's CSV export in a German locale: cp1252, CRLF, semicolons, decimal commas, a units row,
+    columns of the lab's own, a '#' in a comment cell, blank separator lines and rows of bare separators."""
+    lines = ["# Messung vom 3.12.2026, Rheometer MCR 502, Platte-Platte",
+             "Scherrate;Viskosität;Dichte;Durchmesser;Konzentration;Reibung;Fehler;Fluid;Temperatur;Kommentar",
+             "[1/s];[mPa s];[g/cm^3];[mm];[%];[-];[-];;[°C];"]
+    for k, ((rate, viscosity, nu, fluid, *_), (*_, mu, mu_err)) in enumerate(zip(points(), si_values())):
+        comment = "Probe #2 neu eingefüllt" if k == 4 else ""
+        lines.append(";".join([rate, viscosity, "1", "1,3", nu, repr(mu).replace(".", ","),
+                               repr(mu_err).replace(".", ","), fluid, "21,5", comment]))
+        if k % 4 == 3:
+            lines += ["", ";;;;;;;;;"]
+    return "\r\n".join(lines).encode("cp1252") + b"\r\n"
+
+
+def raw_stresses():
+    """A rheometer's raw quantities, in mixed units: d in mm, viscosity in mPa s, rho_p in g/cm^3, nu in %,
+    s in Pa and p in kPa with their standard deviations, a run id beside them."""
+    lines = ["shear rate [1/s],viscosity (mPa s),rho_p [g/cm^3],d [mm],nu [%],shear stress [Pa],normal stress [kPa],"
+             "shear stress error [Pa],normal stress error [kPa],fluid,run"]
+    for k, (rate, viscosity, nu, fluid, s, p, s_err, p_err) in enumerate(points()):
+        lines.append(",".join([rate, viscosity, "1", "1.3", nu.replace(",", "."), s, p, s_err, p_err, fluid,
+                               f"R{k:03d}"]))
+    return "\n".join(lines) + "\n"
+
+
+def si_file(folder):
+    path = folder / "si.csv"
+    rows = [",".join([repr(rate), repr(viscosity), "1000", "0.0013", repr(nu), repr(mu), repr(mu_err), fluid])
+            for rate, viscosity, nu, fluid, mu, mu_err in si_values()]
+    path.write_text("shear_rate,viscosity,rho_p,d,nu,mu,mu_err,fluid\n" + "\n".join(rows) + "\n")
+    return path
+
+
+def workbook(folder):
+    """An .xlsx whose first sheet holds the points (a comment row, units in the header, a column of the lab's)."""
+    openpyxl = pytest.importorskip("openpyxl")
+    book = openpyxl.Workbook()
+    sheet = book.active
+    sheet.title = "Messung"
+    book.create_sheet("Notizen")["A1"] = "Probenvorbereitung: siehe Laborbuch S. 12"
+    sheet.append(["# Rheometer MCR 502"])
+    sheet.append([])
+    sheet.append(["shear_rate [1/s]", "viscosity [mPa s]", "rho_p [g/cm^3]", "d [mm]", "nu [%]", "mu", "mu_err",
+                  "fluid", "Temperatur [°C]"])
+    for rate, viscosity, nu, fluid, mu, mu_err in si_values():
+        sheet.append([float(rate), viscosity * 1e3, 1.0, 1.3, nu * 100, mu, mu_err, fluid, 21.5])
+    path = folder / "lab.xlsx"
+    book.save(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("lab")
+    (folder / "export.csv").write_bytes(german_export())
+    (folder / "raw.csv").write_text(raw_stresses())
+    return {"si": si_file(folder), "export": folder / "export.csv", "raw": folder / "raw.csv",
+            "xlsx": workbook(folder)}
+
+
+@pytest.fixture(scope="module")
+def reference(files):
+    result = fit.fit(files["si"])
+    assert result.trusted and abs(result["eps"] - EPS) < 3 * result.std["eps"] and abs(result["a"] - A) < 3 * result.std["a"]
+    return result
+
+
+def assert_same_optimum(result, reference):
+    assert result.trusted
+    np.testing.assert_allclose(result.chi2, reference.chi2, rtol=1e-9)
+    for name in ("eps", "a"):
+        np.testing.assert_allclose(result[name], reference[name], rtol=1e-9, err_msg=name)
+        np.testing.assert_allclose(result.std[name], reference.std[name], rtol=1e-6, err_msg=name)
+
+
+def test_each_lab_file_reads_as_the_si_file(files):
+    si = data.load(files["si"])
+    export = data.load(files["export"], columns=GERMAN)
+    raw = data.load(files["raw"], columns=RAW)
+    book = data.load(files["xlsx"])
+    for dataset in (export, raw, book):
+        for field in ("N", "mu", "nu", "mu_err"):
+            np.testing.assert_allclose(getattr(dataset, field), getattr(si, field), rtol=4e-16, err_msg=field)
+        assert list(dataset.fluid) == list(si.fluid) and dataset.warnings == ()
+    assert export.notes == (
+        "read as cp1252 text (taken, the file not being UTF-8; --encoding or encoding= names another)",
+        "columns left out (not in the schema): 'Temperatur', 'Kommentar'",
+        "converted to SI: viscosity from mPa s (Pa s), rho_p from g/cm^3 (kg/m^3), d from mm (m), nu from % (a pure "
+        "number)",
+    )
+    assert export.comments == ("Messung vom 3.12.2026, Rheometer MCR 502, Platte-Platte",)
+    assert list(export.line[:6]) == [4, 5, 6, 7, 10, 11], "blank and bare lines are skipped, each row keeps its line"
+    assert raw.notes[0] == "columns left out (not in the schema): 'run'"
+    assert raw.notes[-1] == ("mu = shear_stress/pressure at every point; mu_err = mu sqrt((shear_stress_err/"
+                             "shear_stress)^2 + (pressure_err/pressure)^2), to first order for independent errors "
+                             "(a missing one taken as 0)")
+    assert book.comments == ("Rheometer MCR 502",) and list(book.line[:2]) == [4, 5]
+
+
+def test_each_lab_file_fits_at_the_optimum_of_the_si_file(files, reference):
+    assert_same_optimum(fit.fit(files["export"], columns=GERMAN), reference)
+    assert_same_optimum(fit.fit(files["raw"], columns=RAW), reference)
+    assert_same_optimum(fit.fit(files["xlsx"]), reference)
+
+
+def test_the_command_fits_the_export_with_column_maps_only(files, reference, tmp_path):
+    maps = [argument for column, header in GERMAN.items() for argument in ("--column", f"{column}={header}")]
+    completed = commands.in_process("fit_bagnold", ["--data", files["export"], *maps, "--no-plot",
+                                                    "--out", tmp_path])
+    assert completed.returncode == 0, completed.stderr
+    assert "data: columns left out (not in the schema): 'Temperatur', 'Kommentar'" in completed.stdout.splitlines()
+    assert "data: read as cp1252 text" in completed.stdout
+    record = json.loads((tmp_path / "fit.json").read_text())
+    assert record["warnings"] == []
+    np.testing.assert_allclose([record["eps"], record["a"], record["chi2"]],
+                               [reference["eps"], reference["a"], reference.chi2], rtol=1e-9)
+
+
+def test_a_diameter_in_mm_read_as_metres_is_fitted_with_a_warning_in_the_printout_and_fit_json(files, tmp_path):
+    maps = [argument for column, header in GERMAN.items() for argument in ("--column", f"{column}={header}")]
+    completed = commands.in_process("fit_bagnold", ["--data", files["export"], *maps, "--unit", "d=m", "--no-plot",
+                                                    "--out", tmp_path])
+    warning = "d runs to 1.3 m, outside the plausible laboratory range 1e-06 to 0.1 m: is it in mm?"
+    assert f"WARNING: data: {warning}" in completed.stderr.splitlines(), completed.stderr
+    assert json.loads((tmp_path / "fit.json").read_text())["warnings"] == [warning]
+
+
+def test_every_plausible_range_warns_once_with_its_likely_slip():
+    def warnings_of(**columns):
+        flow = {"shear_rate": [10.0, 100.0], "viscosity": 1e-3, "rho_p": 2500.0, "d": 1e-3, **columns}
+        return data.BagnoldData.from_arrays(mu=[0.5, 0.4], nu=0.5, **flow).warnings
+
+    assert warnings_of() == ()
+    assert warnings_of(viscosity=[1.0, 1e4]) == (
+        "viscosity runs to 1e+04 Pa s, outside the plausible laboratory range 1e-06 to 1000 Pa s: is it in mPa s?",)
+    assert warnings_of(rho_p=2.5) == (
+        "rho_p runs down to 2.5 kg/m^3, outside the plausible laboratory range 100 to 25000 kg/m^3: is it in g/cm^3?",)
+    assert warnings_of(shear_rate=[1e3, 1e7]) == (
+        "shear_rate runs to 1e+07 1/s, outside the plausible laboratory range 0.0001 to 1e+06 1/s: is it in 1/min?",)
+    assert warnings_of(d=[1e-9, 1e3]) == (
+        "d runs to 1e+03 m, outside the plausible laboratory range 1e-06 to 0.1 m: check its unit",)
+
+
+def write(folder, name, text):
+    path = folder / name
+    path.write_text(text)
+    return path
+
+
+BAD_UNITS = {
+    "unparsable": ("d [Zoll pro Woche]", "lab.csv, column 'd': pint cannot read the unit 'Zoll pro Woche' "
+                                         "(UndefinedUnitError: 'Zoll' is not defined in the unit registry); d is in m"),
+    "dimension": ("d [mPa s]", "lab.csv, column 'd': the unit 'mPa s' has the dimension [mass] / [length] / [time], "
+                               "not [length]; d is in m"),
+    "pure number for a length": ("d [-]", "lab.csv, column 'd': the unit '-' has the dimension dimensionless, not "
+                                          "[length]; d is in m"),
+}
+
+
+@pytest.mark.parametrize("case", BAD_UNITS)
+def test_a_bad_unit_exits_2_naming_the_column_and_the_unit(tmp_path, case):
+    header, expected = BAD_UNITS[case]
+    path = write(tmp_path, "lab.csv", f"shear_rate,viscosity,rho_p,{header},nu,mu\n10,1e-3,1000,1,0.5,0.5\n"
+                                      "20,1e-3,1000,1,0.5,0.4\n")
+    completed = commands.in_process("fit_bagnold", ["--data", path, "--no-plot", "--out", tmp_path / "out"])
+    assert completed.returncode == 2 and completed.stderr.startswith(f"fit_bagnold.py: error: {expected}"), \
+        completed.stderr
+    assert completed.stderr.count("\n") == 1 and not (tmp_path / "out").exists()
+
+
+def test_units_from_the_command_line_and_from_python_with_their_errors(tmp_path):
+    path = write(tmp_path, "lab.csv", "shear_rate,viscosity,rho_p,d,nu,mu\n10,1,1000,1,50,0.5\n20,1,1000,1,50,0.4\n")
+    out = ["--no-plot", "--out", tmp_path / "out"]
+    completed = commands.in_process("fit_bagnold", ["--data", path, "--unit", "nu=mm", *out])
+    assert completed.returncode == 2 and "lab.csv, column 'nu': the unit 'mm' has the dimension [length], not " \
+        "dimensionless; nu is a pure number (-, 1, % or no unit)" in completed.stderr, completed.stderr
+    completed = commands.in_process("fit_bagnold", ["--data", path, "--unit", "mm", *out])
+    assert completed.returncode == 2 and "--unit takes NAME=VALUE, e.g. --unit d=mm; not 'mm'" in completed.stderr
+    assert problems_of(data.load, path, units={"viscosity": "mPa s", "d": "mm", "nu": "%", "N": "-"}) == [
+        "lab.csv: the unit N='-' names no numeric column of the data; the data have shear_rate, viscosity, rho_p, d, "
+        "nu, mu"]
+    dataset = data.load(path, units={"viscosity": "mPa s", "d": "mm", "nu": "%"})
+    si = data.BagnoldData.from_arrays(shear_rate=[10, 20], viscosity=1e-3, rho_p=1000, d=1e-3, nu=0.5, mu=[0.5, 0.4])
+    np.testing.assert_allclose(dataset.N, si.N, rtol=4e-16)
+    located = write(tmp_path, "minus.csv", "shear_rate,viscosity,rho_p,d [mm],nu,mu\n10,1e-3,1000,1,0.5,0.5\n"
+                                           "20,1e-3,1000,-2,0.5,0.4\n")
+    assert problems_of(data.load, located) == [
+        "minus.csv, line 3 (data row 2), column 'd': -2 mm = -0.002 m is outside the valid range (0, inf)"]
+
+
+RAW_HEADER = "shear_rate,viscosity,rho_p,d,nu,shear_stress [Pa],pressure [kPa]"
+BAD_STRESSES = {
+    "s without p": ("shear_rate,viscosity,rho_p,d,nu,shear_stress\n10,1e-3,1000,1e-3,0.5,30\n",
+                    "lab.csv: column 'shear_stress' without 'pressure': mu = shear_stress/pressure needs both"),
+    "p without s": ("shear_rate,viscosity,rho_p,d,nu,pressure\n10,1e-3,1000,1e-3,0.5,30\n",
+                    "lab.csv: column 'pressure' without 'shear_stress': mu = shear_stress/pressure needs both"),
+    "mu beside s and p": (f"{RAW_HEADER},mu\n10,1e-3,1000,1e-3,0.5,30,0.1,0.3\n",
+                          "lab.csv: give either column 'mu' or the stresses shear_stress and pressure (mu = s/p), not "
+                          "both (found mu and shear_stress, pressure): drop 'mu' or drop shear_stress and pressure"),
+    "an error without its stress": ("shear_rate,viscosity,rho_p,d,nu,mu,pressure_err\n10,1e-3,1000,1e-3,0.5,0.5,1\n",
+                                    "lab.csv: column 'pressure_err' without 'pressure'"),
+    "mu_err beside the stresses' errors": (f"{RAW_HEADER},shear_stress_err,mu_err\n10,1e-3,1000,1e-3,0.5,30,0.1,1,0.1\n",
+                                           "lab.csv: give either column 'mu_err' or the stresses' errors it follows "
+                                           "from, not both (found mu_err and shear_stress_err): drop one"),
+    "p <= 0": (f"{RAW_HEADER}\n10,1e-3,1000,1e-3,0.5,30,0.1\n20,1e-3,1000,1e-3,0.5,30,0\n",
+               "lab.csv, line 3 (data row 2), column 'pressure': 0 kPa = 0 Pa is outside the valid range (0, inf)"),
+    "s < 0": (f"{RAW_HEADER}\n10,1e-3,1000,1e-3,0.5,-30,0.1\n20,1e-3,1000,1e-3,0.5,30,0.1\n",
+              "lab.csv, line 2 (data row 1), column 'shear_stress': -30 is outside the valid range (0, inf)"),
+}
+
+
+@pytest.mark.parametrize("case", BAD_STRESSES)
+def test_bad_stresses_exit_2_in_one_located_line(tmp_path, case):
+    text, expected = BAD_STRESSES[case]
+    path = write(tmp_path, "lab.csv", text)
+    completed = commands.in_process("fit_bagnold", ["--data", path, "--no-plot", "--out", tmp_path / "out"])
+    assert completed.returncode == 2 and f"fit_bagnold.py: error: {expected}" in completed.stderr.splitlines(), \
+        completed.stderr
+    assert "Traceback" not in completed.stderr
+
+
+def test_extra_columns_are_left_out_near_misses_refused_and_ignore_silences_one(tmp_path):
+    path = write(tmp_path, "lab.csv", "N,mu,nu,mu_error,Temperatur,Run-ID\n100,0.5,0.4,0.1,21,a\n200,0.4,0.4,0.1,22,b\n")
+    completed = commands.in_process("fit_bagnold", ["--data", path, "--no-plot", "--out", tmp_path / "out"])
+    assert completed.returncode == 2 and "lab.csv: unknown column(s) 'mu_error' (did you mean 'mu_err'?); the known " \
+        "columns are" in completed.stderr and "--ignore HEADER" in completed.stderr, completed.stderr
+    dataset = data.load(path, ignore=["mu_error"])
+    assert dataset.notes == ("columns left out (not in the schema): 'mu_error', 'Temperatur', 'Run-ID'",)
+    assert dataset.mu_err is None and list(dataset.mu) == [0.5, 0.4]
+    assert problems_of(data.load, path, ignore=["mu_eror"])[0] == "lab.csv: ignore='mu_eror' names no column of the data"
+
+
+def test_granjax_fit_compare_and_sample_take_columns_units_and_ignore_with_a_path(tmp_path):
+    path = write(tmp_path, "lab.csv", "Bagnold,mu,nu,mu_error\n100,0.5,0.4,0.1\n200,0.4,0.4,0.1\n")
+    for call in (fit.fit, lambda *args, **kwargs: fit.compare(*args, {"shared": {}}, **kwargs), posterior.sample):
+        assert problems_of(call, path, columns={"N": "Bagnold"}, ignore=["mu_error"], units={"nu": "mm"}) == [
+            "lab.csv, column 'nu': the unit 'mm' has the dimension [length], not dimensionless; nu is a pure number "
+            "(-, 1, % or no unit)"]
+    with pytest.raises(TypeError, match="columns: for a file or a data frame, not for a dict"):
+        fit.fit({"N": [1.0, 2.0], "mu": [0.5, 0.4], "nu": 0.4}, columns={"N": "x"})
+
+
+def test_spreadsheets_are_located_by_sheet_row_and_column(files, tmp_path, monkeypatch):
+    openpyxl = pytest.importorskip("openpyxl")
+    book = openpyxl.load_workbook(files["xlsx"])
+    book["Messung"]["D6"] = "1,3 mm"
+    book["Messung"]["F8"] = None
+    path = tmp_path / "bad.xlsx"
+    book.save(path)
+    assert problems_of(data.load, path, sheet="Messung") == [
+        "bad.xlsx, sheet 'Messung', row 8, column 'mu': empty cell",
+        "bad.xlsx, sheet 'Messung', row 6, column 'd': '1,3 mm' is not a number",
+    ]
+    assert problems_of(data.load, path, sheet="Notizen") == [
+        "bad.xlsx: missing required column 'mu' (or else the stresses shear_stress and pressure, from which mu = s/p)",
+        "bad.xlsx: missing required column 'nu'",
+        "bad.xlsx: missing column 'N', or else the flow column(s) shear_rate, viscosity, rho_p, d (N follows from "
+        "shear_rate, viscosity, rho_p, d by Eq. 8)"]
+    assert problems_of(data.load, path, sheet="Tabelle1") == [
+        "bad.xlsx: no sheet 'Tabelle1'; its sheets are 'Messung', 'Notizen'"]
+    completed = commands.in_process("fit_bagnold", ["--data", path, "--sheet", "Messung", "--no-plot",
+                                                    "--out", tmp_path / "out"])
+    assert completed.returncode == 2 and "bad.xlsx, sheet 'Messung', row 6, column 'd'" in completed.stderr
+    (tmp_path / "not.xlsx").write_text("N,mu,nu\n")
+    assert problems_of(data.load, tmp_path / "not.xlsx")[0].startswith("not.xlsx: cannot be read as a spreadsheet")
+    monkeypatch.setitem(sys.modules, "python_calamine", None)
+    assert problems_of(data.load, path) == [
+        "bad.xlsx: reading a spreadsheet needs python-calamine: pip install 'granjax[excel]' (or pip install "
+        "python-calamine)"]
