@@ -379,7 +379,7 @@ def test_from_dataframe_duck_types_and_granjax_data_imports_without_pandas():
     table = _Table(N=[1.0, 2.0], mu=[0.5, 0.0], nu=[0.4, 0.4])
     problems = problems_of(data.BagnoldData.from_dataframe, table)
     assert problems == ["DataFrame, row 2, column 'mu': 0 is outside the valid range (0, inf)"]
-    code = "import sys, granjax.data; assert 'pandas' not in sys.modules, 'pandas was imported'"
+    code = "import sys, granjax.data; assert not {'pandas', 'pint'} & set(sys.modules), 'pandas or pint was imported'"
     completed = subprocess.run([sys.executable, "-c", code], check=False, capture_output=True, text=True)
     assert completed.returncode == 0, completed.stderr
 

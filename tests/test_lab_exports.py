@@ -291,7 +291,7 @@ def test_granjax_fit_compare_and_sample_take_columns_units_and_ignore_with_a_pat
         assert problems_of(call, path, columns={"N": "Bagnold"}, ignore=["mu_error"], units={"nu": "mm"}) == [
             "lab.csv, column 'nu': the unit 'mm' has the dimension [length], not dimensionless; nu is a pure number "
             "(-, 1, % or no unit)"]
-    with pytest.raises(TypeError, match="columns: for a file or a data frame, not for a dict"):
+    with pytest.raises(TypeError, match="columns, units and ignore are for a file or a data frame, not for a dict"):
         fit.fit({"N": [1.0, 2.0], "mu": [0.5, 0.4], "nu": 0.4}, columns={"N": "x"})
 
 
@@ -303,8 +303,8 @@ def test_spreadsheets_are_located_by_sheet_row_and_column(files, tmp_path, monke
     path = tmp_path / "bad.xlsx"
     book.save(path)
     assert problems_of(data.load, path, sheet="Messung") == [
-        "bad.xlsx, sheet 'Messung', row 8, column 'mu': empty cell",
-        "bad.xlsx, sheet 'Messung', row 6, column 'd': '1,3 mm' is not a number",
+        "bad.xlsx, sheet 'Messung', row 8 (data row 5), column 'mu': empty cell",
+        "bad.xlsx, sheet 'Messung', row 6 (data row 3), column 'd': '1,3 mm' is not a number",
     ]
     assert problems_of(data.load, path, sheet="Notizen") == [
         "bad.xlsx: missing required column 'mu' (or else the stresses shear_stress and pressure, from which mu = s/p)",
@@ -315,7 +315,7 @@ def test_spreadsheets_are_located_by_sheet_row_and_column(files, tmp_path, monke
         "bad.xlsx: no sheet 'Tabelle1'; its sheets are 'Messung', 'Notizen'"]
     completed = commands.in_process("fit_bagnold", ["--data", path, "--sheet", "Messung", "--no-plot",
                                                     "--out", tmp_path / "out"])
-    assert completed.returncode == 2 and "bad.xlsx, sheet 'Messung', row 6, column 'd'" in completed.stderr
+    assert completed.returncode == 2 and "bad.xlsx, sheet 'Messung', row 6 (data row 3), column 'd'" in completed.stderr
     (tmp_path / "not.xlsx").write_text("N,mu,nu\n")
     assert problems_of(data.load, tmp_path / "not.xlsx")[0].startswith("not.xlsx: cannot be read as a spreadsheet")
     monkeypatch.setitem(sys.modules, "python_calamine", None)

@@ -64,31 +64,27 @@ class BagnoldData:
         shear_stress=None, pressure=None, shear_stress_err=None, pressure_err=None, series=None, fluid=None,
         source=None, nu_max: float = NU_MAX, synthetic: bool = False, provenance=(), name: str = "arrays",
     ) -> BagnoldData:
-        """Validate arrays of one data set as `load` validates the columns of a file.
-
-        The columns are those of the schema (data/README.md), in SI units, given as keywords:
-        ``nu``; ``mu``, or ``shear_stress`` and ``pressure`` (mu = s/p, with ``mu_err`` to
-        first order from ``shear_stress_err`` and ``pressure_err``); and either ``N`` or all
-        four of ``shear_rate``, ``viscosity``, ``rho_p``, ``d`` (N by Eq. 8).
+        """Validate arrays of one data set, in SI units, as `load` validates the columns of a file.
 
         **Arguments:**
-        - the numeric columns: real numbers, each a sequence or a scalar; together they broadcast
-          to one length (a scalar, or a sequence of length 1, stands for every point). Strings,
-          complex numbers, booleans and NaN or inf are problems.
-        - ``series``, ``fluid``, ``source``: labels, each a sequence of strings or one string
-          for every point; absent, every label is "". None or NaN is an empty label, as an
-          empty cell in a file; any other non-string is a problem.
+        - the columns of the schema (data/README.md) as keywords: ``nu``; ``mu``, or
+          ``shear_stress`` and ``pressure`` (mu = s/p); ``N``, or all four flow columns (N by
+          Eq. 8); optionally ``mu_err``, or ``shear_stress_err`` and ``pressure_err``. Each is a
+          sequence or a scalar; together they broadcast to one length. Strings, complex numbers,
+          booleans and NaN or inf are problems.
+        - ``series``, ``fluid``, ``source``: labels, each a sequence of strings or one string;
+          absent, None or NaN, a label is "" (as an empty cell); any other non-string is a problem.
         - ``nu_max``: maximum packing concentration for the range of ``nu`` and for Eq. (8).
-        - ``synthetic``: True for a set made by a model. It is so marked also when ``name``
-          contains "synthetic" or ``provenance`` says ``synthetic: true``, as for a file.
-        - ``provenance``: lines of provenance, kept as ``comments`` (a single string is split
-          into its lines); ``key: value`` lines are read as metadata as in a file.
+        - ``synthetic``: True for a set made by a model, as is one whose ``name`` contains
+          "synthetic" or whose ``provenance`` says ``synthetic: true``.
+        - ``provenance``: lines kept as ``comments`` (a string is split into its lines);
+          ``key: value`` lines are read as metadata, as in a file.
         - ``name``: names the set in messages and becomes its ``path``.
 
         **Returns:** a `BagnoldData` whose ``line`` counts the rows from 1.
 
         **Raises:** `DataError` listing every problem, one line each, located as
-        ``"<name>, row k, column 'mu'"`` with k counting from 1.
+        ``"<name>, row k, column 'mu'"``.
         """
         arguments = {
             "N": N, "mu": mu, "nu": nu, "mu_err": mu_err, "shear_rate": shear_rate, "viscosity": viscosity,
@@ -115,19 +111,12 @@ class BagnoldData:
         """Validate a data frame whose columns are those of the schema, as `load` validates a file.
 
         pandas is not imported: any object with ``frame.columns`` and ``frame[column].to_numpy()``
-        will do. Column names are stripped of surrounding spaces and read as a file's header
-        is (`load`: units in the names, columns left out, near misses refused).
+        will do. Column names, stripped, are read as a file's header is. A problem in a cell is
+        located by the row from 1 and by the frame's index label, ``"<name>, row 2 (index 'b'),
+        column 'mu'"``, so that ``frame.loc['b']`` finds it.
 
-        A problem in a cell is located by the row counted from 1 and by the frame's own index
-        label, ``"<name>, row 2 (index 'b'), column 'mu'"``, so that ``frame.loc['b']`` finds it;
-        a frame without an ``index`` gets the row alone.
-
-        **Arguments:**
-        - ``frame``: the data frame, one row per point.
-        - ``nu_max``: maximum packing concentration for the range of ``nu`` and for Eq. (8).
-        - ``name``: names the set in messages and becomes its ``path``.
-        - ``synthetic``, ``provenance``: as in `from_arrays`.
-        - ``columns``, ``units``, ``ignore``: as in `load`.
+        **Arguments:** ``frame``, one row per point; ``columns``, ``units``, ``ignore``, as in
+        `load`; the others as in `from_arrays`.
 
         **Returns:** a `BagnoldData` whose ``line`` counts the rows from 1.
 

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import codecs
+import csv
 import io
+import numbers
 import os
 import pathlib
 import re
@@ -12,7 +14,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .._domain import NU_MAX
+from .._domain import NU_MAX, _format_value
 from ._dataset import DECIMAL_COMMA, NUMBER, BagnoldData, from_mapping, validated
 from ._schema import KNOWN_COLUMNS, NUMERIC_COLUMNS, DataError, column_problems, column_units, read_header
 
@@ -46,16 +48,13 @@ def as_data(data, nu_max: float = NU_MAX, columns=None, units=None, ignore=None)
     header = {"columns": columns, "units": units, "ignore": ignore}
     if isinstance(data, (str, os.PathLike)):
         return load(data, nu_max=nu_max, **header)
-    if hasattr(data, "columns") and hasattr(data, "__getitem__") and not isinstance(data, (BagnoldData, Mapping)):
+    if isinstance(data, (BagnoldData, Mapping)):
+        if any(value is not None for value in header.values()):
+            raise TypeError("columns, units and ignore are for a file or a data frame, not for a "
+                            f"{type(data).__name__} (its columns are the schema's, in SI)")
+        return data if isinstance(data, BagnoldData) else from_mapping(data, nu_max)
+    if hasattr(data, "columns") and hasattr(data, "__getitem__"):
         return BagnoldData.from_dataframe(data, nu_max=nu_max, **header)
-    given = [key for key, value in header.items() if value is not None]
-    if given and isinstance(data, (BagnoldData, Mapping)):
-        raise TypeError(f"{', '.join(given)}: for a file or a data frame, not for a {type(data).__name__} (its "
-                        "columns are the schema's, in SI)")
-    if isinstance(data, BagnoldData):
-        return data
-    if isinstance(data, Mapping):
-        return from_mapping(data, nu_max)
     raise TypeError(f"data must be a granjax.data.BagnoldData, a pandas DataFrame, a path to a CSV file (str or "
                     f"os.PathLike) or a mapping of column names to arrays; not {type(data).__name__}")
 
@@ -138,55 +137,65 @@ def _decoded(name, raw, encoding):
     return text, [f"read as {codec} text ({found}; --encoding or encoding= names another)"]
 
 
-def _text(name, path, text, notes, *, nu_max, columns, units, ignore):
-    """A text file: its comments and header found line by line, its rows read by pandas, every problem located."""
-    if "\n" not in text:
-        text = text.replace("\r", "\n")  # a file with old Mac line ends
+def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="line"):
+    """A text file: its comments and header found line by line, its rows read by pandas, every problem located.
+
+    ``place`` names a line in messages: ``line`` in a text file, ``sheet 'S', row`` in a spreadsheet.
+    """
+    def at(number):
+        return f"{name}, {place} {number}"
+
+    if "\r" in text:  # pandas ends a line at \r too: so must the count of lines
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
     comments, header, start, number = [], None, 0, 0
     while start < len(text) and header is None:
         end, number = text.find("\n", start) % (len(text) + 1), number + 1
-        header_text, start = text[start:end].rstrip("\r"), end + 1
+        header_text, start = text[start:end], end + 1
         if header_text.strip().startswith("#"):
             comments.append(header_text.strip()[1:].strip())
         elif header_text.strip():
             header = number
     if header is None:
         raise DataError([f"{name}: the file has no header and no data rows (an empty file?)"])
-    delimiter = _delimiter(name, header, header_text)
-    cells = _split(name, header, header_text, delimiter)
-    names, header_units, header_notes, problems = read_header(name, f"{name}, line {header}", cells, columns, ignore)
-    kept = [column for column in names if column]
-    problems = problems or column_problems(name, kept)
+    delimiter = _delimiter(at, header, header_text)
+    names, header_units, header_notes, problems = read_header(
+        name, at(header), _split(at, header, header_text, delimiter), columns, ignore)
+    problems = problems or column_problems(name, [column for column in names if column])
     body, first = text[start:], header + 1
     if "#" in body:  # a comment line among the rows: blanked, so that every row keeps its line number
         comments += [match[1].strip() for match in _COMMENT.finditer(body)]
         body = _COMMENT.sub("", body)
     numeric = [k for k, column in enumerate(names) if column in NUMERIC_COLUMNS]
     end = body.find("\n") % (len(body) + 1)
-    row = _split(name, first, body[:end].rstrip("\r"), delimiter) if body[:end].strip() else []
+    row = _split(at, first, body[:end], delimiter) if body[:end].strip() else []
     if any(row[k] for k in numeric if k < len(row)) and not any(
             NUMBER.fullmatch(row[k]) or DECIMAL_COMMA.fullmatch(row[k]) for k in numeric if k < len(row)):
         body, first = body[end + 1:], first + 1  # a units row
     else:
         row = None
     found, unit_problems = column_units(name, names, header_units, row, units)
-    problems += unit_problems
-    if problems:
-        raise DataError(problems)
+    if problems + unit_problems:
+        raise DataError(problems + unit_problems)
+    if not re.search(r"\S", body):
+        raise DataError([f"{name}: the header is there but no data rows follow (an empty table)"])
     decimal = "."
     if delimiter != ",":
-        data = next((line for line in body[:100_000].splitlines() if line.strip()), "")
-        decimal = "," if any(DECIMAL_COMMA.fullmatch(cell) for cell in _split(name, first, data, delimiter)) else "."
-    table, line, locate, problems = _rows(name, body, first, delimiter, names, numeric, decimal)
+        data = next(line for line in body[:100_000].splitlines() if line.strip())
+        decimal = "," if any(DECIMAL_COMMA.fullmatch(cell) for cell in _split(at, first, data, delimiter)) else "."
+    table, line = _rows(name, at, body, first, delimiter, names, numeric, decimal)
+    problems = []
+    if delimiter != "," and any(table[names[k]].dtype.kind == "U" for k in numeric):
+        problems = _decimal_commas(name, place, table, line, [names[k] for k in numeric])
     try:
-        return validated(name, path, table, locate, line, nu_max=nu_max, text=True, comments=tuple(comments),
-                         synthetic=False, units=found, notes=notes + header_notes)
+        return validated(name, path, table, lambda row: f"{at(line[row])} (data row {row + 1})", line,
+                         nu_max=nu_max, text=True, comments=tuple(comments), synthetic=False, units=found,
+                         notes=notes + header_notes)
     except DataError as error:
         raise DataError(problems + [problem for problem in error.problems
                                     if not (problems and "(a decimal comma:" in problem)]) from None
 
 
-def _split(name, number, line, delimiter):
+def _split(at, number, line, delimiter):
     """The cells of one line, as pandas reads them, stripped; a DataError for a quote left open."""
     import pandas
 
@@ -194,30 +203,28 @@ def _split(name, number, line, delimiter):
         frame = pandas.read_csv(io.StringIO(line), sep=delimiter, header=None, dtype=object, keep_default_na=False,
                                 skipinitialspace=True, skip_blank_lines=False)
     except pandas.errors.ParserError:
-        raise DataError([f"{name}, line {number}: a quote is not closed on its line (cells cannot span lines)"]) \
-            from None
+        raise DataError([f"{at(number)}: a quote is not closed on its line (cells cannot span lines)"]) from None
     return [cell.strip() for cell in frame.iloc[0].tolist()]
 
 
-def _delimiter(name, number, header):
+def _delimiter(at, number, header):
     """The delimiter of the header line, or a DataError naming what separates its names instead."""
     def describe(char):
         return {"\t": "tabs", " ": "spaces"}.get(char, repr(char))
 
-    found = [char for char in DELIMITERS if len(_split(name, number, header, char)) > 1]
+    found = [char for char in DELIMITERS if len(_split(at, number, header, char)) > 1]
     if len(found) > 1 and "\t" in found:
         # Tabs beside commas or semicolons align the columns; cells are stripped of them.
         found.remove("\t")
     if len(found) == 1:
         return found[0]
-    where = f"{name}, line {number}: the header is separated by"
-    accepted = "commas, semicolons or tabs"
+    where, accepted = f"{at(number)}: the header is separated by", "commas, semicolons or tabs"
     if found:
         raise DataError([f"{where} both {' and '.join(map(describe, found))}; separate the columns by one of "
                          f"{accepted}"])
     # One name, or names joined by a separator this loader does not read ("N|mu|nu", "N mu nu"):
     # a separator is taken to be one that splits off at least two column names.
-    content = _split(name, number, header, ",")[0]
+    content = _split(at, number, header, ",")[0]
     for char in dict.fromkeys(re.findall(r"[^\w\"]", content)):
         if sum(part.strip(' "') in KNOWN_COLUMNS for part in content.split(char)) >= 2:
             raise DataError([f"{where} {describe(char)}; separate the columns by {accepted}"])
@@ -230,24 +237,24 @@ def _read(body, delimiter, dtype, empty_is_nan, decimal="."):
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", pandas.errors.ParserWarning)
-        frame = pandas.read_csv(io.StringIO(body), sep=delimiter, header=None, dtype=dtype, keep_default_na=False,
-                                na_values={k: [""] for k in empty_is_nan}, skipinitialspace=True, decimal=decimal,
-                                skip_blank_lines=False, on_bad_lines="warn")
+        # Bytes: pandas reads a StringIO by copying it chunk by chunk, a tenth of a second per 10 MB.
+        frame = pandas.read_csv(io.BytesIO(body.encode()), encoding="utf-8", sep=delimiter, header=None, dtype=dtype,
+                                keep_default_na=False, na_values={k: [""] for k in empty_is_nan}, decimal=decimal,
+                                skipinitialspace=True, skip_blank_lines=False, on_bad_lines="warn")
     text = "\n".join(str(warning.message) for warning in caught)
     return frame, {int(line): int(saw) for line, saw in re.findall(r"line (\d+): expected \d+ fields, saw (\d+)", text)}
 
 
-def _rows(name, body, first, delimiter, names, numeric, decimal):
-    """The rows of a body whose first line is ``first``: cells by column, their lines, a locator, and problems.
+def _rows(name, at, body, first, delimiter, names, numeric, decimal):
+    """The rows of a body whose first line is ``first``: cells by column, and their lines.
 
     First as float64 wherever the schema wants numbers: a clean file is then read at pandas'
     speed. One that does not read so (a cell that is not a number, a row with too many cells,
-    a cell that spans lines) is read again as text, the header with it, to locate why.
+    a cell that spans lines) is read again as text, under a header of its width, to locate why.
     """
     import pandas
 
-    lines = body.count("\n") + (not body.endswith("\n"))
-    width = len(names)
+    lines, width = body.count("\n") + (not body.endswith("\n")), len(names)
     try:
         frame, long = _read(body, delimiter, {k: np.float64 if k in numeric else object for k in range(width)},
                             numeric, decimal)
@@ -255,47 +262,34 @@ def _rows(name, body, first, delimiter, names, numeric, decimal):
         frame = None
     if frame is not None and not long and frame.shape[1] == width and len(frame) == lines:
         cells = [frame[k].to_numpy() if k in numeric else _stripped(frame[k].to_numpy()) for k in range(width)]
-        problems = []
     else:
-        header = delimiter.join(['""'] * width)  # the header's width, without its names (one may be a number)
-        frame, long = _read(header + "\n" + body, delimiter, object, [])
-        long = {line + first - 2: saw for line, saw in long.items()}
-        problems = [f"{name}, line {line}: {saw} cells, but the header names {width} columns"
-                    for line, saw in sorted(long.items())]
-        if len(frame) - 1 + len(long) != lines:
-            # A quoted cell ran on past its line: rows and lines agree up to it.
-            spans = next(row for row, cells in enumerate(frame.itertuples(index=False))
-                         if any(isinstance(cell, str) and ("\n" in cell or "\r" in cell) for cell in cells))
-            line = np.setdiff1d(np.arange(first - 1, first + lines), list(long))[spans]
-            raise DataError(problems + [f"{name}, line {line}: a quote is not closed on its line (cells cannot "
-                                        "span lines)"])
-        if problems:
-            raise DataError(problems)
+        try:
+            frame, long = _read(delimiter.join(['""'] * width) + "\n" + body, delimiter, object, [])
+        except pandas.errors.ParserError:
+            frame = None
+        if frame is None or len(frame) - 1 + len(long) != lines:
+            for k, text in enumerate(body.split("\n")):  # a quoted cell runs on past its line: which one
+                _split(at, first + k, text, delimiter)
+            raise DataError([f"{name}: a quoted cell runs on past its line (cells cannot span lines)"])
+        if long:
+            raise DataError([f"{at(line + first - 2)}: {saw} cells, but the header names {width} columns"
+                             for line, saw in sorted(long.items())])
         cells = [_stripped(frame[k].to_numpy()[1:]) for k in range(width)]
     line = np.arange(first, first + lines)
     empty = np.ones(len(line), bool)
     for values in cells:
         empty &= np.isnan(values) if values.dtype.kind == "f" else values == ""
     keep = np.flatnonzero(~empty)  # rows of bare separators and blank or comment lines
-    line = line[keep]
-    table = {}
+    line, table = line[keep], {}
     for k, column in enumerate(names):
         values = cells[k][keep]
         if column == "" and (values != "").any():
             row = int(np.flatnonzero(values != "")[0])
-            raise DataError([f"{name}, line {line[row]}: column {k + 1} has no name in the header but holds "
+            raise DataError([f"{at(line[row])}: column {k + 1} has no name in the header but holds "
                              f"{str(values[row])!r}; name it in the header, or delete the column"])
         if column:
             table[column] = values
-    if not len(line):
-        raise DataError([f"{name}: the header is there but no data rows follow (an empty table)"])
-
-    def locate(row):
-        return f"{name}, line {line[row]} (data row {row + 1})"
-
-    if problems == [] and delimiter != "," and any(table[names[k]].dtype.kind == "U" for k in numeric):
-        problems = _decimal_commas(name, table, line, [names[k] for k in numeric])
-    return table, line, locate, problems
+    return table, line
 
 
 def _stripped(values):
@@ -303,7 +297,7 @@ def _stripped(values):
     return np.char.strip(np.asarray(values, dtype=str))
 
 
-def _decimal_commas(name, table, line, numeric):
+def _decimal_commas(name, place, table, line, numeric):
     """Decimal commas read as points where a file's numbers all use them; the problem where some use points."""
     def first(pattern):
         return next(((column, row) for column in numeric for row, cell in enumerate(table[column])
@@ -312,18 +306,18 @@ def _decimal_commas(name, table, line, numeric):
     commas, points = first(DECIMAL_COMMA), first(_DECIMAL_POINT)
     if commas is not None and points is not None:
         (comma_column, comma_row), (point_column, point_row) = commas, points
-        return [f"{name}: numbers with decimal commas (line {line[comma_row]}, column '{comma_column}': "
-                f"{str(table[comma_column][comma_row])!r}) and with decimal points (line {line[point_row]}, column "
-                f"'{point_column}': {str(table[point_column][point_row])!r}) in one file; write every number with "
-                "the same one"]
+        return [f"{name}: numbers with decimal commas ({place} {line[comma_row]}, column '{comma_column}': "
+                f"{str(table[comma_column][comma_row])!r}) and with decimal points ({place} {line[point_row]}, "
+                f"column '{point_column}': {str(table[point_column][point_row])!r}) in one file; write every number "
+                "with the same one"]
     for column in numeric if commas is not None else ():
         table[column] = np.array([cell.replace(",", ".") if DECIMAL_COMMA.fullmatch(cell) else cell
                                   for cell in table[column]], dtype=str)
     return []
 
 
-def _spreadsheet(path, name, sheet, *, nu_max, columns, units, ignore):
-    """A spreadsheet's sheet read as a text file's lines are: comment rows, header, units row, data rows."""
+def _spreadsheet(path, name, sheet, **options):
+    """A spreadsheet's sheet, written row for row as the lines of a text file (numbers exact), read as one is."""
     import pandas
 
     try:
@@ -340,41 +334,13 @@ def _spreadsheet(path, name, sheet, *, nu_max, columns, units, ignore):
     if chosen not in book.sheet_names:
         raise DataError([f"{name}: no sheet {sheet!r}; its sheets are {', '.join(map(repr, book.sheet_names))}"])
     grid = pandas.read_excel(book, sheet_name=chosen, header=None, dtype=object).to_numpy(dtype=object)
-    where = f"{name}, sheet {chosen!r}"
-    text = [["" if pandas.isna(cell) else cell.strip() if isinstance(cell, str) else cell for cell in row]
-            for row in grid]
-    filled = [[cell for cell in row if cell != ""] for row in text]
-    comment = [bool(cells) and isinstance(cells[0], str) and cells[0].startswith("#") for cells in filled]
-    rows = [k for k, cells in enumerate(filled) if cells and not comment[k]]
-    if not rows:
-        raise DataError([f"{where}: no header and no data rows (an empty sheet?)"])
-    header = [cell if isinstance(cell, str) else str(cell) for cell in text[rows[0]]]
-    names, header_units, notes, problems = read_header(name, f"{where}, row {rows[0] + 1}", header, columns, ignore)
-    kept = [column for column in names if column]
-    problems = problems or column_problems(name, kept)
-    units_row = None
-    below = text[rows[0] + 1] if rows[0] + 1 < len(text) else []
-    numeric = [k for k, column in enumerate(names) if column in NUMERIC_COLUMNS]
-    if any(below[k] != "" for k in numeric) and all(isinstance(below[k], str) and not NUMBER.fullmatch(below[k])
-                                                    for k in numeric):
-        units_row, rows = below, [k for k in rows if k != rows[0] + 1]
-    found, unit_problems = column_units(name, names, header_units, units_row, units)
-    if problems + unit_problems:
-        raise DataError(problems + unit_problems)
-    rows = rows[1:]
-    line = np.array(rows, dtype=np.int64) + 1
-    table = {column: [text[row][k] if column in NUMERIC_COLUMNS or isinstance(text[row][k], str)
-                      else _shown_label(text[row][k]) for row in rows]
-             for k, column in enumerate(names) if column}
-    comments = tuple(str(cells[0])[1:].strip() for cells, is_comment in zip(filled, comment) if is_comment)
-
-    def locate(row):
-        return f"{where}, row {line[row]}"
-
-    return validated(name, path, table, locate, line, nu_max=nu_max, text=True, comments=comments, synthetic=False,
-                     units=found, notes=notes)
-
-
-def _shown_label(cell):
-    """A number in a label column (a run id) as the spreadsheet shows it: 7, not 7.0."""
-    return str(int(cell)) if isinstance(cell, float) and cell.is_integer() else str(cell)
+    lines = io.StringIO()
+    writer = csv.writer(lines, lineterminator="\n")
+    for row in grid:
+        # repr keeps every float exact; a whole number, a run id say, is shown as the sheet shows it (7, not 7.0).
+        cells = ["" if pandas.isna(cell) else _format_value(cell) if isinstance(cell, numbers.Real) else str(cell)
+                 for cell in row]
+        while cells and cells[-1] == "":
+            cells.pop()
+        writer.writerow(cells) if cells else lines.write("\n")
+    return _text(name, path, lines.getvalue(), [], place=f"sheet {chosen!r}, row", **options)
