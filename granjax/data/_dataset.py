@@ -1,7 +1,5 @@
 """A validated data set (`BagnoldData`), made from arrays, a data frame or a file's cells by one validation."""
 
-from __future__ import annotations
-
 import dataclasses
 import math
 import numbers
@@ -30,13 +28,11 @@ ERROR_OF_MU = ("mu_err = mu sqrt((shear_stress_err/shear_stress)^2 + (pressure_e
 class BagnoldData:
     """Validated arrays of one data set, float64 in SI units, one entry per point.
 
-    ``mu_err`` is None when the data give no uncertainties (unit weights; the covariance
-    of a fit is then scaled by the reduced chi^2). ``line`` is each point's line in the file
-    (its row in a spreadsheet), or its row counted from 1 for a set made by `from_arrays` or
-    `from_dataframe`; ``path`` is then the name given to those. ``notes`` says what reading
-    did that a user should know (columns left out, units converted, mu from s/p, the
-    encoding); ``warnings``, one line each, the flow columns outside their plausible
-    laboratory range (`granjax.data.PLAUSIBLE_RANGES`).
+    ``mu_err`` is None when the data give no uncertainties (unit weights; a fit's covariance
+    is then scaled by the reduced chi^2). ``line`` is each point's line in the file (row in a
+    spreadsheet), or its row from 1 in arrays or a frame, whose ``path`` is the name given.
+    ``notes``: what reading did (columns left out, units converted, mu from s/p, the encoding);
+    ``warnings``: flow columns outside their plausible range (`granjax.data.PLAUSIBLE_RANGES`).
     """
 
     N: np.ndarray
@@ -59,40 +55,33 @@ class BagnoldData:
         return len(self.mu)
 
     @classmethod
-    def from_arrays(
-        cls, *, mu=None, nu, N=None, shear_rate=None, viscosity=None, rho_p=None, d=None, mu_err=None,
-        shear_stress=None, pressure=None, shear_stress_err=None, pressure_err=None, series=None, fluid=None,
-        source=None, nu_max: float = NU_MAX, synthetic: bool = False, provenance=(), name: str = "arrays",
-    ) -> BagnoldData:
+    def from_arrays(cls, *, nu_max: float = NU_MAX, synthetic: bool = False, provenance=(), name: str = "arrays",
+                    **columns) -> "BagnoldData":
         """Validate arrays of one data set, in SI units, as `load` validates the columns of a file.
 
         **Arguments:**
-        - the columns of the schema (data/README.md) as keywords: ``nu``; ``mu``, or
+        - ``columns``: those of the schema (data/README.md) as keywords: ``nu``; ``mu``, or
           ``shear_stress`` and ``pressure`` (mu = s/p); ``N``, or all four flow columns (N by
           Eq. 8); optionally ``mu_err``, or ``shear_stress_err`` and ``pressure_err``. Each is a
           sequence or a scalar; together they broadcast to one length. Strings, complex numbers,
-          booleans and NaN or inf are problems.
+          booleans and NaN or inf are problems, as is a name not in the schema.
         - ``series``, ``fluid``, ``source``: labels, each a sequence of strings or one string;
           absent, None or NaN, a label is "" (as an empty cell); any other non-string is a problem.
         - ``nu_max``: maximum packing concentration for the range of ``nu`` and for Eq. (8).
-        - ``synthetic``: True for a set made by a model, as is one whose ``name`` contains
-          "synthetic" or whose ``provenance`` says ``synthetic: true``.
+        - ``synthetic``: True for a set made by a model, as is one whose ``name`` says "synthetic"
+          or whose ``provenance`` says ``synthetic: true``. ``name``: in messages, and its ``path``.
         - ``provenance``: lines kept as ``comments`` (a string is split into its lines);
           ``key: value`` lines are read as metadata, as in a file.
-        - ``name``: names the set in messages and becomes its ``path``.
 
         **Returns:** a `BagnoldData` whose ``line`` counts the rows from 1.
 
         **Raises:** `DataError` listing every problem, one line each, located as
         ``"<name>, row k, column 'mu'"``.
         """
-        arguments = {
-            "N": N, "mu": mu, "nu": nu, "mu_err": mu_err, "shear_rate": shear_rate, "viscosity": viscosity,
-            "rho_p": rho_p, "d": d, "shear_stress": shear_stress, "pressure": pressure,
-            "shear_stress_err": shear_stress_err, "pressure_err": pressure_err, "series": series, "fluid": fluid,
-            "source": source,
-        }
-        given = {column: value for column, value in arguments.items() if value is not None}
+        unknown = [column for column in columns if column not in KNOWN_COLUMNS]
+        if unknown:
+            raise DataError([unknown_problem(name, unknown)])
+        given = {column: columns[column] for column in KNOWN_COLUMNS if columns.get(column) is not None}
         comments, problems = _provenance(name, provenance)
         problems += column_problems(name, list(given))
         cells, shape_problems = _broadcast(name, given)
@@ -107,7 +96,7 @@ class BagnoldData:
     def from_dataframe(
         cls, frame, nu_max: float = NU_MAX, name: str = "DataFrame", synthetic: bool = False, provenance=(),
         columns: Mapping[str, str] | None = None, units: Mapping[str, str] | None = None, ignore=None,
-    ) -> BagnoldData:
+    ) -> "BagnoldData":
         """Validate a data frame whose columns are those of the schema, as `load` validates a file.
 
         pandas is not imported: any object with ``frame.columns`` and ``frame[column].to_numpy()``
@@ -143,16 +132,8 @@ class BagnoldData:
                          comments=comments, synthetic=synthetic, units=found, notes=notes)
 
 
-def from_mapping(mapping, nu_max):
-    """`BagnoldData.from_arrays` of a mapping {column: arrays}; an unknown name is a problem, not a TypeError."""
-    unknown = [column for column in mapping if column not in KNOWN_COLUMNS]
-    if unknown:
-        raise DataError([unknown_problem("mapping", unknown)])
-    return BagnoldData.from_arrays(**mapping, nu_max=nu_max, name="mapping")
-
-
 def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthetic, units=None,
-              notes=()) -> BagnoldData:
+              notes=()) -> "BagnoldData":
     """The one validation of every source: units, numbers, ranges, labels, the number of points.
 
     ``cells`` maps each column present to its cells, one per row, already of one length;
@@ -209,14 +190,12 @@ def _stress_ratio(values, locate, nu_max):
     values["mu"] = s / p
     note = "mu = shear_stress/pressure at every point"
     if "shear_stress_err" in values or "pressure_err" in values:
-        relative = np.hypot(values.get("shear_stress_err", 0.0) / s, values.get("pressure_err", 0.0) / p)
-        values["mu_err"] = values["mu"] * relative
+        # Eq. 4's ratio to first order: (dmu/mu)^2 = (ds/s)^2 + (dp/p)^2 for independent errors.
+        values["mu_err"] = values["mu"] * np.hypot(values.get("shear_stress_err", 0.0) / s,
+                                                   values.get("pressure_err", 0.0) / p)
         note += "; " + ERROR_OF_MU
-    problems = []
-    for column, derived in (("mu", "shear_stress/pressure"), ("mu_err", "the stresses' errors")):
-        if column in values:
-            _, found = _numeric_column(values[column], column, locate, nu_max, False)
-            problems += [f"{problem} (from {derived})" for problem in found]
+    problems = [f"{problem} (from the stresses)" for column in ("mu", "mu_err") if column in values
+                for problem in _numeric_column(values[column], column, locate, nu_max, False)[1]]
     if problems:
         raise DataError(problems)
     return note
@@ -242,9 +221,7 @@ def _broadcast(name, given):
 def _frame_column(column):
     """A data frame's column: a float64 array where it holds numbers (checked at once), else its cells."""
     values = column.to_numpy()
-    if values.dtype.kind in "fiu":
-        return values.astype(np.float64)
-    return values.tolist()
+    return values.astype(np.float64) if values.dtype.kind in "fiu" else values.tolist()
 
 
 def _provenance(name, provenance):
@@ -338,9 +315,6 @@ def _label_column(cells, rows, column, locate):
 
 def _metadata(comments):
     """``key: value`` pairs from the comment lines (keys lower-cased)."""
-    metadata = {}
-    for comment in comments:
-        key, separator, value = comment.partition(":")
-        if separator and key.strip() and " " not in key.strip():
-            metadata[key.strip().lower()] = value.strip()
-    return metadata
+    pairs = (comment.partition(":") for comment in comments)
+    return {key.strip().lower(): value.strip() for key, separator, value in pairs
+            if separator and key.strip() and " " not in key.strip()}

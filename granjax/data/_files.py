@@ -1,7 +1,5 @@
 """Reading a lab's file: text (CSV, by `pandas.read_csv`) or a spreadsheet (`pandas.read_excel`); `as_data`."""
 
-from __future__ import annotations
-
 import codecs
 import csv
 import io
@@ -15,7 +13,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from .._domain import NU_MAX, _format_value
-from ._dataset import DECIMAL_COMMA, NUMBER, BagnoldData, from_mapping, validated
+from ._dataset import DECIMAL_COMMA, NUMBER, BagnoldData, validated
 from ._schema import KNOWN_COLUMNS, NUMERIC_COLUMNS, DataError, column_problems, column_units, read_header
 
 __all__ = ["DELIMITERS", "SPREADSHEETS", "as_data", "load"]
@@ -32,18 +30,15 @@ def as_data(data, nu_max: float = NU_MAX, columns=None, units=None, ignore=None)
     """A validated data set from what a user holds: the one door of `granjax.fit.fit` and its kin.
 
     **Arguments:**
-    - ``data``: a `BagnoldData` (returned as it is); a path to a data file, ``str`` or
-      ``os.PathLike`` (`load`); a pandas DataFrame, or any object with ``columns``
-      (`BagnoldData.from_dataframe`); or a mapping from column names to arrays or scalars
-      (`BagnoldData.from_arrays`).
-    - ``nu_max``: for the last three, as in `load`.
-    - ``columns``, ``units``, ``ignore``: for a path or a data frame, as in `load`.
+    - ``data``: a `BagnoldData` (returned as it is); a path, ``str`` or ``os.PathLike`` (`load`);
+      a pandas DataFrame, or any object with ``columns`` (`BagnoldData.from_dataframe`); or a
+      mapping from column names to arrays or scalars (`BagnoldData.from_arrays`).
+    - ``nu_max``; ``columns``, ``units``, ``ignore`` for a path or a frame: as in `load`.
 
     **Returns:** a `BagnoldData`.
 
-    **Raises:** `DataError` as the function it goes through; TypeError for anything else,
-    naming the kinds accepted, or for ``columns``, ``units`` or ``ignore`` with data that
-    are not a file or a frame.
+    **Raises:** `DataError` as the function it goes through; TypeError for anything else
+    (naming the kinds accepted), or for ``columns``, ``units`` or ``ignore`` beside neither.
     """
     header = {"columns": columns, "units": units, "ignore": ignore}
     if isinstance(data, (str, os.PathLike)):
@@ -52,7 +47,8 @@ def as_data(data, nu_max: float = NU_MAX, columns=None, units=None, ignore=None)
         if any(value is not None for value in header.values()):
             raise TypeError("columns, units and ignore are for a file or a data frame, not for a "
                             f"{type(data).__name__} (its columns are the schema's, in SI)")
-        return data if isinstance(data, BagnoldData) else from_mapping(data, nu_max)
+        return data if isinstance(data, BagnoldData) else BagnoldData.from_arrays(**data, nu_max=nu_max,
+                                                                                  name="mapping")
     if hasattr(data, "columns") and hasattr(data, "__getitem__"):
         return BagnoldData.from_dataframe(data, nu_max=nu_max, **header)
     raise TypeError(f"data must be a granjax.data.BagnoldData, a pandas DataFrame, a path to a CSV file (str or "
@@ -63,26 +59,23 @@ def load(path, nu_max: float = NU_MAX, columns: Mapping[str, str] | None = None,
          ignore=None, encoding: str | None = None, sheet: str | None = None) -> BagnoldData:
     """Read and validate a data file of stress ratio against Bagnold number (schema: data/README.md).
 
-    A text file has ``#`` comment lines (a line whose first non-blank character is ``#``;
-    one inside a cell is data), then a header, optionally a units row, then one row per point,
-    separated by commas, semicolons or tabs (whichever the header uses); decimal commas are
-    read in a file separated by semicolons or tabs. A spreadsheet is read from its first sheet.
+    A file holds comment lines (first non-blank character ``#``; a ``#`` in a cell is data), a
+    header, perhaps a units row, and one row per point, separated by commas, semicolons or tabs
+    (decimal commas with the last two). A spreadsheet's sheet reads as the lines of one.
 
     **Arguments:**
-    - ``path``: the file: text (UTF-8, UTF-16 with a byte-order mark, else cp1252), or a
-      spreadsheet (`SPREADSHEETS`, with the ``excel`` extra).
-    - ``nu_max``: maximum packing concentration for the range of ``nu`` and for Eq. (8).
+    - ``path``: text (UTF-8, UTF-16 with a byte-order mark, else cp1252), or a spreadsheet
+      (`SPREADSHEETS`, with the ``excel`` extra). ``nu_max``: for nu's range and Eq. (8).
     - ``columns``: {schema name: the file's own header}, e.g. ``{"N": "Bagnold number"}``.
-    - ``units``: {schema name: unit}, e.g. ``{"d": "mm"}``, read by pint; over a unit in the
-      header (``d [mm]``) or in a units row. A column without one is in SI.
+    - ``units``: {schema name: unit}, e.g. ``{"d": "mm"}``, read by pint, over one in the header
+      (``d [mm]``) or a units row. A column without one is in SI.
     - ``ignore``: headers to leave out, though they look like a schema name.
-    - ``encoding``: the text's encoding, over the one found; ``sheet``: a spreadsheet's sheet.
+    - ``encoding``: the text's, over the one found; ``sheet``: a spreadsheet's (the first).
 
     **Returns:** a `BagnoldData`, in SI units.
 
-    **Raises:** `DataError` (a ValueError) listing every problem, one line each, with file,
-    line (or sheet and row), data row and column, or naming the path when it is a directory
-    or cannot be read; FileNotFoundError if there is no such file.
+    **Raises:** `DataError` (a ValueError) listing every problem, one line each, located, or
+    naming the path of a folder or an unreadable file; FileNotFoundError for no such file.
     """
     path = os.fspath(path)
     name = os.path.basename(path)
@@ -110,17 +103,14 @@ def _read_bytes(path, name):
 
 def _decoded(name, raw, encoding):
     """The text of a file and the note that names its encoding when it is not UTF-8."""
-    if encoding is not None:
-        try:
-            codecs.lookup(encoding)
-        except LookupError:
-            raise DataError([f"{name}: encoding {encoding!r} is not one Python knows (e.g. utf-8, cp1252, "
-                             "utf-16)"]) from None
     utf16 = raw.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE))
     for codec in [encoding] if encoding else ["utf-16"] if utf16 else ["utf-8-sig", "cp1252"]:
         try:
             text = raw.decode(codec)
             break
+        except LookupError:
+            raise DataError([f"{name}: encoding {encoding!r} is not one Python knows (e.g. utf-8, cp1252, "
+                             "utf-16)"]) from None
         except UnicodeDecodeError as error:
             line = raw.count(b"\n", 0, error.start) + 1
             problem = f"{name}, line {line}: not {codec} text ({error.reason} at byte {error.start})"
@@ -248,9 +238,8 @@ def _read(body, delimiter, dtype, empty_is_nan, decimal="."):
 def _rows(name, at, body, first, delimiter, names, numeric, decimal):
     """The rows of a body whose first line is ``first``: cells by column, and their lines.
 
-    First as float64 wherever the schema wants numbers: a clean file is then read at pandas'
-    speed. One that does not read so (a cell that is not a number, a row with too many cells,
-    a cell that spans lines) is read again as text, under a header of its width, to locate why.
+    First as float64 where the schema wants numbers, at pandas' speed; a file that does not read
+    so is read again as text, under a header of its width, to locate why.
     """
     import pandas
 
@@ -299,18 +288,13 @@ def _stripped(values):
 
 def _decimal_commas(name, place, table, line, numeric):
     """Decimal commas read as points where a file's numbers all use them; the problem where some use points."""
-    def first(pattern):
-        return next(((column, row) for column in numeric for row, cell in enumerate(table[column])
-                     if pattern.fullmatch(cell)), None)
-
-    commas, points = first(DECIMAL_COMMA), first(_DECIMAL_POINT)
-    if commas is not None and points is not None:
-        (comma_column, comma_row), (point_column, point_row) = commas, points
-        return [f"{name}: numbers with decimal commas ({place} {line[comma_row]}, column '{comma_column}': "
-                f"{str(table[comma_column][comma_row])!r}) and with decimal points ({place} {line[point_row]}, "
-                f"column '{point_column}': {str(table[point_column][point_row])!r}) in one file; write every number "
-                "with the same one"]
-    for column in numeric if commas is not None else ():
+    found = [next(((column, row) for column in numeric for row, cell in enumerate(table[column])
+                   if pattern.fullmatch(cell)), None) for pattern in (DECIMAL_COMMA, _DECIMAL_POINT)]
+    if None not in found:
+        commas, points = (f"{place} {line[row]}, column '{column}': {str(table[column][row])!r}" for column, row in found)
+        return [f"{name}: numbers with decimal commas ({commas}) and with decimal points ({points}) in one file; "
+                "write every number with the same one"]
+    for column in numeric if found[0] is not None else ():
         table[column] = np.array([cell.replace(",", ".") if DECIMAL_COMMA.fullmatch(cell) else cell
                                   for cell in table[column]], dtype=str)
     return []

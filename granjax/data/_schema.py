@@ -1,7 +1,5 @@
 """The columns of a data set (data/README.md lists them): names, SI units, ranges, and a header read against them."""
 
-from __future__ import annotations
-
 import difflib
 import math
 import re
@@ -82,29 +80,25 @@ def near_miss(name):
     def plain(text):
         return re.sub(r"[\s_\-]", "", text).lower()
 
+    table = {plain(known): known for known in KNOWN_COLUMNS}
     if not isinstance(name, str) or name in KNOWN_COLUMNS:
         return None
-    same = [known for known in KNOWN_COLUMNS if plain(known) == plain(name)]
-    # A ratio of 0.8 lets 'mu_error' and 'rho' through, but not 'ID' for 'd' or 'Run' for 'nu'.
-    close = difflib.get_close_matches(plain(name), [plain(known) for known in KNOWN_COLUMNS], n=1, cutoff=0.8)
-    close = [known for known in KNOWN_COLUMNS if close and plain(known) == close[0] and len(close[0]) > 2]
-    return (same or close or [None])[0]
+    # A ratio of 0.8 lets 'mu_error' and 'rho' through; a name of one or two letters only by case ('n', 'Mu').
+    close = difflib.get_close_matches(plain(name), table, n=1, cutoff=0.8)
+    return table[close[0]] if close and (len(close[0]) > 2 or close[0] == plain(name)) else None
 
 
 def unknown_problem(name, columns):
     """One line naming the columns no schema name fits, each with its near miss."""
-    def shown(column):
-        near = near_miss(column)
-        return repr(column) + (f" (did you mean {near!r}?)" if near else "")
-
-    return (f"{name}: unknown column(s) {', '.join(map(shown, columns))}; the known columns are "
-            f"{', '.join(KNOWN_COLUMNS)} (names are exact; map a header of your own with columns={{'N': 'Bagnold "
-            "number'}, or --column N='Bagnold number' on the command line; leave one out with ignore=[...] or "
-            "--ignore HEADER)")
+    shown = [repr(column) + (f" (did you mean {near_miss(column)!r}?)" if near_miss(column) else "")
+             for column in columns]
+    return (f"{name}: unknown column(s) {', '.join(shown)}; the known columns are {', '.join(KNOWN_COLUMNS)} (names "
+            "are exact; map a header of your own with columns={'N': 'Bagnold number'}, or --column N='Bagnold "
+            "number' on the command line; leave one out with ignore=[...] or --ignore HEADER)")
 
 
 def read_header(name, where, cells, columns=None, ignore=None):
-    """The schema name of each header cell (None where ignored), the units the header gives, and notes and problems.
+    """The schema name of each header cell (None where left out), the units the header gives, notes and problems.
 
     A cell is a schema name, with or without a unit (``d [mm]``), or mapped by ``columns``
     ({schema name: the header, with or without its unit}). Any other cell is left out and
@@ -130,8 +124,7 @@ def read_header(name, where, cells, columns=None, ignore=None):
             problems.append(f"{name}: {mapping}: {own!r} is already mapped to {taken[own]}")
         else:
             taken[own] = column
-            for k in hits:
-                names[k] = column
+            names = [column if k in hits else known for k, known in enumerate(names)]
     ignored, misses = [], []
     for k, (cell, (label, _)) in enumerate(zip(cells, split)):
         if names[k] is not None:
@@ -140,31 +133,25 @@ def read_header(name, where, cells, columns=None, ignore=None):
             ignored.append(cell)
         elif cell == "" or label in KNOWN_COLUMNS:
             names[k] = label
-        elif near_miss(label):
-            misses.append(cell)
         else:
-            ignored.append(cell)
+            (misses if near_miss(label) else ignored).append(cell)
     problems += [f"{name}: ignore={text!r} names no column of the data" for text in ignore
                  if text not in cells and text not in [label for label, _ in split]]
-    if misses:
-        problems.append(unknown_problem(name, misses))
+    problems += [unknown_problem(name, misses)] if misses else []
     notes = [f"columns left out (not in the schema): {', '.join(map(repr, ignored))}"] if ignored else []
-    units = {names[k]: unit for k, (_, unit) in enumerate(split) if names[k] and unit is not None}
-    return names, units, notes, problems
+    return names, {names[k]: unit for k, (_, unit) in enumerate(split) if names[k] and unit is not None}, notes, \
+        problems
 
 
 def column_units(name, names, header_units, row=None, units=None):
     """{column: unit text} from the header, else from a units row (one cell per header cell); ``units`` wins."""
-    found = dict(header_units)
-    for column, cell in zip(names, row or ()):
-        if column and column not in found and isinstance(cell, str):
-            found[column] = _UNIT_CELL.fullmatch(cell)[1]
     if units is not None and not isinstance(units, Mapping):
         raise TypeError(f"units must be a mapping {{schema name: unit}}, not {type(units).__name__}")
+    found = {column: _UNIT_CELL.fullmatch(cell)[1] for column, cell in zip(names, row or ())
+             if column and isinstance(cell, str)} | dict(header_units) | dict(units or {})
     problems = [f"{name}: the unit {column}={text!r} names no numeric column of the data; the data have "
                 f"{', '.join(c for c in names if c in SI_UNITS)}" for column, text in (units or {}).items()
                 if column not in names or column not in SI_UNITS]
-    found.update(units or {})
     return {column: text for column, text in found.items() if column in SI_UNITS}, problems
 
 
@@ -192,12 +179,12 @@ def column_problems(name, columns):
                             f"both (found mu_err and {error}): drop one")
     if "nu" not in columns:
         problems.append(f"{name}: missing required column 'nu'")
-    flow_present = [column for column in FLOW_COLUMNS if column in columns]
-    if "N" in columns and flow_present:
+    flow = [column for column in FLOW_COLUMNS if column in columns]
+    if "N" in columns and flow:
         problems.append(f"{name}: give either column 'N' or the flow columns {', '.join(FLOW_COLUMNS)}, not both "
-                        f"(found N and {', '.join(flow_present)})")
-    elif "N" not in columns and len(flow_present) < len(FLOW_COLUMNS):
-        missing = [column for column in FLOW_COLUMNS if column not in columns]
-        problems.append(f"{name}: missing column 'N', or else the flow column(s) {', '.join(missing)} "
-                        f"(N follows from {', '.join(FLOW_COLUMNS)} by Eq. 8)")
+                        f"(found N and {', '.join(flow)})")
+    elif "N" not in columns and len(flow) < len(FLOW_COLUMNS):
+        problems.append(f"{name}: missing column 'N', or else the flow column(s) "
+                        f"{', '.join(column for column in FLOW_COLUMNS if column not in flow)} (N follows from "
+                        f"{', '.join(FLOW_COLUMNS)} by Eq. 8)")
     return problems

@@ -1,10 +1,5 @@
-"""A lab's units converted to SI by pint, and the plausible laboratory range of each flow column.
-
-pint is imported by the first unit to convert, so that `import granjax`, and a file in SI,
-need no pint.
-"""
-
-from __future__ import annotations
+"""A lab's units converted to SI by pint (imported by the first unit to convert), and the flow columns'
+plausible laboratory ranges."""
 
 import functools
 
@@ -26,8 +21,7 @@ def _registry():
 def si_factors(name, units):
     """{column: the factor that takes its values to SI} for {column: unit text}, and one problem per bad unit.
 
-    A column without a unit, or with a pure number's (``-``, ``1``, empty) where the column is
-    one, is in SI already and has no factor.
+    A column without a unit, or a pure number's column with ``-`` or ``1``, has no factor.
     """
     factors, problems = {}, []
     for column, text in units.items():
@@ -57,15 +51,11 @@ def implausible(values):
     """One warning line per flow column that leaves its plausible laboratory range (`PLAUSIBLE_RANGES`), in SI."""
     warnings = []
     for column, (low, high) in PLAUSIBLE_RANGES.items():
-        if column not in values or not len(values[column]):
-            continue
-        smallest, largest = float(values[column].min()), float(values[column].max())
-        if low <= smallest and largest <= high:
-            continue
-        unit = SI_UNITS[column]
-        runs = f"runs to {largest:.3g} {unit}" if largest > high else f"runs down to {smallest:.3g} {unit}"
-        slips = [slip for slip, factor in SLIPS[column] if low <= smallest * factor and largest * factor <= high]
-        question = f"is it in {slips[0]}?" if slips else "check its unit"
-        warnings.append(f"{column} {runs}, outside the plausible laboratory range {low:g} to {high:g} {unit}: "
-                        f"{question}")
+        smallest, largest = (values[column].min(), values[column].max()) if column in values else (low, high)
+        if not low <= smallest <= largest <= high:
+            unit = SI_UNITS[column]
+            runs = f"runs to {largest:.3g} {unit}" if largest > high else f"runs down to {smallest:.3g} {unit}"
+            slips = [slip for slip, factor in SLIPS[column] if low <= smallest * factor and largest * factor <= high]
+            warnings.append(f"{column} {runs}, outside the plausible laboratory range {low:g} to {high:g} {unit}: "
+                            + (f"is it in {slips[0]}?" if slips else "check its unit"))
     return warnings
