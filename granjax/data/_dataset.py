@@ -20,8 +20,6 @@ __all__ = ["BagnoldData", "validated"]
 
 NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|inf|infinity|nan)", re.ASCII | re.IGNORECASE)
 DECIMAL_COMMA = re.compile(r"[+-]?\d*,\d+(?:[eE][+-]?\d+)?", re.ASCII)
-ERROR_OF_MU = ("mu_err = mu sqrt((shear_stress_err/shear_stress)^2 + (pressure_err/pressure)^2), to first order "
-               "for independent errors (a missing one taken as 0)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -122,8 +120,7 @@ class BagnoldData:
             raise DataError(problems)
         cells = {column: _frame_column(frame[original]) for column, original in zip(names, originals) if column}
         rows = len(frame[originals[0]].to_numpy())
-        index = getattr(frame, "index", None)
-        labels = None if index is None else index.tolist()
+        labels = frame.index.tolist() if hasattr(frame, "index") else None
 
         def locate(row):
             return f"{name}, row {row + 1}" + ("" if labels is None else f" (index {labels[row]!r})")
@@ -136,11 +133,10 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
               notes=()) -> "BagnoldData":
     """The one validation of every source: units, numbers, ranges, labels, the number of points.
 
-    ``cells`` maps each column present to its cells, one per row, already of one length;
-    ``locate(row)`` names a row in messages. ``text`` says the cells are a file's: text to be
-    read as numbers, or float64 where pandas read them, NaN for an empty cell; otherwise a
-    string in a numeric column is a problem. ``units`` maps columns to the units of their
-    cells (SI where absent); values are converted to SI before their ranges are checked.
+    ``cells`` maps each column present to its cells, one per row; ``locate(row)`` names a row.
+    ``text``: the cells are a file's, text to read as numbers or float64 read by pandas (NaN for
+    an empty cell); else a string in a numeric column is a problem. ``units``: {column: unit of
+    its cells} (SI where absent); values are converted to SI before their ranges are checked.
     """
     # Out of range, nu_max would make every N of Eq. (8) NaN rather than fail.
     valid = DOMAINS["nu_max"]
@@ -185,15 +181,15 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
 
 
 def _stress_ratio(values, locate, nu_max):
-    """mu = s/p (Eq. 4's ratio) into ``values``, and mu_err from the stresses' errors to first order; the note."""
+    """The paper's particle stress ratio mu = s/p into ``values``, and mu_err to first order; the note that says so."""
     s, p = values["shear_stress"], values["pressure"]
     values["mu"] = s / p
     note = "mu = shear_stress/pressure at every point"
     if "shear_stress_err" in values or "pressure_err" in values:
-        # Eq. 4's ratio to first order: (dmu/mu)^2 = (ds/s)^2 + (dp/p)^2 for independent errors.
         values["mu_err"] = values["mu"] * np.hypot(values.get("shear_stress_err", 0.0) / s,
                                                    values.get("pressure_err", 0.0) / p)
-        note += "; " + ERROR_OF_MU
+        note += ("; mu_err = mu sqrt((shear_stress_err/shear_stress)^2 + (pressure_err/pressure)^2), to first order "
+                 "for independent errors (a missing one taken as 0)")
     problems = [f"{problem} (from the stresses)" for column in ("mu", "mu_err") if column in values
                 for problem in _numeric_column(values[column], column, locate, nu_max, False)[1]]
     if problems:

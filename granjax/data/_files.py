@@ -121,10 +121,9 @@ def _decoded(name, raw, encoding):
         # UTF-16 without its byte-order mark writes a NUL beside each ASCII letter; no text file holds one.
         raise DataError([f"{name}, line {text.count(chr(10), 0, nul) + 1}: a NUL character, which no text holds "
                          "(UTF-16 without a byte-order mark? name it: --encoding utf-16-le, or encoding=)"])
-    if codec == "utf-8-sig":
-        return text, []
     found = "named" if encoding else "found" if utf16 else "taken, the file not being UTF-8"
-    return text, [f"read as {codec} text ({found}; --encoding or encoding= names another)"]
+    return text, [] if codec == "utf-8-sig" else [f"read as {codec} text ({found}; --encoding or encoding= names "
+                                                  "another)"]
 
 
 def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="line"):
@@ -166,23 +165,16 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
     found, unit_problems = column_units(name, names, header_units, row, units)
     if problems + unit_problems:
         raise DataError(problems + unit_problems)
-    if not re.search(r"\S", body):
+    data = re.search(r"(?m)^.*\S.*$", body)  # the first row that is not blank
+    if data is None:
         raise DataError([f"{name}: the header is there but no data rows follow (an empty table)"])
-    decimal = "."
-    if delimiter != ",":
-        data = next(line for line in body[:100_000].splitlines() if line.strip())
-        decimal = "," if any(DECIMAL_COMMA.fullmatch(cell) for cell in _split(at, first, data, delimiter)) else "."
+    commas = any(DECIMAL_COMMA.fullmatch(cell) for cell in _split(at, first, data[0], delimiter))
+    decimal = "," if delimiter != "," and commas else "."
     table, line = _rows(name, at, body, first, delimiter, names, numeric, decimal)
-    problems = []
     if delimiter != "," and any(table[names[k]].dtype.kind == "U" for k in numeric):
-        problems = _decimal_commas(name, place, table, line, [names[k] for k in numeric])
-    try:
-        return validated(name, path, table, lambda row: f"{at(line[row])} (data row {row + 1})", line,
-                         nu_max=nu_max, text=True, comments=tuple(comments), synthetic=False, units=found,
-                         notes=notes + header_notes)
-    except DataError as error:
-        raise DataError(problems + [problem for problem in error.problems
-                                    if not (problems and "(a decimal comma:" in problem)]) from None
+        _decimal_commas(name, place, table, line, [names[k] for k in numeric])
+    return validated(name, path, table, lambda row: f"{at(line[row])} (data row {row + 1})", line, nu_max=nu_max,
+                     text=True, comments=tuple(comments), synthetic=False, units=found, notes=notes + header_notes)
 
 
 def _split(at, number, line, delimiter):
@@ -208,16 +200,15 @@ def _delimiter(at, number, header):
         found.remove("\t")
     if len(found) == 1:
         return found[0]
-    where, accepted = f"{at(number)}: the header is separated by", "commas, semicolons or tabs"
-    if found:
-        raise DataError([f"{where} both {' and '.join(map(describe, found))}; separate the columns by one of "
-                         f"{accepted}"])
-    # One name, or names joined by a separator this loader does not read ("N|mu|nu", "N mu nu"):
-    # a separator is taken to be one that splits off at least two column names.
+    # Else one name, or names joined by a separator not read here ("N|mu|nu", "N mu nu"): one that splits
+    # off at least two column names.
     content = _split(at, number, header, ",")[0]
-    for char in dict.fromkeys(re.findall(r"[^\w\"]", content)):
-        if sum(part.strip(' "') in KNOWN_COLUMNS for part in content.split(char)) >= 2:
-            raise DataError([f"{where} {describe(char)}; separate the columns by {accepted}"])
+    other = [char for char in dict.fromkeys(re.findall(r"[^\w\"]", content))
+             if sum(part.strip(' "') in KNOWN_COLUMNS for part in content.split(char)) >= 2]
+    if found or other:
+        separated = f"both {' and '.join(map(describe, found))}" if found else describe(other[0])
+        raise DataError([f"{at(number)}: the header is separated by {separated}; separate the columns by "
+                         f"{'one of ' if found else ''}commas, semicolons or tabs"])
     return ","
 
 
@@ -264,12 +255,9 @@ def _rows(name, at, body, first, delimiter, names, numeric, decimal):
             raise DataError([f"{at(line + first - 2)}: {saw} cells, but the header names {width} columns"
                              for line, saw in sorted(long.items())])
         cells = [_stripped(frame[k].to_numpy()[1:]) for k in range(width)]
-    line = np.arange(first, first + lines)
-    empty = np.ones(len(line), bool)
-    for values in cells:
-        empty &= np.isnan(values) if values.dtype.kind == "f" else values == ""
-    keep = np.flatnonzero(~empty)  # rows of bare separators and blank or comment lines
-    line, table = line[keep], {}
+    # Rows of bare separators and blank or comment lines are dropped.
+    keep = np.flatnonzero(~np.logical_and.reduce([np.isnan(v) if v.dtype.kind == "f" else v == "" for v in cells]))
+    line, table = np.arange(first, first + lines)[keep], {}
     for k, column in enumerate(names):
         values = cells[k][keep]
         if column == "" and (values != "").any():
@@ -287,17 +275,16 @@ def _stripped(values):
 
 
 def _decimal_commas(name, place, table, line, numeric):
-    """Decimal commas read as points where a file's numbers all use them; the problem where some use points."""
+    """Decimal commas read as points where a file's numbers all use them; a DataError where some use points."""
     found = [next(((column, row) for column in numeric for row, cell in enumerate(table[column])
                    if pattern.fullmatch(cell)), None) for pattern in (DECIMAL_COMMA, _DECIMAL_POINT)]
     if None not in found:
         commas, points = (f"{place} {line[row]}, column '{column}': {str(table[column][row])!r}" for column, row in found)
-        return [f"{name}: numbers with decimal commas ({commas}) and with decimal points ({points}) in one file; "
-                "write every number with the same one"]
+        raise DataError([f"{name}: numbers with decimal commas ({commas}) and with decimal points ({points}) in one "
+                         "file; write every number with the same one"])
     for column in numeric if found[0] is not None else ():
         table[column] = np.array([cell.replace(",", ".") if DECIMAL_COMMA.fullmatch(cell) else cell
                                   for cell in table[column]], dtype=str)
-    return []
 
 
 def _spreadsheet(path, name, sheet, **options):
@@ -324,7 +311,7 @@ def _spreadsheet(path, name, sheet, **options):
         # repr keeps every float exact; a whole number, a run id say, is shown as the sheet shows it (7, not 7.0).
         cells = ["" if pandas.isna(cell) else _format_value(cell) if isinstance(cell, numbers.Real) else str(cell)
                  for cell in row]
-        while cells and cells[-1] == "":
+        while cells and cells[-1] == "":  # a row of empty cells is a blank line, as a text file has it
             cells.pop()
-        writer.writerow(cells) if cells else lines.write("\n")
+        writer.writerow(cells)
     return _text(name, path, lines.getvalue(), [], place=f"sheet {chosen!r}, row", **options)

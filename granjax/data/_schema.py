@@ -7,14 +7,12 @@ from collections.abc import Mapping
 
 from .._domain import DOMAINS, Interval
 
-__all__ = [
-    "COLUMN_RANGES", "FLOW_COLUMNS", "LABEL_COLUMNS", "MIN_POINTS", "NUMERIC_COLUMNS", "PLAUSIBLE_RANGES",
-    "SHOWN_PROBLEMS", "SI_UNITS", "STRESS_COLUMNS", "DataError",
-]
+__all__ = ["COLUMN_RANGES", "FLOW_COLUMNS", "LABEL_COLUMNS", "MIN_POINTS", "NUMERIC_COLUMNS", "PLAUSIBLE_RANGES",
+           "SHOWN_PROBLEMS", "SI_UNITS", "STRESS_COLUMNS", "DataError"]
 
 FLOW_COLUMNS = ("shear_rate", "viscosity", "rho_p", "d")
 STRESS_COLUMNS = ("shear_stress", "pressure", "shear_stress_err", "pressure_err")
-"""The raw stresses s and p (Eq. 4) and their standard deviations, from which mu = s/p and mu_err follow."""
+"""The raw stresses s and p and their standard deviations, from which mu = s/p and mu_err follow."""
 LABEL_COLUMNS = ("series", "fluid", "source")
 NUMERIC_COLUMNS = ("N", "mu", "nu", "mu_err", *FLOW_COLUMNS, *STRESS_COLUMNS)
 KNOWN_COLUMNS = NUMERIC_COLUMNS + LABEL_COLUMNS
@@ -49,10 +47,8 @@ SLIPS = {"d": (("mm", 1e-3), ("um", 1e-6), ("cm", 1e-2)), "rho_p": (("g/cm^3", 1
 
 
 class DataError(ValueError):
-    """A data set that cannot be used; ``problems`` holds every problem, one line each.
-
-    The message shows the first `SHOWN_PROBLEMS`, then one line with the count of the rest.
-    """
+    """A data set that cannot be used; ``problems`` holds every problem, one line each, and the message shows
+    the first `SHOWN_PROBLEMS`, then one line with the count of the rest."""
 
     def __init__(self, problems: list[str]):
         self.problems = list(problems)
@@ -70,9 +66,7 @@ _UNIT_CELL = re.compile(r"\s*[\[(]?\s*(.*?)\s*[\])]?\s*")
 def split_unit(cell):
     """A header cell as (name, unit): ``d [mm]`` and ``d (mm)`` carry the unit mm; a plain name has None."""
     match = _UNIT.fullmatch(cell) if isinstance(cell, str) else None
-    if match is None or not match[1]:
-        return cell, None
-    return match[1], match[2] if match[2] is not None else match[3]
+    return (match[1], match[2] if match[2] is not None else match[3]) if match and match[1] else (cell, None)
 
 
 def near_miss(name):

@@ -29,14 +29,13 @@ def si_factors(name, units):
         expected = f"{column} is a pure number (-, 1, % or no unit)" if not si else f"{column} is in {si}"
         if text in _PURE and (not si or not text):
             continue
-        registry = _registry()
         try:
-            quantity = registry.Quantity(1.0, "dimensionless" if text in _PURE else text)
+            quantity = _registry().Quantity(1.0, "dimensionless" if text in _PURE else text)
         except Exception as error:  # pint's parser raises many kinds (AssertionError, TokenError, ...) on text
             problems.append(f"{name}, column {column!r}: pint cannot read the unit {text!r} ({type(error).__name__}"
                             f"{': ' + str(error) if str(error) else ''}); {expected}")
             continue
-        target = registry.Quantity(1.0, si or "dimensionless")
+        target = _registry().Quantity(1.0, si or "dimensionless")
         if quantity.dimensionality != target.dimensionality:
             problems.append(f"{name}, column {column!r}: the unit {text!r} has the dimension {quantity.dimensionality},"
                             f" not {target.dimensionality}; {expected}")
