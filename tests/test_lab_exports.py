@@ -198,7 +198,7 @@ def test_every_plausible_range_warns_once_with_its_likely_slip():
 
 def write(folder, name, text):
     path = folder / name
-    path.write_text(text)
+    path.write_bytes(text.encode())
     return path
 
 
@@ -322,3 +322,11 @@ def test_spreadsheets_are_located_by_sheet_row_and_column(files, tmp_path, monke
     assert problems_of(data.load, path) == [
         "bad.xlsx: reading a spreadsheet needs python-calamine: pip install 'granjax[excel]' (or pip install "
         "python-calamine)"]
+
+
+def test_every_kind_of_line_end_gives_the_same_points_on_the_same_lines(tmp_path):
+    text = "# a lab's file\nN;mu;nu\n[-];[-];[%]\n100;0,5;40\n\n200;0,4;40\n"
+    sets = [data.load(write(tmp_path, f"ends{k}.csv", text.replace("\n", end)))
+            for k, end in enumerate(("\n", "\r\n", "\r"))]
+    for dataset in sets:
+        assert list(dataset.line) == [4, 6] and list(dataset.mu) == [0.5, 0.4] and list(dataset.nu) == [0.4, 0.4]

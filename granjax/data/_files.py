@@ -134,7 +134,7 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
     def at(number):
         return f"{name}, {place} {number}"
 
-    if "\r" in text:  # pandas ends a line at \r too: so must the count of lines
+    if "\r" in text and text.count("\r") != text.count("\r\n"):  # pandas ends a line at a lone \r too
         text = text.replace("\r\n", "\n").replace("\r", "\n")
     comments, header, start, number = [], None, 0, 0
     while start < len(text) and header is None:
@@ -241,7 +241,9 @@ def _rows(name, at, body, first, delimiter, names, numeric, decimal):
     except (ValueError, pandas.errors.ParserError):
         frame = None
     if frame is not None and not long and frame.shape[1] == width and len(frame) == lines:
-        cells = [frame[k].to_numpy() if k in numeric else _stripped(frame[k].to_numpy()) for k in range(width)]
+        # A column left out is only looked at for emptiness: stripping its cells would cost as much as a label's.
+        cells = [frame[k].to_numpy() if k in numeric or names[k] is None else _stripped(frame[k].to_numpy())
+                 for k in range(width)]
     else:
         try:
             frame, long = _read(delimiter.join(['""'] * width) + "\n" + body, delimiter, object, [])
