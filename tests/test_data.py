@@ -401,3 +401,9 @@ def test_N_from_flow_columns_is_float64_and_compiles_nothing_even_without_jax_fl
     completed = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True)
     assert completed.returncode == 0, completed.stderr
     assert np.frombuffer(bytes.fromhex(completed.stdout.strip())).tolist() == data.load(BUNDLED).N.tolist()
+
+
+def test_the_data_layer_stays_under_900_lines():
+    """pandas and pint do the parsing and the units (issue 27): the package reads a lab's file in few lines."""
+    lines = sum(len(path.read_text().splitlines()) for path in (ROOT / "granjax" / "data").glob("*.py"))
+    assert lines < 900, lines
