@@ -330,3 +330,18 @@ def test_every_kind_of_line_end_gives_the_same_points_on_the_same_lines(tmp_path
             for k, end in enumerate(("\n", "\r\n", "\r"))]
     for dataset in sets:
         assert list(dataset.line) == [4, 6] and list(dataset.mu) == [0.5, 0.4] and list(dataset.nu) == [0.4, 0.4]
+
+
+def test_a_data_frame_carries_units_in_its_column_names_and_takes_units_and_ignore(files):
+    pandas = pytest.importorskip("pandas")
+    raw = pandas.read_csv(files["raw"])
+    frame = data.BagnoldData.from_dataframe(raw, columns=RAW)
+    assert frame.notes[0] == "columns left out (not in the schema): 'run'"
+    np.testing.assert_allclose(frame.N, data.load(files["si"]).N, rtol=4e-16)
+    np.testing.assert_allclose(frame.mu, data.load(files["si"]).mu, rtol=4e-16)
+    plain = raw.rename(columns={"d [mm]": "d"})
+    in_mm = data.BagnoldData.from_dataframe(plain, columns=RAW, units={"d": "mm"}, ignore=["run"])
+    np.testing.assert_array_equal(in_mm.N, frame.N)
+    assert problems_of(data.BagnoldData.from_dataframe, plain, columns=RAW, units={"d": "mPa s"}) == [
+        "DataFrame, column 'd': the unit 'mPa s' has the dimension [mass] / [length] / [time], not [length]; d is "
+        "in m"]
