@@ -42,8 +42,8 @@ def add_data_options(parser, default_data: pathlib.Path, default_out: pathlib.Pa
     """--data FILE, --column NAME=HEADER, --unit NAME=UNIT, --ignore, --encoding, --sheet and --out DIR, as every
     command here takes them."""
     parser.add_argument("--data", type=pathlib.Path, default=default_data,
-                        help=f"CSV of mu against N{data_help} (schema: data/README.md); default {default_data.name} "
-                             "(synthetic)")
+                        help=f"data file (CSV, .xlsx or .ods) of mu against N{data_help} (schema: data/README.md); "
+                             f"default {default_data.name} (synthetic)")
     parser.add_argument("--column", action="append", default=[], metavar="NAME=HEADER",
                         type=_assignment("--column", str, "N='Bagnold number'"),
                         help="read the file's column HEADER as the schema's column NAME, e.g. --column "
