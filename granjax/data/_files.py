@@ -1,0 +1,319 @@
+"""Reading a lab's file: text (CSV, by `pandas.read_csv`) or a spreadsheet (`pandas.read_excel`); `as_data`."""
+
+import codecs
+import csv
+import io
+import numbers
+import os
+import pathlib
+import re
+import warnings
+from collections.abc import Mapping
+
+import numpy as np
+
+from .._domain import NU_MAX, _format_value
+from ._dataset import DECIMAL_COMMA, NUMBER, BagnoldData, validated
+from ._schema import KNOWN_COLUMNS, NUMERIC_COLUMNS, DataError, column_problems, column_units, read_header
+
+__all__ = ["DELIMITERS", "SPREADSHEETS", "as_data", "load"]
+
+DELIMITERS = (",", ";", "\t")
+"""The column separators a text file may use, found from its header line."""
+SPREADSHEETS = (".xlsx", ".xlsm", ".xls", ".ods")
+"""The file name endings read as spreadsheets, by pandas.read_excel with python-calamine (the ``excel`` extra)."""
+_COMMENT = re.compile(r"^[ \t]*#(.*?)\r?$", re.MULTILINE)
+_DECIMAL_POINT = re.compile(r"[+-]?(?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
+
+
+def as_data(data, nu_max: float = NU_MAX, columns=None, units=None, ignore=None) -> BagnoldData:
+    """A validated data set from what a user holds: the one door of `granjax.fit.fit` and its kin.
+
+    **Arguments:**
+    - ``data``: a `BagnoldData` (returned as it is); a path, ``str`` or ``os.PathLike`` (`load`);
+      a pandas DataFrame, or any object with ``columns`` (`BagnoldData.from_dataframe`); or a
+      mapping from column names to arrays or scalars (`BagnoldData.from_arrays`).
+    - ``nu_max``; ``columns``, ``units``, ``ignore`` for a path or a frame: as in `load`.
+
+    **Returns:** a `BagnoldData`.
+
+    **Raises:** `DataError` as the function it goes through; TypeError for anything else
+    (naming the kinds accepted), or for ``columns``, ``units`` or ``ignore`` beside neither.
+    """
+    header = {"columns": columns, "units": units, "ignore": ignore}
+    if isinstance(data, (str, os.PathLike)):
+        return load(data, nu_max=nu_max, **header)
+    if isinstance(data, (BagnoldData, Mapping)):
+        if any(value is not None for value in header.values()):
+            raise TypeError("columns, units and ignore are for a file or a data frame, not for a "
+                            f"{type(data).__name__} (its columns are the schema's, in SI)")
+        return data if isinstance(data, BagnoldData) else BagnoldData.from_arrays(**data, nu_max=nu_max,
+                                                                                  name="mapping")
+    if hasattr(data, "columns") and hasattr(data, "__getitem__"):
+        return BagnoldData.from_dataframe(data, nu_max=nu_max, **header)
+    raise TypeError(f"data must be a granjax.data.BagnoldData, a pandas DataFrame, a path to a CSV file (str or "
+                    f"os.PathLike) or a mapping of column names to arrays; not {type(data).__name__}")
+
+
+def load(path, nu_max: float = NU_MAX, columns: Mapping[str, str] | None = None, units: Mapping[str, str] | None = None,
+         ignore=None, encoding: str | None = None, sheet: str | None = None) -> BagnoldData:
+    """Read and validate a data file of stress ratio against Bagnold number (schema: data/README.md).
+
+    A file holds comment lines (first non-blank character ``#``; a ``#`` in a cell is data), a
+    header, perhaps a units row, and one row per point, separated by commas, semicolons or tabs
+    (decimal commas with the last two). A spreadsheet's sheet reads as the lines of one.
+
+    **Arguments:**
+    - ``path``: text (UTF-8, UTF-16 with a byte-order mark, else cp1252), or a spreadsheet
+      (`SPREADSHEETS`, with the ``excel`` extra). ``nu_max``: for nu's range and Eq. (8).
+    - ``columns``: {schema name: the file's own header}, e.g. ``{"N": "Bagnold number"}``.
+    - ``units``: {schema name: unit}, e.g. ``{"d": "mm"}``, read by pint, over one in the header
+      (``d [mm]``) or a units row. A column without one is in SI.
+    - ``ignore``: headers to leave out, though they look like a schema name.
+    - ``encoding``: the text's, over the one found; ``sheet``: a spreadsheet's (the first).
+
+    **Returns:** a `BagnoldData`, in SI units.
+
+    **Raises:** `DataError` (a ValueError) listing every problem, one line each, located, or
+    naming the path of a folder or an unreadable file; FileNotFoundError for no such file.
+    """
+    path = os.fspath(path)
+    name = os.path.basename(path)
+    options = {"nu_max": nu_max, "columns": columns, "units": units, "ignore": ignore}
+    if path.lower().endswith(SPREADSHEETS):
+        return _spreadsheet(path, name, sheet, **options)
+    if sheet is not None:
+        raise DataError([f"{name}: a sheet ({sheet!r}) is for a spreadsheet ({', '.join(SPREADSHEETS)}), not a "
+                         "text file"])
+    text, notes = _decoded(name, _read_bytes(path, name), encoding)
+    return _text(name, path, text, notes, **options)
+
+
+def _read_bytes(path, name):
+    try:
+        return pathlib.Path(path).read_bytes()
+    except FileNotFoundError:
+        raise  # callers tell a missing file apart (the command line says "no such file")
+    except OSError as error:
+        # Asked after the fact because Windows reports a directory as PermissionError.
+        if os.path.isdir(path):
+            raise DataError([f"{path} is a directory, not a data file"]) from None
+        raise DataError([f"{path} cannot be read ({error.strerror or error})"]) from None
+
+
+def _decoded(name, raw, encoding):
+    """The text of a file and the note that names its encoding when it is not UTF-8."""
+    utf16 = raw.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE))
+    for codec in [encoding] if encoding else ["utf-16"] if utf16 else ["utf-8-sig", "cp1252"]:
+        try:
+            text = raw.decode(codec)
+            break
+        except LookupError:
+            raise DataError([f"{name}: encoding {encoding!r} is not one Python knows (e.g. utf-8, cp1252, "
+                             "utf-16)"]) from None
+        except UnicodeDecodeError as error:
+            line = raw.count(b"\n", 0, error.start) + 1
+            problem = f"{name}, line {line}: not {codec} text ({error.reason} at byte {error.start})"
+    else:
+        raise DataError([f"{problem}; name its encoding (--encoding, or encoding= in Python)"])
+    nul = text.find("\x00")
+    if nul >= 0:
+        # UTF-16 without its byte-order mark writes a NUL beside each ASCII letter; no text file holds one.
+        raise DataError([f"{name}, line {text.count(chr(10), 0, nul) + 1}: a NUL character, which no text holds "
+                         "(UTF-16 without a byte-order mark? name it: --encoding utf-16-le, or encoding=)"])
+    found = "named" if encoding else "found" if utf16 else "taken, the file not being UTF-8"
+    return text, [] if codec == "utf-8-sig" else [f"read as {codec} text ({found}; --encoding or encoding= names "
+                                                  "another)"]
+
+
+def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="line"):
+    """A text file: its comments and header found line by line, its rows read by pandas, every problem located.
+
+    ``place`` names a line in messages: ``line`` in a text file, ``sheet 'S', row`` in a spreadsheet.
+    """
+    def at(number):
+        return f"{name}, {place} {number}"
+
+    if "\r" in text and text.count("\r") != text.count("\r\n"):  # pandas ends a line at a lone \r too
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
+    comments, header, start, number = [], None, 0, 0
+    while start < len(text) and header is None:
+        end, number = text.find("\n", start) % (len(text) + 1), number + 1
+        header_text, start = text[start:end], end + 1
+        if header_text.strip().startswith("#"):
+            comments.append(header_text.strip()[1:].strip())
+        elif header_text.strip():
+            header = number
+    if header is None:
+        raise DataError([f"{name}: the file has no header and no data rows (an empty file?)"])
+    delimiter = _delimiter(at, header, header_text)
+    names, header_units, header_notes, problems = read_header(
+        name, at(header), _split(at, header, header_text, delimiter), columns, ignore)
+    problems = problems or column_problems(name, [column for column in names if column])
+    body, first = text[start:], header + 1
+    if "#" in body:  # a comment line among the rows: blanked, so that every row keeps its line number
+        comments += [match[1].strip() for match in _COMMENT.finditer(body)]
+        body = _COMMENT.sub("", body)
+    numeric = [k for k, column in enumerate(names) if column in NUMERIC_COLUMNS]
+    end = body.find("\n") % (len(body) + 1)
+    row = _split(at, first, body[:end], delimiter) if body[:end].strip() else []
+    if any(row[k] for k in numeric if k < len(row)) and not any(
+            NUMBER.fullmatch(row[k]) or DECIMAL_COMMA.fullmatch(row[k]) for k in numeric if k < len(row)):
+        body, first = body[end + 1:], first + 1  # a units row
+    else:
+        row = None
+    found, unit_problems = column_units(name, names, header_units, row, units)
+    if problems + unit_problems:
+        raise DataError(problems + unit_problems)
+    data = re.search(r"(?m)^.*\S.*$", body)  # the first row that is not blank
+    if data is None:
+        raise DataError([f"{name}: the header is there but no data rows follow (an empty table)"])
+    commas = any(DECIMAL_COMMA.fullmatch(cell) for cell in _split(at, first, data[0], delimiter))
+    decimal = "," if delimiter != "," and commas else "."
+    table, line = _rows(name, at, body, first, delimiter, names, numeric, decimal)
+    if delimiter != "," and any(table[names[k]].dtype.kind == "U" for k in numeric):
+        _decimal_commas(name, place, table, line, [names[k] for k in numeric])
+    return validated(name, path, table, lambda row: f"{at(line[row])} (data row {row + 1})", line, nu_max=nu_max,
+                     text=True, comments=tuple(comments), synthetic=False, units=found, notes=notes + header_notes)
+
+
+def _split(at, number, line, delimiter):
+    """The cells of one line, as pandas reads them, stripped; a DataError for a quote left open."""
+    import pandas
+
+    try:
+        frame = pandas.read_csv(io.StringIO(line), sep=delimiter, header=None, dtype=object, keep_default_na=False,
+                                skipinitialspace=True, skip_blank_lines=False)
+    except pandas.errors.ParserError:
+        raise DataError([f"{at(number)}: a quote is not closed on its line (cells cannot span lines)"]) from None
+    return [cell.strip() for cell in frame.iloc[0].tolist()]
+
+
+def _delimiter(at, number, header):
+    """The delimiter of the header line, or a DataError naming what separates its names instead."""
+    def describe(char):
+        return {"\t": "tabs", " ": "spaces"}.get(char, repr(char))
+
+    found = [char for char in DELIMITERS if len(_split(at, number, header, char)) > 1]
+    if len(found) > 1 and "\t" in found:
+        # Tabs beside commas or semicolons align the columns; cells are stripped of them.
+        found.remove("\t")
+    if len(found) == 1:
+        return found[0]
+    # Else one name, or names joined by a separator not read here ("N|mu|nu", "N mu nu"): one that splits
+    # off at least two column names.
+    content = _split(at, number, header, ",")[0]
+    other = [char for char in dict.fromkeys(re.findall(r"[^\w\"]", content))
+             if sum(part.strip(' "') in KNOWN_COLUMNS for part in content.split(char)) >= 2]
+    if found or other:
+        separated = f"both {' and '.join(map(describe, found))}" if found else describe(other[0])
+        raise DataError([f"{at(number)}: the header is separated by {separated}; separate the columns by "
+                         f"{'one of ' if found else ''}commas, semicolons or tabs"])
+    return ","
+
+
+def _read(body, delimiter, dtype, empty_is_nan, decimal="."):
+    """pandas' reading of the rows, one per line, and the lines (from 1) it skipped as having too many cells."""
+    import pandas
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", pandas.errors.ParserWarning)
+        # Bytes: pandas reads a StringIO by copying it chunk by chunk, a tenth of a second per 10 MB.
+        frame = pandas.read_csv(io.BytesIO(body.encode()), encoding="utf-8", sep=delimiter, header=None, dtype=dtype,
+                                keep_default_na=False, na_values={k: [""] for k in empty_is_nan}, decimal=decimal,
+                                skipinitialspace=True, skip_blank_lines=False, on_bad_lines="warn")
+    text = "\n".join(str(warning.message) for warning in caught)
+    return frame, {int(line): int(saw) for line, saw in re.findall(r"line (\d+): expected \d+ fields, saw (\d+)", text)}
+
+
+def _rows(name, at, body, first, delimiter, names, numeric, decimal):
+    """The rows of a body whose first line is ``first``: cells by column, and their lines.
+
+    First as float64 where the schema wants numbers, at pandas' speed; a file that does not read
+    so is read again as text, under a header of its width, to locate why.
+    """
+    import pandas
+
+    lines, width = body.count("\n") + (not body.endswith("\n")), len(names)
+    try:
+        frame, long = _read(body, delimiter, {k: np.float64 if k in numeric else object for k in range(width)},
+                            numeric, decimal)
+    except (ValueError, pandas.errors.ParserError):
+        frame = None
+    if frame is not None and not long and frame.shape[1] == width and len(frame) == lines:
+        # A column left out is only looked at for emptiness: stripping its cells would cost as much as a label's.
+        cells = [frame[k].to_numpy() if k in numeric or names[k] is None else _stripped(frame[k].to_numpy())
+                 for k in range(width)]
+    else:
+        try:
+            frame, long = _read(delimiter.join(['""'] * width) + "\n" + body, delimiter, object, [])
+        except pandas.errors.ParserError:
+            frame = None
+        if frame is None or len(frame) - 1 + len(long) != lines:
+            for k, text in enumerate(body.split("\n")):  # a quoted cell runs on past its line: which one
+                _split(at, first + k, text, delimiter)
+            raise DataError([f"{name}: a quoted cell runs on past its line (cells cannot span lines)"])
+        if long:
+            raise DataError([f"{at(line + first - 2)}: {saw} cells, but the header names {width} columns"
+                             for line, saw in sorted(long.items())])
+        cells = [_stripped(frame[k].to_numpy()[1:]) for k in range(width)]
+    # Rows of bare separators and blank or comment lines are dropped.
+    keep = np.flatnonzero(~np.logical_and.reduce([np.isnan(v) if v.dtype.kind == "f" else v == "" for v in cells]))
+    line, table = np.arange(first, first + lines)[keep], {}
+    for k, column in enumerate(names):
+        values = cells[k][keep]
+        if column == "" and (values != "").any():
+            row = int(np.flatnonzero(values != "")[0])
+            raise DataError([f"{at(line[row])}: column {k + 1} has no name in the header but holds "
+                             f"{str(values[row])!r}; name it in the header, or delete the column"])
+        if column:
+            table[column] = values
+    return table, line
+
+
+def _stripped(values):
+    """Text cells stripped, as a NumPy string array (NumPy's string functions: no Python loop per cell)."""
+    return np.char.strip(np.asarray(values, dtype=str))
+
+
+def _decimal_commas(name, place, table, line, numeric):
+    """Decimal commas read as points where a file's numbers all use them; a DataError where some use points."""
+    found = [next(((column, row) for column in numeric for row, cell in enumerate(table[column])
+                   if pattern.fullmatch(cell)), None) for pattern in (DECIMAL_COMMA, _DECIMAL_POINT)]
+    if None not in found:
+        commas, points = (f"{place} {line[row]}, column '{column}': {str(table[column][row])!r}" for column, row in found)
+        raise DataError([f"{name}: numbers with decimal commas ({commas}) and with decimal points ({points}) in one "
+                         "file; write every number with the same one"])
+    for column in numeric if found[0] is not None else ():
+        table[column] = np.array([cell.replace(",", ".") if DECIMAL_COMMA.fullmatch(cell) else cell
+                                  for cell in table[column]], dtype=str)
+
+
+def _spreadsheet(path, name, sheet, **options):
+    """A spreadsheet's sheet, written row for row as the lines of a text file (numbers exact), read as one is."""
+    import pandas
+
+    try:
+        import python_calamine  # noqa: F401 (pandas' engine for every spreadsheet format)
+    except ImportError:
+        raise DataError([f"{name}: reading a spreadsheet needs python-calamine: pip install 'granjax[excel]' "
+                         "(or pip install python-calamine)"]) from None
+    _read_bytes(path, name)  # a missing, unreadable file or a folder, said as for a text file
+    try:
+        book = pandas.ExcelFile(path, engine="calamine")
+    except Exception as error:  # the engine's own error kinds, for a file that is no spreadsheet
+        raise DataError([f"{name}: cannot be read as a spreadsheet ({type(error).__name__}: {error})"]) from None
+    chosen = book.sheet_names[0] if sheet is None else sheet
+    if chosen not in book.sheet_names:
+        raise DataError([f"{name}: no sheet {sheet!r}; its sheets are {', '.join(map(repr, book.sheet_names))}"])
+    grid = pandas.read_excel(book, sheet_name=chosen, header=None, dtype=object).to_numpy(dtype=object)
+    lines = io.StringIO()
+    writer = csv.writer(lines, lineterminator="\n")
+    for row in grid:
+        # repr keeps every float exact; a whole number, a run id say, is shown as the sheet shows it (7, not 7.0).
+        cells = ["" if pandas.isna(cell) else _format_value(cell) if isinstance(cell, numbers.Real) else str(cell)
+                 for cell in row]
+        while cells and cells[-1] == "":  # a row of empty cells is a blank line, as a text file has it
+            cells.pop()
+        writer.writerow(cells)
+    return _text(name, path, lines.getvalue(), [], place=f"sheet {chosen!r}, row", **options)
