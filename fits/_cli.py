@@ -5,24 +5,28 @@ Exit statuses, the same for every command here:
     3  the computation ran but gives no result to trust (a fit that did not converge, or
        whose parameters are not identifiable or sit on a bound; a sampler that did not mix).
        The output files are still written, with the reason;
-    2  bad input (a file, a column, a value or an argument), reported on one line per
-       problem, without a traceback, and nothing is written.
+    2  bad input (a file, a column, a value or an argument): a `UsageError`, granjax's
+       `DataError` or `FitError`, reported on one line per problem, without a traceback,
+       and nothing is written;
+    1  a bug: any other exception, with its traceback. A figure that cannot be drawn is
+       one too; the result files, written before any figure, are kept.
+
+Every result file is written whole or not at all (`write_atomically`).
 """
 
 import argparse
 import json
-import math
 import os
 import pathlib
-import re
 import sys
+import tempfile
+import traceback
 
-import numpy as np
-
-RESULT, UNTRUSTED, BAD_INPUT = 0, 3, 2
+RESULT, UNTRUSTED, BAD_INPUT, BUG = 0, 3, 2, 1
 EXIT_STATUSES = ("exit status: 0 for a result to trust; 3 for a computation that ran but gives no result "
                  "to trust (the outputs are written, with the reason); 2 for bad input (one line per problem, "
-                 "nothing written)")
+                 "nothing written); 1 for a bug in granjax (with its traceback; the results are kept when only "
+                 "a figure failed)")
 
 
 LAWS = ("barnocki-davis", "exponential")
@@ -34,8 +38,26 @@ class UsageError(Exception):
 
 
 class Parser(argparse.ArgumentParser):
+    """argparse's parser with --version, whose errors are `UsageError`s."""
+
+    def __init__(self, **options):
+        super().__init__(**options)
+        self.add_argument("--version", action=_Version)
+
     def error(self, message):
         raise UsageError(message)
+
+
+class _Version(argparse.Action):
+    """--version: granjax's own ``__version__``, imported only when asked for (it imports JAX)."""
+
+    def __init__(self, option_strings, dest, **options):
+        super().__init__(option_strings, dest, nargs=0, help="print granjax's version and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        import granjax
+
+        parser.exit(message=f"{parser.prog} (granjax {granjax.__version__})\n")
 
 
 def add_data_options(parser, default_data: pathlib.Path, default_out: pathlib.Path, data_help: str = "") -> None:
@@ -103,6 +125,14 @@ def load_data(args):
     return data.load(args.data, nu_max=args.nu_max, columns=assignments("--column", args.column))
 
 
+def check_nu_max(granjax, nu_max: float) -> None:
+    """UsageError, naming --nu-max, where granjax.check_parameters refuses it."""
+    try:
+        granjax.check_parameters(nu_max=nu_max)
+    except ValueError as error:
+        raise UsageError(f"--nu-max: {error}") from None
+
+
 def model_options(args) -> dict:
     """The keyword arguments of granjax.fit.fit (and Problem) that --law, --fix and --per ask for."""
     from granjax import fit as fitting
@@ -136,96 +166,75 @@ def data_file(path: pathlib.Path, argument: str = "--data") -> pathlib.Path:
     return path
 
 
-class _Numbers(list):
-    """A 1-D array of finite floats as a list: `write_json` writes it on one line, by json's C encoder."""
+def write_atomically(path: pathlib.Path, write, mode: str = "w") -> None:
+    """Call ``write(handle)`` on a temporary file beside ``path``, then put it in ``path``'s place.
 
-
-class Records:
-    """Flat records given by their columns {key: list of numbers, strings and None, one per record}:
-    `write_json` writes one record a line, and `plain` passes them as they are (the one who builds them makes
-    them JSON-ready).
-
-    Each column goes through json's C encoder at once and is split into its values' texts; a
-    line is then one %-format of them. A million records built as dicts and encoded one by one
-    took 3 s more, most of it the dicts.
+    ``os.replace`` within one folder is atomic: a crash or a kill at any moment leaves the old
+    file or the new one whole at ``path``, never a cut one (the temporary file is removed
+    unless the process is killed outright).
     """
-
-    def __init__(self, columns: dict):
-        self.columns = dict(columns)
-        if len({len(values) for values in self.columns.values()}) > 1:
-            raise ValueError("Records: columns of different lengths")
-
-    def __len__(self):
-        return len(next(iter(self.columns.values()), ()))
-
-    def rows(self) -> list:
-        """The records as dicts, in order."""
-        return [dict(zip(self.columns, row)) for row in zip(*self.columns.values())]
-
-    def lines(self) -> list:
-        """Each record's JSON text, the same as json.dumps gives for its dict."""
-        template = "{" + ", ".join(json.dumps(key).replace("%", "%%") + ": %s" for key in self.columns) + "}"
-        return [template % row for row in zip(*(_value_texts(values) for values in self.columns.values()))]
-
-
-def _value_texts(values: list) -> list:
-    """The JSON text of each value, by one call of the C encoder where the column's texts split apart at ", "
-    (numbers and null always do; a string that holds ", " is encoded on its own)."""
-    if not values:
-        return []
-    texts = json.dumps(values, allow_nan=False)[1:-1].split(", ")
-    return texts if len(texts) == len(values) else [json.dumps(value, allow_nan=False) for value in values]
-
-
-def plain(value):
-    """A JSON-ready copy of ``value``: arrays to lists, NumPy scalars to numbers, NaN and inf to null."""
-    if isinstance(value, Records):
-        return value
-    if isinstance(value, dict):
-        return {str(key): plain(item) for key, item in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [plain(item) for item in value]
-    if isinstance(value, np.ndarray):
-        if value.ndim == 1 and value.dtype.kind == "f" and np.isfinite(value).all():
-            # A million points' floats: one conversion, not a Python call per number.
-            return _Numbers(value.tolist())
-        return plain(value.tolist())
-    if isinstance(value, (np.floating, float)):
-        value = float(value)
-        return value if math.isfinite(value) else None
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
+    path = pathlib.Path(path)
+    handle = tempfile.NamedTemporaryFile(mode, dir=path.parent, prefix=f".{path.name}.", suffix=".part",
+                                         delete=False, **({"encoding": "utf-8", "newline": ""} if "b" not in mode
+                                                          else {}))
+    try:
+        # mkstemp makes the file private (0o600); the result is an ordinary file, as open() would make it.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(handle.name, 0o666 & ~umask)
+        with handle:
+            write(handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(handle.name, path)
+    except BaseException:
+        pathlib.Path(handle.name).unlink(missing_ok=True)
+        raise
 
 
 def write_json(path: pathlib.Path, record: dict) -> None:
-    """Strict JSON (null, never NaN or Infinity), indented, with each array of numbers on one line.
+    """Strict JSON (null, never NaN or Infinity; `granjax.fit.json_ready`), indented, written atomically
+    (`write_atomically`)."""
+    from granjax.fit import json_ready
 
-    json indents by a Python loop per value; the arrays go through its C encoder instead, each
-    in place of a token (a data set of a million points writes in seconds, not tens of them).
+    def write(handle):
+        json.dump(json_ready(record), handle, indent=1, allow_nan=False)
+        handle.write("\n")
+
+    write_atomically(path, write)
+
+
+def write_table(path: pathlib.Path, frame) -> None:
+    """A pandas DataFrame as CSV, written atomically (`write_atomically`); empty cells where a value is missing."""
+    write_atomically(path, lambda handle: frame.to_csv(handle, index=False))
+
+
+def figure_grid(dataset):
+    """The N along which the figures draw their curves: the data's range widened by 3 each way, and at least the
+    paper's Fig. 2 range 1 to 1e5."""
+    import numpy as np
+
+    return np.geomspace(min(1.0, dataset.N.min() / 3), max(1e5, dataset.N.max() * 3), 300)
+
+
+def draw_figures(program: str, figures: dict, out: pathlib.Path) -> list:
+    """Draw each figure {file name: function of its path} into ``out``; returns the names of those written.
+
+    A figure that cannot be drawn is a bug of granjax (the data were checked when they were
+    read, and the results are already written): its traceback and name go to stderr, the other
+    figures are still drawn, and the command exits with status 1 (`BUG`) when one is missing.
     """
-    import uuid
-
-    arrays, mark = [], uuid.uuid4().hex
-
-    def tokens(value):
-        if isinstance(value, _Numbers):
-            arrays.append(json.dumps(value, allow_nan=False))
-            return f"{mark}{len(arrays) - 1}"
-        if isinstance(value, Records):
-            arrays.append("[\n  " + ",\n  ".join(value.lines()) + "\n ]" if len(value) else "[]")
-            return f"{mark}{len(arrays) - 1}"
-        if isinstance(value, dict):
-            return {key: tokens(item) for key, item in value.items()}
-        if isinstance(value, list):
-            return [tokens(item) for item in value]
-        return value
-
-    text = json.dumps(tokens(plain(record)), indent=1, allow_nan=False)
-    text = re.sub(f'"{mark}(\\d+)"', lambda match: arrays[int(match.group(1))], text)
-    path.write_text(text + "\n")
+    written = []
+    for name, draw in figures.items():
+        try:
+            draw(out / name)
+        except Exception:
+            traceback.print_exc()
+            print(f"{program}: error: the figure {name} could not be drawn (a bug in granjax; the results "
+                  "are written)", file=sys.stderr)
+        else:
+            written.append(name)
+    return written
 
 
 def enable_compilation_cache(jax) -> None:
@@ -241,33 +250,30 @@ def enable_compilation_cache(jax) -> None:
 
 
 def command(run, program: str) -> None:
-    """Run a command as its own process: `main` (``run``, ``program``), then exit with its status.
-
-    Python's cyclic garbage collector is off for the whole process. Importing JAX leaves about
-    a million objects, and each of the collector's full passes walks every one of them: in the
-    default fit, 0.3 s of a 2.3 s run (timed by gc.callbacks). A command lives seconds and makes
-    little cyclic garbage (its peak memory grows by about 1 %, 4-6 MB, in the default fit and
-    the default posterior), and what it makes dies with the process. The interpreter's
-    final collections run even with the collector off, and took another 0.4 s: ``gc.freeze``
-    moves every object out of their reach (atexit handlers, flushing and closing still run).
-    Only for a process that ends here: a test's process keeps its collector.
-    """
-    import gc
-
-    gc.disable()
-    status = main(run, program)
-    gc.freeze()
-    sys.exit(status)
+    """Run a command as its own process: `main` (``run``, ``program``), then exit with its status."""
+    sys.exit(main(run, program))
 
 
 def main(run, program: str) -> int:
-    """Run ``run()`` and turn bad input into one line on stderr and exit status 2."""
+    """Run ``run()``: bad input (`UsageError`, `DataError`, `FitError`) is one line on stderr and exit status 2;
+    any other exception is a bug of granjax, reported with its traceback, exit status 1."""
     try:
         return run()
     except UsageError as error:
         print(f"{program}: error: {error}", file=sys.stderr)
-    except FileNotFoundError as error:
-        print(f"{program}: error: no such file: {error.filename}", file=sys.stderr)
-    except (ValueError, OSError) as error:  # DataError and FitError are ValueErrors
-        print(f"{program}: error: {error}", file=sys.stderr)
-    return BAD_INPUT
+        return BAD_INPUT
+    except Exception as error:
+        if isinstance(error, _bad_input()):
+            print(f"{program}: error: {error}", file=sys.stderr)
+            return BAD_INPUT
+        traceback.print_exc()
+        print(f"{program}: error: the command failed (a bug in granjax, not in the input: please report it "
+              "with the traceback above)", file=sys.stderr)
+        return BUG
+
+
+def _bad_input() -> tuple:
+    """granjax's DataError and FitError, of the modules imported so far: an error of either was raised by one of
+    them, and --help or an argument error needs no JAX."""
+    kinds = (("granjax.data", "DataError"), ("granjax.fit", "FitError"))
+    return tuple(getattr(sys.modules[module], name) for module, name in kinds if module in sys.modules)

@@ -1,14 +1,16 @@
 """Fit every built-in restitution law to the same data, and say which explains it best.
 
     python fits/compare_models.py [--data CSV] [--column NAME=HEADER] [--out DIR] [--per NAME=COLUMN] [--fix NAME=VALUE]
-                                  [--nu-max 0.74] [--no-plot] [--no-cache]
+                                  [--nu-max 0.74] [--no-plot] [--no-cache] [--version]
 
 Fits each law of granjax.fit.MODELS (barnocki-davis, the paper's Eq. 7, and exponential,
 e = eps exp(-a/St)) with its parameters shared, and again for each --per NAME=COLUMN asked
 for, with that parameter one per label (e.g. --per a=fluid). Each fit is the one
-fit_bagnold.py makes. Writes to --out (default fits/comparison/): comparison.json and,
-unless --no-plot, comparison.png (the data with every model's curves, and the residuals).
-Files of other names in --out are left alone. A table goes to stdout.
+fit_bagnold.py makes. Writes to --out (default fits/comparison/) first comparison.json (for
+each model the record fit.json holds for its fit, `granjax.fit.Comparison.to_dict`), then,
+unless --no-plot, comparison.png (the data with every model's curves, and the residuals
+(mu - mu_model)/sigma). Each file is written whole or not at all; files of other names in
+--out are left alone. A table goes to stdout.
 
 The best model is the one of lowest AIC (lmfit's, n ln(chi^2/n) + 2k, as in fit.json)
 among the fits that give a result to trust; a model within dAIC < 2 of it cannot be told
@@ -16,7 +18,9 @@ apart from it, and the table says so. Nested pairs (a law shared against the sam
 law per label) get a likelihood-ratio test.
 
 Exit status: 0 when the best model's fit is one to trust; 3 when no fit is (the outputs are
-still written, with each fit's status); 2 for bad input (one line, nothing written).
+still written, with each fit's status); 2 for bad input (one line, nothing written); 1 for a
+bug (a traceback; where only the figure failed, comparison.json is written and the message
+names the figure).
 """
 
 import time
@@ -72,30 +76,29 @@ def compare_and_report(args, fix, per) -> int:
     import granjax
     from granjax import fit as fitting
 
-    granjax.check_parameters(nu_max=args.nu_max)
+    _cli.check_nu_max(granjax, args.nu_max)
     dataset = _cli.load_data(args)
     loaded = time.perf_counter()
     comparison = fitting.compare(dataset, variants(fitting, fix, per))
     fitted = time.perf_counter()
 
-    written = ["comparison.json"]
+    status = _cli.RESULT if comparison.best is not None else _cli.UNTRUSTED
+    timings = {"load": loaded - _started, "fit": fitted - loaded, "total": fitted - _started}
     args.out.mkdir(parents=True, exist_ok=True)
+    _cli.write_json(args.out / "comparison.json", record(comparison, dataset, args, timings, status, granjax))
+    written = ["comparison.json"]
     if not args.no_plot:
         from granjax import plot
 
-        grid = _figure_grid(dataset)
+        grid = _cli.figure_grid(dataset)
         models = [{"name": name, "curves": fitting.curves(result.search.problem, result.values, grid),
                    "residuals": result.residuals, "aic": result.aic, "best": name == comparison.best,
                    "tied": name in comparison.indistinguishable}
                   for name, result in comparison.results.items()]
-        plot.comparison(dataset, models, args.out / "comparison.png")
-        written.append("comparison.png")
-    finished = time.perf_counter()
-
-    status = _cli.RESULT if comparison.best is not None else _cli.UNTRUSTED
-    timings = {"load": loaded - _started, "fit": fitted - loaded, "plot": finished - fitted,
-               "total": finished - _started}
-    _cli.write_json(args.out / "comparison.json", record(comparison, dataset, args, timings, status, granjax))
+        written += _cli.draw_figures("compare_models.py", {
+            "comparison.png": lambda path: plot.comparison(dataset, models, path)}, args.out)
+        timings["plot"] = time.perf_counter() - fitted
+    timings["total"] = time.perf_counter() - _started
 
     print(f"data: {args.data} ({len(dataset)} points)"
           + ("  [SYNTHETIC - not measurements]" if dataset.synthetic else ""))
@@ -105,46 +108,16 @@ def compare_and_report(args, fix, per) -> int:
     if status != _cli.RESULT:
         causes = "; ".join(f"{name}: {result.message}" for name, result in comparison.results.items())
         print(f"compare_models.py: no fit gives a result to trust ({causes})", file=sys.stderr)
+    if not args.no_plot and "comparison.png" not in written:
+        return _cli.BUG
     return status
 
 
-def _figure_grid(dataset):
-    import numpy as np
-
-    return np.geomspace(min(1.0, dataset.N.min() / 3), max(1e5, dataset.N.max() * 3), 300)
-
-
 def record(comparison, dataset, args, timings, status, granjax):
-    """comparison.json: each model's fit, the best by AIC, the likelihood-ratio tests, and the data's provenance."""
-    models = []
-    for name, result in comparison.results.items():
-        models.append({
-            "name": name,
-            "law": result.model,
-            "chi2": result.chi2, "dof": result.dof, "k": len(result.names), "n_points": result.n_points,
-            "aic": result.aic, "bic": result.bic,
-            "akaike_weight": comparison.weights.get(name),
-            "params": dict(result.values),
-            "std": None if result.std is None else dict(result.std),
-            "intervals": None if result.intervals is None else {
-                key: {level: list(ends) for level, ends in levels.items()} for key, levels in result.intervals.items()},
-            "fixed": result.fixed,
-            "per": result.per_label,
-            "per_columns": result.per,
-            "status": result.status.value,
-            "identifiability": result.identifiability.value,
-            "message": result.message,
-            "problems": list(result.problems),
-        })
+    """comparison.json: the comparison's own record (`Comparison.to_dict`: each model's fit as fit.json holds it),
+    where the data came from, and how it ran."""
     return {
-        "models": models,
-        "best": comparison.best,
-        "indistinguishable": list(comparison.indistinguishable),
-        "verdict": comparison.verdict,
-        "criterion": "AIC = n ln(chi2/n) + 2k (lmfit), lowest among the fits to trust (status 'converged', identifiability 'identifiable')",
-        "likelihood_ratio_tests": [
-            {"null": t.null, "alternative": t.alternative, "statistic": t.statistic, "dof": t.dof,
-             "p_value": t.p_value} for t in comparison.tests],
+        **comparison.to_dict(),
         "exit_status": status,
         "nu_max": args.nu_max,
         "absolute_sigma": dataset.mu_err is not None,

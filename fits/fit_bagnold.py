@@ -2,18 +2,22 @@
 
     python fits/fit_bagnold.py [--data CSV] [--column NAME=HEADER] [--out DIR]
                                [--law barnocki-davis|exponential] [--fix NAME=VALUE] [--per NAME=COLUMN] [--optimizer lbfgs|adam]
-                               [--start eps,a] [--nu-max 0.74] [--no-plot] [--no-cache]
+                               [--start eps,a] [--nu-max 0.74] [--no-plot] [--no-cache] [--version]
 
 Reads a data set (default: the bundled SYNTHETIC set data/synthetic_bagnold.csv), finds the
 global minimum of chi^2 over (eps, a) (a scan, then optax from the best points), and
-writes to --out (default fits/results/): fit.json, and unless --no-plot figure2.png,
-convergence.png and sensitivities.png. Files of other names in --out are left alone;
-these four are replaced. A compact report goes to stdout.
+writes to --out (default fits/results/), first the results: fit.json (the summary,
+`granjax.fit.FitResult.to_dict`), points.csv (one row per data point: the data, the model
+there with its standard error, the residual, d mu/d theta, the labels) and curves.csv (each
+drawn curve with its 95 % band, one row per N); then, unless --no-plot, figure2.png,
+convergence.png and sensitivities.png. Each file is written whole or not at all; files of
+other names in --out are left alone. A compact report goes to stdout.
 
 Exit status: 0 for a result to trust; 3 for a fit that ran but gives no result to trust
-(not converged, not identifiable, or a parameter on its bound; fit.json is still written,
-with the reason, and the message names the likely cause: the start or the data); 2 for
-bad input (one line per problem, no traceback, nothing written).
+(not converged, not identifiable, or a parameter on its bound; the results are still
+written, with the reason, and the message names the likely cause: the start or the data); 2
+for bad input (one line per problem, no traceback, nothing written); 1 for a bug (a
+traceback; where only a figure failed, the results are written and the message names it).
 
 JAX's persistent compilation cache (in $GRANJAX_CACHE_DIR, default ~/.cache/granjax/jax)
 makes the second and later runs start faster; --no-cache turns it off.
@@ -33,6 +37,7 @@ import _cli  # noqa: E402
 HERE = pathlib.Path(__file__).resolve().parent
 DEFAULT_DATA = HERE.parent / "data" / "synthetic_bagnold.csv"
 DEFAULT_OUT = HERE / "results"
+RESULTS = ("fit.json", "points.csv", "curves.csv")
 FIGURES = ("figure2.png", "convergence.png", "sensitivities.png")
 PAPER = {"eps": 0.95, "a": 5.0, "nu": (0.40, 0.56)}
 """The theory lines of the paper's Fig. 2."""
@@ -81,7 +86,7 @@ def fit_and_report(args) -> int:
     from granjax import fit as fitting
 
     imported = time.perf_counter()
-    granjax.check_parameters(nu_max=args.nu_max)
+    _cli.check_nu_max(granjax, args.nu_max)
     dataset = _cli.load_data(args)
     loaded = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
@@ -91,21 +96,10 @@ def fit_and_report(args) -> int:
             name: value for name, value in zip(options["model"].names, args.start) if name not in options["fix"]}
         result = fitting.fit(dataset, optimizer=args.optimizer, start=start, **options)
     fitted = time.perf_counter()
-    sensitivity, paper, limits, bands = _shown(fitting, result, _figure_grid(dataset))
+    sensitivity, paper, limits, bands = _shown(fitting, result, _cli.figure_grid(dataset))
     computed = time.perf_counter()
 
-    written = ["fit.json"]
-    if not args.no_plot:
-        from granjax import plot
-
-        args.out.mkdir(parents=True, exist_ok=True)
-        plot.figure2(dataset, result, sensitivity, args.out / "figure2.png", paper=paper, limits=limits,
-                     bands=bands)
-        plot.convergence(result, args.out / "convergence.png", synthetic=dataset.synthetic)
-        plot.sensitivities(sensitivity, dataset, args.out / "sensitivities.png")
-        written += list(FIGURES)
-    finished = time.perf_counter()
-
+    status = _cli.RESULT if result.trusted else _cli.UNTRUSTED
     timings = {
         "import": imported - _started,
         "load": loaded - imported,
@@ -114,12 +108,29 @@ def fit_and_report(args) -> int:
         "fit": result.search.timings["fit"],
         "intervals": result.search.timings.get("intervals", 0.0),
         "sensitivities": computed - fitted,
-        "plot": finished - computed,
-        "total": finished - _started,
+        "total": computed - _started,
     }
-    status = _cli.RESULT if result.trusted else _cli.UNTRUSTED
     args.out.mkdir(parents=True, exist_ok=True)
-    _cli.write_json(args.out / "fit.json", record(result, sensitivity, dataset, args, timings, status, granjax))
+    _cli.write_json(args.out / "fit.json", record(result, dataset, args, timings, status, granjax))
+    _cli.write_table(args.out / "points.csv", points_table(fitting, result, sensitivity, dataset))
+    _cli.write_table(args.out / "curves.csv", curves_table(sensitivity.curves, bands, paper, result.per))
+    timings["tables"] = time.perf_counter() - computed
+
+    written = list(RESULTS)
+    if not args.no_plot:
+        from granjax import plot
+
+        drawn = time.perf_counter()
+        figures = {
+            "figure2.png": lambda path: plot.figure2(dataset, result, sensitivity, path, paper=paper, limits=limits,
+                                                     bands=bands),
+            "convergence.png": lambda path: plot.convergence(result, path, data=dataset),
+            "sensitivities.png": lambda path: plot.sensitivities(sensitivity, dataset, path),
+        }
+        shown = _cli.draw_figures("fit_bagnold.py", figures, args.out)
+        written += shown
+        timings["plot"] = time.perf_counter() - drawn
+    timings["total"] = time.perf_counter() - _started
 
     synthetic = "  [SYNTHETIC - not measurements]" if dataset.synthetic else ""
     print(f"data: {args.data} ({len(dataset)} points){synthetic}")
@@ -131,25 +142,21 @@ def fit_and_report(args) -> int:
     if status != _cli.RESULT:
         print(f"fit_bagnold.py: no result to trust ({result.message}); likely cause: {result.cause}",
               file=sys.stderr)
+    if not args.no_plot and len(written) < len(RESULTS) + len(FIGURES):
+        return _cli.BUG
     return status
 
 
 def _shown(fitting, result, grid):
-    """What the figures show of a fit: its sensitivities along ``grid``, the paper's lines, mu's two limits, and
-    each curve's standard error (none where the fit has no covariance)."""
+    """What the figures and curves.csv show of a fit: its sensitivities along ``grid``, the paper's lines, mu's
+    two limits, and each curve's standard error (none where the fit has no covariance)."""
     sensitivity = fitting.sensitivities(result, N=grid)
     bands = [] if result.covariance is None else [fitting.predicted(result, curve) for curve in sensitivity.curves]
     paper = _paper_curves(fitting, result.search.problem, grid)
     # mu's two limits, e = 0 (N = 0) and e = eps (N -> infinity), through the fit's own kernel.
     ends = fitting.curves(result.search.problem, result.values, [0.0, 1e300])[0]
-    limits = {"$e$ = 0": float(ends.mu[0]), r"$e = \varepsilon$ (fit)": float(ends.mu[1])}
+    limits = {"e = 0": float(ends.mu[0]), "e = \u03b5 (fit)": float(ends.mu[1])}
     return sensitivity, paper, limits, bands
-
-
-def _figure_grid(dataset):
-    import numpy as np
-
-    return np.geomspace(min(1.0, dataset.N.min() / 3), max(1e5, dataset.N.max() * 3), 300)
 
 
 def _paper_curves(fitting, problem, grid):
@@ -160,87 +167,67 @@ def _paper_curves(fitting, problem, grid):
                           groups=[(nu, {}) for nu in PAPER["nu"]])
 
 
-def record(result, sensitivity, dataset, args, timings, status, granjax):
-    """fit.json: the result's fields by name, the sensitivities, where the data came from, and how it ran."""
-    names = list(result.names)
-    intervals = None
-    if result.intervals is not None:
-        intervals = {name: {level: list(ends) for level, ends in levels.items()}
-                     for name, levels in result.intervals.items()}
-    fields = {
-        **{name: result.values[name] for name in names},
-        **{f"{name}_std": None if result.std is None else result.std[name] for name in names},
-        "names": names,
-        "covariance": result.covariance,
-        "correlation": result.correlation,
-        "chi2": result.chi2, "dof": result.dof, "reduced_chi2": result.reduced_chi2,
-        "aic": result.aic, "bic": result.bic,
-        "intervals": intervals,
-        "n_points": result.n_points,
-        "status": result.status.value,
-        "identifiability": result.identifiability.value,
-        "message": result.message,
-        "cause": result.cause or None,
-        "converged": result.converged,
-        "exit_status": status,
-        "iterations": result.search.iterations,
-        "optimizer": result.search.optimizer,
-        "tolerance": result.search.tolerance,
-        "problems": list(result.problems),
-        "notes": list(result.notes),
-        "local_minima": [{"values": m.values, "chi2": m.chi2, "delta_chi2": m.delta_chi2}
-                         for m in result.local_minima],
-        "absolute_sigma": result.absolute_sigma,
-        "nu_max": result.nu_max,
-        "model": result.model,
-        "law": result.model,
-        "fixed": result.fixed,
-        "per": result.per_label,
-        "per_columns": result.per,
-        "start": dict(zip(names, result.start)),
-        "p_value": result.p_value,
-        "p_value_reason": result.p_value_reason or None,
-        "misfit": result.misfit or None,
-        "points": _points(result, sensitivity, dataset),
-    }
-    # At the data, only what `points` lacks: d mu/d theta, one array per parameter, in the order of `points`.
-    points = {f"dmu_d{name}": sensitivity.of(name) for name in names}
-    curves = [{"nu": curve.nu, "labels": curve.labels, "N": curve.N, "mu_model": curve.mu,
-               **{f"dmu_d{name}": curve.dmu[:, k] for k, name in enumerate(names)}} for curve in sensitivity.curves]
+def record(result, dataset, args, timings, status, granjax):
+    """fit.json: the result's own record (`FitResult.to_dict`), where the data came from, and how it ran."""
     return {
-        **fields,
+        **result.to_dict(),
+        "exit_status": status,
         "data": str(args.data),
         "synthetic": dataset.synthetic,
         "provenance": list(dataset.comments),
         "timings": timings,
-        "sensitivities": {"names": names, "points": points, "curves": curves},
         "granjax_version": granjax.__version__,
     }
 
 
-def _points(result, sensitivity, dataset):
-    """One record per data point: the data, the model's mu there, the residual (mu - mu_model)/mu_err, the labels.
+LABEL_COLUMNS = ("series", "fluid", "source")
 
-    The residual is data minus model, the sign a reader plots; with unit weights it is
-    mu - mu_model and mu_err is null. Label columns the data leave empty are left out.
+
+def points_table(fitting, result, sensitivity, dataset):
+    """points.csv: one row per data point, in the data's order.
+
+    N, nu, mu, mu_err (empty with unit weights), mu_model, mu_model_std (the model's standard
+    error there, sqrt(g^T C g) by the delta method, `granjax.fit.predicted`; empty without a
+    covariance), residual = (mu - mu_model)/mu_err (mu - mu_model with unit weights; the sign
+    of ``result.residuals``), dmu_d<name> = d mu/d theta for each free parameter, and the label
+    columns the data fill.
     """
     import numpy as np
+    import pandas
 
-    def numbers(values):
-        """As a list of floats, None where not finite (strict JSON)."""
-        values = np.asarray(values, np.float64)
-        return values.tolist() if np.isfinite(values).all() else np.where(np.isfinite(values), values, None).tolist()
+    at_points = fitting.predicted(result, fitting.Curve(dataset.nu, {}, dataset.N, sensitivity.mu, sensitivity.dmu))
+    missing = np.full(len(dataset), np.nan)
+    columns = {"N": dataset.N, "nu": dataset.nu, "mu": dataset.mu,
+               "mu_err": missing if dataset.mu_err is None else dataset.mu_err,
+               "mu_model": sensitivity.mu, "mu_model_std": missing if at_points.std is None else at_points.std,
+               "residual": result.residuals,
+               **{f"dmu_d{name}": sensitivity.of(name) for name in sensitivity.names}}
+    columns.update({column: getattr(dataset, column) for column in LABEL_COLUMNS
+                    if np.any(getattr(dataset, column) != "")})
+    return pandas.DataFrame(columns)
 
-    mu_err = dataset.mu_err
-    residual = (dataset.mu - sensitivity.mu) / (1.0 if mu_err is None else mu_err)
-    columns = {"N": numbers(dataset.N), "nu": numbers(dataset.nu), "mu": numbers(dataset.mu),
-               "mu_err": [None] * len(dataset) if mu_err is None else numbers(mu_err),
-               "mu_model": numbers(sensitivity.mu), "residual": numbers(residual)}
-    for column in ("series", "fluid", "source"):
-        labels = getattr(dataset, column)
-        if np.any(labels != ""):
-            columns[column] = labels.tolist()
-    return _cli.Records(columns)
+
+def curves_table(curves, bands, paper, per):
+    """curves.csv: every curve figure2 draws, one row per N.
+
+    ``curve`` says whose it is: "fit" (at the fitted values, with mu_model_std and the 95 %
+    band mu_model -+ 1.96 mu_model_std, `granjax.fit.Prediction.band`; empty without a covariance) or "paper" (the seed
+    paper's eps = 0.95, a = 5). ``nu`` and, for a per-label fit, the label columns
+    (``per``'s, e.g. ``fluid``) say which curve of the fit it is.
+    """
+    import numpy as np
+    import pandas
+
+    frames = []
+    for k, curve in enumerate(curves):
+        missing = np.full(curve.N.shape, np.nan)
+        std, (low, high) = (bands[k].std, bands[k].band()) if bands else (missing, (missing, missing))
+        frames.append(pandas.DataFrame({
+            "curve": "fit", "nu": curve.nu, **{per[name]: label for name, label in curve.labels.items()},
+            "N": curve.N, "mu_model": curve.mu, "mu_model_std": std, "mu_low_95": low, "mu_high_95": high}))
+    for curve in paper:
+        frames.append(pandas.DataFrame({"curve": "paper", "nu": curve.nu, "N": curve.N, "mu_model": curve.mu}))
+    return pandas.concat(frames, ignore_index=True)
 
 
 if __name__ == "__main__":

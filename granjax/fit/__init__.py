@@ -4,7 +4,7 @@ Data flow: `granjax.data.BagnoldData` -> `Problem` (arrays, parameters, one comp
 kernel) -> global scan and optax polish (``_optimize``) -> `FitResult` (``_result``) ->
 profile-likelihood intervals (``_profile``) -> sensitivities and curves (``_sensitivity``) ->
 the fitted curve's standard error (``_prediction``); several models on the same data -> `Comparison` (``_compare``).
-Nothing here writes files or JSON: that is the command line's business.
+Nothing here writes files: the results give their records (``to_dict``), the command line writes them.
 
 Needs optax (imported when a fit runs) and float64.
 """
@@ -17,7 +17,7 @@ from ._models import BARNOCKI_DAVIS, EXPONENTIAL, MODELS, ClosureStressRatio, Mo
 from ._prediction import Prediction, predicted, prediction
 from ._problem import Points, Problem
 from ._profile import LEVELS, delta_chi2_threshold, profile, profile_intervals
-from ._result import FitResult, Identifiability, LocalMinimum, Search, Status
+from ._result import FitResult, Identifiability, LocalMinimum, Search, Status, json_ready
 from ._sensitivity import Curve, Sensitivities, curves, sensitivities
 from ._transform import Transform
 
@@ -25,5 +25,5 @@ __all__ = ["AIC_TIE", "BARNOCKI_DAVIS", "DEFAULT_START", "EXPONENTIAL", "LEVELS"
     "SCAN_CANDIDATES", "SCAN_POINTS", "SEEDS", "TOLERANCE", "ClosureStressRatio", "Comparison", "Curve",
     "FitError", "FitResult", "Identifiability", "LikelihoodRatio", "LocalMinimum", "Model", "ModelParameter",
     "Points", "Prediction", "Problem", "Search", "Sensitivities", "Status", "Transform", "closure_model",
-    "compare", "curves", "delta_chi2_threshold", "fit", "likelihood_ratio", "predicted", "prediction", "profile",
+    "compare", "curves", "delta_chi2_threshold", "fit", "json_ready", "likelihood_ratio", "predicted", "prediction", "profile",
     "profile_intervals", "sensitivities"]

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..data import as_data
 from ._fit import fit
-from ._result import FitResult, chi2_survival
+from ._result import FitResult, chi2_survival, json_ready
 
 __all__ = ["AIC_TIE", "Comparison", "LikelihoodRatio", "compare", "likelihood_ratio"]
 
@@ -69,6 +69,21 @@ class Comparison:
         others = ", ".join(self.indistinguishable)
         return (f"best by AIC: {self.best}, but {others} within dAIC < {AIC_TIE:g}: AIC cannot tell "
                 f"{'these models' if len(self.indistinguishable) > 1 else 'the two'} apart")
+
+    def to_dict(self) -> dict:
+        """The comparison as comparison.json holds it, JSON-ready: for each model its name, its Akaike weight
+        (None for a fit that gives no result to trust) and the record fit.json holds for that fit
+        (`FitResult.to_dict`); the best, the models AIC cannot tell from it, and the likelihood-ratio tests."""
+        return json_ready({
+            "models": [{"name": name, "akaike_weight": self.weights.get(name), **result.to_dict()}
+                       for name, result in self.results.items()],
+            "best": self.best,
+            "indistinguishable": list(self.indistinguishable),
+            "verdict": self.verdict,
+            "criterion": "AIC = n ln(chi2/n) + 2k (lmfit), lowest among the fits to trust (status 'converged', "
+                         "identifiability 'identifiable')",
+            "likelihood_ratio_tests": [dataclasses.asdict(test) for test in self.tests],
+        })
 
     def table(self, synthetic: bool = False) -> str:
         """A plain-text table a reader can quote: one row per model, then the tests and the verdict."""

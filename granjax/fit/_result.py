@@ -3,7 +3,8 @@
 Everything is computed once, when the result is built (`build`): values, covariance,
 standard errors and correlations, chi^2 and the information criteria, what makes the
 parameters not identifiable, and the status that says whether the result can be trusted.
-Arrays stay arrays; turning them into JSON is the command line's business.
+Arrays stay arrays; `FitResult.to_dict` gives the record that fit.json holds, in plain
+Python (`json_ready`).
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ import math
 
 import numpy as np
 
-__all__ = ["CONDITION_LIMIT", "MISFIT_P_VALUE", "FitResult", "Identifiability", "LocalMinimum", "Search", "Status"]
+__all__ = ["CONDITION_LIMIT", "MISFIT_P_VALUE", "FitResult", "Identifiability", "LocalMinimum", "Search", "Status",
+           "json_ready"]
 
 CONDITION_LIMIT = 1e12
 """J^T J with a larger condition number (after scaling to unit diagonal) counts as singular."""
@@ -114,7 +116,8 @@ class FitResult:
     arrays in the order of ``names``; they, ``std`` and ``intervals`` are None where they
     are not defined (a singular J^T W J, or unit weights with no degrees of freedom). An
     interval end is None where the profile does not cross its threshold before the
-    parameter's bound. ``residuals`` are (model - data)/sigma at the optimum.
+    parameter's bound. ``residuals`` are (mu - mu_model)/sigma at the optimum, data minus model
+    (mu - mu_model with unit weights).
 
     ``p_value`` is the goodness of fit: P(chi^2_dof >= chi2), the chi^2 distribution's
     survival function at the fit's chi^2, defined only with absolute weights (``mu_err``)
@@ -199,6 +202,34 @@ class FitResult:
                 out[name][label] = {"value": self.values[key], "std": None if self.std is None else self.std[key]}
         return out
 
+    def to_dict(self) -> dict:
+        """The result as fit.json holds it, JSON-ready (`json_ready`): each value and standard error by name
+        (``eps``, ``eps_std``, ...), the covariance and correlation in the order of ``names``, the statistics,
+        the intervals {name: {level: [low, high]}}, the status and why, and how the optimum was found. No
+        per-point arrays: ``residuals`` and the Jacobian stay on the result."""
+        names = list(self.names)
+        intervals = None if self.intervals is None else {
+            name: {level: list(ends) for level, ends in levels.items()} for name, levels in self.intervals.items()}
+        return json_ready({
+            **self.values,
+            **{f"{name}_std": None if self.std is None else self.std[name] for name in names},
+            "names": names,
+            "covariance": self.covariance, "correlation": self.correlation,
+            "chi2": self.chi2, "dof": self.dof, "reduced_chi2": self.reduced_chi2, "aic": self.aic, "bic": self.bic,
+            "p_value": self.p_value, "p_value_reason": self.p_value_reason or None, "misfit": self.misfit or None,
+            "intervals": intervals,
+            "n_points": self.n_points, "absolute_sigma": self.absolute_sigma, "nu_max": self.nu_max,
+            "model": self.model, "fixed": self.fixed, "per": self.per_label, "per_columns": self.per,
+            "start": dict(zip(names, self.start)),
+            "status": self.status.value, "identifiability": self.identifiability.value, "converged": self.converged,
+            "trusted": self.trusted, "message": self.message, "cause": self.cause or None,
+            "problems": list(self.problems), "notes": list(self.notes),
+            "local_minima": [{"values": m.values, "chi2": m.chi2, "delta_chi2": m.delta_chi2}
+                             for m in self.local_minima],
+            "optimizer": self.search.optimizer, "tolerance": self.search.tolerance,
+            "iterations": self.search.iterations,
+        })
+
     def with_timings(self, **timings) -> FitResult:
         return dataclasses.replace(self, search=dataclasses.replace(self.search,
                                                                     timings=dict(self.search.timings, **timings)))
@@ -260,6 +291,24 @@ def _end(value):
     return "bound" if value is None else f"{value:.6g}"
 
 
+def json_ready(value):
+    """A copy of ``value`` that `json.dump` writes as strict JSON: arrays to lists, NumPy scalars to numbers,
+    tuples to lists, NaN and infinities to None (null)."""
+    if isinstance(value, dict):
+        return {str(key): json_ready(item) for key, item in value.items()}
+    if isinstance(value, np.ndarray):
+        return json_ready(value.tolist())
+    if isinstance(value, (list, tuple)):
+        return [json_ready(item) for item in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
 def build(problem, polished, *, optimizer, tolerance, start, local_minima, history, timings, notes=()):
     """The `FitResult` of the best polished seed: statistics, identifiability and status, computed once."""
     z, r, J_z = polished.z, np.asarray(polished.r), np.asarray(polished.J)
@@ -319,7 +368,7 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
         names=problem.names, values=values, std=std, covariance=covariance, correlation=correlation, intervals=None,
         chi2=chi2, dof=dof, reduced_chi2=reduced, aic=aic, bic=bic, p_value=p_value,
         p_value_reason=p_value_reason, n_points=n, absolute_sigma=problem.absolute_sigma,
-        residuals=r, status=status, identifiability=identifiability, problems=tuple(problems), notes=tuple(notes),
+        residuals=-r, status=status, identifiability=identifiability, problems=tuple(problems), notes=tuple(notes),
         model=problem.model.name, fixed=dict(problem.fixed), per=dict(problem.per), nu_max=problem.nu_max,
         start=tuple(start), local_minima=tuple(local_minima),
         search=Search(optimizer=optimizer, tolerance=tolerance, iterations=polished.iterations, history=history,

@@ -122,7 +122,7 @@ def sensitivities(result, N=None, points_per_curve: int = 200) -> Sensitivities:
     problem = result.search.problem
     data = problem.data
     sigma = 1 / problem.points.inverse_sigma
-    mu = data.mu + result.residuals * sigma
+    mu = data.mu - result.residuals * sigma
     dmu = result.search.jacobian * sigma[:, None]
     grid = np.geomspace(data.N.min() / 3, data.N.max() * 3, points_per_curve) if N is None else N
     return Sensitivities(problem.names, data.N, data.nu, mu, dmu, curves(problem, result.values, grid))

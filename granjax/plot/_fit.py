@@ -1,0 +1,303 @@
+"""Figures of a fit: the paper's Fig. 2 redrawn with its residuals, the fit's error against run time, the
+sensitivities, and several models side by side.
+
+Reads results only (a `FitResult`, `Sensitivities`, `Curve` and `Prediction` arrays): the
+numbers drawn are computed before, by ``granjax.fit``. Symbols, legends and titles follow
+``_style`` (colour: concentration; marker: fluid; user text literal; the data file named).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+
+from ._style import (BAND_Z, DPI, PNG, Symbols, canvas, data_points, data_title, legend, logarithmic,
+                     mark_synthetic, say_if_thinned, shade_regimes, shown, symbol, title_lines)
+
+__all__ = ["comparison", "convergence", "figure2", "sensitivities"]
+
+PAPER_STYLES = ((0, (6, 2)), (0, (1, 1.3)), (0, (4, 1.5, 1, 1.5, 1, 1.5)))
+"""The paper's lines: black, thin, on top, in dash patterns that no fitted curve or limit uses."""
+LIMIT_STYLES = ("-.", (0, (10, 3)))
+"""mu's limits e = 0 (the paper's dot-dashed line) and e = eps: grey, so that they read as references."""
+LINE_STYLES = ("-", "--", ":")
+"""The curves of a per-label fit, one style per set of labels, while there are at most this many sets."""
+SHOWN_VALUES = 6
+"""The legend's title lists up to this many fitted values; beyond, per-label parameters are counted, not listed."""
+MAX_PANELS = 4
+"""The sensitivities figure draws at most this many parameters' panels (points.csv holds every derivative)."""
+RESIDUAL_LABEL = r"$(\mu - \mu_\mathrm{model})/\sigma$"
+UNIT_RESIDUAL_LABEL = r"$\mu - \mu_\mathrm{model}$"
+
+
+def _figure(width, height, rows=1, ncols=1, ratios=None, **margins):
+    """A figure with fixed margins (inches): matplotlib's automatic layouts cost a second per figure."""
+    figure = canvas(width, height)
+    inches = {"left": 0.8, "right": 0.25, "bottom": 0.6, "top": 0.45, "wspace": 0.75, "hspace": 0.08} | margins
+    figure.subplots_adjust(left=inches["left"] / width, right=1 - inches["right"] / width,
+                           bottom=inches["bottom"] / height, top=1 - inches["top"] / height,
+                           wspace=inches["wspace"] / ((width - inches["left"] - inches["right"]) / ncols),
+                           hspace=inches["hspace"])
+    axes = figure.subplots(rows, ncols, squeeze=False, sharex="col",
+                           gridspec_kw=None if ratios is None else {"height_ratios": ratios})
+    return figure, axes
+
+
+def _line_styles(curves):
+    """{labels: line style} of a fit's curves, and the legend's entries for them (line, label)."""
+    label_sets = list(dict.fromkeys(tuple(curve.labels.items()) for curve in curves))
+    if len(label_sets) == 1:
+        return {label_sets[0]: "-"}, [(Line2D([], [], color="0.3", lw=1.6), "fit")]
+    if len(label_sets) <= len(LINE_STYLES):
+        styles = dict(zip(label_sets, LINE_STYLES))
+        return styles, [(Line2D([], [], color="0.3", lw=1.6, ls=style),
+                         "fit, " + ", ".join(f"{name} of {label}" for name, label in labels))
+                        for labels, style in styles.items()]
+    names = ", ".join(dict.fromkeys(name for labels in label_sets for name, _ in labels))
+    return dict.fromkeys(label_sets, "-"), [(Line2D([], [], color="0.3", lw=1.6),
+                                             f"fit: one curve per \u03bd and label of {names} "
+                                             f"({len(label_sets)} labels)")]
+
+
+def _fitted_values(result):
+    """The legend title's lines of fitted values: every value while few, else the shared ones and a count."""
+    values = [*(f"{symbol(name)} = {value:.4g}" for name, value in result.values.items()),
+              *(f"{symbol(name)} = {value:.4g} (fixed)" for name, value in result.fixed.items())]
+    if len(values) > SHOWN_VALUES:
+        values = [*(f"{symbol(name)} = {value:.4g}" for name, value in result.values.items() if "[" not in name),
+                  *(f"{symbol(name)} = {value:.4g} (fixed)" for name, value in result.fixed.items()),
+                  *(f"{symbol(name)}: {sum(key.startswith(name + '[') for key in result.values)} values, one per "
+                    f"label of {column} (fit.json)" for name, column in result.per.items())]
+    return "\n".join(values)
+
+
+def _residual_panel(axis, data, residuals, symbols, absolute):
+    chosen = shown(len(data.N))
+    for fluid in symbols.fluids:
+        for nu in np.unique(data.nu[chosen & (data.fluid == fluid)]).tolist():
+            points = chosen & (data.fluid == fluid) & (data.nu == nu)
+            axis.plot(data.N[points], residuals[points], ls="none", zorder=4, **symbols.style(fluid, nu, 4))
+    axis.axhline(0.0, color="0.3", lw=0.8)
+    if absolute:
+        for level in (-2, 2):
+            axis.axhline(level, color="0.4", lw=0.8, ls=":")
+    axis.set_ylabel(RESIDUAL_LABEL + "\ndotted: $\\pm 2$" if absolute else UNIT_RESIDUAL_LABEL, fontsize=8)
+
+
+def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) -> None:
+    """The paper's Fig. 2 with the fit: mu against N (data, fitted curves with their 95 % band, paper lines,
+    limits) and, below, the residuals (mu - mu_model)/sigma at the data, as lmfit's ``plot_fit`` draws them.
+
+    Symbols follow `Symbols`: the colour of a concentration (its data and its fitted curve),
+    the marker of a fluid (the first open, the next filled, ...). Around each fitted curve,
+    its 95 % band (mu +- 1.96 standard errors, the delta method, `granjax.fit.prediction`).
+    The paper's lines (eps = 0.95, a = 5) are drawn thin and black on top, each in a dash
+    pattern of its own, so that they show where they lie on a fitted curve.
+
+    **Arguments:** the `BagnoldData`; the `FitResult`; its `Sensitivities` (whose curves are
+    drawn); the file to write; ``paper``, `Curve`s of the paper's parameters; ``limits``,
+    {label: mu} for horizontal lines; ``bands``, a `granjax.fit.Prediction` per curve (in
+    the order of the curves; none where the fit has no covariance).
+    """
+    curves, limits = sensitivity.curves, limits or {}
+    title, lines = title_lines(f"{data_title(data)}: the fit, with the seed paper's Fig. 2 lines", 6.4, 10)
+    width, height = 10.3, 6.8 + 0.17 * lines
+    figure, ((axis,), (below,)) = _figure(width, height, rows=2, ratios=(3, 1), right=3.3, top=0.25 + 0.17 * lines,
+                                          left=0.9)
+    N = np.concatenate([curve.N for curve in curves])
+    logarithmic(axis)
+    axis.set_xlim(N.min(), N.max())
+    symbols = Symbols(data)
+    styles, style_keys = _line_styles(curves)
+    for curve in curves:
+        axis.plot(curve.N, curve.mu, color=symbols.colour(curve.nu), lw=1.6, zorder=3,
+                  ls=styles[tuple(curve.labels.items())])
+    for curve, band in zip(curves, bands):
+        low, high = band.band(BAND_Z)
+        axis.fill_between(curve.N, low, high, color=symbols.colour(curve.nu), alpha=0.3, lw=0, zorder=2)
+    data_points(axis, data, symbols)
+    handles, labels = symbols.fluid_keys()
+    colour_handles, colour_labels = symbols.colour_keys()
+    handles += [*colour_handles, *(line for line, _ in style_keys)]
+    labels += [*colour_labels, *(label for _, label in style_keys)]
+    if any(True for _ in bands):
+        handles.append(Patch(color="0.5", alpha=0.3, lw=0))
+        labels.append("95 % band of the fit (delta method)")
+    for curve, style in zip(paper, PAPER_STYLES):
+        axis.plot(curve.N, curve.mu, color="k", ls=style, lw=1.0, zorder=6)
+        handles.append(Line2D([], [], color="k", ls=style, lw=1.0))
+        labels.append(f"paper (\u03b5 = 0.95, a = 5), \u03bd = {curve.nu:.2f}")
+    for (text, value), style in zip(limits.items(), LIMIT_STYLES):
+        axis.axhline(value, color="0.45", ls=style, lw=0.9, zorder=1)
+        handles.append(Line2D([], [], color="0.45", ls=style, lw=0.9))
+        labels.append(f"{text}, Eq. (6)")
+    shade_regimes(axis)
+    axis.set_ylabel(r"stress ratio $\mu = s/p$")
+    axis.set_ylim(0, 1.05)
+    if data.synthetic:
+        mark_synthetic(axis)
+    axis.set_title(title, fontsize=10, parse_math=False)
+    legend(axis, handles, labels, title="fit: " + _fitted_values(result), fontsize=7, loc="upper left",
+           bbox_to_anchor=(1.02, 1.0), title_fontsize=7, alignment="left")
+    _residual_panel(below, data, result.residuals, symbols, result.absolute_sigma)
+    shade_regimes(below, labels=False)
+    below.set_xlabel(r"Bagnold number $N$, Eq. (8)")
+    symbols.colour_bar(figure, below)
+    figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
+
+
+def convergence(result, path, data=None) -> None:
+    """The fit's error against wall time: excess chi^2, and the estimated distance to the optimum.
+
+    **Arguments:** the `FitResult` (the polish's history of the winning seed, in
+    ``result.search``, against the optimum's chi^2); the file to write; the `BagnoldData`
+    the title names (default: the fit's own).
+    """
+    search = result.search
+    data = search.problem.data if data is None else data
+    history = search.history
+    seconds = np.maximum(np.asarray(history["seconds"]), 1e-6)
+    chi2 = np.asarray(history["chi2"])
+    # Below these floors the differences are rounding: chi^2 carries ~16 digits.
+    excess = np.maximum((chi2 - result.chi2) / max(result.chi2, 1e-300), 1e-16)
+    distance = np.maximum(np.asarray(history["distance"]), 1e-12)
+    title, lines = title_lines(f"{data_title(data)}: error of the fit against run time (after a global scan of "
+                               f"{1e3 * search.timings['scan']:.0f} ms; compilation excluded)", 9.0, 10)
+    figure, ((loss_axis, distance_axis),) = _figure(10.0, 4.1 + 0.17 * lines, ncols=2, left=0.9, wspace=1.0,
+                                                   top=0.3 + 0.17 * lines)
+    loss_axis.plot(seconds, excess, "C0.-", ms=4, label=f"{search.optimizer}, {search.iterations} iterations")
+    distance_axis.plot(seconds, distance, "C0.-", ms=4, label=search.optimizer)
+    distance_axis.axhline(search.tolerance, color="k", ls=":", lw=0.9, label="tolerance")
+    loss_axis.set_ylabel(r"$(\chi^2 - \chi^2_{\min}) / \chi^2_{\min}$ (floor $10^{-16}$)")
+    distance_axis.set_ylabel("distance to the optimum, standard errors")
+    for axis in (loss_axis, distance_axis):
+        logarithmic(axis, "x")
+        logarithmic(axis, "y")
+        axis.set_xlabel("wall time since the polish began, s")
+        legend(axis, *axis.get_legend_handles_labels(), fontsize=8)
+        axis.grid(True, which="major", alpha=0.3)
+        if data.synthetic:
+            mark_synthetic(axis)
+    figure.suptitle(title, fontsize=10, parse_math=False, y=1 - 0.1 / figure.get_figheight(), va="top")
+    figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
+
+
+def _broken_at_the_onset(N, values, clamped):
+    """The curve with a gap where it passes from clamped (e = 0) to the grain-inertia branch: a jump, not a line."""
+    change = np.flatnonzero(clamped[1:] != clamped[:-1]) + 1
+    return np.insert(N, change, np.nan), np.insert(values, change, np.nan)
+
+
+def sensitivities(sensitivity, data, path) -> None:
+    """d mu/d theta at the fitted parameters against N, one panel per parameter (the first `MAX_PANELS`): curves
+    per concentration (and labels), and the data points with their fluid's marker.
+
+    Below the onset N0 of Eq. (9) mu is clamped and every derivative is exactly zero; the
+    jump to the grain-inertia branch is drawn as a jump.
+    """
+    names = sensitivity.names[:MAX_PANELS]
+    title = (f"{data_title(data)}: sensitivity of the stress ratio to the parameters at the fit (forward-mode "
+             "derivatives through the implicit inverse e(N); shaded: Bagnold's regimes)")
+    if len(sensitivity.names) > MAX_PANELS:
+        title += f"; the first {MAX_PANELS} of {len(sensitivity.names)} parameters, every one in points.csv"
+    panel = 4.0
+    width = 0.9 + len(names) * panel + (len(names) - 1) * 1.0 + 3.3
+    title, lines = title_lines(title, width - 1, 9)
+    figure, (axes,) = _figure(width, 4.1 + 0.16 * lines, ncols=len(names), left=0.9, wspace=1.0, right=3.3,
+                              top=0.25 + 0.16 * lines)
+    symbols = Symbols(data)
+    styles, style_keys = _line_styles(sensitivity.curves)
+    for curve in sensitivity.curves:
+        clamped = np.all(curve.dmu == 0, axis=1)
+        for k, axis in enumerate(axes):
+            axis.plot(*_broken_at_the_onset(curve.N, curve.dmu[:, k], clamped), color=symbols.colour(curve.nu),
+                      lw=1.5, ls=styles[tuple(curve.labels.items())])
+    chosen = shown(len(sensitivity.N))
+    for fluid in symbols.fluids:
+        for nu in np.unique(sensitivity.nu[chosen & (data.fluid == fluid)]).tolist():
+            points = chosen & (data.fluid == fluid) & (sensitivity.nu == nu)
+            for k, axis in enumerate(axes):
+                axis.plot(sensitivity.N[points], sensitivity.dmu[points, k], ls="none", zorder=4,
+                          **symbols.style(fluid, nu, 5))
+    for name, axis in zip(names, axes):
+        logarithmic(axis)
+        axis.axhline(0.0, color="k", lw=0.6)
+        axis.set_xlabel(r"Bagnold number $N$")
+        axis.set_ylabel(f"\u2202\u03bc / \u2202{symbol(name)}", parse_math=False)
+        shade_regimes(axis, labels=False)
+        say_if_thinned(axis, len(sensitivity.N))
+        if data.synthetic:
+            mark_synthetic(axis)
+    handles, labels = symbols.colour_keys("curves and points")
+    fluid_handles, fluid_labels = symbols.fluid_keys("at the data points")
+    handles += [*(line for line, _ in style_keys), *fluid_handles]
+    labels += [*(label for _, label in style_keys), *fluid_labels]
+    symbols.colour_bar(figure, axes[-1])
+    legend(axes[-1], handles, labels, fontsize=7, loc="upper left",
+           bbox_to_anchor=(1.03 + (0.45 if symbols.mapped else 0.0), 1.0))
+    figure.suptitle(title, fontsize=9, parse_math=False, y=1 - 0.08 / figure.get_figheight(), va="top")
+    figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
+
+
+def comparison(data, models, path) -> None:
+    """Several models fitted to the same data: one column per model, its curves over the data above, its residuals
+    (mu - mu_model)/sigma below.
+
+    Colour means concentration everywhere (curves, data, residuals), and the data's markers
+    are those of `figure2`. Each column's title names the model, its AIC and its difference
+    from the best; all columns share their axes, so that they compare at a glance.
+
+    **Arguments:** the `BagnoldData`; ``models``, one dict per model {"name", "curves" (its
+    `Curve`s), "residuals" (r_i = (mu_i - mu_model) / sigma_i at the data points, in data
+    order, `FitResult.residuals`), "aic", "best" (bool), optionally "tied" (bool: AIC cannot
+    tell it from the best)}; the file to write.
+    """
+    import textwrap
+
+    count = len(models)
+    panel, left, right, gap = 3.0, 0.9, 3.0, 0.45  # the gap keeps one panel's last tick label off the next's first
+    width = left + count * panel + (count - 1) * gap + right
+    title, lines = title_lines(f"{data_title(data)}: models fitted to the same data, one column each", width - 1, 10)
+    height = 6.4 + 0.17 * lines
+    figure = canvas(width, height)
+    figure.subplots_adjust(left=left / width, right=1 - right / width, bottom=0.6 / height,
+                           top=1 - (0.8 + 0.17 * lines) / height, hspace=0.08, wspace=gap / panel)
+    axes = figure.subplots(2, count, sharex=True, sharey="row", squeeze=False, gridspec_kw={"height_ratios": (2.2, 1)})
+    N = np.concatenate([curve.N for model in models for curve in model["curves"]])
+    symbols = Symbols(data)
+    aics = [model["aic"] for model in models if model["aic"] is not None and model["best"]]
+    best_aic = aics[0] if aics else None
+    keys = []
+    for model, (top, bottom) in zip(models, axes.T):
+        logarithmic(top)
+        top.set_xlim(N.min(), N.max())
+        styles, style_keys = _line_styles(model["curves"])
+        keys = keys if len(keys) >= len(style_keys) else style_keys
+        for curve in model["curves"]:
+            top.plot(curve.N, curve.mu, color=symbols.colour(curve.nu), ls=styles[tuple(curve.labels.items())],
+                     lw=1.4, zorder=3)
+        data_points(top, data, symbols, ms=4)
+        top.set_ylim(0, 1.05)
+        _residual_panel(bottom, data, np.asarray(model["residuals"]), symbols, data.mu_err is not None)
+        bottom.set_xlabel(r"Bagnold number $N$")
+        aic = "" if model["aic"] is None else f"AIC = {model['aic']:.2f}"
+        if model["aic"] is not None and best_aic is not None:
+            aic += " (best)" if model["best"] else f", dAIC = {model['aic'] - best_aic:.2f}"
+            aic += ": AIC cannot tell it from the best" if model.get("tied") else ""
+        top.set_title(textwrap.fill(model["name"], 34) + ("\n" + textwrap.fill(aic, 40) if aic else ""),
+                      fontsize=8, fontweight="bold" if model["best"] else "normal", parse_math=False)
+        if data.synthetic:
+            mark_synthetic(top, fontsize=14)
+            mark_synthetic(bottom, fontsize=9)
+    for axis in axes[1, 1:]:
+        axis.set_ylabel("")
+    axes[0, 0].set_ylabel(r"stress ratio $\mu = s/p$")
+    handles, labels = symbols.fluid_keys()
+    colours = symbols.colour_keys("data and model")
+    handles += [*colours[0], *(line for line, _ in keys)]
+    labels += [*colours[1], *(label.replace("fit", "model", 1) for _, label in keys)]
+    legend(axes[0, -1], handles, labels, fontsize=7, loc="upper left", bbox_to_anchor=(1.04, 1.0))
+    symbols.colour_bar(figure, axes[1, -1])
+    figure.suptitle(title, fontsize=10, y=1 - 0.12 / height, va="top", parse_math=False)
+    figure.savefig(path, dpi=DPI, pil_kwargs=PNG)

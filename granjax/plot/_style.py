@@ -1,0 +1,213 @@
+"""What every figure shares: its canvas, log axes, the symbols of the data, legends, titles, and literal text.
+
+A user's text (a label, a file or column name) may hold any of matplotlib's mathtext
+specials (``$ % # _ ^ \\ { }``). Every artist that shows one is made with
+``parse_math=False``, and the symbols around it are Unicode (ε, ν, μ), so that the text is
+drawn exactly as written. Only the axes' own labels and the tick labels use mathtext.
+"""
+
+from __future__ import annotations
+
+import os
+import textwrap
+
+import numpy as np
+from matplotlib import colormaps
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import Normalize
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.ticker import LogFormatterSciNotation, LogLocator, NullFormatter
+
+__all__ = ["BAND_Z", "DPI", "GRAIN_INERTIA_LIMIT", "MACRO_VISCOUS_LIMIT", "PNG", "SHOWN_POINTS", "Symbols",
+           "canvas", "data_points", "data_title", "legend", "logarithmic", "mark_synthetic", "say_if_thinned",
+           "shade_regimes", "shown", "symbol", "title_lines"]
+
+MACRO_VISCOUS_LIMIT, GRAIN_INERTIA_LIMIT = 40.0, 450.0
+"""Bagnold's regimes as Hunt et al. (2002) quote them: N < 40 and N > 450."""
+BAND_Z = 1.959963984540054
+"""The fitted curves' band: +- this many standard errors, 95 % for a normal error (every fit figure's band)."""
+DPI = 110
+PNG = {"compress_level": 1}
+"""Fast PNG compression: the files are a third larger, and written in a third of the time."""
+SHAPES = ("o", "s", "^", "D", "v", "P")
+"""The data's marker shapes, one per pair of fluids (open, then filled)."""
+MAX_COLOURS = 6
+"""Up to this many concentrations each have a colour of their own and a legend entry; more share a colour map and
+a colour bar."""
+MAX_FLUIDS = 3
+"""Up to this many fluids have a legend entry each; the rest are summed up in one."""
+LEGEND_WIDTH = 36
+"""Characters a legend line holds at its font size in the space beside the axes; a longer label wraps, and is cut
+after two lines."""
+SHOWN_POINTS = 2000
+"""At most this many data points are drawn: of more, an evenly spread subset, and the figure says so (a million
+error bars take over a minute to draw and show nothing that a few thousand do not)."""
+GREEK = {"eps": "\u03b5", "nu": "\u03bd", "mu": "\u03bc"}
+
+
+def symbol(name: str) -> str:
+    """A parameter name as a figure shows it, in Unicode: eps -> ε, a[Glycerin 30%] -> a[Glycerin 30%]."""
+    base, bracket, label = name.partition("[")
+    return GREEK.get(base, base) + bracket + label
+
+
+def canvas(width, height):
+    """A figure of ``width`` x ``height`` inches on an Agg canvas of its own."""
+    figure = Figure(figsize=(width, height))
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def logarithmic(axis, which="x"):
+    """A log axis with matplotlib's own locators and its 10^k labels."""
+    target = axis.xaxis if which == "x" else axis.yaxis
+    (axis.set_xscale if which == "x" else axis.set_yscale)("log")
+    target.set_major_locator(LogLocator(base=10, numticks=12))
+    target.set_major_formatter(LogFormatterSciNotation())
+    target.set_minor_locator(LogLocator(base=10, subs=(2.0, 5.0), numticks=12))
+    target.set_minor_formatter(NullFormatter())
+
+
+def mark_synthetic(axis, fontsize=30):
+    axis.text(0.5, 0.5, "SYNTHETIC DATA", transform=axis.transAxes, ha="center", va="center", rotation=25,
+              fontsize=fontsize, color="0.5", alpha=0.18, zorder=0, fontweight="bold")
+
+
+def shade_regimes(axis, labels=True):
+    """Bagnold's two regimes shaded, named (``labels``) at the top of the axes rather than in a legend."""
+    low, high = axis.get_xlim()
+    axis.axvspan(low, MACRO_VISCOUS_LIMIT, color="tab:blue", alpha=0.07, lw=0)
+    axis.axvspan(GRAIN_INERTIA_LIMIT, high, color="tab:red", alpha=0.07, lw=0)
+    axis.set_xlim(low, high)
+    if labels:
+        for (start, end), text, colour in (((low, MACRO_VISCOUS_LIMIT), f"macro-viscous\nN < {MACRO_VISCOUS_LIMIT:g}",
+                                            "tab:blue"),
+                                           ((GRAIN_INERTIA_LIMIT, high), f"grain-inertia\nN > {GRAIN_INERTIA_LIMIT:g}",
+                                            "tab:red")):
+            if end > start:
+                axis.text(np.sqrt(start * end), 0.985, text, transform=axis.get_xaxis_transform(), ha="center",
+                          va="top", fontsize=7, color=colour, zorder=1)
+
+
+def data_title(data) -> str:
+    """What a title calls the data: the file's name and its number of points, SYNTHETIC first where the data's own
+    flag says so."""
+    name = os.path.basename(data.path) if data.path else "data given as arrays"
+    text = f"{name} ({len(data.N):,} points)"
+    return ("SYNTHETIC DATA (not measurements): " if data.synthetic else "") + text
+
+
+def title_lines(text, width_inches, fontsize):
+    """``text`` wrapped to the width (a long file name is broken too), and its number of lines."""
+    wrapped = textwrap.fill(text, max(20, int(width_inches * 130 / fontsize)))
+    return wrapped, wrapped.count("\n") + 1
+
+
+def _short(text):
+    lines = textwrap.wrap(text, LEGEND_WIDTH) or [""]
+    return "\n".join(lines[:2]) + ("\u2026" if len(lines) > 2 else "")
+
+
+def legend(holder, handles, labels, title=None, **options):
+    """A legend whose labels and title are drawn literally, each label wrapped and cut to two lines."""
+    made = holder.legend(handles, [_short(label) for label in labels], title=title, **options)
+    for text in (*made.get_texts(), made.get_title()):
+        text.set_parse_math(False)
+    return made
+
+
+def shown(n):
+    """Which of n points are drawn: all, or `SHOWN_POINTS` spread evenly through the data's order."""
+    mask = np.zeros(n, bool)
+    mask[np.unique(np.linspace(0, n - 1, min(n, SHOWN_POINTS)).round().astype(int))] = True
+    return mask
+
+
+def say_if_thinned(axis, n):
+    if n > SHOWN_POINTS:
+        axis.text(0.01, 0.01, f"{SHOWN_POINTS:,} of the {n:,} data points shown, spread evenly",
+                  transform=axis.transAxes, fontsize=7, va="bottom")
+
+
+def _in_order(values):
+    """The distinct values in the order each first appears (by NumPy: a million points take no Python loop)."""
+    distinct, first = np.unique(values, return_index=True)
+    return distinct[np.argsort(first)].tolist()
+
+
+class Symbols:
+    """The data's symbols, the same in every figure: colour means concentration, the marker means the fluid.
+
+    Fluids take markers in the order the data first name them: the first open circles, the
+    next filled circles, then open and filled squares, triangles, ... . Up to `MAX_COLOURS`
+    concentrations take the colours C0, C1, ...; more take viridis along nu, shown by a
+    colour bar (`colour_bar`).
+    """
+
+    def __init__(self, data):
+        self.concentrations = sorted(float(nu) for nu in np.unique(np.asarray(data.nu, np.float64)))
+        self.fluids = [str(fluid) for fluid in _in_order(data.fluid)]
+        self.mapped = len(self.concentrations) > MAX_COLOURS
+        self.norm = Normalize(self.concentrations[0], self.concentrations[-1])
+        self.cmap = colormaps["viridis"]
+
+    def colour(self, nu):
+        if self.mapped:
+            return self.cmap(self.norm(float(nu)))
+        nu = float(nu)
+        return f"C{self.concentrations.index(nu)}" if nu in self.concentrations else "0.3"
+
+    def marker(self, fluid):
+        """(shape, filled) of a fluid's points."""
+        k = self.fluids.index(str(fluid)) if str(fluid) in self.fluids else 0
+        return SHAPES[(k // 2) % len(SHAPES)], k % 2 == 1
+
+    def style(self, fluid, nu, ms):
+        """The keyword arguments of a fluid's points at a concentration."""
+        shape, filled = self.marker(fluid)
+        colour = self.colour(nu)
+        return {"marker": shape, "color": colour, "mec": colour, "mfc": colour if filled else "white", "ms": ms}
+
+    def fluid_keys(self, what="data"):
+        """(handles, labels) for the fluids, each "``what``, fluid": one each up to `MAX_FLUIDS`, then one for the
+        rest."""
+        handles, labels = [], []
+        for fluid in self.fluids[:MAX_FLUIDS]:
+            shape, filled = self.marker(fluid)
+            handles.append(Line2D([], [], ls="none", marker=shape, color="0.3", mfc="0.3" if filled else "white",
+                                  ms=6))
+            labels.append(f"{what}, {fluid}" if fluid else what)
+        rest = len(self.fluids) - MAX_FLUIDS
+        if rest > 0:
+            handles.append(Line2D([], [], ls="none", marker=SHAPES[1], color="0.3", mfc="white", ms=6))
+            labels.append(f"and {rest} more fluids (markers repeat after {2 * len(SHAPES)})")
+        return handles, labels
+
+    def colour_keys(self, what="data and fit"):
+        """(handles, labels) for the concentrations: one each, or none where a colour bar shows them."""
+        if self.mapped:
+            return [], []
+        return ([Line2D([], [], color=self.colour(nu), lw=2) for nu in self.concentrations],
+                [f"\u03bd = {nu:g} ({what})" for nu in self.concentrations])
+
+    def colour_bar(self, figure, axis):
+        """Where the concentrations share a colour map: its colour bar, in a narrow strip right of ``axis``."""
+        if not self.mapped:
+            return
+        strip = axis.inset_axes([1.03, 0.0, 0.025, 1.0])
+        bar = figure.colorbar(ScalarMappable(self.norm, self.cmap), cax=strip)
+        bar.set_label("concentration \u03bd", fontsize=7)
+        bar.ax.tick_params(labelsize=7)
+
+
+def data_points(axis, data, symbols, ms=6, where=None):
+    """The data with their error bars (those of ``where``, default the shown subset), by `Symbols`."""
+    chosen = shown(len(data.N)) if where is None else where
+    for fluid in symbols.fluids:
+        for nu in np.unique(data.nu[chosen & (data.fluid == fluid)]).tolist():
+            points = chosen & (data.fluid == fluid) & (data.nu == nu)
+            axis.errorbar(data.N[points], data.mu[points], yerr=None if data.mu_err is None else data.mu_err[points],
+                          ls="none", lw=0.8, capsize=2, zorder=4, **symbols.style(fluid, nu, ms))
+    say_if_thinned(axis, len(data.N))
