@@ -36,8 +36,11 @@ def default_run(tmp_path_factory):
 def test_default_run_writes_everything(default_run):
     completed, out = default_run
     assert completed.returncode == 0, completed.stderr
-    for name in ("fit.json", "figure2.png", "convergence.png", "sensitivities.png"):
-        assert (out / name).stat().st_size > 10_000 or name == "fit.json", name
+    for name in ("figure2.png", "convergence.png", "sensitivities.png"):
+        assert (out / name).stat().st_size > 10_000, name
+    for name in ("fit.json", "points.csv", "curves.csv"):
+        assert (out / name).stat().st_size > 1_000, name
+    assert not list(out.glob(".*.part")), "a temporary file was left behind"
     assert (out / "notes.txt").read_text() == "the user's own file\n", "a file of the user's was touched"
     assert "SYNTHETIC" in completed.stdout
 
@@ -47,49 +50,105 @@ def test_json_schema(default_run):
     record = json.loads((out / "fit.json").read_text())
     required = {
         "eps", "a", "eps_std", "a_std", "correlation", "covariance", "chi2", "dof", "reduced_chi2", "aic", "bic",
-        "intervals", "n_points", "converged", "iterations", "optimizer", "data", "synthetic", "timings",
-        "sensitivities",
+        "intervals", "n_points", "converged", "iterations", "optimizer", "data", "synthetic", "timings", "model",
+        "per", "p_value",
     }
     assert required <= set(record)
+    assert "law" not in record and "points" not in record and "sensitivities" not in record
     assert record["synthetic"] is True and record["converged"] is True and record["optimizer"] == "lbfgs"
     assert record["n_points"] == 40 and record["dof"] == 38
     assert {"import", "compile", "fit"} <= set(record["timings"])
     assert set(record["intervals"]) == {"eps", "a"}
-    assert len(record["sensitivities"]["points"]["dmu_deps"]) == 40
     assert record["p_value"] == pytest.approx(__import__("scipy").stats.chi2.sf(record["chi2"], 38), rel=1e-10)
     assert record["misfit"] is None and record["p_value_reason"] is None
 
 
-def test_json_points_one_record_per_data_point(default_run):
-    """Each point's data, the model's mu there and its residual, checked against granjax.mu at the fitted values."""
-    import granjax
-    import jax
-    import numpy as np
-
-    from granjax import data
+def test_fit_json_is_the_results_own_record(default_run):
+    """fit.json holds FitResult.to_dict() of the same fit, and adds only where the data came from and how it ran."""
+    from granjax import fit
 
     _, out = default_run
     record = json.loads((out / "fit.json").read_text())
-    points = record["points"]
+    own = fit.fit(ROOT / "data" / "synthetic_bagnold.csv").to_dict()
+    assert set(record) - set(own) == {"exit_status", "data", "synthetic", "provenance", "timings",
+                                      "granjax_version"}
+    assert json.loads(json.dumps(own, allow_nan=False)) == own, "to_dict() is JSON as it is"
+    for key in ("eps", "a", "eps_std", "a_std", "chi2", "aic", "bic", "p_value"):
+        assert record[key] == pytest.approx(own[key], rel=1e-9), key
+    for key in ("names", "dof", "n_points", "status", "identifiability", "model", "per", "fixed", "problems"):
+        assert record[key] == own[key], key
+    assert record["intervals"]["a"]["95%"] == pytest.approx(own["intervals"]["a"]["95%"], rel=1e-9)
+    assert (out / "fit.json").stat().st_size < 20_000, "the summary holds no per-point arrays"
+
+
+def test_points_csv_one_row_per_data_point(default_run):
+    """Each point's data, the model there with its delta-method standard error, the residual (data - model)/sigma
+    and d mu/d theta, checked against granjax.mu, jax.grad and granjax.fit.prediction at the fitted values."""
+    import granjax
+    import jax
+    import numpy as np
+    import pandas
+
+    from granjax import data, fit
+
+    _, out = default_run
+    record = json.loads((out / "fit.json").read_text())
+    points = pandas.read_csv(out / "points.csv", keep_default_na=False)
     dataset = data.load(ROOT / "data" / "synthetic_bagnold.csv")
     assert len(points) == len(dataset) == 40
-    assert set(points[0]) == {"N", "nu", "mu", "mu_err", "mu_model", "residual", "series", "fluid"}
-    column = {key: np.array([point[key] for point in points]) for key in ("N", "nu", "mu", "mu_err", "mu_model",
-                                                                          "residual")}
+    assert list(points.columns) == ["N", "nu", "mu", "mu_err", "mu_model", "mu_model_std", "residual", "dmu_deps",
+                                    "dmu_da", "series", "fluid"]
+    column = {key: points[key].to_numpy(np.float64) for key in ("N", "nu", "mu", "mu_err", "mu_model", "residual")}
     np.testing.assert_array_equal(column["mu"], dataset.mu)
     np.testing.assert_array_equal(column["mu_err"], dataset.mu_err)
     np.testing.assert_allclose(column["mu_model"], granjax.mu(column["N"], record["eps"], record["a"], column["nu"]),
                                rtol=1e-12)
-    np.testing.assert_allclose(column["residual"], (column["mu"] - column["mu_model"]) / column["mu_err"], rtol=1e-12)
-    assert sum(r * r for r in column["residual"]) == pytest.approx(record["chi2"], rel=1e-10)
-    assert [point["fluid"] for point in points] == dataset.fluid.tolist()
-    # d mu/d theta at the points, in their order: the other columns are the records' own, not repeated.
-    assert set(record["sensitivities"]["points"]) == {"dmu_deps", "dmu_da"}
+    np.testing.assert_allclose(column["residual"], (column["mu"] - column["mu_model"]) / column["mu_err"], rtol=1e-10,
+                               atol=1e-12)
+    assert float(np.sum(column["residual"] ** 2)) == pytest.approx(record["chi2"], rel=1e-10)
+    assert points["fluid"].tolist() == dataset.fluid.tolist()
     dmu = np.array(jax.vmap(jax.grad(granjax.mu, argnums=(1, 2)), in_axes=(0, None, None, 0))(
         column["N"], record["eps"], record["a"], column["nu"])).T
-    np.testing.assert_allclose(np.array([record["sensitivities"]["points"][key] for key in ("dmu_deps", "dmu_da")]).T,
-                               dmu, rtol=1e-10, atol=1e-300)
+    np.testing.assert_allclose(points[["dmu_deps", "dmu_da"]].to_numpy(), dmu, rtol=1e-10, atol=1e-300)
+    # The model's standard error at each point: sqrt(g^T C g), granjax.fit.prediction's, at the same fit.
+    result = fit.fit(dataset)
+    for nu in np.unique(dataset.nu):
+        at = dataset.nu == nu
+        expected = fit.prediction(result, dataset.N[at], nu)
+        np.testing.assert_allclose(points["mu_model_std"].to_numpy()[at], expected.std, rtol=1e-8, atol=1e-15)
+    np.testing.assert_allclose(result.residuals, column["residual"], rtol=1e-10, atol=1e-12)
     assert abs(record["eps"] - 0.95) < 3 * record["eps_std"] and abs(record["a"] - 5) < 3 * record["a_std"]
+
+
+def test_curves_csv_holds_every_drawn_curve_with_its_band(default_run):
+    """The fit's curve at each concentration of the data, with the 95 % band of granjax.fit.prediction, and the
+    paper's lines, each against granjax.mu."""
+    import granjax
+    import numpy as np
+    import pandas
+
+    from granjax import fit
+
+    _, out = default_run
+    record = json.loads((out / "fit.json").read_text())
+    curves = pandas.read_csv(out / "curves.csv")
+    assert list(curves.columns) == ["curve", "nu", "N", "mu_model", "mu_model_std", "mu_low_95", "mu_high_95"]
+    result = fit.fit(ROOT / "data" / "synthetic_bagnold.csv")
+    fitted = curves[curves["curve"] == "fit"]
+    assert sorted(set(fitted["nu"])) == [0.375, 0.555]
+    for nu, curve in fitted.groupby("nu"):
+        N = curve["N"].to_numpy()
+        assert np.all(np.diff(N) > 0) and N[0] <= 1.0 and N[-1] >= 1e5
+        np.testing.assert_allclose(curve["mu_model"], granjax.mu(N, record["eps"], record["a"], nu), rtol=1e-12)
+        expected = fit.prediction(result, N, nu)
+        np.testing.assert_allclose(curve["mu_model_std"], expected.std, rtol=1e-8, atol=1e-15)
+        low, high = expected.band()
+        np.testing.assert_allclose(curve["mu_low_95"], low, rtol=1e-8, atol=1e-15)
+        np.testing.assert_allclose(curve["mu_high_95"], high, rtol=1e-8, atol=1e-15)
+    paper = curves[curves["curve"] == "paper"]
+    assert sorted(set(paper["nu"])) == [0.40, 0.56] and paper["mu_model_std"].isna().all()
+    for nu, curve in paper.groupby("nu"):
+        np.testing.assert_allclose(curve["mu_model"], granjax.mu(curve["N"].to_numpy(), 0.95, 5.0, nu), rtol=1e-12)
 
 
 def test_no_plot_never_imports_matplotlib(tmp_path):
@@ -250,7 +309,7 @@ def test_labels_with_hash_and_unusual_concentrations_draw_their_figures(tmp_path
         assert (tmp_path / "out" / name).stat().st_size > 10_000
     record = _strict_json(tmp_path / "out" / "fit.json")
     assert record["nu_max"] == 0.64
-    assert record["sensitivities"]["curves"][0]["nu"] == 0.4012345
+    assert (tmp_path / "out" / "curves.csv").read_text().splitlines()[1].startswith("fit,0.4012345,")
 
 
 def test_the_default_run_says_nothing_it_should_not(default_run):
@@ -260,7 +319,8 @@ def test_the_default_run_says_nothing_it_should_not(default_run):
     assert record["status"] == "converged" and record["identifiability"] == "identifiable"
     assert record["exit_status"] == 0 and record["local_minima"] == []
     timings = record["timings"]
-    assert timings["plot"] > 0 and timings["total"] >= sum(v for k, v in timings.items() if k != "total") - 1e-9
+    assert "plot" not in timings, "fit.json is written before the figures"
+    assert timings["total"] >= sum(v for k, v in timings.items() if k != "total") - 1e-9
 
 
 @pytest.mark.parametrize("make,expected", [
@@ -327,7 +387,7 @@ def test_per_fluid_records_one_value_per_label_with_eps_shared(tmp_path):
         assert entry["value"] == record[f"a[{label}]"] and entry["std"] == record[f"a[{label}]_std"]
         assert 4 < entry["value"] < 6  # the synthetic set was made with a = 5 for both fluids
     assert record["per_columns"] == {"a": "fluid"} and record["fixed"] == {}
-    assert record["law"] == "barnocki-davis"
+    assert record["model"] == "barnocki-davis"
 
 
 def test_fix_holds_a_parameter_and_records_it(tmp_path):
@@ -344,7 +404,7 @@ def test_law_exponential_fits_the_exponential_set(tmp_path):
     completed = run(["--law", "exponential", "--data", str(data), "--out", str(tmp_path)])
     assert completed.returncode == 0, completed.stderr
     record = _strict_json(tmp_path / "fit.json")
-    assert record["law"] == "exponential" and record["synthetic"] is True
+    assert record["model"] == "exponential" and record["synthetic"] is True
     # The set was made at eps = 0.95, a = 12.5 (data/make_synthetic.py --law exponential).
     for name, truth in (("eps", 0.95), ("a", 12.5)):
         assert abs(record[name] - truth) < 4 * record[f"{name}_std"], name
@@ -387,15 +447,6 @@ def test_import_works_beside_a_clone_named_granjax(tmp_path):
     assert float(value) > 0
 
 
-def test_figure_titles_name_the_users_data_and_the_paper_only_for_the_bundled_set(tmp_path):
-    from granjax import data, plot
-
-    path = tmp_path / "my_runs.csv"
-    path.write_text("\n".join(GOOD_ROWS) + "\n")
-    assert plot._data_title(data.load(path)) == "my_runs.csv (4 points): the fit, with the seed paper's Fig. 2 lines"
-    assert plot._data_title(data.load(ROOT / "data" / "synthetic_bagnold.csv")).startswith("Fig. 2 of the seed paper")
-
-
 def test_a_misfit_is_warned_of_in_one_line_and_the_exit_status_stays_0(tmp_path):
     """mu_err a tenth of the bundled set's: the model cannot describe the data within it, yet the fit is sound."""
     rows = [row for row in (ROOT / "data" / "synthetic_bagnold.csv").read_text().splitlines()
@@ -412,17 +463,67 @@ def test_a_misfit_is_warned_of_in_one_line_and_the_exit_status_stays_0(tmp_path)
     assert record["p_value"] < 1e-3 and record["misfit"] and record["status"] == "converged"
 
 
-def test_records_are_written_one_a_line_and_stay_json_whatever_their_labels(tmp_path):
-    cli = commands.script("_cli")
-    # The second label holds the text between records, the third the separator between values, the fourth a %.
-    for label in ("water", "Hunt 2002}, {Fig. 3", 'a, "b", c', "100% %s"):
-        records = cli.Records({"N": [1.5, 2.5, None, 1e-300], "fluid": [label, label, "", "\u00e9, \n"],
-                               "%s": [1, 2, 3, 4]})
-        rows = records.rows()
-        assert records.lines() == [json.dumps(row, allow_nan=False) for row in rows]
-        cli.write_json(tmp_path / "out.json", {"points": records, "n": 4})
-        text = (tmp_path / "out.json").read_text()
-        assert json.loads(text) == {"points": rows, "n": 4}
-        assert sum(line.lstrip().startswith('{"N"') for line in text.splitlines()) == 4, text
-    cli.write_json(tmp_path / "empty.json", {"points": cli.Records({"N": []})})
-    assert json.loads((tmp_path / "empty.json").read_text()) == {"points": []}
+class Killed(BaseException):
+    """The process killed at a hook: no handler of the command's catches it, as none would catch a SIGKILL."""
+
+
+def test_a_command_killed_while_it_writes_leaves_each_file_old_or_new_and_whole(tmp_path, monkeypatch):
+    """Killed half-way through points.csv, after fit.json: fit.json is the new run's, whole; points.csv the old
+    run's, whole, byte for byte. A writer into the file itself would leave half a table there."""
+    import pandas
+
+    out = tmp_path / "out"
+    assert run(["--fix", "eps=0.95", "--no-plot", "--out", str(out)]).returncode == 0
+    old_points = (out / "points.csv").read_bytes()
+    assert json.loads((out / "fit.json").read_text())["names"] == ["a"]
+    written = pandas.DataFrame.to_csv
+
+    def killed_half_way(frame, handle, **options):
+        written(frame.iloc[: len(frame) // 2], handle, **options)
+        handle.flush()
+        raise Killed
+
+    monkeypatch.setattr(pandas.DataFrame, "to_csv", killed_half_way)
+    with pytest.raises(Killed):
+        run(["--no-plot", "--out", str(out)])
+    assert json.loads((out / "fit.json").read_text())["names"] == ["eps", "a"], "fit.json: the new run's, whole"
+    assert (out / "points.csv").read_bytes() == old_points, "points.csv: the old run's, whole"
+    assert not (out / "curves.csv").read_bytes() == b""
+    assert not list(out.glob(".*.part"))
+
+
+def test_a_figure_that_fails_keeps_the_results_names_itself_and_exits_1(tmp_path, monkeypatch):
+    from granjax import plot
+
+    def broken(*arguments, **options):
+        raise RuntimeError("a bug in a figure")
+
+    monkeypatch.setattr(plot, "sensitivities", broken)
+    out = tmp_path / "out"
+    completed = run(["--out", str(out)])
+    assert completed.returncode == 1, completed.stderr
+    assert "sensitivities.png could not be drawn" in completed.stderr and "Traceback" in completed.stderr
+    for name in ("fit.json", "points.csv", "curves.csv", "figure2.png", "convergence.png"):
+        assert (out / name).stat().st_size > 1_000, name
+    assert not (out / "sensitivities.png").exists()
+
+
+def test_a_bug_is_a_traceback_and_exit_1_not_bad_input(tmp_path, monkeypatch):
+    from granjax import fit
+
+    def broken(*arguments, **options):
+        raise ValueError("an internal inconsistency")
+
+    monkeypatch.setattr(fit, "fit", broken)
+    completed = run(["--no-plot", "--out", str(tmp_path / "out")])
+    assert completed.returncode == 1
+    assert "Traceback" in completed.stderr and "an internal inconsistency" in completed.stderr
+    assert "a bug in granjax" in completed.stderr
+
+
+@pytest.mark.parametrize("name", ["fit_bagnold", "compare_models", "sample_bagnold"])
+def test_every_command_says_its_version(name):
+    import granjax
+
+    completed = commands.in_process(name, ["--version"])
+    assert completed.returncode == 0 and f"granjax {granjax.__version__}" in completed.stdout + completed.stderr

@@ -87,7 +87,7 @@ def test_a_users_closure_is_fitted_with_its_own_parameters(tmp_path):
     # The fitted curve is granjax.mu's at the fitted values: one model, not a copy.
     fitted = {k: result[k] for k in ("b", "c")}
     np.testing.assert_allclose(
-        result.residuals * dataset.mu_err + noisy,
+        noisy - result.residuals * dataset.mu_err,
         granjax.mu(N, result["eps"], result["a"], nu, law=softening_law, correlation_length=growing_length,
                    parameters=fitted), rtol=1e-12)
 
@@ -159,10 +159,10 @@ def test_the_comparison_picks_the_law_that_made_each_set(compared, law):
     by_name = {model["name"]: model for model in record["models"]}
     assert set(by_name) == {"barnocki-davis", "barnocki-davis, a per fluid", "exponential",
                             "exponential, a per fluid"}
-    assert by_name[record["best"]]["law"] == law
+    assert by_name[record["best"]]["model"] == law
     converged = [m for m in record["models"] if m["status"] == "converged" and m["identifiability"] == "identifiable"]
     assert record["best"] == min(converged, key=lambda m: m["aic"])["name"]
-    other = next(m for m in record["models"] if m["law"] != law and "per" not in m["name"])
+    other = next(m for m in record["models"] if m["model"] != law and "per" not in m["name"])
     assert other["aic"] - by_name[law]["aic"] > 4, "the wrong law should lose clearly on 40 points at 5 % noise"
     assert record["synthetic"] is True and "SYNTHETIC" in completed.stdout
     assert "best by AIC: " + record["best"] in completed.stdout
@@ -179,8 +179,12 @@ def test_comparison_json_schema(compared):
     _, out = compared["barnocki-davis"]
     record = json.loads((out / "comparison.json").read_text())
     for model in record["models"]:
-        assert {"name", "law", "chi2", "dof", "aic", "bic", "params", "std", "status"} <= set(model)
-        assert set(model["params"]) == set(model["std"])
+        # Each model's record is the one fit.json holds for its fit (FitResult.to_dict), with its name and weight.
+        assert {"name", "akaike_weight", "model", "names", "chi2", "dof", "aic", "bic", "covariance", "intervals",
+                "p_value", "per", "status"} <= set(model)
+        assert "law" not in model and "params" not in model
+        for name in model["names"]:
+            assert isinstance(model[name], float) and isinstance(model[f"{name}_std"], float), name
     tests = record["likelihood_ratio_tests"]
     assert {(t["null"], t["alternative"]) for t in tests} == {
         ("barnocki-davis", "barnocki-davis, a per fluid"), ("exponential", "exponential, a per fluid")}

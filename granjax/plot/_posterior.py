@@ -235,12 +235,11 @@ def predictive(data, bands, path, title="") -> None:
     axis.set_title(text, fontsize=10, parse_math=False)
     handles, labels = symbols.fluid_keys()
     colour_handles, colour_labels = symbols.colour_keys("data and posterior")
-    handles += [*colour_handles, Line2D([], [], color="0.3", lw=1.5)]
-    labels += [*colour_labels, "posterior median"]
-    if 1 < len(label_sets) <= 3:
-        for labels_of, style in styles.items():
-            handles.append(Line2D([], [], color="0.3", lw=1.5, ls=style))
-            labels.append("posterior, " + ", ".join(f"{name} of {label}" for name, label in labels_of))
+    handles += colour_handles
+    labels += colour_labels
+    for labels_of, style in (styles.items() if 1 < len(label_sets) <= 3 else [((), "-")]):
+        handles.append(Line2D([], [], color="0.3", lw=1.5, ls=style))
+        labels.append(", ".join(["posterior median", *(f"{name} of {label}" for name, label in labels_of)]))
     for level in sorted({float(band.level) for band in bands}):
         handles.append(Patch(color="0.5", alpha=0.35, lw=0))
         labels.append(f"{100 * level:g} % central band of the posterior")

@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.cm import ScalarMappable
-from matplotlib.colors import Normalize
+from matplotlib.colors import ListedColormap, Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import LogFormatterSciNotation, LogLocator, NullFormatter
@@ -37,7 +37,7 @@ MAX_COLOURS = 6
 """Up to this many concentrations each have a colour of their own and a legend entry; more share a colour map and
 a colour bar."""
 MAX_FLUIDS = 3
-"""Up to this many fluids have a legend entry each; the rest are summed up in one."""
+"""Beyond one more than this many fluids, the first this many have a legend entry each and the rest one."""
 LEGEND_WIDTH = 36
 """Characters a legend line holds at its font size in the space beside the axes; a longer label wraps, and is cut
 after two lines."""
@@ -151,7 +151,7 @@ class Symbols:
         self.fluids = [str(fluid) for fluid in _in_order(data.fluid)]
         self.mapped = len(self.concentrations) > MAX_COLOURS
         self.norm = Normalize(self.concentrations[0], self.concentrations[-1])
-        self.cmap = colormaps["viridis"]
+        self.cmap = ListedColormap(colormaps["viridis"](np.linspace(0.0, 0.85, 256)))  # no pale yellow on white
 
     def colour(self, nu):
         if self.mapped:
@@ -174,13 +174,14 @@ class Symbols:
         """(handles, labels) for the fluids, each "``what``, fluid": one each up to `MAX_FLUIDS`, then one for the
         rest."""
         handles, labels = [], []
-        for fluid in self.fluids[:MAX_FLUIDS]:
+        listed = self.fluids if len(self.fluids) <= MAX_FLUIDS + 1 else self.fluids[:MAX_FLUIDS]
+        for fluid in listed:
             shape, filled = self.marker(fluid)
             handles.append(Line2D([], [], ls="none", marker=shape, color="0.3", mfc="0.3" if filled else "white",
                                   ms=6))
             labels.append(f"{what}, {fluid}" if fluid else what)
-        rest = len(self.fluids) - MAX_FLUIDS
-        if rest > 0:
+        rest = len(self.fluids) - len(listed)
+        if rest:
             handles.append(Line2D([], [], ls="none", marker=SHAPES[1], color="0.3", mfc="white", ms=6))
             labels.append(f"and {rest} more fluids (markers repeat after {2 * len(SHAPES)})")
         return handles, labels

@@ -1,0 +1,127 @@
+"""Every figure of granjax.plot, drawn on a lab's file as a user makes one: 50 series, fluids and labels full of
+mathtext specials, a long file name, more concentrations than colours. Each PNG is written, every user text is
+drawn literally (never parsed as mathtext), every title names the file, and the legends stay short."""
+
+import pathlib
+import types
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+from matplotlib.text import Text
+
+import granjax
+from granjax import data, fit, plot
+
+FLUIDS = ("Glycerin 30%", r"#3 $oil$ a_{b}^c \ {x}")
+SERIES = [rf"run {k:02d} $\alpha$_{k}% #{{{k}}}" for k in range(50)]
+CONCENTRATIONS = np.linspace(0.35, 0.6, 10)
+NAME = "Lab 2026 #3 $x^2$ {final} 100% runs_of_the_rheometer_campaign_" + "with_a_very_long_name_" * 3 + ".csv"
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    """The lab's file, its shared fit, and its fit with a per fluid."""
+    rng = np.random.default_rng(30)
+    rows = []
+    for k, series in enumerate(SERIES):
+        fluid, nu = FLUIDS[k % 2], CONCENTRATIONS[k % len(CONCENTRATIONS)]
+        N = np.geomspace(20, 2e4, 4) * rng.uniform(0.8, 1.2, 4)
+        mu = np.asarray(granjax.mu(N, 0.95, 5.0 + k % 2, nu)) * rng.lognormal(0, 0.03, 4)
+        quoted = '"' + series.replace('"', '""') + '"', '"' + fluid + '"'
+        rows += [f"{quoted[0]},{quoted[1]},{nu:.4f},{n:.6g},{m:.6g},{0.03 * m:.4g}" for n, m in zip(N, mu)]
+    path = tmp_path_factory.mktemp("lab") / NAME
+    path.write_text("# a lab's own file\nseries,fluid,nu,N,mu,mu_err\n" + "\n".join(rows) + "\n")
+    dataset = data.load(path)
+    return dataset, fit.fit(dataset), fit.fit(dataset, per={"a": "fluid"})
+
+
+@pytest.fixture()
+def drawn(monkeypatch):
+    """The figures as they are saved: each one's texts are checked before its PNG is written."""
+    figures = []
+    save = Figure.savefig
+
+    def checked(figure, path, **options):
+        figures.append(figure)
+        save(figure, path, **options)
+
+    monkeypatch.setattr(Figure, "savefig", checked)
+    return figures
+
+
+def _texts(figure):
+    return [text for text in figure.findobj(Text) if text.get_visible() and text.get_text()]
+
+
+def _check(figure, path, user_texts=(*FLUIDS, "a[Glycerin 30%]")):
+    """The PNG is written; each text that shows a user's text is drawn literally; the title names the file."""
+    assert path.stat().st_size > 20_000, path.name
+    texts = _texts(figure)
+    shown = "".join(text.get_text().replace("\n", "") for text in texts)
+    for user_text in user_texts:
+        holders = [text for text in texts if user_text in text.get_text().replace("\n", "")]
+        for text in holders:
+            assert not text.get_parse_math(), (path.name, text.get_text())
+    assert NAME.replace(" ", "") in shown.replace(" ", ""), f"{path.name} does not name the data file"
+    legends = [child for axis in figure.axes for child in [axis.get_legend()] if child is not None]
+    assert sum(len(legend.get_texts()) for legend in legends) <= 14, path.name
+
+
+def test_every_fit_figure_draws_a_labs_file(lab, drawn, tmp_path):
+    dataset, shared, per_fluid = lab
+    assert len(set(dataset.series.tolist())) == 50
+    for name, result in (("shared", shared), ("per_fluid", per_fluid)):
+        sensitivity = fit.sensitivities(result)
+        bands = [fit.predicted(result, curve) for curve in sensitivity.curves]
+        paper = fit.curves(fit.Problem(dataset), {"eps": 0.95, "a": 5.0}, sensitivity.curves[0].N,
+                           groups=[(0.40, {}), (0.56, {})])
+        paths = [tmp_path / f"{name}_{figure}.png" for figure in ("figure2", "convergence", "sensitivities")]
+        plot.figure2(dataset, result, sensitivity, paths[0], paper=paper, limits={"e = 0": 0.82}, bands=bands)
+        plot.convergence(result, paths[1], data=dataset)
+        plot.sensitivities(sensitivity, dataset, paths[2])
+        for figure, path in zip(drawn[-3:], paths):
+            _check(figure, path, FLUIDS if name == "shared" else (*FLUIDS, f"a[{FLUIDS[1]}]"))
+    models = [{"name": f"barnocki-davis, {label} 100% $x$", "curves": fit.curves(result.search.problem, result.values,
+                                                                                  np.geomspace(1, 1e5, 100)),
+               "residuals": result.residuals, "aic": result.aic, "best": label == "shared", "tied": False}
+              for label, result in (("shared", shared), ("a per fluid", per_fluid))]
+    plot.comparison(dataset, models, tmp_path / "comparison.png")
+    _check(drawn[-1], tmp_path / "comparison.png", (*FLUIDS, "100% $x$"))
+
+
+def test_the_posterior_figures_draw_a_labs_file(lab, drawn, tmp_path):
+    dataset, _, per_fluid = lab
+    names = per_fluid.names
+    draws = np.random.default_rng(1).multivariate_normal([per_fluid[name] for name in names], per_fluid.covariance,
+                                                         4000)
+    intervals = {name: {"68.27%": (per_fluid[name] - per_fluid.std[name], None), "95%": (None, None)}
+                 for name in names}
+    plot.corner(names, draws, tmp_path / "corner.png", intervals=intervals, estimate=per_fluid.values,
+                title="posterior of a lab's file", data=dataset)
+    _check(drawn[-1], tmp_path / "corner.png", (f"a[{FLUIDS[1]}]",))
+    bands = []
+    for curve in fit.sensitivities(per_fluid).curves:
+        low, high = fit.predicted(per_fluid, curve).band(1.645)
+        bands.append(types.SimpleNamespace(nu=curve.nu, labels=curve.labels, columns={"a": "fluid"}, N=curve.N,
+                                           median=curve.mu, low=low, high=high, level=0.9))
+    plot.predictive(dataset, bands, tmp_path / "predictive.png", title="Fig. 2 with the posterior")
+    _check(drawn[-1], tmp_path / "predictive.png")
+    assert any("90 % central band" in text.get_text() for text in _texts(drawn[-1])), "the band's level is named"
+
+
+def test_one_series_of_water_draws_open_circles(tmp_path, drawn):
+    """Markers follow the order of the fluids, whatever their language: the first fluid is open."""
+    N = np.geomspace(30, 3e4, 12)
+    dataset = data.BagnoldData.from_arrays(N=N, mu=np.asarray(granjax.mu(N, 0.95, 5.0, 0.5)) * 1.01, nu=0.5,
+                                           mu_err=0.02, fluid=np.array(["Wasser"] * 6 + ["Glyzerin"] * 6))
+    result = fit.fit(dataset)
+    sensitivity = fit.sensitivities(result)
+    plot.figure2(dataset, result, sensitivity, tmp_path / "figure2.png")
+    assert (tmp_path / "figure2.png").stat().st_size > 20_000
+    axis = drawn[-1].axes[0]
+    fills = {}
+    for line in axis.get_lines():
+        if line.get_marker() in ("o", "s") and len(line.get_xdata()):
+            fills[float(line.get_xdata()[0])] = line.get_markerfacecolor()
+    assert fills[float(N[0])] == "white" and fills[float(N[6])] != "white"
