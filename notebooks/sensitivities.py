@@ -38,7 +38,7 @@ import numpy as np  # noqa: E402
 import granjax  # noqa: E402
 from granjax import data, fit  # noqa: E402
 
-ROOT = pathlib.Path.cwd() if (pathlib.Path.cwd() / "data").exists() else pathlib.Path.cwd().parent
+DATA = pathlib.Path(granjax.__file__).resolve().parents[1] / "data"  # the clone's data/, from any folder
 EPS, A = 0.95, 5.0  # the paper's values for Fig. 2
 CONCENTRATIONS = (0.40, 0.56)
 N = jnp.geomspace(1.0, 1e5, 600)
@@ -138,7 +138,7 @@ print("largest shift of mu from a 0.01 error in nu:", {k: round(v, 4) for k, v i
 # ## 4. Information along N: the Fisher matrix J^T W J
 
 # %%
-dataset = data.load(ROOT / "data" / "synthetic_bagnold.csv")
+dataset = data.load(DATA / "synthetic_bagnold.csv")
 result = fit.fit(dataset)
 J = result.search.jacobian  # dr/d(eps, a) at the optimum, weighted by 1/sigma
 order = np.argsort(dataset.N)
@@ -382,7 +382,7 @@ for nu in CONCENTRATIONS:
 
 # %%
 for name in ("synthetic_bagnold.csv", "synthetic_exponential.csv"):
-    bundled = data.load(ROOT / "data" / name)
+    bundled = data.load(DATA / name)
     comparison = fit.compare(bundled, {law: {"model": model} for law, model in fit.MODELS.items()})
     print(name)
     print(comparison.table(synthetic=bundled.synthetic), end="\n\n")

@@ -21,12 +21,13 @@ def test_committed_without_outputs_and_paired_with_the_py_file():
     )
 
 
-def test_runs_top_to_bottom():
+def test_runs_top_to_bottom_from_any_folder(tmp_path):
+    """Run from a folder outside the repository: the notebook finds the bundled data by itself."""
     from nbclient import NotebookClient
     from nbclient.exceptions import CellExecutionError
 
     notebook = nbformat.read(NOTEBOOK, as_version=4)
-    client = NotebookClient(notebook, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOKS)}})
+    client = NotebookClient(notebook, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}})
     try:
         client.execute()
     except CellExecutionError as error:
