@@ -57,7 +57,8 @@ class _Version(argparse.Action):
     def __call__(self, parser, namespace, values, option_string=None):
         import granjax
 
-        parser.exit(message=f"{parser.prog} (granjax {granjax.__version__})\n")
+        print(f"{parser.prog} (granjax {granjax.__version__})")
+        parser.exit()
 
 
 def add_data_options(parser, default_data: pathlib.Path, default_out: pathlib.Path, data_help: str = "") -> None:

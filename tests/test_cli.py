@@ -526,4 +526,4 @@ def test_every_command_says_its_version(name):
     import granjax
 
     completed = commands.in_process(name, ["--version"])
-    assert completed.returncode == 0 and f"granjax {granjax.__version__}" in completed.stdout + completed.stderr
+    assert completed.returncode == 0 and completed.stdout == f"{name}.py (granjax {granjax.__version__})\n"
