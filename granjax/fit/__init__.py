@@ -5,7 +5,7 @@ kernel) -> global scan (``_scan``) -> optax's L-BFGS, with the active set on chi
 (``_optimize``, ``_kinks``) -> `FitResult` (``_result``, with ``_statistics``) ->
 profile-likelihood intervals (``_profile``) -> sensitivities and curves (``_sensitivity``) ->
 the fitted curve's standard error (``_prediction``); several models on the same data -> `Comparison` (``_compare``).
-Nothing here writes files or JSON: that is the command line's business.
+Nothing here writes files: the results give their records (``to_dict``), the command line writes them.
 
 Needs optax and scipy (imported when a fit runs) and float64.
 """
@@ -18,7 +18,7 @@ from ._models import BARNOCKI_DAVIS, EXPONENTIAL, MODELS, ClosureStressRatio, Mo
 from ._prediction import Prediction, predicted, prediction
 from ._problem import Points, Problem, residuals
 from ._profile import profile, profile_intervals
-from ._result import FitResult, Identifiability, LocalMinimum, Search, Status
+from ._result import FitResult, Identifiability, LocalMinimum, Search, Status, json_ready
 from ._scan import SCAN_CANDIDATES, SCAN_POINTS
 from ._statistics import LEVELS, chi2_survival, delta_chi2_threshold
 from ._sensitivity import Curve, Sensitivities, curves, sensitivities
@@ -28,5 +28,5 @@ __all__ = ["AIC_TIE", "BARNOCKI_DAVIS", "DEFAULT_START", "EXPONENTIAL", "LEVELS"
     "SCAN_CANDIDATES", "SCAN_POINTS", "SEEDS", "TOLERANCE", "ClosureStressRatio", "Comparison", "Curve",
     "FitError", "FitResult", "Identifiability", "LikelihoodRatio", "LocalMinimum", "Model", "ModelParameter",
     "Points", "Prediction", "Problem", "Search", "Sensitivities", "Status", "Transform", "closure_model",
-    "chi2_survival", "compare", "curves", "delta_chi2_threshold", "fit", "likelihood_ratio", "predicted", "prediction", "profile",
-    "profile_intervals", "residuals", "sensitivities"]
+    "chi2_survival", "compare", "curves", "delta_chi2_threshold", "fit", "json_ready", "likelihood_ratio", "predicted",
+    "prediction", "profile", "profile_intervals", "residuals", "sensitivities"]
