@@ -225,8 +225,17 @@ def write_json(path: pathlib.Path, record: dict) -> None:
 
 
 def write_table(path: pathlib.Path, frame) -> None:
-    """A pandas DataFrame as CSV, written atomically (`write_atomically`); empty cells where a value is missing."""
-    write_atomically(path, lambda handle: frame.to_csv(handle, index=False))
+    """A pandas DataFrame as CSV, written atomically (`write_atomically`); empty cells where a value is missing.
+
+    Arrow's CSV writer, not ``DataFrame.to_csv``: both write each float in its shortest form that reads back
+    to the same bits, but pandas formats them one by one in Python, which a million-point table (ten million
+    numbers) would make the slowest part of a command.
+    """
+    import pyarrow
+    import pyarrow.csv
+
+    table = pyarrow.Table.from_pandas(frame, preserve_index=False)
+    write_atomically(path, lambda handle: pyarrow.csv.write_csv(table, handle), mode="wb")
 
 
 def figure_grid(dataset):

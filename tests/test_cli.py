@@ -470,20 +470,20 @@ class Killed(BaseException):
 def test_a_command_killed_while_it_writes_leaves_each_file_old_or_new_and_whole(tmp_path, monkeypatch):
     """Killed half-way through points.csv, after fit.json: fit.json is the new run's, whole; points.csv the old
     run's, whole, byte for byte. A writer into the file itself would leave half a table there."""
-    import pandas
+    import pyarrow.csv
 
     out = tmp_path / "out"
     assert run(["--fix", "eps=0.95", "--no-plot", "--out", str(out)]).returncode == 0
     old_points = (out / "points.csv").read_bytes()
     assert json.loads((out / "fit.json").read_text())["names"] == ["a"]
-    written = pandas.DataFrame.to_csv
+    written = pyarrow.csv.write_csv
 
-    def killed_half_way(frame, handle, **options):
-        written(frame.iloc[: len(frame) // 2], handle, **options)
+    def killed_half_way(table, handle, **options):
+        written(table.slice(0, table.num_rows // 2), handle, **options)
         handle.flush()
         raise Killed
 
-    monkeypatch.setattr(pandas.DataFrame, "to_csv", killed_half_way)
+    monkeypatch.setattr(pyarrow.csv, "write_csv", killed_half_way)
     with pytest.raises(Killed):
         run(["--no-plot", "--out", str(out)])
     assert json.loads((out / "fit.json").read_text())["names"] == ["eps", "a"], "fit.json: the new run's, whole"
