@@ -311,6 +311,35 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
         gradient = 2 * np.einsum("mnk,mn->mk", J, r)
         advance(False, np.concatenate([chi2, np.full(len(Y) - m, chi2[-1])]),
                 np.concatenate([gradient, np.repeat(gradient[-1:], len(Y) - m, axis=0)]))
+    return _gauss_newton_finish(problem, done, free, constrained)
+
+
+def _gauss_newton_finish(problem, done, free, constrained):
+    """One Gauss-Newton step from each converged row, kept where it lowers chi^2.
+
+    L-BFGS stops once within ``tolerance`` of the optimum; chi^2 is nearly quadratic there, so
+    one Gauss-Newton step lands on the optimum to rounding. That matters where the tolerance is
+    not in standard errors: without degrees of freedom the optimum is the exact solution, which a
+    user compares with scipy's to the last digits. Rows on a kink surface keep their point.
+    """
+    rows = [row for row, end in enumerate(done) if end.status is Status.CONVERGED and end.distance > 0
+            and not np.any(constrained[row] >= 0)]
+    if not rows:
+        return done
+    steps, _ = gauss_newton(np.stack([done[row].r for row in rows]), np.stack([done[row].J for row in rows]),
+                            problem.absolute_sigma, free[rows])
+    finite = np.all(np.isfinite(steps), axis=1)
+    rows, steps = [row for row, ok in zip(rows, finite) if ok], steps[finite]
+    if not rows:
+        return done
+    Z = np.stack([done[row].z for row in rows]) + steps
+    r, J = problem.evaluate(Z)
+    J = J * free[rows][:, None, :]
+    _, distance = gauss_newton(r, J, problem.absolute_sigma, free[rows])
+    for i, row in enumerate(rows):
+        chi2 = float(r[i] @ r[i])
+        if chi2 <= done[row].chi2:
+            done[row] = dataclasses.replace(done[row], z=Z[i], chi2=chi2, r=r[i], J=J[i], distance=float(distance[i]))
     return done
 
 
