@@ -6,6 +6,7 @@ what a fresh process imports and prints); the rest run through the command's own
 (tests/support/commands.py).
 """
 
+import csv
 import json
 import os
 import pathlib
@@ -70,7 +71,7 @@ def test_fit_json_is_the_results_own_record(default_run):
     _, out = default_run
     record = json.loads((out / "fit.json").read_text())
     own = fit.fit(ROOT / "data" / "synthetic_bagnold.csv").to_dict()
-    assert set(record) - set(own) == {"exit_status", "data", "synthetic", "provenance", "timings",
+    assert set(record) - set(own) == {"exit_status", "data", "synthetic", "provenance", "warnings", "timings",
                                       "granjax_version"}
     assert json.loads(json.dumps(own, allow_nan=False)) == own, "to_dict() is JSON as it is"
     for key in ("eps", "a", "eps_std", "a_std", "chi2", "aic", "bic", "p_value"):
@@ -309,7 +310,9 @@ def test_labels_with_hash_and_unusual_concentrations_draw_their_figures(tmp_path
         assert (tmp_path / "out" / name).stat().st_size > 10_000
     record = _strict_json(tmp_path / "out" / "fit.json")
     assert record["nu_max"] == 0.64
-    assert (tmp_path / "out" / "curves.csv").read_text().splitlines()[1].startswith("fit,0.4012345,")
+    with open(tmp_path / "out" / "curves.csv", newline="") as handle:
+        first = next(iter(csv.DictReader(handle)))
+    assert (first["curve"], first["nu"]) == ("fit", "0.4012345"), first
 
 
 def test_the_default_run_says_nothing_it_should_not(default_run):
