@@ -233,7 +233,10 @@ def figure_grid(dataset):
     paper's Fig. 2 range 1 to 1e5."""
     import numpy as np
 
-    return np.geomspace(min(1.0, dataset.N.min() / 3), max(1e5, dataset.N.max() * 3), 300)
+    largest = float(dataset.N.max())
+    # Widened by 3 only where that stays a float64 (N up to its largest finite value is valid input).
+    high = largest * 3 if largest < np.finfo(np.float64).max / 3 else largest
+    return np.geomspace(min(1.0, dataset.N.min() / 3), max(1e5, high), 300)
 
 
 def draw_figures(program: str, figures: dict, out: pathlib.Path) -> list:

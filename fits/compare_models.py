@@ -12,9 +12,11 @@ unless --no-plot, comparison.png (the data with every model's curves, and the re
 (mu - mu_model)/sigma). Each file is written whole or not at all; files of other names in
 --out are left alone. A table goes to stdout.
 
-The best model is the one of lowest AIC (lmfit's, n ln(chi^2/n) + 2k, as in fit.json)
-among the fits that give a result to trust; a model within dAIC < 2 of it cannot be told
-apart from it, and the table says so. Nested pairs (a law shared against the same
+The best model is the one of lowest AICc (AIC + 2k(k+1)/(n-k-1), with AIC = chi^2 + 2k
+given mu_err and n ln(chi^2/n) + 2k with unit weights, as in fit.json) among the fits with an
+optimum (converged, or converged on a physical bound such as eps = 1); a model within
+dAICc < 2 of it cannot be told apart from it, and the table says so; a model not ranked is
+named in the verdict with its reason. Nested pairs (a law shared against the same
 law per label) get a likelihood-ratio test.
 
 Exit status: 0 when the best model's fit is one to trust; 3 when no fit is (the outputs are
@@ -92,7 +94,7 @@ def compare_and_report(args, fix, per) -> int:
 
         grid = _cli.figure_grid(dataset)
         models = [{"name": name, "curves": fitting.curves(result.search.problem, result.values, grid),
-                   "residuals": result.residuals, "aic": result.aic, "best": name == comparison.best,
+                   "residuals": result.residuals, "aicc": result.aicc, "best": name == comparison.best,
                    "tied": name in comparison.indistinguishable}
                   for name, result in comparison.results.items()]
         written += _cli.draw_figures("compare_models.py", {

@@ -161,17 +161,17 @@ def test_the_comparison_picks_the_law_that_made_each_set(compared, law):
                             "exponential, a per fluid"}
     assert by_name[record["best"]]["model"] == law
     converged = [m for m in record["models"] if m["status"] == "converged" and m["identifiability"] == "identifiable"]
-    assert record["best"] == min(converged, key=lambda m: m["aic"])["name"]
+    assert record["best"] == min(converged, key=lambda m: m["aicc"])["name"]
     other = next(m for m in record["models"] if m["model"] != law and "per" not in m["name"])
-    assert other["aic"] - by_name[law]["aic"] > 4, "the wrong law should lose clearly on 40 points at 5 % noise"
+    assert other["aic"] - by_name[law]["aicc"] > 4, "the wrong law should lose clearly on 40 points at 5 % noise"
     assert record["synthetic"] is True and "SYNTHETIC" in completed.stdout
-    assert "best by AIC: " + record["best"] in completed.stdout
-    best_aic = by_name[record["best"]]["aic"]
-    tied = [m["name"] for m in converged if m["name"] != record["best"] and m["aic"] - best_aic < 2]
+    assert "best by AICc: " + record["best"] in completed.stdout
+    best_aic = by_name[record["best"]]["aicc"]
+    tied = [m["name"] for m in converged if m["name"] != record["best"] and m["aicc"] - best_aic < 2]
     assert record["indistinguishable"] == tied
-    assert ("AIC cannot tell" in completed.stdout) == bool(tied) and record["verdict"] in completed.stdout
+    assert ("AICc cannot tell" in completed.stdout) == bool(tied) and record["verdict"] in completed.stdout
     # On each set, the law's fit with a per fluid adds a parameter that the set (one a for both fluids) does not
-    # need: its AIC lies within 2 of the shared fit's, and the comparison must say that AIC cannot tell them apart.
+    # need: its AICc lies within 2 of the shared fit's, and the comparison must say that AICc cannot tell them apart.
     assert {law, f"{law}, a per fluid"} == {record["best"], *tied}
 
 
@@ -180,7 +180,7 @@ def test_comparison_json_schema(compared):
     record = json.loads((out / "comparison.json").read_text())
     for model in record["models"]:
         # Each model's record is the one fit.json holds for its fit (FitResult.to_dict), with its name and weight.
-        assert {"name", "akaike_weight", "model", "names", "chi2", "dof", "aic", "bic", "covariance", "intervals",
+        assert {"name", "akaike_weight", "model", "names", "chi2", "dof", "aic", "aicc", "bic", "covariance", "intervals",
                 "p_value", "per", "status"} <= set(model)
         assert "law" not in model and "params" not in model
         for name in model["names"]:

@@ -84,7 +84,7 @@ def test_every_fit_figure_draws_a_labs_file(lab, drawn, tmp_path):
             _check(figure, path, FLUIDS if name == "shared" else (*FLUIDS, f"a[{FLUIDS[1]}]"))
     models = [{"name": f"barnocki-davis, {label} 100% $x$", "curves": fit.curves(result.search.problem, result.values,
                                                                                   np.geomspace(1, 1e5, 100)),
-               "residuals": result.residuals, "aic": result.aic, "best": label == "shared", "tied": False}
+               "residuals": result.residuals, "aicc": result.aicc, "best": label == "shared", "tied": False}
               for label, result in (("shared", shared), ("a per fluid", per_fluid))]
     plot.comparison(dataset, models, tmp_path / "comparison.png")
     _check(drawn[-1], tmp_path / "comparison.png", (*FLUIDS, "100% $x$"))

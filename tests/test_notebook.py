@@ -36,4 +36,4 @@ def test_runs_top_to_bottom_from_any_folder(tmp_path):
     assert sum("image/png" in output.get("data", {}) for output in outputs) >= 6, "the figures are missing"
     text = "".join(output.get("text", "") for output in outputs)
     assert "SYNTHETIC" in text and "D-optimal" in text and "relative difference" in text
-    assert "best by AIC: barnocki-davis" in text and "best by AIC: exponential" in text
+    assert "best by AICc: barnocki-davis" in text and "best by AICc: exponential" in text

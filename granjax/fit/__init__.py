@@ -20,13 +20,13 @@ from ._problem import Points, Problem, residuals
 from ._profile import profile, profile_intervals
 from ._result import FitResult, Identifiability, LocalMinimum, Search, Status, json_ready
 from ._scan import SCAN_CANDIDATES, SCAN_POINTS
-from ._statistics import LEVELS, chi2_survival, delta_chi2_threshold
+from ._statistics import LEVELS, Criteria, chi2_survival, delta_chi2_threshold, information_criteria
 from ._sensitivity import Curve, Sensitivities, curves, sensitivities
 from ._transform import Transform
 
 __all__ = ["AIC_TIE", "BARNOCKI_DAVIS", "DEFAULT_START", "EXPONENTIAL", "LEVELS", "MAX_ITERATIONS", "MODELS",
-    "SCAN_CANDIDATES", "SCAN_POINTS", "SEEDS", "TOLERANCE", "ClosureStressRatio", "Comparison", "Curve",
+    "SCAN_CANDIDATES", "SCAN_POINTS", "SEEDS", "TOLERANCE", "ClosureStressRatio", "Comparison", "Criteria", "Curve",
     "FitError", "FitResult", "Identifiability", "LikelihoodRatio", "LocalMinimum", "Model", "ModelParameter",
     "Points", "Prediction", "Problem", "Search", "Sensitivities", "Status", "Transform", "closure_model",
-    "chi2_survival", "compare", "curves", "delta_chi2_threshold", "fit", "json_ready", "likelihood_ratio", "predicted",
+    "chi2_survival", "compare", "curves", "delta_chi2_threshold", "fit", "information_criteria", "json_ready", "likelihood_ratio", "predicted",
     "prediction", "profile", "profile_intervals", "residuals", "sensitivities"]

@@ -2,13 +2,18 @@
 
 Each model is fitted by `granjax.fit.fit` exactly as on its own, so that a comparison's
 numbers are those of the single fits. Two criteria answer two questions:
-- **AIC** (and BIC), as `FitResult` defines them (lmfit's, n ln(chi^2/n) + 2k), rank
-  models that need not be nested, such as two restitution laws. The best model is the one
-  of lowest AIC among the fits to trust (`FitResult.trusted`): a fit that gives no
-  result to trust cannot win. The Akaike weights exp(-Delta/2) / sum say how strongly.
-  A model within `AIC_TIE` of the best cannot be told apart from it (Burnham & Anderson
-  2002, Model Selection and Multimodel Inference, sec. 2.6: Delta < 2 is substantial
-  support for both), and the comparison says so rather than name a winner alone.
+- **AICc** (with AIC and BIC beside it), as `FitResult` defines them (by the weights:
+  chi^2 + 2k with ``mu_err``, n ln(chi^2/n) + 2k with unit weights, each with Burnham &
+  Anderson's small-sample correction 2k(k+1)/(n-k-1); `granjax.fit._statistics`), ranks
+  models that need not be nested, such as two restitution laws. Every model whose fit has
+  an optimum (`FitResult.has_optimum`: converged and identifiable, or converged on a
+  physical bound) is ranked; the best is the one of lowest AICc among them. A model left
+  out is named in the verdict with its reason, so that no sentence of the verdict holds
+  only because of it. The Akaike weights exp(-Delta/2) / sum, Delta = AICc - AICc_min,
+  say how strongly. A model within `AIC_TIE` of the best cannot be told apart from it
+  (Burnham & Anderson 2002, Model Selection and Multimodel Inference, sec. 2.6: Delta < 2
+  is substantial support for both), and the comparison says so rather than name a winner
+  alone.
 - A **likelihood-ratio test** decides between nested models: the same law and fixed
   values, one with parameters shared and one with some of them per label (``per``). By
   Wilks' theorem the statistic is chi^2-distributed with as many degrees of freedom as
@@ -32,7 +37,7 @@ from ._statistics import chi2_survival
 __all__ = ["AIC_TIE", "Comparison", "LikelihoodRatio", "compare", "likelihood_ratio"]
 
 AIC_TIE = 2.0
-"""Models whose AIC differs from the best's by less than this cannot be told apart by AIC."""
+"""Models whose AICc differs from the best's by less than this cannot be told apart by AICc."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,10 +53,11 @@ class LikelihoodRatio:
 
 @dataclasses.dataclass(frozen=True)
 class Comparison:
-    """The fits by name (in the order asked for), the best by AIC, Akaike weights and the nested tests.
+    """The fits by name (in the order asked for), the best by AICc, Akaike weights and the nested tests.
 
-    ``indistinguishable`` names the other fits to trust whose AIC lies within `AIC_TIE` of the
-    best's: AIC cannot tell them from it.
+    ``indistinguishable`` names the other ranked fits whose AICc lies within `AIC_TIE` of the
+    best's: AICc cannot tell them from it. ``left_out`` is {name: why} for each fit not
+    ranked (no optimum, or no AICc).
     """
 
     results: Mapping[str, FitResult]
@@ -59,49 +65,61 @@ class Comparison:
     weights: Mapping[str, float]
     tests: tuple[LikelihoodRatio, ...]
     indistinguishable: tuple[str, ...] = ()
+    left_out: Mapping[str, str] = dataclasses.field(default_factory=dict)
 
     @property
     def verdict(self) -> str:
-        """One line: the best by AIC, and whether AIC can tell it from the others."""
+        """The best by AICc, whether AICc can tell it from the other ranked models, and which were not ranked."""
         if self.best is None:
-            return "best by AIC: none (no fit gives a result to trust)"
-        if not self.indistinguishable:
-            return f"best by AIC: {self.best} (every other fit to trust lies {AIC_TIE:g} or more above it)"
-        others = ", ".join(self.indistinguishable)
-        return (f"best by AIC: {self.best}, but {others} within dAIC < {AIC_TIE:g}: AIC cannot tell "
-                f"{'these models' if len(self.indistinguishable) > 1 else 'the two'} apart")
+            text = "best by AICc: none (no fit has an optimum to rank)"
+        elif not self.indistinguishable:
+            others = len(self.weights) - 1
+            text = (f"best by AICc: {self.best} (every other ranked model lies dAICc >= {AIC_TIE:g} above it)"
+                    if others else f"best by AICc: {self.best} (the only model ranked)")
+        else:
+            others = ", ".join(self.indistinguishable)
+            text = (f"best by AICc: {self.best}, but {others} within dAICc < {AIC_TIE:g}: AICc cannot tell "
+                    f"{'these models' if len(self.indistinguishable) > 1 else 'the two'} apart")
+        if self.left_out:
+            text += "; not ranked: " + "; ".join(f"{name} ({why})" for name, why in self.left_out.items())
+        return text
 
     def to_dict(self) -> dict:
         """The comparison as comparison.json holds it, JSON-ready: for each model its name, its Akaike weight
-        (None for a fit that gives no result to trust) and the record fit.json holds for that fit
-        (`FitResult.to_dict`); the best, the models AIC cannot tell from it, and the likelihood-ratio tests."""
+        (None for a fit not ranked) and the record fit.json holds for that fit (`FitResult.to_dict`); the best,
+        the models AICc cannot tell from it, those not ranked and why, and the likelihood-ratio tests."""
         return json_ready({
             "models": [{"name": name, "akaike_weight": self.weights.get(name), **result.to_dict()}
                        for name, result in self.results.items()],
             "best": self.best,
             "indistinguishable": list(self.indistinguishable),
+            "left_out": dict(self.left_out),
             "verdict": self.verdict,
-            "criterion": "AIC = n ln(chi2/n) + 2k (lmfit), lowest among the fits to trust (status 'converged', "
-                         "identifiability 'identifiable')",
+            "criterion": "AICc = AIC + 2k(k+1)/(n-k-1), with AIC = chi2 + 2k (absolute sigma, mu_err) or "
+                         "n ln(chi2/n) + 2k (unit weights); lowest among the fits with an optimum (converged and "
+                         "identifiable, or converged on a physical bound)",
             "likelihood_ratio_tests": [dataclasses.asdict(test) for test in self.tests],
         })
 
     def table(self, synthetic: bool = False) -> str:
         """A plain-text table a reader can quote: one row per model, then the tests and the verdict."""
-        rows = [("model", "k", "chi2", "dof", "AIC", "dAIC", "weight", "BIC", "parameters (+- std)", "status")]
-        best_aic = None if self.best is None else self.results[self.best].aic
+        rows = [("model", "k", "chi2", "dof", "AIC", "AICc", "dAICc", "weight", "BIC", "parameters (+- std)",
+                 "status")]
+        best_aicc = None if self.best is None else self.results[self.best].aicc
         for name, result in self.results.items():
-            aic = result.aic
+            aic, aicc = result.aic, result.aicc
             parameters = ", ".join(
-                f"{key} = {value:.5g}" + ("" if result.std is None else f" +- {result.std[key]:.2g}")
+                f"{key} = {value:.5g}" + ("" if result.std is None or key not in result.std else f" +- {result.std[key]:.2g}")
+                + (" (bound)" if key in result.bound else "")
                 for key, value in result.values.items())
             rows.append((
                 name, str(len(result.names)), f"{result.chi2:.4g}", str(result.dof),
                 "-" if aic is None else f"{aic:.3f}",
-                "-" if aic is None or best_aic is None else f"{aic - best_aic:.3f}",
+                "-" if aicc is None else f"{aicc:.3f}",
+                "-" if aicc is None or best_aicc is None else f"{aicc - best_aicc:.3f}",
                 f"{self.weights[name]:.3f}" if name in self.weights else "-",
                 "-" if result.bic is None else f"{result.bic:.3f}",
-                parameters, "trusted" if result.trusted else result.status.value if not result.converged
+                parameters, "at bound" if result.trusted and result.bound else "trusted" if result.trusted else result.status.value if not result.converged
                 else result.identifiability.value,
             ))
         widths = [max(len(row[j]) for row in rows) for j in range(len(rows[0]))]
@@ -157,15 +175,27 @@ def compare(data, variants: Mapping[str, Mapping] | Sequence[tuple[str, Mapping]
     if len(set(names)) != len(names):
         raise ValueError(f"compare: variant names must differ; given {names}")
     results = {name: fit(data, **{**options, **arguments}) for name, arguments in pairs}
-    trusted = {name: r.aic for name, r in results.items()
-               if r.trusted and r.aic is not None and math.isfinite(r.aic)}
-    best = min(trusted, key=trusted.get) if trusted else None
+    ranked, left_out = {}, {}
+    for name, result in results.items():
+        if not result.has_optimum:
+            left_out[name] = result.message
+        elif result.aicc is None or not math.isfinite(result.aicc):
+            left_out[name] = (f"AICc undefined: {result.n_points} points for {len(result.names)} parameters"
+                              if result.aic is not None else "AICc undefined: chi^2 at its floor")
+        else:
+            ranked[name] = result.aicc
+    best = min(ranked, key=ranked.get) if ranked else None
+    for name in left_out:
+        aicc = results[name].aicc
+        if best is not None and aicc is not None and aicc < ranked[best]:
+            # Where it stopped it already beats the best: the ranking cannot say which is better.
+            left_out[name] += f"; where it stopped its AICc is already {ranked[best] - aicc:.3g} below the best's"
     weights = {}
-    if trusted:
-        delta = np.array([trusted[name] - trusted[best] for name in trusted])
+    if ranked:
+        delta = np.array([ranked[name] - ranked[best] for name in ranked])
         w = np.exp(-delta / 2)
-        weights = dict(zip(trusted, (float(x) for x in w / w.sum())))
+        weights = dict(zip(ranked, (float(x) for x in w / w.sum())))
     tests = tuple(likelihood_ratio(results[a], results[b], (a, b))
                   for a in names for b in names if a != b and _nested(results[a], results[b]))
-    tied = tuple(name for name in trusted if name != best and trusted[name] - trusted[best] < AIC_TIE)
-    return Comparison(results, best, weights, tests, tied)
+    tied = tuple(name for name in ranked if name != best and ranked[name] - ranked[best] < AIC_TIE)
+    return Comparison(results, best, weights, tests, tied, left_out)

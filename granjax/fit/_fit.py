@@ -17,7 +17,8 @@ from ._models import BARNOCKI_DAVIS, TYPICAL
 from ._optimize import MAX_ITERATIONS, SEEDS, TOLERANCE, polish, prepare, threshold_95
 from ._problem import Problem
 from ._profile import profile_intervals
-from ._result import LocalMinimum, Status, build
+from ._bound import settle_on_bound
+from ._result import Identifiability, LocalMinimum, Status, build
 from ._scan import SCAN_POINTS, scan
 
 __all__ = ["DEFAULT_START", "fit"]
@@ -81,8 +82,11 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     timings = {"compile": time.perf_counter() - timer}
     timer = time.perf_counter()
     r, _ = problem.evaluate(start_z[None])
-    if not np.isfinite(r).all():
-        raise FitError(f"chi^2 is not finite at the start {_describe(problem, start)}")
+    with np.errstate(over="ignore", invalid="ignore"):
+        squares = r[0] * r[0]
+        total = squares.sum()
+    if not np.isfinite(total):
+        raise FitError(_not_finite(problem, start, squares))
     seeds = scan(problem, start_z, SEEDS)
     timings["scan"] = time.perf_counter() - timer
     arguments = dict(optimizer=optimizer, max_iterations=max_iterations, tolerance=tolerance,
@@ -112,6 +116,11 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
             result = result.with_intervals(None, ["with unit weights and chi^2 at its floor, the profile cannot "
                                                   "resolve intervals; the standard errors stand"])
         result = result.with_timings(intervals=time.perf_counter() - timer)
+    if result.identifiability is Identifiability.ON_BOUND and result.status is not Status.NONFINITE:
+        given = dict(zip(problem.names, start))
+        result = settle_on_bound(result, lambda bound: fit(
+            data, optimizer, given, max_iterations, tolerance, learning_rate, intervals, model=model,
+            fix={**problem.fixed, **bound}, per=per), intervals)
     if not result.converged:
         reason = next((problem for problem in result.problems if "max_iterations" in problem), result.status.message)
         warnings.warn(f"the {optimizer} fit did not converge: {reason} (likely cause: {result.status.cause})",
@@ -181,6 +190,20 @@ def _start(problem, start):
             raise FitError(f"invalid start: {name} = {value!r} must lie inside ({transform.low:g}, "
                            f"{transform.high:g}) to start a fit")
     return start
+
+
+def _not_finite(problem, start, squares):
+    """Which rows make chi^2 not finite at the start: those whose r^2 is not finite, or, where only the sum
+    overflows, those whose r^2 alone exceeds float64's largest number over the number of points."""
+    rows = np.flatnonzero(~np.isfinite(squares))
+    if not len(rows):
+        rows = np.flatnonzero(squares > np.finfo(np.float64).max / len(squares))
+    data = problem.data
+    shown = "; ".join(f"line {data.line[row]} (N = {data.N[row]:g}, mu = {data.mu[row]:g}"
+                      + ("" if data.mu_err is None else f", mu_err = {data.mu_err[row]:g}") + ")" for row in rows[:5])
+    more = f" and {len(rows) - 5} more" if len(rows) > 5 else ""
+    return (f"chi^2 is not finite at the start {_describe(problem, start)}: in {data.path}, {shown}{more} make "
+            "((mu_model - mu)/sigma)^2 overflow float64 or cannot be evaluated; mu is a stress ratio, of order 1")
 
 
 def _describe(problem, values):

@@ -21,15 +21,20 @@ __all__ = ["A_PARAMETER", "BARNOCKI_DAVIS", "EPS_PARAMETER", "EXPONENTIAL", "MOD
 
 @dataclasses.dataclass(frozen=True)
 class ModelParameter:
-    """One parameter of a model: its name, its open range, and where the global scan looks for it.
+    """One parameter of a model: its name, its range, and where the global scan looks for it.
 
     ``scan`` is the range (natural units) of the global scan's grid; the polish may leave it.
+    ``closed`` says which ends of (low, high) the physics allows the parameter to take (eps = 1,
+    the elastic limit): the optimizer works inside the open range, and an optimum that runs to
+    a closed end is a constrained optimum there (`granjax.fit._bound`); one that runs to an open
+    end is not an optimum.
     """
 
     name: str
     low: float
     high: float
     scan: tuple[float, float]
+    closed: tuple[bool, bool] = (False, False)
 
     @property
     def transform(self) -> Transform:
@@ -91,7 +96,7 @@ def _barnocki_davis_onset(name, N, nu, nu_max, eps=None, a=None, xp=np):
         return xp.where(N > 2 * c, c / (N - c), np.nan)
 
 
-EPS_PARAMETER = ModelParameter("eps", 0.0, 1.0, (0.01, 1 - 1e-6))
+EPS_PARAMETER = ModelParameter("eps", 0.0, 1.0, (0.01, 1 - 1e-6), closed=(False, True))
 
 
 A_PARAMETER = ModelParameter("a", 0.0, math.inf, (1e-3, 1e3))

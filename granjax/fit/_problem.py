@@ -358,7 +358,9 @@ def _check_names(model, fix, per):
             value = float(value)
         except (TypeError, ValueError):
             raise FitError(f"fix: {name} = {value!r} is not a number") from None
-        if not (parameter.low < value < parameter.high) and not (name in DOMAINS and DOMAINS[name].contains(value)):
+        at_closed_end = (value == parameter.low and parameter.closed[0]) or (value == parameter.high and parameter.closed[1])
+        if not (parameter.low < value < parameter.high or at_closed_end) and not (
+                name in DOMAINS and DOMAINS[name].contains(value)):
             raise FitError(f"fix: {name} = {value:g} is outside its range ({parameter.low:g}, {parameter.high:g})")
         fix[name] = value
     for name, column in per.items():

@@ -16,10 +16,10 @@ import math
 import numpy as np
 
 from ._kinks import at_onset, kink_note, points_at_onset, sides_of_the_kink
-from ._statistics import goodness_of_fit
+from ._statistics import goodness_of_fit, information_criteria
 
-__all__ = ["CONDITION_LIMIT", "MISFIT_P_VALUE", "FitResult", "Identifiability", "LocalMinimum", "Search", "Status",
-           "json_ready"]
+__all__ = ["BOUND_MARGIN", "CONDITION_LIMIT", "MISFIT_P_VALUE", "FitResult", "Identifiability", "LocalMinimum",
+           "Search", "Status", "bounds_reached", "json_ready", "physical_bound"]
 
 CONDITION_LIMIT = 1e12
 """J^T J with a larger condition number (after scaling to unit diagonal) counts as singular."""
@@ -57,6 +57,7 @@ class Identifiability(_Explained):
 
     IDENTIFIABLE = "identifiable"
     SINGULAR = "singular"
+    AT_BOUND = "at_bound"
     ON_BOUND = "on_bound"
     UNBOUNDED = "unbounded"
 
@@ -69,6 +70,8 @@ _MESSAGES = {
     Status.SINGULAR: "not converged: J^T W J is singular where the optimizer stopped, so it has no step to take",
     Identifiability.IDENTIFIABLE: "every parameter is determined by the data",
     Identifiability.SINGULAR: "not identifiable: J^T W J is singular, so the data do not determine every parameter",
+    Identifiability.AT_BOUND: "the optimum lies on a physical bound of a parameter (a constrained optimum: chi^2 "
+                              "rises into the range), and the data determine the others there",
     Identifiability.ON_BOUND: "not identifiable: a parameter runs to the edge of its range",
     Identifiability.UNBOUNDED: "not identifiable: the profile likelihood does not bound a parameter on either side "
                                "at 68.27 %",
@@ -81,6 +84,7 @@ _CAUSES = {
     Status.SINGULAR: "the data: they do not constrain every parameter (are all points below the onset N0?)",
     Identifiability.IDENTIFIABLE: "",
     Identifiability.SINGULAR: "the data: they do not constrain every parameter (are all points below the onset N0?)",
+    Identifiability.AT_BOUND: "",
     Identifiability.ON_BOUND: "the data: they push a parameter to the edge of its range",
     Identifiability.UNBOUNDED: "the data: they leave a parameter free to run to both edges of its range",
 }
@@ -130,7 +134,11 @@ class FitResult:
 
     ``status`` says how the search ended (`Status.CONVERGED`: the optimum is located), and
     ``identifiability`` whether the data determine every parameter there; ``trusted`` is
-    both. ``problems`` says why not, ``notes`` what else a reader should know; ``search``
+    both. A parameter whose optimum lies on a physical bound (eps = 1, `ModelParameter.closed`)
+    is in ``bound`` {name: value}, not in ``names``: the others' covariance, standard errors and
+    intervals are those with it held there, its own interval is one-sided ([low, 1] for eps),
+    and the status is `Identifiability.AT_BOUND`, a result to trust. ``dof`` and the
+    information criteria count it among the k parameters estimated. ``problems`` says why not, ``notes`` what else a reader should know; ``search``
     holds how the optimum was found.
     """
 
@@ -144,6 +152,7 @@ class FitResult:
     dof: int
     reduced_chi2: float | None
     aic: float | None
+    aicc: float | None
     bic: float | None
     p_value: float | None
     p_value_reason: str
@@ -161,6 +170,7 @@ class FitResult:
     start: tuple
     local_minima: tuple
     search: Search = dataclasses.field(repr=False, compare=False)
+    bound: dict = dataclasses.field(default_factory=dict)
 
     def __getitem__(self, name):
         return self.values[name]
@@ -172,7 +182,12 @@ class FitResult:
     @property
     def trusted(self) -> bool:
         """A result to trust: the optimum is located and the data determine every parameter."""
-        return self.converged and self.identifiability is Identifiability.IDENTIFIABLE
+        return self.converged and self.identifiability in (Identifiability.IDENTIFIABLE, Identifiability.AT_BOUND)
+
+    @property
+    def has_optimum(self) -> bool:
+        """An optimum to rank and report: a result to trust (`trusted`), on a physical bound or inside."""
+        return self.trusted
 
     @property
     def message(self) -> str:
@@ -216,9 +231,11 @@ class FitResult:
         return json_ready({
             **self.values,
             **{f"{name}_std": None if self.std is None else self.std[name] for name in names},
-            "names": names,
+            **{f"{name}_std": None for name in self.bound},
+            "names": names, "bound": self.bound,
             "covariance": self.covariance, "correlation": self.correlation,
-            "chi2": self.chi2, "dof": self.dof, "reduced_chi2": self.reduced_chi2, "aic": self.aic, "bic": self.bic,
+            "chi2": self.chi2, "dof": self.dof, "reduced_chi2": self.reduced_chi2, "aic": self.aic, "aicc": self.aicc,
+            "bic": self.bic,
             "p_value": self.p_value, "p_value_reason": self.p_value_reason or None, "misfit": self.misfit or None,
             "intervals": intervals,
             "n_points": self.n_points, "absolute_sigma": self.absolute_sigma, "nu_max": self.nu_max,
@@ -268,13 +285,21 @@ class FitResult:
                 for level, (low, high) in self.intervals[name].items():
                     text += f"   {level}: [{_end(low)}, {_end(high)}]"
             lines.append(text)
+        for name, value in self.bound.items():
+            text = f"  {name:<12} = {value:.8g} (on its physical bound; the others' errors with it held there)"
+            if self.intervals is not None and name in self.intervals:
+                for level, (low, high) in self.intervals[name].items():
+                    text += f"   {level}: [{_end(low)}, {_end(high)}]"
+            lines.append(text)
         for name, value in self.fixed.items():
             lines.append(f"  {name:<12} = {value:.8g} (fixed)")
         if self.correlation is not None:
             for i, j in zip(*np.triu_indices(len(self.names), 1)):
                 lines.append(f"  correlation({self.names[i]}, {self.names[j]}) = {self.correlation[i, j]:+.4f}")
         reduced = "undefined" if self.reduced_chi2 is None else f"{self.reduced_chi2:.4g}"
-        criteria = "" if self.aic is None else f", AIC = {self.aic:.4g}, BIC = {self.bic:.4g}"
+        criteria = "" if self.aic is None else (
+            f", AIC = {self.aic:.4g}" + ("" if self.aicc is None else f", AICc = {self.aicc:.4g}")
+            + f", BIC = {self.bic:.4g}")
         lines.append(f"  chi2 = {self.chi2:.6g}, dof = {self.dof}, reduced chi2 = {reduced}{criteria}")
         lines.append(f"  goodness of fit: p = {self.p_value:.3g} (P(chi2_dof >= chi2))" if self.p_value is not None
                      else f"  goodness of fit: no p-value ({self.p_value_reason})")
@@ -316,18 +341,23 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
     """The `FitResult` of the best polished seed: statistics, identifiability and status, computed once."""
     z, r, J_z = polished.z, np.asarray(polished.r), np.asarray(polished.J)
     theta = problem.natural(z)
-    J = J_z / problem.derivative(z)[None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # On a bound at float precision (eps = 1 to the last digit) d theta/dz is 0: J is not finite there, and
+        # `_singular` says so.
+        J = J_z / problem.derivative(z)[None, :]
     n, k = len(r), problem.k
     chi2 = float(r @ r)
     dof = n - k
     reduced = chi2 / dof if dof > 0 else None
-    aic = bic = None
     exact = chi2 <= problem.chi2_floor
-    if not exact:  # lmfit's information criteria for least squares; undefined (-inf) for an exact fit
-        aic = n * math.log(chi2 / n) + 2 * k
-        bic = n * math.log(chi2 / n) + math.log(n) * k
-    else:
+    # With unit weights chi^2 at its floor is rounding, and ln(chi^2/n) of it means nothing; with mu_err chi^2
+    # itself is the deviance, defined down to 0.
+    criteria = information_criteria(0.0 if exact and not problem.absolute_sigma else chi2, n, k,
+                                    problem.absolute_sigma)
+    if criteria.aic is None:
         notes = (*notes, "the data are fitted to the rounding of mu (chi^2 at its floor): AIC and BIC are undefined")
+    elif criteria.aicc is None:
+        notes = (*notes, f"{n} points for {k} parameters: AICc = AIC + 2k(k+1)/(n-k-1) is undefined (n <= k + 1)")
     values = dict(zip(problem.names, (float(x) for x in theta)))
     p_value, p_value_reason = goodness_of_fit(chi2, dof, problem.absolute_sigma)
 
@@ -368,7 +398,7 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
                             "undetermined (with unit weights they are scaled by the reduced chi^2, and there is none)")
     return FitResult(
         names=problem.names, values=values, std=std, covariance=covariance, correlation=correlation, intervals=None,
-        chi2=chi2, dof=dof, reduced_chi2=reduced, aic=aic, bic=bic, p_value=p_value,
+        chi2=chi2, dof=dof, reduced_chi2=reduced, aic=criteria.aic, aicc=criteria.aicc, bic=criteria.bic, p_value=p_value,
         p_value_reason=p_value_reason, n_points=n, absolute_sigma=problem.absolute_sigma,
         residuals=-r, status=status, identifiability=identifiability, problems=tuple(problems), notes=tuple(notes),
         model=problem.model.name, fixed=dict(problem.fixed), per=dict(problem.per), nu_max=problem.nu_max,
@@ -378,18 +408,39 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
     )
 
 
-def _on_bound(problem, theta):
-    messages = []
-    for name, value, transform in zip(problem.names, theta, problem.transforms):
+def bounds_reached(problem, theta) -> list[tuple[int, int]]:
+    """(index, end) of each free parameter within `BOUND_MARGIN` of an end of its range: end 0 the low one,
+    1 the high one (on a log scale, beyond 1e7 or within 1e-7 of its scale from the finite end)."""
+    reached = []
+    for j, (value, transform) in enumerate(zip(theta, problem.transforms)):
         low, high = transform.low, transform.high
         if math.isfinite(low) and math.isfinite(high):
-            near = min(value - low, high - value) < BOUND_MARGIN * (high - low)
+            if min(value - low, high - value) < BOUND_MARGIN * (high - low):
+                reached.append((j, int(high - value < value - low)))
         else:
             base = low if math.isfinite(low) else high
-            near = abs(math.log(abs(value - base))) > -math.log(BOUND_MARGIN) if value != base else True
-        if near:
-            messages.append(f"{name} = {value:.10g} ends on the edge of its range ({low:g}, {high:g}): "
-                            "not identifiable from these data")
+            distance = abs(value - base)
+            if distance == 0 or abs(math.log(distance)) > -math.log(BOUND_MARGIN):
+                # Near the finite end, or far from it (towards the infinite one).
+                towards_finite = distance == 0 or distance < 1
+                reached.append((j, int(towards_finite != math.isfinite(low))))
+    return reached
+
+
+def physical_bound(problem, index, end) -> bool:
+    """Whether the physics allows the parameter ``index`` to take the end ``end`` of its range
+    (`ModelParameter.closed`): there the optimum is a constrained one, elsewhere it is not an optimum."""
+    return bool(problem.model.parameter(problem.bases[index]).closed[end])
+
+
+def _on_bound(problem, theta):
+    messages = []
+    for j, end in bounds_reached(problem, theta):
+        name, value, transform = problem.names[j], theta[j], problem.transforms[j]
+        kind = ("a physical bound; no constrained optimum was confirmed there" if physical_bound(problem, j, end)
+                else "a bound the physics does not have, so no optimum")
+        messages.append(f"{name} = {value:.10g} ends on the edge of its range ({transform.low:g}, "
+                        f"{transform.high:g}), {kind}: not identifiable from these data")
     return messages
 
 

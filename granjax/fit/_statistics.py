@@ -6,13 +6,25 @@
 - The p-value of the fit, P(chi^2_dof >= chi2): the chi^2 distribution's survival function.
   Only with absolute sigma; with unit weights chi^2 has been used to estimate sigma and
   tests nothing.
+- The information criteria of a least-squares fit of k parameters to n points, by the
+  weights (Burnham & Anderson 2002, Model Selection and Multimodel Inference, sec. 2.2 and
+  2.4). With absolute sigma (``mu_err``) the Gaussian log-likelihood is -chi^2/2 plus a
+  constant that no model changes, so AIC = chi^2 + 2k and BIC = chi^2 + k ln n. With unit
+  weights sigma is estimated too, at its maximum-likelihood value chi^2/n, and
+  -2 ln L = n ln(chi^2/n) plus a constant: AIC = n ln(chi^2/n) + 2k and BIC =
+  n ln(chi^2/n) + k ln n (lmfit's). Either way the small-sample AICc = AIC + 2k(k+1)/(n-k-1)
+  (Burnham & Anderson eq. 2.14), defined for n > k + 1; with 20-40 points and 2-5
+  parameters it is the one to rank by.
 
 scipy is imported where these run, not by ``import granjax``.
 """
 
 from __future__ import annotations
 
-__all__ = ["LEVELS", "chi2_survival", "delta_chi2_threshold", "goodness_of_fit"]
+import math
+from typing import NamedTuple
+
+__all__ = ["LEVELS", "Criteria", "chi2_survival", "delta_chi2_threshold", "goodness_of_fit", "information_criteria"]
 
 LEVELS = {"68.27%": 0.6826894921370859, "95%": 0.95}
 """Confidence levels of the profile-likelihood intervals (one standard deviation, and 95 %)."""
@@ -50,3 +62,32 @@ def goodness_of_fit(chi2: float, dof: int, absolute_sigma: bool) -> tuple[float 
     if dof <= 0:
         return None, f"{dof} degrees of freedom: chi2 cannot test the model"
     return chi2_survival(chi2, dof), ""
+
+
+class Criteria(NamedTuple):
+    """AIC, AICc and BIC of one fit (module docstring); each None where it is undefined."""
+
+    aic: float | None
+    aicc: float | None
+    bic: float | None
+
+
+def information_criteria(chi2: float, n_points: int, n_parameters: int, absolute_sigma: bool) -> Criteria:
+    """AIC, AICc and BIC by the weights (module docstring).
+
+    **Arguments:** chi^2 at the optimum; the number of points n; the number of free parameters
+    k; whether sigma is absolute (``mu_err``).
+
+    **Returns:** a `Criteria`. With unit weights all three are None where chi^2 = 0 (ln 0: an
+    exact fit); AICc is None where n <= k + 1 (its correction has no finite value).
+    """
+    n, k = n_points, n_parameters
+    if absolute_sigma:
+        deviance = chi2
+    elif chi2 > 0:
+        deviance = n * math.log(chi2 / n)
+    else:
+        return Criteria(None, None, None)
+    aic = deviance + 2 * k
+    aicc = aic + 2 * k * (k + 1) / (n - k - 1) if n - k - 1 > 0 else None
+    return Criteria(aic, aicc, deviance + k * math.log(n))

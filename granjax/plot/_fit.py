@@ -245,12 +245,12 @@ def comparison(data, models, path) -> None:
     (mu - mu_model)/sigma below.
 
     Colour means concentration everywhere (curves, data, residuals), and the data's markers
-    are those of `figure2`. Each column's title names the model, its AIC and its difference
+    are those of `figure2`. Each column's title names the model, its AICc and its difference
     from the best; all columns share their axes, so that they compare at a glance.
 
     **Arguments:** the `BagnoldData`; ``models``, one dict per model {"name", "curves" (its
     `Curve`s), "residuals" (r_i = (mu_i - mu_model) / sigma_i at the data points, in data
-    order, `FitResult.residuals`), "aic", "best" (bool), optionally "tied" (bool: AIC cannot
+    order, `FitResult.residuals`), "aicc", "best" (bool), optionally "tied" (bool: AICc cannot
     tell it from the best)}; the file to write.
     """
     import textwrap
@@ -266,8 +266,8 @@ def comparison(data, models, path) -> None:
     axes = figure.subplots(2, count, sharex=True, sharey="row", squeeze=False, gridspec_kw={"height_ratios": (2.2, 1)})
     N = np.concatenate([curve.N for model in models for curve in model["curves"]])
     symbols = Symbols(data)
-    aics = [model["aic"] for model in models if model["aic"] is not None and model["best"]]
-    best_aic = aics[0] if aics else None
+    aiccs = [model["aicc"] for model in models if model["aicc"] is not None and model["best"]]
+    best_aicc = aiccs[0] if aiccs else None
     keys = []
     for model, (top, bottom) in zip(models, axes.T):
         logarithmic(top)
@@ -281,10 +281,10 @@ def comparison(data, models, path) -> None:
         top.set_ylim(0, 1.05)
         _residual_panel(bottom, data, np.asarray(model["residuals"]), symbols, data.mu_err is not None)
         bottom.set_xlabel(r"Bagnold number $N$")
-        aic = "" if model["aic"] is None else f"AIC = {model['aic']:.2f}"
-        if model["aic"] is not None and best_aic is not None:
-            aic += " (best)" if model["best"] else f", dAIC = {model['aic'] - best_aic:.2f}"
-            aic += ": AIC cannot tell it from the best" if model.get("tied") else ""
+        aic = "" if model["aicc"] is None else f"AICc = {model['aicc']:.2f}"
+        if model["aicc"] is not None and best_aicc is not None:
+            aic += " (best)" if model["best"] else f", dAICc = {model['aicc'] - best_aicc:.2f}"
+            aic += ": AICc cannot tell it from the best" if model.get("tied") else ""
         top.set_title(textwrap.fill(model["name"], 34) + ("\n" + textwrap.fill(aic, 40) if aic else ""),
                       fontsize=8, fontweight="bold" if model["best"] else "normal", parse_math=False)
         if data.synthetic:

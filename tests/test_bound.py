@@ -1,0 +1,115 @@
+"""An optimum on eps = 1, the elastic limit: a constrained optimum, checked against a brute force that shares no
+code with granjax (tests/support/scipy_fit.py: the paper's formulas in plain NumPy, brentq, scipy's optimizers)."""
+
+import json
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize_scalar
+
+import granjax
+from granjax import data, fit
+from tests.support import commands, scipy_fit
+
+N = np.geomspace(30, 3e4, 30)
+NU = np.tile([0.4, 0.5, 0.6], 10)
+
+
+def _made_at_the_elastic_limit():
+    """30 points made at eps = 1 exactly, a = 3, 2 % noise (seed 2: its optimum lies on eps = 1)."""
+    mu = np.asarray(granjax.mu(N, 1.0, 3.0, NU))
+    noisy = mu * (1 + 0.02 * np.random.default_rng(2).standard_normal(30))
+    return data.BagnoldData.from_arrays(N=N, mu=noisy, nu=NU, mu_err=0.02 * mu, name="elastic limit"), noisy, 0.02 * mu
+
+
+def _chi2(eps, a, mu, sigma):
+    r = (scipy_fit.mu(N, eps, a, NU) - mu) / sigma
+    return float(r @ r)
+
+
+def _profile(eps, mu, sigma):
+    """min over a of chi^2 at eps (brute force: bounded Brent in ln a)."""
+    solution = minimize_scalar(lambda log_a: _chi2(eps, np.exp(log_a), mu, sigma), bounds=(np.log(0.5), np.log(20)),
+                               method="bounded", options={"xatol": 1e-12})
+    return float(solution.fun), float(np.exp(solution.x))
+
+
+@pytest.fixture(scope="module")
+def at_the_limit():
+    dataset, mu, sigma = _made_at_the_elastic_limit()
+    return fit.fit(dataset), mu, sigma
+
+
+def test_an_optimum_on_eps_1_is_converged_at_the_bound_and_agrees_with_the_brute_force(at_the_limit):
+    result, mu, sigma = at_the_limit
+    assert result.converged and result.trusted and result.has_optimum
+    assert result.identifiability is fit.Identifiability.AT_BOUND and result.bound == {"eps": 1.0}
+    assert any("physical bound" in note for note in result.notes)
+    chi2_bound, a_bound = _profile(1.0, mu, sigma)
+    assert result.chi2 == pytest.approx(chi2_bound, rel=1e-7)
+    assert result["a"] == pytest.approx(a_bound, rel=1e-6) and result["eps"] == 1.0
+    # The constrained optimum: chi^2 rises into the range, at every depth (the profile, brute force).
+    for eps in (1 - 1e-9, 1 - 1e-6, 1 - 1e-3, 0.99, 0.9):
+        assert _profile(eps, mu, sigma)[0] > chi2_bound
+    # scipy's bounded least squares from several starts reaches no lower chi^2.
+    for start in ((0.9, 1.0), (0.5, 10.0), (0.99, 3.0)):
+        x, _, chi2 = scipy_fit.fit(N, mu, NU, sigma=sigma, start=start)
+        assert chi2 >= result.chi2 * (1 - 1e-7), (start, x, chi2)
+    # a's standard error from the curvature with eps held: sqrt(2 / (d^2 chi^2 / da^2)) at eps = 1.
+    h = 1e-4 * a_bound
+    curvature = (_chi2(1.0, a_bound + h, mu, sigma) - 2 * chi2_bound + _chi2(1.0, a_bound - h, mu, sigma)) / h**2
+    assert result.std["a"] == pytest.approx(np.sqrt(2 / curvature), rel=1e-4)
+    # The information criteria count eps among the parameters estimated.
+    assert result.dof == 28 and result.aic == pytest.approx(result.chi2 + 4)
+
+
+def test_the_bound_parameters_interval_is_one_sided_and_ends_where_its_profile_crosses(at_the_limit):
+    result, mu, sigma = at_the_limit
+    chi2_bound = result.chi2
+    for level, threshold in (("68.27%", 1.0), ("95%", 3.841458820694124)):
+        low, high = result.intervals["eps"][level]
+        assert high == 1.0 and 0 < low < 1
+        assert _profile(low, mu, sigma)[0] - chi2_bound == pytest.approx(threshold, rel=1e-4)
+    record = result.to_dict()
+    assert record["bound"] == {"eps": 1.0} and record["eps"] == 1.0 and record["eps_std"] is None
+    assert record["intervals"]["eps"]["95%"][1] == 1.0 and record["identifiability"] == "at_bound"
+    assert "on its physical bound" in result.report()
+
+
+def test_the_command_exits_0_at_the_bound(tmp_path):
+    dataset, _, _ = _made_at_the_elastic_limit()
+    path = tmp_path / "elastic.csv"
+    rows = ["N,mu,nu,mu_err"] + [f"{float(n)!r},{float(m)!r},{float(v)!r},{float(e)!r}" for n, m, v, e in
+                                  zip(dataset.N, dataset.mu, dataset.nu, dataset.mu_err)]
+    path.write_text("\n".join(rows) + "\n")
+    completed = commands.in_process("fit_bagnold", ["--data", str(path), "--no-plot", "--out", str(tmp_path / "out")])
+    assert completed.returncode == 0, completed.stderr
+    record = json.loads((tmp_path / "out" / "fit.json").read_text())
+    assert record["bound"] == {"eps": 1.0} and record["trusted"] and record["exit_status"] == 0
+
+
+def test_a_comparison_ranks_the_better_model_on_its_bound_and_names_what_it_leaves_out():
+    """Data of the exponential law at eps = 1 (seed 0: its fit ends there); a third variant stops after one step."""
+    mu_true = np.asarray(granjax.mu(N, 1.0, 3.0, NU, law="exponential"))
+    mu = mu_true * (1 + 0.02 * np.random.default_rng(0).standard_normal(30))
+    sigma = 0.02 * mu_true
+    dataset = data.BagnoldData.from_arrays(N=N, mu=mu, nu=NU, mu_err=sigma, name="exponential at eps = 1")
+    comparison = fit.compare(dataset, {"barnocki-davis": {"model": fit.BARNOCKI_DAVIS},
+                                       "exponential": {"model": fit.EXPONENTIAL},
+                                       "one step": {"model": fit.EXPONENTIAL, "max_iterations": 1}}, intervals=False)
+    on_bound = comparison.results["exponential"]
+    assert on_bound.bound == {"eps": 1.0} and on_bound.has_optimum
+    brute = minimize_scalar(lambda log_a: float(np.sum(((scipy_fit.mu(N, 1.0, np.exp(log_a), NU, law="exponential")
+                                                          - mu) / sigma) ** 2)),
+                            bounds=(np.log(0.5), np.log(20)), method="bounded", options={"xatol": 1e-12})
+    assert on_bound.chi2 == pytest.approx(brute.fun, rel=1e-7)
+    assert set(comparison.weights) == {"barnocki-davis", "exponential"} and comparison.best == "exponential"
+    aicc = {name: comparison.results[name].aicc for name in comparison.weights}
+    w = {name: np.exp(-(value - aicc["exponential"]) / 2) for name, value in aicc.items()}
+    for name in w:
+        assert comparison.weights[name] == pytest.approx(w[name] / sum(w.values()), rel=1e-12)
+    assert not comparison.results["one step"].converged and "one step" in comparison.left_out
+    verdict = comparison.verdict
+    assert verdict.startswith("best by AICc: exponential") and "every other ranked model" in verdict
+    assert "not ranked: one step (not converged" in verdict and comparison.to_dict()["left_out"] == comparison.left_out
+    assert "at bound" in comparison.table()
