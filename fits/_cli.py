@@ -3,7 +3,8 @@
 Exit statuses, the same for every command here:
     0  a result to trust;
     3  the computation ran but gives no result to trust (a fit that did not converge, or
-       whose parameters are not identifiable or sit on a bound; a sampler that did not mix).
+       whose parameters are not identifiable or sit on a bound the physics does not have; a
+       sampler that did not mix).
        The output files are still written, with the reason;
     2  bad input (a file, a column, a value or an argument): a `UsageError`, granjax's
        `DataError` or `FitError`, reported on one line per problem, without a traceback,

@@ -13,8 +13,10 @@ drawn curve with its 95 % band, one row per N); then, unless --no-plot, figure2.
 convergence.png and sensitivities.png. Each file is written whole or not at all; files of
 other names in --out are left alone. A compact report goes to stdout.
 
-Exit status: 0 for a result to trust; 3 for a fit that ran but gives no result to trust
-(not converged, not identifiable, or a parameter on its bound; the results are still
+Exit status: 0 for a result to trust (an optimum on a physical bound, eps = 1, is one: it is
+reported at the bound, with a note); 3 for a fit that ran but gives no result to trust
+(not converged, not identifiable, or a parameter on a bound the physics does not have, such
+as a -> 0 or a -> infinity; the results are still
 written, with the reason, and the message names the likely cause: the start or the data); 2
 for bad input (one line per problem, no traceback, nothing written); 1 for a bug (a
 traceback; where only a figure failed, the results are written and the message names it).
