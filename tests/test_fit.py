@@ -72,8 +72,11 @@ def test_report_and_statistics(default_data):
     n = len(default_data)
     assert result.n_points == n and result.dof == n - 2
     assert result.reduced_chi2 == pytest.approx(result.chi2 / (n - 2))
-    assert result.aic == pytest.approx(n * math.log(result.chi2 / n) + 4)
-    assert result.bic == pytest.approx(n * math.log(result.chi2 / n) + 2 * math.log(n))
+    # The default data give mu_err: -2 ln L is chi^2 itself (Burnham & Anderson), not n ln(chi^2/n).
+    assert result.absolute_sigma
+    assert result.aic == pytest.approx(result.chi2 + 4)
+    assert result.aicc == pytest.approx(result.chi2 + 4 + 12 / (n - 3))
+    assert result.bic == pytest.approx(result.chi2 + 2 * math.log(n))
     assert -1 < result.correlation[0, 1] < 1
     text = result.report(synthetic=True)
     assert "SYNTHETIC" in text and "eps" in text and "correlation" in text
