@@ -3,7 +3,8 @@
 Exit statuses, the same for every command here:
     0  a result to trust;
     3  the computation ran but gives no result to trust (a fit that did not converge, or
-       whose parameters are not identifiable or sit on a bound; a sampler that did not mix).
+       whose parameters are not identifiable or sit on a bound the physics does not have; a
+       sampler that did not mix).
        The output files are still written, with the reason;
     2  bad input (a file, a column, a value or an argument): a `UsageError`, granjax's
        `DataError` or `FitError`, reported on one line per problem, without a traceback,
@@ -243,7 +244,10 @@ def figure_grid(dataset):
     paper's Fig. 2 range 1 to 1e5."""
     import numpy as np
 
-    return np.geomspace(min(1.0, dataset.N.min() / 3), max(1e5, dataset.N.max() * 3), 300)
+    largest = float(dataset.N.max())
+    # Widened by 3 only where that stays a float64 (N up to its largest finite value is valid input).
+    high = largest * 3 if largest < np.finfo(np.float64).max / 3 else largest
+    return np.geomspace(min(1.0, dataset.N.min() / 3), max(1e5, high), 300)
 
 
 def draw_figures(program: str, figures: dict, out: pathlib.Path) -> list:
