@@ -357,8 +357,9 @@ def test_the_divergent_fraction_decides_the_status():
 def test_results_are_written_whole_before_the_figures(tmp_path, monkeypatch):
     """A figure that fails is a bug (not bad input): the results are there, whole; a failed write leaves the old file."""
     monkeypatch.setattr(granjax.plot, "corner", lambda *arguments, **options: math.log(-1.0))
-    with pytest.raises(RuntimeError, match="corner.png could not be drawn"):
-        _run(["--data", str(BUNDLED), "--out", str(tmp_path), "--samples", "8", "--warmup", "0"])
+    completed = _run(["--data", str(BUNDLED), "--out", str(tmp_path), "--samples", "8", "--warmup", "0"])
+    assert completed.returncode == 1 and "corner.png could not be drawn" in completed.stderr, completed.stderr
+    assert "Traceback" in completed.stderr
     record = json.loads((tmp_path / "posterior.json").read_text())
     assert record["n_samples"] == 8 and np.load(tmp_path / "draws.npz")["eps"].shape == (4, 8)
     script = commands.script("sample_bagnold")
