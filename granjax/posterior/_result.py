@@ -14,12 +14,11 @@ from __future__ import annotations
 
 import dataclasses
 import enum
-import math
 import warnings
 
 import numpy as np
 
-from ..fit import LEVELS
+from ..fit import LEVELS, json_ready
 from ._nuts import MAX_DOUBLINGS
 
 __all__ = ["MAX_DIVERGENT", "MIN_ESS_PER_CHAIN", "QUANTILES", "RHAT_LIMIT", "Posterior", "Status", "from_chains"]
@@ -181,7 +180,7 @@ class Posterior:
         """
         names, problem = list(self.names), self.problem
         tails = {level: ((1 - p) / 2, (1 + p) / 2) for level, p in LEVELS.items()}
-        return _plain({
+        return json_ready({
             **{name: self.summary[name]["mean"] for name in names},
             **{f"{name}_std": self.summary[name]["std"] for name in names},
             "names": names, "covariance": self.covariance, "correlation": self.correlation,
@@ -200,20 +199,6 @@ class Posterior:
             "n_points": len(problem.data), "nu_max": problem.data.nu_max,
         })
 
-
-def _plain(value):
-    """``value`` with NumPy arrays and scalars, tuples and dicts made JSON's: lists, floats (None if not finite)."""
-    if isinstance(value, dict):
-        return {str(key): _plain(item) for key, item in value.items()}
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return [_plain(item) for item in value]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    return value
 
 
 def from_chains(problem, chains, priors, *, seed, samples, warmup, timings, target_acceptance=0.8) -> Posterior:
