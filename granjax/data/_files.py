@@ -235,18 +235,17 @@ def _rows(name, at, body, first, delimiter, names, numeric, decimal):
     import pandas
 
     lines, width = body.count("\n") + (not body.endswith("\n")), len(names)
+    # Labels as categories (their cells repeat); a column left out as text, only to see which rows are empty.
+    kinds = {k: np.float64 if k in numeric else object if names[k] is None else "category" for k in range(width)}
     try:
-        frame, long = _read(body, delimiter, {k: np.float64 if k in numeric else object for k in range(width)},
-                            numeric, decimal)
+        frame, long = _read(body, delimiter, kinds, numeric, decimal)
     except (ValueError, pandas.errors.ParserError):
         frame = None
     if frame is not None and not long and frame.shape[1] == width and len(frame) == lines:
-        # A column left out is only looked at for emptiness: stripping its cells would cost as much as a label's.
-        cells = [frame[k].to_numpy() if k in numeric or names[k] is None else _stripped(frame[k].to_numpy())
-                 for k in range(width)]
+        cells = [_stripped(frame[k]) if kinds[k] == "category" else frame[k].to_numpy() for k in range(width)]
     else:
         try:
-            frame, long = _read(delimiter.join(['""'] * width) + "\n" + body, delimiter, object, [])
+            frame, long = _read(delimiter.join(['""'] * width) + "\n" + body, delimiter, "category", [])
         except pandas.errors.ParserError:
             frame = None
         if frame is None or len(frame) - 1 + len(long) != lines:
@@ -256,7 +255,7 @@ def _rows(name, at, body, first, delimiter, names, numeric, decimal):
         if long:
             raise DataError([f"{at(line + first - 2)}: {saw} cells, but the header names {width} columns"
                              for line, saw in sorted(long.items())])
-        cells = [_stripped(frame[k].to_numpy()[1:]) for k in range(width)]
+        cells = [_stripped(frame[k].iloc[1:]) for k in range(width)]
     # Rows of bare separators and blank or comment lines are dropped.
     keep = np.flatnonzero(~np.logical_and.reduce([np.isnan(v) if v.dtype.kind == "f" else v == "" for v in cells]))
     line, table = np.arange(first, first + lines)[keep], {}
@@ -271,9 +270,9 @@ def _rows(name, at, body, first, delimiter, names, numeric, decimal):
     return table, line
 
 
-def _stripped(values):
-    """Text cells stripped, as a NumPy string array (NumPy's string functions: no Python loop per cell)."""
-    return np.char.strip(np.asarray(values, dtype=str))
+def _stripped(column):
+    """A categorical column's text cells stripped, as a NumPy string array: each distinct text stripped once."""
+    return np.char.strip(np.asarray(column.cat.categories, dtype=str))[column.cat.codes.to_numpy()]
 
 
 def _decimal_commas(name, place, table, line, numeric):
