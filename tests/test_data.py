@@ -121,6 +121,20 @@ def test_labels_comments_and_nu_max(tmp_path):
         data.load(path, nu_max=0.58)
 
 
+def test_labels_are_each_cell_stripped_whatever_repeats(tmp_path):
+    """Labels that repeat with different spaces, text that looks like a missing value, a short row: as csv reads them."""
+    labels = [(" water", "NA", "x"), ("water ", "nan", " x"), ("\twater", "", "y"), ("water", " NA ", "x")]
+    rows = [f"{k},0.5,0.4,{fluid},{series},{source}" for k, (fluid, series, source) in enumerate(labels, 1)]
+    path = tmp_path / "labels.csv"
+    path.write_text("N,mu,nu,fluid,series,source\n" + "\n".join(rows) + "\n5,0.5,0.4\n")
+    dataset = data.load(path)
+    cells = list(csv.reader(path.read_text().splitlines()))[1:]
+    for k, column in enumerate(("fluid", "series", "source"), 3):
+        expected = [row[k].strip() if k < len(row) else "" for row in cells]
+        assert getattr(dataset, column).tolist() == expected
+        assert getattr(dataset, column).dtype.kind == "U"
+
+
 def assert_same_points(one, other):
     """Every field of two data sets equal, bit for bit and dtype for dtype, but where they came from."""
     for field in dataclasses.fields(data.BagnoldData):
