@@ -1,4 +1,4 @@
-"""The fit's statistics from scipy.stats: the profile's thresholds and the goodness of fit.
+"""The fit's statistics from scipy.special: the profile's thresholds and the goodness of fit.
 
 - The rise of chi^2 that bounds a profile-likelihood interval, as lmfit's ``conf_interval``
   sets it: with absolute sigma the chi^2_1 quantile; with unit weights, where sigma is
@@ -16,7 +16,10 @@
   (Burnham & Anderson eq. 2.14), defined for n > k + 1; with 20-40 points and 2-5
   parameters it is the one to rank by.
 
-scipy is imported where these run, not by ``import granjax``.
+The quantiles are scipy.special's, the functions behind ``scipy.stats.chi2.ppf`` (2
+gammaincinv(dof/2, q)) and ``scipy.stats.f.ppf`` (fdtri), without the import of every
+distribution that ``scipy.stats`` makes. scipy is imported where these run, not by
+``import granjax``.
 """
 
 from __future__ import annotations
@@ -37,14 +40,14 @@ def delta_chi2_threshold(level: float, n_points: int, chi2_min: float, absolute_
     **Arguments:** the confidence level in (0, 1); the number of points; chi^2 at the optimum;
     whether sigma is absolute; the number of free parameters (for the degrees of freedom).
 
-    **Returns:** Delta chi^2, from ``scipy.stats.chi2.ppf`` or ``scipy.stats.f.ppf``.
+    **Returns:** Delta chi^2: the chi^2_1 quantile, 2 gammaincinv(1/2, level), or the F_(1, dof) quantile, fdtri.
     """
-    from scipy import stats
+    from scipy.special import fdtri, gammaincinv
 
     if absolute_sigma:
-        return float(stats.chi2.ppf(level, 1))
+        return float(2 * gammaincinv(0.5, level))
     dof = n_points - n_parameters
-    return float(chi2_min * stats.f.ppf(level, 1, dof) / dof)
+    return float(chi2_min * fdtri(1, dof, level) / dof)
 
 
 def chi2_survival(chi2: float, dof: int) -> float:
