@@ -17,7 +17,8 @@ Stopping. A row has converged when the Gauss-Newton estimate of its distance to 
 optimum, (g^T (J^T J)^-1 g)^(1/2) with g = J^T r over the free coordinates, is below
 ``tolerance`` standard errors (with unit weights and no degrees of freedom, below
 ``tolerance`` in the units of mu); or, whatever the scale of the errors, when the
-Gauss-Newton step is below the rounding of z itself. It has stalled when the distance has
+Gauss-Newton step is below the rounding of z itself, or the decrease of chi^2 it predicts
+is below the rounding of chi^2. A last Gauss-Newton step then lands on the optimum. It has stalled when the distance has
 not shrunk for `PATIENCE` iterations, or when an L-BFGS step raises chi^2 beyond rounding
 and the distance with it (the line search found no better point: the row stays where it was).
 
@@ -99,40 +100,39 @@ def gauss_newton(r, J, absolute_sigma, free=None):
     the distance inf.
     """
     g, H = normal_equations(r, J)
-    n, k = r.shape[1], J.shape[2]
-    free = np.ones((len(r), k), bool) if free is None else free
-    steps, distances = np.full(g.shape, np.nan), np.full(len(r), np.inf)
-    for row in range(len(r)):
-        on = free[row]
-        if not on.any():
-            steps[row], distances[row] = 0.0, 0.0
-            continue
-        h, gradient = H[row][np.ix_(on, on)], g[row][on]
-        diagonal = np.diag(h)
-        if not (np.all(np.isfinite(h)) and np.all(diagonal > 0)):
-            continue
-        scale = np.sqrt(diagonal)
-        scaled = h / np.outer(scale, scale)
-        if not np.linalg.cond(scaled) < CONDITION_LIMIT:
-            continue
-        step = -np.linalg.solve(scaled, gradient / scale) / scale
-        decrement = max(float(-gradient @ step), 0.0)
-        chi2 = float(r[row] @ r[row])
-        dof = n - int(on.sum())
-        # Without degrees of freedom unit weights leave no chi^2 to scale the errors by: sigma = 1 (in
-        # mu's units) then, so that the polish goes on to the exact solution rather than stop at once.
-        unit = 1.0 if absolute_sigma or dof <= 0 else (chi2 / dof if chi2 > 0 else np.inf)
-        steps[row] = 0.0
-        steps[row][on] = step
-        distances[row] = np.sqrt(decrement / unit) if unit > 0 else np.inf
+    m, n, k = J.shape
+    free = np.ones((m, k), bool) if free is None else free
+    # A held coordinate's row and column become the identity's: the free block's step and condition number
+    # are then those of the whole (its scaled diagonal is 1, so its extreme eigenvalues bracket 1).
+    h = np.where(free[:, :, None] & free[:, None, :], H, np.eye(k))
+    gradient = np.where(free, g, 0.0)
+    diagonal = np.diagonal(h, axis1=1, axis2=2)
+    usable = np.all(np.isfinite(h), axis=(1, 2)) & np.all(diagonal > 0, axis=1) & np.all(np.isfinite(gradient), axis=1)
+    steps, distances = np.full((m, k), np.nan), np.full(m, np.inf)
+    rows = np.flatnonzero(usable)
+    scale = np.sqrt(diagonal[rows])
+    scaled = h[rows] / (scale[:, :, None] * scale[:, None, :])
+    rows, scale, scaled = (part[np.linalg.cond(scaled) < CONDITION_LIMIT] for part in (rows, scale, scaled))
+    step = -np.linalg.solve(scaled, (gradient[rows] / scale)[:, :, None])[:, :, 0] / scale
+    decrement = np.maximum(-np.sum(gradient[rows] * step, axis=1), 0.0)
+    chi2 = np.sum(r[rows] * r[rows], axis=1)
+    dof = n - free[rows].sum(axis=1)
+    # Without degrees of freedom unit weights leave no chi^2 to scale the errors by: sigma = 1 (in
+    # mu's units) then, so that the polish goes on to the exact solution rather than stop at once.
+    with np.errstate(divide="ignore"):
+        unit = np.where(absolute_sigma | (dof <= 0), 1.0, np.where(chi2 > 0, chi2 / np.maximum(dof, 1), np.inf))
+    steps[rows], distances[rows] = step, np.sqrt(decrement / unit)
+    none = ~free.any(axis=1)
+    steps[none], distances[none] = 0.0, 0.0
     return steps, distances
 
 
 @functools.cache
 def _step_program(structure, optimizer, learning_rate, rows, k, size, groups):
-    """The compiled step for blocks of ``rows`` rows: (y, state, first, value, gradient, held, constrained, points, real)
-    -> (y, state). On the first call (``first``) the state is optax's ``init`` and y stays; on the others,
-    one optax update from the value and gradient at y that the host computed from the kernel.
+    """The compiled step for blocks of ``rows`` rows: (u, state, first, value, gradient, scale, held, constrained,
+    points, real) -> (u, state), in the scaled coordinates u = y / scale. On the first call (``first``) the
+    state is optax's ``init`` and u stays; on the others, one optax update from the value and gradient (in u)
+    that the host computed from the kernel.
     """
     import optax
 
@@ -160,21 +160,21 @@ def _step_program(structure, optimizer, learning_rate, rows, k, size, groups):
         value = r @ r
         return jnp.where(jnp.isfinite(value), value, jnp.inf), 2 * r @ (J @ tangents[0])
 
-    def one(y, state, first, value, gradient, held, constrained, points, real):
-        def value_fn(y):
-            return chi2(y, held, constrained, points, real)
+    def one(u, state, first, value, gradient, scale, held, constrained, points, real):
+        def value_fn(u):
+            return chi2(u * scale, held, constrained, points, real)
 
         def advance():
             extra = dict(value=value, grad=gradient, value_fn=value_fn) if optimizer == "lbfgs" else {}
-            updates, new = transform.update(gradient, state, y, **extra)
-            return y + updates, new
+            updates, new = transform.update(gradient, state, u, **extra)
+            return u + updates, new
 
-        return jax.lax.cond(first, lambda: (y, transform.init(y)), advance)
+        return jax.lax.cond(first, lambda: (u, transform.init(u)), advance)
 
-    def step(Y, state, first, value, gradient, held, constrained, N, nu, mu, inverse_sigma, real, *group):
+    def step(U, state, first, value, gradient, scale, held, constrained, N, nu, mu, inverse_sigma, real, *group):
         points = Points(N, nu, mu, inverse_sigma, group)
-        return jax.vmap(one, in_axes=(0, 0, None, 0, 0, 0, 0, None, None))(
-            Y, state, first, value, gradient, held, constrained, points, real)
+        return jax.vmap(one, in_axes=(0, 0, None, 0, 0, 0, 0, 0, None, None))(
+            U, state, first, value, gradient, scale, held, constrained, points, real)
 
     block = jax.ShapeDtypeStruct((rows, k), jnp.float64)
     vector = jax.ShapeDtypeStruct((size,), jnp.float64)
@@ -182,7 +182,7 @@ def _step_program(structure, optimizer, learning_rate, rows, k, size, groups):
     with jax.numpy_dtype_promotion("standard"):
         state = jax.eval_shape(jax.vmap(transform.init), block)
         program = jax.jit(step).lower(block, state, jax.ShapeDtypeStruct((), bool),
-                                      jax.ShapeDtypeStruct((rows,), jnp.float64), block, block,
+                                      jax.ShapeDtypeStruct((rows,), jnp.float64), block, block, block,
                                       jax.ShapeDtypeStruct((rows, k), jnp.int32), vector, vector, vector, vector,
                                       vector, *(jax.ShapeDtypeStruct((size,), jnp.int32),) * groups).compile()
     placeholder = jax.tree_util.tree_map(lambda leaf: np.zeros(leaf.shape, leaf.dtype), state)
@@ -252,6 +252,16 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
     Y, held_rows, constrained_rows = Z[pad], held[pad], constrained[pad]
     program, placeholder = _program(problem, optimizer, learning_rate)
     states = [placeholder] * blocks
+    scale = np.ones(Y.shape)
+    if optimizer == "lbfgs":
+        # optax takes L-BFGS's first step inside the unit ball. From a start within a standard error of its
+        # optimum (the profile's warm starts) a unit of z can be hundreds of them, and the line search spends
+        # its steps coming back: there the coordinates are scaled by their standard errors, 1 / |dr/dz_j|.
+        _, r, J = _embedded(problem, Y, held_rows, constrained_rows)
+        column = np.sqrt(np.einsum("mnk,mnk->mk", J, J))
+        near = gauss_newton(r, J, problem.absolute_sigma, np.isnan(held_rows) & (constrained_rows < 0))[1] <= 1
+        scale = np.where(near[:, None] & np.isfinite(column) & (column > 1), 1 / np.maximum(column, 1), 1.0)
+    Y = Y / scale
     points = problem.device_points
     flat = (points.N, points.nu, points.mu, points.inverse_sigma, problem.real, *points.groups)
     patience = PATIENCE[optimizer]
@@ -260,57 +270,63 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
         with jax.numpy_dtype_promotion("standard"):
             for b in range(blocks):
                 rows = slice(b * size, (b + 1) * size)
-                y, states[b] = program(Y[rows], states[b], np.asarray(first), chi2[rows], gradient[rows],
-                                       held_rows[rows], constrained_rows[rows], *flat)
+                if not first and all(end is not None for end in done[rows]):
+                    continue
+                y, states[b] = program(Y[rows], states[b], np.asarray(first), chi2[rows], gradient[rows] * scale[rows],
+                                       scale[rows], held_rows[rows], constrained_rows[rows], *flat)
                 Y[rows] = np.asarray(y)
 
     timer = time.perf_counter()
-    advance(True, np.zeros(len(Y)), np.zeros(Y.shape))
     done = [None] * m
+    advance(True, np.zeros(len(Y)), np.zeros(Y.shape))
     best_distance, since_best = np.full(m, np.inf), np.zeros(m, int)
     histories = [{"seconds": [], "chi2": [], "distance": []} for _ in range(m)]
-    previous = None
+    previous = {}
     for iteration in range(max_iterations + 1):
-        z, r, J = _embedded(problem, Y[:m], held, constrained)
+        # Only the rows still running are evaluated; position i of these arrays is row live[i].
+        live = np.array([row for row in range(m) if done[row] is None])
+        z, r, J = _embedded(problem, Y[live] * scale[live], held[live], constrained[live])
         chi2 = np.sum(r * r, axis=1)
-        steps, distance = gauss_newton(r, J, problem.absolute_sigma, free)
+        steps, distance = gauss_newton(r, J, problem.absolute_sigma, free[live])
         elapsed = time.perf_counter() - timer
-        for row in range(m):
-            if done[row] is not None:
-                continue
-            if optimizer == "lbfgs" and previous is not None and not distance[row] < previous[4][row] and \
-                    not chi2[row] <= previous[1][row] * (1 + 8 * np.finfo(np.float64).eps):
+        for i, row in enumerate(live):
+            if optimizer == "lbfgs" and row in previous and not distance[i] < previous[row][4] and \
+                    not chi2[i] <= previous[row][1] * (1 + 8 * np.finfo(np.float64).eps):
                 # The line search found no point lower, or nearer the optimum: the row stays where it was.
-                z_before, chi2_before, r_before, J_before, distance_before = (part[row] for part in previous)
+                z_before, chi2_before, r_before, J_before, distance_before = previous[row]
                 done[row] = Polished(z_before.copy(), float(chi2_before), r_before, J_before, iteration - 1,
                                      Status.STALLED, float(distance_before), histories[row])
                 continue
-            for key, value in zip(("seconds", "chi2", "distance"), (elapsed, chi2[row], distance[row])):
+            for key, value in zip(("seconds", "chi2", "distance"), (elapsed, chi2[i], distance[i])):
                 histories[row][key].append(float(value))
-            rounding = bool(np.all(np.isfinite(steps[row])) and np.all(np.abs(steps[row]) <= ROUNDING
-                                                                       * (1 + np.abs(z[row]))))
+            # Within rounding: a Gauss-Newton step below the rounding of z, or a decrease of chi^2 it predicts
+            # below the rounding of chi^2, which no line search on chi^2 can see (the finishing step takes it).
+            predicted = -float(J[i].T @ r[i] @ steps[i])
+            rounding = bool(np.all(np.isfinite(steps[i])) and (np.all(np.abs(steps[i]) <= ROUNDING * (1 + np.abs(z[i])))
+                                                             or predicted <= ROUNDING * (1 + chi2[i])))
             status = None
-            if not np.isfinite(chi2[row]):
+            if not np.isfinite(chi2[i]):
                 status = Status.NONFINITE
-            elif distance[row] <= tolerance or rounding:
+            elif distance[i] <= tolerance or rounding:
                 status = Status.CONVERGED
-            elif not np.isfinite(distance[row]):
+            elif not np.isfinite(distance[i]):
                 status = Status.SINGULAR
             elif iteration == max_iterations:
                 status = Status.MAX_ITERATIONS
             elif since_best[row] >= patience:
                 status = Status.STALLED
             if status is not None:
-                done[row] = Polished(z[row].copy(), float(chi2[row]), r[row], J[row], iteration, status,
-                                     float(distance[row]), histories[row])
-            best_distance[row], since_best[row] = ((distance[row], 0) if distance[row] < best_distance[row]
+                done[row] = Polished(z[i].copy(), float(chi2[i]), r[i], J[i], iteration, status, float(distance[i]),
+                                     histories[row])
+            best_distance[row], since_best[row] = ((distance[i], 0) if distance[i] < best_distance[row]
                                                    else (best_distance[row], since_best[row] + 1))
+            previous[row] = (z[i], chi2[i], r[i], J[i], distance[i])
         if all(end is not None for end in done):
             break
-        previous = (z, chi2, r, J, distance)
-        gradient = 2 * np.einsum("mnk,mn->mk", J, r)
-        advance(False, np.concatenate([chi2, np.full(len(Y) - m, chi2[-1])]),
-                np.concatenate([gradient, np.repeat(gradient[-1:], len(Y) - m, axis=0)]))
+        # Rows that have stopped, and the rows that pad the last block, take a zero step's inputs.
+        value, gradient = np.zeros(len(Y)), np.zeros(Y.shape)
+        value[live], gradient[live] = chi2, 2 * np.einsum("mnk,mn->mk", J, r)
+        advance(False, value, gradient)
     return _gauss_newton_finish(problem, done, free, constrained)
 
 

@@ -6,10 +6,12 @@ confidence level ends where P first crosses the level's threshold (``granjax.fit
 on each side of the optimum.
 
 - The inner minimum is the fit's own minimizer (``granjax.fit._optimize.minimize``, the
-  coordinate held), from the previous point's minimum, from the optimum, and, since the N0
-  clamp can make chi^2 multimodal along the others, from the deepest points of the global
-  scan (``granjax.fit._scan``) with the coordinate held (up to `SCAN_POINTS` points; beyond,
-  the inner problem is one smooth valley).
+  coordinate held). At each point of the march it starts from the previous point's minimum,
+  from the optimum, and, since the N0 clamp can make chi^2 multimodal along the others, from
+  the deepest points of the global scan (``granjax.fit._scan``) with the coordinate held (up
+  to `SCAN_POINTS` points; beyond, the inner problem is one smooth valley). Inside a bracket
+  it starts from the previous evaluation's minimum and from every distinct minimum found at
+  the bracket's two ends: a valley that is the lowest somewhere inside is one of these.
 - The march: from the optimum, outwards on each side by `FINE_STEP` standard errors out to
   `FINE_RANGE` of them, then in steps growing by `GROWTH`, until P is above every threshold
   (and a margin, to see a region that is not connected) or the coordinate has gone `REACH`
@@ -59,12 +61,15 @@ class _Lower(Exception):
         self.z = z
 
 
-def _inner(problem, best, index, x, warm):
-    """Per row: (Z, chi2) of chi^2 minimised over every coordinate but ``index[row]``, held at ``x[row]``."""
+def _inner(problem, best, index, x, warm, valleys=None):
+    """Per row: chi^2 minimised over every coordinate but ``index[row]``, held at ``x[row]``: (Z, chi2, the
+    distinct minima reached). From ``warm[row]`` and ``valleys[row]`` (minima found nearby) where these are
+    given; else from ``warm[row]``, the optimum and the deepest points of a scan with the coordinate held."""
+    search = valleys is None
     starts, rows = [], []
     for row, (j, value) in enumerate(zip(index, x)):
-        candidates = [warm[row], best]
-        if len(problem.points) <= SCAN_POINTS:
+        candidates = [warm[row]] + ([best] if search else list(valleys[row]))
+        if search and len(problem.points) <= SCAN_POINTS:
             candidates += list(scan(problem, best, INNER_SEEDS + 1, hold=(j, value), candidates=INNER_CANDIDATES)[1:])
         for z in candidates:
             z = np.array(z, np.float64)
@@ -78,7 +83,11 @@ def _inner(problem, best, index, x, warm):
     chi2 = np.array([end.chi2 if np.isfinite(end.chi2) else np.inf for end in ends])
     pick = [np.flatnonzero(rows == row)[np.argmin(chi2[rows == row])] for row in range(len(index))]
     Z, lowest = np.array([ends[position].z for position in pick]), chi2[pick]
-    return Z, lowest
+    minima = [[] for _ in index]
+    for end, row in zip(ends, rows):
+        if np.isfinite(end.chi2) and not any(np.allclose(end.z, z, rtol=1e-6, atol=1e-6) for z in minima[row]):
+            minima[row].append(end.z)
+    return Z, lowest, minima
 
 
 def profile(result, name, values):
@@ -92,7 +101,7 @@ def profile(result, name, values):
     index = problem.names.index(name)
     best = problem.unconstrained([result.values[n] for n in problem.names])
     x = problem.transforms[index].to_unconstrained(np.asarray(values, np.float64))
-    _, chi2 = _inner(problem, best, np.full(len(x), index), x, np.repeat(best[None], len(x), 0))
+    _, chi2, _ = _inner(problem, best, np.full(len(x), index), x, np.repeat(best[None], len(x), 0))
     return chi2
 
 
@@ -121,8 +130,10 @@ def profile_intervals(result, levels=LEVELS):
     index = np.array([j for j, _ in searches])
     side = np.array([s for _, s in searches])
 
-    def P(s, t, warm):
-        Z, chi2 = _inner(problem, best, [index[s]], [best[index[s]] + side[s] * t], warm[None])
+    def P(s, t, warm, valleys):
+        # Beyond `SCAN_POINTS` points the inner problem is one smooth valley: the warm start alone.
+        known = valleys if len(problem.points) <= SCAN_POINTS else []
+        Z, chi2, _ = _inner(problem, best, [index[s]], [best[index[s]] + side[s] * t], warm[None], [known])
         if chi2[0] - chi2_min < lower_limit:
             raise _Lower(Z[0])
         return chi2[0] - chi2_min, Z[0]
@@ -132,12 +143,13 @@ def profile_intervals(result, levels=LEVELS):
         return f"{names[j]} = {problem.transforms[j].to_natural(best[j] + side[s] * t):.6g}"
 
     step = FINE_STEP if len(problem.points) <= SCAN_POINTS else LARGE_STEP
-    brackets = {}  # (search, level) -> (t inside, t outside, warm start)
+    brackets = {}  # (search, level) -> (t inside, t outside, warm start, the minima at both ends)
     notes, disconnected = [], set()
     try:
         # 1. March outwards, every search together.
         previous = np.zeros(len(searches))
         warm = np.repeat(best[None], len(searches), 0)
+        valleys = [[best] for _ in searches]
         offset = np.zeros(len(searches))
         active = np.ones(len(searches), bool)
         while active.any():
@@ -145,7 +157,8 @@ def profile_intervals(result, levels=LEVELS):
             scale = std_z[index[live]]
             offset[live] = np.where(offset[live] < FINE_RANGE * scale, offset[live] + step * scale,
                                     np.maximum(offset[live] * GROWTH, FINE_RANGE * scale))
-            Z, chi2 = _inner(problem, best, index[live], best[index[live]] + side[live] * offset[live], warm[live])
+            Z, chi2, minima = _inner(problem, best, index[live], best[index[live]] + side[live] * offset[live],
+                                     warm[live])
             delta = chi2 - chi2_min
             for position, s in enumerate(live):
                 if delta[position] < lower_limit:
@@ -158,12 +171,13 @@ def profile_intervals(result, levels=LEVELS):
                 for level, threshold in enumerate(thresholds):
                     if (s, level) not in brackets:
                         if delta[position] >= threshold:
-                            brackets[(s, level)] = (previous[s], offset[s], warm[s].copy())
+                            brackets[(s, level)] = (previous[s], offset[s], warm[s].copy(),
+                                                    valleys[s] + minima[position])
                     elif delta[position] < threshold and (s, level) not in disconnected:
                         disconnected.add((s, level))
                         notes.append(f"the {list(levels)[level]} region is not connected: beyond its end the "
                                      f"profile falls below the threshold again at {name_at(s, offset[s])}")
-                previous[s], warm[s] = offset[s], Z[position]
+                previous[s], warm[s], valleys[s] = offset[s], Z[position], minima[position]
                 crossed = all((s, level) in brackets for level in range(len(thresholds)))
                 if (crossed and (delta[position] >= 1.25 * thresholds.max() or offset[s] > FINE_RANGE * std_z[index[s]])
                         or offset[s] >= REACH):
@@ -171,11 +185,11 @@ def profile_intervals(result, levels=LEVELS):
 
         # 2. Close every bracket with toms748.
         ends = {}
-        for (s, level), (inside, outside, start) in sorted(brackets.items(), key=lambda item: item[0]):
+        for (s, level), (inside, outside, start, known) in sorted(brackets.items(), key=lambda item: item[0]):
             warm_start = [start]
 
-            def excess(t, s=s, level=level):
-                value, warm_start[0] = P(s, t, warm_start[0])
+            def excess(t, s=s, level=level, known=known):
+                value, warm_start[0] = P(s, t, warm_start[0], known)
                 return value - thresholds[level]
 
             scale = 1 + abs(best[index[s]])
