@@ -187,16 +187,17 @@ def data_file(path: pathlib.Path, argument: str = "--data") -> pathlib.Path:
     return path
 
 
-def write_atomically(path: pathlib.Path, write, mode: str = "w") -> None:
-    """Call ``write(handle)`` on a temporary file beside ``path``, then put it in ``path``'s place.
+def write_atomically(path: pathlib.Path, write, mode: str | None = "w") -> None:
+    """Call ``write(handle)`` on a temporary file beside ``path``, then put it in ``path``'s place; with ``mode``
+    None, ``write(temporary path)``, for writers that take only a path (ArviZ's netCDF).
 
     ``os.replace`` within one folder is atomic: a crash or a kill at any moment leaves the old
     file or the new one whole at ``path``, never a cut one (the temporary file is removed
     unless the process is killed outright).
     """
     path = pathlib.Path(path)
-    handle = tempfile.NamedTemporaryFile(mode, dir=path.parent, prefix=f".{path.name}.", suffix=".part",
-                                         delete=False, **({"encoding": "utf-8", "newline": ""} if "b" not in mode
+    handle = tempfile.NamedTemporaryFile(mode or "wb", dir=path.parent, prefix=f".{path.name}.", suffix=".part",
+                                         delete=False, **({"encoding": "utf-8", "newline": ""} if "b" not in (mode or "b")
                                                           else {}))
     try:
         # mkstemp makes the file private (0o600); the result is an ordinary file, as open() would make it.
@@ -204,9 +205,12 @@ def write_atomically(path: pathlib.Path, write, mode: str = "w") -> None:
         os.umask(umask)
         os.chmod(handle.name, 0o666 & ~umask)
         with handle:
-            write(handle)
-            handle.flush()
-            os.fsync(handle.fileno())
+            if mode is not None:
+                write(handle)
+                handle.flush()
+                os.fsync(handle.fileno())
+        if mode is None:
+            write(pathlib.Path(handle.name))
         os.replace(handle.name, path)
     except BaseException:
         pathlib.Path(handle.name).unlink(missing_ok=True)

@@ -37,9 +37,6 @@ _started = time.perf_counter()
 import argparse
 import contextlib
 import importlib.util
-import json
-import math
-import os
 import pathlib
 import sys
 import warnings
@@ -139,7 +136,7 @@ def sample_and_report(args) -> int:
     result = posterior.sample(profile.search.problem, samples=args.samples, chains=args.chains, warmup=args.warmup,
                               seed=args.seed, target_acceptance=args.target_acceptance, progress=True)
     sampled = time.perf_counter()
-    bands = posterior.predictive(result, _figure_grid(dataset), level=BAND)
+    bands = posterior.predictive(result, _cli.figure_grid(dataset), level=BAND)
     computed = time.perf_counter()
 
     timings = {
@@ -154,16 +151,16 @@ def sample_and_report(args) -> int:
         "total": computed - _started,
     }
     status = _cli.RESULT if result.status is posterior.Status.MIXED else _cli.UNTRUSTED
-    record = {**result.to_dict(), "profile_likelihood": _profile_record(profile),
+    record = {**result.to_dict(), "profile_likelihood": profile.to_dict(),
               "predictive": [band.to_dict() for band in bands], "data": str(args.data), "synthetic": dataset.synthetic,
               "provenance": list(dataset.comments), "timings": timings, "exit_status": status,
               "granjax_version": granjax.__version__, "blackjax_version": blackjax.__version__}
     # The results first, each file whole or not at all; the figures after them.
     args.out.mkdir(parents=True, exist_ok=True)
     written = ["posterior.json", "draws.npz", "posterior.nc"]
-    replace(args.out / "posterior.json", lambda path: path.write_text(json.dumps(record, indent=1, allow_nan=False)))
-    replace(args.out / "draws.npz", lambda path: write_draws(result, path))
-    replace(args.out / "posterior.nc", lambda path: write_netcdf(result, dataset, path))
+    _cli.write_json(args.out / "posterior.json", record)
+    _cli.write_atomically(args.out / "draws.npz", lambda handle: write_draws(result, handle), mode="wb")
+    _cli.write_atomically(args.out / "posterior.nc", lambda path: write_netcdf(result, dataset, path), mode=None)
     if not args.no_plot:
         from granjax import plot
 
@@ -201,7 +198,7 @@ def _statistics(result):
             "step_size": np.broadcast_to(result.step_size[:, None], shape).copy()}
 
 
-def write_draws(result, path):
+def write_draws(result, file):
     """draws.npz: one (chains, draws) array per parameter (natural units, by name), and the sampler's statistics.
 
     numpy.load(path)["eps"] is eps; "diverging", "lp" (log posterior density), "n_steps"
@@ -211,7 +208,7 @@ def write_draws(result, path):
     import numpy as np
 
     arrays = {name: result.draws[:, :, j] for j, name in enumerate(result.names)}
-    np.savez(path, **arrays, **_statistics(result), inverse_mass_matrix=result.inverse_mass_matrix,
+    np.savez(file, **arrays, **_statistics(result), inverse_mass_matrix=result.inverse_mass_matrix,
              names=np.array(result.names))
 
 
@@ -233,12 +230,6 @@ def write_netcdf(result, dataset, path):
     inference.to_netcdf(str(path))
 
 
-def _figure_grid(dataset):
-    import numpy as np
-
-    return np.geomspace(min(1.0, dataset.N.min() / 3), max(1e5, dataset.N.max() * 3), 240)
-
-
 def _beside(result, profile):
     """The profile likelihood's intervals beside the posterior's central intervals, one line per parameter."""
     lines = [f"profile likelihood (granjax.fit, {profile.status.value}) beside the posterior:"]
@@ -255,37 +246,6 @@ def _beside(result, profile):
 
 def _end(value):
     return "bound" if value is None else f"{value:.6g}"
-
-
-def _profile_record(profile):
-    """The profile likelihood's estimates and intervals under fit.json's names (eps, eps_std, covariance, ...)."""
-    names = list(profile.values)
-    return {
-        **{name: _number(profile.values[name]) for name in names},
-        **{f"{name}_std": None if profile.std is None else _number(profile.std[name]) for name in names},
-        "covariance": None if profile.covariance is None else [[_number(x) for x in row] for row in profile.covariance],
-        "intervals": None if profile.intervals is None else {
-            name: {level: [_number(end) for end in ends] for level, ends in levels.items()}
-            for name, levels in profile.intervals.items()},
-        "status": profile.status.value,
-        "identifiability": profile.identifiability.value,
-        "message": profile.message,
-    }
-
-
-def _number(value):
-    return None if value is None or not math.isfinite(value) else float(value)
-
-
-def replace(path, write):
-    """``write(temporary)`` a file beside ``path`` (of the same suffix), then rename it over ``path``: a crash or a
-    kill leaves the old file or the new one, whole, never a cut one."""
-    temporary = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
-    try:
-        write(temporary)
-        os.replace(temporary, path)
-    finally:
-        temporary.unlink(missing_ok=True)
 
 
 @contextlib.contextmanager

@@ -362,14 +362,13 @@ def test_results_are_written_whole_before_the_figures(tmp_path, monkeypatch):
     assert "Traceback" in completed.stderr
     record = json.loads((tmp_path / "posterior.json").read_text())
     assert record["n_samples"] == 8 and np.load(tmp_path / "draws.npz")["eps"].shape == (4, 8)
-    script = commands.script("sample_bagnold")
 
     def cut(path):
         path.write_text('{"cut": ')
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        script.replace(tmp_path / "posterior.json", cut)
+        commands.script("_cli").write_atomically(tmp_path / "posterior.json", cut, mode=None)
     assert json.loads((tmp_path / "posterior.json").read_text()) == record
     names = {path.name for path in tmp_path.iterdir()}
     assert {"draws.npz", "posterior.json"} <= names and not any(name.startswith(".") for name in names)
