@@ -252,15 +252,16 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
     Y, held_rows, constrained_rows = Z[pad], held[pad], constrained[pad]
     program, placeholder = _program(problem, optimizer, learning_rate)
     states = [placeholder] * blocks
-    scale = np.ones(Y.shape)
+    scale, start = np.ones(Y.shape), None
     if optimizer == "lbfgs":
         # optax takes L-BFGS's first step inside the unit ball. From a start within a standard error of its
         # optimum (the profile's warm starts) a unit of z can be hundreds of them, and the line search spends
         # its steps coming back: there the coordinates are scaled by their standard errors, 1 / |dr/dz_j|.
-        _, r, J = _embedded(problem, Y, held_rows, constrained_rows)
+        start = _embedded(problem, Y[:m], held, constrained)
+        _, r, J = start
         column = np.sqrt(np.einsum("mnk,mnk->mk", J, J))
-        near = gauss_newton(r, J, problem.absolute_sigma, np.isnan(held_rows) & (constrained_rows < 0))[1] <= 1
-        scale = np.where(near[:, None] & np.isfinite(column) & (column > 1), 1 / np.maximum(column, 1), 1.0)
+        near = gauss_newton(r, J, problem.absolute_sigma, free)[1] <= 1
+        scale[:m] = np.where(near[:, None] & np.isfinite(column) & (column > 1), 1 / np.maximum(column, 1), 1.0)
     Y = Y / scale
     points = problem.device_points
     flat = (points.N, points.nu, points.mu, points.inverse_sigma, problem.real, *points.groups)
@@ -285,7 +286,9 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
     for iteration in range(max_iterations + 1):
         # Only the rows still running are evaluated; position i of these arrays is row live[i].
         live = np.array([row for row in range(m) if done[row] is None])
-        z, r, J = _embedded(problem, Y[live] * scale[live], held[live], constrained[live])
+        # The first iteration is at the starts, where the scaling evaluated them.
+        z, r, J = start if iteration == 0 and start is not None else \
+            _embedded(problem, Y[live] * scale[live], held[live], constrained[live])
         chi2 = np.sum(r * r, axis=1)
         steps, distance = gauss_newton(r, J, problem.absolute_sigma, free[live])
         elapsed = time.perf_counter() - timer
