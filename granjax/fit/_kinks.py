@@ -22,7 +22,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from ._problem import parameter_values
+from ._problem import layout, natural, parameter_values
 
 __all__ = ["AT_ONSET", "at_onset", "kink_note", "kinks", "on_surface", "points_at_onset", "sides_of_the_kink"]
 
@@ -110,20 +110,23 @@ def on_surface(structure, z, constrained, points, xp=jnp):
     onset, given the other coordinates; coordinates with ``constrained[j] < 0`` are left as they are. Traced
     (``xp`` jax.numpy) in the optimizer's step, on the host (NumPy) for its stopping test.
 
-    The constraints are applied in the order of the coordinates, each from the values the ones before it set.
+    The constraints are applied in the order of the model's parameters, each from the values the ones before it
+    set.
     """
     if structure.model.onset is None:
         return z
-    z = [z[j] for j in range(len(structure.bases))]
-    for j, (base, transform) in enumerate(zip(structure.bases, structure.transforms)):
-        i = xp.maximum(constrained[j], 0)
-        theta = [t.to_natural(z[s], xp) for s, t in enumerate(structure.transforms)]
-        others = parameter_values(structure, theta, [group[i] for group in points.groups], xp)
+    # Per parameter, all its copies at once: a point's onset along its own label's copy depends on the other
+    # parameters only, so the copies of one parameter do not depend on one another.
+    for base, transform, start, count in layout(structure):
+        span = slice(start, start + count)
+        i = xp.maximum(constrained[span], 0)
+        others = parameter_values(structure, natural(structure, z, xp), [group[i] for group in points.groups], xp)
         del others[base]
         onset = structure.model.onset(base, points.N[i], points.nu[i], structure.nu_max, xp=xp, **others)
         with np.errstate(divide="ignore", invalid="ignore"):
-            z[j] = xp.where(constrained[j] >= 0, transform.to_unconstrained(onset, xp), z[j])
-    return xp.stack(z)
+            moved = xp.where(constrained[span] >= 0, transform.to_unconstrained(onset, xp), z[span])
+        z = xp.concatenate([z[:start], moved, z[start + count:]])
+    return z
 
 
 def sides_of_the_kink(problem, z, J, at_onset_points):

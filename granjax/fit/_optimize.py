@@ -44,7 +44,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._kinks import at_onset, on_surface
-from ._problem import Points, residuals
+from ._problem import Points, columns, jacobian, residuals
 from ._result import CONDITION_LIMIT, Status
 from ._scan import SCAN_POINTS
 from ._statistics import LEVELS, delta_chi2_threshold
@@ -153,12 +153,23 @@ def _step_program(structure, optimizer, learning_rate, rows, k, size, groups):
         r = weighted(y, held, constrained, points, real)
         return jnp.where(jnp.isfinite(r @ r), r @ r, jnp.inf)
 
+    # The gradient in z is gathered from the compressed Jacobian (`granjax.fit._problem.jacobian`), and the
+    # tangent in y carried to z through the kink surface by one forward pass of `on_surface`: the program does
+    # not grow with the number of labels.
     @chi2.defjvp
     def _(primals, tangents):
         y, held, constrained, points, real = primals
-        J, r = jax.jacfwd(lambda y: (weighted(y, held, constrained, points, real),) * 2, has_aux=True)(y)
+        free = jnp.isnan(held)
+
+        def surface(y):
+            return on_surface(structure, jnp.where(free, y, held), constrained, points)
+
+        z, moved = jax.jvp(surface, (y,), (tangents[0],))
+        r, J = jacobian(structure, z, points)
+        r, J = r * real, J * real[:, None]
         value = r @ r
-        return jnp.where(jnp.isfinite(value), value, jnp.inf), 2 * r @ (J @ tangents[0])
+        gradient = jnp.zeros(len(z)).at[columns(structure, points.groups, len(r))].add(2 * r[:, None] * J)
+        return jnp.where(jnp.isfinite(value), value, jnp.inf), gradient @ moved
 
     def one(y, state, first, value, gradient, held, constrained, points, real):
         def value_fn(y):

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import math
 from collections.abc import Mapping
 
@@ -29,7 +30,8 @@ from ..data import LABEL_COLUMNS, BagnoldData
 from ._errors import FitError
 from ._models import BARNOCKI_DAVIS, Model
 
-__all__ = ["Points", "Problem", "Structure", "compiled_length", "parameter_values", "residuals"]
+__all__ = ["Points", "Problem", "Structure", "columns", "compiled_length", "jacobian", "layout", "natural",
+           "parameter_values", "residuals"]
 
 KERNEL_ROWS = 32768
 """Rows x points per kernel call, roughly: the batch of parameter vectors shrinks as the data grow."""
@@ -128,17 +130,18 @@ class Problem:
 
     def natural(self, z) -> np.ndarray:
         """theta (natural units) from unconstrained z, along the last axis."""
-        z = np.asarray(z, np.float64)
-        return np.stack([t.to_natural(z[..., j]) for j, t in enumerate(self.transforms)], axis=-1)
+        return natural(self.structure, np.asarray(z, np.float64), np)
 
     def unconstrained(self, theta) -> np.ndarray:
         theta = np.asarray(theta, np.float64)
-        return np.stack([t.to_unconstrained(theta[..., j]) for j, t in enumerate(self.transforms)], axis=-1)
+        return np.concatenate([transform.to_unconstrained(theta[..., start:start + count])
+                               for _, transform, start, count in layout(self.structure)], axis=-1)
 
     def derivative(self, z) -> np.ndarray:
         """d theta / dz, elementwise along the last axis (the transform is diagonal)."""
         z = np.asarray(z, np.float64)
-        return np.stack([t.derivative(z[..., j]) for j, t in enumerate(self.transforms)], axis=-1)
+        return np.concatenate([transform.derivative(z[..., start:start + count])
+                               for _, transform, start, count in layout(self.structure)], axis=-1)
 
     @property
     def chi2_floor(self) -> float:
@@ -216,7 +219,9 @@ class Problem:
         flat = (padded.N, padded.nu, padded.mu, padded.inverse_sigma, *padded.groups)
         parts = [kernel(Z[start:start + self.rows], *flat) for start in range(0, rows, self.rows)]
         r = np.concatenate([np.asarray(p[0]) for p in parts])[:m, :n]
-        J = np.concatenate([np.asarray(p[1]) for p in parts])[:m, :n]
+        compressed = np.concatenate([np.asarray(p[1]) for p in parts])[:m, :n]
+        J = np.zeros((m, n, self.k))
+        J[:, np.arange(n)[:, None], columns(self.structure, points.groups, n, np)] = compressed
         return r, J
 
     def chi2_terms(self, Z):
@@ -254,38 +259,93 @@ class Structure:
     nu_max: float
 
 
+@functools.cache
+def layout(structure) -> tuple:
+    """Per free parameter of the model, in the order of z: (name, transform, first coordinate, copies), copies
+    being 1 for a shared parameter and its number of labels for a per-label one (its copies are consecutive)."""
+    found, start = [], 0
+    for base, group in itertools.groupby(structure.bases):
+        count = len(list(group))
+        found.append((base, structure.transforms[start], start, count))
+        start += count
+    return tuple(found)
+
+
+def natural(structure, z, xp=jnp):
+    """theta from z along the last axis, one transform per parameter applied to all its copies at once."""
+    return xp.concatenate([transform.to_natural(z[..., start:start + count], xp)
+                           for _, transform, start, count in layout(structure)], axis=-1)
+
+
 def parameter_values(structure, theta, groups, xp=jnp):
     """{name: value} of every parameter of the model: fixed, shared (one free coordinate) or per label (the copy
-    of each point's label, ``groups`` holding the points' labels per per-label parameter); ``theta`` is the free
-    coordinates' natural values."""
-    slots = {}
-    for j, base in enumerate(structure.bases):
-        slots.setdefault(base, []).append(theta[j])
+    of each point's label, gathered by ``groups``, the points' label indices per per-label parameter); ``theta``
+    is the vector of the free coordinates' natural values. A label is an index into theta, not code: the traced
+    program is the same for any number of labels."""
+    first = {base: start for base, _, start, _ in layout(structure)}
     fixed, per_index = dict(structure.fixed), dict(zip(structure.per, groups))
-    return {name: fixed[name] if name in fixed else xp.stack(slots[name])[per_index[name]] if name in per_index
-            else slots[name][0] for name in structure.model.names}
+    return {name: fixed[name] if name in fixed else theta[first[name] + per_index[name]] if name in per_index
+            else theta[first[name]] for name in structure.model.names}
 
 
-def residuals(structure, z, points):
-    """Traced: r(z) = (mu(N; theta(z)) - mu) / sigma at the points, for the static part of a problem."""
-    theta = [t.to_natural(z[j], jnp) for j, t in enumerate(structure.transforms)]
-    values = parameter_values(structure, theta, [jnp.asarray(group) for group in points.groups])
+def columns(structure, groups, n, xp=jnp):
+    """(n, c): for each point, the coordinate of z of each free parameter of the model that it depends on: a
+    shared parameter's one, or its own label's copy of a per-label one; the columns of `jacobian`."""
+    per_index = dict(zip(structure.per, groups))
+    return xp.stack([(start + per_index[base]).astype(np.int32) if base in per_index
+                     else xp.full(n, start, np.int32) for base, _, start, _ in layout(structure)], axis=1)
+
+
+def _residuals(structure, z, points, own=None):
+    """r at the points; each per-label parameter's copies gathered to the points and moved by ``own[p]`` (for the
+    p-th per-label parameter, one value per point; none by default): the handle `jacobian` differentiates by."""
+    per_index = dict(zip(structure.per, (jnp.asarray(group) for group in points.groups)))
+    fixed = dict(structure.fixed)
+    values = {name: fixed[name] for name in fixed}
+    for base, transform, start, _ in layout(structure):
+        if base in per_index:
+            gathered = z[start + per_index[base]]
+            if own is not None:
+                gathered = gathered + own[structure.per.index(base)]
+            values[base] = transform.to_natural(gathered, jnp)
+        else:
+            values[base] = transform.to_natural(z[start], jnp)
     mu = structure.model.stress_ratio(jnp.asarray(points.N), jnp.asarray(points.nu), structure.nu_max, **values)
     return (mu - jnp.asarray(points.mu)) * jnp.asarray(points.inverse_sigma)
 
 
+def residuals(structure, z, points):
+    """Traced: r(z) = (mu(N; theta(z)) - mu) / sigma at the points, for the static part of a problem."""
+    return _residuals(structure, z, points)
+
+
+def jacobian(structure, z, points):
+    """Traced: r and the compressed Jacobian (n, c), whose column c at point i is dr_i / dz_j, j = `columns`[i, c].
+
+    A point depends on the shared coordinates and on its own label's copy of each per-label parameter alone, so
+    forward mode needs one tangent per free parameter of the model, not per coordinate: along a shared one's
+    coordinate, or along every copy of a per-label one at once (each point sees only its own move). c, the
+    tangents and the program do not depend on the number of labels.
+    """
+    parts = layout(structure)
+    own = jnp.zeros((len(structure.per), len(points.N)))
+    tangents_z = np.zeros((len(parts), len(structure.bases)))
+    tangents_own = np.zeros((len(parts), len(structure.per), len(points.N)))
+    for c, (base, _, start, _) in enumerate(parts):
+        if base in structure.per:
+            tangents_own[c, structure.per.index(base)] = 1.0
+        else:
+            tangents_z[c, start] = 1.0
+
+    def along(tz, to):
+        return jax.jvp(lambda z, own: _residuals(structure, z, points, own), (z, own), (tz, to))
+
+    return jax.vmap(along, out_axes=(None, 1))(jnp.asarray(tangents_z), jnp.asarray(tangents_own))
+
+
 def _kernel(Z, points, structure):
-    """Residuals and their Jacobian in z (forward mode, one pass) for each row of Z."""
-
-    def one(z):
-        def with_aux(z):
-            r = residuals(structure, z, points)
-            return r, r
-
-        J, r = jax.jacfwd(with_aux, has_aux=True)(z)
-        return r, J
-
-    return jax.vmap(one)(Z)
+    """Residuals and their compressed Jacobian in z (`jacobian`) for each row of Z."""
+    return jax.vmap(lambda z: jacobian(structure, z, points))(Z)
 
 
 @functools.cache
