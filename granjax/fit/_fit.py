@@ -100,9 +100,10 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     if intervals:
         timer = time.perf_counter()
         while result.converged and result.std is not None and _resolvable(result):
-            found, interval_notes, lower = profile_intervals(result)
+            found, interval_notes, lower = profile_intervals(result, names=_profiled(problem))
             if lower is None:
-                result = result.with_intervals(found, interval_notes)
+                note = profile_note(problem)
+                result = result.with_intervals(found, interval_notes + ([note] if note else []))
                 break
             # The profile reached a lower chi^2 than the fit's: the polish goes on from there. Each pass lowers
             # chi^2 by more than the profile's resolution, so this ends.
@@ -129,6 +130,30 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
         warnings.warn(f"the fit gives no result to trust: {result.message} (likely cause: {result.cause})",
                       RuntimeWarning, stacklevel=2)
     return result
+
+
+PROFILED_LABELS = 10
+"""Per-label copies get profile intervals up to this many labels of their parameter; beyond, their standard errors.
+
+Each profiled coordinate costs a march and a root search of inner fits over all k coordinates, so profiling
+every copy grows as labels^2. The shared parameters, which every point informs, are always profiled; a copy,
+informed by its own label's few points, has its standard error, and a note says so (`profile_note`)."""
+
+
+def _profiled(problem):
+    """The free parameters whose profile intervals are computed (`PROFILED_LABELS`)."""
+    return [name for name, base in zip(problem.names, problem.bases)
+            if base not in problem.per or len(problem.labels[base]) <= PROFILED_LABELS]
+
+
+def profile_note(problem):
+    """The note on the per-label copies left without profile intervals; None where every parameter has them."""
+    left = sorted({base for base in problem.per if len(problem.labels[base]) > PROFILED_LABELS})
+    if not left:
+        return None
+    return (f"{', '.join(left)} per label ({', '.join(str(len(problem.labels[b])) for b in left)} labels, more than "
+            f"{PROFILED_LABELS}): the copies have standard errors from the curvature and no profile intervals; "
+            "the shared parameters' intervals are profiled")
 
 
 def _result(problem, ranked, optimizer, tolerance, start, timings, notes):

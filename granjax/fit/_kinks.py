@@ -108,7 +108,8 @@ def points_at_onset(problem, z, within=AT_ONSET) -> dict:
 def on_surface(structure, z, constrained, points, xp=jnp):
     """z with every constrained coordinate j (``constrained[j]`` = point i >= 0) set where point i sits at its
     onset, given the other coordinates; coordinates with ``constrained[j] < 0`` are left as they are. Traced
-    (``xp`` jax.numpy) in the optimizer's step, on the host (NumPy) for its stopping test.
+    (``xp`` jax.numpy) in the optimizer's step, on the host (NumPy) for its stopping test; z may hold a batch of
+    points along its leading axes.
 
     The constraints are applied in the order of the model's parameters, each from the values the ones before it
     set.
@@ -124,8 +125,8 @@ def on_surface(structure, z, constrained, points, xp=jnp):
         del others[base]
         onset = structure.model.onset(base, points.N[i], points.nu[i], structure.nu_max, xp=xp, **others)
         with np.errstate(divide="ignore", invalid="ignore"):
-            moved = xp.where(constrained[span] >= 0, transform.to_unconstrained(onset, xp), z[span])
-        z = xp.concatenate([z[:start], moved, z[start + count:]])
+            moved = xp.where(constrained[span] >= 0, transform.to_unconstrained(onset, xp), z[..., span])
+        z = xp.concatenate([z[..., :start], moved, z[..., start + count:]], axis=-1)
     return z
 
 

@@ -50,7 +50,7 @@ from ._scan import SCAN_POINTS
 from ._statistics import LEVELS, delta_chi2_threshold
 
 __all__ = ["MAX_ITERATIONS", "PATIENCE", "SEEDS", "TOLERANCE", "Polished", "gauss_newton", "minimize",
-           "minimum_on_kinks", "normal_equations", "polish", "prepare", "threshold_95"]
+           "minimum_on_kinks", "normal_equations", "polish", "prepare", "separable_polish", "threshold_95"]
 
 TOLERANCE = 1e-8
 """Converged when the estimated distance to the optimum is below this many standard errors."""
@@ -232,10 +232,13 @@ def _embedded(problem, Y, held, constrained):
     J = J_z * (free & (constrained < 0))[:, None, :]
     for row in surface:
         h = 1e-6 * (1 + np.abs(Z[row]))
+        moving = np.flatnonzero(free[row] & (constrained[row] < 0))
+        steps = np.eye(problem.k)[moving] * h[moving][:, None]
+        # Every free coordinate's central difference in one batched call.
+        sides = on_surface(problem.structure, np.concatenate([Z[row] - steps, Z[row] + steps]), constrained[row],
+                           problem.points, np)
         D = np.zeros((problem.k, problem.k))
-        for j in np.flatnonzero(free[row] & (constrained[row] < 0)):
-            step = np.eye(problem.k)[j] * h[j]
-            D[:, j] = np.diff(put([row, row], [Z[row] - step, Z[row] + step]), axis=0)[0] / (2 * h[j])
+        D[:, moving] = ((sides[len(moving):] - sides[:len(moving)]) / (2 * h[moving][:, None])).T
         J[row] = J_z[row] @ D
     return Z, r, J
 
@@ -363,6 +366,8 @@ def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOL
     optimum or a reported local minimum is worth the active set: one within twice that threshold.
     """
     options = dict(optimizer=optimizer, max_iterations=max_iterations, learning_rate=learning_rate)
+    if problem.k > SEPARABLE_POLISH:
+        seeds = separable_polish(problem, seeds, tolerance)
     coarse = problem.spread(SCAN_POINTS)
     if coarse is not problem:
         ends = minimize(coarse, seeds, tolerance=max(tolerance, COARSE_TOLERANCE), **options)
@@ -377,6 +382,73 @@ def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOL
     return [(minimum_on_kinks(problem, end, tolerance) or end)
             if end.status is Status.STALLED and end.chi2 - lowest <= 2 * threshold_95(problem, lowest) else end
             for end in ends]
+
+
+SEPARABLE_POLISH = 4
+"""Beyond this many free coordinates (per-label copies), the seeds go first through `separable_polish`."""
+SEPARABLE_ITERATIONS = 200
+
+
+def separable_polish(problem, seeds, tolerance=TOLERANCE, iterations=SEPARABLE_ITERATIONS):
+    """The seeds moved by Levenberg-Marquardt on the normal equations assembled from the compressed Jacobian.
+
+    With per-label parameters a point depends on the shared coordinates and its own label's copies only: J^T J
+    has a few nonzeros per point, added into a (k, k) matrix (np.add.at), and one solve of it per step costs
+    little beside a kernel call, while L-BFGS takes hundreds of steps in a thousand coordinates. This only
+    brings each seed into its optimum's neighbourhood (to ``tolerance`` standard errors where chi^2 is smooth
+    there); `minimize` then polishes and judges every seed as it does any other, kinks included.
+    """
+    Z = np.array(seeds, np.float64, ndmin=2)
+    m, k = Z.shape
+    damping = np.full(m, 1e-3)
+    active = np.ones(m, bool)
+
+    def normal(Z):
+        r, compressed = problem.evaluate(Z, dense=False)
+        where = columns(problem.structure, problem.points.groups, len(problem.points), np)
+        g, H = np.zeros((len(Z), k)), np.zeros((len(Z), k, k))
+        for row in range(len(Z)):
+            np.add.at(g[row], where, compressed[row] * r[row][:, None])
+            np.add.at(H[row], (where[:, :, None], where[:, None, :]),
+                      compressed[row][:, :, None] * compressed[row][:, None, :])
+        with np.errstate(over="ignore", invalid="ignore"):
+            return np.sum(r * r, axis=1), g, H
+
+    chi2, g, H = normal(Z)
+    active &= np.isfinite(chi2)
+    for _ in range(iterations):
+        if not active.any():
+            break
+        steps = np.zeros((m, k))
+        for row in np.flatnonzero(active):
+            # A coordinate no point depends on here (a label whose points are all below their onset) stays.
+            on = np.diag(H[row]) > 0
+            h = H[row][np.ix_(on, on)]
+            try:
+                steps[row][on] = -np.linalg.solve(h + damping[row] * np.diag(np.diag(h)), g[row][on])
+            except np.linalg.LinAlgError:
+                active[row] = False
+                continue
+            decrement = -g[row] @ steps[row]
+            dof = len(problem.points) - k
+            unit = 1.0 if problem.absolute_sigma or dof <= 0 else max(chi2[row] / dof, np.finfo(float).tiny)
+            if np.isfinite(decrement) and np.sqrt(max(decrement, 0.0) / unit) <= tolerance:
+                active[row] = False
+        rows = np.flatnonzero(active & np.all(np.isfinite(steps), axis=1))
+        active[np.flatnonzero(active & ~np.all(np.isfinite(steps), axis=1))] = False
+        if not len(rows):
+            break
+        trial_chi2, trial_g, trial_H = normal(Z[rows] + steps[rows])
+        for position, row in enumerate(rows):
+            if trial_chi2[position] < chi2[row]:
+                Z[row] += steps[row]
+                chi2[row], g[row], H[row] = trial_chi2[position], trial_g[position], trial_H[position]
+                damping[row] = max(damping[row] / 3, 1e-9)
+            else:
+                damping[row] *= 4
+                if damping[row] > 1e8:
+                    active[row] = False
+    return Z
 
 
 def threshold_95(problem, chi2):

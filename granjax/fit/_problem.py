@@ -196,13 +196,14 @@ class Problem:
         """The kernel compiled for this problem's shapes (once per structure and `compiled_length`, for the process)."""
         return _compiled_kernel(self.structure, self.rows, self.k, self.size, len(self.per))
 
-    def evaluate(self, Z, points: Points | None = None):
+    def evaluate(self, Z, points: Points | None = None, dense: bool = True):
         """Residuals and their Jacobian in z at each row of Z, on the host.
 
         **Arguments:** ``Z``, an (m, k) array of unconstrained parameter vectors; ``points``,
         where to evaluate (default: the data), at most ``size`` of them (the kernel's compiled length).
 
-        **Returns:** (r, J), arrays of shapes (m, n) and (m, n, k), float64, n = len(points).
+        **Returns:** (r, J), arrays of shapes (m, n) and (m, n, k), float64, n = len(points); with ``dense``
+        False, J compressed to (m, n, c), its columns those of `columns` (`jacobian`).
         """
         if points is None:
             points, padded = self.points, self.device_points
@@ -220,6 +221,8 @@ class Problem:
         parts = [kernel(Z[start:start + self.rows], *flat) for start in range(0, rows, self.rows)]
         r = np.concatenate([np.asarray(p[0]) for p in parts])[:m, :n]
         compressed = np.concatenate([np.asarray(p[1]) for p in parts])[:m, :n]
+        if not dense:
+            return r, compressed
         J = np.zeros((m, n, self.k))
         J[:, np.arange(n)[:, None], columns(self.structure, points.groups, n, np)] = compressed
         return r, J
@@ -258,6 +261,14 @@ class Structure:
     per: tuple
     nu_max: float
 
+    def __hash__(self):
+        return self._hash
+
+    @functools.cached_property
+    def _hash(self):
+        # Hashed once: the tuples hold one entry per coordinate, and the traced functions look structures up often.
+        return hash((self.model, self.transforms, self.bases, self.fixed, self.per, self.nu_max))
+
 
 @functools.cache
 def layout(structure) -> tuple:
@@ -280,12 +291,13 @@ def natural(structure, z, xp=jnp):
 def parameter_values(structure, theta, groups, xp=jnp):
     """{name: value} of every parameter of the model: fixed, shared (one free coordinate) or per label (the copy
     of each point's label, gathered by ``groups``, the points' label indices per per-label parameter); ``theta``
-    is the vector of the free coordinates' natural values. A label is an index into theta, not code: the traced
+    is the free coordinates' natural values along its last axis (a shared value keeps that axis, of length 1, so
+    that it broadcasts against the gathered copies). A label is an index into theta, not code: the traced
     program is the same for any number of labels."""
     first = {base: start for base, _, start, _ in layout(structure)}
     fixed, per_index = dict(structure.fixed), dict(zip(structure.per, groups))
-    return {name: fixed[name] if name in fixed else theta[first[name] + per_index[name]] if name in per_index
-            else theta[first[name]] for name in structure.model.names}
+    return {name: fixed[name] if name in fixed else theta[..., first[name] + per_index[name]] if name in per_index
+            else theta[..., first[name]:first[name] + 1] for name in structure.model.names}
 
 
 def columns(structure, groups, n, xp=jnp):

@@ -96,8 +96,8 @@ def profile(result, name, values):
     return chi2
 
 
-def profile_intervals(result, levels=LEVELS):
-    """Profile-likelihood intervals of every free parameter at each level (module docstring).
+def profile_intervals(result, levels=LEVELS, names=None):
+    """Profile-likelihood intervals of the free parameters ``names`` (default: all) at each level (module docstring).
 
     **Returns:** (intervals, notes, lower): ``intervals[name][level]`` = (low, high) in natural units, an
     end None where the profile does not cross before the bound; notes on ends that could not be found and
@@ -107,6 +107,7 @@ def profile_intervals(result, levels=LEVELS):
     from scipy.optimize import toms748
 
     problem = result.search.problem
+    profiled = problem.names if names is None else names
     names, k = problem.names, problem.k
     best = problem.unconstrained([result.values[n] for n in names])
     chi2_min = result.chi2
@@ -117,7 +118,7 @@ def profile_intervals(result, levels=LEVELS):
     std_z = np.ones(k)
     if result.covariance is not None:
         std_z = np.sqrt(np.diag(result.covariance)) / np.abs(problem.derivative(best))
-    searches = [(j, side) for j in range(k) for side in (-1.0, 1.0)]
+    searches = [(names.index(name), side) for name in profiled for side in (-1.0, 1.0)]
     index = np.array([j for j, _ in searches])
     side = np.array([s for _, s in searches])
 
@@ -185,7 +186,8 @@ def profile_intervals(result, levels=LEVELS):
     except _Lower as found:
         return None, notes, found.z
     intervals = {}
-    for j, name in enumerate(names):
+    for name in profiled:
+        j = names.index(name)
         intervals[name] = {}
         for level_index, level in enumerate(levels):
             pair = []

@@ -30,6 +30,9 @@ MISFIT_P_VALUE = 1e-3
 """Below this chi^2 p-value the report warns that the model does not describe the data within mu_err."""
 
 
+PRINTED_CORRELATIONS = 12
+"""The report prints the correlations of up to this many parameters (k (k - 1) / 2 lines)."""
+
 class _Explained(enum.Enum):
     """An outcome with its message and, where it is not a success, its likely cause (the start, or the data)."""
 
@@ -281,7 +284,7 @@ class FitResult:
             text = f"  {name:<12} = {self.values[name]:.8g}"
             std = None if self.std is None else self.std[name]
             text += f" +/- {std:.3g}" if std is not None else "  (no standard error)"
-            if self.intervals is not None:
+            if self.intervals is not None and name in self.intervals:
                 for level, (low, high) in self.intervals[name].items():
                     text += f"   {level}: [{_end(low)}, {_end(high)}]"
             lines.append(text)
@@ -293,7 +296,9 @@ class FitResult:
             lines.append(text)
         for name, value in self.fixed.items():
             lines.append(f"  {name:<12} = {value:.8g} (fixed)")
-        if self.correlation is not None:
+        if self.correlation is not None and len(self.names) > PRINTED_CORRELATIONS:
+            lines.append(f"  correlations of the {len(self.names)} parameters: in fit.json (to_dict)")
+        elif self.correlation is not None:
             for i, j in zip(*np.triu_indices(len(self.names), 1)):
                 lines.append(f"  correlation({self.names[i]}, {self.names[j]}) = {self.correlation[i, j]:+.4f}")
         reduced = "undefined" if self.reduced_chi2 is None else f"{self.reduced_chi2:.4g}"

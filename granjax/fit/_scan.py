@@ -31,6 +31,7 @@ import itertools
 import numpy as np
 
 from ._kinks import kinks
+from ._problem import layout
 
 __all__ = ["SCAN_CANDIDATES", "SCAN_POINTS", "SEPARABLE_OWN", "grid_minima", "scan", "separable_seeds"]
 
@@ -40,6 +41,8 @@ SEPARABLE_OWN = 256
 """Points of a per-label scan along each label's own parameters (`separable_seeds`)."""
 SCAN_POINTS = 1024
 """Beyond this many data points the scan evaluates an evenly spread subset of this many."""
+SEPARABLE_BUDGET = 2**23
+"""Rows x points of the per-label scan's table at most, down to 32 shared cells (`separable_seeds`)."""
 
 
 def grid_minima(chi2):
@@ -125,7 +128,10 @@ def separable_seeds(problem, bases, ranges):
     groups = problem.points.groups[list(problem.per).index(per[0])]
     shared_bases = [base for base in bases if base not in per]
     own_count = max(2, int(SEPARABLE_OWN ** (1 / len(per))))
-    shared_count = max(2, int(SCAN_CANDIDATES ** (1 / len(shared_bases)))) if shared_bases else 1
+    # The table costs shared cells x own cells x points: on many points, fewer shared cells (the polish
+    # locates the shared values; the labels' own minima are what the grid must not miss).
+    cells = min(SCAN_CANDIDATES, max(32, SEPARABLE_BUDGET // (own_count * len(problem.points))))
+    shared_count = max(2, int(cells ** (1 / len(shared_bases)))) if shared_bases else 1
     own_axes = [np.linspace(*ranges[base], own_count) for base in per]
     shared_axes = [np.linspace(*ranges[base], shared_count) for base in shared_bases]
     shared_grid = np.array(list(itertools.product(*shared_axes))) if shared_bases else np.zeros((1, 0))
@@ -135,12 +141,12 @@ def separable_seeds(problem, bases, ranges):
     natural.update({base: np.tile(own_grid[:, i], len(shared_grid)) for i, base in enumerate(per)})
     candidates = np.stack([natural[base] for base in problem.bases], axis=1)
     squares = problem.chi2_terms(candidates)
-    profile, best = 0.0, []
-    for label in range(len(problem.labels[per[0]])):
-        table = squares[:, groups == label].sum(axis=1).reshape(len(shared_grid), len(own_grid))
-        best.append(np.argmin(table, axis=1))
-        profile = profile + np.min(table, axis=1)
-    profile = np.asarray(profile)
+    labels = len(problem.labels[per[0]])
+    # Each label's part of chi^2, (shared cells, own cells, labels): the points' squares summed by label.
+    tables = (squares @ (groups[:, None] == np.arange(labels)[None, :])).reshape(len(shared_grid), len(own_grid),
+                                                                                labels)
+    best = np.argmin(tables, axis=1).T
+    profile = np.min(tables, axis=1).sum(axis=1)
     lowest = grid_minima(profile.reshape((shared_count,) * len(shared_bases))).ravel() if shared_bases \
         else np.ones(1, bool)
     seeds = []
@@ -148,11 +154,10 @@ def separable_seeds(problem, bases, ranges):
         if not (lowest[cell] and np.isfinite(profile[cell])):
             continue
         z = np.empty(problem.k)
-        for j, (name, base) in enumerate(zip(problem.names, problem.bases)):
-            if base in per:
-                label = problem.labels[base].index(name[len(base) + 1:-1])
-                z[j] = own_grid[best[label][cell], per.index(base)]
+        for base, _, start, count in layout(problem.structure):
+            if base in per:  # the copies are in the order of the labels
+                z[start:start + count] = own_grid[best[:, cell], per.index(base)]
             else:
-                z[j] = shared_grid[cell, shared_bases.index(base)]
+                z[start] = shared_grid[cell, shared_bases.index(base)]
         seeds.append(z)
     return seeds
