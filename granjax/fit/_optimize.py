@@ -259,6 +259,9 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
     held = np.full((m, k), np.nan) if held is None else np.asarray(held, np.float64)
     constrained = np.full((m, k), -1, np.int32) if constrained is None else np.asarray(constrained, np.int32)
     free = np.isnan(held) & (constrained < 0)
+    if problem.k > SEPARABLE_POLISH:
+        rows = np.flatnonzero(np.all(constrained < 0, axis=1))
+        Z[rows] = separable_polish(problem, Z[rows], held[rows], tolerance)
     size = _block(problem)
     blocks = -(-m // size)
     # The rows that pad the last block repeat the last row; their results are dropped.
@@ -366,8 +369,6 @@ def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOL
     optimum or a reported local minimum is worth the active set: one within twice that threshold.
     """
     options = dict(optimizer=optimizer, max_iterations=max_iterations, learning_rate=learning_rate)
-    if problem.k > SEPARABLE_POLISH:
-        seeds = separable_polish(problem, seeds, tolerance)
     coarse = problem.spread(SCAN_POINTS)
     if coarse is not problem:
         ends = minimize(coarse, seeds, tolerance=max(tolerance, COARSE_TOLERANCE), **options)
@@ -385,21 +386,24 @@ def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOL
 
 
 SEPARABLE_POLISH = 4
-"""Beyond this many free coordinates (per-label copies), the seeds go first through `separable_polish`."""
+"""Beyond this many free coordinates (per-label copies), `minimize` moves its rows first by `separable_polish`."""
 SEPARABLE_ITERATIONS = 200
 
 
-def separable_polish(problem, seeds, tolerance=TOLERANCE, iterations=SEPARABLE_ITERATIONS):
+def separable_polish(problem, seeds, held=None, tolerance=TOLERANCE, iterations=SEPARABLE_ITERATIONS):
     """The seeds moved by Levenberg-Marquardt on the normal equations assembled from the compressed Jacobian.
 
     With per-label parameters a point depends on the shared coordinates and its own label's copies only: J^T J
     has a few nonzeros per point, added into a (k, k) matrix (np.add.at), and one solve of it per step costs
     little beside a kernel call, while L-BFGS takes hundreds of steps in a thousand coordinates. This only
     brings each seed into its optimum's neighbourhood (to ``tolerance`` standard errors where chi^2 is smooth
-    there); `minimize` then polishes and judges every seed as it does any other, kinks included.
+    there); `minimize` then polishes and judges every seed as it does any other, kinks included. Coordinates
+    ``held`` (not NaN) stay at their values.
     """
     Z = np.array(seeds, np.float64, ndmin=2)
     m, k = Z.shape
+    held = np.full((m, k), np.nan) if held is None else held
+    Z = np.where(np.isnan(held), Z, held)
     damping = np.full(m, 1e-3)
     active = np.ones(m, bool)
 
@@ -422,7 +426,7 @@ def separable_polish(problem, seeds, tolerance=TOLERANCE, iterations=SEPARABLE_I
         steps = np.zeros((m, k))
         for row in np.flatnonzero(active):
             # A coordinate no point depends on here (a label whose points are all below their onset) stays.
-            on = np.diag(H[row]) > 0
+            on = (np.diag(H[row]) > 0) & np.isnan(held[row])
             h = H[row][np.ix_(on, on)]
             try:
                 steps[row][on] = -np.linalg.solve(h + damping[row] * np.diag(np.diag(h)), g[row][on])

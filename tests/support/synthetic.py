@@ -23,11 +23,12 @@ def write_csv(path, eps, a, concentrations, N_range=(10.0, 1e4), per_series=12, 
     return path
 
 
-def write_labels_csv(path, labels, eps=0.9, seed=0, points=(3, 10), noise=0.05):
+def write_labels_csv(path, labels, eps=0.9, seed=0, points=(3, 10), noise=0.02):
     """Write a file of ``labels`` series, each of 3-10 points (``points``) at one concentration, with its own a
     (log-uniform in [1, 5]) and the shared ``eps``, times log-normal noise, with mu_err; return {label: a}.
 
-    N is log-uniform in [100, 3e4], above every label's onset N0: each label's a is determined by its points."""
+    Each label's N spread over [100, 3e4], above its onset N0 and down to where mu depends on a: each label's a
+    is determined by its points."""
     rng = np.random.default_rng(seed)
     lines = ["N,mu,nu,mu_err,series"]
     truth = {}
@@ -36,7 +37,7 @@ def write_labels_csv(path, labels, eps=0.9, seed=0, points=(3, 10), noise=0.05):
         a = float(np.exp(rng.uniform(0.0, np.log(5.0))))
         nu = float(rng.uniform(0.4, 0.6))
         count = int(rng.integers(points[0], points[1] + 1))
-        N = np.sort(np.exp(rng.uniform(np.log(100.0), np.log(3e4), count)))
+        N = np.geomspace(100.0, 3e4, count) * rng.lognormal(0.0, 0.1, count)
         mu = np.asarray(granjax.mu(N, eps, a, nu)) * rng.lognormal(0.0, noise, count)
         truth[name] = a
         lines += [f"{n!r},{m!r},{nu!r},{noise * m!r},{name}" for n, m in zip(N.tolist(), mu.tolist())]
