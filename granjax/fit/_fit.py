@@ -19,7 +19,7 @@ from ._problem import Problem
 from ._profile import profile_intervals
 from ._bound import settle_on_bound
 from ._result import Identifiability, LocalMinimum, Status, build
-from ._scan import SCAN_POINTS, scan
+from ._scan import SCAN_POINTS, relabelled, scan
 
 __all__ = ["DEFAULT_START", "fit"]
 
@@ -93,6 +93,13 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
                      learning_rate=learning_rate)
     timer = time.perf_counter()
     ranked = _ranked(polish(problem, seeds, **arguments))
+    # Labels left in a valley of their own that is not their deepest, at the shared values found: moved, and
+    # polished again; each pass lowers chi^2, so this ends.
+    for _ in range(RELABEL_PASSES):
+        moved = relabelled(problem, ranked[0].z) if np.isfinite(ranked[0].chi2) else None
+        if moved is None:
+            break
+        ranked = _ranked(polish(problem, moved[None], **arguments) + ranked)
     timings["fit"] = time.perf_counter() - timer
     notes = []
     result = _result(problem, ranked, optimizer, tolerance, start, timings, notes)
@@ -132,6 +139,8 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     return result
 
 
+RELABEL_PASSES = 5
+"""At most this many rounds of `granjax.fit._scan.relabelled` after the polish."""
 PROFILED_LABELS = 10
 """Per-label copies get profile intervals up to this many labels of their parameter; beyond, their standard errors.
 

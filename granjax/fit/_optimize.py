@@ -365,11 +365,13 @@ def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOL
 
     On more than `SCAN_POINTS` points the seeds are first polished on the scan's subset of them, to
     `COARSE_TOLERANCE`: that tells the basins apart, and all the points then locate the optimum of each
-    basin whose chi^2 there lies within the 95 % threshold of the lowest. Only a stall that could be the
+    basin whose chi^2 there lies within the 95 % threshold of the lowest (not with per-label copies beyond
+    `SEPARABLE_POLISH` coordinates: a subset changes a label's own problem). Only a stall that could be the
     optimum or a reported local minimum is worth the active set: one within twice that threshold.
     """
     options = dict(optimizer=optimizer, max_iterations=max_iterations, learning_rate=learning_rate)
-    coarse = problem.spread(SCAN_POINTS)
+    # A subset of the points would leave a label of a few points with others, or none: a problem of its own.
+    coarse = problem if problem.k > SEPARABLE_POLISH else problem.spread(SCAN_POINTS)
     if coarse is not problem:
         ends = minimize(coarse, seeds, tolerance=max(tolerance, COARSE_TOLERANCE), **options)
         lowest = min(end.chi2 for end in ends)

@@ -33,7 +33,7 @@ import numpy as np
 from ._kinks import kinks
 from ._problem import layout
 
-__all__ = ["SCAN_CANDIDATES", "SCAN_POINTS", "SEPARABLE_OWN", "grid_minima", "scan", "separable_seeds"]
+__all__ = ["SCAN_CANDIDATES", "SCAN_POINTS", "SEPARABLE_OWN", "grid_minima", "relabelled", "scan", "separable_seeds"]
 
 SCAN_CANDIDATES = 1024
 """Grid points of the global scan (32 x 32 for two parameters)."""
@@ -161,3 +161,39 @@ def separable_seeds(problem, bases, ranges):
                 z[start] = shared_grid[cell, shared_bases.index(base)]
         seeds.append(z)
     return seeds
+
+
+def relabelled(problem, z, spread=1e-6):
+    """z with the copies of every label whose own part of chi^2, the shared values held at z's, is lower at
+    another point of the per-label grid (`SEPARABLE_OWN` points) than at z by more than ``spread``; None where
+    none is.
+
+    With the shared values held the labels are independent: each label's part of chi^2 over its own values is
+    one small table, and a label whose polish ended in a valley that is not its deepest one is seen in it (the
+    shared values the polish found are not those of the grid that seeded it).
+    """
+    per = [base for base in dict.fromkeys(problem.bases) if base in problem.per]
+    if not per or len({problem.per[base] for base in per}) != 1:
+        return None
+    groups = problem.points.groups[list(problem.per).index(per[0])]
+    labels = len(problem.labels[per[0]])
+    ranges = dict(zip(problem.bases, problem.scan_ranges()))
+    own_count = max(2, int(SEPARABLE_OWN ** (1 / len(per))))
+    own_grid = np.array(list(itertools.product(*[np.linspace(*ranges[base], own_count) for base in per])))
+    candidates = np.repeat(np.asarray(z, np.float64)[None], len(own_grid) + 1, axis=0)
+    for base, _, start, count in layout(problem.structure):
+        if base in per:
+            candidates[1:, start:start + count] = own_grid[:, per.index(base)][:, None]
+    r, _ = problem.evaluate(candidates, dense=False)
+    with np.errstate(over="ignore", invalid="ignore"):
+        squares = np.where(np.isfinite(r), r * r, np.inf)
+    tables = squares @ (groups[:, None] == np.arange(labels)[None, :])
+    best = np.argmin(tables[1:], axis=0)
+    lower = tables[1:][best, np.arange(labels)] < tables[0] - spread * (1 + tables[0])
+    if not lower.any():
+        return None
+    moved = np.asarray(z, np.float64).copy()
+    for base, _, start, count in layout(problem.structure):
+        if base in per:
+            moved[start:start + count] = np.where(lower, own_grid[best, per.index(base)], moved[start:start + count])
+    return moved

@@ -1,0 +1,96 @@
+"""Fits with one copy of a parameter per label, for many labels: the optimum, and programs that do not grow.
+
+For fixed eps the labels' a are independent one-dimensional least-squares problems: each is
+found here by a dense grid in ln a and scipy's bounded scalar minimiser around the grid's best,
+on granjax.mu alone, and compared with the joint fit.
+"""
+
+import jax
+import numpy as np
+import pytest
+from scipy.optimize import minimize_scalar
+
+import granjax
+from granjax import data, fit
+from granjax.fit._kinks import on_surface
+from granjax.fit._problem import Problem, jacobian
+from tests.support.synthetic import write_labels_csv
+
+
+def _label_minimum(N, mu, mu_err, nu, eps):
+    """min over a of one label's chi^2 at fixed eps: a grid of 801 values of ln a in [ln 0.2, ln 50], refined."""
+
+    def chi2(ln_a):
+        ln_a = np.atleast_1d(ln_a)
+        model = np.asarray(granjax.mu(np.tile(N, len(ln_a)), np.full(len(ln_a) * len(N), eps),
+                                      np.repeat(np.exp(ln_a), len(N)), np.full(len(ln_a) * len(N), nu)))
+        return np.sum(((model.reshape(len(ln_a), len(N)) - mu) / mu_err) ** 2, axis=1)
+
+    grid = np.linspace(np.log(0.2), np.log(50.0), 801)
+    values = chi2(grid)
+    best = int(np.argmin(values))
+    low, high = grid[max(best - 1, 0)], grid[min(best + 1, len(grid) - 1)]
+    found = minimize_scalar(lambda x: chi2(x)[0], bounds=(low, high), method="bounded",
+                            options={"xatol": 1e-11})
+    return float(np.exp(found.x)), float(found.fun)
+
+
+def test_per_label_optimum_agrees_with_independent_one_label_fits(tmp_path):
+    write_labels_csv(tmp_path / "labels.csv", 60, seed=11, points=(3, 5))
+    dataset = data.load(tmp_path / "labels.csv")
+    result = fit.fit(dataset, per={"a": "series"}, intervals=False)
+    assert result.converged and result.trusted, result.message
+    eps = result.values["eps"]
+    labels = sorted(set(dataset.series.tolist()))
+    assert len(labels) == 60
+
+    def profile(eps):
+        found = {}
+        for label in labels:
+            rows = dataset.series == label
+            found[label] = _label_minimum(dataset.N[rows], dataset.mu[rows], dataset.mu_err[rows],
+                                          float(dataset.nu[rows][0]), eps)
+        return found
+
+    at_optimum = profile(eps)
+    for label in labels:
+        assert result.values[f"a[{label}]"] == pytest.approx(at_optimum[label][0], rel=1e-5), label
+    chi2 = sum(value for _, value in at_optimum.values())
+    assert result.chi2 == pytest.approx(chi2, rel=1e-7)
+    # eps is the minimum of the labels' summed minima: one standard error to either side, the profile is higher.
+    step = result.std["eps"]
+    for side in (-step, step):
+        assert sum(value for _, value in profile(eps + side).values()) > chi2
+
+
+def _equations(jaxpr):
+    """Equations of a jaxpr, counting those of the jaxprs inside its equations (jit, cond, custom rules)."""
+    count = 0
+    for equation in jaxpr.eqns:
+        count += 1
+        for parameter in equation.params.values():
+            for inner in parameter if isinstance(parameter, (tuple, list)) else [parameter]:
+                if isinstance(inner, jax.extend.core.ClosedJaxpr):
+                    count += _equations(inner.jaxpr)
+                elif isinstance(inner, jax.extend.core.Jaxpr):
+                    count += _equations(inner)
+    return count
+
+
+@pytest.mark.parametrize("traced", ["kernel", "kink surface"])
+def test_the_traced_programs_do_not_grow_with_the_number_of_labels(tmp_path, traced):
+    counts = []
+    for labels in (12, 40):
+        write_labels_csv(tmp_path / f"labels{labels}.csv", labels, seed=labels, points=(3, 4))
+        problem = Problem(data.load(tmp_path / f"labels{labels}.csv"), per={"a": "series"})
+        points = problem.device_points
+        z = problem.unconstrained([0.9] + [2.0] * (problem.k - 1))
+        assert problem.k == labels + 1
+        if traced == "kernel":
+            program = jax.make_jaxpr(lambda z: jacobian(problem.structure, z, points))(z)
+        else:
+            constrained = np.full(problem.k, -1, np.int32)
+            program = jax.make_jaxpr(lambda z: on_surface(problem.structure, z, constrained, points))(z)
+        counts.append(_equations(program.jaxpr))
+    assert counts[0] == counts[1]
+    assert counts[0] > 10
