@@ -6,6 +6,7 @@ on granjax.mu alone, and compared with the joint fit.
 """
 
 import jax
+import jax.extend.core
 import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
