@@ -93,8 +93,9 @@ def main(argv=None):
         lines.append(f"| {row['labels']} | {row['points']} | {statistics.median(row['seconds']):.1f} | "
                      f"{row['ratio']:.1f} | {row['exit_status']} | {row.get('status', row['stderr_last_line'])} | "
                      f"{row.get('a_within_two_std', '-')} |")
-    lines += ["", f"Bare start (python, import jax, one jitted operation): median "
-              f"{statistics.median(b for row in rows for b in row['bare']):.2f} s.", "", f"Machine: {results['machine']}."]
+    bare = statistics.median(b for row in rows for b in row["bare"])
+    lines += ["", f"Bare start (python, import jax, one jitted operation): median {bare:.2f} s.", "",
+              f"Machine: {results['machine']}."]
     (args.out / "many_labels.md").write_text("\n".join(lines) + "\n")
 
 

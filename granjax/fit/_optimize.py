@@ -261,7 +261,8 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
     free = np.isnan(held) & (constrained < 0)
     if problem.k > SEPARABLE_POLISH:
         rows = np.flatnonzero(np.all(constrained < 0, axis=1))
-        Z[rows] = separable_polish(problem, Z[rows], held[rows], tolerance)
+        if len(rows):
+            Z[rows] = separable_polish(problem, Z[rows], held[rows], tolerance)
     size = _block(problem)
     blocks = -(-m // size)
     # The rows that pad the last block repeat the last row; their results are dropped.

@@ -30,11 +30,14 @@ from ..data import LABEL_COLUMNS, BagnoldData
 from ._errors import FitError
 from ._models import BARNOCKI_DAVIS, Model
 
-__all__ = ["Points", "Problem", "Structure", "columns", "compiled_length", "jacobian", "layout", "natural",
+__all__ = ["MAX_LABELS", "Points", "Problem", "Structure", "columns", "compiled_length", "jacobian", "layout", "natural",
            "parameter_values", "residuals"]
 
 KERNEL_ROWS = 32768
 """Rows x points per kernel call, roughly: the batch of parameter vectors shrinks as the data grow."""
+MAX_LABELS = 300
+"""The most labels of one per-label parameter: 200 fit in under a minute on a 2-core host
+(benchmarks/results/many_labels.md), while 1000 ran past three minutes."""
 BUCKET = 4096
 """The kernel's compiled length: the data's length rounded up to a power of two up to this, to a multiple of it
 beyond (`compiled_length`)."""
@@ -89,7 +92,7 @@ class Problem:
     each per-label parameter expanded to ``name[label]`` for its labels in sorted order.
 
     **Raises:** `FitError` for an unknown or doubly given name, a fixed value out of range,
-    or a column that is not a label column.
+    a column that is not a label column, or one of more than `MAX_LABELS` labels.
     """
 
     def __init__(self, data: BagnoldData, model: Model = BARNOCKI_DAVIS, fix: Mapping | None = None,
@@ -103,6 +106,11 @@ class Problem:
             if labels == ("",):
                 raise FitError(f"per: {name} = {per[name]}: the data have no {per[name]!r} labels to fit "
                                f"{name} per label")
+            if len(labels) > MAX_LABELS:
+                raise FitError(f"per: {name} = {per[name]}: the data have {len(labels)} {per[name]!r} labels, more "
+                               f"than the {MAX_LABELS} a fit with one {name} per label supports (its polish and "
+                               f"normal equations grow with the labels); fit the labels in groups of at most "
+                               f"{MAX_LABELS}, or {name} per a column of fewer labels")
         names, transforms, bases = [], [], []
         for parameter in model.parameters:
             if parameter.name in fix:
@@ -155,11 +163,16 @@ class Problem:
 
     def spread(self, size) -> Problem:
         """This problem on ``size`` of its points spread evenly through the data (the order of the file);
-        itself where it has no more."""
+        itself where it has no more, or where the subset would leave out every point of some label."""
         if len(self.points) <= size:
             return self
         if size not in self._spread:
             take = np.unique(np.linspace(0, len(self.data) - 1, size).round().astype(int))
+            if any(len(np.unique(group[take])) < len(self.labels[name])
+                   for name, group in zip(self.per, self.points.groups)):
+                # A subset without some label's points would be a problem of other coordinates.
+                self._spread[size] = self
+                return self
             fields = ("N", "mu", "nu", "series", "fluid", "source", "line") + (("mu_err",) if self.absolute_sigma else ())
             data = dataclasses.replace(self.data, **{field: getattr(self.data, field)[take] for field in fields})
             self._spread[size] = Problem(data, model=self.model, fix=self.fixed, per=self.per)

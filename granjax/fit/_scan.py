@@ -80,7 +80,7 @@ def scan(problem, start_z, seeds, hold=None, candidates=SCAN_CANDIDATES):
     if hold is not None:
         candidates[:, hold[0]] = hold[1]
         beside = _beside_the_kinks(problem, np.asarray(start_z, np.float64), hold)
-    r, _ = problem.evaluate(np.concatenate([candidates, beside]))
+    r, _ = problem.evaluate(np.concatenate([candidates, beside]), dense=False)
     chi2 = np.sum(r * r, axis=1)
     chi2 = np.where(np.isfinite(chi2), chi2, np.inf)
     lowest = grid_minima(chi2[:len(candidates)].reshape((count,) * len(bases))).ravel()
