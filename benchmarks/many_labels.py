@@ -10,7 +10,7 @@ jitted operation; `benchmarks._common.BARE`) in the same rounds. Recorded per co
 time, the ratio to the bare start, the exit status, the fit's status and its own timings, and
 how many of the labels' a lie within two standard errors of the truth. The aims (issue 28):
 200 labels within 60 s, 1000 labels a result or a message within 120 s. Results:
-many_labels.json and many_labels.md in ``--out``.
+many_labels.json and many_labels.md in ``--out`` (many_labels_figures.* with ``--plot``).
 """
 
 import argparse
@@ -83,7 +83,8 @@ def main(argv=None):
     results = {"rounds": args.rounds, "figures": args.plot, "limit_s": LIMIT, "rows": rows,
                "machine": _common.machine()}
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "many_labels.json").write_text(json.dumps(results, indent=1) + "\n")
+    name = "many_labels_figures" if args.plot else "many_labels"
+    (args.out / f"{name}.json").write_text(json.dumps(results, indent=1) + "\n")
     figures = "with figures" if args.plot else "--no-plot"
     lines = [f"# `fits/fit_bagnold.py --per a=series` ({figures}) on many labels, against the bare start", "",
              "Each label: 3-10 points of its own a, eps shared; a new process with an empty compilation cache.", "",
@@ -96,7 +97,7 @@ def main(argv=None):
     bare = statistics.median(b for row in rows for b in row["bare"])
     lines += ["", f"Bare start (python, import jax, one jitted operation): median {bare:.2f} s.", "",
               f"Machine: {results['machine']}."]
-    (args.out / "many_labels.md").write_text("\n".join(lines) + "\n")
+    (args.out / f"{name}.md").write_text("\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":
