@@ -30,7 +30,8 @@ from ..data import LABEL_COLUMNS, BagnoldData
 from ._errors import FitError
 from ._models import BARNOCKI_DAVIS, Model
 
-__all__ = ["MAX_LABELS", "Points", "Problem", "Structure", "columns", "compiled_length", "jacobian", "layout", "natural",
+__all__ = ["MAX_LABELS", "Points", "Problem", "Structure", "columns", "compiled_length", "jacobian", "layout",
+           "natural",
            "parameter_values", "residuals"]
 
 KERNEL_ROWS = 32768
