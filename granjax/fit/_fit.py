@@ -19,7 +19,7 @@ from ._problem import Problem
 from ._profile import profile_intervals
 from ._bound import settle_on_bound
 from ._result import Identifiability, LocalMinimum, Status, build
-from ._scan import SCAN_POINTS, scan
+from ._scan import SCAN_POINTS, relabelled, scan
 
 __all__ = ["DEFAULT_START", "fit"]
 
@@ -93,6 +93,13 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
                      learning_rate=learning_rate)
     timer = time.perf_counter()
     ranked = _ranked(polish(problem, seeds, **arguments))
+    # Labels left in a valley of their own that is not their deepest, at the shared values found: moved, and
+    # polished again; each pass lowers chi^2, so this ends.
+    for _ in range(RELABEL_PASSES):
+        moved = relabelled(problem, ranked[0].z) if np.isfinite(ranked[0].chi2) else None
+        if moved is None:
+            break
+        ranked = _ranked(polish(problem, moved[None], **arguments) + ranked)
     timings["fit"] = time.perf_counter() - timer
     notes = []
     result = _result(problem, ranked, optimizer, tolerance, start, timings, notes)
@@ -100,9 +107,10 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     if intervals:
         timer = time.perf_counter()
         while result.converged and result.std is not None and _resolvable(result):
-            found, interval_notes, lower = profile_intervals(result)
+            found, interval_notes, lower = profile_intervals(result, names=_profiled(problem))
             if lower is None:
-                result = result.with_intervals(found, interval_notes)
+                note = profile_note(problem)
+                result = result.with_intervals(found, interval_notes + ([note] if note else []))
                 break
             # The profile reached a lower chi^2 than the fit's: the polish goes on from there. Each pass lowers
             # chi^2 by more than the profile's resolution, so this ends.
@@ -129,6 +137,32 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
         warnings.warn(f"the fit gives no result to trust: {result.message} (likely cause: {result.cause})",
                       RuntimeWarning, stacklevel=2)
     return result
+
+
+RELABEL_PASSES = 5
+"""At most this many rounds of `granjax.fit._scan.relabelled` after the polish."""
+PROFILED_LABELS = 10
+"""Per-label copies get profile intervals up to this many labels of their parameter; beyond, their standard errors.
+
+Each profiled coordinate costs a march and a root search of inner fits over all k coordinates, so profiling
+every copy grows as labels^2. The shared parameters, which every point informs, are always profiled; a copy,
+informed by its own label's few points, has its standard error, and a note says so (`profile_note`)."""
+
+
+def _profiled(problem):
+    """The free parameters whose profile intervals are computed (`PROFILED_LABELS`)."""
+    return [name for name, base in zip(problem.names, problem.bases)
+            if base not in problem.per or len(problem.labels[base]) <= PROFILED_LABELS]
+
+
+def profile_note(problem):
+    """The note on the per-label copies left without profile intervals; None where every parameter has them."""
+    left = sorted({base for base in problem.per if len(problem.labels[base]) > PROFILED_LABELS})
+    if not left:
+        return None
+    return (f"{', '.join(left)} per label ({', '.join(str(len(problem.labels[b])) for b in left)} labels, more than "
+            f"{PROFILED_LABELS}): the copies have standard errors from the curvature and no profile intervals; "
+            "the shared parameters' intervals are profiled")
 
 
 def _result(problem, ranked, optimizer, tolerance, start, timings, notes):
