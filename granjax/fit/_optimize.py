@@ -262,7 +262,7 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
     if problem.k > SEPARABLE_POLISH:
         rows = np.flatnonzero(np.all(constrained < 0, axis=1))
         if len(rows):
-            Z[rows] = separable_polish(problem, Z[rows], held[rows], tolerance)
+            Z[rows] = separable_polish(problem, Z[rows], held[rows])
     size = _block(problem)
     blocks = -(-m // size)
     # The rows that pad the last block repeat the last row; their results are dropped.
@@ -412,68 +412,55 @@ SEPARABLE_POLISH = 4
 SEPARABLE_ITERATIONS = 200
 
 
-def separable_polish(problem, seeds, held=None, tolerance=TOLERANCE, iterations=SEPARABLE_ITERATIONS):
-    """The seeds moved by Levenberg-Marquardt on the normal equations assembled from the compressed Jacobian.
+def separable_polish(problem, seeds, held=None, iterations=SEPARABLE_ITERATIONS):
+    """The seeds moved by scipy's ``least_squares`` (trust-region reflective, LSMR on a sparse Jacobian).
 
-    With per-label parameters a point depends on the shared coordinates and its own label's copies only: J^T J
-    has a few nonzeros per point, added into a (k, k) matrix (np.add.at), and one solve of it per step costs
-    little beside a kernel call, while L-BFGS takes hundreds of steps in a thousand coordinates. This only
-    brings each seed into its optimum's neighbourhood (to ``tolerance`` standard errors where chi^2 is smooth
-    there); `minimize` then polishes and judges every seed as it does any other, kinks included. Coordinates
-    ``held`` (not NaN) stay at their values.
+    With per-label parameters a point depends on the shared coordinates and its own label's copies only: the
+    compressed Jacobian (`granjax.fit._problem.jacobian`) is a sparse matrix with a few nonzeros per row, and a
+    trust-region step on it costs little beside a kernel call, while L-BFGS takes hundreds of steps in a
+    thousand coordinates. This only brings each seed into its optimum's neighbourhood; `minimize` then
+    polishes and judges every seed as it does any other, kinks included. Coordinates ``held`` (not NaN) stay
+    at their values.
     """
+    from scipy.optimize import least_squares
+    from scipy.sparse import csr_matrix
+
     Z = np.array(seeds, np.float64, ndmin=2)
     m, k = Z.shape
     held = np.full((m, k), np.nan) if held is None else held
     Z = np.where(np.isnan(held), Z, held)
-    damping = np.full(m, 1e-3)
-    active = np.ones(m, bool)
+    n = len(problem.points)
+    where = columns(problem.structure, problem.points.groups, n, np)
+    for row in range(m):
+        free = np.isnan(held[row])
+        # Free coordinates renumbered; a held one's entries are dropped from the sparse Jacobian.
+        index = np.full(k, -1)
+        index[free] = np.arange(free.sum())
+        kept = index[where] >= 0
+        rows = np.broadcast_to(np.arange(n)[:, None], where.shape)[kept]
+        evaluated = {}
 
-    def normal(Z):
-        r, compressed = problem.evaluate(Z, dense=False)
-        where = columns(problem.structure, problem.points.groups, len(problem.points), np)
-        g, H = np.zeros((len(Z), k)), np.zeros((len(Z), k, k))
-        for row in range(len(Z)):
-            np.add.at(g[row], where, compressed[row] * r[row][:, None])
-            np.add.at(H[row], (where[:, :, None], where[:, None, :]),
-                      compressed[row][:, :, None] * compressed[row][:, None, :])
-        with np.errstate(over="ignore", invalid="ignore"):
-            return np.sum(r * r, axis=1), g, H
+        def at(x):
+            key = x.tobytes()
+            if key not in evaluated:
+                z = Z[row].copy()
+                z[free] = x
+                evaluated.clear()
+                evaluated[key] = problem.evaluate(z[None], dense=False)
+            return evaluated[key]
 
-    chi2, g, H = normal(Z)
-    active &= np.isfinite(chi2)
-    for _ in range(iterations):
-        if not active.any():
-            break
-        steps = np.zeros((m, k))
-        for row in np.flatnonzero(active):
-            # A coordinate no point depends on here (a label whose points are all below their onset) stays.
-            on = (np.diag(H[row]) > 0) & np.isnan(held[row])
-            h = H[row][np.ix_(on, on)]
-            try:
-                steps[row][on] = -np.linalg.solve(h + damping[row] * np.diag(np.diag(h)), g[row][on])
-            except np.linalg.LinAlgError:
-                active[row] = False
-                continue
-            decrement = -g[row] @ steps[row]
-            dof = len(problem.points) - k
-            unit = 1.0 if problem.absolute_sigma or dof <= 0 else max(chi2[row] / dof, np.finfo(float).tiny)
-            if np.isfinite(decrement) and np.sqrt(max(decrement, 0.0) / unit) <= tolerance:
-                active[row] = False
-        rows = np.flatnonzero(active & np.all(np.isfinite(steps), axis=1))
-        active[np.flatnonzero(active & ~np.all(np.isfinite(steps), axis=1))] = False
-        if not len(rows):
-            break
-        trial_chi2, trial_g, trial_H = normal(Z[rows] + steps[rows])
-        for position, row in enumerate(rows):
-            if trial_chi2[position] < chi2[row]:
-                Z[row] += steps[row]
-                chi2[row], g[row], H[row] = trial_chi2[position], trial_g[position], trial_H[position]
-                damping[row] = max(damping[row] / 3, 1e-9)
-            else:
-                damping[row] *= 4
-                if damping[row] > 1e8:
-                    active[row] = False
+        def residuals(x):
+            # A step to where r is not finite is rejected by the trust region, which shrinks.
+            return at(x)[0][0]
+
+        def jacobian(x):
+            return csr_matrix((at(x)[1][0][kept], (rows, index[where][kept])), shape=(n, int(free.sum())))
+
+        if not np.all(np.isfinite(at(Z[row][free])[0])):
+            continue
+        found = least_squares(residuals, Z[row][free], jac=jacobian, method="trf", tr_solver="lsmr",
+                              x_scale="jac", max_nfev=iterations)
+        Z[row][free] = found.x
     return Z
 
 
