@@ -235,7 +235,8 @@ class Problem:
         parts = [kernel(Z[start:start + self.rows], *flat) for start in range(0, rows, self.rows)]
         r = np.concatenate([np.asarray(p[0]) for p in parts])[:m, :n]
         compressed = np.concatenate([np.asarray(p[1]) for p in parts])[:m, :n]
-        if not dense:
+        if not dense or not self.per:
+            # Without per-label copies the compressed Jacobian is the dense one: column j is coordinate j.
             return r, compressed
         J = np.zeros((m, n, self.k))
         J[:, np.arange(n)[:, None], columns(self.structure, points.groups, n, np)] = compressed
