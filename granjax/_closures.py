@@ -60,7 +60,7 @@ import jax
 import jax.numpy as jnp
 
 from ._bagnold import linear_concentration_from
-from ._domain import _poison, guarded
+from ._domain import poison, guarded
 from ._kinetic import fluctuation_factor_squared_per_gap, stress_ratio_per_root_gap
 from ._stable import quotient
 
@@ -464,7 +464,7 @@ def _closure_function(law, length, output):
     def formula(N, eps, a, nu, nu_max, **parameters):
         e, mu, valid = closure_values(N, eps, nu, nu_max, dict(parameters, a=a), law, length)
         value = (e, mu)[output]
-        return _poison(jnp.broadcast_to(valid, value.shape), value, (N, eps, a, nu, nu_max, *parameters.values()))
+        return poison(jnp.broadcast_to(valid, value.shape), value, (N, eps, a, nu, nu_max, *parameters.values()))
 
     def public(N, eps, a, nu, nu_max, parameters):
         return guarded(formula, dict(N=N, eps=eps, a=a, nu=nu, nu_max=nu_max, **parameters))

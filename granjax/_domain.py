@@ -35,7 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.custom_derivatives import SymbolicZero
 
-__all__ = ["DOMAINS", "NU_MAX", "Interval", "check_parameters", "elementwise", "guarded"]
+__all__ = ["DOMAINS", "NU_MAX", "Interval", "check_parameters", "elementwise", "guarded", "poison"]
 
 NU_MAX = 0.74
 """Maximum packing concentration of rigid spheres, the default `nu_max` (paper, after Eq. 8)."""
@@ -137,7 +137,7 @@ def _nan_unless_zero(t):
 
 
 @jax.custom_jvp
-def _poison(valid, y, inputs):
+def poison(valid, y, inputs):
     """y where valid, NaN elsewhere; there, the tangent is `_nan_unless_zero` of the inputs' tangents."""
     return jnp.where(valid, y, jnp.full_like(y, jnp.nan))
 
@@ -148,14 +148,14 @@ def _poison_jvp(primals, tangents):
     dy = jnp.zeros_like(y) if isinstance(dy, SymbolicZero) else dy
     perturbed = [dx for dx in dinputs if not isinstance(dx, SymbolicZero)]
     if not perturbed:
-        return _poison(*primals), jnp.where(valid, dy, jnp.zeros_like(dy))
+        return poison(*primals), jnp.where(valid, dy, jnp.zeros_like(dy))
     # One sum over the inputs: a bad element's derivative in any of them is NaN. (A direction
     # whose components cancel exactly in the sum is the one blind spot: it gives 0 there.)
     total = functools.reduce(jnp.add, (jnp.broadcast_to(dx, y.shape) for dx in perturbed))
-    return _poison(*primals), jnp.where(valid, dy, _nan_unless_zero(total))
+    return poison(*primals), jnp.where(valid, dy, _nan_unless_zero(total))
 
 
-_poison.defjvp(_poison_jvp, symbolic_zeros=True)
+poison.defjvp(_poison_jvp, symbolic_zeros=True)
 
 
 def _inside(named):
@@ -251,7 +251,7 @@ def guarded(formula, arguments: Mapping[str, object]):
     valid = jnp.broadcast_to(in_domain(**checked), shape)
     results = formula(**(named | _inside(checked)))
     return jax.tree_util.tree_map(
-        lambda y: _poison(valid, jnp.broadcast_to(y, shape), tuple(arrays)).astype(dtype), results
+        lambda y: poison(valid, jnp.broadcast_to(y, shape), tuple(arrays)).astype(dtype), results
     )
 
 
