@@ -125,3 +125,15 @@ def test_one_series_of_water_draws_open_circles(tmp_path, drawn):
         if line.get_marker() in ("o", "s") and len(line.get_xdata()):
             fills[float(line.get_xdata()[0])] = line.get_markerfacecolor()
     assert fills[float(N[0])] == "white" and fills[float(N[6])] != "white"
+
+
+def test_the_corner_plot_draws_a_parameter_that_spans_decades_on_a_log_axis(drawn, tmp_path):
+    rng = np.random.default_rng(2)
+    # a spans three decades (a weakly determined parameter), eps does not.
+    draws = np.column_stack([rng.uniform(0.90, 0.99, 2000), np.exp(rng.uniform(np.log(0.1), np.log(100.0), 2000))])
+    plot.corner(["eps", "a"], draws, tmp_path / "corner.png")
+    assert (tmp_path / "corner.png").stat().st_size > 0
+    axes = [axis for axis in drawn[-1].axes if axis.axison]
+    # The grid's lower row: eps's column linear, a's column logarithmic.
+    scales = sorted((axis.get_position().x0, axis.get_xscale()) for axis in axes if axis.get_position().y0 < 0.3)
+    assert [scale for _, scale in scales] == ["linear", "log"]

@@ -1,5 +1,5 @@
 """Rows whose N or mu reach float64's largest values: a row that makes chi^2 overflow is named; one that does not
-fits, with no NumPy warning and no empty curve."""
+fits, with no NumPy warning, no empty curve and its figures drawn."""
 
 import warnings
 
@@ -32,9 +32,11 @@ def test_a_row_at_n_1e308_fits_with_no_warning_and_full_curves(tmp_path):
     path = _file(tmp_path / "big_N.csv", "1e308,0.3,0.5,0.01")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        completed = commands.in_process("fit_bagnold", ["--data", str(path), "--no-plot", "--out",
-                                                        str(tmp_path / "out")])
+        completed = commands.in_process("fit_bagnold", ["--data", str(path), "--out", str(tmp_path / "out")])
     assert completed.returncode == 0, completed.stderr
+    # The figures are drawn, with the N axis ending short of float64's largest value (matplotlib's ticks overflow).
+    for figure in ("figure2.png", "sensitivities.png", "convergence.png"):
+        assert (tmp_path / "out" / figure).stat().st_size > 0
     assert not [w for w in caught if issubclass(w.category, RuntimeWarning)], [str(w.message) for w in caught]
     curves = pandas.read_csv(tmp_path / "out" / "curves.csv")
     fitted = curves[curves["curve"] == "fit"]

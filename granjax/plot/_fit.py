@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from ._style import (BAND_Z, DPI, PNG, Symbols, canvas, data_points, data_title, legend, logarithmic,
+from ._style import (BAND_Z, DPI, PNG, N_axis, Symbols, canvas, data_points, data_title, legend, logarithmic,
                      mark_synthetic, say_if_thinned, shade_regimes, shown, symbol, title_lines)
 
 __all__ = ["comparison", "convergence", "figure2", "sensitivities"]
@@ -106,8 +106,7 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
     figure, ((axis,), (below,)) = _figure(width, height, rows=2, ratios=(3, 1), right=3.3, top=0.25 + 0.17 * lines,
                                           left=0.9)
     N = np.concatenate([curve.N for curve in curves])
-    logarithmic(axis)
-    axis.set_xlim(N.min(), N.max())
+    N_axis(axis, N, data.N)
     symbols = Symbols(data)
     styles, style_keys = _line_styles(curves)
     for curve in curves:
@@ -207,6 +206,10 @@ def sensitivities(sensitivity, data, path) -> None:
     figure, (axes,) = _figure(width, 4.1 + 0.16 * lines, ncols=len(names), left=0.9, wspace=1.0, right=3.3,
                               top=0.25 + 0.16 * lines)
     symbols = Symbols(data)
+    # The axes' range is set before anything is drawn: autoscaling to a point near float64's largest value overflows.
+    N = np.concatenate([sensitivity.N, *(curve.N for curve in sensitivity.curves)])
+    for axis in axes:
+        N_axis(axis, N, sensitivity.N)
     styles, style_keys = _line_styles(sensitivity.curves)
     for curve in sensitivity.curves:
         clamped = np.all(curve.dmu == 0, axis=1)
@@ -221,7 +224,6 @@ def sensitivities(sensitivity, data, path) -> None:
                 axis.plot(sensitivity.N[points], sensitivity.dmu[points, k], ls="none", zorder=4,
                           **symbols.style(fluid, nu, 5))
     for name, axis in zip(names, axes):
-        logarithmic(axis)
         axis.axhline(0.0, color="k", lw=0.6)
         axis.set_xlabel(r"Bagnold number $N$")
         axis.set_ylabel(f"\u2202\u03bc / \u2202{symbol(name)}", parse_math=False)
@@ -270,8 +272,7 @@ def comparison(data, models, path) -> None:
     best_aicc = aiccs[0] if aiccs else None
     keys = []
     for model, (top, bottom) in zip(models, axes.T):
-        logarithmic(top)
-        top.set_xlim(N.min(), N.max())
+        N_axis(top, N, data.N)
         styles, style_keys = _line_styles(model["curves"])
         keys = keys if len(keys) >= len(style_keys) else style_keys
         for curve in model["curves"]:

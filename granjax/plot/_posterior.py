@@ -15,7 +15,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import MaxNLocator
 
-from ._style import (DPI, PNG, Symbols, canvas, data_points, data_title, legend, logarithmic, mark_synthetic,
+from ._style import (DPI, PNG, N_axis, Symbols, canvas, data_points, data_title, legend, logarithmic, mark_synthetic,
                      shade_regimes, shown, symbol, title_lines)
 
 __all__ = ["corner", "predictive"]
@@ -79,11 +79,11 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
     figure.subplots_adjust(left=left / width, right=(left + grid) / width, bottom=bottom / height,
                            top=1 - top / height, wspace=gap / panel, hspace=gap / panel)
     axes = figure.subplots(k, k, squeeze=False)
-    logarithmic = [_spans_decades(draws[:, j]) for j in range(k)]
+    spans = [_spans_decades(draws[:, j]) for j in range(k)]
     ranges = []
     for j in range(k):
         low, high = np.quantile(draws[:, j], [0.0005, 0.9995])
-        if logarithmic[j]:
+        if spans[j]:
             low, high = low / 1.3, high * 1.3
         else:
             low, high = low - 0.08 * (high - low), high + 0.08 * (high - low)
@@ -91,10 +91,10 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
 
     def edges(j, count):
         low, high = ranges[j]
-        return np.geomspace(low, high, count + 1) if logarithmic[j] else np.linspace(low, high, count + 1)
+        return np.geomspace(low, high, count + 1) if spans[j] else np.linspace(low, high, count + 1)
 
     def centres(e, j):
-        return np.sqrt(e[1:] * e[:-1]) if logarithmic[j] else (e[1:] + e[:-1]) / 2
+        return np.sqrt(e[1:] * e[:-1]) if spans[j] else (e[1:] + e[:-1]) / 2
 
     for i in range(k):
         for j in range(k):
@@ -102,7 +102,7 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
             if j > i:
                 axis.set_axis_off()
                 continue
-            if logarithmic[j]:
+            if spans[j]:
                 logarithmic(axis, "x")
             else:
                 axis.xaxis.set_major_locator(MaxNLocator(4))
@@ -127,7 +127,7 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
                               clip_on=False, zorder=6)
                 axis.set_yticks([])
             else:
-                if logarithmic[i]:
+                if spans[i]:
                     logarithmic(axis, "y")
                 else:
                     axis.yaxis.set_major_locator(MaxNLocator(4))
@@ -195,8 +195,7 @@ def predictive(data, bands, path, title="") -> None:
                            top=1 - (0.25 + 0.17 * lines) / height, hspace=0.1)
     axis, relative, width_axis = figure.subplots(3, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.5, 1.1]})
     N = np.concatenate([band.N for band in bands])
-    logarithmic(axis)
-    axis.set_xlim(N.min(), N.max())
+    N_axis(axis, N, data.N)
     symbols = Symbols(data)
     label_sets = list(dict.fromkeys(tuple(band.labels.items()) for band in bands))
     styles = dict(zip(label_sets, ("-", "--", ":") if 1 < len(label_sets) <= 3 else ("-",) * len(label_sets)))

@@ -21,7 +21,7 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import LogFormatterSciNotation, LogLocator, NullFormatter
 
 __all__ = ["BAND_Z", "DPI", "GRAIN_INERTIA_LIMIT", "MACRO_VISCOUS_LIMIT", "PNG", "SHOWN_POINTS", "Symbols",
-           "canvas", "data_points", "data_title", "legend", "logarithmic", "mark_synthetic", "say_if_thinned",
+           "N_axis", "canvas", "data_points", "data_title", "legend", "logarithmic", "mark_synthetic", "say_if_thinned",
            "shade_regimes", "shown", "symbol", "title_lines"]
 
 MACRO_VISCOUS_LIMIT, GRAIN_INERTIA_LIMIT = 40.0, 450.0
@@ -44,6 +44,10 @@ after two lines."""
 SHOWN_POINTS = 2000
 """At most this many data points are drawn: of more, an evenly spread subset, and the figure says so (a million
 error bars take over a minute to draw and show nothing that a few thousand do not)."""
+DRAWN_N = (1e-250, 1e250)
+"""The N axis ends within these: matplotlib's log locator overflows on an axis that ends within a few decades of
+float64's largest (or smallest) value: its ticks
+run a step beyond the axis, and a step spans up to a tenth of the range. Data beyond them are left out of the figure, which says so."""
 GREEK = {"eps": "\u03b5", "nu": "\u03bd", "mu": "\u03bc"}
 
 
@@ -70,6 +74,19 @@ def logarithmic(axis, which="x"):
     target.set_minor_formatter(NullFormatter())
 
 
+def N_axis(axis, N, data_N=()):
+    """A log axis of the Bagnold number over the values ``N`` (curves and data), within `DRAWN_N`; a note where
+    some of the data's ``data_N`` lie beyond it."""
+    logarithmic(axis)
+    N = np.asarray(N, np.float64)
+    N = N[np.isfinite(N) & (N > 0)]
+    axis.set_xlim(max(N.min(), DRAWN_N[0]), min(N.max(), DRAWN_N[1]))
+    beyond = int(np.sum((np.asarray(data_N) < DRAWN_N[0]) | (np.asarray(data_N) > DRAWN_N[1])))
+    if beyond:
+        axis.text(0.99, 0.01, f"{beyond:,} data point{'s' if beyond > 1 else ''} outside N = {DRAWN_N[0]:g} to "
+                  f"{DRAWN_N[1]:g} not drawn", transform=axis.transAxes, fontsize=7, ha="right", va="bottom")
+
+
 def mark_synthetic(axis, fontsize=30):
     axis.text(0.5, 0.5, "SYNTHETIC DATA", transform=axis.transAxes, ha="center", va="center", rotation=25,
               fontsize=fontsize, color="0.5", alpha=0.18, zorder=0, fontweight="bold")
@@ -87,7 +104,7 @@ def shade_regimes(axis, labels=True):
                                            ((GRAIN_INERTIA_LIMIT, high), f"grain-inertia\nN > {GRAIN_INERTIA_LIMIT:g}",
                                             "tab:red")):
             if end > start:
-                axis.text(np.sqrt(start * end), 0.985, text, transform=axis.get_xaxis_transform(), ha="center",
+                axis.text(np.sqrt(start) * np.sqrt(end), 0.985, text, transform=axis.get_xaxis_transform(), ha="center",
                           va="top", fontsize=7, color=colour, zorder=1)
 
 
