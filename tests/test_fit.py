@@ -8,6 +8,7 @@ import pytest
 
 from tests.support import scipy_fit
 from tests.support import synthetic
+import granjax
 from granjax import data, fit
 
 
@@ -119,6 +120,23 @@ def test_all_points_below_the_onset_are_not_identifiable(tmp_path):
     assert not result.trusted and result.identifiability is not fit.Identifiability.IDENTIFIABLE
     assert result.covariance is None and result.std is None and result.intervals is None
     assert any("singular" in problem or "bound" in problem for problem in result.problems)
+
+
+def test_one_point_above_the_onset_is_fitted_down_to_its_valley_and_named():
+    """With one point above its onset N0 J^T W J is singular everywhere, and a step still lowers chi^2 until that
+    point is fitted exactly: the fit goes down to the valley's floor, chi^2 of the clamped points alone (mu at
+    e = 0, Eq. 6), stops there as singular, and says how many points lie above N0 there."""
+    rng = np.random.default_rng(11)
+    N0 = float(granjax.bagnold_number(0.0, 0.9, 3.0, 0.5))
+    N = np.concatenate([np.geomspace(N0 / 30, N0 / 3, 11), [5 * N0]])
+    mu = np.asarray(granjax.mu(N, 0.9, 3.0, 0.5)) * rng.lognormal(0, 0.03, 12)
+    dataset = data.BagnoldData.from_arrays(N=N, mu=mu, nu=np.full(12, 0.5), mu_err=0.03 * mu, name="one above N0")
+    with pytest.warns(RuntimeWarning, match="singular"):
+        result = fit.fit(dataset)
+    floor = float(np.sum(((mu[:11] - float(granjax.stress_ratio(0.0))) / (0.03 * mu[:11])) ** 2))
+    assert result.chi2 <= floor + 1e-7 * (1 + floor)
+    assert result.status is fit.Status.SINGULAR and result.identifiability is fit.Identifiability.SINGULAR
+    assert any("1 of the 12 points lies above their onset N0" in problem for problem in result.problems)
 
 
 def test_non_convergence_warns_and_says_so(default_data):

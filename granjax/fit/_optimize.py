@@ -11,14 +11,20 @@ these to optax's ``lbfgs`` update, whose zoom line search evaluates chi^2 itself
 its derivative by forward mode, as the kernel's), or to Adam with a decaying step. The
 value and gradient come from the kernel rather than from ``optax.value_and_grad_from_state``
 because the stopping test needs J at every iterate anyway: the state's copy would save no
-evaluation and would compile a second copy of the model into the step.
+evaluation and would compile a second copy of the model into the step. With per-label copies,
+or beyond `SCAN_POINTS` points, scipy's ``least_squares`` first moves each row to its optimum
+(`least_squares_polish`), and the loop above only confirms it there.
 
 Stopping. A row has converged when the Gauss-Newton estimate of its distance to the
 optimum, (g^T (J^T J)^-1 g)^(1/2) with g = J^T r over the free coordinates, is below
 ``tolerance`` standard errors (with unit weights and no degrees of freedom, below
 ``tolerance`` in the units of mu); or, whatever the scale of the errors, when the
 Gauss-Newton step is below the rounding of z itself, or the decrease of chi^2 it predicts
-is below the rounding of chi^2. A last Gauss-Newton step then lands on the optimum. It has stalled when the distance has
+is below the rounding of chi^2. A last Gauss-Newton step then lands on the optimum. Where fewer
+points depend on the parameters than there are free coordinates (most points below their onset
+N0), the distance is taken along the directions the data determine (`gauss_newton`): the row goes
+down to the floor of its valley, and stops there as singular (the data there locate no optimum).
+It has stalled when the distance has
 not shrunk for `PATIENCE` iterations, or when an L-BFGS step raises chi^2 beyond rounding
 and the distance with it (the line search found no better point: the row stays where it was).
 
@@ -51,7 +57,7 @@ from ._scan import SCAN_POINTS
 from ._statistics import LEVELS, delta_chi2_threshold
 
 __all__ = ["MAX_ITERATIONS", "PATIENCE", "SEEDS", "TOLERANCE", "Polished", "gauss_newton", "minimize",
-           "minimum_on_kinks", "normal_equations", "polish", "prepare", "separable_polish", "threshold_95"]
+           "minimum_on_kinks", "normal_equations", "polish", "prepare", "least_squares_polish", "threshold_95"]
 
 TOLERANCE = 1e-8
 """Converged when the estimated distance to the optimum is below this many standard errors."""
@@ -91,13 +97,17 @@ def normal_equations(r, J):
 
 
 def gauss_newton(r, J, absolute_sigma, free=None):
-    """Per row: the Gauss-Newton step in z, the estimated distance to the optimum in standard errors.
+    """Per row: the Gauss-Newton step in z, the estimated distance to the optimum in standard errors, and whether
+    fewer points depend on the parameters than there are free coordinates (underdetermined).
 
     The distance is (g^T (J^T J)^-1 g)^(1/2), g = J^T r, over the ``free`` coordinates (an (m, k)
     mask; all by default), divided by the reduced chi^2's square root when the weights are unit (the
     errors scale with it) and there are degrees of freedom (without them, sigma = 1 in the units of
     mu). Where J^T J is singular (scaled condition number above `CONDITION_LIMIT`) the step is NaN and
-    the distance inf.
+    the distance inf; except where fewer points depend on the parameters than there are free
+    coordinates (most points below their onset N0, say): no step can determine the rest, so the
+    inverse is the pseudo-inverse, and the step and the distance are those along the directions the
+    data determine. The polish then goes down to the floor of that valley, and stops there.
     """
     g, H = normal_equations(r, J)
     m, n, k = J.shape
@@ -107,13 +117,20 @@ def gauss_newton(r, J, absolute_sigma, free=None):
     h = np.where(free[:, :, None] & free[:, None, :], H, np.eye(k))
     gradient = np.where(free, g, 0.0)
     diagonal = np.diagonal(h, axis1=1, axis2=2)
-    usable = np.all(np.isfinite(h), axis=(1, 2)) & np.all(diagonal > 0, axis=1) & np.all(np.isfinite(gradient), axis=1)
-    steps, distances = np.full((m, k), np.nan), np.full(m, np.inf)
+    usable = np.all(np.isfinite(h), axis=(1, 2)) & np.all(np.isfinite(gradient), axis=1)
+    steps, distances, underdetermined = np.full((m, k), np.nan), np.full(m, np.inf), np.zeros(m, bool)
     rows = np.flatnonzero(usable)
-    scale = np.sqrt(diagonal[rows])
+    # A coordinate that no point depends on keeps its unit scale; the pseudo-inverse drops it.
+    scale = np.sqrt(np.where(diagonal[rows] > 0, diagonal[rows], 1.0))
     scaled = h[rows] / (scale[:, :, None] * scale[:, None, :])
-    rows, scale, scaled = (part[np.linalg.cond(scaled) < CONDITION_LIMIT] for part in (rows, scale, scaled))
-    step = -np.linalg.solve(scaled, (gradient[rows] / scale)[:, :, None])[:, :, 0] / scale
+    regular = np.all(diagonal[rows] > 0, axis=1) & (np.linalg.cond(scaled) < CONDITION_LIMIT)
+    depending = np.sum(np.any((J[rows] != 0) & free[rows][:, None, :], axis=2), axis=1)
+    too_few = ~regular & (depending < free[rows].sum(axis=1))
+    underdetermined[rows] = too_few
+    rows, scale, scaled, regular = (part[regular | too_few] for part in (rows, scale, scaled, regular))
+    inverse = np.linalg.pinv(scaled, rcond=1 / CONDITION_LIMIT, hermitian=True)
+    inverse[regular] = np.linalg.inv(scaled[regular])
+    step = -(inverse @ (gradient[rows] / scale)[:, :, None])[:, :, 0] / scale
     decrement = np.maximum(-np.sum(gradient[rows] * step, axis=1), 0.0)
     chi2 = np.sum(r[rows] * r[rows], axis=1)
     dof = n - free[rows].sum(axis=1)
@@ -123,8 +140,8 @@ def gauss_newton(r, J, absolute_sigma, free=None):
         unit = np.where(absolute_sigma | (dof <= 0), 1.0, np.where(chi2 > 0, chi2 / np.maximum(dof, 1), np.inf))
     steps[rows], distances[rows] = step, np.sqrt(decrement / unit)
     none = ~free.any(axis=1)
-    steps[none], distances[none] = 0.0, 0.0
-    return steps, distances
+    steps[none], distances[none], underdetermined[none] = 0.0, 0.0, False
+    return steps, distances, underdetermined
 
 
 @functools.cache
@@ -259,10 +276,15 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
     held = np.full((m, k), np.nan) if held is None else np.asarray(held, np.float64)
     constrained = np.full((m, k), -1, np.int32) if constrained is None else np.asarray(constrained, np.int32)
     free = np.isnan(held) & (constrained < 0)
-    if problem.k > SEPARABLE_POLISH:
+    known = None
+    if problem.k > SEPARABLE_POLISH or len(problem.points) > SCAN_POINTS:
         rows = np.flatnonzero(np.all(constrained < 0, axis=1))
         if len(rows):
-            Z[rows] = separable_polish(problem, Z[rows], held[rows])
+            Z[rows], evaluated = least_squares_polish(problem, Z[rows], held[rows])
+            # Where least_squares evaluated every row at its end, the first iteration below starts from those.
+            if len(rows) == m and all(pair is not None for pair in evaluated):
+                known = (Z.copy(), np.stack([r for r, _ in evaluated]),
+                         np.stack([J for _, J in evaluated]) * free[:, None, :])
     size = _block(problem)
     blocks = -(-m // size)
     # The rows that pad the last block repeat the last row; their results are dropped.
@@ -275,7 +297,7 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
         # optax takes L-BFGS's first step inside the unit ball. From a start within a standard error of its
         # optimum (the profile's warm starts) a unit of z can be hundreds of them, and the line search spends
         # its steps coming back: there the coordinates are scaled by their standard errors, 1 / |dr/dz_j|.
-        start = _embedded(problem, Y[:m], held, constrained)
+        start = known or _embedded(problem, Y[:m], held, constrained)
         _, r, J = start
         column = np.sqrt(np.einsum("mnk,mnk->mk", J, J))
         near = gauss_newton(r, J, problem.absolute_sigma, free)[1] <= 1
@@ -308,7 +330,7 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
         z, r, J = start if iteration == 0 and start is not None else \
             _embedded(problem, Y[live] * scale[live], held[live], constrained[live])
         chi2 = np.sum(r * r, axis=1)
-        steps, distance = gauss_newton(r, J, problem.absolute_sigma, free[live])
+        steps, distance, underdetermined = gauss_newton(r, J, problem.absolute_sigma, free[live])
         elapsed = time.perf_counter() - timer
         for i, row in enumerate(live):
             if optimizer == "lbfgs" and row in previous and not distance[i] < previous[row][4] and \
@@ -329,7 +351,8 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
             if not np.isfinite(chi2[i]):
                 status = Status.NONFINITE
             elif distance[i] <= tolerance or rounding:
-                status = Status.CONVERGED
+                # At the floor of an underdetermined valley the data locate no optimum: not one to prefer.
+                status = Status.SINGULAR if underdetermined[i] else Status.CONVERGED
             elif not np.isfinite(distance[i]):
                 status = Status.SINGULAR
             elif iteration == max_iterations:
@@ -363,7 +386,7 @@ def _gauss_newton_finish(problem, done, free, constrained):
             and not np.any(constrained[row] >= 0)]
     if not rows:
         return done
-    steps, _ = gauss_newton(np.stack([done[row].r for row in rows]), np.stack([done[row].J for row in rows]),
+    steps, _, _ = gauss_newton(np.stack([done[row].r for row in rows]), np.stack([done[row].J for row in rows]),
                             problem.absolute_sigma, free[rows])
     finite = np.all(np.isfinite(steps), axis=1)
     rows, steps = [row for row, ok in zip(rows, finite) if ok], steps[finite]
@@ -372,7 +395,7 @@ def _gauss_newton_finish(problem, done, free, constrained):
     Z = np.stack([done[row].z for row in rows]) + steps
     r, J = problem.evaluate(Z)
     J = J * free[rows][:, None, :]
-    _, distance = gauss_newton(r, J, problem.absolute_sigma, free[rows])
+    _, distance, _ = gauss_newton(r, J, problem.absolute_sigma, free[rows])
     for i, row in enumerate(rows):
         chi2 = float(r[i] @ r[i])
         if chi2 <= done[row].chi2:
@@ -408,19 +431,31 @@ def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOL
 
 
 SEPARABLE_POLISH = 4
-"""Beyond this many free coordinates (per-label copies), `minimize` moves its rows first by `separable_polish`."""
-SEPARABLE_ITERATIONS = 200
+"""Beyond this many free coordinates (per-label copies), `minimize` moves its rows first by
+`least_squares_polish`, as it does on more than `SCAN_POINTS` points."""
+LEAST_SQUARES_EVALUATIONS = 200
 
 
-def separable_polish(problem, seeds, held=None, iterations=SEPARABLE_ITERATIONS):
-    """The seeds moved by scipy's ``least_squares`` (trust-region reflective, LSMR on a sparse Jacobian).
+def least_squares_polish(problem, seeds, held=None, evaluations=LEAST_SQUARES_EVALUATIONS):
+    """The seeds moved by scipy's ``least_squares`` (trust-region reflective), the coordinates ``held`` (not NaN)
+    kept at their values.
 
-    With per-label parameters a point depends on the shared coordinates and its own label's copies only: the
-    compressed Jacobian (`granjax.fit._problem.jacobian`) is a sparse matrix with a few nonzeros per row, and a
-    trust-region step on it costs little beside a kernel call, while L-BFGS takes hundreds of steps in a
-    thousand coordinates. This only brings each seed into its optimum's neighbourhood; `minimize` then
-    polishes and judges every seed as it does any other, kinks included. Coordinates ``held`` (not NaN) stay
-    at their values.
+    Two cases have a cheaper route to the optimum than L-BFGS, whose line search evaluates the
+    model on every point at each of its trial steps:
+    - per-label copies: a point depends on the shared coordinates and its own label's copies only,
+      so the compressed Jacobian (`granjax.fit._problem.jacobian`) is a sparse matrix with a few
+      nonzeros per row; a trust-region step on it (LSMR) costs little beside a kernel call, where
+      L-BFGS would take hundreds of steps in a thousand coordinates;
+    - many points and few coordinates (beyond `SCAN_POINTS` points: the main polish from the
+      subset's optima, and the profile's inner minima from warm starts): chi^2 is one smooth valley
+      there, and the trust region's Gauss-Newton steps on the dense Jacobian converge in a few
+      kernel calls.
+
+    ``minimize`` then judges every seed as it does any other (kinks included), and stops at its first
+    iteration where the seed is already at its optimum.
+
+    **Returns:** (Z, evaluated): the moved seeds, and per row (r, J) at its end (J dense) where the last
+    evaluation was there, else None.
     """
     from scipy.optimize import least_squares
     from scipy.sparse import csr_matrix
@@ -430,7 +465,9 @@ def separable_polish(problem, seeds, held=None, iterations=SEPARABLE_ITERATIONS)
     held = np.full((m, k), np.nan) if held is None else held
     Z = np.where(np.isnan(held), Z, held)
     n = len(problem.points)
+    sparse = problem.k > SEPARABLE_POLISH
     where = columns(problem.structure, problem.points.groups, n, np)
+    ends = [None] * m
     for row in range(m):
         free = np.isnan(held[row])
         # Free coordinates renumbered; a held one's entries are dropped from the sparse Jacobian.
@@ -446,7 +483,7 @@ def separable_polish(problem, seeds, held=None, iterations=SEPARABLE_ITERATIONS)
                 z = Z[row].copy()
                 z[free] = x
                 evaluated.clear()
-                evaluated[key] = problem.evaluate(z[None], dense=False)
+                evaluated[key] = problem.evaluate(z[None], dense=not sparse)
             return evaluated[key]
 
         def residuals(x):
@@ -454,14 +491,21 @@ def separable_polish(problem, seeds, held=None, iterations=SEPARABLE_ITERATIONS)
             return at(x)[0][0]
 
         def jacobian(x):
+            if not sparse:
+                return at(x)[1][0][:, free]
             return csr_matrix((at(x)[1][0][kept], (rows, index[where][kept])), shape=(n, int(free.sum())))
 
-        if not np.all(np.isfinite(at(Z[row][free])[0])):
+        if not free.any() or not np.all(np.isfinite(at(Z[row][free])[0])):
             continue
-        found = least_squares(residuals, Z[row][free], jac=jacobian, method="trf", tr_solver="lsmr",
-                              x_scale="jac", max_nfev=iterations)
+        # Tolerances at rounding: the seed should leave at its optimum, for `minimize` to confirm in one call.
+        found = least_squares(residuals, Z[row][free], jac=jacobian, method="trf",
+                              tr_solver="lsmr" if sparse else "exact", x_scale="jac", max_nfev=evaluations,
+                              **({} if sparse else dict(ftol=ROUNDING, xtol=1e-10, gtol=ROUNDING)))
         Z[row][free] = found.x
-    return Z
+        if not sparse and found.x.tobytes() in evaluated:
+            r, J = evaluated[found.x.tobytes()]
+            ends[row] = (r[0], J[0])
+    return Z, ends
 
 
 def threshold_95(problem, chi2):

@@ -9,9 +9,10 @@ on each side of the optimum.
   coordinate held). At each point of the march it starts from the previous point's minimum,
   from the optimum, and, since the N0 clamp can make chi^2 multimodal along the others, from
   the deepest points of the global scan (``granjax.fit._scan``) with the coordinate held (up
-  to `SCAN_POINTS` points; beyond, the inner problem is one smooth valley). Inside a bracket
-  it starts from the previous evaluation's minimum and from every distinct minimum found at
-  the bracket's two ends: a valley that is the lowest somewhere inside is one of these.
+  to `SCAN_POINTS` points; beyond, the inner problem is one smooth valley, and the previous
+  point's minimum alone starts it). Inside a bracket it starts from the previous evaluation's
+  minimum and from every distinct minimum found at the bracket's two ends: a valley that is
+  the lowest somewhere inside is one of these.
 - The march: from the optimum, outwards on each side by `FINE_STEP` standard errors out to
   `FINE_RANGE` of them, then in steps growing by `GROWTH`, until P is above every threshold
   (and a margin, to see a region that is not connected) or the coordinate has gone `REACH`
@@ -20,7 +21,9 @@ on each side of the optimum.
   level whose threshold the profile never reaches has no end on that side (None). Where the
   profile falls below a threshold again further out, the region is not connected, and a note
   says so.
-- Each bracket is closed by ``scipy.optimize.toms748`` on the host, to `X_TOLERANCE` in x.
+- Each bracket is closed by ``scipy.optimize.toms748`` on the host, to `X_TOLERANCE` in x, on
+  the signed root sign(P) |P|^(1/2) - threshold^(1/2): where the profile is quadratic it is
+  linear in x, and the root finder's interpolation lands on the end in a step or two.
 
 A P that is not finite is never read as a bound: that end is None and a note says why. A P
 below zero means a lower chi^2 than the fit's: `profile_intervals` returns that point, and
@@ -131,9 +134,11 @@ def profile_intervals(result, levels=LEVELS, names=None):
     index = np.array([j for j, _ in searches])
     side = np.array([s for _, s in searches])
 
+    # Beyond `SCAN_POINTS` points the inner problem is one smooth valley: the warm start alone.
+    smooth_valley = len(problem.points) > SCAN_POINTS
+
     def P(s, t, warm, valleys):
-        # Beyond `SCAN_POINTS` points the inner problem is one smooth valley: the warm start alone.
-        known = valleys if len(problem.points) <= SCAN_POINTS else []
+        known = [] if smooth_valley else valleys
         Z, chi2, _ = _inner(problem, best, [index[s]], [best[index[s]] + side[s] * t], warm[None], [known])
         if chi2[0] - chi2_min < lower_limit:
             raise _Lower(Z[0])
@@ -143,8 +148,9 @@ def profile_intervals(result, levels=LEVELS, names=None):
         j = index[s]
         return f"{names[j]} = {problem.transforms[j].to_natural(best[j] + side[s] * t):.6g}"
 
-    step = FINE_STEP if len(problem.points) <= SCAN_POINTS else LARGE_STEP
+    step = LARGE_STEP if smooth_valley else FINE_STEP
     brackets = {}  # (search, level) -> (t inside, t outside, warm start, the minima at both ends)
+    marched = {(s, 0.0): 0.0 for s in range(len(searches))}  # (search, t) -> P: toms748 asks for its bracket's ends
     notes, disconnected = [], set()
     try:
         # 1. March outwards, every search together.
@@ -159,7 +165,7 @@ def profile_intervals(result, levels=LEVELS, names=None):
             offset[live] = np.where(offset[live] < FINE_RANGE * scale, offset[live] + step * scale,
                                     np.maximum(offset[live] * GROWTH, FINE_RANGE * scale))
             Z, chi2, minima = _inner(problem, best, index[live], best[index[live]] + side[live] * offset[live],
-                                     warm[live])
+                                     warm[live], [[] for _ in live] if smooth_valley else None)
             delta = chi2 - chi2_min
             for position, s in enumerate(live):
                 if delta[position] < lower_limit:
@@ -179,6 +185,7 @@ def profile_intervals(result, levels=LEVELS, names=None):
                         notes.append(f"the {list(levels)[level]} region is not connected: beyond its end the "
                                      f"profile falls below the threshold again at {name_at(s, offset[s])}")
                 previous[s], warm[s], valleys[s] = offset[s], Z[position], minima[position]
+                marched[(s, offset[s])] = delta[position]
                 crossed = all((s, level) in brackets for level in range(len(thresholds)))
                 if (crossed and (delta[position] >= 1.25 * thresholds.max() or offset[s] > FINE_RANGE * std_z[index[s]])
                         or offset[s] >= REACH):
@@ -190,8 +197,13 @@ def profile_intervals(result, levels=LEVELS, names=None):
             warm_start = [start]
 
             def excess(t, s=s, level=level, known=known):
-                value, warm_start[0] = P(s, t, warm_start[0], known)
-                return value - thresholds[level]
+                if (s, t) in marched:
+                    value = marched[(s, t)]
+                else:
+                    value, warm_start[0] = P(s, t, warm_start[0], known)
+                # The signed root of P is linear in x where the profile is quadratic: toms748's interpolation
+                # then lands on the end in a step or two.
+                return np.sign(value) * np.sqrt(abs(value)) - np.sqrt(thresholds[level])
 
             scale = 1 + abs(best[index[s]])
             t = toms748(excess, inside, outside, xtol=X_TOLERANCE * scale, rtol=4 * np.finfo(float).eps) \

@@ -70,7 +70,8 @@ _MESSAGES = {
     Status.MAX_ITERATIONS: "not converged: stopped at max_iterations, before reaching the tolerance",
     Status.STALLED: "not converged: the optimizer stopped making progress",
     Status.NONFINITE: "not converged: chi^2 is not finite at the parameters reached",
-    Status.SINGULAR: "not converged: J^T W J is singular where the optimizer stopped, so it has no step to take",
+    Status.SINGULAR: "not converged: J^T W J is singular or not finite where the optimizer stopped, so the data "
+                     "there locate no optimum",
     Identifiability.IDENTIFIABLE: "every parameter is determined by the data",
     Identifiability.SINGULAR: "not identifiable: J^T W J is singular, so the data do not determine every parameter",
     Identifiability.AT_BOUND: "the optimum lies on a physical bound of a parameter (a constrained optimum: chi^2 "
@@ -84,9 +85,10 @@ _CAUSES = {
     Status.MAX_ITERATIONS: "the start or the optimizer: try another start, or raise max_iterations",
     Status.STALLED: "the start or the optimizer: try another start or optimizer",
     Status.NONFINITE: "the start or the data: the model cannot be evaluated there",
-    Status.SINGULAR: "the data: they do not constrain every parameter (are all points below the onset N0?)",
+    Status.SINGULAR: "the start or the data: mu depends on too few points, or hardly on some combination of the "
+                     "parameters, there (the problems say which)",
     Identifiability.IDENTIFIABLE: "",
-    Identifiability.SINGULAR: "the data: they do not constrain every parameter (are all points below the onset N0?)",
+    Identifiability.SINGULAR: "the data: they do not constrain every parameter (the problems say which)",
     Identifiability.AT_BOUND: "",
     Identifiability.ON_BOUND: "the data: they push a parameter to the edge of its range",
     Identifiability.UNBOUNDED: "the data: they leave a parameter free to run to both edges of its range",
@@ -376,7 +378,7 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
         problems += on_bound
     fisher = J.T @ J
     covariance = std = correlation = None
-    singular = _singular(fisher)
+    singular = _singular(problem, J)
     if singular:
         problems.append(singular)
     identifiability = (Identifiability.ON_BOUND if on_bound else Identifiability.SINGULAR if singular
@@ -449,13 +451,23 @@ def _on_bound(problem, theta):
     return messages
 
 
-def _singular(fisher):
+def _singular(problem, J):
+    """Why J^T W J is singular at the optimum, in the data's terms; None where it is not."""
+    fisher = J.T @ J
     diagonal = np.diag(fisher)
-    if np.any(~np.isfinite(fisher)) or np.any(diagonal <= 0):
-        return ("J^T W J is singular: mu does not depend on a parameter at any data point "
-                "(are all points below the onset N0 of the grain-inertia branch?)")
+    depends = np.any(J != 0, axis=1)
+    # Below its onset N0 a point sits on the clamped branch (e = 0), where mu depends on no parameter.
+    verb = "lies" if depends.sum() == 1 else "lie"
+    clamped = (f"; {int(depends.sum())} of the {len(J)} points {verb} above their onset N0, where mu depends on the "
+               "parameters (the others sit on the clamped branch e = 0)" if not depends.all() else "")
+    if np.any(~np.isfinite(fisher)):
+        return "J^T W J is not finite at the optimum"
+    if np.any(diagonal <= 0):
+        names = ", ".join(name for name, d in zip(problem.names, diagonal) if d <= 0)
+        return f"J^T W J is singular: mu depends on {names} at no data point{clamped}"
     scaled = fisher / np.sqrt(np.outer(diagonal, diagonal))
     condition = np.linalg.cond(scaled)
     if not condition < CONDITION_LIMIT:
-        return f"J^T W J is singular (condition number {condition:.3g}): the parameters are not separately determined"
+        return (f"J^T W J is singular (condition number {condition:.3g}): the parameters are not separately "
+                f"determined{clamped}")
     return None
