@@ -113,3 +113,24 @@ def test_a_comparison_ranks_the_better_model_on_its_bound_and_names_what_it_leav
     assert verdict.startswith("best by AICc: exponential") and "every other ranked model" in verdict
     assert "not ranked: one step (not converged" in verdict and comparison.to_dict()["left_out"] == comparison.left_out
     assert "at bound" in comparison.table()
+
+
+def test_the_other_parameters_intervals_profile_eps_within_its_range():
+    """a's interval ends where chi^2 minimised over eps in (0, 1] (not held at 1) has risen by the threshold. In
+    this set (the second of rng 2026's draws) eps comes inside the bound at a's low 95 % end."""
+    rng = np.random.default_rng(2026)
+    mu_true = np.asarray(granjax.mu(N, 1.0, 3.0, NU))
+    mu = [mu_true * (1 + 0.02 * rng.standard_normal(30)) for _ in range(2)][1]
+    sigma = 0.02 * mu_true
+    result = fit.fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=NU, mu_err=sigma, name="elastic limit"))
+    assert result.bound == {"eps": 1.0}
+
+    def profile_a(a):
+        # min over eps <= 1: the bound itself, or inside it (bounded Brent in ln(1 - eps)).
+        inside = minimize_scalar(lambda u: _chi2(1 - np.exp(u), a, mu, sigma), bounds=(-40.0, np.log(0.5)),
+                                 method="bounded", options={"xatol": 1e-10})
+        return min(_chi2(1.0, a, mu, sigma), float(inside.fun))
+
+    for level, threshold in (("68.27%", 1.0), ("95%", 3.841458820694124)):
+        for end in result.intervals["a"][level]:
+            assert profile_a(end) - result.chi2 == pytest.approx(threshold, rel=1e-4), (level, end)

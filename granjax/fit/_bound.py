@@ -18,7 +18,8 @@ Optimization, Theorem 12.1):
   that tolerance.
 
 Where both hold, the result is the held fit's, with theta_b in ``bound``: the others' standard
-errors and intervals are those with theta_b held, and theta_b's profile-likelihood interval
+errors are those with theta_b held; their profile-likelihood intervals minimise chi^2 over
+theta_b too, free within its range (`_others`); and theta_b's profile-likelihood interval
 is one-sided, from where its profile P(theta_b) (chi^2 minimised over the others,
 `granjax.fit.profile`) has risen by the level's threshold (``granjax.fit._statistics``) up to
 the bound, closed by ``scipy.optimize.toms748``. ``dof`` and the information criteria count
@@ -34,7 +35,7 @@ import warnings
 
 import numpy as np
 
-from ._profile import profile
+from ._profile import profile, profile_intervals
 from ._result import BOUND_MARGIN, Identifiability, bounds_reached, physical_bound
 from ._statistics import LEVELS, delta_chi2_threshold, goodness_of_fit, information_criteria
 
@@ -98,8 +99,39 @@ def settle_on_bound(result, refit, intervals=True):
                 return dataclasses.replace(result, problems=result.problems + (note,))
             one_sided[name] = found
             notes += [note] if note else []
+        found, note = _others(result, held, bound)
+        if found is None:
+            return dataclasses.replace(result, problems=result.problems + (note,))
+        one_sided.update(found)
+        notes += note
     notes.append(_note(slopes, bound))
     return _at_bound(result, held, bound, one_sided, notes)
+
+
+def _others(result, held, bound):
+    """({name: {level: (low, high)}} of the other parameters, notes), or (None, why) where their profile finds a
+    chi^2 below the bound's.
+
+    Their profiles minimise chi^2 over the bound parameters too, free within their range: held on the
+    bound instead, the intervals would be conditional on it, narrower than the data allow, and would
+    cover the truth less often than their level says. The unconstrained problem's profile does this:
+    its inner minimum runs to the bound where the bound is lowest, and comes inside where that is.
+    """
+    problem = result.search.problem
+    names = list(held.names)
+    index = [problem.names.index(name) for name in names]
+    # The march steps by the held fit's standard errors; the bound parameters' entries are never used.
+    covariance = np.eye(problem.k)
+    covariance[np.ix_(index, index)] = held.covariance
+    at_bound = dataclasses.replace(result, values={**result.values, **held.values}, chi2=held.chi2,
+                                   covariance=covariance)
+    found, notes, lower = profile_intervals(at_bound, names=names)
+    if lower is not None:
+        theta = problem.natural(lower)
+        where = ", ".join(f"{name} = {value:.6g}" for name, value in zip(problem.names, theta))
+        return None, (f"the profile of the other parameters finds chi^2 lower inside the range ({where}) than on the "
+                      "bound: the optimum lies inside, and the fit did not reach it")
+    return found, notes
 
 
 def _inside(problem, held, bound, reached):
@@ -182,8 +214,8 @@ def _inside_the_bound(result, name, value, slope):
 def _note(slopes, bound):
     parts = [f"{name} = {bound[name]:g} (d chi2/d {name} = {slope:.3g} there)" for name, (slope, _, _) in slopes.items()]
     return ("the optimum lies on a physical bound, " + ", ".join(parts) + ": a constrained optimum, chi^2 rising "
-            "into the range; the other parameters' standard errors and intervals are those with it held there, and "
-            "its own intervals are one-sided")
+            "into the range; the other parameters' standard errors are those with it held there, their intervals "
+            "profile it within its range, and its own intervals are one-sided")
 
 
 def _at_bound(result, held, bound, one_sided, notes):

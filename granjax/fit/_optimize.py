@@ -418,8 +418,12 @@ def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOL
     if coarse is not problem:
         ends = minimize(coarse, seeds, tolerance=max(tolerance, COARSE_TOLERANCE), **options)
         lowest = min(end.chi2 for end in ends)
-        seeds = [end.z for end in sorted(ends, key=lambda end: end.chi2)
-                 if end.chi2 - lowest <= threshold_95(coarse, lowest)]
+        seeds = []
+        for end in sorted(ends, key=lambda end: end.chi2):
+            # Seeds that the subset took to one optimum are polished on all the points once.
+            if end.chi2 - lowest <= threshold_95(coarse, lowest) and not any(
+                    np.allclose(end.z, seed, rtol=COARSE_TOLERANCE, atol=COARSE_TOLERANCE) for seed in seeds):
+                seeds.append(end.z)
     ends = minimize(problem, seeds, tolerance=tolerance, **options)
     finite = [end.chi2 for end in ends if np.isfinite(end.chi2)]
     if not finite:

@@ -43,7 +43,7 @@ __all__ = ["profile", "profile_intervals"]
 FINE_STEP = 0.35
 FINE_RANGE = 6.0
 """The march steps by `FINE_STEP` standard errors out to `FINE_RANGE` of them, then grows by `GROWTH`."""
-LARGE_STEP = 0.5
+LARGE_STEP = 1.0
 """The march's step beyond `SCAN_POINTS` points, where the profile is smooth and near quadratic."""
 GROWTH = 1.5
 REACH = 40.0
