@@ -124,8 +124,10 @@ def gauss_newton(r, J, absolute_sigma, free=None):
     scale = np.sqrt(np.where(diagonal[rows] > 0, diagonal[rows], 1.0))
     scaled = h[rows] / (scale[:, :, None] * scale[:, None, :])
     regular = np.all(diagonal[rows] > 0, axis=1) & (np.linalg.cond(scaled) < CONDITION_LIMIT)
-    depending = np.sum(np.any((J[rows] != 0) & free[rows][:, None, :], axis=2), axis=1)
-    too_few = ~regular & (depending < free[rows].sum(axis=1))
+    too_few = np.zeros(len(rows), bool)
+    for i in np.flatnonzero(~regular):
+        row = rows[i]
+        too_few[i] = np.sum(np.any(J[row][:, free[row]] != 0, axis=1)) < free[row].sum()
     underdetermined[rows] = too_few
     rows, scale, scaled, regular = (part[regular | too_few] for part in (rows, scale, scaled, regular))
     inverse = np.linalg.pinv(scaled, rcond=1 / CONDITION_LIMIT, hermitian=True)
