@@ -1,6 +1,6 @@
-"""Reading a big data file: granjax.data.load against pandas.read_csv, and the default command on it.
+"""Reading a big data file: granjax.data.load against pandas.read_csv.
 
-    python -m benchmarks.load_speed [--rows 1000000] [--rounds 5] [--command] [--out benchmarks/results]
+    python -m benchmarks.load_speed [--rows 1000000] [--rounds 5] [--out benchmarks/results]
 
 Writes a file of ``--rows`` points made by the model (N from 10 to 1e4 at Bagnold's three
 concentrations, mu with 5 % log-normal noise, mu_err = 0.05 mu, a fluid label) to a temporary
@@ -9,19 +9,14 @@ own reading, numbers and all, nothing validated) and ``granjax.data.load(path)``
 tokenizer, then every check and Eq. 8's columns). The aim (issues 20 and 27): load within 3 times
 read_csv. The same points are also written as a lab's spreadsheet export (cp1252, semicolons,
 decimal commas, a units row with nu in %, a column of the lab's own) and timed against
-``pandas.read_csv`` told its encoding, separator, decimal and rows to skip. With ``--command``, also the default command ``python fits/fit_bagnold.py --data FILE`` from
-a new process, cold (an empty compilation cache) and warm (the cache the cold run left), intervals, figures
-and fit.json's per-point records included: aim 20 s warm.
-Results: load_speed.json and load_speed.md in ``--out``.
+``pandas.read_csv`` told its encoding, separator, decimal and rows to skip. The default command
+on such a file is `benchmarks.command_scale`'s. Results: load_speed.json and load_speed.md in ``--out``.
 """
 
 import argparse
 import json
-import os
 import pathlib
 import statistics
-import subprocess
-import sys
 import tempfile
 import time
 
@@ -74,27 +69,10 @@ def time_loads(path, lab_path, rounds):
     return {key: statistics.median(values) for key, values in times.items()}
 
 
-def time_command(path, out):
-    command = [sys.executable, str(_common.ROOT / "fits" / "fit_bagnold.py"), "--data", str(path), "--out", str(out)]
-    environment = dict(os.environ, GRANJAX_CACHE_DIR=str(out / "cache"))
-    runs = []
-    for _ in range(2):  # the first fills the compilation cache
-        start = time.perf_counter()
-        completed = subprocess.run(command, capture_output=True, text=True, env=environment, cwd=_common.ROOT)
-        runs.append(time.perf_counter() - start)
-        if completed.returncode != 0:
-            raise SystemExit(completed.stderr[-3000:])
-    record = json.loads((out / "fit.json").read_text())
-    return {"cold_seconds": runs[0], "warm_seconds": runs[1], "status": record["status"],
-            "fit_json_bytes": (out / "fit.json").stat().st_size,
-            "timings": record["timings"], "intervals": record["intervals"]}
-
-
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rows", type=int, default=1_000_000)
     parser.add_argument("--rounds", type=int, default=5)
-    parser.add_argument("--command", action="store_true", help="also time the default command on the file")
     parser.add_argument("--out", type=pathlib.Path, default=_common.RESULTS)
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as folder:
@@ -102,12 +80,11 @@ def main(argv=None):
         write_file(path, args.rows)
         write_file(lab_path, args.rows, lab=True)
         loads = time_loads(path, lab_path, args.rounds)
-        command = time_command(path, pathlib.Path(folder)) if args.command else None
         size = path.stat().st_size
     ratio = loads["granjax.data.load"] / loads["pandas.read_csv"]
     lab_ratio = loads["granjax.data.load (lab export)"] / loads["pandas.read_csv (lab export)"]
     results = {"rows": args.rows, "bytes": size, "rounds": args.rounds, "median_seconds": loads,
-               "ratio": ratio, "lab_export_ratio": lab_ratio, "command": command, "machine": _common.machine()}
+               "ratio": ratio, "lab_export_ratio": lab_ratio, "machine": _common.machine()}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "load_speed.json").write_text(json.dumps(results, indent=1) + "\n")
     lines = [f"# Loading {args.rows:,} rows ({size / 1e6:.1f} MB)", "",
@@ -115,11 +92,6 @@ def main(argv=None):
              *(f"| `{key}` | {value:.3f} |" for key, value in loads.items()), "",
              f"granjax.data.load / pandas.read_csv = {ratio:.2f} (aim: at most 3); on the lab export "
              f"{lab_ratio:.2f}."]
-    if command is not None:
-        lines += ["", f"`fits/fit_bagnold.py --data FILE` (figures included) on the file: "
-                      f"{command['warm_seconds']:.1f} s warm, "
-                      f"{command['cold_seconds']:.1f} s cold (aim: 20 s), status {command['status']}; timings of "
-                      "the warm run (s): " + ", ".join(f"{key} {value:.2f}" for key, value in command["timings"].items())]
     lines += ["", f"Measured on: {results['machine']}"]
     (args.out / "load_speed.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
