@@ -120,9 +120,12 @@ def _others(result, held, bound):
     problem = result.search.problem
     names = list(held.names)
     index = [problem.names.index(name) for name in names]
-    # The march steps by the held fit's standard errors; the bound parameters' entries are never used.
-    covariance = np.eye(problem.k)
-    covariance[np.ix_(index, index)] = held.covariance
+    # The march steps by the held fit's standard errors (unit steps where it has none); the bound parameters'
+    # entries are never used.
+    covariance = None
+    if held.covariance is not None:
+        covariance = np.eye(problem.k)
+        covariance[np.ix_(index, index)] = held.covariance
     at_bound = dataclasses.replace(result, values={**result.values, **held.values}, chi2=held.chi2,
                                    covariance=covariance)
     found, notes, lower = profile_intervals(at_bound, names=names)

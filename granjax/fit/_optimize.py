@@ -420,12 +420,14 @@ def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOL
     if coarse is not problem:
         ends = minimize(coarse, seeds, tolerance=max(tolerance, COARSE_TOLERANCE), **options)
         lowest = min(end.chi2 for end in ends)
-        seeds = []
+        kept = []
         for end in sorted(ends, key=lambda end: end.chi2):
-            # Seeds that the subset took to one optimum are polished on all the points once.
+            # Seeds that the subset took to one optimum (one chi^2, one point) are polished on all the points once.
             if end.chi2 - lowest <= threshold_95(coarse, lowest) and not any(
-                    np.allclose(end.z, seed, rtol=COARSE_TOLERANCE, atol=COARSE_TOLERANCE) for seed in seeds):
-                seeds.append(end.z)
+                    abs(end.chi2 - other.chi2) <= COARSE_TOLERANCE**2 + SAME_CHI2 * (1 + other.chi2)
+                    and np.allclose(end.z, other.z, rtol=1e-6, atol=1e-6) for other in kept):
+                kept.append(end)
+        seeds = [end.z for end in kept]
     ends = minimize(problem, seeds, tolerance=tolerance, **options)
     finite = [end.chi2 for end in ends if np.isfinite(end.chi2)]
     if not finite:
