@@ -8,7 +8,9 @@ FILE --per a=series --no-plot`` (figures with ``--plot``), runs from a new proce
 compilation cache, under a limit of 600 s, beside the bare start (python, import jax, one
 jitted operation; `benchmarks._common.BARE`) in the same rounds. Recorded per count: wall
 time, the ratio to the bare start, the exit status, the fit's status and its own timings, and
-how many of the labels' a lie within two standard errors of the truth. The aims (issue 28):
+how many of the labels' a lie within two standard errors of the truth, how many copies the fit names as not
+quadratic within two standard errors (their standard errors misstate what the data allow), and how many of the
+others lie within two. The aims (issue 28):
 200 labels within 60 s, 1000 labels a result or a message within 120 s. Results:
 many_labels.json and many_labels.md in ``--out`` (many_labels_figures.* with ``--plot``).
 """
@@ -75,9 +77,14 @@ def main(argv=None):
                 result = json.loads(record.read_text())
                 row.update(status=result["status"], trusted=result["trusted"], timings=result["timings"],
                            eps=result["eps"])
-                covered = [abs(result[f"a[{label}]"] - a) <= 2 * result[f"a[{label}]_std"]
-                           for label, a in truth.items() if result.get(f"a[{label}]_std") is not None]
-                row["a_within_two_std"] = f"{sum(covered)} of {len(truth)}"
+                covered = {label: abs(result[f"a[{label}]"] - a) <= 2 * result[f"a[{label}]_std"]
+                           for label, a in truth.items() if result.get(f"a[{label}]_std") is not None}
+                row["a_within_two_std"] = f"{sum(covered.values())} of {len(truth)}"
+                # Copies the fit names as not quadratic within two standard errors (`granjax.fit.tangent_rises`).
+                named = {label for label in truth if any(f"a[{label}] (" in note for note in result["notes"])}
+                row["named_not_quadratic"] = len(named)
+                row["others_within_two_std"] = (f"{sum(v for label, v in covered.items() if label not in named)} of "
+                                                f"{len(truth) - len(named)}")
             rows.append(row)
             print(json.dumps({key: row[key] for key in ("labels", "seconds", "ratio", "exit_status")}), flush=True)
     results = {"rounds": args.rounds, "figures": args.plot, "limit_s": LIMIT, "rows": rows,
@@ -88,12 +95,13 @@ def main(argv=None):
     figures = "with figures" if args.plot else "--no-plot"
     lines = [f"# `fits/fit_bagnold.py --per a=series` ({figures}) on many labels, against the bare start", "",
              "Each label: 3-10 points of its own a, eps shared; a new process with an empty compilation cache.", "",
-             "| labels | points | wall, s (median) | / bare start | exit | fit status | a within 2 std |",
-             "|---|---|---|---|---|---|---|"]
+             "| labels | points | wall, s (median) | / bare start | exit | fit status | a within 2 std | named not "
+             "quadratic | the others' a within 2 std |", "|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
         lines.append(f"| {row['labels']} | {row['points']} | {statistics.median(row['seconds']):.1f} | "
                      f"{row['ratio']:.1f} | {row['exit_status']} | {row.get('status', row['stderr_last_line'])} | "
-                     f"{row.get('a_within_two_std', '-')} |")
+                     f"{row.get('a_within_two_std', '-')} | {row.get('named_not_quadratic', '-')} | "
+                     f"{row.get('others_within_two_std', '-')} |")
     bare = statistics.median(b for row in rows for b in row["bare"])
     lines += ["", f"Bare start (python, import jax, one jitted operation): median {bare:.2f} s.", "",
               f"Machine: {results['machine']}."]

@@ -95,3 +95,35 @@ def test_the_traced_programs_do_not_grow_with_the_number_of_labels(tmp_path, tra
         counts.append(_equations(program.jaxpr))
     assert counts[0] == counts[1]
     assert counts[0] > 10
+
+
+def test_copies_whose_chi2_is_not_quadratic_within_two_standard_errors_are_named(tmp_path):
+    # Seed 0's labels run0018 and run0019 have their lowest point near its onset N0: chi^2 flattens within two
+    # standard errors on one side, and the truth of run0019 lies several of the curvature's standard errors out.
+    truth = write_labels_csv(tmp_path / "labels.csv", 20, seed=0)
+    dataset = data.load(tmp_path / "labels.csv")
+    result = fit.fit(dataset, per={"a": "series"})
+    assert result.trusted, result.message
+    assert abs(result.values["a[run0019]"] - truth["run0019"]) > 4 * result.std["a[run0019]"]
+    copies = [f"a[{label}]" for label in sorted(truth)]
+    rises = fit.tangent_rises(result, copies)
+
+    def chi2(theta):
+        values = dict(zip(result.names, theta))
+        a = np.array([values[f"a[{label}]"] for label in dataset.series])
+        model = np.asarray(granjax.mu(dataset.N, np.full(len(a), values["eps"]), a, dataset.nu))
+        return float(np.sum(((model - dataset.mu) / dataset.mu_err) ** 2))
+
+    theta = np.array([result.values[name] for name in result.names])
+    C = result.covariance
+    for j, name in enumerate(copies):
+        index = result.names.index(name)
+        tangent = C[:, index] / np.sqrt(C[index, index])
+        for side, sign in enumerate((1.0, -1.0)):
+            rise = (chi2(theta + 2.0 * sign * tangent) - result.chi2) / 4.0
+            assert rises[side, j] == pytest.approx(rise, rel=1e-6, abs=1e-9), name
+    off = {name for j, name in enumerate(copies) if not np.all((0.5 <= rises[:, j]) & (rises[:, j] <= 2.0))}
+    assert {"a[run0018]", "a[run0019]"} <= off and len(off) < len(copies) // 2
+    [note] = [note for note in result.notes if "not quadratic" in note]
+    assert f"For {len(off)} of the 20 copies" in note
+    assert all(name in note for name in off) and not any(f"{name} (" in note for name in set(copies) - off)

@@ -16,7 +16,7 @@ from ._errors import FitError
 from ._models import BARNOCKI_DAVIS, TYPICAL
 from ._optimize import MAX_ITERATIONS, SEEDS, TOLERANCE, polish, prepare, threshold_95
 from ._problem import Problem
-from ._profile import profile_intervals
+from ._profile import TANGENT, profile_intervals, tangent_rises
 from ._bound import settle_on_bound
 from ._result import Identifiability, LocalMinimum, Status, build
 from ._scan import SCAN_POINTS, relabelled, scan
@@ -109,7 +109,7 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
         while result.converged and result.std is not None and _resolvable(result):
             found, interval_notes, lower = profile_intervals(result, names=_profiled(problem))
             if lower is None:
-                note = profile_note(problem)
+                note = profile_note(result)
                 result = result.with_intervals(found, interval_notes + ([note] if note else []))
                 break
             # The profile reached a lower chi^2 than the fit's: the polish goes on from there. Each pass lowers
@@ -155,14 +155,34 @@ def _profiled(problem):
             if base not in problem.per or len(problem.labels[base]) <= PROFILED_LABELS]
 
 
-def profile_note(problem):
-    """The note on the per-label copies left without profile intervals; None where every parameter has them."""
+QUADRATIC = (0.5, 2.0)
+"""A copy's rise along its profile tangent (`tangent_rises`) within these fractions of the quadratic's leaves its
+standard error within a factor sqrt(2) of what chi^2 allows there; outside, a note names the copy."""
+
+
+def profile_note(result):
+    """The note on the per-label copies left without profile intervals, naming those whose chi^2 is not quadratic
+    within two standard errors (`tangent_rises`); None where every parameter has intervals."""
+    problem = result.search.problem
     left = sorted({base for base in problem.per if len(problem.labels[base]) > PROFILED_LABELS})
     if not left:
         return None
-    return (f"{', '.join(left)} per label ({', '.join(str(len(problem.labels[b])) for b in left)} labels, more than "
+    note = (f"{', '.join(left)} per label ({', '.join(str(len(problem.labels[b])) for b in left)} labels, more than "
             f"{PROFILED_LABELS}): the copies have standard errors from the curvature and no profile intervals; "
             "the shared parameters' intervals are profiled")
+    copies = [name for name, base in zip(problem.names, problem.bases) if base in left]
+    rises = tangent_rises(result, copies)
+    off = [(name, high, low) for name, high, low in zip(copies, *rises)
+           if not all(QUADRATIC[0] <= rise <= QUADRATIC[1] for rise in (high, low))]
+    if off:
+        shown = ", ".join(f"{name} ({high:.2g}, {low:.2g})" for name, high, low in off[:12])
+        more = f" and {len(off) - 12} more" if len(off) > 12 else ""
+        note += (f". For {len(off)} of the {len(copies)} copies chi^2 is not quadratic within {TANGENT:g} standard "
+                 f"errors, and their standard errors misstate what the data allow: {shown}{more} (chi^2's rise "
+                 f"{TANGENT:g} standard errors out along the profile's tangent, high side and low side, as a fraction "
+                 "of the quadratic's; below 1 the data allow more; a point near its onset N0 most often). Fit such "
+                 f"labels in groups of at most {PROFILED_LABELS} for their profile intervals")
+    return note
 
 
 def _result(problem, ranked, optimizer, tolerance, start, timings, notes):

@@ -38,7 +38,7 @@ from ._optimize import minimize
 from ._scan import SCAN_POINTS, scan
 from ._statistics import LEVELS, delta_chi2_threshold
 
-__all__ = ["profile", "profile_intervals"]
+__all__ = ["profile", "profile_intervals", "tangent_rises"]
 
 FINE_STEP = 0.35
 FINE_RANGE = 6.0
@@ -106,6 +106,36 @@ def profile(result, name, values):
     x = problem.transforms[index].to_unconstrained(np.asarray(values, np.float64))
     _, chi2, _ = _inner(problem, best, np.full(len(x), index), x, np.repeat(best[None], len(x), 0))
     return chi2
+
+
+TANGENT = 2.0
+"""How far out along its profile's tangent, in standard errors, `tangent_rises` takes chi^2."""
+
+
+def tangent_rises(result, names):
+    """chi^2's rise `TANGENT` standard errors out along each parameter's profile tangent, as a fraction of the
+    quadratic's: a check of a standard error where no profile is computed.
+
+    Where chi^2 is quadratic, its minimum over the others with theta_j held at theta_j + d lies
+    at theta + d C e_j / C_jj (C the covariance), and chi^2 rises there by s^2 d^2 / C_jj (s^2 = 1
+    with mu_err, the reduced chi^2 without): t^2 s^2 at d = t sqrt(C_jj). A rise of 1 on both
+    sides is the quadratic's; far from 1, the curvature misstates what the data allow (a point
+    near its onset N0, where chi^2 has a kink, most often). The rise is an upper bound of the
+    profile's there, which minimises over the others.
+
+    **Returns:** a (2, len(names)) array: the rises on the high side, then on the low side; inf where the
+    step leaves a parameter's range or chi^2 is not finite there.
+    """
+    problem = result.search.problem
+    index = [result.names.index(name) for name in names]
+    theta = np.array([result.values[name] for name in result.names])
+    tangents = result.covariance[:, index] / np.sqrt(np.diag(result.covariance)[index])
+    rows = theta + TANGENT * np.concatenate([tangents.T, -tangents.T])
+    scale = 1.0 if result.absolute_sigma else result.reduced_chi2
+    with np.errstate(all="ignore"):
+        r, _ = problem.evaluate(problem.unconstrained(rows), dense=False)
+        rise = ((r * r).sum(axis=1) - result.chi2) / (scale * TANGENT ** 2)
+    return np.where(np.isfinite(rise), rise, np.inf).reshape(2, len(names))
 
 
 def profile_intervals(result, levels=LEVELS, names=None):
