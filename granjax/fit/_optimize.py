@@ -5,9 +5,9 @@ may hold coordinates at given values (the profile likelihood's inner problem) an
 data points at their onset N0 (a kink surface, ``granjax.fit._kinks``): the optimizer works
 on y, and the model sees z = embed(y), the held values and the surface put in. Each
 iteration, the host takes r and J at every row from the kernel (``Problem.evaluate``) for
-the stopping test below, and from them chi^2 and its gradient 2 J^T r; one jitted step,
-vmapped over a block of rows (`SEEDS`, fewer on many points: ``Problem.rows``), feeds
-these to optax's ``lbfgs`` update, whose zoom line search evaluates chi^2 itself (with
+the stopping test below, and from them chi^2 and its gradient 2 J^T r; one jitted step per
+row feeds these to optax's ``lbfgs`` update (a row a call: vmapped, the line search's loops
+are batched, and the program's tracing takes longer than the steps it saves), whose zoom line search evaluates chi^2 itself (with
 its derivative by forward mode, as the kernel's), or to Adam with a decaying step. The
 value and gradient come from the kernel rather than from ``optax.value_and_grad_from_state``
 because the stopping test needs J at every iterate anyway: the state's copy would save no
@@ -147,7 +147,7 @@ def gauss_newton(r, J, absolute_sigma, free=None):
 
 
 @functools.cache
-def _step_program(structure, optimizer, learning_rate, rows, k, size, groups):
+def _step_program(structure, optimizer, learning_rate, k, size, groups):
     """The compiled step for blocks of ``rows`` rows: (u, state, first, value, gradient, scale, held, constrained,
     points, real) -> (u, state), in the scaled coordinates u = y / scale. On the first call (``first``) the
     state is optax's ``init`` and u stays; on the others, one optax update from the value and gradient (in u)
@@ -201,20 +201,18 @@ def _step_program(structure, optimizer, learning_rate, rows, k, size, groups):
 
         return jax.lax.cond(first, lambda: (u, transform.init(u)), advance)
 
-    def step(U, state, first, value, gradient, scale, held, constrained, N, nu, mu, inverse_sigma, real, *group):
-        points = Points(N, nu, mu, inverse_sigma, group)
-        return jax.vmap(one, in_axes=(0, 0, None, 0, 0, 0, 0, 0, None, None))(
-            U, state, first, value, gradient, scale, held, constrained, points, real)
+    def step(u, state, first, value, gradient, scale, held, constrained, N, nu, mu, inverse_sigma, real, *group):
+        return one(u, state, first, value, gradient, scale, held, constrained,
+                   Points(N, nu, mu, inverse_sigma, group), real)
 
-    block = jax.ShapeDtypeStruct((rows, k), jnp.float64)
+    row = jax.ShapeDtypeStruct((k,), jnp.float64)
     vector = jax.ShapeDtypeStruct((size,), jnp.float64)
     # optax mixes int32 and int64 counters internally: its code runs under the standard promotion rules.
     with jax.numpy_dtype_promotion("standard"):
-        state = jax.eval_shape(jax.vmap(transform.init), block)
-        program = jax.jit(step).lower(block, state, jax.ShapeDtypeStruct((), bool),
-                                      jax.ShapeDtypeStruct((rows,), jnp.float64), block, block, block,
-                                      jax.ShapeDtypeStruct((rows, k), jnp.int32), vector, vector, vector, vector,
-                                      vector, *(jax.ShapeDtypeStruct((size,), jnp.int32),) * groups).compile()
+        state = jax.eval_shape(transform.init, row)
+        program = jax.jit(step).lower(row, state, jax.ShapeDtypeStruct((), bool), jax.ShapeDtypeStruct((), jnp.float64),
+                                      row, row, row, jax.ShapeDtypeStruct((k,), jnp.int32), vector, vector, vector,
+                                      vector, vector, *(jax.ShapeDtypeStruct((size,), jnp.int32),) * groups).compile()
     placeholder = jax.tree_util.tree_map(lambda leaf: np.zeros(leaf.shape, leaf.dtype), state)
     return program, placeholder
 
@@ -227,11 +225,7 @@ def prepare(problem, optimizer, learning_rate) -> None:
 
 def _program(problem, optimizer, learning_rate):
     return _step_program(problem.structure, optimizer, learning_rate if optimizer == "adam" else None,
-                         _block(problem), problem.k, problem.size, len(problem.per))
-
-
-def _block(problem):
-    return min(SEEDS, problem.rows)
+                         problem.k, problem.size, len(problem.per))
 
 
 def _embedded(problem, Y, held, constrained):
@@ -287,23 +281,19 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
             if len(rows) == m and all(pair is not None for pair in evaluated):
                 known = (Z.copy(), np.stack([r for r, _ in evaluated]),
                          np.stack([J for _, J in evaluated]) * free[:, None, :])
-    size = _block(problem)
-    blocks = -(-m // size)
-    # The rows that pad the last block repeat the last row; their results are dropped.
-    pad = np.concatenate([np.arange(m), np.full(blocks * size - m, m - 1)])
-    Y, held_rows, constrained_rows = Z[pad], held[pad], constrained[pad]
+    Y = Z.copy()
     program, placeholder = _program(problem, optimizer, learning_rate)
-    states = [placeholder] * blocks
+    states = [placeholder] * m
     scale, start = np.ones(Y.shape), None
     if optimizer == "lbfgs":
         # optax takes L-BFGS's first step inside the unit ball. From a start within a standard error of its
         # optimum (the profile's warm starts) a unit of z can be hundreds of them, and the line search spends
         # its steps coming back: there the coordinates are scaled by their standard errors, 1 / |dr/dz_j|.
-        start = known or _embedded(problem, Y[:m], held, constrained)
+        start = known or _embedded(problem, Y, held, constrained)
         _, r, J = start
         column = np.sqrt(np.einsum("mnk,mnk->mk", J, J))
         near = gauss_newton(r, J, problem.absolute_sigma, free)[1] <= 1
-        scale[:m] = np.where(near[:, None] & np.isfinite(column) & (column > 1), 1 / np.maximum(column, 1), 1.0)
+        scale = np.where(near[:, None] & np.isfinite(column) & (column > 1), 1 / np.maximum(column, 1), 1.0)
     Y = Y / scale
     points = problem.device_points
     flat = (points.N, points.nu, points.mu, points.inverse_sigma, problem.real, *points.groups)
@@ -311,13 +301,11 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
 
     def advance(first, chi2, gradient):
         with jax.numpy_dtype_promotion("standard"):
-            for b in range(blocks):
-                rows = slice(b * size, (b + 1) * size)
-                if not first and all(end is not None for end in done[rows]):
-                    continue
-                y, states[b] = program(Y[rows], states[b], np.asarray(first), chi2[rows], gradient[rows] * scale[rows],
-                                       scale[rows], held_rows[rows], constrained_rows[rows], *flat)
-                Y[rows] = np.asarray(y)
+            for row in range(m):
+                if first or done[row] is None:
+                    y, states[row] = program(Y[row], states[row], np.asarray(first), chi2[row],
+                                             gradient[row] * scale[row], scale[row], held[row], constrained[row], *flat)
+                    Y[row] = np.asarray(y)
 
     timer = time.perf_counter()
     done = [None] * m
@@ -369,7 +357,7 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
             previous[row] = (z[i], chi2[i], r[i], J[i], distance[i])
         if all(end is not None for end in done):
             break
-        # Rows that have stopped, and the rows that pad the last block, take a zero step's inputs.
+        # Rows that have stopped take no step.
         value, gradient = np.zeros(len(Y)), np.zeros(Y.shape)
         value[live], gradient[live] = chi2, 2 * np.einsum("mnk,mn->mk", J, r)
         advance(False, value, gradient)
