@@ -64,14 +64,20 @@ class _Lower(Exception):
         self.z = z
 
 
-def _inner(problem, best, index, x, warm, valleys=None):
+def _inner(problem, best, index, x, warm, valleys=None, tangents=None):
     """Per row: chi^2 minimised over every coordinate but ``index[row]``, held at ``x[row]``: (Z, chi2, the
     distinct minima reached). From ``warm[row]`` and ``valleys[row]`` (minima found nearby) where these are
-    given; else from ``warm[row]``, the optimum and the deepest points of a scan with the coordinate held."""
+    given; else from ``warm[row]``, the optimum and the deepest points of a scan with the coordinate held.
+
+    ``tangents[j]`` (default: the unit vector e_j) is the profile's direction at the optimum in z, dz/dz_j
+    (`tangent_rises`): the warm start and the optimum move along it to the held value, where the inner
+    minimum lies to first order."""
     search = valleys is None
+    tangents = np.eye(problem.k) if tangents is None else tangents
     starts, rows = [], []
     for row, (j, value) in enumerate(zip(index, x)):
-        candidates = [warm[row]] + ([best] if search else list(valleys[row]))
+        moved = [z + (value - z[j]) * tangents[j] for z in [warm[row]] + ([best] if search else [])]
+        candidates = moved + ([] if search else list(valleys[row]))
         if search and len(problem.points) <= SCAN_POINTS:
             candidates += list(scan(problem, best, INNER_SEEDS + 1, hold=(j, value), candidates=INNER_CANDIDATES)[1:])
         for z in candidates:
@@ -157,9 +163,12 @@ def profile_intervals(result, levels=LEVELS, names=None):
                            for level in levels.values()])
     lower_limit = -1e-6 * thresholds.min()
     # Where the standard errors are undefined (unit weights with chi^2 = 0), unit steps.
-    std_z = np.ones(k)
+    std_z, tangents = np.ones(k), None
     if result.covariance is not None:
-        std_z = np.sqrt(np.diag(result.covariance)) / np.abs(problem.derivative(best))
+        derivative = problem.derivative(best)
+        covariance_z = result.covariance / np.outer(derivative, derivative)
+        std_z = np.sqrt(np.diag(covariance_z))
+        tangents = (covariance_z / np.diag(covariance_z)[None, :]).T
     searches = [(names.index(name), side) for name in profiled for side in (-1.0, 1.0)]
     index = np.array([j for j, _ in searches])
     side = np.array([s for _, s in searches])
@@ -169,7 +178,7 @@ def profile_intervals(result, levels=LEVELS, names=None):
 
     def P(s, t, warm, valleys):
         known = [] if smooth_valley else valleys
-        Z, chi2, _ = _inner(problem, best, [index[s]], [best[index[s]] + side[s] * t], warm[None], [known])
+        Z, chi2, _ = _inner(problem, best, [index[s]], [best[index[s]] + side[s] * t], warm[None], [known], tangents)
         if chi2[0] - chi2_min < lower_limit:
             raise _Lower(Z[0])
         return chi2[0] - chi2_min, Z[0]
@@ -195,7 +204,7 @@ def profile_intervals(result, levels=LEVELS, names=None):
             offset[live] = np.where(offset[live] < FINE_RANGE * scale, offset[live] + step * scale,
                                     np.maximum(offset[live] * GROWTH, FINE_RANGE * scale))
             Z, chi2, minima = _inner(problem, best, index[live], best[index[live]] + side[live] * offset[live],
-                                     warm[live], [[] for _ in live] if smooth_valley else None)
+                                     warm[live], [[] for _ in live] if smooth_valley else None, tangents)
             delta = chi2 - chi2_min
             for position, s in enumerate(live):
                 if delta[position] < lower_limit:
