@@ -18,7 +18,8 @@ on each side of the optimum.
   (and a margin, to see a region that is not connected) or the coordinate has gone `REACH`
   beyond the optimum (the parameter is at its bound: eps within 1e-17 of 0 or 1, a beyond a
   factor e^40). The first march point above a threshold brackets that level's crossing; a
-  level whose threshold the profile never reaches has no end on that side (None). Where the
+  level whose threshold the profile never reaches has no end on that side (None), or, where that
+  side's end is one the physics allows (eps = 1, `ModelParameter.closed`), ends there. Where the
   profile falls below a threshold again further out, the region is not connected, and a note
   says so.
 - Each bracket is closed by ``scipy.optimize.toms748`` on the host, to `X_TOLERANCE` in x, on
@@ -35,6 +36,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._optimize import minimize
+from ._result import physical_bound
 from ._scan import SCAN_POINTS, scan
 from ._statistics import LEVELS, delta_chi2_threshold
 
@@ -163,12 +165,17 @@ def profile_intervals(result, levels=LEVELS, names=None):
                            for level in levels.values()])
     lower_limit = -1e-6 * thresholds.min()
     # Where the standard errors are undefined (unit weights with chi^2 = 0), unit steps.
-    std_z, tangents = np.ones(k), None
+    std_z, tangents = np.ones(k), np.eye(k)
     if result.covariance is not None:
-        derivative = problem.derivative(best)
-        covariance_z = result.covariance / np.outer(derivative, derivative)
-        std_z = np.sqrt(np.diag(covariance_z))
-        tangents = (covariance_z / np.diag(covariance_z)[None, :]).T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # At eps = 1 to the last digit d theta/dz is 0: that coordinate's standard error in z is infinite,
+            # and its tangent the unit vector.
+            derivative = problem.derivative(best)
+            covariance_z = result.covariance / np.outer(derivative, derivative)
+            std_z = np.sqrt(np.diag(covariance_z))
+            along = (covariance_z / np.diag(covariance_z)[None, :]).T
+        finite = np.all(np.isfinite(along), axis=1)
+        tangents[finite] = along[finite]
     searches = [(names.index(name), side) for name in profiled for side in (-1.0, 1.0)]
     index = np.array([j for j, _ in searches])
     side = np.array([s for _, s in searches])
@@ -248,6 +255,12 @@ def profile_intervals(result, levels=LEVELS, names=None):
             t = toms748(excess, inside, outside, xtol=X_TOLERANCE * scale, rtol=4 * np.finfo(float).eps) \
                 if inside < outside else outside
             ends[(s, level)] = best[index[s]] + side[s] * t
+        # A profile below a threshold out to a bound the physics allows (eps = 1) ends there: the interval is
+        # closed by the bound, as it is for an optimum on it (`granjax.fit._bound`).
+        for s, (j, sign) in enumerate(searches):
+            if offset[s] >= REACH and physical_bound(problem, j, int(sign > 0)):
+                for level in range(len(thresholds)):
+                    ends.setdefault((s, level), sign * np.inf)
     except _Lower as found:
         return None, notes, found.z
     intervals = {}

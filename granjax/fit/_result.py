@@ -128,7 +128,7 @@ class FitResult:
     arrays in the order of ``names``; they, ``std`` and ``intervals`` are None where they
     are not defined (a singular J^T W J, or unit weights with no degrees of freedom). An
     interval end is None where the profile does not cross its threshold before the
-    parameter's bound. ``residuals`` are (mu - mu_model)/sigma at the optimum, data minus model
+    parameter's bound, or that bound where the physics allows it (1 for eps). ``residuals`` are (mu - mu_model)/sigma at the optimum, data minus model
     (mu - mu_model with unit weights).
 
     ``p_value`` is the goodness of fit: P(chi^2_dof >= chi2), the chi^2 distribution's
