@@ -136,18 +136,20 @@ def test_the_other_parameters_intervals_profile_eps_within_its_range():
             assert profile_a(end) - result.chi2 == pytest.approx(threshold, rel=1e-4), (level, end)
 
 
-def test_an_optimum_inside_whose_profile_stays_below_its_threshold_out_to_eps_1_has_intervals_ending_on_1():
-    # The first draw of seed 2026 at eps = 1 (benchmarks/coverage_at_the_bound.py): the optimum lies a hair inside,
-    # and chi^2 at eps = 1 is within both thresholds of it, so the intervals run up to the bound and contain it.
+def test_an_optimum_inside_whose_profile_stays_below_its_threshold_out_to_eps_1_has_an_interval_ending_on_1():
+    # Draw 72 of seed 2026 at eps = 1 (benchmarks/coverage_at_the_bound.py): the optimum lies 1.2e-7 inside the
+    # bound, and chi^2 at eps = 1 is within the 95 % threshold of it but not the 68.27 % one.
     mu_true = np.asarray(granjax.mu(N, 1.0, 3.0, NU))
-    mu = mu_true * (1 + 0.02 * np.random.default_rng(2026).standard_normal(30))
-    sigma = 0.02 * mu_true
+    draws = np.random.default_rng(2026).standard_normal((73, 30))
+    mu, sigma = mu_true * (1 + 0.02 * draws[72]), 0.02 * mu_true
     result = fit.fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=NU, mu_err=sigma, name="inside, near eps = 1"))
-    assert result.trusted and not result.bound and result["eps"] < 1
+    assert result.trusted and not result.bound and 1 - 1e-6 < result["eps"] < 1 - 1e-7
     at_the_bound = _profile(1.0, mu, sigma)[0] - result.chi2
-    for level, threshold in (("68.27%", 1.0), ("95%", 3.841458820694124)):
-        assert 0 <= at_the_bound < threshold
-        low, high = result.intervals["eps"][level]
-        assert high == 1.0 and low < result["eps"]
-        assert _profile(low, mu, sigma)[0] - result.chi2 == pytest.approx(threshold, rel=1e-4)
-    assert result.to_dict()["intervals"]["eps"]["95%"][1] == 1.0
+    assert 1.0 < at_the_bound < 3.841458820694124
+    low, high = result.intervals["eps"]["95%"]
+    assert high == 1.0 and result.to_dict()["intervals"]["eps"]["95%"][1] == 1.0
+    assert _profile(low, mu, sigma)[0] - result.chi2 == pytest.approx(3.841458820694124, rel=1e-4)
+    low, high = result.intervals["eps"]["68.27%"]
+    assert low < result["eps"] < high < 1.0
+    for end in (low, high):
+        assert _profile(end, mu, sigma)[0] - result.chi2 == pytest.approx(1.0, rel=1e-4)
