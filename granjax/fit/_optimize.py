@@ -5,10 +5,11 @@ may hold coordinates at given values (the profile likelihood's inner problem) an
 data points at their onset N0 (a kink surface, ``granjax.fit._kinks``): the optimizer works
 on y, and the model sees z = embed(y), the held values and the surface put in. Each
 iteration, the host takes r and J at every row from the kernel (``Problem.evaluate``) for
-the stopping test below, and from them chi^2 and its gradient 2 J^T r; one jitted step per
-row feeds these to optax's ``lbfgs`` update (a row a call: vmapped, the line search's loops
-are batched, and the program's tracing takes longer than the steps it saves), whose zoom line search evaluates chi^2 itself (with
-its derivative by forward mode, as the kernel's), or to Adam with a decaying step. The
+the stopping test below, and from them chi^2 and its gradient 2 J^T r; one jitted step, a
+row a call, feeds these to optax's ``lbfgs`` update, whose zoom line search evaluates chi^2
+itself (with its derivative by forward mode, as the kernel's), or to Adam with a decaying
+step. (Vmapped over rows, the line search's loops would be batched, and tracing that program
+costs more than the calls it saves.) The
 value and gradient come from the kernel rather than from ``optax.value_and_grad_from_state``
 because the stopping test needs J at every iterate anyway: the state's copy would save no
 evaluation and would compile a second copy of the model into the step. With per-label copies,
@@ -148,8 +149,8 @@ def gauss_newton(r, J, absolute_sigma, free=None):
 
 @functools.cache
 def _step_program(structure, optimizer, learning_rate, k, size, groups):
-    """The compiled step for blocks of ``rows`` rows: (u, state, first, value, gradient, scale, held, constrained,
-    points, real) -> (u, state), in the scaled coordinates u = y / scale. On the first call (``first``) the
+    """The compiled step for one row: (u, state, first, value, gradient, scale, held, constrained, points,
+    real) -> (u, state), in the scaled coordinates u = y / scale. On the first call (``first``) the
     state is optax's ``init`` and u stays; on the others, one optax update from the value and gradient (in u)
     that the host computed from the kernel.
     """
