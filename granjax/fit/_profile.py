@@ -29,13 +29,24 @@ on each side of the optimum.
 A P that is not finite is never read as a bound: that end is None and a note says why. A P
 below zero means a lower chi^2 than the fit's: `profile_intervals` returns that point, and
 the fit goes on from it.
+
+Beyond `SCAN_POINTS` points, with a dense Jacobian (at most `SEPARABLE_POLISH` coordinates),
+chi^2 is one smooth valley and its profile nearly quadratic: there each end is first solved
+for directly (`_joint_end`), as Venzon & Moolgavkar (1988, Appl. Statist. 37, 87) do. The end
+is the point z where the other coordinates' gradient of chi^2 vanishes (the inner minimum) and
+chi^2 - chi^2_min equals the threshold: k equations in k unknowns, solved by
+``scipy.optimize.root`` (MINPACK's Levenberg-Marquardt) from the quadratic prediction, with
+the Gauss-Newton Jacobian of that system. Each step costs one kernel call, where the march and
+toms748 cost an inner minimisation of several. An end is taken only where the system's
+residual vanishes (the gradient and the excess below `JOINT_RESIDUAL`) on the side searched and
+near the prediction; otherwise that search marches as above.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ._optimize import minimize
+from ._optimize import SEPARABLE_POLISH, minimize
 from ._result import physical_bound
 from ._scan import SCAN_POINTS, scan
 from ._statistics import LEVELS, delta_chi2_threshold
@@ -52,6 +63,11 @@ REACH = 40.0
 """How far, in the unconstrained coordinate, the march goes before the parameter counts as at its bound."""
 X_TOLERANCE = 1e-10
 """toms748's tolerance on each end, in x (relative to 1 + |x|)."""
+JOINT_TOLERANCE = 1e-10
+"""``scipy.optimize.root``'s xtol for `_joint_end`, relative, in standard errors."""
+JOINT_RESIDUAL = 1e-6
+"""`_joint_end` accepts an end where the others' gradient of chi^2 (per standard error) and chi^2's excess over
+the threshold are below this: the end is then within about this many standard errors of the exact one."""
 INNER_CANDIDATES = 256
 INNER_SEEDS = 4
 """The inner minimum starts, besides the warm start and the optimum, from this many of the deepest points of a
@@ -146,6 +162,35 @@ def tangent_rises(result, names):
     return np.where(np.isfinite(rise), rise, np.inf).reshape(2, len(names))
 
 
+def _joint_end(problem, best, chi2_min, threshold, j, side, std_z, tangent):
+    """The end of coordinate j's profile on ``side`` at ``threshold``, by the joint system of the module
+    docstring, in u = (z - best) / std_z: F(u) = (J_o^T r for o != j, chi^2 - chi^2_min - threshold), whose
+    Gauss-Newton Jacobian is (J_o^T J, 2 J^T r), J in u. It starts from the quadratic prediction
+    u = side threshold^(1/2) (std_z_j / std_z) tangent.
+
+    **Returns:** the end's z_j, or None where the solve leaves the side or the prediction's neighbourhood
+    (a factor 4), or does not reach a root.
+    """
+    from scipy.optimize import root
+
+    others = np.arange(problem.k) != j
+
+    def system(u):
+        r, J = problem.evaluate((best + u * std_z)[None])
+        r, J = r[0], J[0] * std_z
+        gradient = J.T @ r
+        return (np.append(gradient[others], r @ r - chi2_min - threshold),
+                np.vstack([(J.T @ J)[others], 2 * gradient]))
+
+    predicted = side * np.sqrt(threshold) * std_z[j] * tangent / std_z
+    with np.errstate(all="ignore"):
+        found = root(system, predicted, jac=True, method="lm", options={"xtol": JOINT_TOLERANCE})
+    ratio = found.x[j] / predicted[j]
+    if not (np.all(np.isfinite(found.fun)) and np.all(np.abs(found.fun) <= JOINT_RESIDUAL) and 0.25 < ratio < 4):
+        return None
+    return best[j] + found.x[j] * std_z[j]
+
+
 def profile_intervals(result, levels=LEVELS, names=None):
     """Profile-likelihood intervals of the free parameters ``names`` (default: all) at each level (module docstring).
 
@@ -194,6 +239,12 @@ def profile_intervals(result, levels=LEVELS, names=None):
         j = index[s]
         return f"{names[j]} = {problem.transforms[j].to_natural(best[j] + side[s] * t):.6g}"
 
+    ends = {}  # (search, level) -> the end, in z
+    if smooth_valley and k <= SEPARABLE_POLISH and np.all(np.isfinite(std_z)):
+        for s, level in np.ndindex(len(searches), len(thresholds)):
+            end = _joint_end(problem, best, chi2_min, thresholds[level], index[s], side[s], std_z, tangents[index[s]])
+            if end is not None:
+                ends[(s, level)] = end
     step = LARGE_STEP if smooth_valley else FINE_STEP
     brackets = {}  # (search, level) -> (t inside, t outside, warm start, the minima at both ends)
     marched = {(s, 0.0): 0.0 for s in range(len(searches))}  # (search, t) -> P: toms748 asks for its bracket's ends
@@ -204,7 +255,9 @@ def profile_intervals(result, levels=LEVELS, names=None):
         warm = np.repeat(best[None], len(searches), 0)
         valleys = [[best] for _ in searches]
         offset = np.zeros(len(searches))
-        active = np.ones(len(searches), bool)
+        # A search whose every end the joint system found does not march.
+        active = np.array([any((s, level) not in ends for level in range(len(thresholds)))
+                           for s in range(len(searches))])
         while active.any():
             live = np.flatnonzero(active)
             scale = std_z[index[live]]
@@ -238,8 +291,9 @@ def profile_intervals(result, levels=LEVELS, names=None):
                     active[s] = False
 
         # 2. Close every bracket with toms748.
-        ends = {}
         for (s, level), (inside, outside, start, known) in sorted(brackets.items(), key=lambda item: item[0]):
+            if (s, level) in ends:
+                continue
             warm_start = [start]
 
             def excess(t, s=s, level=level, known=known):
