@@ -63,8 +63,6 @@ REACH = 40.0
 """How far, in the unconstrained coordinate, the march goes before the parameter counts as at its bound."""
 X_TOLERANCE = 1e-10
 """toms748's tolerance on each end, in x (relative to 1 + |x|)."""
-JOINT_TOLERANCE = 1e-10
-"""``scipy.optimize.root``'s xtol for `_joint_end`, relative, in standard errors."""
 JOINT_RESIDUAL = 1e-6
 """`_joint_end` accepts an end where the others' gradient of chi^2 (per standard error) and chi^2's excess over
 the threshold are below this: the end is then within about this many standard errors of the exact one."""
@@ -184,7 +182,7 @@ def _joint_end(problem, best, chi2_min, threshold, j, side, std_z, tangent):
 
     predicted = side * np.sqrt(threshold) * std_z[j] * tangent / std_z
     with np.errstate(all="ignore"):
-        found = root(system, predicted, jac=True, method="lm", options={"xtol": JOINT_TOLERANCE})
+        found = root(system, predicted, jac=True, method="lm")
     ratio = found.x[j] / predicted[j]
     if not (np.all(np.isfinite(found.fun)) and np.all(np.abs(found.fun) <= JOINT_RESIDUAL) and 0.25 < ratio < 4):
         return None
