@@ -57,8 +57,9 @@ from ._result import CONDITION_LIMIT, Status
 from ._scan import SCAN_POINTS
 from ._statistics import LEVELS, delta_chi2_threshold
 
-__all__ = ["MAX_ITERATIONS", "PATIENCE", "SEEDS", "TOLERANCE", "Polished", "gauss_newton", "minimize",
-           "minimum_on_kinks", "normal_equations", "polish", "prepare", "least_squares_polish", "threshold_95"]
+__all__ = ["MAX_ITERATIONS", "PATIENCE", "SEEDS", "TOLERANCE", "Polished", "gauss_newton", "least_squares_first",
+           "least_squares_polish", "minimize", "minimum_on_kinks", "normal_equations", "polish", "prepare",
+           "threshold_95"]
 
 TOLERANCE = 1e-8
 """Converged when the estimated distance to the optimum is below this many standard errors."""
@@ -219,7 +220,10 @@ def _step_program(structure, optimizer, learning_rate, k, size, groups):
 
 
 def prepare(problem, optimizer, learning_rate) -> None:
-    """Compile the step programs now, so that a fit times its compilation apart from its iterations."""
+    """Compile the step programs now, so that a fit times its compilation apart from its iterations; none where
+    ``least_squares`` moves the rows first (`least_squares_first`): the step compiles there only if a row needs it."""
+    if least_squares_first(problem):
+        return
     for name in dict.fromkeys((optimizer, "lbfgs")):
         _program(problem, name, learning_rate)
 
@@ -274,7 +278,7 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
     constrained = np.full((m, k), -1, np.int32) if constrained is None else np.asarray(constrained, np.int32)
     free = np.isnan(held) & (constrained < 0)
     known = None
-    if problem.k > SEPARABLE_POLISH or len(problem.points) > SCAN_POINTS:
+    if least_squares_first(problem):
         rows = np.flatnonzero(np.all(constrained < 0, axis=1))
         if len(rows):
             Z[rows], evaluated = least_squares_polish(problem, Z[rows], held[rows])
@@ -283,8 +287,7 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
                 known = (Z.copy(), np.stack([r for r, _ in evaluated]),
                          np.stack([J for _, J in evaluated]) * free[:, None, :])
     Y = Z.copy()
-    program, placeholder = _program(problem, optimizer, learning_rate)
-    states = [placeholder] * m
+    states = [None] * m
     scale, start = np.ones(Y.shape), None
     if optimizer == "lbfgs":
         # optax takes L-BFGS's first step inside the unit ball. From a start within a standard error of its
@@ -300,17 +303,20 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
     flat = (points.N, points.nu, points.mu, points.inverse_sigma, problem.real, *points.groups)
     patience = PATIENCE[optimizer]
 
-    def advance(first, chi2, gradient):
+    def advance(chi2, gradient):
+        program, placeholder = _program(problem, optimizer, learning_rate)
         with jax.numpy_dtype_promotion("standard"):
             for row in range(m):
-                if first or done[row] is None:
-                    y, states[row] = program(Y[row], states[row], np.asarray(first), chi2[row],
-                                             gradient[row] * scale[row], scale[row], held[row], constrained[row], *flat)
+                if done[row] is None:
+                    arguments = (chi2[row], gradient[row] * scale[row], scale[row], held[row], constrained[row], *flat)
+                    if states[row] is None:
+                        # optax's state is made at a row's first step: rows that stop where they start need no step.
+                        _, states[row] = program(Y[row], placeholder, np.asarray(True), *arguments)
+                    y, states[row] = program(Y[row], states[row], np.asarray(False), *arguments)
                     Y[row] = np.asarray(y)
 
     timer = time.perf_counter()
     done = [None] * m
-    advance(True, np.zeros(len(Y)), np.zeros(Y.shape))
     best_distance, since_best = np.full(m, np.inf), np.zeros(m, int)
     histories = [{"seconds": [], "chi2": [], "distance": []} for _ in range(m)]
     previous = {}
@@ -361,7 +367,7 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
         # Rows that have stopped take no step.
         value, gradient = np.zeros(len(Y)), np.zeros(Y.shape)
         value[live], gradient[live] = chi2, 2 * np.einsum("mnk,mn->mk", J, r)
-        advance(False, value, gradient)
+        advance(value, gradient)
     return _gauss_newton_finish(problem, done, free, constrained)
 
 
@@ -430,6 +436,11 @@ def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOL
 SEPARABLE_POLISH = 4
 """Beyond this many free coordinates (per-label copies), `minimize` moves its rows first by
 `least_squares_polish`, as it does on more than `SCAN_POINTS` points."""
+
+
+def least_squares_first(problem) -> bool:
+    """Whether `minimize` moves its rows by `least_squares_polish` before its own loop (`SEPARABLE_POLISH`)."""
+    return problem.k > SEPARABLE_POLISH or len(problem.points) > SCAN_POINTS
 LEAST_SQUARES_EVALUATIONS = 200
 
 
