@@ -15,7 +15,7 @@ from scipy.optimize import brentq
 
 import granjax
 from granjax import data, fit
-from granjax.fit import _kinks
+from granjax.fit import _kinks, _profile
 from tests.support import brute_force, random_sets
 
 
@@ -106,8 +106,9 @@ def test_every_interval_end_is_where_a_brute_force_profile_crosses(kind, seed):
     _assert_ends_match(result)
 
 
-def test_interval_ends_with_1e5_points():
-    """With many points every 68 % end is found, where a brute-force profile crosses its threshold."""
+def test_interval_ends_with_1e5_points(monkeypatch):
+    """With many points every end is found, where a brute-force profile crosses its threshold; the march that
+    stands behind the joint solve (`_profile._joint_end`) finds the same ends."""
     rng = np.random.default_rng(5)
     n = 100_000
     nu = rng.choice([0.375, 0.45, 0.555], n)
@@ -132,7 +133,14 @@ def test_interval_ends_with_1e5_points():
                     return brute_force.profile_value(problem, j, x, window=window) - result.chi2 - threshold
                 t = brentq(excess, 0.5, 2.0, xtol=1e-10)
                 expected = problem.transforms[j].to_natural(z[j] + side * t * np.sqrt(threshold) * std_z[j])
-                assert end == pytest.approx(expected, abs=1e-6 * max(1.0, abs(expected)))
+                assert end == pytest.approx(expected, abs=1e-4 * result.std[name])
+    monkeypatch.setattr(_profile, "_joint_end", lambda *arguments: None)
+    marched, _, lower = _profile.profile_intervals(result)
+    assert lower is None
+    for name, levels in result.intervals.items():
+        for level, ends in levels.items():
+            # Both are exact to far below a standard error: toms748 closes each bracket to 1e-10 in z.
+            assert marched[name][level] == pytest.approx(ends, abs=1e-5 * result.std[name]), (name, level)
 
 
 def _assert_ends_match(result):
