@@ -106,33 +106,41 @@ def test_every_interval_end_is_where_a_brute_force_profile_crosses(kind, seed):
     _assert_ends_match(result)
 
 
-def test_interval_ends_with_1e5_points(monkeypatch):
+@pytest.mark.parametrize("n,weights", [(100_000, "mu_err"), (5_000, "unit")])
+def test_interval_ends_with_many_points(n, weights, monkeypatch):
     """With many points every end is found, where a brute-force profile crosses its threshold; the march that
     stands behind the joint solve (`_profile._joint_end`) finds the same ends."""
     rng = np.random.default_rng(5)
-    n = 100_000
     nu = rng.choice([0.375, 0.45, 0.555], n)
     N = 10 ** rng.uniform(1, 4, n)
     mu = np.asarray(granjax.mu(N, 0.95, 5.0, nu)) * rng.lognormal(0.0, 0.05, n)
-    dataset = data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, mu_err=0.05 * mu, name="1e5 points")
+    errors = {"mu_err": 0.05 * mu} if weights == "mu_err" else {}
+    dataset = data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, **errors, name=f"{n} points")
+    joint_ends, joint_end = [], _profile._joint_end
+    monkeypatch.setattr(_profile, "_joint_end", lambda *arguments: joint_ends.append(joint_end(*arguments)) or
+                        joint_ends[-1])
     result = quiet_fit(dataset)
     assert result.trusted
+    # A smooth valley: the joint solve finds all 8 ends, and the march is not needed.
+    assert len(joint_ends) == 8 and all(end is not None for end in joint_ends)
     problem = result.search.problem
     z = problem.unconstrained([result[name] for name in problem.names])
     std_z = np.sqrt(np.diag(result.covariance)) / np.abs(problem.derivative(z))
     for j, name in enumerate(problem.names):
         for level, probability in fit.LEVELS.items():
-            threshold = fit.delta_chi2_threshold(probability, result.n_points, result.chi2, True)
+            threshold = fit.delta_chi2_threshold(probability, result.n_points, result.chi2, result.absolute_sigma)
+            # In standard errors: chi^2 rises by s^2 per squared standard error (s^2 = 1 with mu_err).
+            reach = np.sqrt(threshold / (1.0 if result.absolute_sigma else result.reduced_chi2))
             for side, end in zip((-1.0, 1.0), result.intervals[name][level]):
                 assert end is not None, (name, level, side)
                 # The profile is quadratic here: the crossing lies between 0.5 and 2 Gaussian predictions.
                 window = (z[1 - j] - 8 * std_z[1 - j], z[1 - j] + 8 * std_z[1 - j])
 
-                def excess(t, j=j, side=side, threshold=threshold, window=window):
-                    x = z[j] + side * t * np.sqrt(threshold) * std_z[j]
+                def excess(t, j=j, side=side, threshold=threshold, window=window, reach=reach):
+                    x = z[j] + side * t * reach * std_z[j]
                     return brute_force.profile_value(problem, j, x, window=window) - result.chi2 - threshold
                 t = brentq(excess, 0.5, 2.0, xtol=1e-10)
-                expected = problem.transforms[j].to_natural(z[j] + side * t * np.sqrt(threshold) * std_z[j])
+                expected = problem.transforms[j].to_natural(z[j] + side * t * reach * std_z[j])
                 assert end == pytest.approx(expected, abs=1e-4 * result.std[name])
     monkeypatch.setattr(_profile, "_joint_end", lambda *arguments: None)
     marched, _, lower = _profile.profile_intervals(result)

@@ -65,7 +65,8 @@ X_TOLERANCE = 1e-10
 """toms748's tolerance on each end, in x (relative to 1 + |x|)."""
 JOINT_RESIDUAL = 1e-6
 """`_joint_end` accepts an end where the others' gradient of chi^2 (per standard error) and chi^2's excess over
-the threshold are below this: the end is then within about this many standard errors of the exact one."""
+the threshold, both in units of s^2, are below this: the end is then within about this many standard errors of
+the exact one."""
 INNER_CANDIDATES = 256
 INNER_SEEDS = 4
 """The inner minimum starts, besides the warm start and the optimum, from this many of the deepest points of a
@@ -160,11 +161,12 @@ def tangent_rises(result, names):
     return np.where(np.isfinite(rise), rise, np.inf).reshape(2, len(names))
 
 
-def _joint_end(problem, best, chi2_min, threshold, j, side, std_z, tangent):
+def _joint_end(problem, best, chi2_min, threshold, j, side, std_z, tangent, unit):
     """The end of coordinate j's profile on ``side`` at ``threshold``, by the joint system of the module
-    docstring, in u = (z - best) / std_z: F(u) = (J_o^T r for o != j, chi^2 - chi^2_min - threshold), whose
-    Gauss-Newton Jacobian is (J_o^T J, 2 J^T r), J in u. It starts from the quadratic prediction
-    u = side threshold^(1/2) (std_z_j / std_z) tangent.
+    docstring, in u = (z - best) / std_z: F(u) = (J_o^T r for o != j, chi^2 - chi^2_min - threshold) / s^2,
+    whose Gauss-Newton Jacobian is (J_o^T J, 2 J^T r) / s^2, J in u and s^2 = ``unit`` (1 with mu_err, the
+    reduced chi^2 with unit weights), so that F is in standard errors whatever the errors' scale. It starts
+    from the quadratic prediction u = side (threshold / s^2)^(1/2) (std_z_j / std_z) tangent.
 
     **Returns:** the end's z_j, or None where the solve leaves the side or the prediction's neighbourhood
     (a factor 4), or does not reach a root.
@@ -177,10 +179,10 @@ def _joint_end(problem, best, chi2_min, threshold, j, side, std_z, tangent):
         r, J = problem.evaluate((best + u * std_z)[None])
         r, J = r[0], J[0] * std_z
         gradient = J.T @ r
-        return (np.append(gradient[others], r @ r - chi2_min - threshold),
-                np.vstack([(J.T @ J)[others], 2 * gradient]))
+        return (np.append(gradient[others], r @ r - chi2_min - threshold) / unit,
+                np.vstack([(J.T @ J)[others], 2 * gradient]) / unit)
 
-    predicted = side * np.sqrt(threshold) * std_z[j] * tangent / std_z
+    predicted = side * np.sqrt(threshold / unit) * std_z[j] * tangent / std_z
     with np.errstate(all="ignore"):
         found = root(system, predicted, jac=True, method="lm")
     ratio = found.x[j] / predicted[j]
@@ -238,9 +240,11 @@ def profile_intervals(result, levels=LEVELS, names=None):
         return f"{names[j]} = {problem.transforms[j].to_natural(best[j] + side[s] * t):.6g}"
 
     ends = {}  # (search, level) -> the end, in z
-    if smooth_valley and k <= SEPARABLE_POLISH and np.all(np.isfinite(std_z)):
+    if smooth_valley and k <= SEPARABLE_POLISH and result.covariance is not None and np.all(np.isfinite(std_z)):
+        unit = 1.0 if result.absolute_sigma else result.reduced_chi2
         for s, level in np.ndindex(len(searches), len(thresholds)):
-            end = _joint_end(problem, best, chi2_min, thresholds[level], index[s], side[s], std_z, tangents[index[s]])
+            end = _joint_end(problem, best, chi2_min, thresholds[level], index[s], side[s], std_z, tangents[index[s]],
+                             unit)
             if end is not None:
                 ends[(s, level)] = end
     step = LARGE_STEP if smooth_valley else FINE_STEP
