@@ -2,6 +2,7 @@
 code with granjax (tests/support/scipy_fit.py: the paper's formulas in plain NumPy, brentq, scipy's optimizers)."""
 
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -9,7 +10,7 @@ from scipy.optimize import minimize_scalar
 
 import granjax
 from granjax import data, fit
-from tests.support import commands, scipy_fit
+from tests.support import brute_force, commands, scipy_fit
 
 N = np.geomspace(30, 3e4, 30)
 NU = np.tile([0.4, 0.5, 0.6], 10)
@@ -153,3 +154,30 @@ def test_an_optimum_inside_whose_profile_stays_below_its_threshold_out_to_eps_1_
     assert low < result["eps"] < high < 1.0
     for end in (low, high):
         assert _profile(end, mu, sigma)[0] - result.chi2 == pytest.approx(1.0, rel=1e-4)
+
+
+def test_many_points_near_eps_1_with_unit_weights_end_where_the_brute_force_profile_crosses():
+    """2,000 points made at eps = 1, unit weights: the optimum lies 1.2e-9 inside the bound, and the standard
+    error of eps's coordinate z is about 100, so the joint solve's quadratic prediction is far off and the march
+    finds the lower ends (toms748's first try there sent the inner minimum of a to a plateau, a -> 0, from which
+    the next tries did not come back). Each lower end is where the brute-force profile crosses its threshold;
+    the upper ends are the bound."""
+    rng = np.random.default_rng(34)
+    n = 2000
+    a = 10 ** rng.uniform(np.log10(0.5), np.log10(20))
+    concentrations = np.sort(rng.choice([0.3, 0.36, 0.42, 0.48, 0.54, 0.58], rng.integers(2, 4), replace=False))
+    nu = rng.choice(concentrations, n)
+    N = 10 ** rng.uniform(1, 4.5, n)
+    mu = np.asarray(granjax.mu(N, 1.0, a, nu)) * rng.lognormal(0, 0.03, n)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        result = fit.fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, name="2,000 points at eps = 1"))
+    assert result.trusted and not result.bound and result.values["eps"] < 1.0
+    problem = result.search.problem
+    for level, probability in fit.LEVELS.items():
+        low, high = result.intervals["eps"][level]
+        assert high == 1.0
+        threshold = fit.delta_chi2_threshold(probability, result.n_points, result.chi2, False)
+        x = problem.transforms[0].to_unconstrained(np.array(low))
+        rise = brute_force.profile_value(problem, 0, x) - result.chi2
+        assert rise == pytest.approx(threshold, rel=1e-6), level

@@ -12,7 +12,8 @@ on each side of the optimum.
   to `SCAN_POINTS` points; beyond, the inner problem is one smooth valley, and the previous
   point's minimum alone starts it). Inside a bracket it starts from the previous evaluation's
   minimum and from every distinct minimum found at the bracket's two ends: a valley that is
-  the lowest somewhere inside is one of these.
+  the lowest somewhere inside is one of these (beyond `SCAN_POINTS` points, from the inside
+  end's: a try far out can leave the previous evaluation's minimum on a plateau, a -> 0).
 - The march: from the optimum, outwards on each side by `FINE_STEP` standard errors out to
   `FINE_RANGE` of them, then in steps growing by `GROWTH`, until P is above every threshold
   (and a margin, to see a region that is not connected) or the coordinate has gone `REACH`
@@ -229,7 +230,9 @@ def profile_intervals(result, levels=LEVELS, names=None):
     smooth_valley = len(problem.points) > SCAN_POINTS
 
     def P(s, t, warm, valleys):
-        known = [] if smooth_valley else valleys
+        # In a smooth valley the bracket's inside minimum is the one other start: a try far out can leave the warm
+        # start on a plateau (a -> 0, where mu no longer depends on a) that the next try cannot leave.
+        known = valleys[:1] if smooth_valley else valleys
         Z, chi2, _ = _inner(problem, best, [index[s]], [best[index[s]] + side[s] * t], warm[None], [known], tangents)
         if chi2[0] - chi2_min < lower_limit:
             raise _Lower(Z[0])
