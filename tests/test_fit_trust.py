@@ -170,7 +170,9 @@ def _assert_ends_match(result):
                 assert end is not None, (name, level, side, "reported as a bound; the profile crosses at",
                                          problem.transforms[j].to_natural(expected))
                 value = problem.transforms[j].to_natural(expected)
-                assert end == pytest.approx(value, abs=1e-6 * max(1.0, abs(value))), (name, level, side)
+                # Within 1e-6 in the parameter's units, and within 1e-3 standard errors where those are smaller.
+                tolerance = min(1e-6 * max(1.0, abs(value)), 1e-3 * result.std[name])
+                assert end == pytest.approx(value, abs=tolerance), (name, level, side)
             crossings.setdefault(name, {})[level] = tuple(pair)
     return crossings
 

@@ -503,7 +503,8 @@ def least_squares_polish(problem, seeds, held=None, evaluations=LEAST_SQUARES_EV
                 return at(x)[1][0][:, free]
             return csr_matrix((at(x)[1][0][kept], (rows, index[where][kept])), shape=(n, int(free.sum())))
 
-        if not free.any() or not np.all(np.isfinite(at(Z[row][free])[0])):
+        # A start on a bound (eps = 1 is z = +inf) is left to `minimize`'s own loop: the trust region needs finite x.
+        if not free.any() or not np.all(np.isfinite(Z[row][free])) or not np.all(np.isfinite(at(Z[row][free])[0])):
             continue
         # Tolerances at rounding: the seed should leave at its optimum, for `minimize` to confirm in one call.
         found = least_squares(residuals, Z[row][free], jac=jacobian, method="trf",

@@ -34,8 +34,9 @@ class Transform:
     def to_unconstrained(self, theta, xp=np):
         if math.isfinite(self.low) and math.isfinite(self.high):
             fraction = (theta - self.low) / (self.high - self.low)
-            # log1p keeps its digits as theta -> high (eps -> 1).
-            return xp.log(fraction) - xp.log1p(-fraction)
+            # log1p keeps its digits as theta -> high (eps -> 1); the ends themselves map to -inf and +inf.
+            with np.errstate(divide="ignore"):
+                return xp.log(fraction) - xp.log1p(-fraction)
         if math.isfinite(self.low):
             return xp.log(theta - self.low)
         if math.isfinite(self.high):
