@@ -441,6 +441,8 @@ SEPARABLE_POLISH = 4
 def least_squares_first(problem) -> bool:
     """Whether `minimize` moves its rows by `least_squares_polish` before its own loop (`SEPARABLE_POLISH`)."""
     return problem.k > SEPARABLE_POLISH or len(problem.points) > SCAN_POINTS
+
+
 LEAST_SQUARES_EVALUATIONS = 200
 
 
