@@ -159,9 +159,9 @@ def test_an_optimum_inside_whose_profile_stays_below_its_threshold_out_to_eps_1_
 def test_many_points_near_eps_1_with_unit_weights_end_where_the_brute_force_profile_crosses():
     """2,000 points made at eps = 1, unit weights: the optimum lies 1.2e-9 inside the bound, and the standard
     error of eps's coordinate z is about 100, so the joint solve's quadratic prediction is far off and the march
-    finds the lower ends (toms748's first try there sent the inner minimum of a to a plateau, a -> 0, from which
-    the next tries did not come back). Each lower end is where the brute-force profile crosses its threshold;
-    the upper ends are the bound."""
+    finds the lower ends. There a try of toms748 far out puts the inner minimum of a on a plateau (a -> 0), which
+    a later try must not start from. Each lower end is where the brute-force profile crosses its threshold; the
+    upper ends are the bound; and the fit warns of nothing."""
     rng = np.random.default_rng(34)
     n = 2000
     a = 10 ** rng.uniform(np.log10(0.5), np.log10(20))
@@ -170,7 +170,7 @@ def test_many_points_near_eps_1_with_unit_weights_end_where_the_brute_force_prof
     N = 10 ** rng.uniform(1, 4.5, n)
     mu = np.asarray(granjax.mu(N, 1.0, a, nu)) * rng.lognormal(0, 0.03, n)
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
+        warnings.simplefilter("error")
         result = fit.fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, name="2,000 points at eps = 1"))
     assert result.trusted and not result.bound and result.values["eps"] < 1.0
     problem = result.search.problem
