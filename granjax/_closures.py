@@ -58,6 +58,7 @@ from collections.abc import Callable, Mapping
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._bagnold import linear_concentration_from
 from ._domain import poison, guarded
@@ -518,8 +519,6 @@ def check_closure(law, correlation_length=None, parameters=None, *, eps=1.0, a=1
 
     **Raises:** ValueError naming the condition that fails and the St (or e) where it does.
     """
-    import numpy as np
-
     law_object = restitution_law(law)
     length = unit_length if correlation_length is None else correlation_length
     named = {"a": a, "nu": nu, **(parameters or {})}

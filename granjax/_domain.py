@@ -35,7 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.custom_derivatives import SymbolicZero
 
-__all__ = ["DOMAINS", "NU_MAX", "Interval", "check_parameters", "elementwise", "guarded", "poison"]
+__all__ = ["DOMAINS", "NU_MAX", "Interval", "check_parameters", "elementwise", "format_value", "guarded", "poison"]
 
 NU_MAX = 0.74
 """Maximum packing concentration of rigid spheres, the default `nu_max` (paper, after Eq. 8)."""
@@ -64,8 +64,8 @@ class Interval:
         def show(end):
             if isinstance(end, str):
                 value = bounds.get(end)
-                return end if value is None else f"{end} = {_format_value(value)}"
-            return _format_value(end)
+                return end if value is None else f"{end} = {format_value(value)}"
+            return format_value(end)
 
         left = "[" if self.low_closed else "("
         right = "]" if self.high_closed else ")"
@@ -97,7 +97,7 @@ nu becomes `NU_STAND_IN` times nu_max and e half of eps, so that the point is va
 NU_STAND_IN = 0.4
 
 
-def _format_value(value) -> str:
+def format_value(value) -> str:
     """The shortest text that reads back as the same float, integers without '.0'."""
     value = float(value)
     if value.is_integer() and abs(value) < 1e16:
@@ -319,6 +319,6 @@ def _raise_if_outside(name, values, interval, bounds):
         location = f" at index {index[0] if len(index) == 1 else index}"
     count = f" ({len(outside)} of {values.size} values)" if values.size > 1 else ""
     raise ValueError(
-        f"{name} = {_format_value(values[index])}{location} is outside its valid range "
+        f"{name} = {format_value(values[index])}{location} is outside its valid range "
         f"{interval.describe(shown)}{count}"
     )

@@ -33,6 +33,7 @@ import jax
 import jax.numpy as jnp
 
 from ._bagnold import amplitude
+from ._closures import evaluate
 from ._domain import NU_MAX, elementwise
 from ._kinetic import fluctuation_factor_squared_per_gap, stress_ratio_per_root_gap
 from ._solver import macroviscous, macroviscous_fluctuation_factor, solve_fluctuation_factor
@@ -218,8 +219,6 @@ def restitution(N, eps, a, nu, nu_max=NU_MAX, *, law="barnocki-davis", correlati
     """
     if _is_paper(law, correlation_length, parameters):
         return _paper_restitution(*_paper_arguments(N, eps, a, nu, nu_max))
-    from ._closures import evaluate
-
     return evaluate(0, N, eps, a, nu, nu_max, law, correlation_length, parameters)
 
 
@@ -239,8 +238,6 @@ def mu(N, eps, a, nu, nu_max=NU_MAX, *, law="barnocki-davis", correlation_length
     """
     if _is_paper(law, correlation_length, parameters):
         return _paper_mu(*_paper_arguments(N, eps, a, nu, nu_max))
-    from ._closures import evaluate
-
     return evaluate(1, N, eps, a, nu, nu_max, law, correlation_length, parameters)
 
 

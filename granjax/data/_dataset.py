@@ -9,7 +9,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from .._bagnold import flow_bagnold_number_on_host
-from .._domain import DOMAINS, NU_MAX, _format_value
+from .._domain import DOMAINS, NU_MAX, format_value
 from ._schema import (
     COLUMN_RANGES, FLOW_COLUMNS, KNOWN_COLUMNS, LABEL_COLUMNS, MIN_POINTS, NUMERIC_COLUMNS, RANGE_REASONS, SI_UNITS,
     DataError, column_problems, column_units, read_header, unknown_problem,
@@ -143,7 +143,7 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
     if not isinstance(nu_max, numbers.Real):
         raise DataError([f"nu_max = {nu_max!r} is not a number; its valid range is {valid.describe()}"])
     if not valid.contains(float(nu_max)):
-        raise DataError([f"nu_max = {_format_value(nu_max)} is outside its valid range {valid.describe()}"])
+        raise DataError([f"nu_max = {format_value(nu_max)} is outside its valid range {valid.describe()}"])
     units = dict(units or {})
     factors, problems = si_factors(name, units)
     if problems:
@@ -252,9 +252,9 @@ def _numeric_column(cells, column, locate, nu_max, text, factor=1.0, unit=None):
         problem = reasons.get(row)
         if problem is None:
             value = float(values[row])
-            number = shown.get(row) or _format_value(value / factor)
+            number = shown.get(row) or format_value(value / factor)
             if factor != 1.0:
-                number += f" {unit.strip()} = {_format_value(value)} {SI_UNITS[column]}"
+                number += f" {unit.strip()} = {format_value(value)} {SI_UNITS[column]}"
             if not math.isfinite(value):
                 problem = f"{number} is not a finite number"
             else:
@@ -286,7 +286,7 @@ def _real(cell, text):
     # bool is an int to Python, but True in a column of numbers is a mistake, not a 1.
     if isinstance(cell, numbers.Real) and not isinstance(cell, bool):
         value = float(cell)
-        return value, _format_value(value), None
+        return value, format_value(value), None
     if isinstance(cell, numbers.Complex) and not isinstance(cell, numbers.Real):
         return None, None, f"{complex(cell)!r} is a complex number, not a real one"
     return None, None, f"{cell!r} is not a number"

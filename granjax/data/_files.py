@@ -12,7 +12,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .._domain import NU_MAX, _format_value
+from .._domain import NU_MAX, format_value
 from ._dataset import DECIMAL_COMMA, NUMBER, BagnoldData, validated
 from ._schema import KNOWN_COLUMNS, NUMERIC_COLUMNS, DataError, column_problems, column_units, read_header
 
@@ -310,7 +310,7 @@ def _spreadsheet(path, name, sheet, **options):
     writer = csv.writer(lines, lineterminator="\n")
     for row in grid:
         # repr keeps every float exact; a whole number, a run id say, is shown as the sheet shows it (7, not 7.0).
-        cells = ["" if pandas.isna(cell) else _format_value(cell) if isinstance(cell, numbers.Real) else str(cell)
+        cells = ["" if pandas.isna(cell) else format_value(cell) if isinstance(cell, numbers.Real) else str(cell)
                  for cell in row]
         while cells and cells[-1] == "":  # a row of empty cells is a blank line, as a text file has it
             cells.pop()

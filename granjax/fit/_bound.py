@@ -34,6 +34,7 @@ import math
 import warnings
 
 import numpy as np
+from scipy.optimize import toms748
 
 from ._profile import profile, profile_intervals
 from ._result import BOUND_MARGIN, Identifiability, bounds_reached, physical_bound
@@ -153,8 +154,6 @@ def _inside(problem, held, bound, reached):
 def _one_sided(result, held, name, value, end, std):
     """({level: (low, high)} of ``name``'s one-sided interval, note), or (None, why) where the profile finds a
     chi^2 below the bound's (module docstring)."""
-    from scipy.optimize import toms748
-
     problem = result.search.problem
     transform = problem.transforms[problem.names.index(name)]
     inward = -1.0 if end == 1 else 1.0

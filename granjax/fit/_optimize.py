@@ -50,6 +50,9 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
+from scipy.optimize import least_squares
+from scipy.sparse import csr_matrix
 
 from ._kinks import at_onset, on_surface
 from ._problem import Points, columns, jacobian, residuals
@@ -155,8 +158,6 @@ def _step_program(structure, optimizer, learning_rate, k, size, groups):
     state is optax's ``init`` and u stays; on the others, one optax update from the value and gradient (in u)
     that the host computed from the kernel.
     """
-    import optax
-
     if optimizer == "lbfgs":
         transform = optax.lbfgs()
     else:
@@ -467,9 +468,6 @@ def least_squares_polish(problem, seeds, held=None, evaluations=LEAST_SQUARES_EV
     **Returns:** (Z, evaluated): the moved seeds, and per row (r, J) at its end (J dense) where the last
     evaluation was there, else None.
     """
-    from scipy.optimize import least_squares
-    from scipy.sparse import csr_matrix
-
     Z = np.array(seeds, np.float64, ndmin=2)
     m, k = Z.shape
     held = np.full((m, k), np.nan) if held is None else held

@@ -25,6 +25,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._bagnold import linear_concentration_on_host
+from .._closures import check_closure
 from .._domain import DOMAINS
 from ..data import LABEL_COLUMNS, BagnoldData
 from ._errors import FitError
@@ -412,9 +414,6 @@ def _check_closure(model, fix, data):
     """
     if not getattr(model.stress_ratio, "users", False):
         return
-    from .._bagnold import linear_concentration_on_host
-    from .._closures import check_closure
-
     stress_ratio = model.stress_ratio
     values = {p.name: float(fix.get(p.name, p.typical)) for p in model.parameters}
     eps, a = values.pop("eps"), values.pop("a", 1.0)

@@ -46,6 +46,7 @@ near the prediction; otherwise that search marches as above.
 from __future__ import annotations
 
 import numpy as np
+from scipy.optimize import root, toms748
 
 from ._optimize import SEPARABLE_POLISH, minimize
 from ._result import physical_bound
@@ -172,8 +173,6 @@ def _joint_end(problem, best, chi2_min, threshold, j, side, std_z, tangent, unit
     **Returns:** the end's z_j, or None where the solve leaves the side or the prediction's neighbourhood
     (a factor 4), or does not reach a root.
     """
-    from scipy.optimize import root
-
     others = np.arange(problem.k) != j
 
     def system(u):
@@ -200,8 +199,6 @@ def profile_intervals(result, levels=LEVELS, names=None):
     on regions that are not connected; and ``lower``, None or the point (z) where the profile found a lower
     chi^2 than the fit's.
     """
-    from scipy.optimize import toms748
-
     problem = result.search.problem
     profiled = problem.names if names is None else names
     names, k = problem.names, problem.k

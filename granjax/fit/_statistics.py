@@ -18,14 +18,15 @@
 
 The quantiles are scipy.special's, the functions behind ``scipy.stats.chi2.ppf`` (2
 gammaincinv(dof/2, q)) and ``scipy.stats.f.ppf`` (fdtri), without the import of every
-distribution that ``scipy.stats`` makes. scipy is imported where these run, not by
-``import granjax``.
+distribution that ``scipy.stats`` makes.
 """
 
 from __future__ import annotations
 
 import math
 from typing import NamedTuple
+
+from scipy.special import chdtrc, fdtri, gammaincinv
 
 __all__ = ["LEVELS", "Criteria", "chi2_survival", "delta_chi2_threshold", "goodness_of_fit", "information_criteria"]
 
@@ -42,8 +43,6 @@ def delta_chi2_threshold(level: float, n_points: int, chi2_min: float, absolute_
 
     **Returns:** Delta chi^2: the chi^2_1 quantile, 2 gammaincinv(1/2, level), or the F_(1, dof) quantile, fdtri.
     """
-    from scipy.special import fdtri, gammaincinv
-
     if absolute_sigma:
         return float(2 * gammaincinv(0.5, level))
     dof = n_points - n_parameters
@@ -52,8 +51,6 @@ def delta_chi2_threshold(level: float, n_points: int, chi2_min: float, absolute_
 
 def chi2_survival(chi2: float, dof: int) -> float:
     """P(chi^2_dof >= chi2), ``scipy.special.chdtrc``: the regularised upper incomplete gamma Q(dof/2, chi2/2)."""
-    from scipy.special import chdtrc
-
     return float(chdtrc(dof, chi2))
 
 

@@ -8,6 +8,8 @@ numbers drawn are computed before, by ``granjax.fit``. Symbols, legends and titl
 
 from __future__ import annotations
 
+import textwrap
+
 import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
@@ -255,8 +257,6 @@ def comparison(data, models, path) -> None:
     order, `FitResult.residuals`), "aicc", "best" (bool), optionally "tied" (bool: AICc cannot
     tell it from the best)}; the file to write.
     """
-    import textwrap
-
     count = len(models)
     panel, left, right, gap = 3.0, 0.9, 3.0, 0.45  # the gap keeps one panel's last tick label off the next's first
     width = left + count * panel + (count - 1) * gap + right
