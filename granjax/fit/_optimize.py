@@ -154,9 +154,9 @@ def gauss_newton(r, J, absolute_sigma, free=None):
 @functools.cache
 def _step_program(structure, optimizer, learning_rate, k, size, groups):
     """The compiled step for one row: (u, state, first, value, gradient, scale, held, constrained, points,
-    real) -> (u, state), in the scaled coordinates u = y / scale. On the first call (``first``) the
-    state is optax's ``init`` and u stays; on the others, one optax update from the value and gradient (in u)
-    that the host computed from the kernel.
+    real) -> (u, state), in the scaled coordinates u = y / scale: one optax update from the value and gradient
+    (in u) that the host computed from the kernel. On a row's first call (``first``) the state given is a
+    placeholder, and the update starts from optax's ``init`` at u.
     """
     if optimizer == "lbfgs":
         transform = optax.lbfgs()
@@ -197,12 +197,11 @@ def _step_program(structure, optimizer, learning_rate, k, size, groups):
         def value_fn(u):
             return chi2(u * scale, held, constrained, points, real)
 
-        def advance():
-            extra = dict(value=value, grad=gradient, value_fn=value_fn) if optimizer == "lbfgs" else {}
-            updates, new = transform.update(gradient, state, u, **extra)
-            return u + updates, new
-
-        return jax.lax.cond(first, lambda: (u, transform.init(u)), advance)
+        # The state is made in the first update's own call: a second call per row would cost as much as a step.
+        state = jax.lax.cond(first, lambda: transform.init(u), lambda: state)
+        extra = dict(value=value, grad=gradient, value_fn=value_fn) if optimizer == "lbfgs" else {}
+        updates, new = transform.update(gradient, state, u, **extra)
+        return u + updates, new
 
     def step(u, state, first, value, gradient, scale, held, constrained, N, nu, mu, inverse_sigma, real, *group):
         return one(u, state, first, value, gradient, scale, held, constrained,
@@ -310,10 +309,10 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
             for row in range(m):
                 if done[row] is None:
                     arguments = (chi2[row], gradient[row] * scale[row], scale[row], held[row], constrained[row], *flat)
-                    if states[row] is None:
-                        # optax's state is made at a row's first step: rows that stop where they start need no step.
-                        _, states[row] = program(Y[row], placeholder, np.asarray(True), *arguments)
-                    y, states[row] = program(Y[row], states[row], np.asarray(False), *arguments)
+                    # optax's state is made at a row's first step: rows that stop where they start need no step.
+                    first = states[row] is None
+                    y, states[row] = program(Y[row], placeholder if first else states[row], np.asarray(first),
+                                             *arguments)
                     Y[row] = np.asarray(y)
 
     timer = time.perf_counter()
