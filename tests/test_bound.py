@@ -181,3 +181,15 @@ def test_many_points_near_eps_1_with_unit_weights_end_where_the_brute_force_prof
         x = problem.transforms[0].to_unconstrained(np.array(low))
         rise = brute_force.profile_value(problem, 0, x) - result.chi2
         assert rise == pytest.approx(threshold, rel=1e-6), level
+
+
+def test_a_fit_whose_only_free_parameter_ends_on_its_bound_says_it_is_not_confirmed():
+    """a fixed, data made at eps = 1: the held fit would have no parameter left, so the bound is not confirmed."""
+    mu_true = np.asarray(granjax.mu(N, 1.0, 5.0, NU))
+    mu = mu_true * (1 + 0.01 * np.random.default_rng(1).standard_normal(len(N)))
+    dataset = data.BagnoldData.from_arrays(N=N, mu=mu, nu=NU, mu_err=0.01 * mu_true, name="eps = 1, a fixed")
+    with pytest.warns(RuntimeWarning):
+        result = fit.fit(dataset, fix={"a": 5.0})
+    assert result.values["eps"] == pytest.approx(1.0, abs=1e-6) and not result.trusted and result.bound == {}
+    assert any(problem.startswith("every free parameter ends on a physical bound (eps = 1)")
+               for problem in result.problems)

@@ -236,6 +236,7 @@ def test_a_bad_file_exits_2_from_the_shell_too(tmp_path):
         (["--per", "a=nu"], "give one of the label columns series, fluid, source"),
         (["--per", "a=source"], "the data have no 'source' labels"),
         (["--per", "a=fluid", "--fix", "a=5"], "a cannot be both fixed and fitted per label"),
+        (["--fix", "eps=0.95", "--fix", "a=5"], "every parameter of the barnocki-davis model is fixed"),
         (["--law", "hertz"], "invalid choice: 'hertz'"),
     ],
 )

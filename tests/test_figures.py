@@ -2,6 +2,7 @@
 mathtext specials, a long file name, more concentrations than colours. Each PNG is written, every user text is
 drawn literally (never parsed as mathtext), every title names the file, and the legends stay short."""
 
+import dataclasses
 import pathlib
 import types
 
@@ -82,6 +83,12 @@ def test_every_fit_figure_draws_a_labs_file(lab, drawn, tmp_path):
         plot.sensitivities(sensitivity, dataset, paths[2])
         for figure, path in zip(drawn[-3:], paths):
             _check(figure, path, FLUIDS if name == "shared" else (*FLUIDS, f"a[{FLUIDS[1]}]"))
+    # A polish that stopped where it started, J^T W J singular: a distance that is inf at its only iterate.
+    singular = dataclasses.replace(per_fluid, search=dataclasses.replace(
+        per_fluid.search, history={"seconds": [1e-3], "chi2": [per_fluid.chi2], "distance": [np.inf]}))
+    plot.convergence(singular, tmp_path / "singular_convergence.png", data=dataset)
+    _check(drawn[-1], tmp_path / "singular_convergence.png")
+    assert "not finite at any iterate" in [text.get_text() for text in _texts(drawn[-1])]
     models = [{"name": f"barnocki-davis, {label} 100% $x$", "curves": fit.curves(result.search.problem, result.values,
                                                                                   np.geomspace(1, 1e5, 100)),
                "residuals": result.residuals, "aicc": result.aicc, "best": label == "shared", "tied": False}

@@ -63,6 +63,12 @@ def test_a_units_row_is_read_as_the_columns_units(tmp_path, clean):
     percent = data.load(write(tmp_path, "percent.csv", in_percent), columns=OWN_HEADERS)
     assert percent.notes == ("converted to SI: nu from % (a pure number)",)
     assert_same_points(dataclasses.replace(percent, notes=()), data.load(clean))
+    # A pure number's unit written as 1 beside the others' (data/README.md), not a row of values.
+    ones = data.load(write(tmp_path, "ones.csv", in_percent.replace("(-);(-);[%];(-)", "1;1;[%];1")),
+                     columns=OWN_HEADERS)
+    assert_same_points(dataclasses.replace(ones, notes=()), data.load(clean))
+    assert_same_points(data.load(write(tmp_path, "dash.csv", EXPORT.replace("(-);(-);(-);(-)", "1;-;1;1")),
+                                 columns=OWN_HEADERS), data.load(clean))
 
 
 @pytest.mark.parametrize("variant", ["export", "tabs", "trailing columns", "bare rows", "own headers", "short rows"])

@@ -14,7 +14,7 @@ import numpy as np
 
 from .._domain import NU_MAX, format_value
 from ._dataset import DECIMAL_COMMA, NUMBER, BagnoldData, validated
-from ._schema import KNOWN_COLUMNS, NUMERIC_COLUMNS, DataError, column_problems, column_units, read_header
+from ._schema import KNOWN_COLUMNS, NUMERIC_COLUMNS, SI_UNITS, DataError, column_problems, column_units, read_header
 
 __all__ = ["DELIMITERS", "SPREADSHEETS", "as_data", "load"]
 
@@ -157,8 +157,11 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
     numeric = [k for k, column in enumerate(names) if column in NUMERIC_COLUMNS]
     end = body.find("\n") % (len(body) + 1)
     row = _split(at, first, body[:end], delimiter) if body[:end].strip() else []
-    if any(row[k] for k in numeric if k < len(row)) and not any(
-            NUMBER.fullmatch(row[k]) or DECIMAL_COMMA.fullmatch(row[k]) for k in numeric if k < len(row)):
+    cells = [(row[k], SI_UNITS[names[k]]) for k in numeric if k < len(row)]
+    numbers = [cell for cell, si in cells if NUMBER.fullmatch(cell) or DECIMAL_COMMA.fullmatch(cell)]
+    # A units row holds units: a pure number's "1" among them is its unit, not a value.
+    if any(cell and cell not in numbers for cell, _ in cells) and all(
+            cell == "1" and not si for cell, si in cells if cell in numbers):
         body, first = body[end + 1:], first + 1  # a units row
     else:
         row = None

@@ -65,6 +65,12 @@ def settle_on_bound(result, refit, intervals=True):
     if not reached or len(shared) < len(reached) or not all(physical_bound(problem, j, end) for j, end in reached):
         return result
     bound = {problem.names[j]: (problem.transforms[j].low, problem.transforms[j].high)[end] for j, end in reached}
+    if len(bound) == problem.k:
+        # The held fit would have no parameter left: the check below needs one free beside the bound.
+        return dataclasses.replace(result, problems=result.problems + (
+            f"every free parameter ends on a physical bound ({', '.join(f'{n} = {v:g}' for n, v in bound.items())}): "
+            "granjax confirms a constrained optimum only with another parameter free, so this one is not confirmed; "
+            "fix fewer parameters",))
     with warnings.catch_warnings():
         # The held fit's own warnings speak of a fit the user did not ask for; its status comes back in the result.
         warnings.simplefilter("ignore", RuntimeWarning)

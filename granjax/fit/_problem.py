@@ -95,7 +95,7 @@ class Problem:
     each per-label parameter expanded to ``name[label]`` for its labels in sorted order.
 
     **Raises:** `FitError` for an unknown or doubly given name, a fixed value out of range,
-    a column that is not a label column, or one of more than `MAX_LABELS` labels.
+    a column that is not a label column, one of more than `MAX_LABELS` labels, or no parameter left free.
     """
 
     def __init__(self, data: BagnoldData, model: Model = BARNOCKI_DAVIS, fix: Mapping | None = None,
@@ -123,6 +123,10 @@ class Problem:
             names += copies
             transforms += [parameter.transform] * len(copies)
             bases += [parameter.name] * len(copies)
+        if not names:
+            raise FitError(f"fix: every parameter of the {model.name} model is fixed "
+                           f"({', '.join(f'{name} = {value:g}' for name, value in fix.items())}): nothing is left to "
+                           "fit; leave at least one parameter free")
         self.names, self.transforms, self.bases = tuple(names), tuple(transforms), tuple(bases)
         sigma = np.ones_like(data.mu) if data.mu_err is None else data.mu_err
         groups = tuple(

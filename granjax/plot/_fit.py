@@ -161,8 +161,11 @@ def convergence(result, path, data=None) -> None:
     seconds = np.maximum(np.asarray(history["seconds"]), 1e-6)
     chi2 = np.asarray(history["chi2"])
     # Below these floors the differences are rounding: chi^2 carries ~16 digits.
-    excess = np.maximum((chi2 - result.chi2) / max(result.chi2, 1e-300), 1e-16)
-    distance = np.maximum(np.asarray(history["distance"]), 1e-12)
+    with np.errstate(invalid="ignore"):
+        excess = np.maximum((chi2 - result.chi2) / max(result.chi2, 1e-300), 1e-16)
+        distance = np.maximum(np.asarray(history["distance"]), 1e-12)
+    # Where J^T W J is singular the distance is inf, and a NaN chi^2 has no excess: such iterates are not drawn.
+    excess, distance = (np.where(np.isfinite(values), values, np.nan) for values in (excess, distance))
     title, lines = title_lines(f"{data_title(data)}: error of the fit against run time (after a global scan of "
                                f"{1e3 * search.timings['scan']:.0f} ms; compilation excluded)", 9.0, 10)
     figure, ((loss_axis, distance_axis),) = _figure(10.0, 4.1 + 0.17 * lines, ncols=2, left=0.9, wspace=1.0,
@@ -172,9 +175,13 @@ def convergence(result, path, data=None) -> None:
     distance_axis.axhline(search.tolerance, color="k", ls=":", lw=0.9, label="tolerance")
     loss_axis.set_ylabel(r"$(\chi^2 - \chi^2_{\min}) / \chi^2_{\min}$ (floor $10^{-16}$)")
     distance_axis.set_ylabel("distance to the optimum, standard errors")
-    for axis in (loss_axis, distance_axis):
+    for axis, values, floor in ((loss_axis, excess, 1e-16), (distance_axis, distance, 1e-12)):
         logarithmic(axis, "x")
         logarithmic(axis, "y")
+        if not np.isfinite(values).any():
+            axis.set_xlim(seconds.min() / 2, seconds.max() * 2)
+            axis.set_ylim(floor, 1.0)
+            axis.text(0.5, 0.5, "not finite at any iterate", transform=axis.transAxes, ha="center", fontsize=9)
         axis.set_xlabel("wall time since the polish began, s")
         legend(axis, *axis.get_legend_handles_labels(), fontsize=8)
         axis.grid(True, which="major", alpha=0.3)
