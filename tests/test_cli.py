@@ -231,7 +231,7 @@ def test_a_bad_file_exits_2_from_the_shell_too(tmp_path):
         (["--fix", "eps"], "--fix takes NAME=VALUE"),
         (["--fix", "eps=high"], "'high' is not a number"),
         (["--fix", "c=1"], "fix: unknown parameter(s) c"),
-        (["--fix", "eps=1.5"], "fix: eps = 1.5 is outside its range"),
+        (["--fix", "eps=1.5"], "fix: eps = 1.5 is outside its range (0, 1]"),
         (["--fix", "eps=0.9", "--fix", "eps=0.8"], "--fix eps given twice"),
         (["--per", "a=nu"], "give one of the label columns series, fluid, source"),
         (["--per", "a=source"], "the data have no 'source' labels"),

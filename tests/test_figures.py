@@ -67,6 +67,11 @@ def _check(figure, path, user_texts=(*FLUIDS, "a[Glycerin 30%]")):
     assert NAME.replace(" ", "") in shown.replace(" ", ""), f"{path.name} does not name the data file"
     legends = [child for axis in figure.axes for child in [axis.get_legend()] if child is not None]
     assert sum(len(legend.get_texts()) for legend in legends) <= 14, path.name
+    # Nothing cut at the image's edge: every legend lies inside the figure.
+    renderer = figure.canvas.get_renderer()
+    for made in legends:
+        box = made.get_window_extent(renderer)
+        assert box.x0 >= 0 and box.y0 >= 0 and box.x1 <= figure.bbox.x1 and box.y1 <= figure.bbox.y1, path.name
 
 
 def test_every_fit_figure_draws_a_labs_file(lab, drawn, tmp_path):

@@ -182,8 +182,9 @@ def test_a_diameter_in_mm_read_as_metres_is_fitted_with_a_warning_in_the_printou
 
 def test_every_plausible_range_warns_once_with_its_likely_slip():
     def warnings_of(**columns):
-        flow = {"shear_rate": [10.0, 100.0], "viscosity": 1e-3, "rho_p": 2500.0, "d": 1e-3, **columns}
-        return data.BagnoldData.from_arrays(mu=[0.5, 0.4], nu=0.5, **flow).warnings
+        given = {"mu": [0.5, 0.4], "nu": 0.5, "shear_rate": [10.0, 100.0], "viscosity": 1e-3, "rho_p": 2500.0,
+                 "d": 1e-3, **columns}
+        return data.BagnoldData.from_arrays(**given).warnings
 
     assert warnings_of() == ()
     assert warnings_of(viscosity=[1.0, 1e4]) == (
@@ -194,6 +195,12 @@ def test_every_plausible_range_warns_once_with_its_likely_slip():
         "shear_rate runs to 1e+07 1/s, outside the plausible laboratory range 0.0001 to 1e+06 1/s: is it in 1/min?",)
     assert warnings_of(d=[1e-9, 1e3]) == (
         "d runs to 1e+03 m, outside the plausible laboratory range 1e-06 to 0.1 m: check its unit",)
+    # mu and nu warn only where the whole column is off: one small mu is physics (mu -> 0 as e -> 1).
+    assert warnings_of(mu=[0.5, 1e-3], nu=[0.005, 0.5]) == ()
+    assert warnings_of(mu=[5e-4, 4e-4]) == ("mu lies between 0.0004 and 0.0005, outside the plausible laboratory range "
+                                            "0.01 to 10: is it 1000 times too small (Pa under a kPa header)?",)
+    assert warnings_of(nu=[0.00375, 0.00555]) == ("nu lies between 0.00375 and 0.00555, outside the plausible "
+                                                  "laboratory range 0.01 to 1: is it a fraction, not %?",)
 
 
 def write(folder, name, text):

@@ -30,7 +30,7 @@ class BagnoldData:
     is then scaled by the reduced chi^2). ``line`` is each point's line in the file (row in a
     spreadsheet), or its row from 1 in arrays or a frame, whose ``path`` is the name given.
     ``notes``: what reading did (columns left out, units converted, mu from s/p, the encoding);
-    ``warnings``: flow columns outside their plausible range (`granjax.data.PLAUSIBLE_RANGES`).
+    ``warnings``: columns outside their plausible range (`granjax.data.PLAUSIBLE_RANGES`).
     """
 
     N: np.ndarray
@@ -229,9 +229,7 @@ def _provenance(name, provenance):
 
 def _numeric_column(cells, column, locate, nu_max, text, factor=1.0, unit=None):
     """A column's values in SI (times ``factor``, from ``unit``), and a problem for each cell out of range."""
-    interval = COLUMN_RANGES[column]
-    bounds = {"nu_max": nu_max}
-    reasons, shown = {}, {}
+    interval, bounds, reasons, shown = COLUMN_RANGES[column], {"nu_max": nu_max}, {}, {}
     if isinstance(cells, np.ndarray) and cells.dtype.kind == "f":
         values = cells.astype(np.float64)
         if text:  # pandas reads an empty cell of a number column as NaN
@@ -244,8 +242,7 @@ def _numeric_column(cells, column, locate, nu_max, text, factor=1.0, unit=None):
                 values[row] = value
             else:
                 reasons[row] = problem
-    if factor != 1.0:
-        values = values * factor
+    values = values * factor
     bad = np.flatnonzero(~(interval.contains(values, bounds) & np.isfinite(values)) | np.isnan(values))
     problems = []
     for row in bad.tolist():
@@ -301,8 +298,7 @@ def _label_column(cells, rows, column, locate):
     for row, cell in enumerate(cells):
         if isinstance(cell, str):
             labels.append(cell.strip())
-        elif cell is None or (isinstance(cell, float) and math.isnan(cell)):
-            # How pandas and arrays write the empty cell of a file.
+        elif cell is None or (isinstance(cell, float) and math.isnan(cell)):  # an empty cell, from pandas or arrays
             labels.append("")
         else:
             problems.append(f"{locate(row)}, column '{column}': {cell!r} is not a string (labels are text)")

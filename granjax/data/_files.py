@@ -194,9 +194,6 @@ def _split(at, number, line, delimiter):
 
 def _delimiter(at, number, header):
     """The delimiter of the header line, or a DataError naming what separates its names instead."""
-    def describe(char):
-        return {"\t": "tabs", " ": "spaces"}.get(char, repr(char))
-
     found = [char for char in DELIMITERS if len(_split(at, number, header, char)) > 1]
     if len(found) > 1 and "\t" in found:
         # Tabs beside commas or semicolons align the columns; cells are stripped of them.
@@ -209,7 +206,8 @@ def _delimiter(at, number, header):
     other = [char for char in dict.fromkeys(re.findall(r"[^\w\"]", content))
              if sum(part.strip(' "') in KNOWN_COLUMNS for part in content.split(char)) >= 2]
     if found or other:
-        separated = f"both {' and '.join(map(describe, found))}" if found else describe(other[0])
+        described = [{"\t": "tabs", " ": "spaces"}.get(char, repr(char)) for char in found or other[:1]]
+        separated = f"both {' and '.join(described)}" if found else described[0]
         raise DataError([f"{at(number)}: the header is separated by {separated}; separate the columns by "
                          f"{'one of ' if found else ''}commas, semicolons or tabs"])
     return ","

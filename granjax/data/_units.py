@@ -1,9 +1,8 @@
-"""A lab's units converted to SI by pint (imported by the first unit to convert), and the flow columns'
-plausible laboratory ranges."""
+"""A lab's units converted to SI by pint (imported by the first unit to convert), and the plausible ranges."""
 
 import functools
 
-from ._schema import PLAUSIBLE_RANGES, SI_UNITS, SLIPS
+from ._schema import PLAUSIBLE_RANGES, SI_UNITS, SLIPS, WHOLE_COLUMN
 
 __all__ = ["implausible", "si_factors"]
 
@@ -47,14 +46,15 @@ def si_factors(name, units):
 
 
 def implausible(values):
-    """One warning line per flow column that leaves its plausible laboratory range (`PLAUSIBLE_RANGES`), in SI."""
+    """One warning line per column that leaves its plausible laboratory range (`PLAUSIBLE_RANGES`), in SI."""
     warnings = []
     for column, (low, high) in PLAUSIBLE_RANGES.items():
         smallest, largest = (values[column].min(), values[column].max()) if column in values else (low, high)
-        if not low <= smallest <= largest <= high:
-            unit = SI_UNITS[column]
-            runs = f"runs to {largest:.3g} {unit}" if largest > high else f"runs down to {smallest:.3g} {unit}"
+        whole, unit = column in WHOLE_COLUMN, f" {SI_UNITS[column]}" * bool(SI_UNITS[column])
+        if (largest < low or smallest > high) if whole else not low <= smallest <= largest <= high:
+            runs = (f"lies between {smallest:.3g} and {largest:.3g}" if whole else f"runs to {largest:.3g}{unit}"
+                    if largest > high else f"runs down to {smallest:.3g}{unit}")
             slips = [slip for slip, factor in SLIPS[column] if low <= smallest * factor and largest * factor <= high]
-            warnings.append(f"{column} {runs}, outside the plausible laboratory range {low:g} to {high:g} {unit}: "
-                            + (f"is it in {slips[0]}?" if slips else "check its unit"))
+            warnings.append(f"{column} {runs}, outside the plausible laboratory range {low:g} to {high:g}{unit}: "
+                            + (f"is it {slips[0]}?" if slips else "check its unit"))
     return warnings

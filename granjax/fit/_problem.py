@@ -451,7 +451,8 @@ def _check_names(model, fix, per):
         at_closed_end = (value == parameter.low and parameter.closed[0]) or (value == parameter.high and parameter.closed[1])
         if not (parameter.low < value < parameter.high or at_closed_end) and not (
                 name in DOMAINS and DOMAINS[name].contains(value)):
-            raise FitError(f"fix: {name} = {value:g} is outside its range ({parameter.low:g}, {parameter.high:g})")
+            raise FitError(f"fix: {name} = {value:g} is outside its range {'[(' [not parameter.closed[0]]}"
+                           f"{parameter.low:g}, {parameter.high:g}{'])'[not parameter.closed[1]]}")
         fix[name] = value
     for name, column in per.items():
         if column not in LABEL_COLUMNS:

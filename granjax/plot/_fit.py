@@ -197,6 +197,10 @@ def _broken_at_the_onset(N, values, clamped):
     return np.insert(N, change, np.nan), np.insert(values, change, np.nan)
 
 
+COLOUR_BAR = 1.0
+"""Inches that a colour bar of the concentrations takes right of a panel, with its ticks and label."""
+
+
 def sensitivities(sensitivity, data, path) -> None:
     """d mu/d theta at the fitted parameters against N, one panel per parameter (the first `MAX_PANELS`): curves
     per concentration (and labels), and the data points with their fluid's marker.
@@ -209,12 +213,13 @@ def sensitivities(sensitivity, data, path) -> None:
              "derivatives through the implicit inverse e(N); shaded: Bagnold's regimes)")
     if len(sensitivity.names) > MAX_PANELS:
         title += f"; the first {MAX_PANELS} of {len(sensitivity.names)} parameters, every one in points.csv"
-    panel = 4.0
-    width = 0.9 + len(names) * panel + (len(names) - 1) * 1.0 + 3.3
+    panel, symbols = 4.0, Symbols(data)
+    # The legend sits right of the last panel, beyond its colour bar where there is one (`COLOUR_BAR` inches).
+    right = 3.3 + (COLOUR_BAR if symbols.mapped else 0.0)
+    width = 0.9 + len(names) * panel + (len(names) - 1) * 1.0 + right
     title, lines = title_lines(title, width - 1, 9)
-    figure, (axes,) = _figure(width, 4.1 + 0.16 * lines, ncols=len(names), left=0.9, wspace=1.0, right=3.3,
+    figure, (axes,) = _figure(width, 4.1 + 0.16 * lines, ncols=len(names), left=0.9, wspace=1.0, right=right,
                               top=0.25 + 0.16 * lines)
-    symbols = Symbols(data)
     # The axes' range is set before anything is drawn: autoscaling to a point near float64's largest value overflows.
     N = np.concatenate([sensitivity.N, *(curve.N for curve in sensitivity.curves)])
     for axis in axes:
@@ -246,7 +251,7 @@ def sensitivities(sensitivity, data, path) -> None:
     labels += [*(label for _, label in style_keys), *fluid_labels]
     symbols.colour_bar(figure, axes[-1])
     legend(axes[-1], handles, labels, fontsize=7, loc="upper left",
-           bbox_to_anchor=(1.03 + (0.45 if symbols.mapped else 0.0), 1.0))
+           bbox_to_anchor=(1.03 + (COLOUR_BAR / panel if symbols.mapped else 0.0), 1.0))
     figure.suptitle(title, fontsize=9, parse_math=False, y=1 - 0.08 / figure.get_figheight(), va="top")
     figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
 
