@@ -254,12 +254,13 @@ def figure_grid(dataset):
     return np.geomspace(min(1.0, dataset.N.min() / 3), max(1e5, high), 300)
 
 
-def draw_figures(program: str, figures: dict, out: pathlib.Path) -> list:
+def draw_figures(program: str, figures: dict, out: pathlib.Path, record=None) -> list:
     """Draw each figure {file name: function of its path} into ``out``; returns the names of those written.
 
     A figure that cannot be drawn is a bug of granjax (the data were checked when they were
     read, and the results are already written): its traceback and name go to stderr, the other
     figures are still drawn, and the command exits with status 1 (`BUG`) when one is missing.
+    ``record``, (path, record) of the result file written before: its ``exit_status`` then says 1 too.
     """
     written = []
     for name, draw in figures.items():
@@ -271,6 +272,9 @@ def draw_figures(program: str, figures: dict, out: pathlib.Path) -> list:
                   "are written)", file=sys.stderr)
         else:
             written.append(name)
+    if record is not None and len(written) < len(figures):
+        path, values = record
+        write_json(path, {**values, "exit_status": BUG})
     return written
 
 

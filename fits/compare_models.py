@@ -87,7 +87,8 @@ def compare_and_report(args, fix, per) -> int:
     status = _cli.RESULT if comparison.best is not None else _cli.UNTRUSTED
     timings = {"load": loaded - _started, "fit": fitted - loaded, "total": fitted - _started}
     args.out.mkdir(parents=True, exist_ok=True)
-    _cli.write_json(args.out / "comparison.json", record(comparison, dataset, args, timings, status, granjax))
+    summary = record(comparison, dataset, args, timings, status, granjax)
+    _cli.write_json(args.out / "comparison.json", summary)
     written = ["comparison.json"]
     if not args.no_plot:
         from granjax import plot
@@ -98,7 +99,8 @@ def compare_and_report(args, fix, per) -> int:
                    "tied": name in comparison.indistinguishable}
                   for name, result in comparison.results.items()]
         written += _cli.draw_figures("compare_models.py", {
-            "comparison.png": lambda path: plot.comparison(dataset, models, path)}, args.out)
+            "comparison.png": lambda path: plot.comparison(dataset, models, path)}, args.out,
+            (args.out / "comparison.json", summary))
         timings["plot"] = time.perf_counter() - fitted
     timings["total"] = time.perf_counter() - _started
 

@@ -113,7 +113,8 @@ def fit_and_report(args) -> int:
         "total": computed - _started,
     }
     args.out.mkdir(parents=True, exist_ok=True)
-    _cli.write_json(args.out / "fit.json", record(result, dataset, args, timings, status, granjax))
+    summary = record(result, dataset, args, timings, status, granjax)
+    _cli.write_json(args.out / "fit.json", summary)
     _cli.write_table(args.out / "points.csv", points_table(fitting, result, sensitivity, dataset))
     _cli.write_table(args.out / "curves.csv", curves_table(sensitivity.curves, bands, paper, result.per))
     timings["tables"] = time.perf_counter() - computed
@@ -129,7 +130,7 @@ def fit_and_report(args) -> int:
             "convergence.png": lambda path: plot.convergence(result, path, data=dataset),
             "sensitivities.png": lambda path: plot.sensitivities(sensitivity, dataset, path),
         }
-        shown = _cli.draw_figures("fit_bagnold.py", figures, args.out)
+        shown = _cli.draw_figures("fit_bagnold.py", figures, args.out, (args.out / "fit.json", summary))
         written += shown
         timings["plot"] = time.perf_counter() - drawn
     timings["total"] = time.perf_counter() - _started

@@ -35,7 +35,6 @@ import time
 _started = time.perf_counter()
 
 import argparse
-import contextlib
 import importlib.util
 import pathlib
 import sys
@@ -166,13 +165,12 @@ def sample_and_report(args) -> int:
 
         title = (f"posterior ({problem.model.name}; NUTS, {result.chains} chains x {result.samples} draws) beside "
                  "the profile likelihood (granjax.fit)")
-        with _figure("corner.png"):
-            plot.corner(result.names, result.flat, args.out / "corner.png", intervals=profile.intervals,
-                        estimate=profile.values, synthetic=dataset.synthetic, title=title)
-        with _figure("predictive.png"):
-            plot.predictive(dataset, bands, args.out / "predictive.png",
-                            title=f"Fig. 2 with the posterior median and {100 * BAND:g} % band of mu(N)")
-        written += list(FIGURES)
+        written += _cli.draw_figures("sample_bagnold.py", {
+            "corner.png": lambda path: plot.corner(result.names, result.flat, path, intervals=profile.intervals,
+                                                   estimate=profile.values, synthetic=dataset.synthetic, title=title),
+            "predictive.png": lambda path: plot.predictive(
+                dataset, bands, path, title=f"Fig. 2 with the posterior median and {100 * BAND:g} % band of mu(N)"),
+        }, args.out, (args.out / "posterior.json", record))
     timings["plot"] = time.perf_counter() - computed
 
     synthetic = "  [SYNTHETIC - not measurements]" if dataset.synthetic else ""
@@ -186,6 +184,8 @@ def sample_and_report(args) -> int:
     if status != _cli.RESULT:
         print(f"sample_bagnold.py: no result to trust ({result.status.message}); likely cause: "
               f"{result.status.cause}", file=sys.stderr)
+    if not args.no_plot and not set(FIGURES) <= set(written):
+        return _cli.BUG
     return status
 
 
@@ -246,15 +246,6 @@ def _beside(result, profile):
 
 def _end(value):
     return "bound" if value is None else f"{value:.6g}"
-
-
-@contextlib.contextmanager
-def _figure(name):
-    """A figure that cannot be drawn is a bug (exit 1, with its traceback), not bad input: the results stay."""
-    try:
-        yield
-    except Exception as error:
-        raise RuntimeError(f"{name} could not be drawn (the results are written)") from error
 
 
 if __name__ == "__main__":

@@ -510,6 +510,7 @@ def test_a_figure_that_fails_keeps_the_results_names_itself_and_exits_1(tmp_path
     for name in ("fit.json", "points.csv", "curves.csv", "figure2.png", "convergence.png"):
         assert (out / name).stat().st_size > 1_000, name
     assert not (out / "sensitivities.png").exists()
+    assert json.loads((out / "fit.json").read_text())["exit_status"] == 1, "fit.json: the command's own status"
 
 
 def test_a_bug_is_a_traceback_and_exit_1_not_bad_input(tmp_path, monkeypatch):

@@ -408,3 +408,24 @@ def test_the_active_set_step_finds_the_optimum_on_the_kink_from_a_stall_elsewher
     assert found is not None and found.status is fit.Status.CONVERGED and found.kink
     assert found.chi2 == pytest.approx(result.chi2, rel=1e-10)
     np.testing.assert_allclose(found.z, z, atol=1e-6)
+
+
+def test_a_fit_that_runs_a_towards_zero_says_so():
+    """mu = 0.8 at N = 1, 2, 3: chi^2 falls as a -> 0 (with eps near 0.075), a bound the physics does not have."""
+    dataset = data.BagnoldData.from_arrays(N=[1.0, 2.0, 3.0], mu=0.8, nu=0.4, name="a -> 0")
+    with pytest.warns(RuntimeWarning):
+        result = fit.fit(dataset)
+    assert not result.trusted and result.values["a"] < 1e-3
+    assert any(line.startswith("a = ") and "lies outside the global scan's range (0.001 to 1000), and the fit was "
+               "still moving it towards 0" in line for line in result.problems), result.problems
+
+
+def test_every_point_below_its_onset_says_the_data_say_nothing_there():
+    """N a million times too small (a diameter in mm read as m the other way): every point sits below N0."""
+    N = np.geomspace(20, 2e4, 12) * 1e-6
+    mu = np.asarray(granjax.mu(N * 1e6, 0.95, 5.0, 0.5))
+    with pytest.warns(RuntimeWarning):
+        result = fit.fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=0.5, mu_err=0.02 * mu, name="N too small"))
+    assert not result.trusted
+    assert any("0 of the 12 points lie above their onset N0" in line and "the data say nothing of the parameters "
+               "there" in line for line in result.problems), result.problems

@@ -362,6 +362,7 @@ def test_results_are_written_whole_before_the_figures(tmp_path, monkeypatch):
     assert "Traceback" in completed.stderr
     record = json.loads((tmp_path / "posterior.json").read_text())
     assert record["n_samples"] == 8 and np.load(tmp_path / "draws.npz")["eps"].shape == (4, 8)
+    assert record["exit_status"] == 1 and (tmp_path / "predictive.png").exists(), "the other figure is still drawn"
 
     def cut(path):
         path.write_text('{"cut": ')

@@ -394,6 +394,7 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
         else:
             problems.append(f"{polished.status.message}; the estimated distance to the optimum is "
                             f"{polished.distance:.2g} standard errors, above the tolerance {tolerance:g}")
+            problems += _beyond_the_scan(problem, polished, theta)
     if not singular:
         if problem.absolute_sigma or reduced is not None:
             covariance = np.linalg.inv(fisher) * (1.0 if problem.absolute_sigma else reduced)
@@ -451,6 +452,23 @@ def _on_bound(problem, theta):
     return messages
 
 
+def _beyond_the_scan(problem, polished, theta):
+    """A line per parameter that a fit which stopped short left outside the global scan's range and was still
+    moving away from it (its Gauss-Newton step there points outwards): the data may push it to an edge."""
+    with np.errstate(all="ignore"):
+        step = np.linalg.lstsq(polished.J, -polished.r, rcond=None)[0]
+    lines = []
+    for j, ((low, high), parameter) in enumerate(zip(problem.scan_ranges(), problem.bases)):
+        outwards = (polished.z[j] < low and step[j] < 0) or (polished.z[j] > high and step[j] > 0)
+        if outwards:
+            scan = problem.model.parameter(parameter).scan
+            edge = problem.transforms[j].low if polished.z[j] < low else problem.transforms[j].high
+            lines.append(f"{problem.names[j]} = {theta[j]:.3g} lies outside the global scan's range ({scan[0]:g} to "
+                         f"{scan[1]:g}), and the fit was still moving it towards {edge:g}: the data may push it to the "
+                         "edge of its range, where the model has no optimum")
+    return lines
+
+
 def _singular(problem, J):
     """Why J^T W J is singular at the optimum, in the data's terms; None where it is not."""
     fisher = J.T @ J
@@ -460,6 +478,9 @@ def _singular(problem, J):
     verb = "lies" if depends.sum() == 1 else "lie"
     clamped = (f"; {int(depends.sum())} of the {len(J)} points {verb} above their onset N0, where mu depends on the "
                "parameters (the others sit on the clamped branch e = 0)" if not depends.all() else "")
+    if not depends.any():
+        clamped += (": the data say nothing of the parameters there (are the flow columns in the units they say, or "
+                    "does the optimum lie beyond the global scan? --start can begin nearer it)")
     if np.any(~np.isfinite(fisher)):
         return "J^T W J is not finite at the optimum"
     if np.any(diagonal <= 0):
