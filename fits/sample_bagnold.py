@@ -167,7 +167,7 @@ def sample_and_report(args) -> int:
                  "the profile likelihood (granjax.fit)")
         written += _cli.draw_figures("sample_bagnold.py", {
             "corner.png": lambda path: plot.corner(result.names, result.flat, path, intervals=profile.intervals,
-                                                   estimate=profile.values, synthetic=dataset.synthetic, title=title),
+                                                   estimate=profile.values, title=title, data=dataset),
             "predictive.png": lambda path: plot.predictive(
                 dataset, bands, path, title=f"Fig. 2 with the posterior median and {100 * BAND:g} % band of mu(N)"),
         }, args.out, (args.out / "posterior.json", record))

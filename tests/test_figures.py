@@ -112,6 +112,13 @@ def test_the_posterior_figures_draw_a_labs_file(lab, drawn, tmp_path):
     plot.corner(names, draws, tmp_path / "corner.png", intervals=intervals, estimate=per_fluid.values,
                 title="posterior of a lab's file", data=dataset)
     _check(drawn[-1], tmp_path / "corner.png", (f"a[{FLUIDS[1]}]",))
+    # Along the bottom row and up the first column, no panel's tick label runs into its neighbour's.
+    renderer = drawn[-1].canvas.get_renderer()
+    shown = [axis for axis in drawn[-1].axes if axis.axison]
+    for ticks in ([label for axis in shown for label in axis.get_xticklabels()],
+                  [label for axis in shown for label in axis.get_yticklabels()]):
+        boxes = [label.get_window_extent(renderer) for label in ticks if label.get_visible() and label.get_text()]
+        assert not any(first.overlaps(second) for k, first in enumerate(boxes) for second in boxes[k + 1:])
     bands = []
     for curve in fit.sensitivities(per_fluid).curves:
         low, high = fit.predicted(per_fluid, curve).band(1.645)

@@ -41,6 +41,7 @@ import sys
 
 import jax
 import jax.numpy as jnp
+import matplotlib.figure
 import numpy as np
 import pytest
 
@@ -265,9 +266,14 @@ def _run(arguments):
     return commands.in_process("sample_bagnold", arguments)
 
 
-def test_default_command_writes_everything_and_mixes(tmp_path):
+def test_default_command_writes_everything_and_mixes(tmp_path, monkeypatch):
     (tmp_path / "notes.txt").write_text("the user's own file\n")
+    titles, save = [], matplotlib.figure.Figure.savefig
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", lambda figure, path, **options: (
+        titles.append((figure.get_suptitle() or figure.axes[0].get_title()).replace("\n", " ")),
+        save(figure, path, **options)))
     completed = _run(["--data", str(BUNDLED), "--out", str(tmp_path)])
+    assert len(titles) == 2 and all("synthetic_bagnold.csv" in title for title in titles), titles
     assert completed.returncode == 0, completed.stderr[-3000:]
     record = json.loads((tmp_path / "posterior.json").read_text())
     assert {"summary", "rhat", "ess", "n_samples", "chains", "seed", "prior", "data", "synthetic", "timings"} <= set(

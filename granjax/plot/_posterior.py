@@ -96,6 +96,7 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
     def centres(e, j):
         return np.sqrt(e[1:] * e[:-1]) if spans[j] else (e[1:] + e[:-1]) / 2
 
+    # The edge ticks are pruned: one panel's last tick label would run into its neighbour's first.
     for i in range(k):
         for j in range(k):
             axis = axes[i, j]
@@ -105,7 +106,7 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
             if spans[j]:
                 logarithmic(axis, "x")
             else:
-                axis.xaxis.set_major_locator(MaxNLocator(4))
+                axis.xaxis.set_major_locator(MaxNLocator(4, prune="both"))
             axis.set_xlim(*ranges[j])
             if i == j:
                 values = draws[:, j]
@@ -130,7 +131,7 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
                 if spans[i]:
                     logarithmic(axis, "y")
                 else:
-                    axis.yaxis.set_major_locator(MaxNLocator(4))
+                    axis.yaxis.set_major_locator(MaxNLocator(4, prune="both"))
                 axis.set_ylim(*ranges[i])
                 counts, x_edges, y_edges, levels = _highest_density_levels(
                     draws[:, j], draws[:, i], (edges(j, 30), edges(i, 30)), (0.9545, 0.6827))

@@ -147,13 +147,14 @@ def run(density, starts, samples: int, warmup: int, seed: int, progress=None,
 
     **Returns:** `Chains` (NumPy arrays), the draws in z.
     """
+    # The keys' first split compiles too (a fraction of a second in a new process): it is timed with the programs.
+    timer = time.perf_counter()
     starts = jnp.asarray(starts, jnp.float64)
     points = density.problem.points
     warmup_key, sampling_key = jax.random.split(jax.random.key(seed))
     keys = jax.random.split(warmup_key, len(starts))
     target = jnp.asarray(target_acceptance, jnp.float64)
     steps = -(-samples // PARTS)
-    timer = time.perf_counter()
     warm = _compiled("warmup", density, lambda: _warmup_program(density, warmup), keys, starts, target, points,
                      static=warmup)
     states, step_size, inverse_mass_matrix = warm.out_info
