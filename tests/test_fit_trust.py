@@ -328,6 +328,9 @@ def test_a_one_series_optimum_on_a_kink_is_converged_with_intervals_that_match_b
     dataset, _ = _drawn(random_sets.one_series, 2, 20)
     result = quiet_fit(dataset)
     assert result.trusted and any("kink" in note for note in result.notes), (result.problems, result.notes)
+    # The error's history goes on along the kink's surface, down to the tolerance, in time order.
+    history = result.search.history
+    assert min(history["distance"]) <= fit.TOLERANCE and np.all(np.diff(history["seconds"]) >= 0), history
     reference, _ = brute_force.global_minimum(brute_force.widened(result.search.problem))
     assert result.chi2 <= reference * (1 + 1e-7)
     ends = _assert_ends_match(result)

@@ -547,8 +547,12 @@ def minimum_on_kinks(problem, end, tolerance):
             chi2 = np.sum(r * r, axis=1)
             if np.all(chi2[1:] >= chi2[0] - SAME_CHI2 * (1 + chi2[0])) and \
                     chi2[0] <= end.chi2 + SAME_CHI2 * (1 + end.chi2):
+                # The history goes on along the surface, so that the figure of the error shows the kink's stage too.
+                after = (end.history.get("seconds") or [0.0])[-1]
+                history = {key: end.history.get(key, []) + [after + value if key == "seconds" else value
+                                                            for value in on.history[key]] for key in on.history}
                 return Polished(z, float(chi2[0]), r[0], J[0], end.iterations + on.iterations, Status.CONVERGED,
-                                0.0, end.history, kink=True)
+                                0.0, history, kink=True)
             return None
         active = {j: i for j, i in active.items() if j not in wrong}
     return None

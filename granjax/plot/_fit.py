@@ -170,14 +170,15 @@ def convergence(result, path, data=None) -> None:
                                f"{1e3 * search.timings['scan']:.0f} ms; compilation excluded)", 9.0, 10)
     figure, ((loss_axis, distance_axis),) = _figure(10.0, 4.1 + 0.17 * lines, ncols=2, left=0.9, wspace=1.0,
                                                    top=0.3 + 0.17 * lines)
+    for axis in (loss_axis, distance_axis):  # log before the points: a single point's limits are then a decade
+        logarithmic(axis, "x")
+        logarithmic(axis, "y")
     loss_axis.plot(seconds, excess, "C0.-", ms=4, label=f"{search.optimizer}, {search.iterations} iterations")
     distance_axis.plot(seconds, distance, "C0.-", ms=4, label=search.optimizer)
     distance_axis.axhline(search.tolerance, color="k", ls=":", lw=0.9, label="tolerance")
     loss_axis.set_ylabel(r"$(\chi^2 - \chi^2_{\min}) / \chi^2_{\min}$ (floor $10^{-16}$)")
     distance_axis.set_ylabel("distance to the optimum, standard errors")
     for axis, values, floor in ((loss_axis, excess, 1e-16), (distance_axis, distance, 1e-12)):
-        logarithmic(axis, "x")
-        logarithmic(axis, "y")
         if not np.isfinite(values).any():
             axis.set_xlim(seconds.min() / 2, seconds.max() * 2)
             axis.set_ylim(floor, 1.0)

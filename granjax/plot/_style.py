@@ -18,7 +18,7 @@ from matplotlib.cm import ScalarMappable
 from matplotlib.colors import ListedColormap, Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.ticker import LogFormatterSciNotation, LogLocator, NullFormatter
+from matplotlib.ticker import LogFormatterSciNotation, LogLocator
 
 __all__ = ["BAND_Z", "DPI", "GRAIN_INERTIA_LIMIT", "MACRO_VISCOUS_LIMIT", "PNG", "SHOWN_POINTS", "Symbols",
            "N_axis", "canvas", "data_points", "data_title", "legend", "logarithmic", "mark_synthetic", "say_if_thinned",
@@ -65,13 +65,14 @@ def canvas(width, height):
 
 
 def logarithmic(axis, which="x"):
-    """A log axis with matplotlib's own locators and its 10^k labels."""
+    """A log axis with matplotlib's own locators and its 10^k labels; the minor ticks (2 and 5 x 10^k) labelled
+    where the axis spans under a decade, so that it holds no 10^k to label."""
     target = axis.xaxis if which == "x" else axis.yaxis
     (axis.set_xscale if which == "x" else axis.set_yscale)("log")
     target.set_major_locator(LogLocator(base=10, numticks=12))
     target.set_major_formatter(LogFormatterSciNotation())
     target.set_minor_locator(LogLocator(base=10, subs=(2.0, 5.0), numticks=12))
-    target.set_minor_formatter(NullFormatter())
+    target.set_minor_formatter(LogFormatterSciNotation(labelOnlyBase=False, minor_thresholds=(1, 1)))
 
 
 def N_axis(axis, N, data_N=()):
