@@ -455,8 +455,9 @@ def _on_bound(problem, theta):
 def _beyond_the_scan(problem, polished, theta):
     """A line per parameter that a fit which stopped short left outside the global scan's range and was still
     moving away from it (its Gauss-Newton step there points outwards): the data may push it to an edge."""
-    with np.errstate(all="ignore"):
-        step = np.linalg.lstsq(polished.J, -polished.r, rcond=None)[0]
+    if not (np.all(np.isfinite(polished.J)) and np.all(np.isfinite(polished.r)) and np.all(np.isfinite(polished.z))):
+        return []  # on a bound to the last digit (z infinite) or where r is not finite: no step to read
+    step = np.linalg.lstsq(polished.J, -polished.r, rcond=None)[0]
     lines = []
     for j, ((low, high), parameter) in enumerate(zip(problem.scan_ranges(), problem.bases)):
         outwards = (polished.z[j] < low and step[j] < 0) or (polished.z[j] > high and step[j] > 0)

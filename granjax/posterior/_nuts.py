@@ -147,7 +147,7 @@ def run(density, starts, samples: int, warmup: int, seed: int, progress=None,
 
     **Returns:** `Chains` (NumPy arrays), the draws in z.
     """
-    # The keys' first split compiles too (a fraction of a second in a new process): it is timed with the programs.
+    # The keys' first split compiles too, in a new process: it is timed with the programs.
     timer = time.perf_counter()
     starts = jnp.asarray(starts, jnp.float64)
     points = density.problem.points
