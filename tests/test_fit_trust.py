@@ -424,7 +424,7 @@ def test_a_fit_that_runs_a_towards_zero_says_so():
 
 
 def test_every_point_below_its_onset_says_the_data_say_nothing_there():
-    """N a million times too small (a diameter in mm read as m the other way): every point sits below N0."""
+    """N a million times too small (flow columns in the wrong units): every point sits below its onset N0."""
     N = np.geomspace(20, 2e4, 12) * 1e-6
     mu = np.asarray(granjax.mu(N * 1e6, 0.95, 5.0, 0.5))
     with pytest.warns(RuntimeWarning):

@@ -27,7 +27,7 @@ import numpy as np
 
 from .._bagnold import linear_concentration_on_host
 from .._closures import check_closure
-from .._domain import DOMAINS
+from .._domain import DOMAINS, Interval
 from ..data import LABEL_COLUMNS, BagnoldData
 from ._errors import FitError
 from ._models import BARNOCKI_DAVIS, Model
@@ -448,11 +448,9 @@ def _check_names(model, fix, per):
             value = float(value)
         except (TypeError, ValueError):
             raise FitError(f"fix: {name} = {value!r} is not a number") from None
-        at_closed_end = (value == parameter.low and parameter.closed[0]) or (value == parameter.high and parameter.closed[1])
-        if not (parameter.low < value < parameter.high or at_closed_end) and not (
-                name in DOMAINS and DOMAINS[name].contains(value)):
-            raise FitError(f"fix: {name} = {value:g} is outside its range {'[(' [not parameter.closed[0]]}"
-                           f"{parameter.low:g}, {parameter.high:g}{'])'[not parameter.closed[1]]}")
+        interval = Interval(parameter.low, parameter.high, *parameter.closed)
+        if not (interval.contains(value) or (name in DOMAINS and DOMAINS[name].contains(value))):
+            raise FitError(f"fix: {name} = {value:g} is outside its range {interval.describe()}")
         fix[name] = value
     for name, column in per.items():
         if column not in LABEL_COLUMNS:
