@@ -31,6 +31,33 @@ def test_agrees_with_scipy_least_squares_and_brentq(tmp_path, weighted):
     assert result.absolute_sigma is weighted
 
 
+def test_the_kernel_in_blocks_is_the_model_at_every_point():
+    """Beyond one block of points (`_problem.BUCKET`) the kernel runs block by block: its residuals and its
+    Jacobian are the model's, point for point, per-label copies and the padding's last block included."""
+    from granjax.fit import _problem
+
+    rng = np.random.default_rng(11)
+    n = 2 * _problem.BUCKET + 37
+    nu, N = rng.uniform(0.3, 0.6, n), 10 ** rng.uniform(0, 5, n)
+    fluid = np.where(rng.random(n) < 0.5, "water", "glycerin")
+    mu = np.asarray(granjax.mu(N, 0.9, 4.0, nu)) * rng.lognormal(0.0, 0.05, n)
+    dataset = data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, mu_err=0.05 * mu, fluid=list(fluid), name="blocks")
+    problem = fit.Problem(dataset, per={"a": "fluid"})
+    assert problem.size == 3 * _problem.BUCKET
+    Z = np.array([[1.5, 0.3, 1.9], [2.5, 1.1, 0.7]])
+    r, J = problem.evaluate(Z)
+    for row, z in enumerate(Z):
+        eps, a_glycerin, a_water = problem.natural(z)
+        a = np.where(fluid == "water", a_water, a_glycerin)
+        np.testing.assert_allclose(r[row], (np.asarray(granjax.mu(N, eps, a, nu)) - mu) / (0.05 * mu), rtol=1e-12,
+                                   atol=1e-12)
+        h = 1e-6
+        for j in range(3):
+            step = np.eye(3)[j] * h
+            forward, backward = (problem.evaluate((z + s)[None])[0][0] for s in (step, -step))
+            np.testing.assert_allclose(J[row, :, j], (forward - backward) / (2 * h), rtol=1e-5, atol=1e-7)
+
+
 def test_scipy_reference_model_agrees_with_granjax():
     """The two independent implementations of mu(N) agree before any fit is compared."""
     import granjax

@@ -376,9 +376,26 @@ def jacobian(structure, z, points):
     return jax.vmap(along, out_axes=(None, 1))(jnp.asarray(tangents_z), jnp.asarray(tangents_own))
 
 
+def _in_blocks(per_points, points):
+    """``per_points(points)``, whose outputs hold the points on their second axis (after the rows), evaluated
+    `BUCKET` points at a time where there are more (a compiled length beyond `BUCKET` is a multiple of it).
+
+    The model's chain makes an array of every step of its Newton solve and of its slopes. Over a block these
+    stay in the CPU's cache; over a million points each goes out to memory and back, and memory, not
+    arithmetic, would then set the kernel's pace.
+    """
+    n = len(points.N)
+    if n <= BUCKET:
+        return per_points(points)
+    blocks = jax.tree_util.tree_map(lambda leaf: leaf.reshape(n // BUCKET, BUCKET), points)
+    out = jax.lax.map(per_points, blocks)
+    return jax.tree_util.tree_map(lambda leaf: jnp.moveaxis(leaf, 0, 1).reshape(leaf.shape[1], n, *leaf.shape[3:]),
+                                  out)
+
+
 def _kernel(Z, points, structure):
     """Residuals and their compressed Jacobian in z (`jacobian`) for each row of Z."""
-    return jax.vmap(lambda z: jacobian(structure, z, points))(Z)
+    return _in_blocks(lambda block: jax.vmap(lambda z: jacobian(structure, z, block))(Z), points)
 
 
 @functools.cache
@@ -399,7 +416,8 @@ SCAN_ROWS = 2**20
 @functools.cache
 def _compiled_squares(structure, rows, k, n, groups):
     def squares(Z, N, nu, mu, inverse_sigma, *group):
-        r = jax.vmap(lambda z: residuals(structure, z, Points(N, nu, mu, inverse_sigma, group)))(Z)
+        r = _in_blocks(lambda block: jax.vmap(lambda z: residuals(structure, z, block))(Z),
+                      Points(N, nu, mu, inverse_sigma, group))
         return jnp.where(jnp.isfinite(r), r * r, jnp.inf)
 
     vector = jax.ShapeDtypeStruct((n,), jnp.float64)
