@@ -13,6 +13,7 @@ import dataclasses
 import numpy as np
 
 from ._problem import Points
+from ._scan import SCAN_POINTS
 
 __all__ = ["Curve", "Sensitivities", "along", "curves", "label_groups", "sensitivities"]
 
@@ -58,8 +59,7 @@ def curves(problem, values, N, groups=None) -> tuple:
     N = np.asarray(N, np.float64)
     if not groups:
         return ()
-    # Every curve in one evaluation: a kernel compiled for a million data points costs as much for 300 as for
-    # all of them, so that a call per curve would cost a fit's evaluation each.
+    # Every curve in one evaluation: `along` packs them into as few kernel calls as their points fill.
     count = len(N)
     mu, dmu_dz = along(problem, z[None], np.tile(N, len(groups)), np.repeat([nu for nu, _ in groups], count),
                        [labels for _, labels in groups], repeat=count)
@@ -70,14 +70,16 @@ def curves(problem, values, N, groups=None) -> tuple:
 def along(problem, Z, N, nu, labels, repeat=None):
     """mu along the grid ``N`` at concentration ``nu`` and ``labels``, and d mu/dz, for each row of ``Z``.
 
-    Through the fit's compiled kernel, with mu = 0 and unit weights (its residuals are then mu
-    itself), in chunks of the kernel's compiled length. ``nu`` is a number or an array of N's
+    Through the fit's kernel, with mu = 0 and unit weights (its residuals are then mu itself),
+    in chunks of the smallest compiled length the fit has (that of its scan's subset, `SCAN_POINTS`
+    points): a kernel compiled for a million points would cost as much for each chunk of a grid. ``nu`` is a number or an array of N's
     shape. ``labels`` is one mapping {parameter: label}, or, with ``repeat``, a list of them,
     each for ``repeat`` consecutive points of N. **Returns:** arrays (m, len(N)) and (m, len(N), k).
     """
     N = np.asarray(N, np.float64)
     nu = np.broadcast_to(np.asarray(nu, np.float64), N.shape)
-    size = problem.size
+    evaluator = problem.spread(SCAN_POINTS)
+    size = evaluator.size
     labels = [labels] if repeat is None else labels
     repeat = len(N) if repeat is None else repeat
     index = tuple(np.repeat([_label_index(problem, name, each) for each in labels], repeat).astype(np.int32)
@@ -88,7 +90,7 @@ def along(problem, Z, N, nu, labels, repeat=None):
         count = len(N[part])
         points = Points(N[part], nu[part], np.zeros(count), np.ones(count),
                         tuple(group[part] for group in index))
-        r, J = problem.evaluate(Z, points)
+        r, J = evaluator.evaluate(Z, points)
         mu.append(r)
         dmu.append(J)
     return np.concatenate(mu, axis=1), np.concatenate(dmu, axis=1)
@@ -106,10 +108,14 @@ def _label_index(problem, name, labels):
 
 
 def label_groups(problem):
+    """The distinct (nu, {per-label parameter: label}) of the data's points, in the order they first appear."""
     data = problem.data
     keys = [data.nu] + [getattr(data, column) for column in problem.per.values()]
-    seen = dict.fromkeys(zip(*(k.tolist() for k in keys)))
-    return [(key[0], dict(zip(problem.per, key[1:]))) for key in seen]
+    # Each point's key as one integer (its columns' codes combined), so that a million points take no Python loop.
+    uniques, codes = zip(*(np.unique(key, return_inverse=True) for key in keys))
+    _, first = np.unique(np.ravel_multi_index(codes, [len(u) for u in uniques]), return_index=True)
+    return [(float(data.nu[row]), {name: str(getattr(data, column)[row]) for name, column in problem.per.items()})
+            for row in np.sort(first)]
 
 
 def sensitivities(result, N=None, points_per_curve: int = 200) -> Sensitivities:
