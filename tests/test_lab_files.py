@@ -71,20 +71,26 @@ def test_a_units_row_is_read_as_the_columns_units(tmp_path, clean):
                                  columns=OWN_HEADERS), data.load(clean))
 
 
-@pytest.mark.parametrize("variant", ["export", "tabs", "trailing columns", "bare rows", "own headers", "short rows"])
+@pytest.mark.parametrize("variant", ["export", "tabs", "Excel's sep=;", "Excel's sep=tab", "trailing columns",
+                                     "bare rows", "own headers", "short rows"])
 def test_repaired_files_give_the_points_of_their_clean_twin(tmp_path, clean, variant):
     text = {
         "export": commented_units(EXPORT),
         "tabs": commented_units(EXPORT).replace(";", "\t"),
+        # Excel's CSV exports may name their separator on a line of its own before the table.
+        "Excel's sep=;": "\ufeffsep=;\r\n" + commented_units(EXPORT).lstrip("\ufeff"),
+        "Excel's sep=tab": "sep=\t\r\n" + commented_units(EXPORT).lstrip("\ufeff").replace(";", "\t"),
         "trailing columns": CLEAN.replace("fluid\n", "fluid,,,\n").replace("water\n", "water,,,\n"),
         "bare rows": CLEAN.replace("water\n", "water\n,,,,\n\n  ,  ,,,\n"),
         "own headers": CLEAN.replace("N,mu,", "Bagnold number,stress ratio,"),
         "short rows": CLEAN.replace("mu_err,fluid", "mu_err,fluid,,") .replace("water\n", "water,\n"),
     }[variant]
-    columns = OWN_HEADERS if variant in ("export", "tabs", "own headers") else None
+    exports = ("export", "tabs", "Excel's sep=;", "Excel's sep=tab")
+    columns = OWN_HEADERS if variant in exports + ("own headers",) else None
     repaired, twin = data.load(write(tmp_path, "repaired.csv", text), columns=columns), data.load(clean)
-    if variant in ("export", "tabs"):
-        assert repaired.comments[1:] == ("(-);(-);(-);(-);;;;".replace(";", "\t" if variant == "tabs" else ";").strip(),)
+    if variant in exports:
+        tabs = variant in ("tabs", "Excel's sep=tab")
+        assert repaired.comments[1:] == ("(-);(-);(-);(-);;;;".replace(";", "\t" if tabs else ";").strip(),)
         repaired = dataclasses.replace(repaired, comments=repaired.comments[:1])  # the units row, commented out
     assert_same_points(repaired, twin)
 

@@ -237,11 +237,8 @@ def _numeric_column(cells, column, locate, nu_max, text, factor=1.0, unit=None):
     else:
         values = np.full(len(cells), math.nan)
         for row, cell in enumerate(cells):
-            value, shown[row], problem = _real(cell, text)
-            if problem is None:
-                values[row] = value
-            else:
-                reasons[row] = problem
+            value, shown[row], reasons[row] = _real(cell, text)
+            values[row] = math.nan if value is None else value
     values = values * factor
     bad = np.flatnonzero(~(interval.contains(values, bounds) & np.isfinite(values)) | np.isnan(values))
     problems = []

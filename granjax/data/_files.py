@@ -24,6 +24,7 @@ SPREADSHEETS = (".xlsx", ".xlsm", ".xls", ".ods")
 """The file name endings read as spreadsheets, by pandas.read_excel with python-calamine (the ``excel`` extra)."""
 _COMMENT = re.compile(r"^[ \t]*#(.*?)\r?$", re.MULTILINE)
 _DECIMAL_POINT = re.compile(r"[+-]?(?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
+_EXCEL_SEPARATOR = re.compile(r"sep=([,;\t])\r?", re.IGNORECASE)  # Excel's CSV exports name their separator so
 
 
 def as_data(data, nu_max: float = NU_MAX, columns=None, units=None, ignore=None) -> BagnoldData:
@@ -136,17 +137,19 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
 
     if "\r" in text and text.count("\r") != text.count("\r\n"):  # pandas ends a line at a lone \r too
         text = text.replace("\r\n", "\n").replace("\r", "\n")
-    comments, header, start, number = [], None, 0, 0
+    comments, header, start, number, named = [], None, 0, 0, None
     while start < len(text) and header is None:
         end, number = text.find("\n", start) % (len(text) + 1), number + 1
         header_text, start = text[start:end], end + 1
         if header_text.strip().startswith("#"):
             comments.append(header_text.strip()[1:].strip())
+        elif named is None and (excel := _EXCEL_SEPARATOR.fullmatch(header_text)):
+            named = excel[1]
         elif header_text.strip():
             header = number
     if header is None:
         raise DataError([f"{name}: the file has no header and no data rows (an empty file?)"])
-    delimiter = _delimiter(at, header, header_text)
+    delimiter = named or _delimiter(at, header, header_text)
     names, header_units, header_notes, problems = read_header(
         name, at(header), _split(at, header, header_text, delimiter), columns, ignore)
     problems = problems or column_problems(name, [column for column in names if column])

@@ -6,8 +6,7 @@ from ._schema import PLAUSIBLE_RANGES, SI_UNITS, SLIPS, WHOLE_COLUMN
 
 __all__ = ["implausible", "si_factors"]
 
-_PURE = ("", "-", "1")
-"""A pure number's unit as labs write it (pint reads '%' by itself, as 0.01)."""
+_PURE = ("", "-", "1")  # a pure number's unit as labs write it (pint reads '%' by itself, as 0.01)
 
 
 @functools.cache
