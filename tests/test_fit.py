@@ -58,6 +58,23 @@ def test_the_kernel_in_blocks_is_the_model_at_every_point():
             np.testing.assert_allclose(J[row, :, j], (forward - backward) / (2 * h), rtol=1e-5, atol=1e-7)
 
 
+def test_a_mu_err_far_below_the_misfit_ends_with_standard_errors_and_says_why_not_intervals():
+    """With mu_err 1e-12 and a 2 % misfit, chi^2 ~ 1e20 carries a rounding far above the profile's threshold of 1:
+    the fit ends (no profile chasing rounding for a lower chi^2), with the curvature's standard errors and a note."""
+    rng = np.random.default_rng(4)
+    N = np.geomspace(10, 1e4, 20)
+    mu = np.asarray(granjax.mu(N, 0.95, 5.0, 0.4)) * (1 + 0.02 * rng.standard_normal(20))
+    dataset = data.BagnoldData.from_arrays(N=N, mu=mu, nu=0.4, mu_err=1e-12, name="tiny mu_err")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        result = fit.fit(dataset)
+    assert result.trusted and result.intervals is None
+    assert any("rounding" in note and "resolve intervals" in note for note in result.notes), result.notes
+    params, covariance, _ = scipy_fit.fit(dataset.N, dataset.mu, dataset.nu, dataset.mu_err)
+    np.testing.assert_allclose([result["eps"], result["a"]], params, rtol=1e-9)
+    np.testing.assert_allclose(result.covariance, covariance, rtol=1e-3)
+
+
 def test_scipy_reference_model_agrees_with_granjax():
     """The two independent implementations of mu(N) agree before any fit is compared."""
     import granjax

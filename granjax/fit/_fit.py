@@ -20,6 +20,7 @@ from ._profile import TANGENT, profile_intervals, tangent_rises
 from ._bound import settle_on_bound
 from ._result import Identifiability, LocalMinimum, Status, build
 from ._scan import SCAN_POINTS, relabelled, scan
+from ._statistics import LEVELS, delta_chi2_threshold
 
 __all__ = ["DEFAULT_START", "fit"]
 
@@ -121,8 +122,7 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
                          "the fit went on from there")
             result = _result(problem, ranked, optimizer, tolerance, start, timings, notes)
         if result.converged and result.std is not None and not _resolvable(result):
-            result = result.with_intervals(None, ["with unit weights and chi^2 at its floor, the profile cannot "
-                                                  "resolve intervals; the standard errors stand"])
+            result = result.with_intervals(None, [_unresolvable(result)])
         result = result.with_timings(intervals=time.perf_counter() - timer)
     if result.identifiability is Identifiability.ON_BOUND and result.status is not Status.NONFINITE:
         given = dict(zip(problem.names, start))
@@ -208,9 +208,33 @@ def _ranked(ends):
     return kept
 
 
+RESOLUTION = 1e-3
+"""The profile is resolved where chi^2's rounding at the optimum is below this fraction of its smallest threshold."""
+
+
 def _resolvable(result):
-    """False for data fitted to rounding with unit weights: the profile's thresholds are then below chi^2's rounding."""
-    return result.absolute_sigma or result.chi2 > result.search.problem.chi2_floor
+    """Whether chi^2's rounding at the optimum (`Problem.chi2_rounding`) lies below `RESOLUTION` of the profile's
+    smallest threshold: not for data fitted to rounding with unit weights, nor where mu_err is so much smaller
+    than the misfit that chi^2's rounding passes 1."""
+    problem = result.search.problem
+    if not result.absolute_sigma and result.chi2 <= problem.chi2_floor:
+        return False
+    return problem.chi2_rounding(result.residuals) < RESOLUTION * _smallest_threshold(result)
+
+
+def _smallest_threshold(result):
+    return min(delta_chi2_threshold(level, result.n_points, result.chi2, result.absolute_sigma, result.search.problem.k)
+               for level in LEVELS.values())
+
+
+def _unresolvable(result):
+    """The note on intervals that the profile cannot resolve (`_resolvable`)."""
+    if not result.absolute_sigma and result.chi2 <= result.search.problem.chi2_floor:
+        return "with unit weights and chi^2 at its floor, the profile cannot resolve intervals; the standard errors stand"
+    rounding = result.search.problem.chi2_rounding(result.residuals)
+    return (f"chi^2 = {result.chi2:.4g} carries a rounding of about {rounding:.2g}, not far enough below the "
+            f"profile's threshold {_smallest_threshold(result):.3g} for the profile to resolve intervals (mu_err is "
+            "very much smaller than the misfit); the standard errors stand")
 
 
 def _start(problem, start):

@@ -165,8 +165,13 @@ class Problem:
         Each residual carries a rounding of some ulps of mu / sigma; 64 of them squared and
         summed is the floor below which chi^2 says nothing more about the parameters.
         """
-        scale = np.abs(self.points.mu * self.points.inverse_sigma)
-        return float((64 * np.finfo(np.float64).eps) ** 2 * (scale @ scale))
+        return self.chi2_rounding(np.zeros(len(self.points)))
+
+    def chi2_rounding(self, r) -> float:
+        """How far chi^2 at the residuals ``r`` can be off by rounding: each residual's rounding (`chi2_floor`'s
+        ulps) moves r^2 by twice r times it. Differences of chi^2 below this are noise."""
+        ulps = 64 * np.finfo(np.float64).eps * np.abs(self.points.mu * self.points.inverse_sigma)
+        return float(2 * np.abs(r) @ ulps + ulps @ ulps)
 
     def spread(self, size) -> Problem:
         """This problem on ``size`` of its points spread evenly through the data (the order of the file);

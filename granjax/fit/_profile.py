@@ -206,7 +206,8 @@ def profile_intervals(result, levels=LEVELS, names=None):
     chi2_min = result.chi2
     thresholds = np.array([delta_chi2_threshold(level, result.n_points, chi2_min, result.absolute_sigma, k)
                            for level in levels.values()])
-    lower_limit = -1e-6 * thresholds.min()
+    # A chi^2 below the fit's by less than its rounding is the same minimum, not a lower one.
+    lower_limit = -max(1e-6 * thresholds.min(), problem.chi2_rounding(result.residuals))
     # Where the standard errors are undefined (unit weights with chi^2 = 0), unit steps.
     std_z, tangents = np.ones(k), np.eye(k)
     if result.covariance is not None:
