@@ -75,8 +75,8 @@ def add_data_options(parser, default_data: pathlib.Path, default_out: pathlib.Pa
     parser.add_argument("--unit", action="append", default=[], metavar="NAME=UNIT",
                         type=_assignment("--unit", str, "d=mm"),
                         help="the unit of the schema's column NAME in the file, read by pint, e.g. --unit d=mm "
-                             "--unit viscosity='mPa s' (repeatable; over a unit in the header, d [mm], or in a "
-                             "units row; a column without one is in SI)")
+                             "--unit viscosity='mPa s' (repeatable; for a column whose header, d [mm], or units row gives "
+                             "none, and an error where it gives another; a column without one is in SI)")
     parser.add_argument("--ignore", action="append", default=[], metavar="HEADER",
                         help="leave the file's column HEADER out, though it looks like a schema name (repeatable)")
     parser.add_argument("--encoding", help="the text file's encoding (default: UTF-8, UTF-16 with a byte-order "

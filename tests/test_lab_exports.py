@@ -244,6 +244,15 @@ def test_units_from_the_command_line_and_from_python_with_their_errors(tmp_path)
     dataset = data.load(path, units={"viscosity": "mPa s", "d": "mm", "nu": "%"})
     si = data.BagnoldData.from_arrays(shear_rate=[10, 20], viscosity=1e-3, rho_p=1000, d=1e-3, nu=0.5, mu=[0.5, 0.4])
     np.testing.assert_allclose(dataset.N, si.N, rtol=4e-16)
+    # A unit given twice over, by the file and by the argument, must agree: either could be the slip.
+    stated = write(tmp_path, "stated.csv", "shear_rate,viscosity [Pa s],rho_p,d,nu,mu\n[1/s],,,[mm],,\n"
+                                           "10,1e-3,1000,1,0.5,0.5\n20,1e-3,1000,1,0.5,0.4\n")
+    assert problems_of(data.load, stated, units={"viscosity": "mPa s", "d": "m"}) == [
+        "stated.csv, column 'viscosity': the file gives its unit as 'Pa s' and units= (--unit) as 'mPa s'; give it "
+        "once", "stated.csv, column 'd': the file gives its unit as 'mm' and units= (--unit) as 'm'; give it once"]
+    np.testing.assert_array_equal(data.load(stated, units={"viscosity": "Pa s", "rho_p": "kg/m^3"}).N, si.N)
+    completed = commands.in_process("fit_bagnold", ["--data", stated, "--unit", "d=cm", *out])
+    assert completed.returncode == 2 and "'mm' and units= (--unit) as 'cm'" in completed.stderr, completed.stderr
     located = write(tmp_path, "minus.csv", "shear_rate,viscosity,rho_p,d [mm],nu,mu\n10,1e-3,1000,1,0.5,0.5\n"
                                            "20,1e-3,1000,-2,0.5,0.4\n")
     assert problems_of(data.load, located) == [

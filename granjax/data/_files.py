@@ -68,8 +68,8 @@ def load(path, nu_max: float = NU_MAX, columns: Mapping[str, str] | None = None,
     - ``path``: text (UTF-8, UTF-16 with a byte-order mark, else cp1252), or a spreadsheet
       (`SPREADSHEETS`, with the ``excel`` extra). ``nu_max``: for nu's range and Eq. (8).
     - ``columns``: {schema name: the file's own header}, e.g. ``{"N": "Bagnold number"}``.
-    - ``units``: {schema name: unit}, e.g. ``{"d": "mm"}``, read by pint, over one in the header
-      (``d [mm]``) or a units row. A column without one is in SI.
+    - ``units``: {schema name: unit}, e.g. ``{"d": "mm"}``, read by pint, where the header (``d [mm]``)
+      or a units row gives none (another there is a problem). A column without one is in SI.
     - ``ignore``: headers to leave out, though they look like a schema name.
     - ``encoding``: the text's, over the one found; ``sheet``: a spreadsheet's (the first).
 
@@ -96,8 +96,7 @@ def _read_bytes(path, name):
     except FileNotFoundError:
         raise  # callers tell a missing file apart (the command line says "no such file")
     except OSError as error:
-        # Asked after the fact because Windows reports a directory as PermissionError.
-        if os.path.isdir(path):
+        if os.path.isdir(path):  # asked after the fact: Windows reports a directory as PermissionError
             raise DataError([f"{path} is a directory, not a data file"]) from None
         raise DataError([f"{path} cannot be read ({error.strerror or error})"]) from None
 
@@ -199,8 +198,7 @@ def _delimiter(at, number, header):
     """The delimiter of the header line, or a DataError naming what separates its names instead."""
     found = [char for char in DELIMITERS if len(_split(at, number, header, char)) > 1]
     if len(found) > 1 and "\t" in found:
-        # Tabs beside commas or semicolons align the columns; cells are stripped of them.
-        found.remove("\t")
+        found.remove("\t")  # tabs beside commas or semicolons align the columns; cells are stripped of them
     if len(found) == 1:
         return found[0]
     # Else one name, or names joined by a separator not read here ("N|mu|nu", "N mu nu"): one that splits

@@ -142,15 +142,18 @@ def read_header(name, where, cells, columns=None, ignore=None):
 
 
 def column_units(name, names, header_units, row=None, units=None):
-    """{column: unit text} from the header, else from a units row (one cell per header cell); ``units`` wins."""
+    """{column: unit text} from the header, a units row (a cell per header cell) or ``units``, which must agree."""
     if units is not None and not isinstance(units, Mapping):
         raise TypeError(f"units must be a mapping {{schema name: unit}}, not {type(units).__name__}")
-    found = {column: _UNIT_CELL.fullmatch(cell)[1] for column, cell in zip(names, row or ())
-             if column and isinstance(cell, str)} | dict(header_units) | dict(units or {})
+    stated = {column: _UNIT_CELL.fullmatch(cell)[1] for column, cell in zip(names, row or ())
+              if column and isinstance(cell, str)} | dict(header_units)
     problems = [f"{name}: the unit {column}={text!r} names no numeric column of the data; the data have "
                 f"{', '.join(c for c in names if c in SI_UNITS)}" for column, text in (units or {}).items()
                 if column not in names or column not in SI_UNITS]
-    return {column: text for column, text in found.items() if column in SI_UNITS}, problems
+    problems += [f"{name}, column {column!r}: the file gives its unit as {stated[column]!r} and units= (--unit) as "
+                 f"{text!r}; give it once" for column, text in (units or {}).items()
+                 if stated.get(column, "").strip() not in ("", str(text).strip())]
+    return {column: text for column, text in (stated | dict(units or {})).items() if column in SI_UNITS}, problems
 
 
 def column_problems(name, columns):
