@@ -128,7 +128,7 @@ def fit_and_report(args) -> int:
             "figure2.png": lambda path: plot.figure2(dataset, result, sensitivity, path, paper=paper, limits=limits,
                                                      bands=bands),
             "convergence.png": lambda path: plot.convergence(result, path, data=dataset),
-            "sensitivities.png": lambda path: plot.sensitivities(sensitivity, dataset, path),
+            "sensitivities.png": lambda path: plot.sensitivities(sensitivity, dataset, path, result=result),
         }
         shown = _cli.draw_figures("fit_bagnold.py", figures, args.out, (args.out / "fit.json", summary))
         written += shown

@@ -88,6 +88,18 @@ def test_every_fit_figure_draws_a_labs_file(lab, drawn, tmp_path):
         plot.sensitivities(sensitivity, dataset, paths[2])
         for figure, path in zip(drawn[-3:], paths):
             _check(figure, path, FLUIDS if name == "shared" else (*FLUIDS, f"a[{FLUIDS[1]}]"))
+            assert not any("NO RESULT TO TRUST" in text.get_text() for text in _texts(figure)), path.name
+    # A fit that gives no result to trust says so, and why, in the title of every figure of it.
+    stalled = dataclasses.replace(shared, status=fit.Status.STALLED)
+    sensitivity = fit.sensitivities(stalled)
+    paths = [tmp_path / f"stalled_{figure}.png" for figure in ("figure2", "convergence", "sensitivities")]
+    plot.figure2(dataset, stalled, sensitivity, paths[0])
+    plot.convergence(stalled, paths[1], data=dataset)
+    plot.sensitivities(sensitivity, dataset, paths[2], result=stalled)
+    for figure, path in zip(drawn[-3:], paths):
+        _check(figure, path)
+        shown = " ".join(text.get_text().replace("\n", " ") for text in _texts(figure))
+        assert f"NO RESULT TO TRUST ({fit.Status.STALLED.message})" in shown, path.name
     # A polish that stopped where it started, J^T W J singular: a distance that is inf at its only iterate.
     singular = dataclasses.replace(per_fluid, search=dataclasses.replace(
         per_fluid.search, history={"seconds": [1e-3], "chi2": [per_fluid.chi2], "distance": [np.inf]}))

@@ -15,7 +15,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from ._style import (BAND_Z, DPI, PNG, N_axis, Symbols, canvas, data_points, data_title, legend, logarithmic,
-                     mark_synthetic, say_if_thinned, shade_regimes, shown, symbol, title_lines)
+                     mark_synthetic, say_if_thinned, shade_regimes, shown, symbol, title_lines, untrusted)
 
 __all__ = ["comparison", "convergence", "figure2", "sensitivities"]
 
@@ -103,7 +103,8 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
     the order of the curves; none where the fit has no covariance).
     """
     curves, limits = sensitivity.curves, limits or {}
-    title, lines = title_lines(f"{data_title(data)}: the fit, with the seed paper's Fig. 2 lines", 6.4, 10)
+    title, lines = title_lines(f"{untrusted(result)}{data_title(data)}: the fit, with the seed paper's Fig. 2 lines",
+                               6.4, 10)
     width, height = 10.3, 6.8 + 0.17 * lines
     figure, ((axis,), (below,)) = _figure(width, height, rows=2, ratios=(3, 1), right=3.3, top=0.25 + 0.17 * lines,
                                           left=0.9)
@@ -166,8 +167,8 @@ def convergence(result, path, data=None) -> None:
         distance = np.maximum(np.asarray(history["distance"]), 1e-12)
     # Where J^T W J is singular the distance is inf, and a NaN chi^2 has no excess: such iterates are not drawn.
     excess, distance = (np.where(np.isfinite(values), values, np.nan) for values in (excess, distance))
-    title, lines = title_lines(f"{data_title(data)}: error of the fit against run time (after a global scan of "
-                               f"{1e3 * search.timings['scan']:.0f} ms; compilation excluded)", 9.0, 10)
+    title, lines = title_lines(f"{untrusted(result)}{data_title(data)}: error of the fit against run time (after a "
+                               f"global scan of {1e3 * search.timings['scan']:.0f} ms; compilation excluded)", 9.0, 10)
     figure, ((loss_axis, distance_axis),) = _figure(10.0, 4.1 + 0.17 * lines, ncols=2, left=0.9, wspace=1.0,
                                                    top=0.3 + 0.17 * lines)
     for axis in (loss_axis, distance_axis):  # log before the points: a single point's limits are then a decade
@@ -202,15 +203,16 @@ COLOUR_BAR = 1.0
 """Inches that a colour bar of the concentrations takes right of a panel, with its ticks and label."""
 
 
-def sensitivities(sensitivity, data, path) -> None:
+def sensitivities(sensitivity, data, path, result=None) -> None:
     """d mu/d theta at the fitted parameters against N, one panel per parameter (the first `MAX_PANELS`): curves
-    per concentration (and labels), and the data points with their fluid's marker.
+    per concentration (and labels), and the data points with their fluid's marker; the title says so where the
+    fit (``result``, if given) gives no result to trust.
 
     Below the onset N0 of Eq. (9) mu is clamped and every derivative is exactly zero; the
     jump to the grain-inertia branch is drawn as a jump.
     """
     names = sensitivity.names[:MAX_PANELS]
-    title = (f"{data_title(data)}: sensitivity of the stress ratio to the parameters at the fit (forward-mode "
+    title = (f"{untrusted(result)}{data_title(data)}: sensitivity of the stress ratio to the parameters at the fit (forward-mode "
              "derivatives through the implicit inverse e(N); shaded: Bagnold's regimes)")
     if len(sensitivity.names) > MAX_PANELS:
         title += f"; the first {MAX_PANELS} of {len(sensitivity.names)} parameters, every one in points.csv"

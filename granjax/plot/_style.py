@@ -22,7 +22,7 @@ from matplotlib.ticker import LogFormatterSciNotation, LogLocator
 
 __all__ = ["BAND_Z", "DPI", "GRAIN_INERTIA_LIMIT", "MACRO_VISCOUS_LIMIT", "PNG", "SHOWN_POINTS", "Symbols",
            "N_axis", "canvas", "data_points", "data_title", "legend", "logarithmic", "mark_synthetic", "say_if_thinned",
-           "shade_regimes", "shown", "symbol", "title_lines"]
+           "shade_regimes", "shown", "symbol", "title_lines", "untrusted"]
 
 MACRO_VISCOUS_LIMIT, GRAIN_INERTIA_LIMIT = 40.0, 450.0
 """Bagnold's regimes as Hunt et al. (2002) quote them: N < 40 and N > 450."""
@@ -115,6 +115,11 @@ def data_title(data) -> str:
     name = os.path.basename(data.path) if data.path else "data given as arrays"
     text = f"{name} ({len(data.N):,} points)"
     return ("SYNTHETIC DATA (not measurements): " if data.synthetic else "") + text
+
+
+def untrusted(result) -> str:
+    """A title's opening words where the fit gives no result to trust, with the reason; else ""."""
+    return "" if result is None or result.trusted else f"NO RESULT TO TRUST ({result.message}). "
 
 
 def title_lines(text, width_inches, fontsize):
