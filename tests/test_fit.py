@@ -1,5 +1,6 @@
 """The fit: agreement with an independent scipy fit, recovery of known parameters, diagnostics."""
 
+import dataclasses
 import math
 import warnings
 
@@ -125,6 +126,19 @@ def test_report_and_statistics(default_data):
     assert -1 < result.correlation[0, 1] < 1
     text = result.report(synthetic=True)
     assert "SYNTHETIC" in text and "eps" in text and "correlation" in text
+
+
+def test_the_report_prints_interval_ends_to_the_digits_their_standard_error_needs(default_data):
+    result = fit.fit(default_data, intervals=False)
+    near_one = dataclasses.replace(result, values={**result.values, "eps": 0.99999983},
+                                   std={**result.std, "eps": 2.86e-8},
+                                   intervals={"eps": {"68.27%": (0.9999998033, 0.9999998604)}})
+    line = next(line for line in near_one.report().splitlines() if line.strip().startswith("eps"))
+    assert "68.27%: [0.9999998033, 0.9999998604]" in line, line
+    # Where the standard error is far above the last digit, six digits, as ever.
+    profiled = fit.fit(default_data)
+    low, high = profiled.intervals["eps"]["95%"]
+    assert f"95%: [{low:.6g}, {high:.6g}]" in profiled.report()
 
 
 def test_profile_intervals_bracket_the_optimum_and_match_the_quadratic_approximation(default_data):

@@ -288,7 +288,7 @@ class FitResult:
             text += f" +/- {std:.3g}" if std is not None else "  (no standard error)"
             if self.intervals is not None and name in self.intervals:
                 for level, (low, high) in self.intervals[name].items():
-                    text += f"   {level}: [{_end(low)}, {_end(high)}]"
+                    text += f"   {level}: [{_end(low, std)}, {_end(high, std)}]"
             lines.append(text)
         for name, value in self.bound.items():
             text = f"  {name:<12} = {value:.8g} (on its physical bound; the others' errors with it held there)"
@@ -322,8 +322,14 @@ class FitResult:
         return "\n".join(lines)
 
 
-def _end(value):
-    return "bound" if value is None else f"{value:.6g}"
+def _end(value, std=None):
+    """An interval's end as printed: 6 digits, or as many more as the standard error needs to show it apart from
+    the value (eps = 0.99999983 +/- 3e-8 would print its ends as 1)."""
+    if value is None:
+        return "bound"
+    finite = std and value and math.isfinite(std) and math.isfinite(value)
+    digits = int(np.clip(math.ceil(math.log10(abs(value) / std)) + 2, 6, 17)) if finite else 6
+    return f"{value:.{digits}g}"
 
 
 def json_ready(value):
