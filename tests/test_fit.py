@@ -239,6 +239,25 @@ def test_p_value_is_the_chi2_survival_function_with_absolute_weights(default_dat
     assert f"p = {result.p_value:.3g}" in result.report() and not result.misfit
 
 
+def test_errors_far_larger_than_the_scatter_are_warned_of_by_the_lower_tail():
+    """mu_err 5 times the scatter (percent read as hundredths, or ranges for standard deviations): chi^2 far below
+    its dof, P(chi^2_dof <= chi^2) against scipy.stats, one line of warning, and the fit still a result."""
+    from scipy import stats
+
+    rng = np.random.default_rng(8)
+    N = np.geomspace(60, 1e4, 40)
+    mu = np.asarray(granjax.mu(N, 0.95, 5.0, 0.45)) * (1 + 0.01 * rng.standard_normal(40))
+    overstated = fit.fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=0.45, mu_err=0.05 * mu, name="overstated"),
+                         intervals=False)
+    below = stats.chi2.cdf(overstated.chi2, overstated.dof)
+    assert overstated.trusted and below < 1e-3 and overstated.p_value > 0.5
+    assert f"P(chi2_dof <= chi2) = {below:.2g}" in overstated.misfit and "far less than mu_err" in overstated.misfit
+    assert overstated.misfit in overstated.report()
+    honest = fit.fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=0.45, mu_err=0.01 * mu, name="honest"),
+                     intervals=False)
+    assert stats.chi2.cdf(honest.chi2, honest.dof) > 1e-3 and not honest.misfit
+
+
 def test_the_p_value_function_matches_high_precision_on_random_draws_and_corners():
     """P(chi^2_dof >= chi2) = Q(dof/2, chi2/2) against mpmath at 40 digits, on draws it was not tuned to and on
     corners: dof 1 and 2, chi2 -> 0, the far tail (down to 1e-306), chi2 beyond 1490 (where e^-chi2/2 underflows)

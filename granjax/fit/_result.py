@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from ._kinks import at_onset, kink_note, points_at_onset, sides_of_the_kink
-from ._statistics import goodness_of_fit, information_criteria
+from ._statistics import chi2_distribution, goodness_of_fit, information_criteria
 
 __all__ = ["BOUND_MARGIN", "CONDITION_LIMIT", "MISFIT_P_VALUE", "FitResult", "Identifiability", "LocalMinimum",
            "Search", "Status", "bounds_reached", "json_ready", "physical_bound"]
@@ -207,12 +207,21 @@ class FitResult:
 
     @property
     def misfit(self) -> str:
-        """One line where p < `MISFIT_P_VALUE`: the model does not describe the data within mu_err; else ""."""
-        if self.p_value is None or not self.p_value < MISFIT_P_VALUE:
+        """One line where chi^2 is improbable under mu_err, else "": p < `MISFIT_P_VALUE` (the model does not
+        describe the data within mu_err), or P(chi^2_dof <= chi2) below it (the scatter is far below mu_err)."""
+        if self.p_value is None:
             return ""
-        return (f"chi2 = {self.chi2:.4g} on {self.dof} dof (p = {self.p_value:.2g} < {MISFIT_P_VALUE:g}): the model "
-                "does not describe the data within mu_err (a finding about the model or the errors, not a failed "
-                "fit)")
+        if self.p_value < MISFIT_P_VALUE:
+            return (f"chi2 = {self.chi2:.4g} on {self.dof} dof (p = {self.p_value:.2g} < {MISFIT_P_VALUE:g}): the "
+                    "model does not describe the data within mu_err (a finding about the model or the errors, not a "
+                    "failed fit)")
+        below = chi2_distribution(self.chi2, self.dof)
+        if below < MISFIT_P_VALUE:
+            return (f"chi2 = {self.chi2:.4g} on {self.dof} dof (P(chi2_dof <= chi2) = {below:.2g} < "
+                    f"{MISFIT_P_VALUE:g}): the data scatter far less than mu_err says (are they standard deviations "
+                    "of mu, in mu's units, and not percent or ranges?); the standard errors and intervals take mu_err "
+                    "as given and are then too wide")
+        return ""
 
     @property
     def per_label(self) -> dict:

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from scipy.special import chdtrc, fdtri, gammaincinv
+from scipy.special import chdtr, chdtrc, fdtri, gammaincinv
 
 __all__ = ["LEVELS", "Criteria", "chi2_survival", "delta_chi2_threshold", "goodness_of_fit", "information_criteria"]
 
@@ -52,6 +52,11 @@ def delta_chi2_threshold(level: float, n_points: int, chi2_min: float, absolute_
 def chi2_survival(chi2: float, dof: int) -> float:
     """P(chi^2_dof >= chi2), ``scipy.special.chdtrc``: the regularised upper incomplete gamma Q(dof/2, chi2/2)."""
     return float(chdtrc(dof, chi2))
+
+
+def chi2_distribution(chi2: float, dof: int) -> float:
+    """P(chi^2_dof <= chi2), ``scipy.special.chdtr``: the lower tail, small where the scatter is far below sigma."""
+    return float(chdtr(dof, chi2))
 
 
 def goodness_of_fit(chi2: float, dof: int, absolute_sigma: bool) -> tuple[float | None, str]:
