@@ -168,3 +168,23 @@ def test_the_corner_plot_draws_a_parameter_that_spans_decades_on_a_log_axis(draw
     # The grid's lower row: eps's column linear, a's column logarithmic.
     scales = sorted((axis.get_position().x0, axis.get_xscale()) for axis in axes if axis.get_position().y0 < 0.3)
     assert [scale for _, scale in scales] == ["linear", "log"]
+
+
+def test_the_legend_names_each_fluid_while_it_has_room_and_the_rest_in_one_unmarked_entry():
+    from granjax.plot import _style
+
+    def keys(fluids, beside):
+        made = data.BagnoldData.from_arrays(N=np.geomspace(10, 1e4, len(fluids)), mu=0.5, nu=0.4, fluid=fluids)
+        return _style.Symbols(made).fluid_keys(beside=beside)
+
+    five = [f"fluid {k}" for k in range(5)]
+    handles, labels = keys(five, beside=11)
+    assert labels == [f"data, {fluid}" for fluid in five]
+    # Each listed fluid shows its own marker: open, filled, then the next shape open and filled.
+    assert [(handle.get_marker(), handle.get_markerfacecolor() == "white") for handle in handles] == [
+        (_style.SHAPES[k // 2], k % 2 == 0) for k in range(5)]
+    twenty = [f"fluid {k}" for k in range(20)]
+    handles, labels = keys(twenty, beside=11)
+    assert labels[:4] == [f"data, {fluid}" for fluid in twenty[:4]]
+    assert labels[4] == "and 16 more fluids: " + ", ".join(twenty[4:]) and handles[4].get_marker() == "None"
+    assert len(keys(twenty, beside=0)[1]) == _style.LEGEND_ENTRIES

@@ -119,8 +119,9 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
         low, high = band.band(BAND_Z)
         axis.fill_between(curve.N, low, high, color=symbols.colour(curve.nu), alpha=0.3, lw=0, zorder=2)
     data_points(axis, data, symbols)
-    handles, labels = symbols.fluid_keys()
     colour_handles, colour_labels = symbols.colour_keys()
+    beside = len(colour_labels) + len(style_keys) + any(True for _ in bands) + len(paper) + len(limits)
+    handles, labels = symbols.fluid_keys(beside=beside)
     handles += [*colour_handles, *(line for line, _ in style_keys)]
     labels += [*colour_labels, *(label for _, label in style_keys)]
     if any(True for _ in bands):
@@ -249,7 +250,7 @@ def sensitivities(sensitivity, data, path, result=None) -> None:
         if data.synthetic:
             mark_synthetic(axis)
     handles, labels = symbols.colour_keys("curves and points")
-    fluid_handles, fluid_labels = symbols.fluid_keys("at the data points")
+    fluid_handles, fluid_labels = symbols.fluid_keys("at the data points", beside=len(labels) + len(style_keys))
     handles += [*(line for line, _ in style_keys), *fluid_handles]
     labels += [*(label for _, label in style_keys), *fluid_labels]
     symbols.colour_bar(figure, axes[-1])
@@ -309,8 +310,8 @@ def comparison(data, models, path) -> None:
     for axis in axes[1, 1:]:
         axis.set_ylabel("")
     axes[0, 0].set_ylabel(r"stress ratio $\mu = s/p$")
-    handles, labels = symbols.fluid_keys()
     colours = symbols.colour_keys("data and model")
+    handles, labels = symbols.fluid_keys(beside=len(colours[1]) + len(keys))
     handles += [*colours[0], *(line for line, _ in keys)]
     labels += [*colours[1], *(label.replace("fit", "model", 1) for _, label in keys)]
     legend(axes[0, -1], handles, labels, fontsize=7, loc="upper left", bbox_to_anchor=(1.04, 1.0))

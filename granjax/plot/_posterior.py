@@ -233,8 +233,9 @@ def predictive(data, bands, path, title="") -> None:
         mark_synthetic(axis)
         mark_synthetic(relative, fontsize=14)
     axis.set_title(text, fontsize=10, parse_math=False)
-    handles, labels = symbols.fluid_keys()
     colour_handles, colour_labels = symbols.colour_keys("data and posterior")
+    lines = len(styles) if 1 < len(label_sets) <= 3 else 1
+    handles, labels = symbols.fluid_keys(beside=len(colour_labels) + lines + len({float(b.level) for b in bands}))
     handles += colour_handles
     labels += colour_labels
     for labels_of, style in (styles.items() if 1 < len(label_sets) <= 3 else [((), "-")]):

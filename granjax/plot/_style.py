@@ -37,7 +37,9 @@ MAX_COLOURS = 6
 """Up to this many concentrations each have a colour of their own and a legend entry; more share a colour map and
 a colour bar."""
 MAX_FLUIDS = 3
-"""Beyond one more than this many fluids, the first this many have a legend entry each and the rest one."""
+"""The fluids a legend names one by one at least; more where the legend has room (`LEGEND_ENTRIES`)."""
+LEGEND_ENTRIES = 16
+"""The most entries of one legend: beyond, the fluids that do not fit share one entry."""
 LEGEND_WIDTH = 36
 """Characters a legend line holds at its font size in the space beside the axes; a longer label wraps, and is cut
 after two lines."""
@@ -193,11 +195,12 @@ class Symbols:
         colour = self.colour(nu)
         return {"marker": shape, "color": colour, "mec": colour, "mfc": colour if filled else "white", "ms": ms}
 
-    def fluid_keys(self, what="data"):
-        """(handles, labels) for the fluids, each "``what``, fluid": one each up to `MAX_FLUIDS`, then one for the
-        rest."""
+    def fluid_keys(self, what="data", beside=0):
+        """(handles, labels) for the fluids, each "``what``, fluid": one each as far as a legend of ``beside``
+        other entries has room (`LEGEND_ENTRIES`, and `MAX_FLUIDS` at least), then one, unmarked, naming the rest."""
         handles, labels = [], []
-        listed = self.fluids if len(self.fluids) <= MAX_FLUIDS + 1 else self.fluids[:MAX_FLUIDS]
+        room = max(MAX_FLUIDS + 1, LEGEND_ENTRIES - beside)
+        listed = self.fluids if len(self.fluids) <= room else self.fluids[:room - 1]
         for fluid in listed:
             shape, filled = self.marker(fluid)
             handles.append(Line2D([], [], ls="none", marker=shape, color="0.3", mfc="0.3" if filled else "white",
@@ -205,8 +208,9 @@ class Symbols:
             labels.append(f"{what}, {fluid}" if fluid else what)
         rest = len(self.fluids) - len(listed)
         if rest:
-            handles.append(Line2D([], [], ls="none", marker=SHAPES[1], color="0.3", mfc="white", ms=6))
-            labels.append(f"and {rest} more fluids (markers repeat after {2 * len(SHAPES)})")
+            # No marker: any would be some listed fluid's, or one of the rest's alone.
+            handles.append(Line2D([], [], ls="none"))
+            labels.append(f"and {rest} more fluids: {', '.join(self.fluids[len(listed):])}")
         return handles, labels
 
     def colour_keys(self, what="data and fit"):
