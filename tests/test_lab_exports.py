@@ -171,10 +171,12 @@ def test_the_command_fits_the_export_with_column_maps_only(files, reference, tmp
                                [reference["eps"], reference["a"], reference.chi2], rtol=1e-9)
 
 
-def test_a_diameter_in_mm_read_as_metres_is_fitted_with_a_warning_in_the_printout_and_fit_json(files, tmp_path):
+def test_a_diameter_in_mm_read_as_metres_is_fitted_with_a_warning_in_the_printout_and_fit_json(tmp_path):
     maps = [argument for column, header in GERMAN.items() for argument in ("--column", f"{column}={header}")]
-    completed = commands.in_process("fit_bagnold", ["--data", files["export"], *maps, "--unit", "d=m", "--no-plot",
-                                                    "--out", tmp_path])
+    # The units row leaves d's unit out: its values, in mm, are read as metres.
+    unitless = tmp_path / "export.csv"
+    unitless.write_bytes(german_export().replace(b";[mm];", b";;", 1))
+    completed = commands.in_process("fit_bagnold", ["--data", unitless, *maps, "--no-plot", "--out", tmp_path])
     warning = "d runs to 1.3 m, outside the plausible laboratory range 1e-06 to 0.1 m: is it in mm?"
     assert f"WARNING: data: {warning}" in completed.stderr.splitlines(), completed.stderr
     assert json.loads((tmp_path / "fit.json").read_text())["warnings"] == [warning]
