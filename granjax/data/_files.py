@@ -24,7 +24,7 @@ SPREADSHEETS = (".xlsx", ".xlsm", ".xls", ".ods")
 """The file name endings read as spreadsheets, by pandas.read_excel with python-calamine (the ``excel`` extra)."""
 _COMMENT = re.compile(r"^[ \t]*#(.*?)\r?$", re.MULTILINE)
 _DECIMAL_POINT = re.compile(r"[+-]?(?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
-_EXCEL_SEPARATOR = re.compile(r"sep=([,;\t])\r?", re.IGNORECASE)  # Excel's CSV exports name their separator so
+_EXCEL_SEPARATOR = re.compile(r"sep=([,;\t])\r?", re.IGNORECASE)  # Excel's line before a header: its separator
 
 
 def as_data(data, nu_max: float = NU_MAX, columns=None, units=None, ignore=None) -> BagnoldData:

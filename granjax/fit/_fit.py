@@ -223,14 +223,16 @@ def _resolvable(result):
 
 
 def _smallest_threshold(result):
-    return min(delta_chi2_threshold(level, result.n_points, result.chi2, result.absolute_sigma, result.search.problem.k)
+    k = result.search.problem.k
+    return min(delta_chi2_threshold(level, result.n_points, result.chi2, result.absolute_sigma, k)
                for level in LEVELS.values())
 
 
 def _unresolvable(result):
     """The note on intervals that the profile cannot resolve (`_resolvable`)."""
     if not result.absolute_sigma and result.chi2 <= result.search.problem.chi2_floor:
-        return "with unit weights and chi^2 at its floor, the profile cannot resolve intervals; the standard errors stand"
+        return ("with unit weights and chi^2 at its floor, the profile cannot resolve intervals; the standard errors "
+                "stand")
     rounding = result.search.problem.chi2_rounding(result.residuals)
     return (f"chi^2 = {result.chi2:.4g} carries a rounding of about {rounding:.2g}, not far enough below the "
             f"profile's threshold {_smallest_threshold(result):.3g} for the profile to resolve intervals (mu_err is "

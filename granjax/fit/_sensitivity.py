@@ -72,9 +72,11 @@ def along(problem, Z, N, nu, labels, repeat=None):
 
     Through the fit's kernel, with mu = 0 and unit weights (its residuals are then mu itself),
     in chunks of the smallest compiled length the fit has (that of its scan's subset, `SCAN_POINTS`
-    points): a kernel compiled for a million points would cost as much for each chunk of a grid. ``nu`` is a number or an array of N's
-    shape. ``labels`` is one mapping {parameter: label}, or, with ``repeat``, a list of them,
-    each for ``repeat`` consecutive points of N. **Returns:** arrays (m, len(N)) and (m, len(N), k).
+    points): a kernel compiled for a million points would cost as much for each chunk of a grid.
+    ``nu`` is a number or an array of N's shape. ``labels`` is one mapping {parameter: label}, or,
+    with ``repeat``, a list of them, each for ``repeat`` consecutive points of N.
+
+    **Returns:** arrays (m, len(N)) and (m, len(N), k).
     """
     N = np.asarray(N, np.float64)
     nu = np.broadcast_to(np.asarray(nu, np.float64), N.shape)
