@@ -13,7 +13,7 @@ from scipy.optimize import minimize_scalar
 
 import granjax
 from granjax import data, fit
-from granjax.fit._kinks import on_surface
+from granjax.fit._kinks import on_surface, points_at_onset
 from granjax.fit._problem import Problem, jacobian
 from tests.support.synthetic import write_labels_csv
 
@@ -36,14 +36,39 @@ def _label_minimum(N, mu, mu_err, nu, eps):
     return float(np.exp(found.x)), float(found.fun)
 
 
-def test_per_label_optimum_agrees_with_independent_one_label_fits(tmp_path):
-    write_labels_csv(tmp_path / "labels.csv", 60, seed=11, points=(3, 5))
-    dataset = data.load(tmp_path / "labels.csv")
+def _fifty_runs():
+    """50 runs of 5 points each from N = 20 to 2e4, at two concentrations, 4 % scatter, written to 6 digits as a
+    lab's file holds them: an optimum on a kink surface of three points at their onset, two of which a polish
+    on the first one's surface stalls on."""
+    rng = np.random.default_rng(3)
+    columns = {"N": [], "mu": [], "nu": [], "mu_err": [], "series": []}
+    for k in range(50):
+        nu = 0.375 if k % 2 else 0.555
+        N = np.geomspace(20, 2e4, 5) * rng.uniform(0.8, 1.2)
+        mu = np.asarray(granjax.mu(N, 0.95, 5.0, nu)) * np.exp(0.04 * rng.standard_normal(5))
+        for name, values in (("N", N), ("mu", mu), ("mu_err", 0.05 * mu)):
+            columns[name] += [float(f"{value:.6g}") for value in values]
+        columns["nu"] += [nu] * 5
+        columns["series"] += [f"run {k:02d}"] * 5
+    return data.BagnoldData.from_arrays(**columns, name="fifty runs")
+
+
+@pytest.mark.parametrize("case", ["60 labels", "50 runs on three kinks"])
+def test_per_label_optimum_agrees_with_independent_one_label_fits(tmp_path, case):
+    if case == "60 labels":
+        write_labels_csv(tmp_path / "labels.csv", 60, seed=11, points=(3, 5))
+        dataset = data.load(tmp_path / "labels.csv")
+    else:
+        dataset = _fifty_runs()
     result = fit.fit(dataset, per={"a": "series"}, intervals=False)
     assert result.converged and result.trusted, result.message
     eps = result.values["eps"]
     labels = sorted(set(dataset.series.tolist()))
-    assert len(labels) == 60
+    assert len(labels) == {"60 labels": 60, "50 runs on three kinks": 50}[case]
+    if case != "60 labels":
+        problem = result.search.problem
+        at_onset = points_at_onset(problem, problem.unconstrained([result[name] for name in problem.names]))
+        assert len(at_onset) >= 2, at_onset
 
     def profile(eps):
         found = {}

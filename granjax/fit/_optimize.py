@@ -37,8 +37,11 @@ it. That is a minimum of chi^2 where the Lagrange multipliers of the constraints
 right sign: the one-sided slopes of chi^2 along each constrained z_j, into the clamped side
 and into the other, must both be non-negative (to within the slope that moves the optimum
 by ``tolerance`` standard errors). A constraint whose multiplier has the wrong sign is
-dropped and the surface of the rest solved again: the active-set method. optax has no
-constrained minimizer for a surface that is not a box, hence this step.
+dropped and the surface of the rest solved again; a polish that stalls on the surface at a
+further point at its onset (along a coordinate still free) takes that constraint in: the
+active-set method. optax has no constrained minimizer for a surface that is not a box, hence
+this step. Beyond `SEPARABLE_POLISH` coordinates a surface, like the whole space, is first
+solved by scipy's ``least_squares`` in its free coordinates.
 """
 
 from __future__ import annotations
@@ -279,13 +282,10 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
     free = np.isnan(held) & (constrained < 0)
     known = None
     if least_squares_first(problem):
-        rows = np.flatnonzero(np.all(constrained < 0, axis=1))
-        if len(rows):
-            Z[rows], evaluated = least_squares_polish(problem, Z[rows], held[rows])
-            # Where least_squares evaluated every row at its end, the first iteration below starts from those.
-            if len(rows) == m and all(pair is not None for pair in evaluated):
-                known = (Z.copy(), np.stack([r for r, _ in evaluated]),
-                         np.stack([J for _, J in evaluated]) * free[:, None, :])
+        Z, evaluated = least_squares_polish(problem, Z, held, constrained)
+        # Where least_squares evaluated every row at its end, the first iteration below starts from those.
+        if all(pair is not None for pair in evaluated):
+            known = (Z.copy(), np.stack([r for r, _ in evaluated]), np.stack([J for _, J in evaluated]) * free[:, None, :])
     Y = Z.copy()
     states = [None] * m
     scale, start = np.ones(Y.shape), None
@@ -446,9 +446,10 @@ def least_squares_first(problem) -> bool:
 LEAST_SQUARES_EVALUATIONS = 200
 
 
-def least_squares_polish(problem, seeds, held=None, evaluations=LEAST_SQUARES_EVALUATIONS):
+def least_squares_polish(problem, seeds, held=None, constrained=None, evaluations=LEAST_SQUARES_EVALUATIONS):
     """The seeds moved by scipy's ``least_squares`` (trust-region reflective), the coordinates ``held`` (not NaN)
-    kept at their values.
+    kept at their values, and those ``constrained`` (>= 0) on their kink surface (`granjax.fit._kinks.on_surface`:
+    a row on one is solved in the others, with the dense Jacobian through the surface, `_embedded`).
 
     Two cases have a cheaper route to the optimum than L-BFGS, whose line search evaluates the
     model on every point at each of its trial steps:
@@ -470,13 +471,15 @@ def least_squares_polish(problem, seeds, held=None, evaluations=LEAST_SQUARES_EV
     Z = np.array(seeds, np.float64, ndmin=2)
     m, k = Z.shape
     held = np.full((m, k), np.nan) if held is None else held
+    constrained = np.full((m, k), -1, np.int32) if constrained is None else constrained
     Z = np.where(np.isnan(held), Z, held)
     n = len(problem.points)
-    sparse = problem.k > SEPARABLE_POLISH
     where = columns(problem.structure, problem.points.groups, n, np)
     ends = [None] * m
     for row in range(m):
-        free = np.isnan(held[row])
+        surface = bool(np.any(constrained[row] >= 0))
+        sparse = problem.k > SEPARABLE_POLISH and not surface
+        free = np.isnan(held[row]) & (constrained[row] < 0)
         # Free coordinates renumbered; a held one's entries are dropped from the sparse Jacobian.
         index = np.full(k, -1)
         index[free] = np.arange(free.sum())
@@ -490,7 +493,11 @@ def least_squares_polish(problem, seeds, held=None, evaluations=LEAST_SQUARES_EV
                 z = Z[row].copy()
                 z[free] = x
                 evaluated.clear()
-                evaluated[key] = problem.evaluate(z[None], dense=not sparse)
+                if surface:
+                    _, r, J = _embedded(problem, z[None], held[row][None], constrained[row][None])
+                    evaluated[key] = (r, J)
+                else:
+                    evaluated[key] = problem.evaluate(z[None], dense=not sparse)
             return evaluated[key]
 
         def residuals(x):
@@ -510,7 +517,9 @@ def least_squares_polish(problem, seeds, held=None, evaluations=LEAST_SQUARES_EV
                               tr_solver="lsmr" if sparse else "exact", x_scale="jac", max_nfev=evaluations,
                               **({} if sparse else dict(ftol=ROUNDING, xtol=1e-10, gtol=ROUNDING)))
         Z[row][free] = found.x
-        if not sparse and found.x.tobytes() in evaluated:
+        if surface:
+            Z[row] = on_surface(problem.structure, Z[row], constrained[row], problem.points, np)
+        elif not sparse and found.x.tobytes() in evaluated:
             r, J = evaluated[found.x.tobytes()]
             ends[row] = (r[0], J[0])
     return Z, ends
@@ -531,7 +540,10 @@ def minimum_on_kinks(problem, end, tolerance):
     """
     active = at_onset(problem, end.z)
     z = end.z.copy()
-    while active:
+    # Each step adds a coordinate or drops one: a bound on the steps, not a tolerance.
+    for _ in range(2 * problem.k + 1):
+        if not active:
+            return None
         constrained = np.full((1, problem.k), -1, np.int32)
         for j, i in active.items():
             constrained[0, j] = i
@@ -539,6 +551,13 @@ def minimum_on_kinks(problem, end, tolerance):
         if not np.isfinite(on.chi2):
             return None
         z = on.z
+        # Stalled on the surface at a further kink (another point at its onset along a coordinate still free):
+        # that constraint blocks the step, and joins the active set.
+        blocking = {j: i for j, i in at_onset(problem, z).items() if j not in active} \
+            if on.status is Status.STALLED else {}
+        if blocking:
+            active = {**active, **blocking}
+            continue
         wrong = _wrong_multipliers(problem, z, active, tolerance)
         if not wrong:
             # Confirmed without the surface too: no point a hair away in any coordinate is lower.
