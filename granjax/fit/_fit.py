@@ -107,7 +107,7 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
 
     if intervals:
         timer = time.perf_counter()
-        while result.converged and result.std is not None and _resolvable(result):
+        while result.converged and result.std is not None and _unresolved(result) is None:
             found, interval_notes, lower = profile_intervals(result, names=_profiled(problem))
             if lower is None:
                 note = profile_note(result)
@@ -121,8 +121,9 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
             notes.append(f"the profile likelihood found chi^2 lower than the fit's (by {chi2_before - end.chi2:.3g}): "
                          "the fit went on from there")
             result = _result(problem, ranked, optimizer, tolerance, start, timings, notes)
-        if result.converged and result.std is not None and not _resolvable(result):
-            result = result.with_intervals(None, [_unresolvable(result)])
+        unresolved = _unresolved(result) if result.converged and result.std is not None else None
+        if unresolved:
+            result = result.with_intervals(None, [unresolved])
         result = result.with_timings(intervals=time.perf_counter() - timer)
     if result.identifiability is Identifiability.ON_BOUND and result.status is not Status.NONFINITE:
         given = dict(zip(problem.names, start))
@@ -212,31 +213,23 @@ RESOLUTION = 1e-3
 """The profile is resolved where chi^2's rounding at the optimum is below this fraction of its smallest threshold."""
 
 
-def _resolvable(result):
-    """Whether chi^2's rounding at the optimum (`Problem.chi2_rounding`) lies below `RESOLUTION` of the profile's
-    smallest threshold: not for data fitted to rounding with unit weights, nor where mu_err is so much smaller
-    than the misfit that chi^2's rounding passes 1."""
+def _unresolved(result):
+    """Why the profile cannot resolve intervals at this optimum, or None where it can: chi^2's rounding there
+    (`Problem.chi2_rounding`) must lie below `RESOLUTION` of the profile's smallest threshold. Not so for data
+    fitted to rounding with unit weights, nor where mu_err is so much smaller than the misfit that chi^2's
+    rounding passes 1."""
     problem = result.search.problem
     if not result.absolute_sigma and result.chi2 <= problem.chi2_floor:
-        return False
-    return problem.chi2_rounding(result.residuals) < RESOLUTION * _smallest_threshold(result)
-
-
-def _smallest_threshold(result):
-    k = result.search.problem.k
-    return min(delta_chi2_threshold(level, result.n_points, result.chi2, result.absolute_sigma, k)
-               for level in LEVELS.values())
-
-
-def _unresolvable(result):
-    """The note on intervals that the profile cannot resolve (`_resolvable`)."""
-    if not result.absolute_sigma and result.chi2 <= result.search.problem.chi2_floor:
         return ("with unit weights and chi^2 at its floor, the profile cannot resolve intervals; the standard errors "
                 "stand")
-    rounding = result.search.problem.chi2_rounding(result.residuals)
+    rounding = problem.chi2_rounding(result.residuals)
+    smallest = min(delta_chi2_threshold(level, result.n_points, result.chi2, result.absolute_sigma, problem.k)
+                   for level in LEVELS.values())
+    if rounding < RESOLUTION * smallest:
+        return None
     return (f"chi^2 = {result.chi2:.4g} carries a rounding of about {rounding:.2g}, not far enough below the "
-            f"profile's threshold {_smallest_threshold(result):.3g} for the profile to resolve intervals (mu_err is "
-            "very much smaller than the misfit); the standard errors stand")
+            f"profile's threshold {smallest:.3g} for the profile to resolve intervals (mu_err is very much smaller "
+            "than the misfit); the standard errors stand")
 
 
 def _start(problem, start):

@@ -213,8 +213,8 @@ def sensitivities(sensitivity, data, path, result=None) -> None:
     jump to the grain-inertia branch is drawn as a jump.
     """
     names = sensitivity.names[:MAX_PANELS]
-    title = (f"{untrusted(result)}{data_title(data)}: sensitivity of the stress ratio to the parameters at the fit (forward-mode "
-             "derivatives through the implicit inverse e(N); shaded: Bagnold's regimes)")
+    title = (f"{untrusted(result)}{data_title(data)}: sensitivity of the stress ratio to the parameters at the fit "
+             "(forward-mode derivatives through the implicit inverse e(N); shaded: Bagnold's regimes)")
     if len(sensitivity.names) > MAX_PANELS:
         title += f"; the first {MAX_PANELS} of {len(sensitivity.names)} parameters, every one in points.csv"
     panel, symbols = 4.0, Symbols(data)

@@ -235,13 +235,14 @@ def predictive(data, bands, path, title="") -> None:
     axis.set_title(text, fontsize=10, parse_math=False)
     colour_handles, colour_labels = symbols.colour_keys("data and posterior")
     lines = len(styles) if 1 < len(label_sets) <= 3 else 1
-    handles, labels = symbols.fluid_keys(beside=len(colour_labels) + lines + len({float(b.level) for b in bands}))
+    levels = sorted({float(band.level) for band in bands})
+    handles, labels = symbols.fluid_keys(beside=len(colour_labels) + lines + len(levels))
     handles += colour_handles
     labels += colour_labels
     for labels_of, style in (styles.items() if 1 < len(label_sets) <= 3 else [((), "-")]):
         handles.append(Line2D([], [], color="0.3", lw=1.5, ls=style))
         labels.append(", ".join(["posterior median", *(f"{name} of {label}" for name, label in labels_of)]))
-    for level in sorted({float(band.level) for band in bands}):
+    for level in levels:
         handles.append(Patch(color="0.5", alpha=0.35, lw=0))
         labels.append(f"{100 * level:g} % central band of the posterior")
     legend(axis, handles, labels, fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
