@@ -218,14 +218,18 @@ BAD_UNITS = {
                                "not [length]; d is in m"),
     "pure number for a length": ("d [-]", "lab.csv, column 'd': the unit '-' has the dimension dimensionless, not "
                                           "[length]; d is in m"),
+    # pint reads an angle as a pure number, so rpm would pass for 2 pi/60 1/s.
+    "rotation speed": ("d,shear_rate [rpm]", "lab.csv, column 'shear_rate': the unit 'rpm' holds an angle, which no "
+                                             "column's unit does (a rotation speed, rpm, becomes a shear rate only "
+                                             "through the rheometer's geometry); shear_rate is in 1/s"),
 }
 
 
 @pytest.mark.parametrize("case", BAD_UNITS)
 def test_a_bad_unit_exits_2_naming_the_column_and_the_unit(tmp_path, case):
     header, expected = BAD_UNITS[case]
-    path = write(tmp_path, "lab.csv", f"shear_rate,viscosity,rho_p,{header},nu,mu\n10,1e-3,1000,1,0.5,0.5\n"
-                                      "20,1e-3,1000,1,0.5,0.4\n")
+    columns = f"shear_rate,viscosity,rho_p,{header}" if "shear_rate" not in header else f"viscosity,rho_p,{header}"
+    path = write(tmp_path, "lab.csv", f"{columns},nu,mu\n10,1e-3,1000,1,0.5,0.5\n20,1e-3,1000,1,0.5,0.4\n")
     completed = commands.in_process("fit_bagnold", ["--data", path, "--no-plot", "--out", tmp_path / "out"])
     assert completed.returncode == 2 and completed.stderr.startswith(f"fit_bagnold.py: error: {expected}"), \
         completed.stderr
@@ -238,6 +242,8 @@ def test_units_from_the_command_line_and_from_python_with_their_errors(tmp_path)
     completed = commands.in_process("fit_bagnold", ["--data", path, "--unit", "nu=mm", *out])
     assert completed.returncode == 2 and "lab.csv, column 'nu': the unit 'mm' has the dimension [length], not " \
         "dimensionless; nu is a pure number (-, 1, % or no unit)" in completed.stderr, completed.stderr
+    assert problems_of(data.load, path)[0] == "lab.csv, line 2 (data row 1), column 'nu': 50 is outside the valid " \
+        "range (0, nu_max = 0.74) (a percentage? give its unit: nu [%] in the header, or --unit nu=%)"
     completed = commands.in_process("fit_bagnold", ["--data", path, "--unit", "mm", *out])
     assert completed.returncode == 2 and "--unit takes NAME=VALUE, e.g. --unit d=mm; not 'mm'" in completed.stderr
     assert problems_of(data.load, path, units={"viscosity": "mPa s", "d": "mm", "nu": "%", "N": "-"}) == [
@@ -331,11 +337,26 @@ def test_spreadsheets_are_located_by_sheet_row_and_column(files, tmp_path, monke
         "shear_rate, viscosity, rho_p, d by Eq. 8)"]
     assert problems_of(data.load, path, sheet="Tabelle1") == [
         "bad.xlsx: no sheet 'Tabelle1'; its sheets are 'Messung', 'Notizen'"]
+    book.move_sheet("Notizen", offset=-1)
+    book.save(tmp_path / "notes_first.xlsx")
+    assert problems_of(data.load, tmp_path / "notes_first.xlsx")[-1] == (
+        "(read sheet 'Notizen'; the others are 'Messung': --sheet or sheet= names one)")
     completed = commands.in_process("fit_bagnold", ["--data", path, "--sheet", "Messung", "--no-plot",
                                                     "--out", tmp_path / "out"])
     assert completed.returncode == 2 and "bad.xlsx, sheet 'Messung', row 6 (data row 3), column 'd'" in completed.stderr
-    (tmp_path / "not.xlsx").write_text("N,mu,nu\n")
-    assert problems_of(data.load, tmp_path / "not.xlsx")[0].startswith("not.xlsx: cannot be read as a spreadsheet")
+    # A file is what its first bytes say: instruments write tab-separated text under .xls.
+    (tmp_path / "text.xls").write_text("N\tmu\tnu\n100\t0.5\t0.4\n200\t0.4\t0.4\n", encoding="utf-16")
+    as_text = data.load(tmp_path / "text.xls")
+    assert as_text.N.tolist() == [100, 200] and as_text.notes == (
+        "read as utf-16 text (found; --encoding or encoding= names another)",
+        "read as text: no spreadsheet, despite its name")
+    (tmp_path / "book.csv").write_bytes(path.read_bytes())
+    assert problems_of(data.load, tmp_path / "book.csv") == [
+        "book.csv: a spreadsheet (or another zip archive) under a text file's name: give it its ending (.xlsx, .xlsm, "
+        ".xls, .ods)"]
+    (tmp_path / "broken.xlsx").write_bytes(b"PK\x03\x04 not a zip")
+    assert problems_of(data.load, tmp_path / "broken.xlsx")[0].startswith("broken.xlsx: cannot be read as a "
+                                                                          "spreadsheet")
     monkeypatch.setitem(sys.modules, "python_calamine", None)
     assert problems_of(data.load, path) == [
         "bad.xlsx: reading a spreadsheet needs python-calamine: pip install 'granjax[excel]' (or pip install "

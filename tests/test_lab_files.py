@@ -91,7 +91,9 @@ def test_repaired_files_give_the_points_of_their_clean_twin(tmp_path, clean, var
     if variant in exports:
         tabs = variant in ("tabs", "Excel's sep=tab")
         assert repaired.comments[1:] == ("(-);(-);(-);(-);;;;".replace(";", "\t" if tabs else ";").strip(),)
-        repaired = dataclasses.replace(repaired, comments=repaired.comments[:1])  # the units row, commented out
+        assert repaired.notes[-1].startswith("1 line(s) among the data rows start with '#' and are left out")
+        # The units row, commented out.
+        repaired = dataclasses.replace(repaired, comments=repaired.comments[:1], notes=repaired.notes[:-1])
     assert_same_points(repaired, twin)
 
 

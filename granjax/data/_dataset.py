@@ -81,9 +81,8 @@ class BagnoldData:
             raise DataError([unknown_problem(name, unknown)])
         given = {column: columns[column] for column in KNOWN_COLUMNS if columns.get(column) is not None}
         comments, problems = _provenance(name, provenance)
-        problems += column_problems(name, list(given))
         cells, shape_problems = _broadcast(name, given)
-        problems += shape_problems
+        problems += column_problems(name, list(given)) + shape_problems
         if problems:
             raise DataError(problems)
         rows = len(next(iter(cells.values())))
@@ -118,15 +117,15 @@ class BagnoldData:
         problems = provenance_problems + (problems or column_problems(name, kept) + unit_problems)
         if problems:
             raise DataError(problems)
-        cells = {column: _frame_column(frame[original]) for column, original in zip(names, originals) if column}
+        # A column of numbers as float64 (checked at once), any other as its cells.
+        cells = {column: values.astype(np.float64) if (values := frame[original].to_numpy()).dtype.kind in "fiu"
+                 else values.tolist() for column, original in zip(names, originals) if column}
         rows = len(frame[originals[0]].to_numpy())
-        labels = frame.index.tolist() if hasattr(frame, "index") else None
-
-        def locate(row):
-            return f"{name}, row {row + 1}" + ("" if labels is None else f" (index {labels[row]!r})")
-
-        return validated(name, name, cells, locate, np.arange(1, rows + 1), nu_max=nu_max, text=False,
-                         comments=comments, synthetic=synthetic, units=found, notes=notes)
+        index = frame.index.tolist() if hasattr(frame, "index") else None
+        return validated(name, name, cells, lambda row: f"{name}, row {row + 1}" + (
+                         "" if index is None else f" (index {index[row]!r})"),
+                         np.arange(1, rows + 1), nu_max=nu_max, text=False, comments=comments, synthetic=synthetic,
+                         units=found, notes=notes)
 
 
 def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthetic, units=None,
@@ -140,10 +139,10 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
     """
     # Out of range, nu_max would make every N of Eq. (8) NaN rather than fail.
     valid = DOMAINS["nu_max"]
-    if not isinstance(nu_max, numbers.Real):
-        raise DataError([f"nu_max = {nu_max!r} is not a number; its valid range is {valid.describe()}"])
-    if not valid.contains(float(nu_max)):
-        raise DataError([f"nu_max = {format_value(nu_max)} is outside its valid range {valid.describe()}"])
+    if not isinstance(nu_max, numbers.Real) or not valid.contains(float(nu_max)):
+        raise DataError([f"nu_max = {format_value(nu_max)} is outside its valid range {valid.describe()}"
+                         if isinstance(nu_max, numbers.Real) else f"nu_max = {nu_max!r} is not a number; its valid "
+                         f"range is {valid.describe()}"])
     units = dict(units or {})
     factors, problems = si_factors(name, units)
     if problems:
@@ -214,12 +213,6 @@ def _broadcast(name, given):
     return {column: np.atleast_1d(array).tolist() for column, array in zip(arrays, broadcast)}, []
 
 
-def _frame_column(column):
-    """A data frame's column: a float64 array where it holds numbers (checked at once), else its cells."""
-    values = column.to_numpy()
-    return values.astype(np.float64) if values.dtype.kind in "fiu" else values.tolist()
-
-
 def _provenance(name, provenance):
     lines = provenance.splitlines() if isinstance(provenance, str) else list(provenance)
     problems = [f"{name}: provenance line {k + 1} is {line!r}, not a string"
@@ -270,12 +263,10 @@ def _real(cell, text):
             return None, None, "empty cell"
         if NUMBER.fullmatch(shown):
             return float(shown), shown, None
-        hint = ""
-        if DECIMAL_COMMA.fullmatch(shown):
-            hint = (f" (a decimal comma: write {shown.replace(',', '.')}; decimal commas are read only in files "
-                    "separated by semicolons or tabs)")
-        elif "_" in shown and NUMBER.fullmatch(shown.replace("_", "")):
-            hint = f" (digits grouped by '_': write {shown.replace('_', '')})"
+        hint = (f" (a decimal comma: write {shown.replace(',', '.')}; decimal commas are read only in files "
+                "separated by semicolons or tabs)" if DECIMAL_COMMA.fullmatch(shown) else
+                f" (digits grouped by '_': write {shown.replace('_', '')})"
+                if "_" in shown and NUMBER.fullmatch(shown.replace("_", "")) else "")
         return None, None, f"{shown!r} is not a number{hint}"
     # bool is an int to Python, but True in a column of numbers is a mistake, not a 1.
     if isinstance(cell, numbers.Real) and not isinstance(cell, bool):
@@ -287,10 +278,8 @@ def _real(cell, text):
 
 
 def _label_column(cells, rows, column, locate):
-    if cells is None:
-        return np.full(rows, "", dtype=str), []
-    if isinstance(cells, np.ndarray) and cells.dtype.kind == "U":
-        return cells, []  # a file's cells, already stripped
+    if cells is None or isinstance(cells, np.ndarray) and cells.dtype.kind == "U":  # a file's, already stripped
+        return np.full(rows, "", dtype=str) if cells is None else cells, []
     labels, problems = [], []
     for row, cell in enumerate(cells):
         if isinstance(cell, str):

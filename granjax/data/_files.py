@@ -1,6 +1,5 @@
 """Reading a lab's file: text (CSV, by `pandas.read_csv`) or a spreadsheet (`pandas.read_excel`); `as_data`."""
 
-import codecs
 import csv
 import io
 import numbers
@@ -24,6 +23,7 @@ SPREADSHEETS = (".xlsx", ".xlsm", ".xls", ".ods")
 """The file name endings read as spreadsheets, by pandas.read_excel with python-calamine (the ``excel`` extra)."""
 _COMMENT = re.compile(r"^[ \t]*#(.*?)\r?$", re.MULTILINE)
 _DECIMAL_POINT = re.compile(r"[+-]?(?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
+_SPREADSHEET_MAGIC = (b"PK\x03\x04", b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1")  # zip (xlsx, ods), OLE2 (xls)
 _EXCEL_SEPARATOR = re.compile(r"sep=([,;\t])\r?", re.IGNORECASE)  # Excel's line before a header: its separator
 
 
@@ -79,18 +79,21 @@ def load(path, nu_max: float = NU_MAX, columns: Mapping[str, str] | None = None,
     naming the path of a folder or an unreadable file; FileNotFoundError for no such file.
     """
     path = os.fspath(path)
-    name = os.path.basename(path)
+    name, raw = os.path.basename(path), _read_bytes(path)
     options = {"nu_max": nu_max, "columns": columns, "units": units, "ignore": ignore}
-    if path.lower().endswith(SPREADSHEETS):
+    # A file's first bytes say what it is, whatever its ending: instruments write tab-separated text as .xls.
+    book, ending = raw.startswith(_SPREADSHEET_MAGIC), path.lower().endswith(SPREADSHEETS)
+    if book and ending:
         return _spreadsheet(path, name, sheet, **options)
-    if sheet is not None:
-        raise DataError([f"{name}: a sheet ({sheet!r}) is for a spreadsheet ({', '.join(SPREADSHEETS)}), not a "
-                         "text file"])
-    text, notes = _decoded(name, _read_bytes(path, name), encoding)
-    return _text(name, path, text, notes, **options)
+    if book or sheet is not None:
+        raise DataError([f"{name}: a spreadsheet (or another zip archive) under a text file's name: give it its "
+                         f"ending ({', '.join(SPREADSHEETS)})" if book else f"{name}: a sheet ({sheet!r}) is for a "
+                         f"spreadsheet ({', '.join(SPREADSHEETS)}), not a text file"])
+    text, notes = _decoded(name, raw, encoding)
+    return _text(name, path, text, notes + ["read as text: no spreadsheet, despite its name"] * ending, **options)
 
 
-def _read_bytes(path, name):
+def _read_bytes(path):
     try:
         return pathlib.Path(path).read_bytes()
     except FileNotFoundError:
@@ -103,7 +106,7 @@ def _read_bytes(path, name):
 
 def _decoded(name, raw, encoding):
     """The text of a file and the note that names its encoding when it is not UTF-8."""
-    utf16 = raw.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE))
+    utf16 = raw.startswith((b"\xff\xfe", b"\xfe\xff"))  # a UTF-16 byte-order mark
     for codec in [encoding] if encoding else ["utf-16"] if utf16 else ["utf-8-sig", "cp1252"]:
         try:
             text = raw.decode(codec)
@@ -153,9 +156,13 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
         name, at(header), _split(at, header, header_text, delimiter), columns, ignore)
     problems = problems or column_problems(name, [column for column in names if column])
     body, first = text[start:], header + 1
-    if "#" in body:  # a comment line among the rows: blanked, so that every row keeps its line number
-        comments += [match[1].strip() for match in _COMMENT.finditer(body)]
-        body = _COMMENT.sub("", body)
+    among = list(_COMMENT.finditer(body)) if "#" in body else []  # said: a label can start with '#' (run #3)
+    commented = [f"{len(among)} line(s) among the data rows start with '#' and are left out as comments ({place} "
+                 f"{', '.join(str(first + body.count(chr(10), 0, match.start())) for match in among[:5])}"
+                 f"{', ...' * (len(among) > 5)}); a label that starts with '#' is data where quoted (\"#3\")"
+                 ] * bool(among)
+    comments += [match[1].strip() for match in among]
+    body = _COMMENT.sub("", body) if among else body  # blanked, so that every row keeps its line number
     numeric = [k for k, column in enumerate(names) if column in NUMERIC_COLUMNS]
     end = body.find("\n") % (len(body) + 1)
     row = _split(at, first, body[:end], delimiter) if body[:end].strip() else []
@@ -172,14 +179,15 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
         raise DataError(problems + unit_problems)
     data = re.search(r"(?m)^.*\S.*$", body)  # the first row that is not blank
     if data is None:
-        raise DataError([f"{name}: the header is there but no data rows follow (an empty table)"])
+        raise DataError([f"{name}: the header is there but no data rows follow (an empty table)"] + commented)
     commas = any(DECIMAL_COMMA.fullmatch(cell) for cell in _split(at, first, data[0], delimiter))
     decimal = "," if delimiter != "," and commas else "."
     table, line = _rows(name, at, body, first, delimiter, names, numeric, decimal)
     if delimiter != "," and any(table[names[k]].dtype.kind == "U" for k in numeric):
         _decimal_commas(name, place, table, line, [names[k] for k in numeric])
     return validated(name, path, table, lambda row: f"{at(line[row])} (data row {row + 1})", line, nu_max=nu_max,
-                     text=True, comments=tuple(comments), synthetic=False, units=found, notes=notes + header_notes)
+                     text=True, comments=tuple(comments), synthetic=False, units=found,
+                     notes=notes + header_notes + commented)
 
 
 def _split(at, number, line, delimiter):
@@ -295,21 +303,18 @@ def _spreadsheet(path, name, sheet, **options):
     import pandas
 
     try:
-        import python_calamine  # noqa: F401 (pandas' engine for every spreadsheet format)
+        book = pandas.ExcelFile(path, engine="calamine")  # python-calamine: pandas' engine for every format
     except ImportError:
         raise DataError([f"{name}: reading a spreadsheet needs python-calamine: pip install 'granjax[excel]' "
                          "(or pip install python-calamine)"]) from None
-    _read_bytes(path, name)  # a missing, unreadable file or a folder, said as for a text file
-    try:
-        book = pandas.ExcelFile(path, engine="calamine")
     except Exception as error:  # the engine's own error kinds, for a file that is no spreadsheet
         raise DataError([f"{name}: cannot be read as a spreadsheet ({type(error).__name__}: {error})"]) from None
     chosen = book.sheet_names[0] if sheet is None else sheet
+    others = book.sheet_names[1:] if sheet is None else []
     if chosen not in book.sheet_names:
         raise DataError([f"{name}: no sheet {sheet!r}; its sheets are {', '.join(map(repr, book.sheet_names))}"])
     grid = pandas.read_excel(book, sheet_name=chosen, header=None, dtype=object).to_numpy(dtype=object)
-    lines = io.StringIO()
-    writer = csv.writer(lines, lineterminator="\n")
+    writer = csv.writer(lines := io.StringIO(), lineterminator="\n")
     for row in grid:
         # repr keeps every float exact; a whole number, a run id say, is shown as the sheet shows it (7, not 7.0).
         cells = ["" if pandas.isna(cell) else format_value(cell) if isinstance(cell, numbers.Real) else str(cell)
@@ -317,4 +322,8 @@ def _spreadsheet(path, name, sheet, **options):
         while cells and cells[-1] == "":  # a row of empty cells is a blank line, as a text file has it
             cells.pop()
         writer.writerow(cells)
-    return _text(name, path, lines.getvalue(), [], place=f"sheet {chosen!r}, row", **options)
+    try:
+        return _text(name, path, lines.getvalue(), [], place=f"sheet {chosen!r}, row", **options)
+    except DataError as error:  # from the first sheet of several, perhaps the wrong one: the others named
+        named = f"(read sheet {chosen!r}; the others are {', '.join(map(repr, others))}: --sheet or sheet= names one)"
+        raise DataError(error.problems + [named] * bool(others)) from None

@@ -32,7 +32,8 @@ COLUMN_RANGES = {
     "shear_stress": _POSITIVE, "pressure": _POSITIVE, "shear_stress_err": _ERROR, "pressure_err": _ERROR,
 }
 """The valid range of each numeric column, in SI units."""
-RANGE_REASONS = {"mu_err": (0.0, "chi^2 = sum ((mu_model - mu)/mu_err)^2 cannot be finite")}
+RANGE_REASONS = {"mu_err": (0.0, "chi^2 = sum ((mu_model - mu)/mu_err)^2 cannot be finite"),
+                 "nu": (1.0, "a percentage? give its unit: nu [%] in the header, or --unit nu=%")}
 """Per column, (v, why): a value above v yet out of range gets the reason."""
 SI_UNITS = {
     "N": "", "mu": "", "nu": "", "mu_err": "", "shear_rate": "1/s", "viscosity": "Pa s", "rho_p": "kg/m^3", "d": "m",
@@ -55,12 +56,9 @@ class DataError(ValueError):
     the first `SHOWN_PROBLEMS`, then one line with the count of the rest."""
 
     def __init__(self, problems: list[str]):
-        self.problems = list(problems)
-        shown = self.problems[:SHOWN_PROBLEMS]
-        rest = len(self.problems) - len(shown)
-        if rest:
-            shown.append(f"... and {rest} more problem{'s' if rest > 1 else ''}")
-        super().__init__("\n".join(shown))
+        self.problems, rest = list(problems), len(problems) - SHOWN_PROBLEMS
+        super().__init__("\n".join(self.problems[:SHOWN_PROBLEMS]
+                                   + [f"... and {rest} more problem{'s' * (rest > 1)}"] * (rest > 0)))
 
 
 _UNIT = re.compile(r"(.*?)\s*(?:\[([^\[\]]*)\]|\(([^()]*)\))")

@@ -34,9 +34,13 @@ def si_factors(name, units):
                             f"{': ' + str(error) if str(error) else ''}); {expected}")
             continue
         target = _registry().Quantity(1.0, si or "dimensionless")
-        if quantity.dimensionality != target.dimensionality:
-            problems.append(f"{name}, column {column!r}: the unit {text!r} has the dimension {quantity.dimensionality},"
-                            f" not {target.dimensionality}; {expected}")
+        # pint takes an angle for a pure number: a rotation speed (rpm, rad/s) would pass for a rate in 1/s.
+        angle = "radian" in dict(quantity.to_root_units().unit_items())
+        if angle or quantity.dimensionality != target.dimensionality:
+            problems.append(f"{name}, column {column!r}: the unit {text!r} " + (
+                f"holds an angle, which no column's unit does (a rotation speed, rpm, becomes a shear rate only "
+                f"through the rheometer's geometry); {expected}" if angle else
+                f"has the dimension {quantity.dimensionality}, not {target.dimensionality}; {expected}"))
             continue
         factor = float(quantity.to(target.units).magnitude)
         if factor != 1.0:
