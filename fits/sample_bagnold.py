@@ -149,8 +149,10 @@ def sample_and_report(args) -> int:
         "predictive": computed - sampled,
         "total": computed - _started,
     }
-    status = _cli.RESULT if result.status is posterior.Status.MIXED else _cli.UNTRUSTED
-    record = {**result.to_dict(), "profile_likelihood": profile.to_dict(),
+    # Draws that mix on data whose unit is in doubt (granjax.data.BagnoldData.doubts) are no result to trust either.
+    mixed = result.status is posterior.Status.MIXED
+    status = _cli.RESULT if mixed and not dataset.doubts else _cli.UNTRUSTED
+    record = {**result.to_dict(), "doubts": list(dataset.doubts), "profile_likelihood": profile.to_dict(),
               "predictive": [band.to_dict() for band in bands], "data": str(args.data), "synthetic": dataset.synthetic,
               "provenance": list(dataset.comments), "timings": timings, "exit_status": status,
               "granjax_version": granjax.__version__, "blackjax_version": blackjax.__version__}
@@ -182,8 +184,10 @@ def sample_and_report(args) -> int:
         print(f"WARNING (profile likelihood): {warning.message}", file=sys.stderr)
     print(f"wrote {', '.join(written)} to {args.out}")
     if status != _cli.RESULT:
-        print(f"sample_bagnold.py: no result to trust ({result.status.message}); likely cause: "
-              f"{result.status.cause}", file=sys.stderr)
+        reason, cause = ((result.status.message, result.status.cause) if not mixed else
+                         (f"the data look mis-scaled: {'; '.join(dataset.doubts)}",
+                          "the data: state the unit of the column named, in its header (d [mm]) or by --unit"))
+        print(f"sample_bagnold.py: no result to trust ({reason}); likely cause: {cause}", file=sys.stderr)
     if not args.no_plot and not set(FIGURES) <= set(written):
         return _cli.BUG
     return status

@@ -171,15 +171,31 @@ def test_the_command_fits_the_export_with_column_maps_only(files, reference, tmp
                                [reference["eps"], reference["a"], reference.chi2], rtol=1e-9)
 
 
-def test_a_diameter_in_mm_read_as_metres_is_fitted_with_a_warning_in_the_printout_and_fit_json(tmp_path):
+def test_a_diameter_in_mm_read_as_metres_gives_no_result_to_trust_until_its_unit_is_stated(tmp_path):
     maps = [argument for column, header in GERMAN.items() for argument in ("--column", f"{column}={header}")]
-    # The units row leaves d's unit out: its values, in mm, are read as metres.
+    # The units row leaves d's unit out: its values, in mm, are read as metres, and fit as well as in mm.
     unitless = tmp_path / "export.csv"
     unitless.write_bytes(german_export().replace(b";[mm];", b";;", 1))
     completed = commands.in_process("fit_bagnold", ["--data", unitless, *maps, "--no-plot", "--out", tmp_path])
     warning = "d runs to 1.3 m, outside the plausible laboratory range 1e-06 to 0.1 m: is it in mm?"
     assert f"WARNING: data: {warning}" in completed.stderr.splitlines(), completed.stderr
-    assert json.loads((tmp_path / "fit.json").read_text())["warnings"] == [warning]
+    record = json.loads((tmp_path / "fit.json").read_text())
+    assert completed.returncode == 3 and record["warnings"] == record["doubts"] == [warning]
+    assert not record["trusted"] and record["converged"] and warning in record["message"]
+    assert record["cause"].startswith("the data: a column whose unit they do not state (SI taken)")
+    # A unit stated, SI included, is taken as meant: the warning stays, the doubt goes.
+    completed = commands.in_process("fit_bagnold", ["--data", unitless, *maps, "--unit", "d=m", "--no-plot",
+                                                    "--out", tmp_path / "stated"])
+    record = json.loads((tmp_path / "stated" / "fit.json").read_text())
+    assert completed.returncode == 0 and record["trusted"] and record["warnings"] == [warning] and not record["doubts"]
+    # Arrays are SI by contract; a frame is as a file, its column names carrying their units.
+    pandas = pytest.importorskip("pandas")
+    columns = {"shear_rate": [10.0, 100.0], "viscosity": 1e-3, "rho_p": 2500.0, "d": 1.3, "nu": 0.5, "mu": [0.5, 0.4]}
+    assert data.BagnoldData.from_arrays(**columns).doubts == ()
+    frame = pandas.DataFrame({column: np.broadcast_to(value, 2) for column, value in columns.items()})
+    assert data.BagnoldData.from_dataframe(frame).doubts == (warning,)
+    assert data.BagnoldData.from_dataframe(frame.rename(columns={"d": "d [m]"})).doubts == ()
+    assert data.BagnoldData.from_dataframe(frame, units={"d": "m"}).doubts == ()
 
 
 def test_every_plausible_range_warns_once_with_its_likely_slip():

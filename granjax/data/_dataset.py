@@ -30,7 +30,8 @@ class BagnoldData:
     is then scaled by the reduced chi^2). ``line`` is each point's line in the file (row in a
     spreadsheet), or its row from 1 in arrays or a frame, whose ``path`` is the name given.
     ``notes``: what reading did (columns left out, units converted, mu from s/p, the encoding);
-    ``warnings``: columns outside their plausible range (`granjax.data.PLAUSIBLE_RANGES`).
+    ``warnings``: columns outside their plausible range (`granjax.data.PLAUSIBLE_RANGES`); ``doubts``: those on
+    a column whose unit the data do not state (SI taken), each a likely unit slip: a fit gives no result to trust.
     """
 
     N: np.ndarray
@@ -48,6 +49,7 @@ class BagnoldData:
     nu_max: float = NU_MAX
     notes: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
+    doubts: tuple[str, ...] = ()
 
     def __len__(self) -> int:
         return len(self.mu)
@@ -135,7 +137,7 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
     ``cells`` maps each column present to its cells, one per row; ``locate(row)`` names a row.
     ``text``: the cells are a file's, text to read as numbers or float64 read by pandas (NaN for
     an empty cell); else a string in a numeric column is a problem. ``units``: {column: unit of
-    its cells} (SI where absent); values are converted to SI before their ranges are checked.
+    its cells} (SI where absent; None for arrays, SI by contract), converted to SI before the ranges are checked.
     """
     # Out of range, nu_max would make every N of Eq. (8) NaN rather than fail.
     valid = DOMAINS["nu_max"]
@@ -143,6 +145,7 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
         raise DataError([f"nu_max = {format_value(nu_max)} is outside its valid range {valid.describe()}"
                          if isinstance(nu_max, numbers.Real) else f"nu_max = {nu_max!r} is not a number; its valid "
                          f"range is {valid.describe()}"])
+    stated = set(NUMERIC_COLUMNS) if units is None else {column for column, unit in units.items() if unit.strip()}
     units = dict(units or {})
     factors, problems = si_factors(name, units)
     if problems:
@@ -171,12 +174,13 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
     N = values.get("N")
     if N is None:
         N = flow_bagnold_number_on_host(nu=values["nu"], nu_max=nu_max, **{c: values[c] for c in FLOW_COLUMNS})
-    metadata = _metadata(comments)
+    metadata, warnings = _metadata(comments), implausible(values)
     synthetic = (bool(synthetic) or "synthetic" in name.lower()
                  or metadata.get("synthetic", "").lower() in ("true", "yes", "1"))
     return BagnoldData(N=N, mu=values["mu"], nu=values["nu"], mu_err=values.get("mu_err"), line=line, path=path,
                        comments=comments, metadata=metadata, synthetic=synthetic, nu_max=nu_max, notes=tuple(notes),
-                       warnings=tuple(implausible(values)), **labels)
+                       warnings=tuple(warnings.values()), **labels,
+                       doubts=tuple(warning for column, warning in warnings.items() if column not in stated))
 
 
 def _stress_ratio(values, locate, nu_max):
@@ -280,15 +284,11 @@ def _real(cell, text):
 def _label_column(cells, rows, column, locate):
     if cells is None or isinstance(cells, np.ndarray) and cells.dtype.kind == "U":  # a file's, already stripped
         return np.full(rows, "", dtype=str) if cells is None else cells, []
-    labels, problems = [], []
-    for row, cell in enumerate(cells):
-        if isinstance(cell, str):
-            labels.append(cell.strip())
-        elif cell is None or (isinstance(cell, float) and math.isnan(cell)):  # an empty cell, from pandas or arrays
-            labels.append("")
-        else:
-            problems.append(f"{locate(row)}, column '{column}': {cell!r} is not a string (labels are text)")
-    return np.array(labels, dtype=str), problems
+    empty = [cell is None or isinstance(cell, float) and math.isnan(cell) for cell in cells]  # from pandas or arrays
+    problems = [f"{locate(row)}, column '{column}': {cell!r} is not a string (labels are text)"
+                for row, (cell, blank) in enumerate(zip(cells, empty)) if not blank and not isinstance(cell, str)]
+    return np.array(["" if blank or not isinstance(cell, str) else cell.strip() for cell, blank in zip(cells, empty)],
+                    dtype=str), problems
 
 
 def _metadata(comments):

@@ -49,8 +49,8 @@ def si_factors(name, units):
 
 
 def implausible(values):
-    """One warning line per column that leaves its plausible laboratory range (`PLAUSIBLE_RANGES`), in SI."""
-    warnings = []
+    """{column: one warning line} for each column that leaves its plausible laboratory range (`PLAUSIBLE_RANGES`)."""
+    warnings = {}
     for column, (low, high) in PLAUSIBLE_RANGES.items():
         smallest, largest = (values[column].min(), values[column].max()) if column in values else (low, high)
         whole, unit = column in WHOLE_COLUMN, f" {SI_UNITS[column]}" * bool(SI_UNITS[column])
@@ -58,6 +58,6 @@ def implausible(values):
             runs = (f"lies between {smallest:.3g} and {largest:.3g}" if whole else f"runs to {largest:.3g}{unit}"
                     if largest > high else f"runs down to {smallest:.3g}{unit}")
             slips = [slip for slip, factor in SLIPS[column] if low <= smallest * factor and largest * factor <= high]
-            warnings.append(f"{column} {runs}, outside the plausible laboratory range {low:g} to {high:g}{unit}: "
-                            + (f"is it {slips[0]}?" if slips else "check its unit"))
+            warnings[column] = (f"{column} {runs}, outside the plausible laboratory range {low:g} to {high:g}{unit}: "
+                                + (f"is it {slips[0]}?" if slips else "check its unit"))
     return warnings

@@ -119,7 +119,8 @@ class Comparison:
                 "-" if aicc is None or best_aicc is None else f"{aicc - best_aicc:.3f}",
                 f"{self.weights[name]:.3f}" if name in self.weights else "-",
                 "-" if result.bic is None else f"{result.bic:.3f}",
-                parameters, "at bound" if result.trusted and result.bound else "trusted" if result.trusted else result.status.value if not result.converged
+                parameters, "at bound" if result.trusted and result.bound else "trusted" if result.trusted
+                else "unit in doubt" if result.located else result.status.value if not result.converged
                 else result.identifiability.value,
             ))
         widths = [max(len(row[j]) for row in rows) for j in range(len(rows[0]))]

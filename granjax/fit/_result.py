@@ -138,8 +138,9 @@ class FitResult:
     nor ``trusted``.
 
     ``status`` says how the search ended (`Status.CONVERGED`: the optimum is located), and
-    ``identifiability`` whether the data determine every parameter there; ``trusted`` is
-    both. A parameter whose optimum lies on a physical bound (eps = 1, `ModelParameter.closed`)
+    ``identifiability`` whether the data determine every parameter there (``located``: both);
+    ``trusted`` is ``located`` with no ``doubts``, the data's warnings on a column whose unit they
+    do not state (`granjax.data.BagnoldData.doubts`): a diameter in mm read as metres fits well. A parameter whose optimum lies on a physical bound (eps = 1, `ModelParameter.closed`)
     is in ``bound`` {name: value}, not in ``names``: the others' covariance, standard errors and
     intervals are those with it held there, its own interval is one-sided ([low, 1] for eps),
     and the status is `Identifiability.AT_BOUND`, a result to trust. ``dof`` and the
@@ -176,6 +177,7 @@ class FitResult:
     local_minima: tuple
     search: Search = dataclasses.field(repr=False, compare=False)
     bound: dict = dataclasses.field(default_factory=dict)
+    doubts: tuple = ()
 
     def __getitem__(self, name):
         return self.values[name]
@@ -185,9 +187,14 @@ class FitResult:
         return self.status is Status.CONVERGED
 
     @property
-    def trusted(self) -> bool:
-        """A result to trust: the optimum is located and the data determine every parameter."""
+    def located(self) -> bool:
+        """The optimum is located and the data determine every parameter there."""
         return self.converged and self.identifiability in (Identifiability.IDENTIFIABLE, Identifiability.AT_BOUND)
+
+    @property
+    def trusted(self) -> bool:
+        """A result to trust: `located`, on data with no doubt about their units (``doubts``)."""
+        return self.located and not self.doubts
 
     @property
     def has_optimum(self) -> bool:
@@ -196,13 +203,18 @@ class FitResult:
 
     @property
     def message(self) -> str:
-        if self.trusted:
-            return f"{self.status.message}, and {self.identifiability.message}"
+        if self.located:
+            return f"{self.status.message}, and {self.identifiability.message}" + (
+                f"; but the data look mis-scaled: {'; '.join(self.doubts)}" if self.doubts else "")
         return self.status.message if not self.converged else self.identifiability.message
 
     @property
     def cause(self) -> str:
         """The likely cause where the result is not to be trusted: the start, or the data."""
+        if self.located and self.doubts:
+            return ("the data: a column whose unit they do not state (SI taken) lies outside its plausible range; "
+                    "state its unit, in the header (d [mm]) or by --unit d=mm (units= in Python): a stated unit, SI "
+                    "included (d [m]), is taken as meant")
         return self.status.cause if not self.converged else self.identifiability.cause
 
     @property
@@ -257,7 +269,7 @@ class FitResult:
             "start": dict(zip(names, self.start)),
             "status": self.status.value, "identifiability": self.identifiability.value, "converged": self.converged,
             "trusted": self.trusted, "message": self.message, "cause": self.cause or None,
-            "problems": list(self.problems), "notes": list(self.notes),
+            "problems": list(self.problems), "notes": list(self.notes), "doubts": list(self.doubts),
             "local_minima": [{"values": m.values, "chi2": m.chi2, "delta_chi2": m.delta_chi2}
                              for m in self.local_minima],
             "optimizer": self.search.optimizer, "tolerance": self.search.tolerance,
@@ -428,6 +440,7 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
         start=tuple(start), local_minima=tuple(local_minima),
         search=Search(optimizer=optimizer, tolerance=tolerance, iterations=polished.iterations, history=history,
                       timings=dict(timings), jacobian=J, problem=problem),
+        doubts=tuple(problem.data.doubts),
     )
 
 
