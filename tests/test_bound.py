@@ -75,6 +75,10 @@ def test_the_bound_parameters_interval_is_one_sided_and_ends_where_its_profile_c
     assert record["bound"] == {"eps": 1.0} and record["eps"] == 1.0 and record["eps_std"] is None
     assert record["intervals"]["eps"]["95%"][1] == 1.0 and record["identifiability"] == "at_bound"
     assert "on its physical bound" in result.report()
+    # The printed ends keep the digits that tell the low end from the bound (the interval's width gives them).
+    low = result.intervals["eps"]["95%"][0]
+    printed = result.report().split("on its physical bound")[1].split("95%: [")[1].split(",")[0]
+    assert printed != "1" and abs(float(printed) - low) <= 1e-3 * (1 - low), printed
 
 
 def test_the_command_exits_0_at_the_bound(tmp_path):

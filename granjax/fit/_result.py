@@ -315,7 +315,9 @@ class FitResult:
             text = f"  {name:<12} = {value:.8g} (on its physical bound; the others' errors with it held there)"
             if self.intervals is not None and name in self.intervals:
                 for level, (low, high) in self.intervals[name].items():
-                    text += f"   {level}: [{_end(low)}, {_end(high)}]"
+                    # Digits by the interval's width, as no standard error gives them: 1 - 1e-8 is not 1.
+                    width = None if None in (low, high) else high - low
+                    text += f"   {level}: [{_end(low, width)}, {_end(high, width)}]"
             lines.append(text)
         for name, value in self.fixed.items():
             lines.append(f"  {name:<12} = {value:.8g} (fixed)")
