@@ -183,6 +183,9 @@ def test_a_diameter_in_mm_read_as_metres_gives_no_result_to_trust_until_its_unit
     assert completed.returncode == 3 and record["warnings"] == record["doubts"] == [warning]
     assert not record["trusted"] and record["converged"] and warning in record["message"]
     assert record["cause"].startswith("the data: a column whose unit they do not state (SI taken)")
+    with pytest.warns(RuntimeWarning, match="the data look mis-scaled"):
+        comparison = fit.compare(unitless, {"free": {}, "eps held": {"fix": {"eps": 0.93}}}, columns=GERMAN)
+    assert comparison.best is None and comparison.table().count("unit in doubt") == 2, comparison.table()
     # A unit stated, SI included, is taken as meant: the warning stays, the doubt goes.
     completed = commands.in_process("fit_bagnold", ["--data", unitless, *maps, "--unit", "d=m", "--no-plot",
                                                     "--out", tmp_path / "stated"])
