@@ -5,6 +5,7 @@ in the lab's units; each fits with only ``columns`` maps at the optimum of the S
 points are made by the model (eps = 0.93, a = 6) with a fixed pseudo-random scatter of 4 %.
 """
 
+import dataclasses
 import json
 import sys
 
@@ -183,6 +184,12 @@ def test_a_diameter_in_mm_read_as_metres_gives_no_result_to_trust_until_its_unit
     assert completed.returncode == 3 and record["warnings"] == record["doubts"] == [warning]
     assert not record["trusted"] and record["converged"] and warning in record["message"]
     assert record["cause"].startswith("the data: a column whose unit they do not state (SI taken)")
+    # Where the fit fails as well, the doubt is still said, and stays the likelier cause.
+    with pytest.warns(RuntimeWarning, match="no result to trust"):
+        result = fit.fit(data.load(unitless, columns=GERMAN), intervals=False)
+    stalled = dataclasses.replace(result, status=fit.Status.STALLED)
+    assert stalled.message == f"{fit.Status.STALLED.message}; but the data look mis-scaled: {warning}"
+    assert stalled.cause == result.cause and not stalled.trusted
     with pytest.warns(RuntimeWarning, match="the data look mis-scaled"):
         comparison = fit.compare(unitless, {"free": {}, "eps held": {"fix": {"eps": 0.93}}}, columns=GERMAN)
     assert comparison.best is None and comparison.table().count("unit in doubt") == 2, comparison.table()
@@ -199,6 +206,14 @@ def test_a_diameter_in_mm_read_as_metres_gives_no_result_to_trust_until_its_unit
     assert data.BagnoldData.from_dataframe(frame).doubts == (warning,)
     assert data.BagnoldData.from_dataframe(frame.rename(columns={"d": "d [m]"})).doubts == ()
     assert data.BagnoldData.from_dataframe(frame, units={"d": "m"}).doubts == ()
+    # A pure number's bare header states it: a dilute nu warns, and is no doubt. mu from the stresses is as
+    # stated as both their units are.
+    dilute = data.BagnoldData.from_dataframe(frame.assign(d=1e-3, nu=0.008))
+    assert dilute.warnings and not dilute.doubts
+    stresses = frame.drop(columns="mu").assign(d=1e-3, shear_stress=[0.3, 0.25], pressure=[600.0, 600.0])
+    assert data.BagnoldData.from_dataframe(stresses).doubts[0].startswith("mu lies between")
+    kilo = stresses.rename(columns={"shear_stress": "shear_stress [Pa]", "pressure": "pressure [Pa]"})
+    assert data.BagnoldData.from_dataframe(kilo).warnings and not data.BagnoldData.from_dataframe(kilo).doubts
 
 
 def test_every_plausible_range_warns_once_with_its_likely_slip():
@@ -219,7 +234,11 @@ def test_every_plausible_range_warns_once_with_its_likely_slip():
     # mu and nu warn only where the whole column is off: one small mu is physics (mu -> 0 as e -> 1).
     assert warnings_of(mu=[0.5, 1e-3], nu=[0.005, 0.5]) == ()
     assert warnings_of(mu=[5e-4, 4e-4]) == ("mu lies between 0.0004 and 0.0005, outside the plausible laboratory range "
-                                            "0.01 to 10: is it 1000 times too small (Pa under a kPa header)?",)
+                                            "0.01 to 1: is it 1000 times too small (a stress in Pa, the other in "
+                                            "kPa)?",)
+    # Percent and a thousandfold both bring 22 to 83 into range; only a thousandfold brings 300 to 800.
+    assert warnings_of(mu=[22.0, 83.0])[0].endswith("0.01 to 1: is it in %?")
+    assert warnings_of(mu=[300.0, 800.0])[0].endswith("is it 1000 times too large (a stress in kPa, the other in Pa)?")
     assert warnings_of(nu=[0.00375, 0.00555]) == ("nu lies between 0.00375 and 0.00555, outside the plausible "
                                                   "laboratory range 0.01 to 1: is it a fraction, not %?",)
 

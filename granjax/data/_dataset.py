@@ -146,6 +146,8 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
                          if isinstance(nu_max, numbers.Real) else f"nu_max = {nu_max!r} is not a number; its valid "
                          f"range is {valid.describe()}"])
     stated = set(NUMERIC_COLUMNS) if units is None else {column for column, unit in units.items() if unit.strip()}
+    # A pure number's bare header states its unit; mu from the stresses is as stated as both their units are.
+    stated |= {"N", "nu", "mu_err", *["mu"] * ({"shear_stress", "pressure"} <= stated or "pressure" not in cells)}
     units = dict(units or {})
     factors, problems = si_factors(name, units)
     if problems:
@@ -171,9 +173,8 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
         raise DataError(problems)
     if "shear_stress" in values:
         notes.append(_stress_ratio(values, locate, nu_max))
-    N = values.get("N")
-    if N is None:
-        N = flow_bagnold_number_on_host(nu=values["nu"], nu_max=nu_max, **{c: values[c] for c in FLOW_COLUMNS})
+    N = values["N"] if "N" in values else flow_bagnold_number_on_host(
+        nu=values["nu"], nu_max=nu_max, **{column: values[column] for column in FLOW_COLUMNS})
     metadata, warnings = _metadata(comments), implausible(values)
     synthetic = (bool(synthetic) or "synthetic" in name.lower()
                  or metadata.get("synthetic", "").lower() in ("true", "yes", "1"))

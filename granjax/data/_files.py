@@ -134,9 +134,7 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
 
     ``place`` names a line in messages: ``line`` in a text file, ``sheet 'S', row`` in a spreadsheet.
     """
-    def at(number):
-        return f"{name}, {place} {number}"
-
+    at = f"{name}, {place} {{}}".format  # at(number): that line, as messages name it
     if "\r" in text and text.count("\r") != text.count("\r\n"):  # pandas ends a line at a lone \r too
         text = text.replace("\r\n", "\n").replace("\r", "\n")
     comments, header, start, number, named = [], None, 0, 0, None

@@ -203,18 +203,17 @@ class FitResult:
 
     @property
     def message(self) -> str:
-        if self.located:
-            return f"{self.status.message}, and {self.identifiability.message}" + (
-                f"; but the data look mis-scaled: {'; '.join(self.doubts)}" if self.doubts else "")
-        return self.status.message if not self.converged else self.identifiability.message
+        message = (f"{self.status.message}, and {self.identifiability.message}" if self.located
+                   else self.status.message if not self.converged else self.identifiability.message)
+        return message + (f"; but the data look mis-scaled: {'; '.join(self.doubts)}" if self.doubts else "")
 
     @property
     def cause(self) -> str:
         """The likely cause where the result is not to be trusted: the start, or the data."""
-        if self.located and self.doubts:
+        if self.doubts:  # the likelier cause, where the fit fails as well
             return ("the data: a column whose unit they do not state (SI taken) lies outside its plausible range; "
-                    "state its unit, in the header (d [mm]) or by --unit d=mm (units= in Python): a stated unit, SI "
-                    "included (d [m]), is taken as meant")
+                    "state its unit, in its header (NAME [UNIT]) or by --unit NAME=UNIT (units= in Python): a stated "
+                    "unit, SI included, is taken as meant")
         return self.status.cause if not self.converged else self.identifiability.cause
 
     @property
