@@ -187,7 +187,7 @@ BAD_FILES = {
     "mu_nonpositive": ([*GOOD_ROWS, "4000,0,0.4,0.01"], "column 'mu': 0 is outside the valid range (0, inf)"),
     "N_nonpositive": ([*GOOD_ROWS, "-3,0.3,0.4,0.01"], "column 'N': -3 is outside the valid range (0, inf)"),
     "mu_err_nonpositive": ([*GOOD_ROWS, "4000,0.3,0.4,-0.01"], "column 'mu_err': -0.01 is outside the valid range"),
-    "empty": ([], "empty file"),
+    "empty": ([], "the file has no header and no rows (empty?)"),
     "header_only": (["N,mu,nu"], "no data rows"),
     "too_few_points": (["N,mu,nu", "100,0.5,0.4"], "fewer than the 2 parameters"),
     "unknown_column": (["N,mu,nu,mu_error", "100,0.5,0.4,0.1", "200,0.4,0.4,0.1"], "unknown column(s) 'mu_error'"),

@@ -379,6 +379,11 @@ def test_spreadsheets_are_located_by_sheet_row_and_column(files, tmp_path, monke
     book.save(tmp_path / "notes_first.xlsx")
     assert problems_of(data.load, tmp_path / "notes_first.xlsx")[-1] == (
         "(read sheet 'Notizen'; the others are 'Messung': --sheet or sheet= names one)")
+    book.create_sheet("Leer", 0)
+    book.save(tmp_path / "empty_first.xlsx")
+    assert problems_of(data.load, tmp_path / "empty_first.xlsx") == [
+        "empty_first.xlsx: sheet 'Leer' has no header and no rows (empty?)",
+        "(read sheet 'Leer'; the others are 'Notizen', 'Messung': --sheet or sheet= names one)"]
     completed = commands.in_process("fit_bagnold", ["--data", path, "--sheet", "Messung", "--no-plot",
                                                     "--out", tmp_path / "out"])
     assert completed.returncode == 2 and "bad.xlsx, sheet 'Messung', row 6 (data row 3), column 'd'" in completed.stderr
@@ -392,6 +397,9 @@ def test_spreadsheets_are_located_by_sheet_row_and_column(files, tmp_path, monke
     assert problems_of(data.load, tmp_path / "book.csv") == [
         "book.csv: a spreadsheet (or another zip archive) under a text file's name: give it its ending (.xlsx, .xlsm, "
         ".xls, .ods)"]
+    (tmp_path / "page.xls").write_text("<!DOCTYPE html>\n<html><table><tr><td>N</td></tr></table></html>\n")
+    assert problems_of(data.load, tmp_path / "page.xls") == [
+        "page.xls: an HTML page (a web table saved as a spreadsheet?): open it and save it as CSV or .xlsx"]
     (tmp_path / "broken.xlsx").write_bytes(b"PK\x03\x04 not a zip")
     assert problems_of(data.load, tmp_path / "broken.xlsx")[0].startswith("broken.xlsx: cannot be read as a "
                                                                           "spreadsheet")

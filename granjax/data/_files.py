@@ -83,12 +83,15 @@ def load(path, nu_max: float = NU_MAX, columns: Mapping[str, str] | None = None,
     options = {"nu_max": nu_max, "columns": columns, "units": units, "ignore": ignore}
     # A file's first bytes say what it is, whatever its ending: instruments write tab-separated text as .xls.
     book, ending = raw.startswith(_SPREADSHEET_MAGIC), path.lower().endswith(SPREADSHEETS)
+    html = raw[:256].lstrip().lower().startswith((b"<!doctype html", b"<html", b"<table"))
     if book and ending:
         return _spreadsheet(path, name, sheet, **options)
-    if book or sheet is not None:
-        raise DataError([f"{name}: a spreadsheet (or another zip archive) under a text file's name: give it its "
-                         f"ending ({', '.join(SPREADSHEETS)})" if book else f"{name}: a sheet ({sheet!r}) is for a "
-                         f"spreadsheet ({', '.join(SPREADSHEETS)}), not a text file"])
+    if book or html or sheet is not None:
+        endings = ", ".join(SPREADSHEETS)
+        raise DataError([f"{name}: " + (f"a spreadsheet (or another zip archive) under a text file's name: give it "
+                                        f"its ending ({endings})" if book else "an HTML page (a web table saved as a "
+                                        "spreadsheet?): open it and save it as CSV or .xlsx" if html else
+                                        f"a sheet ({sheet!r}) is for a spreadsheet ({endings}), not a text file")])
     text, notes = _decoded(name, raw, encoding)
     return _text(name, path, text, notes + ["read as text: no spreadsheet, despite its name"] * ending, **options)
 
@@ -119,8 +122,7 @@ def _decoded(name, raw, encoding):
             problem = f"{name}, line {line}: not {codec} text ({error.reason} at byte {error.start})"
     else:
         raise DataError([f"{problem}; name its encoding (--encoding, or encoding= in Python)"])
-    nul = text.find("\x00")
-    if nul >= 0:
+    if (nul := text.find("\x00")) >= 0:
         # UTF-16 without its byte-order mark writes a NUL beside each ASCII letter; no text file holds one.
         raise DataError([f"{name}, line {text.count(chr(10), 0, nul) + 1}: a NUL character, which no text holds "
                          "(UTF-16 without a byte-order mark? name it: --encoding utf-16-le, or encoding=)"])
@@ -148,7 +150,7 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
         elif header_text.strip():
             header = number
     if header is None:
-        raise DataError([f"{name}: the file has no header and no data rows (an empty file?)"])
+        raise DataError([f"{name}: {'the file' if place == 'line' else place[:-5]} has no header and no rows (empty?)"])
     delimiter = named or _delimiter(at, header, header_text)
     names, header_units, header_notes, problems = read_header(
         name, at(header), _split(at, header, header_text, delimiter), columns, ignore)
@@ -207,8 +209,7 @@ def _delimiter(at, number, header):
         found.remove("\t")  # tabs beside commas or semicolons align the columns; cells are stripped of them
     if len(found) == 1:
         return found[0]
-    # Else one name, or names joined by a separator not read here ("N|mu|nu", "N mu nu"): one that splits
-    # off at least two column names.
+    # Else one name, or names joined by another separator ("N|mu|nu", "N mu nu"): one that splits off two names.
     content = _split(at, number, header, ",")[0]
     other = [char for char in dict.fromkeys(re.findall(r"[^\w\"]", content))
              if sum(part.strip(' "') in KNOWN_COLUMNS for part in content.split(char)) >= 2]
@@ -307,8 +308,7 @@ def _spreadsheet(path, name, sheet, **options):
                          "(or pip install python-calamine)"]) from None
     except Exception as error:  # the engine's own error kinds, for a file that is no spreadsheet
         raise DataError([f"{name}: cannot be read as a spreadsheet ({type(error).__name__}: {error})"]) from None
-    chosen = book.sheet_names[0] if sheet is None else sheet
-    others = book.sheet_names[1:] if sheet is None else []
+    chosen, others = (book.sheet_names[0], book.sheet_names[1:]) if sheet is None else (sheet, [])
     if chosen not in book.sheet_names:
         raise DataError([f"{name}: no sheet {sheet!r}; its sheets are {', '.join(map(repr, book.sheet_names))}"])
     grid = pandas.read_excel(book, sheet_name=chosen, header=None, dtype=object).to_numpy(dtype=object)
