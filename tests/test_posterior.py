@@ -343,6 +343,23 @@ def test_chains_that_did_not_mix_exit_3_and_say_why(tmp_path):
     assert "no result to trust" in completed.stderr
 
 
+def test_draws_that_mix_on_data_whose_unit_is_in_doubt_exit_3_and_say_why(tmp_path):
+    """A density in g/cm^3 under a bare header, read as kg/m^3: a falls a thousandfold, inside its prior, and the
+    chains mix; the result is still not to trust."""
+    rate = np.geomspace(200.0, 20000.0, 12)  # every point above its onset: no kink for the chains to diverge on
+    N = np.asarray(granjax.flow_bagnold_number(0.5, 1000.0, 1.3e-3, rate, 1e-3))
+    mu = np.asarray(granjax.mu(N, 0.93, 6.0, 0.5)) * np.exp(0.03 * np.sin(np.arange(12.0)))
+    csv = tmp_path / "bare_rho.csv"
+    csv.write_text("shear_rate,viscosity,rho_p,d,nu,mu,mu_err\n" + "".join(
+        f"{r:.17g},0.001,1.0,0.0013,0.5,{m:.17g},{0.03 * m:.17g}\n" for r, m in zip(rate, mu)))
+    completed = _run(["--data", str(csv), "--out", str(tmp_path / "out"), "--no-plot"])
+    record = json.loads((tmp_path / "out" / "posterior.json").read_text())
+    assert completed.returncode == 3 and record["status"] == "mixed", completed.stderr[-3000:]
+    assert record["doubts"] == ["rho_p runs down to 1 kg/m^3, outside the plausible laboratory range 100 to 25000 "
+                                "kg/m^3: is it in g/cm^3?"]
+    assert "no result to trust (the data look mis-scaled: rho_p runs down to 1 kg/m^3" in completed.stderr
+
+
 def test_the_divergent_fraction_decides_the_status():
     """Independent normal draws (R-hat ~1, ESS ~ the draws) with divergences marked: trusted up to 1 %."""
     dataset = data.load(BUNDLED)
