@@ -1,6 +1,7 @@
 """Reading a lab's file: text (CSV, by `pandas.read_csv`) or a spreadsheet (`pandas.read_excel`); `as_data`."""
 
 import csv
+import functools
 import io
 import numbers
 import os
@@ -136,7 +137,7 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
 
     ``place`` names a line in messages: ``line`` in a text file, ``sheet 'S', row`` in a spreadsheet.
     """
-    at = f"{name}, {place} {{}}".format  # at(number): that line, as messages name it
+    at = functools.partial("{}, {} {}".format, name, place)  # at(number): that line, as messages name it
     if "\r" in text and text.count("\r") != text.count("\r\n"):  # pandas ends a line at a lone \r too
         text = text.replace("\r\n", "\n").replace("\r", "\n")
     comments, header, start, number, named = [], None, 0, 0, None
@@ -159,8 +160,7 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
     among = list(_COMMENT.finditer(body)) if "#" in body else []  # said: a label can start with '#' (run #3)
     commented = [f"{len(among)} line(s) among the data rows start with '#' and are left out as comments ({place} "
                  f"{', '.join(str(first + body.count(chr(10), 0, match.start())) for match in among[:5])}"
-                 f"{', ...' * (len(among) > 5)}); a label that starts with '#' is data where quoted (\"#3\")"
-                 ] * bool(among)
+                 f"{', ...' * (len(among) > 5)}); quote a label that starts with '#' (\"#3\")"] * bool(among)
     comments += [match[1].strip() for match in among]
     body = _COMMENT.sub("", body) if among else body  # blanked, so that every row keeps its line number
     numeric = [k for k, column in enumerate(names) if column in NUMERIC_COLUMNS]
