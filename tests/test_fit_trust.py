@@ -432,3 +432,23 @@ def test_every_point_below_its_onset_says_the_data_say_nothing_there():
     assert not result.trusted
     assert any("0 of the 12 points lie above their onset N0" in line and "the data say nothing of the parameters "
                "there" in line for line in result.problems), result.problems
+
+
+def test_a_parameter_whose_95_percent_profile_spans_its_range_is_not_determined():
+    """Ten points on the plateau below the onset (mu = mu(0) with 4 % scatter): the fit bends the curve into the
+    scatter, and a's 68 % interval closes, but at 95 % the data allow any a; a brute-force profile agrees."""
+    rng = np.random.default_rng(31)
+    noise = rng.uniform(0.02, 0.05)
+    N, nu = np.logspace(0, 1.8, 10), rng.uniform(0.3, 0.6, 10)
+    mu = np.asarray(granjax.mu(N, 0.95, 5.0, nu)) * np.exp(noise * rng.standard_normal(10))
+    with pytest.warns(RuntimeWarning, match="no result to trust"):
+        result = fit.fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, mu_err=noise * mu, name="plateau"))
+    assert result.converged and not result.trusted and result.identifiability is fit.Identifiability.UNBOUNDED
+    assert result.intervals["a"]["95%"] == (None, None) and None not in result.intervals["a"]["68.27%"]
+    assert "a stays below its 95% threshold out to both ends" in " ".join(result.problems)
+    problem = result.search.problem
+    index = problem.names.index("a")
+    threshold = fit.delta_chi2_threshold(fit.LEVELS["95%"], result.n_points, result.chi2, True)
+    for a in (1e-3, 1e-1, 10.0, 1e3):
+        x = problem.transforms[index].to_unconstrained(a)
+        assert brute_force.profile_value(problem, index, x) - result.chi2 < threshold, a

@@ -78,7 +78,7 @@ _MESSAGES = {
                               "rises into the range), and the data determine the others there",
     Identifiability.ON_BOUND: "not identifiable: a parameter runs to the edge of its range",
     Identifiability.UNBOUNDED: "not identifiable: the profile likelihood does not bound a parameter on either side "
-                               "at 68.27 %",
+                               "at a level of its intervals",
 }
 _CAUSES = {
     Status.CONVERGED: "",
@@ -280,12 +280,14 @@ class FitResult:
                                                                     timings=dict(self.search.timings, **timings)))
 
     def with_intervals(self, intervals, notes=()) -> FitResult:
-        """The result with its profile-likelihood intervals; UNBOUNDED where one reaches both bounds at 68.27 %."""
+        """The result with its profile-likelihood intervals; UNBOUNDED where one reaches both bounds at a level: the
+        data then allow a parameter anywhere in its range at that confidence, whatever its curvature says."""
         identifiability, problems = self.identifiability, self.problems
         for name, levels in (intervals or {}).items():
-            if levels.get("68.27%") == (None, None):
-                problems += (f"the profile likelihood of {name} stays below its 68.27 % threshold out to both ends of "
-                             "its range: the data do not determine it",)
+            open_at = [level for level, ends in levels.items() if ends == (None, None)]
+            if open_at:
+                problems += (f"the profile likelihood of {name} stays below its {open_at[0]} threshold out to both "
+                             "ends of its range: the data do not determine it",)
                 if identifiability is Identifiability.IDENTIFIABLE:
                     identifiability = Identifiability.UNBOUNDED
         return dataclasses.replace(self, intervals=intervals, notes=self.notes + tuple(notes),
