@@ -141,10 +141,10 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
     """
     # Out of range, nu_max would make every N of Eq. (8) NaN rather than fail.
     valid = DOMAINS["nu_max"]
-    if not isinstance(nu_max, numbers.Real) or not valid.contains(float(nu_max)):
-        raise DataError([f"nu_max = {format_value(nu_max)} is outside its valid range {valid.describe()}"
-                         if isinstance(nu_max, numbers.Real) else f"nu_max = {nu_max!r} is not a number; its valid "
-                         f"range is {valid.describe()}"])
+    if not isinstance(nu_max, numbers.Real):
+        raise DataError([f"nu_max = {nu_max!r} is not a number; its valid range is {valid.describe()}"])
+    if not valid.contains(float(nu_max)):
+        raise DataError([f"nu_max = {format_value(nu_max)} is outside its valid range {valid.describe()}"])
     stated = set(NUMERIC_COLUMNS) if units is None else {column for column, unit in units.items() if unit.strip()}
     # A pure number's bare header states its unit; mu from the stresses is as stated as both their units are.
     stated |= {"N", "nu", "mu_err", *["mu"] * ({"shear_stress", "pressure"} <= stated or "pressure" not in cells)}

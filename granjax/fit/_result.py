@@ -137,15 +137,15 @@ class FitResult:
     finding about the model (``misfit``), not a failed fit: it changes neither ``status``
     nor ``trusted``.
 
-    ``status`` says how the search ended (`Status.CONVERGED`: the optimum is located), and
-    ``identifiability`` whether the data determine every parameter there (``located``: both);
-    ``trusted`` is ``located`` with no ``doubts``, the data's warnings on a column whose unit they
-    do not state (`granjax.data.BagnoldData.doubts`): a diameter in mm read as metres fits well. A parameter whose optimum lies on a physical bound (eps = 1, `ModelParameter.closed`)
-    is in ``bound`` {name: value}, not in ``names``: the others' covariance, standard errors and
-    intervals are those with it held there, its own interval is one-sided ([low, 1] for eps),
-    and the status is `Identifiability.AT_BOUND`, a result to trust. ``dof`` and the
-    information criteria count it among the k parameters estimated. ``problems`` says why not, ``notes`` what else a reader should know; ``search``
-    holds how the optimum was found.
+    ``status`` says how the search ended (`Status.CONVERGED`: the optimum is located), and ``identifiability``
+    whether the data determine every parameter there (``located``: both); ``trusted`` is ``located`` with no
+    ``doubts``, the data's warnings on a column whose unit they do not state
+    (`granjax.data.BagnoldData.doubts`): a diameter in mm read as metres fits well. A parameter whose optimum
+    lies on a physical bound (eps = 1, `ModelParameter.closed`) is in ``bound`` {name: value}, not in ``names``:
+    the others' covariance, standard errors and intervals are those with it held there, its own interval is
+    one-sided ([low, 1] for eps), and the status is `Identifiability.AT_BOUND`, a result to trust. ``dof`` and
+    the information criteria count it among the k parameters estimated. ``problems`` says why not, ``notes``
+    what else a reader should know; ``search`` holds how the optimum was found.
     """
 
     names: tuple
