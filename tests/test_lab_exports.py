@@ -400,6 +400,8 @@ def test_spreadsheets_are_located_by_sheet_row_and_column(files, tmp_path, monke
     (tmp_path / "page.xls").write_text("<!DOCTYPE html>\n<html><table><tr><td>N</td></tr></table></html>\n")
     assert problems_of(data.load, tmp_path / "page.xls") == [
         "page.xls: an HTML page (a web table saved as a spreadsheet?): open it and save it as CSV or .xlsx"]
+    (tmp_path / "page.xls").write_text("<html><table></table></html>\n", encoding="utf-8-sig")
+    assert problems_of(data.load, tmp_path / "page.xls")[0].startswith("page.xls: an HTML page")
     (tmp_path / "broken.xlsx").write_bytes(b"PK\x03\x04 not a zip")
     assert problems_of(data.load, tmp_path / "broken.xlsx")[0].startswith("broken.xlsx: cannot be read as a "
                                                                           "spreadsheet")

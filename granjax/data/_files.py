@@ -84,7 +84,7 @@ def load(path, nu_max: float = NU_MAX, columns: Mapping[str, str] | None = None,
     options = {"nu_max": nu_max, "columns": columns, "units": units, "ignore": ignore}
     # A file's first bytes say what it is, whatever its ending: instruments write tab-separated text as .xls.
     book, ending = raw.startswith(_SPREADSHEET_MAGIC), path.lower().endswith(SPREADSHEETS)
-    html = raw[:256].lstrip().lower().startswith((b"<!doctype html", b"<html", b"<table"))
+    html = raw[:256].removeprefix(b"\xef\xbb\xbf").lstrip().lower().startswith((b"<!doctype html", b"<html", b"<table"))
     if book and ending:
         return _spreadsheet(path, name, sheet, **options)
     if book or html or sheet is not None:
