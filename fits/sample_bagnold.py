@@ -184,9 +184,9 @@ def sample_and_report(args) -> int:
         print(f"WARNING (profile likelihood): {warning.message}", file=sys.stderr)
     print(f"wrote {', '.join(written)} to {args.out}")
     if status != _cli.RESULT:
+        # The profile likelihood's fit, on the same data, names the doubt's cause.
         reason, cause = ((result.status.message, result.status.cause) if not mixed else
-                         (f"the data look mis-scaled: {'; '.join(dataset.doubts)}",
-                          "the data: state the unit of the column named, in its header (d [mm]) or by --unit"))
+                         (f"the data look mis-scaled: {'; '.join(dataset.doubts)}", profile.cause))
         print(f"sample_bagnold.py: no result to trust ({reason}); likely cause: {cause}", file=sys.stderr)
     if not args.no_plot and not set(FIGURES) <= set(written):
         return _cli.BUG

@@ -358,6 +358,7 @@ def test_draws_that_mix_on_data_whose_unit_is_in_doubt_exit_3_and_say_why(tmp_pa
     assert record["doubts"] == ["rho_p runs down to 1 kg/m^3, outside the plausible laboratory range 100 to 25000 "
                                 "kg/m^3: is it in g/cm^3?"]
     assert "no result to trust (the data look mis-scaled: rho_p runs down to 1 kg/m^3" in completed.stderr
+    assert "likely cause: the data: a column whose unit they do not state (SI taken)" in completed.stderr
 
 
 def test_the_divergent_fraction_decides_the_status():

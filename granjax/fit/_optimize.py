@@ -285,7 +285,8 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
         Z, evaluated = least_squares_polish(problem, Z, held, constrained)
         # Where least_squares evaluated every row at its end, the first iteration below starts from those.
         if all(pair is not None for pair in evaluated):
-            known = (Z.copy(), np.stack([r for r, _ in evaluated]), np.stack([J for _, J in evaluated]) * free[:, None, :])
+            known = (Z.copy(), np.stack([r for r, _ in evaluated]),
+                     np.stack([J for _, J in evaluated]) * free[:, None, :])
     Y = Z.copy()
     states = [None] * m
     scale, start = np.ones(Y.shape), None

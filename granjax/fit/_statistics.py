@@ -28,7 +28,8 @@ from typing import NamedTuple
 
 from scipy.special import chdtr, chdtrc, fdtri, gammaincinv
 
-__all__ = ["LEVELS", "Criteria", "chi2_survival", "delta_chi2_threshold", "goodness_of_fit", "information_criteria"]
+__all__ = ["LEVELS", "Criteria", "chi2_distribution", "chi2_survival", "delta_chi2_threshold", "goodness_of_fit",
+           "information_criteria"]
 
 LEVELS = {"68.27%": 0.6826894921370859, "95%": 0.95}
 """Confidence levels of the profile-likelihood intervals (one standard deviation, and 95 %)."""
