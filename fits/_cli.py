@@ -292,7 +292,34 @@ def enable_compilation_cache(jax) -> None:
 
 def command(run, program: str) -> None:
     """Run a command as its own process: `main` (``run``, ``program``), then exit with its status."""
+    sys.stdout, sys.stderr = _ReaderMayLeave(sys.stdout), _ReaderMayLeave(sys.stderr)
     sys.exit(main(run, program))
+
+
+class _ReaderMayLeave:
+    """A standard stream whose reader may go before the command ends (``fit_bagnold.py | head``): its output then
+    goes to os.devnull, and the command goes on to write its results and exits with its own status, where a
+    BrokenPipeError would have stopped it as a bug."""
+
+    def __init__(self, stream):
+        self.stream = stream
+
+    def write(self, text):
+        return self._guarded(self.stream.write, text)
+
+    def flush(self):
+        return self._guarded(self.stream.flush)
+
+    def _guarded(self, call, *arguments):
+        try:
+            return call(*arguments)
+        except BrokenPipeError:
+            # The file descriptor itself, so that the interpreter's flush at exit finds a reader too.
+            os.dup2(os.open(os.devnull, os.O_WRONLY), self.stream.fileno())
+            return call(*arguments)
+
+    def __getattr__(self, name):
+        return getattr(self.stream, name)
 
 
 def main(run, program: str) -> int:

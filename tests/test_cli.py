@@ -532,3 +532,19 @@ def test_every_command_says_its_version(name):
 
     completed = commands.in_process(name, ["--version"])
     assert completed.returncode == 0 and completed.stdout == f"{name}.py (granjax {granjax.__version__})\n"
+
+
+def test_a_reader_that_leaves_early_costs_no_result(tmp_path):
+    """``fit_bagnold.py | head``: the pipe's reader is gone before the report is printed; the command still writes
+    its results and exits with its own status, not a BrokenPipeError's traceback and 1."""
+    path = tmp_path / "good.csv"
+    path.write_text("\n".join(GOOD_ROWS) + "\n")
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        completed = subprocess.run([sys.executable, str(SCRIPT), "--data", path, "--no-plot", "--out", tmp_path / "out"],
+                                   stdout=write, stderr=subprocess.PIPE, text=True, cwd=ROOT, timeout=600)
+    finally:
+        os.close(write)
+    assert completed.returncode in (0, 3) and "Traceback" not in completed.stderr, completed.stderr
+    assert json.loads((tmp_path / "out" / "fit.json").read_text())["exit_status"] == completed.returncode
