@@ -256,10 +256,11 @@ BAD_UNITS = {
                                "not [length]; d is in m"),
     "pure number for a length": ("d [-]", "lab.csv, column 'd': the unit '-' has the dimension dimensionless, not "
                                           "[length]; d is in m"),
-    # pint reads an angle as a pure number, so rpm would pass for 2 pi/60 1/s.
-    "rotation speed": ("d,shear_rate [rpm]", "lab.csv, column 'shear_rate': the unit 'rpm' holds an angle, which no "
-                                             "column's unit does (a rotation speed, rpm, becomes a shear rate only "
-                                             "through the rheometer's geometry); shear_rate is in 1/s"),
+    # pint reads an angle as a pure number, so rpm would pass for 2 pi/60 1/s, and Hz for 1/s.
+    **{f"rotation speed in {unit}": (f"d,shear_rate [{unit}]", f"lab.csv, column 'shear_rate': the unit {unit!r} "
+                                     "counts turns or cycles (an angle or Hz), which no column's unit does (a rotation "
+                                     "speed becomes a shear rate only through the rheometer's geometry); shear_rate "
+                                     "is in 1/s") for unit in ("rpm", "rev/min", "Hz", "kHz")},
 }
 
 
@@ -384,6 +385,14 @@ def test_spreadsheets_are_located_by_sheet_row_and_column(files, tmp_path, monke
     assert problems_of(data.load, tmp_path / "empty_first.xlsx") == [
         "empty_first.xlsx: sheet 'Leer' has no header and no rows (empty?)",
         "(read sheet 'Leer'; the others are 'Notizen', 'Messung': --sheet or sheet= names one)"]
+    # A sheet of text cells, as a CSV pasted in a decimal-comma locale makes it: its decimal commas read as points.
+    text = openpyxl.Workbook()
+    for row in (["N", "mu", "nu", "fluid"], ["120", "0,62", "0,555", "Glycerin, 30%"], ["3,4e2", "0,41", "0,555", "x"]):
+        text.active.append(row)
+    text.save(tmp_path / "text.xlsx")
+    commas = data.load(tmp_path / "text.xlsx")
+    assert (commas.N.tolist(), commas.mu.tolist(), commas.fluid.tolist()) == ([120, 340], [0.62, 0.41],
+                                                                             ["Glycerin, 30%", "x"])
     completed = commands.in_process("fit_bagnold", ["--data", path, "--sheet", "Messung", "--no-plot",
                                                     "--out", tmp_path / "out"])
     assert completed.returncode == 2 and "bad.xlsx, sheet 'Messung', row 6 (data row 3), column 'd'" in completed.stderr

@@ -97,6 +97,14 @@ def test_repaired_files_give_the_points_of_their_clean_twin(tmp_path, clean, var
     assert_same_points(repaired, twin)
 
 
+def test_a_units_row_below_a_comment_or_a_blank_line_is_still_the_units_row(tmp_path, clean):
+    for between in ("# exported by the rheometer\r\n", "\r\n", ";;;;;;;\r\n"):
+        text = EXPORT.replace("(-);(-)", between + "(-);(-)", 1)
+        read = data.load(write(tmp_path, "export.csv", text), columns=OWN_HEADERS)
+        assert_same_points(dataclasses.replace(read, comments=read.comments[:1], notes=()), data.load(clean))
+        assert read.line.tolist() == [5, 6, 7, 8, 9], between
+
+
 def test_every_input_users_hold_gives_the_same_fit_to_the_last_digit(tmp_path, clean):
     pandas = pytest.importorskip("pandas")
     export = write(tmp_path, "export.csv", commented_units(EXPORT))

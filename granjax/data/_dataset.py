@@ -152,10 +152,9 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
     factors, problems = si_factors(name, units)
     if problems:
         raise DataError(problems)
-    notes = list(notes)
-    if factors:
-        notes.append("converted to SI: " + ", ".join(f"{column} from {units[column].strip()} "
-                                                     f"({SI_UNITS[column] or 'a pure number'})" for column in factors))
+    notes = list(notes) + ["converted to SI: " + ", ".join(f"{column} from {units[column].strip()} "
+                                                           f"({SI_UNITS[column] or 'a pure number'})"
+                                                           for column in factors)] * bool(factors)
     rows, values = len(line), {}
     for column in NUMERIC_COLUMNS:
         if column in cells:
@@ -219,10 +218,9 @@ def _broadcast(name, given):
 
 
 def _provenance(name, provenance):
-    lines = provenance.splitlines() if isinstance(provenance, str) else list(provenance)
-    problems = [f"{name}: provenance line {k + 1} is {line!r}, not a string"
-                for k, line in enumerate(lines) if not isinstance(line, str)]
-    return tuple(lines), problems
+    lines = tuple(provenance.splitlines() if isinstance(provenance, str) else provenance)
+    return lines, [f"{name}: provenance line {k + 1} is {line!r}, not a string" for k, line in enumerate(lines)
+                   if not isinstance(line, str)]
 
 
 def _numeric_column(cells, column, locate, nu_max, text, factor=1.0, unit=None):
@@ -247,13 +245,9 @@ def _numeric_column(cells, column, locate, nu_max, text, factor=1.0, unit=None):
             number = shown.get(row) or format_value(value / factor)
             if factor != 1.0:
                 number += f" {unit.strip()} = {format_value(value)} {SI_UNITS[column]}"
-            if not math.isfinite(value):
-                problem = f"{number} is not a finite number"
-            else:
-                problem = f"{number} is outside the valid range {interval.describe(bounds)}"
-                threshold, why = RANGE_REASONS.get(column, (math.inf, ""))
-                if value > threshold:
-                    problem += f" ({why})"
+            threshold, why = RANGE_REASONS.get(column, (math.inf, ""))
+            problem = f"{number} is not a finite number" if not math.isfinite(value) else \
+                f"{number} is outside the valid range {interval.describe(bounds)}" + f" ({why})" * (value > threshold)
         problems.append(f"{locate(row)}, column '{column}': {problem}")
     return values, problems
 

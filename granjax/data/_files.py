@@ -100,12 +100,12 @@ def load(path, nu_max: float = NU_MAX, columns: Mapping[str, str] | None = None,
 def _read_bytes(path):
     try:
         return pathlib.Path(path).read_bytes()
-    except FileNotFoundError:
-        raise  # callers tell a missing file apart (the command line says "no such file")
     except OSError as error:
-        if os.path.isdir(path):  # asked after the fact: Windows reports a directory as PermissionError
-            raise DataError([f"{path} is a directory, not a data file"]) from None
-        raise DataError([f"{path} cannot be read ({error.strerror or error})"]) from None
+        if isinstance(error, FileNotFoundError):
+            raise  # callers tell a missing file apart (the command line says "no such file")
+        # A directory asked after the fact: Windows reports one as PermissionError.
+        raise DataError([f"{path} is a directory, not a data file" if os.path.isdir(path) else
+                         f"{path} cannot be read ({error.strerror or error})"]) from None
 
 
 def _decoded(name, raw, encoding):
@@ -132,10 +132,10 @@ def _decoded(name, raw, encoding):
                                                   "another)"]
 
 
-def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="line"):
+def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="line", delimiter=None):
     """A text file: its comments and header found line by line, its rows read by pandas, every problem located.
 
-    ``place`` names a line in messages: ``line`` in a text file, ``sheet 'S', row`` in a spreadsheet.
+    ``place`` names a line in messages: ``line``, or ``sheet 'S', row`` in a spreadsheet (its ``delimiter`` given).
     """
     at = functools.partial("{}, {} {}".format, name, place)  # at(number): that line, as messages name it
     if "\r" in text and text.count("\r") != text.count("\r\n"):  # pandas ends a line at a lone \r too
@@ -152,7 +152,7 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
             header = number
     if header is None:
         raise DataError([f"{name}: {'the file' if place == 'line' else place[:-5]} has no header and no rows (empty?)"])
-    delimiter = named or _delimiter(at, header, header_text)
+    delimiter = delimiter or named or _delimiter(at, header, header_text)
     names, header_units, header_notes, problems = read_header(
         name, at(header), _split(at, header, header_text, delimiter), columns, ignore)
     problems = problems or column_problems(name, [column for column in names if column])
@@ -164,14 +164,14 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
     comments += [match[1].strip() for match in among]
     body = _COMMENT.sub("", body) if among else body  # blanked, so that every row keeps its line number
     numeric = [k for k, column in enumerate(names) if column in NUMERIC_COLUMNS]
-    end = body.find("\n") % (len(body) + 1)
-    row = _split(at, first, body[:end], delimiter) if body[:end].strip() else []
+    below = re.search(rf"(?m)^.*[^\s{re.escape(delimiter)}].*$", body)  # the first below the header with a cell
+    row = _split(at, first + body.count("\n", 0, below.start()), below[0], delimiter) if below else []
     cells = [(row[k], SI_UNITS[names[k]]) for k in numeric if k < len(row)]
     numbers = [cell for cell, si in cells if NUMBER.fullmatch(cell) or DECIMAL_COMMA.fullmatch(cell)]
     # A units row holds units: a pure number's "1" among them is its unit, not a value.
     if any(cell and cell not in numbers for cell, _ in cells) and all(
             cell == "1" and not si for cell, si in cells if cell in numbers):
-        body, first = body[end + 1:], first + 1  # a units row
+        body = body[:below.start()] + body[below.end():]  # a units row, blanked: every row keeps its line
     else:
         row = None
     found, unit_problems = column_units(name, names, header_units, row, units)
@@ -312,7 +312,8 @@ def _spreadsheet(path, name, sheet, **options):
     if chosen not in book.sheet_names:
         raise DataError([f"{name}: no sheet {sheet!r}; its sheets are {', '.join(map(repr, book.sheet_names))}"])
     grid = pandas.read_excel(book, sheet_name=chosen, header=None, dtype=object).to_numpy(dtype=object)
-    writer = csv.writer(lines := io.StringIO(), lineterminator="\n")
+    # Tabs, beside which a text cell's decimal comma (0,5) reads as one, as in a text file separated by them.
+    writer = csv.writer(lines := io.StringIO(), delimiter="\t", lineterminator="\n")
     for row in grid:
         # repr keeps every float exact; a whole number, a run id say, is shown as the sheet shows it (7, not 7.0).
         cells = ["" if pandas.isna(cell) else format_value(cell) if isinstance(cell, numbers.Real) else str(cell)
@@ -321,7 +322,7 @@ def _spreadsheet(path, name, sheet, **options):
             cells.pop()
         writer.writerow(cells)
     try:
-        return _text(name, path, lines.getvalue(), [], place=f"sheet {chosen!r}, row", **options)
+        return _text(name, path, lines.getvalue(), [], place=f"sheet {chosen!r}, row", delimiter="\t", **options)
     except DataError as error:  # from the first sheet of several, perhaps the wrong one: the others named
         named = f"(read sheet {chosen!r}; the others are {', '.join(map(repr, others))}: --sheet or sheet= names one)"
         raise DataError(error.problems + [named] * bool(others)) from None

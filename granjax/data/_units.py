@@ -13,7 +13,9 @@ _PURE = ("", "-", "1")  # a pure number's unit as labs write it (pint reads '%' 
 def _registry():
     import pint
 
-    return pint.UnitRegistry()
+    registry = pint.UnitRegistry()
+    registry.define("@alias revolution = rev")  # rev/min, as rheometers write a rotation speed
+    return registry
 
 
 def si_factors(name, units):
@@ -34,12 +36,13 @@ def si_factors(name, units):
                             f"{': ' + str(error) if str(error) else ''}); {expected}")
             continue
         target = _registry().Quantity(1.0, si or "dimensionless")
-        # pint takes an angle for a pure number: a rotation speed (rpm, rad/s) would pass for a rate in 1/s.
-        angle = "radian" in dict(quantity.to_root_units().unit_items())
+        # pint takes an angle for a pure number, and Hz for 1/s: a rotation speed (rpm, rad/s, Hz) or an oscillation's
+        # frequency would pass for a shear rate.
+        angle = "radian" in str(quantity.to_root_units().units) or "hertz" in str(quantity.units)
         if angle or quantity.dimensionality != target.dimensionality:
             problems.append(f"{name}, column {column!r}: the unit {text!r} " + (
-                f"holds an angle, which no column's unit does (a rotation speed, rpm, becomes a shear rate only "
-                f"through the rheometer's geometry); {expected}" if angle else
+                f"counts turns or cycles (an angle or Hz), which no column's unit does (a rotation speed becomes a "
+                f"shear rate only through the rheometer's geometry); {expected}" if angle else
                 f"has the dimension {quantity.dimensionality}, not {target.dimensionality}; {expected}"))
             continue
         factor = float(quantity.to(target.units).magnitude)
