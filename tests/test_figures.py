@@ -3,7 +3,6 @@ mathtext specials, a long file name, more concentrations than colours. Each PNG 
 drawn literally (never parsed as mathtext), every title names the file, and the legends stay short."""
 
 import dataclasses
-import pathlib
 import types
 
 import numpy as np

@@ -152,3 +152,16 @@ def test_copies_whose_chi2_is_not_quadratic_within_two_standard_errors_are_named
     [note] = [note for note in result.notes if "not quadratic" in note]
     assert f"For {len(off)} of the 20 copies" in note
     assert all(name in note for name in off) and not any(f"{name} (" in note for name in set(copies) - off)
+
+
+def test_a_label_whose_point_cannot_be_evaluated_leaves_the_other_labels_parts_of_chi2():
+    """Each label's part of chi^2 on a grid row: inf for the label of a point whose residual is not finite there,
+    the sum of its own points' squares for every other (inf x 0 in a sum over all points would be NaN for all)."""
+    from granjax.fit._scan import by_label
+
+    dataset = data.BagnoldData.from_arrays(N=[100, 200, 300, 400, 500], mu=0.4, nu=0.5,
+                                           fluid=["water", "oil", "water", "glycerin", "oil"])
+    problem = Problem(dataset, per={"a": "fluid"})
+    squares = np.array([[1.0, 2.0, 4.0, 8.0, 16.0], [1.0, np.inf, 4.0, 8.0, np.nan]])
+    # Labels sorted: glycerin, oil, water.
+    np.testing.assert_array_equal(by_label(problem, ["a"], squares), [[8.0, 18.0, 5.0], [8.0, np.inf, 5.0]])

@@ -38,7 +38,7 @@ from scipy.optimize import toms748
 
 from ._profile import profile, profile_intervals
 from ._result import BOUND_MARGIN, Identifiability, bounds_reached, physical_bound
-from ._statistics import LEVELS, delta_chi2_threshold, goodness_of_fit, information_criteria
+from ._statistics import LEVELS, delta_chi2_threshold, statistics
 
 __all__ = ["settle_on_bound"]
 
@@ -230,11 +230,8 @@ def _at_bound(result, held, bound, one_sided, notes):
     """The held fit's result, with the bound parameters' values, one-sided intervals, and every statistic that
     counts parameters counting them."""
     n, k = result.n_points, len(held.names) + len(bound)
-    dof = n - k
-    reduced = held.chi2 / dof if dof > 0 else None
-    exact = held.chi2 <= held.search.problem.chi2_floor and not result.absolute_sigma
-    criteria = information_criteria(0.0 if exact else held.chi2, n, k, result.absolute_sigma)
-    p_value, p_value_reason = goodness_of_fit(held.chi2, dof, result.absolute_sigma)
+    fitted = statistics(held.chi2, n, k, result.absolute_sigma, held.search.problem.chi2_floor)
+    dof = fitted.dof
     covariance, std = held.covariance, held.std
     if covariance is not None and not result.absolute_sigma:
         # The held fit scales by chi^2 / (n - k + len(bound)); the reduced chi^2 reported counts the bound ones too.
@@ -247,7 +244,6 @@ def _at_bound(result, held, bound, one_sided, notes):
     identifiability = (Identifiability.AT_BOUND if held.identifiability is Identifiability.IDENTIFIABLE
                        else held.identifiability)
     return dataclasses.replace(
-        held, values={**held.values, **bound}, std=std, covariance=covariance, intervals=intervals, dof=dof,
-        reduced_chi2=reduced, aic=criteria.aic, aicc=criteria.aicc, bic=criteria.bic, p_value=p_value,
-        p_value_reason=p_value_reason, identifiability=identifiability, notes=held.notes + tuple(notes),
+        held, values={**held.values, **bound}, std=std, covariance=covariance, intervals=intervals, **fitted._asdict(),
+        identifiability=identifiability, notes=held.notes + tuple(notes),
         fixed=dict(result.fixed), start=result.start, bound=dict(bound))

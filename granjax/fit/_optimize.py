@@ -99,7 +99,7 @@ class Polished:
 
 
 def normal_equations(r, J):
-    """Per row: g = J^T r and J^T J, by BLAS (numpy's einsum runs these unblocked, 10x slower at 1e5 points)."""
+    """Per row: g = J^T r and J^T J, by matrix products (BLAS; numpy's einsum runs them unblocked)."""
     Jt = np.swapaxes(J, 1, 2)
     return (Jt @ r[:, :, None])[:, :, 0], Jt @ J
 

@@ -39,8 +39,8 @@ __all__ = ["MAX_LABELS", "Points", "Problem", "Structure", "columns", "compiled_
 KERNEL_ROWS = 32768
 """Rows x points per kernel call, roughly: the batch of parameter vectors shrinks as the data grow."""
 MAX_LABELS = 300
-"""The most labels of one per-label parameter: 200 fit in under a minute on a 2-core host
-(benchmarks/results/many_labels.md), while 1000 ran past three minutes."""
+"""The most labels of one per-label parameter: the polish and its normal equations grow with the labels
+(benchmarks/many_labels.py measures how)."""
 BUCKET = 4096
 """The kernel's compiled length: the data's length rounded up to a power of two up to this, to a multiple of it
 beyond (`compiled_length`)."""
@@ -204,7 +204,7 @@ class Problem:
                          tuple(self.per), self.nu_max)
 
     def residuals(self, z, points: Points | None = None):
-        """Traced: r(z) at the points (default: the data's), weighted by 1/sigma."""
+        """Traced: r(z) = (mu(N; theta(z)) - mu) / sigma at the points (default: the data's)."""
         return residuals(self.structure, z, self.points if points is None else points)
 
     @functools.cached_property
@@ -217,9 +217,20 @@ class Problem:
         """1 for the data's points and 0 for the padding, over the compiled length: the weight of each in chi^2."""
         return (np.arange(self.size) < len(self.points)).astype(np.float64)
 
-    def compile(self):
-        """The kernel compiled for this problem's shapes (once per structure and `compiled_length`, for the process)."""
-        return _compiled_kernel(self.structure, self.rows, self.k, self.size, len(self.per))
+    def compile(self, program="kernel", rows=None):
+        """The kernel (or, with ``program`` "squares", r^2 alone) compiled for this problem's shapes, once per
+        structure, rows and `compiled_length` for the process."""
+        return _compiled(program, self.structure, rows or self.rows, self.k, self.size, len(self.per))
+
+    def _calls(self, program, Z, rows, padded):
+        """``program`` on the rows of Z, ``rows`` a call (the last call's block filled with Z's last row): its
+        outputs, joined along the rows."""
+        m = len(Z)
+        blocks = -(-m // rows) * rows
+        Z = np.concatenate([Z, np.repeat(Z[-1:], blocks - m, axis=0)]) if blocks > m else Z
+        flat = (padded.N, padded.nu, padded.mu, padded.inverse_sigma, *padded.groups)
+        parts = [program(Z[start:start + rows], *flat) for start in range(0, blocks, rows)]
+        return [np.concatenate([np.asarray(part[i]) for part in parts])[:m] for i in range(len(parts[0]))]
 
     def evaluate(self, Z, points: Points | None = None, dense: bool = True):
         """Residuals and their Jacobian in z at each row of Z, on the host.
@@ -239,13 +250,7 @@ class Problem:
         n = len(points)
         Z = np.atleast_2d(np.asarray(Z, np.float64))
         m = len(Z)
-        rows = -(-m // self.rows) * self.rows
-        Z = np.concatenate([Z, np.repeat(Z[-1:], rows - m, axis=0)]) if rows > m else Z
-        kernel = self.compile()
-        flat = (padded.N, padded.nu, padded.mu, padded.inverse_sigma, *padded.groups)
-        parts = [kernel(Z[start:start + self.rows], *flat) for start in range(0, rows, self.rows)]
-        r = np.concatenate([np.asarray(p[0]) for p in parts])[:m, :n]
-        compressed = np.concatenate([np.asarray(p[1]) for p in parts])[:m, :n]
+        r, compressed = (part[:, :n] for part in self._calls(self.compile(), Z, self.rows, padded))
         if not dense or not self.per:
             # Without per-label copies the compressed Jacobian is the dense one: column j is coordinate j.
             return r, compressed
@@ -262,15 +267,8 @@ class Problem:
         Rows where r is not finite give inf.
         """
         Z = np.atleast_2d(np.asarray(Z, np.float64))
-        m, n = len(Z), len(self.points)
-        rows = max(1, min(SCAN_ROWS // self.size, m))
-        blocks = -(-m // rows) * rows
-        Z = np.concatenate([Z, np.repeat(Z[-1:], blocks - m, axis=0)]) if blocks > m else Z
-        program = _compiled_squares(self.structure, rows, self.k, self.size, len(self.per))
-        padded = self.device_points
-        flat = (padded.N, padded.nu, padded.mu, padded.inverse_sigma, *padded.groups)
-        parts = [program(Z[start:start + rows], *flat) for start in range(0, blocks, rows)]
-        return np.concatenate([np.asarray(part) for part in parts])[:m, :n]
+        rows = max(1, min(SCAN_ROWS // self.size, len(Z)))
+        return self._calls(self.compile("squares", rows), Z, rows, self.device_points)[0][:, :len(self.points)]
 
 
 jax.tree_util.register_dataclass(Points, data_fields=["N", "nu", "mu", "inverse_sigma", "groups"], meta_fields=[])
@@ -334,9 +332,10 @@ def columns(structure, groups, n, xp=jnp):
                      else xp.full(n, start, np.int32) for base, _, start, _ in layout(structure)], axis=1)
 
 
-def _residuals(structure, z, points, own=None):
-    """r at the points; each per-label parameter's copies gathered to the points and moved by ``own[p]`` (for the
-    p-th per-label parameter, one value per point; none by default): the handle `jacobian` differentiates by."""
+def residuals(structure, z, points, own=None):
+    """Traced: r(z) = (mu(N; theta(z)) - mu) / sigma at the points, for the static part of a problem; each
+    per-label parameter's copies gathered to the points and moved by ``own[p]`` (for the p-th per-label parameter,
+    one value per point; none by default): the handle `jacobian` differentiates by."""
     per_index = dict(zip(structure.per, (jnp.asarray(group) for group in points.groups)))
     fixed = dict(structure.fixed)
     values = {name: fixed[name] for name in fixed}
@@ -350,11 +349,6 @@ def _residuals(structure, z, points, own=None):
             values[base] = transform.to_natural(z[start], jnp)
     mu = structure.model.stress_ratio(jnp.asarray(points.N), jnp.asarray(points.nu), structure.nu_max, **values)
     return (mu - jnp.asarray(points.mu)) * jnp.asarray(points.inverse_sigma)
-
-
-def residuals(structure, z, points):
-    """Traced: r(z) = (mu(N; theta(z)) - mu) / sigma at the points, for the static part of a problem."""
-    return _residuals(structure, z, points)
 
 
 def jacobian(structure, z, points):
@@ -376,7 +370,7 @@ def jacobian(structure, z, points):
             tangents_z[c, start] = 1.0
 
     def along(tz, to):
-        return jax.jvp(lambda z, own: _residuals(structure, z, points, own), (z, own), (tz, to))
+        return jax.jvp(lambda z, own: residuals(structure, z, points, own), (z, own), (tz, to))
 
     return jax.vmap(along, out_axes=(None, 1))(jnp.asarray(tangents_z), jnp.asarray(tangents_own))
 
@@ -403,15 +397,10 @@ def _kernel(Z, points, structure):
     return _in_blocks(lambda block: jax.vmap(lambda z: jacobian(structure, z, block))(Z), points)
 
 
-@functools.cache
-def _compiled_kernel(structure, rows, k, n, groups):
-    def flat(Z, N, nu, mu, inverse_sigma, *group):
-        return _kernel(Z, Points(N, nu, mu, inverse_sigma, group), structure)
-
-    vector = jax.ShapeDtypeStruct((n,), jnp.float64)
-    arguments = (jax.ShapeDtypeStruct((rows, k), jnp.float64), vector, vector, vector, vector,
-                 *(jax.ShapeDtypeStruct((n,), jnp.int32),) * groups)
-    return jax.jit(flat).lower(*arguments).compile()
+def _squares(Z, points, structure):
+    """r^2 for each row of Z, inf where r is not finite (`Problem.chi2_terms`), as a tuple like `_kernel`'s."""
+    r = _in_blocks(lambda block: jax.vmap(lambda z: residuals(structure, z, block))(Z), points)
+    return (jnp.where(jnp.isfinite(r), r * r, jnp.inf),)
 
 
 SCAN_ROWS = 2**20
@@ -419,16 +408,16 @@ SCAN_ROWS = 2**20
 
 
 @functools.cache
-def _compiled_squares(structure, rows, k, n, groups):
-    def squares(Z, N, nu, mu, inverse_sigma, *group):
-        r = _in_blocks(lambda block: jax.vmap(lambda z: residuals(structure, z, block))(Z),
-                      Points(N, nu, mu, inverse_sigma, group))
-        return jnp.where(jnp.isfinite(r), r * r, jnp.inf)
+def _compiled(program, structure, rows, k, n, groups):
+    traced = {"kernel": _kernel, "squares": _squares}[program]
+
+    def flat(Z, N, nu, mu, inverse_sigma, *group):
+        return traced(Z, Points(N, nu, mu, inverse_sigma, group), structure)
 
     vector = jax.ShapeDtypeStruct((n,), jnp.float64)
     arguments = (jax.ShapeDtypeStruct((rows, k), jnp.float64), vector, vector, vector, vector,
                  *(jax.ShapeDtypeStruct((n,), jnp.int32),) * groups)
-    return jax.jit(squares).lower(*arguments).compile()
+    return jax.jit(flat).lower(*arguments).compile()
 
 
 def _check_closure(model, fix, data):

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from ._kinks import at_onset, kink_note, points_at_onset, sides_of_the_kink
-from ._statistics import chi2_distribution, goodness_of_fit, information_criteria
+from ._statistics import chi2_distribution, statistics
 
 __all__ = ["BOUND_MARGIN", "CONDITION_LIMIT", "MISFIT_P_VALUE", "FitResult", "Identifiability", "LocalMinimum",
            "Search", "Status", "bounds_reached", "json_ready", "physical_bound"]
@@ -384,19 +384,13 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
         J = J_z / problem.derivative(z)[None, :]
     n, k = len(r), problem.k
     chi2 = float(r @ r)
-    dof = n - k
-    reduced = chi2 / dof if dof > 0 else None
-    exact = chi2 <= problem.chi2_floor
-    # With unit weights chi^2 at its floor is rounding, and ln(chi^2/n) of it means nothing; with mu_err chi^2
-    # itself is the deviance, defined down to 0.
-    criteria = information_criteria(0.0 if exact and not problem.absolute_sigma else chi2, n, k,
-                                    problem.absolute_sigma)
-    if criteria.aic is None:
+    fitted = statistics(chi2, n, k, problem.absolute_sigma, problem.chi2_floor)
+    reduced = fitted.reduced_chi2
+    if fitted.aic is None:
         notes = (*notes, "the data are fitted to the rounding of mu (chi^2 at its floor): AIC and BIC are undefined")
-    elif criteria.aicc is None:
+    elif fitted.aicc is None:
         notes = (*notes, f"{n} points for {k} parameters: AICc = AIC + 2k(k+1)/(n-k-1) is undefined (n <= k + 1)")
     values = dict(zip(problem.names, (float(x) for x in theta)))
-    p_value, p_value_reason = goodness_of_fit(chi2, dof, problem.absolute_sigma)
 
     problems, status = [], polished.status
     on_kinks = points_at_onset(problem, z) if polished.kink else {}
@@ -436,8 +430,7 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
                             "undetermined (with unit weights they are scaled by the reduced chi^2, and there is none)")
     return FitResult(
         names=problem.names, values=values, std=std, covariance=covariance, correlation=correlation, intervals=None,
-        chi2=chi2, dof=dof, reduced_chi2=reduced, aic=criteria.aic, aicc=criteria.aicc, bic=criteria.bic, p_value=p_value,
-        p_value_reason=p_value_reason, n_points=n, absolute_sigma=problem.absolute_sigma,
+        chi2=chi2, **fitted._asdict(), n_points=n, absolute_sigma=problem.absolute_sigma,
         residuals=-r, status=status, identifiability=identifiability, problems=tuple(problems), notes=tuple(notes),
         model=problem.model.name, fixed=dict(problem.fixed), per=dict(problem.per), nu_max=problem.nu_max,
         start=tuple(start), local_minima=tuple(local_minima),

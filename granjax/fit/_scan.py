@@ -122,29 +122,22 @@ def separable_seeds(problem, bases, ranges):
     The own axes are finer (`SEPARABLE_OWN` points) than the joint grid's, as chi^2 of one label can have
     minima a tenth of a unit of ln a apart, on either side of a point's onset.
     """
-    per = [base for base in bases if base in problem.per]
-    if not per or len({problem.per[base] for base in per}) != 1:
+    per, own_grid = _per_label(problem, bases, ranges)
+    if not per:
         return []
-    groups = problem.points.groups[list(problem.per).index(per[0])]
     shared_bases = [base for base in bases if base not in per]
-    own_count = max(2, int(SEPARABLE_OWN ** (1 / len(per))))
     # The table costs shared cells x own cells x points: on many points, fewer shared cells (the polish
     # locates the shared values; the labels' own minima are what the grid must not miss).
-    cells = min(SCAN_CANDIDATES, max(32, SEPARABLE_BUDGET // (own_count * len(problem.points))))
+    cells = min(SCAN_CANDIDATES, max(32, SEPARABLE_BUDGET // (len(own_grid) * len(problem.points))))
     shared_count = max(2, int(cells ** (1 / len(shared_bases)))) if shared_bases else 1
-    own_axes = [np.linspace(*ranges[base], own_count) for base in per]
     shared_axes = [np.linspace(*ranges[base], shared_count) for base in shared_bases]
     shared_grid = np.array(list(itertools.product(*shared_axes))) if shared_bases else np.zeros((1, 0))
-    own_grid = np.array(list(itertools.product(*own_axes)))
     # Rows: every shared cell with every own cell, the labels' copies all at the own cell's values.
     natural = {base: np.repeat(shared_grid[:, i], len(own_grid)) for i, base in enumerate(shared_bases)}
     natural.update({base: np.tile(own_grid[:, i], len(shared_grid)) for i, base in enumerate(per)})
     candidates = np.stack([natural[base] for base in problem.bases], axis=1)
-    squares = problem.chi2_terms(candidates)
-    labels = len(problem.labels[per[0]])
-    # Each label's part of chi^2, (shared cells, own cells, labels): the points' squares summed by label.
-    tables = (squares @ (groups[:, None] == np.arange(labels)[None, :])).reshape(len(shared_grid), len(own_grid),
-                                                                                labels)
+    # Each label's part of chi^2, (shared cells, own cells, labels).
+    tables = by_label(problem, per, problem.chi2_terms(candidates)).reshape(len(shared_grid), len(own_grid), -1)
     best = np.argmin(tables, axis=1).T
     profile = np.min(tables, axis=1).sum(axis=1)
     lowest = grid_minima(profile.reshape((shared_count,) * len(shared_bases))).ravel() if shared_bases \
@@ -163,6 +156,28 @@ def separable_seeds(problem, bases, ranges):
     return seeds
 
 
+def _per_label(problem, bases, ranges):
+    """The per-label parameters among ``bases`` and the grid of their own values (`SEPARABLE_OWN` points over the
+    scan ``ranges``); ([], None) where there are none, or they are not all of one column."""
+    per = [base for base in bases if base in problem.per]
+    if not per or len({problem.per[base] for base in per}) != 1:
+        return [], None
+    own_count = max(2, int(SEPARABLE_OWN ** (1 / len(per))))
+    return per, np.array(list(itertools.product(*[np.linspace(*ranges[base], own_count) for base in per])))
+
+
+def by_label(problem, per, squares):
+    """Each label's part of chi^2, (rows, labels), from the points' squared residuals (rows, points): inf for a
+    label where one of its points' squares is (a sum by a matrix product would make that inf x 0 = NaN for the
+    other labels too)."""
+    groups = problem.points.groups[list(problem.per).index(per[0])]
+    one_hot = (groups[:, None] == np.arange(len(problem.labels[per[0]]))[None, :]).astype(np.float64)
+    finite = np.isfinite(squares)
+    if finite.all():
+        return squares @ one_hot
+    return np.where((~finite).astype(np.float64) @ one_hot > 0, np.inf, np.where(finite, squares, 0.0) @ one_hot)
+
+
 def relabelled(problem, z, spread=1e-6):
     """z with the copies of every label whose own part of chi^2, the shared values held at z's, is lower at
     another point of the per-label grid (`SEPARABLE_OWN` points) than at z by more than ``spread``; None where
@@ -172,24 +187,18 @@ def relabelled(problem, z, spread=1e-6):
     one small table, and a label whose polish ended in a valley that is not its deepest one is seen in it (the
     shared values the polish found are not those of the grid that seeded it).
     """
-    per = [base for base in dict.fromkeys(problem.bases) if base in problem.per]
-    if not per or len({problem.per[base] for base in per}) != 1:
+    per, own_grid = _per_label(problem, dict.fromkeys(problem.bases), dict(zip(problem.bases, problem.scan_ranges())))
+    if not per:
         return None
-    groups = problem.points.groups[list(problem.per).index(per[0])]
-    labels = len(problem.labels[per[0]])
-    ranges = dict(zip(problem.bases, problem.scan_ranges()))
-    own_count = max(2, int(SEPARABLE_OWN ** (1 / len(per))))
-    own_grid = np.array(list(itertools.product(*[np.linspace(*ranges[base], own_count) for base in per])))
     candidates = np.repeat(np.asarray(z, np.float64)[None], len(own_grid) + 1, axis=0)
     for base, _, start, count in layout(problem.structure):
         if base in per:
             candidates[1:, start:start + count] = own_grid[:, per.index(base)][:, None]
     r, _ = problem.evaluate(candidates, dense=False)
     with np.errstate(over="ignore", invalid="ignore"):
-        squares = np.where(np.isfinite(r), r * r, np.inf)
-    tables = squares @ (groups[:, None] == np.arange(labels)[None, :])
+        tables = by_label(problem, per, np.where(np.isfinite(r), r * r, np.inf))
     best = np.argmin(tables[1:], axis=0)
-    lower = tables[1:][best, np.arange(labels)] < tables[0] - spread * (1 + tables[0])
+    lower = tables[1:][best, np.arange(tables.shape[1])] < tables[0] - spread * (1 + tables[0])
     if not lower.any():
         return None
     moved = np.asarray(z, np.float64).copy()

@@ -13,12 +13,12 @@
   weights sigma is estimated too, at its maximum-likelihood value chi^2/n, and
   -2 ln L = n ln(chi^2/n) plus a constant: AIC = n ln(chi^2/n) + 2k and BIC =
   n ln(chi^2/n) + k ln n (lmfit's). Either way the small-sample AICc = AIC + 2k(k+1)/(n-k-1)
-  (Burnham & Anderson eq. 2.14), defined for n > k + 1; with 20-40 points and 2-5
-  parameters it is the one to rank by.
+  (Burnham & Anderson eq. 2.14), defined for n > k + 1: on few points per parameter, the one
+  to rank by.
 
 The quantiles are scipy.special's, the functions behind ``scipy.stats.chi2.ppf`` (2
-gammaincinv(dof/2, q)) and ``scipy.stats.f.ppf`` (fdtri), without the import of every
-distribution that ``scipy.stats`` makes.
+gammaincinv(dof/2, q)) and ``scipy.stats.f.ppf`` (fdtri): ``scipy.stats`` would import every
+distribution it has.
 """
 
 from __future__ import annotations
@@ -28,8 +28,8 @@ from typing import NamedTuple
 
 from scipy.special import chdtr, chdtrc, fdtri, gammaincinv
 
-__all__ = ["LEVELS", "Criteria", "chi2_distribution", "chi2_survival", "delta_chi2_threshold", "goodness_of_fit",
-           "information_criteria"]
+__all__ = ["LEVELS", "Criteria", "Statistics", "chi2_distribution", "chi2_survival", "delta_chi2_threshold",
+           "goodness_of_fit", "information_criteria", "statistics"]
 
 LEVELS = {"68.27%": 0.6826894921370859, "95%": 0.95}
 """Confidence levels of the profile-likelihood intervals (one standard deviation, and 95 %)."""
@@ -97,3 +97,28 @@ def information_criteria(chi2: float, n_points: int, n_parameters: int, absolute
     aic = deviance + 2 * k
     aicc = aic + 2 * k * (k + 1) / (n - k - 1) if n - k - 1 > 0 else None
     return Criteria(aic, aicc, deviance + k * math.log(n))
+
+
+class Statistics(NamedTuple):
+    """What a fit's chi^2 says, given its n points and k parameters: the `FitResult` fields of the same names."""
+
+    dof: int
+    reduced_chi2: float | None
+    aic: float | None
+    aicc: float | None
+    bic: float | None
+    p_value: float | None
+    p_value_reason: str
+
+
+def statistics(chi2: float, n_points: int, n_parameters: int, absolute_sigma: bool, floor: float) -> Statistics:
+    """dof = n - k, the reduced chi^2 (None without dof), the information criteria and the goodness of fit.
+
+    With unit weights a chi^2 at or below ``floor`` (its rounding, `Problem.chi2_floor`) is an exact fit, and
+    ln(chi^2/n) of its rounding would mean nothing: the criteria take chi^2 = 0 (undefined). With mu_err chi^2 is
+    the deviance itself, defined down to 0.
+    """
+    dof = n_points - n_parameters
+    exact = chi2 <= floor and not absolute_sigma
+    criteria = information_criteria(0.0 if exact else chi2, n_points, n_parameters, absolute_sigma)
+    return Statistics(dof, chi2 / dof if dof > 0 else None, *criteria, *goodness_of_fit(chi2, dof, absolute_sigma))

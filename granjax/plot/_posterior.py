@@ -8,7 +8,6 @@ named). Each band is labelled with its own level.
 
 from __future__ import annotations
 
-import textwrap
 
 import numpy as np
 from matplotlib.lines import Line2D

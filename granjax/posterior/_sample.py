@@ -18,8 +18,8 @@ from ._result import from_chains
 __all__ = ["CHAINS", "SAMPLES", "STARTS_SCANNED", "WARMUP", "sample"]
 
 SAMPLES = 1000
-"""Draws per chain after warm-up, by default: with `CHAINS` chains, an ESS above 2000 for every parameter of
-the bundled data set (about 3000 to 4000 measured, for 4000 draws)."""
+"""Draws per chain after warm-up, by default: with `CHAINS` chains, enough for an ESS above 2000 for every
+parameter of the bundled data set (benchmarks/posterior_speed.py measures it)."""
 CHAINS = 4
 WARMUP = 500
 """Warm-up steps per chain (Stan's windows: 75 fast, slow windows of 25, 50, 100 and 200 steps, 50 fast)."""
