@@ -231,7 +231,7 @@ def _at_bound(result, held, bound, one_sided, notes):
     counts parameters counting them."""
     n, k = result.n_points, len(held.names) + len(bound)
     fitted = statistics(held.chi2, n, k, result.absolute_sigma, held.search.problem.chi2_floor)
-    dof = fitted.dof
+    dof = fitted["dof"]
     covariance, std = held.covariance, held.std
     if covariance is not None and not result.absolute_sigma:
         # The held fit scales by chi^2 / (n - k + len(bound)); the reduced chi^2 reported counts the bound ones too.
@@ -244,6 +244,6 @@ def _at_bound(result, held, bound, one_sided, notes):
     identifiability = (Identifiability.AT_BOUND if held.identifiability is Identifiability.IDENTIFIABLE
                        else held.identifiability)
     return dataclasses.replace(
-        held, values={**held.values, **bound}, std=std, covariance=covariance, intervals=intervals, **fitted._asdict(),
+        held, values={**held.values, **bound}, std=std, covariance=covariance, intervals=intervals, **fitted,
         identifiability=identifiability, notes=held.notes + tuple(notes),
         fixed=dict(result.fixed), start=result.start, bound=dict(bound))

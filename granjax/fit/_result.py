@@ -385,10 +385,10 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
     n, k = len(r), problem.k
     chi2 = float(r @ r)
     fitted = statistics(chi2, n, k, problem.absolute_sigma, problem.chi2_floor)
-    reduced = fitted.reduced_chi2
-    if fitted.aic is None:
+    reduced = fitted["reduced_chi2"]
+    if fitted["aic"] is None:
         notes = (*notes, "the data are fitted to the rounding of mu (chi^2 at its floor): AIC and BIC are undefined")
-    elif fitted.aicc is None:
+    elif fitted["aicc"] is None:
         notes = (*notes, f"{n} points for {k} parameters: AICc = AIC + 2k(k+1)/(n-k-1) is undefined (n <= k + 1)")
     values = dict(zip(problem.names, (float(x) for x in theta)))
 
@@ -430,7 +430,7 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
                             "undetermined (with unit weights they are scaled by the reduced chi^2, and there is none)")
     return FitResult(
         names=problem.names, values=values, std=std, covariance=covariance, correlation=correlation, intervals=None,
-        chi2=chi2, **fitted._asdict(), n_points=n, absolute_sigma=problem.absolute_sigma,
+        chi2=chi2, **fitted, n_points=n, absolute_sigma=problem.absolute_sigma,
         residuals=-r, status=status, identifiability=identifiability, problems=tuple(problems), notes=tuple(notes),
         model=problem.model.name, fixed=dict(problem.fixed), per=dict(problem.per), nu_max=problem.nu_max,
         start=tuple(start), local_minima=tuple(local_minima),

@@ -28,7 +28,7 @@ from typing import NamedTuple
 
 from scipy.special import chdtr, chdtrc, fdtri, gammaincinv
 
-__all__ = ["LEVELS", "Criteria", "Statistics", "chi2_distribution", "chi2_survival", "delta_chi2_threshold",
+__all__ = ["LEVELS", "Criteria", "chi2_distribution", "chi2_survival", "delta_chi2_threshold",
            "goodness_of_fit", "information_criteria", "statistics"]
 
 LEVELS = {"68.27%": 0.6826894921370859, "95%": 0.95}
@@ -99,20 +99,9 @@ def information_criteria(chi2: float, n_points: int, n_parameters: int, absolute
     return Criteria(aic, aicc, deviance + k * math.log(n))
 
 
-class Statistics(NamedTuple):
-    """What a fit's chi^2 says, given its n points and k parameters: the `FitResult` fields of the same names."""
-
-    dof: int
-    reduced_chi2: float | None
-    aic: float | None
-    aicc: float | None
-    bic: float | None
-    p_value: float | None
-    p_value_reason: str
-
-
-def statistics(chi2: float, n_points: int, n_parameters: int, absolute_sigma: bool, floor: float) -> Statistics:
-    """dof = n - k, the reduced chi^2 (None without dof), the information criteria and the goodness of fit.
+def statistics(chi2: float, n_points: int, n_parameters: int, absolute_sigma: bool, floor: float) -> dict:
+    """What a fit's chi^2 says, given its n points and k parameters, as the `FitResult` fields of the same names:
+    dof = n - k, the reduced chi^2 (None without dof), the information criteria and the goodness of fit.
 
     With unit weights a chi^2 at or below ``floor`` (its rounding, `Problem.chi2_floor`) is an exact fit, and
     ln(chi^2/n) of its rounding would mean nothing: the criteria take chi^2 = 0 (undefined). With mu_err chi^2 is
@@ -121,4 +110,6 @@ def statistics(chi2: float, n_points: int, n_parameters: int, absolute_sigma: bo
     dof = n_points - n_parameters
     exact = chi2 <= floor and not absolute_sigma
     criteria = information_criteria(0.0 if exact else chi2, n_points, n_parameters, absolute_sigma)
-    return Statistics(dof, chi2 / dof if dof > 0 else None, *criteria, *goodness_of_fit(chi2, dof, absolute_sigma))
+    p_value, p_value_reason = goodness_of_fit(chi2, dof, absolute_sigma)
+    return dict(dof=dof, reduced_chi2=chi2 / dof if dof > 0 else None, **criteria._asdict(), p_value=p_value,
+                p_value_reason=p_value_reason)
