@@ -2,12 +2,10 @@
 
 Each model is fitted by `granjax.fit.fit` exactly as on its own, so that a comparison's
 numbers are those of the single fits. Two criteria answer two questions:
-- **AICc** (with AIC and BIC beside it), as `FitResult` defines them (by the weights:
-  chi^2 + 2k with ``mu_err``, n ln(chi^2/n) + 2k with unit weights, each with Burnham &
-  Anderson's small-sample correction 2k(k+1)/(n-k-1); `granjax.fit._statistics`), ranks
+- **AICc** (with AIC and BIC beside it, by the weights: ``granjax.fit._statistics``) ranks
   models that need not be nested, such as two restitution laws. Every model whose fit has
-  an optimum (`FitResult.has_optimum`: converged and identifiable, or converged on a
-  physical bound) is ranked; the best is the one of lowest AICc among them. A model left
+  an optimum (`FitResult.has_optimum`: a result to trust, on a physical bound or inside) is
+  ranked; the best is the one of lowest AICc among them. A model left
   out is named in the verdict with its reason, so that no sentence of the verdict holds
   only because of it. The Akaike weights exp(-Delta/2) / sum, Delta = AICc - AICc_min,
   say how strongly. A model within `AIC_TIE` of the best cannot be told apart from it
@@ -96,8 +94,8 @@ class Comparison:
             "left_out": dict(self.left_out),
             "verdict": self.verdict,
             "criterion": "AICc = AIC + 2k(k+1)/(n-k-1), with AIC = chi2 + 2k (absolute sigma, mu_err) or "
-                         "n ln(chi2/n) + 2k (unit weights); lowest among the fits with an optimum (converged and "
-                         "identifiable, or converged on a physical bound)",
+                         "n ln(chi2/n) + 2k (unit weights); lowest among the fits with a result to trust (converged and "
+                         "identifiable, or converged on a physical bound, on data with no unit in doubt)",
             "likelihood_ratio_tests": [dataclasses.asdict(test) for test in self.tests],
         })
 

@@ -584,15 +584,15 @@ def _wrong_multipliers(problem, z, active, tolerance):
     The slopes 2 r^T dr/dz_j a hair into each side, from the kernel's Jacobian there. A slope that would
     move the optimum by less than ``tolerance`` standard errors counts as zero.
     """
-    wrong = []
-    for j in active:
-        hair = 1e-7 * (1 + abs(z[j]))
-        sides = np.repeat(z[None], 2, axis=0)
-        sides[0, j] += hair
-        sides[1, j] -= hair
-        r, J = problem.evaluate(sides)
-        slopes = 2 * np.einsum("sn,sn->s", r, J[:, :, j])
-        allowed = 2 * tolerance * np.sqrt(max(J[0, :, j] @ J[0, :, j], J[1, :, j] @ J[1, :, j]))
+    wrong, coordinates = [], list(active)
+    # Each coordinate a hair up and a hair down, every one in a single kernel call.
+    hairs = np.zeros((len(coordinates), problem.k))
+    hairs[np.arange(len(coordinates)), coordinates] = 1e-7 * (1 + np.abs(z[coordinates]))
+    r, J = problem.evaluate(np.concatenate([z + hairs, z - hairs]))
+    for i, j in enumerate(coordinates):
+        up, down = i, len(coordinates) + i
+        slopes = 2 * np.array([r[up] @ J[up, :, j], r[down] @ J[down, :, j]])
+        allowed = 2 * tolerance * np.sqrt(max(J[up, :, j] @ J[up, :, j], J[down, :, j] @ J[down, :, j]))
         # Into the clamped side the slope must rise; into the other, chi^2 must rise as z_j falls.
         if slopes[0] < -allowed or -slopes[1] < -allowed or not np.all(np.isfinite(slopes)):
             wrong.append(j)
