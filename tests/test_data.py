@@ -179,13 +179,13 @@ def test_a_comment_is_a_line_that_starts_with_hash_and_a_hash_in_a_cell_is_data(
     assert list(dataset.N) == [100, 200, 300] and list(dataset.line) == [3, 5, 6]
     assert dataset.comments == ("digitised: Fig. 2", "a whole comment line among the rows")
     # A comment among the rows is said, with its line: a run id that starts with '#' would lose its rows unseen.
-    assert dataset.notes == ("1 line(s) among the data rows start with '#' and are left out as comments (line 4); "
+    assert dataset.notes == ("1 line(s) below the header start with '#' and are left out as comments (line 4); "
                              'quote a label that starts with \'#\' ("#3")',)
     runs = tmp_path / "runs.csv"
     runs.write_text("series,N,mu,nu\n" + "".join(f"#{k},{100 * k},0.5,0.4\n" for k in range(1, 8)))
     problem = problems_of(data.load, runs)
     assert problem == ["runs.csv: the header is there but no data rows follow (an empty table)",
-                       "7 line(s) among the data rows start with '#' and are left out as comments (line 2, 3, 4, 5, "
+                       "7 line(s) below the header start with '#' and are left out as comments (line 2, 3, 4, 5, "
                        '6, ...); quote a label that starts with \'#\' ("#3")']
     runs.write_text("series,N,mu,nu\n" + "".join(f'"#{k}",{100 * k},0.5,0.4\n' for k in range(1, 8)))
     assert list(data.load(runs).series) == [f"#{k}" for k in range(1, 8)] and data.load(runs).notes == ()

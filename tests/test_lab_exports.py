@@ -217,6 +217,8 @@ def test_a_diameter_in_mm_read_as_metres_gives_no_result_to_trust_until_its_unit
 
 
 def test_every_plausible_range_warns_once_with_its_likely_slip():
+    pandas = pytest.importorskip("pandas")
+
     def warnings_of(**columns):
         given = {"mu": [0.5, 0.4], "nu": 0.5, "shear_rate": [10.0, 100.0], "viscosity": 1e-3, "rho_p": 2500.0,
                  "d": 1e-3, **columns}
@@ -241,6 +243,11 @@ def test_every_plausible_range_warns_once_with_its_likely_slip():
     assert warnings_of(mu=[300.0, 800.0])[0].endswith("is it 1000 times too large (a stress in kPa, the other in Pa)?")
     assert warnings_of(nu=[0.00375, 0.00555]) == ("nu lies between 0.00375 and 0.00555, outside the plausible "
                                                   "laboratory range 0.01 to 1: is it a fraction, not %?",)
+    # With its unit stated, the slip is one from that unit: micrometres under a mm header.
+    frame = pandas.DataFrame({"shear_rate": [10.0, 100.0], "viscosity": 1e-3, "rho_p": 2500.0, "d [mm]": 1300.0,
+                              "nu": 0.5, "mu": [0.5, 0.4]})
+    assert data.BagnoldData.from_dataframe(frame).warnings == (
+        "d runs to 1.3 m, outside the plausible laboratory range 1e-06 to 0.1 m: is it in um?",)
 
 
 def write(folder, name, text):
@@ -260,7 +267,7 @@ BAD_UNITS = {
     **{f"rotation speed in {unit}": (f"d,shear_rate [{unit}]", f"lab.csv, column 'shear_rate': the unit {unit!r} "
                                      "counts turns or cycles (an angle or Hz), which no column's unit does (a rotation "
                                      "speed becomes a shear rate only through the rheometer's geometry); shear_rate "
-                                     "is in 1/s") for unit in ("rpm", "rev/min", "Hz", "kHz")},
+                                     "is in 1/s") for unit in ("rpm", "rev/min", "Hz", "kHz", "cps")},
 }
 
 
@@ -385,14 +392,21 @@ def test_spreadsheets_are_located_by_sheet_row_and_column(files, tmp_path, monke
     assert problems_of(data.load, tmp_path / "empty_first.xlsx") == [
         "empty_first.xlsx: sheet 'Leer' has no header and no rows (empty?)",
         "(read sheet 'Leer'; the others are 'Notizen', 'Messung': --sheet or sheet= names one)"]
-    # A sheet of text cells, as a CSV pasted in a decimal-comma locale makes it: its decimal commas read as points.
+    # Text cells, as a CSV pasted in a decimal-comma locale makes them, beside numbers: the text's decimal commas read
+    # as points. A text cell is data, '#' and line breaks included; a '#' alone on its row is a comment.
     text = openpyxl.Workbook()
-    for row in (["N", "mu", "nu", "fluid"], ["120", "0,62", "0,555", "Glycerin, 30%"], ["3,4e2", "0,41", "0,555", "x"]):
+    for row in (["# pasted from the rheometer"], ["N", "mu", "nu", "fluid", "series\n(run)"],
+                ["120", 0.62, "0,555", "Glycerin, 30%", "#3"], ["3,4e2", "0,41", 0.555, "x", "#7"]):
         text.active.append(row)
     text.save(tmp_path / "text.xlsx")
+    text.active.append(["#4", 0.5, 0.555])
+    text.save(tmp_path / "hash.xlsx")
     commas = data.load(tmp_path / "text.xlsx")
-    assert (commas.N.tolist(), commas.mu.tolist(), commas.fluid.tolist()) == ([120, 340], [0.62, 0.41],
-                                                                             ["Glycerin, 30%", "x"])
+    assert (commas.N.tolist(), commas.mu.tolist(), commas.nu.tolist(), commas.fluid.tolist(), commas.series.tolist(),
+            commas.comments) == ([120, 340], [0.62, 0.41], [0.555, 0.555], ["Glycerin, 30%", "x"], ["#3", "#7"],
+                                 ("pasted from the rheometer",))
+    assert problems_of(data.load, tmp_path / "hash.xlsx") == [
+        "hash.xlsx, sheet 'Sheet', row 5 (data row 3), column 'N': '#4' is not a number"]
     completed = commands.in_process("fit_bagnold", ["--data", path, "--sheet", "Messung", "--no-plot",
                                                     "--out", tmp_path / "out"])
     assert completed.returncode == 2 and "bad.xlsx, sheet 'Messung', row 6 (data row 3), column 'd'" in completed.stderr

@@ -91,18 +91,34 @@ def test_repaired_files_give_the_points_of_their_clean_twin(tmp_path, clean, var
     if variant in exports:
         tabs = variant in ("tabs", "Excel's sep=tab")
         assert repaired.comments[1:] == ("(-);(-);(-);(-);;;;".replace(";", "\t" if tabs else ";").strip(),)
-        assert repaired.notes[-1].startswith("1 line(s) among the data rows start with '#' and are left out")
+        assert repaired.notes[-1].startswith("1 line(s) below the header start with '#' and are left out")
         # The units row, commented out.
         repaired = dataclasses.replace(repaired, comments=repaired.comments[:1], notes=repaired.notes[:-1])
     assert_same_points(repaired, twin)
 
 
 def test_a_units_row_below_a_comment_or_a_blank_line_is_still_the_units_row(tmp_path, clean):
-    for between in ("# exported by the rheometer\r\n", "\r\n", ";;;;;;;\r\n"):
+    for between in ("# exported by the rheometer\r\n", "\r\n", ";;;;;;;\r\n", '"";"";"";"";"";"";"";""\r\n'):
         text = EXPORT.replace("(-);(-)", between + "(-);(-)", 1)
         read = data.load(write(tmp_path, "export.csv", text), columns=OWN_HEADERS)
         assert_same_points(dataclasses.replace(read, comments=read.comments[:1], notes=()), data.load(clean))
         assert read.line.tolist() == [5, 6, 7, 8, 9], between
+
+
+def test_a_unit_given_by_the_header_and_the_units_row_must_agree_and_a_count_s_unit_is_no_comment(tmp_path, clean):
+    # Either could be the slip: a viscosity in mPa s read as Pa s makes a a thousandfold off, and fits as well.
+    conflict = EXPORT.replace("stress ratio;nu;", "stress ratio;nu [%];")
+    assert problems_of(data.load, write(tmp_path, "conflict.csv", conflict), columns=OWN_HEADERS) == [
+        "conflict.csv, column 'nu': the header gives its unit as '%' and the units row as '-'; give it once"]
+    # '#' as the unit of a column of run numbers: the units row, of the header's cells, is no comment.
+    counted = EXPORT.replace("\r\nBagnold", "\r\nNr;Bagnold").replace("\r\n(-)", "\r\n#;(-)")
+    for k, row in enumerate(("120;", "340;", "900;", "2500;", "7000;")):
+        counted = counted.replace(f"\r\n{row}", f"\r\n{k + 1};{row}", 1)
+    counted = counted.replace(";;;;;;;\r\n", ";;;;;;;;\r\n")
+    read = data.load(write(tmp_path, "counted.csv", counted), columns=OWN_HEADERS)
+    assert read.notes == ("columns left out (not in the schema): 'Nr'",) and read.comments == (
+        "digitised: Fig. 2 of the seed paper",)
+    assert_same_points(dataclasses.replace(read, notes=()), data.load(clean))
 
 
 def test_every_input_users_hold_gives_the_same_fit_to_the_last_digit(tmp_path, clean):

@@ -16,8 +16,6 @@ from ._schema import (
 )
 from ._units import implausible, si_factors
 
-__all__ = ["BagnoldData", "validated"]
-
 NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|inf|infinity|nan)", re.ASCII | re.IGNORECASE)
 DECIMAL_COMMA = re.compile(r"[+-]?\d*,\d+(?:[eE][+-]?\d+)?", re.ASCII)
 
@@ -26,10 +24,10 @@ DECIMAL_COMMA = re.compile(r"[+-]?\d*,\d+(?:[eE][+-]?\d+)?", re.ASCII)
 class BagnoldData:
     """Validated arrays of one data set, float64 in SI units, one entry per point.
 
-    ``mu_err`` is None when the data give no uncertainties (unit weights; a fit's covariance
-    is then scaled by the reduced chi^2). ``line`` is each point's line in the file (row in a
-    spreadsheet), or its row from 1 in arrays or a frame, whose ``path`` is the name given.
-    ``notes``: what reading did (columns left out, units converted, mu from s/p, the encoding);
+    ``mu_err`` is None when the data give no uncertainties (unit weights; a fit's covariance is then scaled by the
+    reduced chi^2). ``line`` is each point's line in the file (row in a spreadsheet), or its row from 1 in arrays
+    or a frame, whose ``path`` is the name given. ``notes``: what reading did (columns left out, units converted,
+    mu from s/p, the encoding);
     ``warnings``: columns outside their plausible range (`granjax.data.PLAUSIBLE_RANGES`); ``doubts``: those on
     a column whose unit the data do not state (SI taken), each a likely unit slip: a fit gives no result to trust.
     """
@@ -60,23 +58,21 @@ class BagnoldData:
         """Validate arrays of one data set, in SI units, as `load` validates the columns of a file.
 
         **Arguments:**
-        - ``columns``: those of the schema (data/README.md) as keywords: ``nu``; ``mu``, or
-          ``shear_stress`` and ``pressure`` (mu = s/p); ``N``, or all four flow columns (N by
-          Eq. 8); optionally ``mu_err``, or ``shear_stress_err`` and ``pressure_err``. Each is a
-          sequence or a scalar; together they broadcast to one length. Strings, complex numbers,
-          booleans and NaN or inf are problems, as is a name not in the schema.
-        - ``series``, ``fluid``, ``source``: labels, each a sequence of strings or one string;
-          absent, None or NaN, a label is "" (as an empty cell); any other non-string is a problem.
+        - ``columns``: those of the schema (data/README.md) as keywords: ``nu``; ``mu``, or ``shear_stress`` and
+          ``pressure`` (mu = s/p); ``N``, or all four flow columns (N by Eq. 8); optionally ``mu_err``, or
+          ``shear_stress_err`` and ``pressure_err``. Each is a sequence or a scalar; together they broadcast to one
+          length. Strings, complex numbers, booleans and NaN or inf are problems, as is a name not in the schema.
+        - ``series``, ``fluid``, ``source``: labels, each a sequence of strings or one string; absent, None or NaN,
+          a label is "" (as an empty cell); any other non-string is a problem.
         - ``nu_max``: maximum packing concentration for the range of ``nu`` and for Eq. (8).
-        - ``synthetic``: True for a set made by a model, as is one whose ``name`` says "synthetic"
-          or whose ``provenance`` says ``synthetic: true``. ``name``: in messages, and its ``path``.
-        - ``provenance``: lines kept as ``comments`` (a string is split into its lines);
-          ``key: value`` lines are read as metadata, as in a file.
+        - ``synthetic``: True for a set made by a model, as is one whose ``name`` says "synthetic" or whose
+          ``provenance`` says ``synthetic: true``. ``name``: in messages, and its ``path``.
+        - ``provenance``: lines kept as ``comments`` (a string is split into its lines); ``key: value`` lines are
+          read as metadata, as in a file.
 
         **Returns:** a `BagnoldData` whose ``line`` counts the rows from 1.
 
-        **Raises:** `DataError` listing every problem, one line each, located as
-        ``"<name>, row k, column 'mu'"``.
+        **Raises:** `DataError` listing every problem, one line each, located as ``"<name>, row k, column 'mu'"``.
         """
         unknown = [column for column in columns if column not in KNOWN_COLUMNS]
         if unknown:
@@ -98,13 +94,12 @@ class BagnoldData:
     ) -> "BagnoldData":
         """Validate a data frame whose columns are those of the schema, as `load` validates a file.
 
-        pandas is not imported: any object with ``frame.columns`` and ``frame[column].to_numpy()``
-        will do. Column names, stripped, are read as a file's header is. A problem in a cell is
-        located by the row from 1 and by the frame's index label, ``"<name>, row 2 (index 'b'),
-        column 'mu'"``, so that ``frame.loc['b']`` finds it.
+        pandas is not imported: any object with ``frame.columns`` and ``frame[column].to_numpy()`` will do. Column
+        names, stripped, are read as a file's header is. A problem in a cell is located by the row from 1 and by the
+        frame's index label, ``"<name>, row 2 (index 'b'), column 'mu'"``, so that ``frame.loc['b']`` finds it.
 
-        **Arguments:** ``frame``, one row per point; ``columns``, ``units``, ``ignore``, as in
-        `load`; the others as in `from_arrays`.
+        **Arguments:** ``frame``, one row per point; ``columns``, ``units``, ``ignore``, as in `load`; the others
+        as in `from_arrays`.
 
         **Returns:** a `BagnoldData` whose ``line`` counts the rows from 1.
 
@@ -134,10 +129,10 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
               notes=()) -> "BagnoldData":
     """The one validation of every source: units, numbers, ranges, labels, the number of points.
 
-    ``cells`` maps each column present to its cells, one per row; ``locate(row)`` names a row.
-    ``text``: the cells are a file's, text to read as numbers or float64 read by pandas (NaN for
-    an empty cell); else a string in a numeric column is a problem. ``units``: {column: unit of
-    its cells} (SI where absent; None for arrays, SI by contract), converted to SI before the ranges are checked.
+    ``cells`` maps each column present to its cells, one per row; ``locate(row)`` names a row. ``text``: the cells
+    are a file's, text to read as numbers or float64 read by pandas (NaN for an empty cell); else a string in a
+    numeric column is a problem. ``units``: {column: unit of its cells} (SI where absent; None for arrays, SI by
+    contract), converted to SI before the ranges are checked.
     """
     # Out of range, nu_max would make every N of Eq. (8) NaN rather than fail.
     valid = DOMAINS["nu_max"]
@@ -174,7 +169,7 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
         notes.append(_stress_ratio(values, locate, nu_max))
     N = values["N"] if "N" in values else flow_bagnold_number_on_host(
         nu=values["nu"], nu_max=nu_max, **{column: values[column] for column in FLOW_COLUMNS})
-    metadata, warnings = _metadata(comments), implausible(values)
+    metadata, warnings = _metadata(comments), implausible(values, factors)
     synthetic = (bool(synthetic) or "synthetic" in name.lower()
                  or metadata.get("synthetic", "").lower() in ("true", "yes", "1"))
     return BagnoldData(N=N, mu=values["mu"], nu=values["nu"], mu_err=values.get("mu_err"), line=line, path=path,
@@ -269,8 +264,7 @@ def _real(cell, text):
         return None, None, f"{shown!r} is not a number{hint}"
     # bool is an int to Python, but True in a column of numbers is a mistake, not a 1.
     if isinstance(cell, numbers.Real) and not isinstance(cell, bool):
-        value = float(cell)
-        return value, format_value(value), None
+        return float(cell), format_value(float(cell)), None
     if isinstance(cell, numbers.Complex) and not isinstance(cell, numbers.Real):
         return None, None, f"{complex(cell)!r} is a complex number, not a real one"
     return None, None, f"{cell!r} is not a number"

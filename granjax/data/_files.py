@@ -16,8 +16,6 @@ from .._domain import NU_MAX, format_value
 from ._dataset import DECIMAL_COMMA, NUMBER, BagnoldData, validated
 from ._schema import KNOWN_COLUMNS, NUMERIC_COLUMNS, SI_UNITS, DataError, column_problems, column_units, read_header
 
-__all__ = ["DELIMITERS", "SPREADSHEETS", "as_data", "load"]
-
 DELIMITERS = (",", ";", "\t")
 """The column separators a text file may use, found from its header line."""
 SPREADSHEETS = (".xlsx", ".xlsm", ".xls", ".ods")
@@ -61,23 +59,23 @@ def load(path, nu_max: float = NU_MAX, columns: Mapping[str, str] | None = None,
          ignore=None, encoding: str | None = None, sheet: str | None = None) -> BagnoldData:
     """Read and validate a data file of stress ratio against Bagnold number (schema: data/README.md).
 
-    A file holds comment lines (first non-blank character ``#``; a ``#`` in a cell is data), a
-    header, perhaps a units row, and one row per point, separated by commas, semicolons or tabs
-    (decimal commas with the last two). A spreadsheet's sheet reads as the lines of one.
+    A file holds comment lines (first non-blank character ``#``; a ``#`` in a cell is data), a header, perhaps a
+    units row, and one row per point, separated by commas, semicolons or tabs (decimal commas with the last two); a
+    spreadsheet's sheet reads as the lines of one.
 
     **Arguments:**
-    - ``path``: text (UTF-8, UTF-16 with a byte-order mark, else cp1252), or a spreadsheet
-      (`SPREADSHEETS`, with the ``excel`` extra). ``nu_max``: for nu's range and Eq. (8).
+    - ``path``: text (UTF-8, UTF-16 with a byte-order mark, else cp1252), or a spreadsheet (`SPREADSHEETS`, with
+      the ``excel`` extra). ``nu_max``: for nu's range and Eq. (8).
     - ``columns``: {schema name: the file's own header}, e.g. ``{"N": "Bagnold number"}``.
-    - ``units``: {schema name: unit}, e.g. ``{"d": "mm"}``, read by pint, where the header (``d [mm]``)
-      or a units row gives none (another there is a problem). A column without one is in SI.
+    - ``units``: {schema name: unit}, e.g. ``{"d": "mm"}``, read by pint, where the header (``d [mm]``) or a units
+      row gives none (another there is a problem). A column without one is in SI.
     - ``ignore``: headers to leave out, though they look like a schema name.
     - ``encoding``: the text's, over the one found; ``sheet``: a spreadsheet's (the first).
 
     **Returns:** a `BagnoldData`, in SI units.
 
-    **Raises:** `DataError` (a ValueError) listing every problem, one line each, located, or
-    naming the path of a folder or an unreadable file; FileNotFoundError for no such file.
+    **Raises:** `DataError` (a ValueError) listing every problem, one line each, located, or naming the path of a
+    folder or an unreadable file; FileNotFoundError for no such file.
     """
     path = os.fspath(path)
     name, raw = os.path.basename(path), _read_bytes(path)
@@ -157,14 +155,17 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
         name, at(header), _split(at, header, header_text, delimiter), columns, ignore)
     problems = problems or column_problems(name, [column for column in names if column])
     body, first = text[start:], header + 1
-    among = list(_COMMENT.finditer(body)) if "#" in body else []  # said: a label can start with '#' (run #3)
-    commented = [f"{len(among)} line(s) among the data rows start with '#' and are left out as comments ({place} "
+    # A label can start with '#' (run #3: a note says so); a row of the header's cells whose first is '#' alone is one.
+    among = [match for match in (_COMMENT.finditer(body) if "#" in body else ()) if match[1].lstrip(" ")[:1] != delimiter
+             or len(_split(at, first + body.count("\n", 0, match.start()), match[0], delimiter)) != len(names)]
+    commented = [f"{len(among)} line(s) below the header start with '#' and are left out as comments ({place} "
                  f"{', '.join(str(first + body.count(chr(10), 0, match.start())) for match in among[:5])}"
                  f"{', ...' * (len(among) > 5)}); quote a label that starts with '#' (\"#3\")"] * bool(among)
     comments += [match[1].strip() for match in among]
-    body = _COMMENT.sub("", body) if among else body  # blanked, so that every row keeps its line number
+    spans = {match.start() for match in among}
+    body = _COMMENT.sub(lambda match: "" if match.start() in spans else match[0], body) if among else body
     numeric = [k for k, column in enumerate(names) if column in NUMERIC_COLUMNS]
-    below = re.search(rf"(?m)^.*[^\s{re.escape(delimiter)}].*$", body)  # the first below the header with a cell
+    below = re.search(rf"(?m)^.*[^\s\"{re.escape(delimiter)}].*$", body)  # the first below the header with a cell
     row = _split(at, first + body.count("\n", 0, below.start()), below[0], delimiter) if below else []
     cells = [(row[k], SI_UNITS[names[k]]) for k in numeric if k < len(row)]
     numbers = [cell for cell, si in cells if NUMBER.fullmatch(cell) or DECIMAL_COMMA.fullmatch(cell)]
@@ -312,15 +313,19 @@ def _spreadsheet(path, name, sheet, **options):
     if chosen not in book.sheet_names:
         raise DataError([f"{name}: no sheet {sheet!r}; its sheets are {', '.join(map(repr, book.sheet_names))}"])
     grid = pandas.read_excel(book, sheet_name=chosen, header=None, dtype=object).to_numpy(dtype=object)
-    # Tabs, beside which a text cell's decimal comma (0,5) reads as one, as in a text file separated by them.
-    writer = csv.writer(lines := io.StringIO(), delimiter="\t", lineterminator="\n")
+    # Tabs, beside which a text cell's decimal comma (0,5) reads as one; the numbers then take the text's commas.
+    lines = io.StringIO()
+    texts = [cell.strip() for cell in grid.ravel() if isinstance(cell, str)]
+    point = "," if any(map(DECIMAL_COMMA.fullmatch, texts)) and not any(map(_DECIMAL_POINT.fullmatch, texts)) else "."
     for row in grid:
         # repr keeps every float exact; a whole number, a run id say, is shown as the sheet shows it (7, not 7.0).
-        cells = ["" if pandas.isna(cell) else format_value(cell) if isinstance(cell, numbers.Real) else str(cell)
-                 for cell in row]
+        cells = ["" if pandas.isna(cell) else format_value(cell).replace(".", point) if isinstance(cell, numbers.Real)
+                 else " ".join(str(cell).splitlines()) for cell in row]  # a cell's line breaks: spaces
         while cells and cells[-1] == "":  # a row of empty cells is a blank line, as a text file has it
             cells.pop()
-        writer.writerow(cells)
+        # A text cell is data: one that starts with '#' is a comment only alone on its row.
+        quoting = csv.QUOTE_ALL if cells and cells[0].lstrip().startswith("#") and any(cells[1:]) else csv.QUOTE_MINIMAL
+        csv.writer(lines, delimiter="\t", lineterminator="\n", quoting=quoting).writerow(cells)
     try:
         return _text(name, path, lines.getvalue(), [], place=f"sheet {chosen!r}, row", delimiter="\t", **options)
     except DataError as error:  # from the first sheet of several, perhaps the wrong one: the others named

@@ -7,9 +7,6 @@ from collections.abc import Mapping
 
 from .._domain import DOMAINS, Interval
 
-__all__ = ["COLUMN_RANGES", "FLOW_COLUMNS", "LABEL_COLUMNS", "MIN_POINTS", "NUMERIC_COLUMNS", "PLAUSIBLE_RANGES",
-           "SHOWN_PROBLEMS", "SI_UNITS", "STRESS_COLUMNS", "DataError"]
-
 FLOW_COLUMNS = ("shear_rate", "viscosity", "rho_p", "d")
 STRESS_COLUMNS = ("shear_stress", "pressure", "shear_stress_err", "pressure_err")
 """The raw stresses s and p and their standard deviations, from which mu = s/p and mu_err follow."""
@@ -141,17 +138,23 @@ def read_header(name, where, cells, columns=None, ignore=None):
 
 
 def column_units(name, names, header_units, row=None, units=None):
-    """{column: unit text} from the header, a units row (a cell per header cell) or ``units``, which must agree."""
+    """{column: unit text} from the header, a units row (a cell per header cell) or ``units``, which must agree:
+    where two give a column's unit, either could be the slip."""
     if units is not None and not isinstance(units, Mapping):
         raise TypeError(f"units must be a mapping {{schema name: unit}}, not {type(units).__name__}")
-    stated = {column: _UNIT_CELL.fullmatch(cell)[1] for column, cell in zip(names, row or ())
-              if column and isinstance(cell, str)} | dict(header_units)
+    in_row = {column: _UNIT_CELL.fullmatch(cell)[1] for column, cell in zip(names, row or ())
+              if column and isinstance(cell, str)}
+    stated = in_row | dict(header_units)
     problems = [f"{name}: the unit {column}={text!r} names no numeric column of the data; the data have "
                 f"{', '.join(c for c in names if c in SI_UNITS)}" for column, text in (units or {}).items()
                 if column not in names or column not in SI_UNITS]
-    problems += [f"{name}, column {column!r}: the file gives its unit as {stated[column]!r} and units= (--unit) as "
-                 f"{text!r}; give it once" for column, text in (units or {}).items()
-                 if stated.get(column, "").strip() not in ("", str(text).strip())]
+    for where, by, first, second in (("header", "the units row", header_units, in_row),
+                                     ("file", "units= (--unit)", stated, units or {})):
+        for column, text in second.items():
+            mine, theirs = str(first.get(column, "")).strip(), str(text).strip()
+            if mine and theirs and mine != theirs:
+                problems.append(f"{name}, column {column!r}: the {where} gives its unit as {mine!r} and {by} as "
+                                f"{theirs!r}; give it once")
     return {column: text for column, text in (stated | dict(units or {})).items() if column in SI_UNITS}, problems
 
 

@@ -4,8 +4,6 @@ import functools
 
 from ._schema import PLAUSIBLE_RANGES, SI_UNITS, SLIPS, WHOLE_COLUMN
 
-__all__ = ["implausible", "si_factors"]
-
 _PURE = ("", "-", "1")  # a pure number's unit as labs write it (pint reads '%' by itself, as 0.01)
 
 
@@ -36,9 +34,9 @@ def si_factors(name, units):
                             f"{': ' + str(error) if str(error) else ''}); {expected}")
             continue
         target = _registry().Quantity(1.0, si or "dimensionless")
-        # pint takes an angle for a pure number, and Hz for 1/s: a rotation speed (rpm, rad/s, Hz) or an oscillation's
-        # frequency would pass for a shear rate.
-        angle = "radian" in str(quantity.to_root_units().units) or "hertz" in str(quantity.units)
+        # pint takes an angle or a count for a pure number, and Hz for 1/s: a rotation speed would pass for a rate.
+        angle = any(word in str(quantity.to_root_units().units) for word in ("radian", "count")) or "hertz" in str(
+            quantity.units)
         if angle or quantity.dimensionality != target.dimensionality:
             problems.append(f"{name}, column {column!r}: the unit {text!r} " + (
                 f"counts turns or cycles (an angle or Hz), which no column's unit does (a rotation speed becomes a "
@@ -51,7 +49,7 @@ def si_factors(name, units):
     return factors, problems
 
 
-def implausible(values):
+def implausible(values, factors):
     """{column: one warning line} for each column that leaves its plausible laboratory range (`PLAUSIBLE_RANGES`)."""
     warnings = {}
     for column, (low, high) in PLAUSIBLE_RANGES.items():
@@ -60,7 +58,9 @@ def implausible(values):
         if (largest < low or smallest > high) if whole else not low <= smallest <= largest <= high:
             runs = (f"lies between {smallest:.3g} and {largest:.3g}" if whole else f"runs to {largest:.3g}{unit}"
                     if largest > high else f"runs down to {smallest:.3g}{unit}")
-            slips = [slip for slip, factor in SLIPS[column] if low <= smallest * factor and largest * factor <= high]
+            stated = factors.get(column, 1.0)  # a slip relative to the unit stated, that unit itself left out
+            slips = [slip for slip, factor in SLIPS[column]
+                     if factor != stated and low <= smallest * factor / stated and largest * factor / stated <= high]
             warnings[column] = (f"{column} {runs}, outside the plausible laboratory range {low:g} to {high:g}{unit}: "
                                 + (f"is it {slips[0]}?" if slips else "check its unit"))
     return warnings
