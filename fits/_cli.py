@@ -179,11 +179,16 @@ def check_writable(path: pathlib.Path, argument: str = "--out") -> None:
             return
 
 
-def data_file(path: pathlib.Path, argument: str = "--data") -> pathlib.Path:
+def data_file(path: pathlib.Path, out: pathlib.Path, writes=(), argument: str = "--data") -> pathlib.Path:
+    """``path`` checked as a data file that exists, and that is none of the files ``writes`` the command writes into
+    the folder ``out``: the user's data are never overwritten by the results."""
     if path.is_dir():
         raise UsageError(f"{argument} {path} is a folder, not a CSV file")
     if not path.exists():
         raise UsageError(f"{argument} {path}: no such file")
+    if any(path.resolve() == (out / name).resolve() for name in writes):
+        raise UsageError(f"{argument} {path} is a file this command writes in --out {out}: its results would "
+                         "replace the data; give another --out")
     return path
 
 

@@ -31,6 +31,7 @@ _started = time.perf_counter()
 
 import pathlib  # noqa: E402
 import sys  # noqa: E402
+import warnings  # noqa: E402
 
 import _cli  # noqa: E402
 
@@ -63,7 +64,7 @@ def variants(fitting, fix, per):
 def run(argv=None) -> int:
     args = parse_arguments(argv)
     _cli.check_writable(args.out)
-    _cli.data_file(args.data)
+    _cli.data_file(args.data, args.out, ("comparison.json", "comparison.png"))
     fix = _cli.assignments("--fix", args.fix)
     per = list(dict.fromkeys(args.per))  # one variant each; the same one asked twice is fitted once
     return compare_and_report(args, fix, per)
@@ -81,7 +82,10 @@ def compare_and_report(args, fix, per) -> int:
     _cli.check_nu_max(granjax, args.nu_max)
     dataset = _cli.load_data(args)
     loaded = time.perf_counter()
-    comparison = fitting.compare(dataset, variants(fitting, fix, per))
+    with warnings.catch_warnings():
+        # Each fit's own warning names no model: the lines below say the same of each, by name.
+        warnings.simplefilter("ignore", RuntimeWarning)
+        comparison = fitting.compare(dataset, variants(fitting, fix, per))
     fitted = time.perf_counter()
 
     status = _cli.RESULT if comparison.best is not None else _cli.UNTRUSTED
@@ -108,6 +112,10 @@ def compare_and_report(args, fix, per) -> int:
           + ("  [SYNTHETIC - not measurements]" if dataset.synthetic else ""))
     print(comparison.table(synthetic=dataset.synthetic))
     print("timings (s): " + ", ".join(f"{key} {value:.3f}" for key, value in timings.items()))
+    for name, result in comparison.results.items():
+        if not result.trusted:
+            print(f"WARNING: {name}: no result to trust: {result.message} (likely cause: {result.cause})",
+                  file=sys.stderr)
     print(f"wrote {', '.join(written)} to {args.out}")
     if status != _cli.RESULT:
         causes = "; ".join(f"{name}: {result.message}" for name, result in comparison.results.items())

@@ -74,7 +74,7 @@ def _start(text):
 def run(argv=None) -> int:
     args = parse_arguments(argv)
     _cli.check_writable(args.out)
-    _cli.data_file(args.data)
+    _cli.data_file(args.data, args.out, RESULTS + FIGURES)
     return fit_and_report(args)
 
 

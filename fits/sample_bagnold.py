@@ -95,7 +95,7 @@ def _integer(option, least):
 def run(argv=None) -> int:
     args = parse_arguments(argv)
     _cli.check_writable(args.out)
-    _cli.data_file(args.data)
+    _cli.data_file(args.data, args.out, ("posterior.json", "draws.npz", "posterior.nc") + FIGURES)
     missing = [name for name in ("blackjax", "arviz") if importlib.util.find_spec(name) is None]
     if missing:
         raise _cli.UsageError(f"the sampler needs {' and '.join(missing)}, not installed: pip install -e \".[bayes]\"")
@@ -184,9 +184,11 @@ def sample_and_report(args) -> int:
         print(f"WARNING (profile likelihood): {warning.message}", file=sys.stderr)
     print(f"wrote {', '.join(written)} to {args.out}")
     if status != _cli.RESULT:
-        # The profile likelihood's fit, on the same data, names the doubt's cause.
-        reason, cause = ((result.status.message, result.status.cause) if not mixed else
-                         (f"the data look mis-scaled: {'; '.join(dataset.doubts)}", profile.cause))
+        # A doubt on the data's units is the likelier cause, where the chains fail too; the profile likelihood's fit,
+        # on the same data, names it.
+        doubt = [f"the data look mis-scaled: {'; '.join(dataset.doubts)}"] * bool(dataset.doubts)
+        reason = "; ".join(([] if mixed else [result.status.message]) + doubt)
+        cause = profile.cause if dataset.doubts else result.status.cause
         print(f"sample_bagnold.py: no result to trust ({reason}); likely cause: {cause}", file=sys.stderr)
     if not args.no_plot and not set(FIGURES) <= set(written):
         return _cli.BUG

@@ -548,3 +548,15 @@ def test_a_reader_that_leaves_early_costs_no_result(tmp_path):
         os.close(write)
     assert completed.returncode in (0, 3) and "Traceback" not in completed.stderr, completed.stderr
     assert json.loads((tmp_path / "out" / "fit.json").read_text())["exit_status"] == completed.returncode
+
+
+@pytest.mark.parametrize("name,written", [("fit_bagnold", "points.csv"), ("compare_models", "comparison.png"),
+                                          ("sample_bagnold", "posterior.json")])
+def test_data_that_the_command_would_overwrite_is_refused(tmp_path, name, written):
+    """--data inside --out under the name of one of the command's own outputs: refused before any work."""
+    path = tmp_path / "out" / written
+    path.parent.mkdir()
+    path.write_text("\n".join(GOOD_ROWS) + "\n")
+    completed = commands.in_process(name, ["--data", path, "--out", tmp_path / "out"])
+    assert completed.returncode == 2 and "is a file this command writes in --out" in completed.stderr, completed.stderr
+    assert path.read_text() == "\n".join(GOOD_ROWS) + "\n" and os.listdir(path.parent) == [written]

@@ -243,3 +243,20 @@ def test_a_law_with_a_bound_parameter_is_a_model_without_it():
     N, nu = np.geomspace(1, 1e4, 5), np.full(5, 0.4)
     np.testing.assert_array_equal(bound.stress_ratio(N, nu, 0.74, eps=0.9, a=2.0),
                                   free.stress_ratio(N, nu, 0.74, eps=0.9, a=2.0, b=1.5))
+
+
+def test_a_comparison_with_no_result_to_trust_warns_by_model_name_in_one_line_each(tmp_path):
+    """A density in g/cm^3 under a bare header: every model's fit is in doubt; each says so on a line that names it,
+    not in Python's warning format (a file, a line number and the source line: it reads as a crash)."""
+    rate = np.geomspace(200.0, 20000.0, 12)
+    N = np.asarray(granjax.flow_bagnold_number(0.5, 1000.0, 1.3e-3, rate, 1e-3))
+    mu = np.asarray(granjax.mu(N, 0.93, 6.0, 0.5)) * np.exp(0.03 * np.sin(np.arange(12.0)))
+    path = tmp_path / "bare_rho.csv"
+    path.write_text("shear_rate,viscosity,rho_p,d,nu,mu,mu_err\n" + "".join(
+        f"{r:.17g},0.001,1.0,0.0013,0.5,{m:.17g},{0.03 * m:.17g}\n" for r, m in zip(rate, mu)))
+    completed = run(["--data", path, "--out", tmp_path / "out", "--no-plot"])
+    assert completed.returncode == 3, completed.stderr
+    lines = completed.stderr.splitlines()
+    assert [line.split(":")[1].strip() for line in lines if line.startswith("WARNING: ") and "no result" in line] == [
+        "barnocki-davis", "exponential"]
+    assert "RuntimeWarning" not in completed.stderr and "_compare.py" not in completed.stderr
