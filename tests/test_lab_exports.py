@@ -261,6 +261,9 @@ BAD_UNITS = {
                                          "(UndefinedUnitError: 'Zoll' is not defined in the unit registry); d is in m"),
     "dimension": ("d [mPa s]", "lab.csv, column 'd': the unit 'mPa s' has the dimension [mass] / [length] / [time], "
                                "not [length]; d is in m"),
+    "a power without ^": ("d [mm3]", "lab.csv, column 'd': pint cannot read the unit 'mm3' (UndefinedUnitError: 'mm3' "
+                                     "is not defined in the unit registry); d is in m (powers are written with ^: m^3, "
+                                     "s^-1)"),
     "pure number for a length": ("d [-]", "lab.csv, column 'd': the unit '-' has the dimension dimensionless, not "
                                           "[length]; d is in m"),
     # pint reads an angle as a pure number, so rpm would pass for 2 pi/60 1/s, and Hz for 1/s.

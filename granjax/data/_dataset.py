@@ -239,7 +239,7 @@ def _numeric_column(cells, column, locate, nu_max, text, factor=1.0, unit=None):
             value = float(values[row])
             number = shown.get(row) or format_value(value / factor)
             if factor != 1.0:
-                number += f" {unit.strip()} = {format_value(value)} {SI_UNITS[column]}"
+                number += f" {unit.strip()} = {format_value(value)}" + f" {SI_UNITS[column]}" * bool(SI_UNITS[column])
             threshold, why = RANGE_REASONS.get(column, (math.inf, ""))
             problem = f"{number} is not a finite number" if not math.isfinite(value) else \
                 f"{number} is outside the valid range {interval.describe(bounds)}" + f" ({why})" * (value > threshold)

@@ -1,6 +1,7 @@
 """A lab's units converted to SI by pint (imported by the first unit to convert), and the plausible ranges."""
 
 import functools
+import re
 
 from ._schema import PLAUSIBLE_RANGES, SI_UNITS, SLIPS, WHOLE_COLUMN
 
@@ -31,7 +32,8 @@ def si_factors(name, units):
             quantity = _registry().Quantity(1.0, "dimensionless" if text in _PURE else text)
         except Exception as error:  # pint's parser raises many kinds (AssertionError, TokenError, ...) on text
             problems.append(f"{name}, column {column!r}: pint cannot read the unit {text!r} ({type(error).__name__}"
-                            f"{': ' + str(error) if str(error) else ''}); {expected}")
+                            f"{': ' + str(error) if str(error) else ''}); {expected}" + " (powers are written with ^: "
+                            "m^3, s^-1)" * bool(re.search(r"[A-Za-z]-?\d", text)))
             continue
         target = _registry().Quantity(1.0, si or "dimensionless")
         # pint takes an angle or a count for a pure number, and Hz for 1/s: a rotation speed would pass for a rate.
@@ -43,10 +45,8 @@ def si_factors(name, units):
                 f"shear rate only through the rheometer's geometry); {expected}" if angle else
                 f"has the dimension {quantity.dimensionality}, not {target.dimensionality}; {expected}"))
             continue
-        factor = float(quantity.to(target.units).magnitude)
-        if factor != 1.0:
-            factors[column] = factor
-    return factors, problems
+        factors[column] = float(quantity.to(target.units).magnitude)
+    return {column: factor for column, factor in factors.items() if factor != 1.0}, problems
 
 
 def implausible(values, factors):
