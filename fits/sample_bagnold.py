@@ -124,7 +124,7 @@ def sample_and_report(args) -> int:
         raise _cli.UsageError(f"--law {args.law}: not a model of this granjax; the models are "
                               f"{', '.join(fitting.MODELS)}")
     options = _cli.model_options(args)
-    problem = fitting.Problem(dataset, **options)
+    problem = fitting.Problem(dataset, **options).require_free()
     loaded = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)

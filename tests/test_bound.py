@@ -6,7 +6,7 @@ import warnings
 
 import numpy as np
 import pytest
-from scipy.optimize import minimize_scalar
+from scipy.optimize import brentq, minimize_scalar
 
 import granjax
 from granjax import data, fit
@@ -187,13 +187,37 @@ def test_many_points_near_eps_1_with_unit_weights_end_where_the_brute_force_prof
         assert rise == pytest.approx(threshold, rel=1e-6), level
 
 
-def test_a_fit_whose_only_free_parameter_ends_on_its_bound_says_it_is_not_confirmed():
-    """a fixed, data made at eps = 1: the held fit would have no parameter left, so the bound is not confirmed."""
+def test_a_fit_whose_only_free_parameter_ends_on_its_bound_is_confirmed_there_against_the_brute_force(tmp_path):
+    """a fixed, data made at eps = 1 (seed 1: the fit of eps runs to 1): no parameter is left beside the bound, and
+    the result is the model on it, with eps's one-sided intervals where chi^2(eps) crosses its threshold."""
     mu_true = np.asarray(granjax.mu(N, 1.0, 5.0, NU))
     mu = mu_true * (1 + 0.01 * np.random.default_rng(1).standard_normal(len(N)))
-    dataset = data.BagnoldData.from_arrays(N=N, mu=mu, nu=NU, mu_err=0.01 * mu_true, name="eps = 1, a fixed")
-    with pytest.warns(RuntimeWarning):
+    sigma = 0.01 * mu_true
+    dataset = data.BagnoldData.from_arrays(N=N, mu=mu, nu=NU, mu_err=sigma, name="eps = 1, a fixed")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
         result = fit.fit(dataset, fix={"a": 5.0})
-    assert result.values["eps"] == pytest.approx(1.0, abs=1e-6) and not result.trusted and result.bound == {}
-    assert any(problem.startswith("every free parameter ends on a physical bound (eps = 1)")
-               for problem in result.problems)
+    assert result.trusted and result.bound == {"eps": 1.0} and result.names == () and result.fixed == {"a": 5.0}
+    chi2_bound = _chi2(1.0, 5.0, mu, sigma)
+    # The reference solves for e itself, whose gap 1 - e (1e-4 at the largest N) carries brentq's 1e-16: about 1e-12
+    # of mu there, 1e-10 of r at 1 % errors.
+    assert result.chi2 == pytest.approx(chi2_bound, rel=1e-9)
+    assert result.dof == 29 and result.aic == pytest.approx(chi2_bound + 2)
+    for eps in (1 - 1e-12, 1 - 1e-9, 1 - 1e-6, 0.99, 0.9):
+        assert _chi2(eps, 5.0, mu, sigma) > chi2_bound
+    for level, threshold in (("68.27%", 1.0), ("95%", 3.841458820694124)):
+        low, high = result.intervals["eps"][level]
+        gap = brentq(lambda x: _chi2(1 - x, 5.0, mu, sigma) - chi2_bound - threshold, 1e-15, 0.5, xtol=1e-22,
+                     rtol=1e-13)
+        assert high == 1.0 and 1 - low == pytest.approx(gap, rel=1e-6), level
+    # The curves and the tables at the fit: the band has no width, as nothing free is left to move mu.
+    curve = fit.prediction(result, N[:5], NU[:5])
+    assert np.allclose(curve.mu, scipy_fit.mu(N[:5], 1.0, 5.0, NU[:5]), rtol=1e-11) and np.all(curve.std == 0)
+    path = tmp_path / "elastic.csv"
+    path.write_text("N,mu,nu,mu_err\n" + "".join(f"{n!r},{m!r},{v!r},{e!r}\n" for n, m, v, e in
+                                                  zip(N.tolist(), mu.tolist(), NU.tolist(), sigma.tolist())))
+    completed = commands.in_process("fit_bagnold", ["--data", path, "--fix", "a=5", "--out", tmp_path / "out"])
+    assert completed.returncode == 0, completed.stderr
+    record = json.loads((tmp_path / "out" / "fit.json").read_text())
+    assert record["bound"] == {"eps": 1.0} and record["trusted"] and record["names"] == []
+    assert (tmp_path / "out" / "sensitivities.png").stat().st_size > 0

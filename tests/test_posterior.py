@@ -248,6 +248,8 @@ def test_bad_settings_and_priors_are_one_clear_error():
         posterior.sample(dataset, priors={"b": posterior.Uniform(0.0, 1.0)})
     with pytest.raises(posterior.PosteriorError, match="needs finite low < high"):
         posterior.Uniform(1.0, 0.0)
+    with pytest.raises(fit.FitError, match="every parameter of the barnocki-davis model is fixed"):
+        posterior.sample(dataset, fix={"eps": 0.95, "a": 5.0})
 
 
 def test_import_granjax_and_the_fit_do_not_import_blackjax_or_arviz():

@@ -9,7 +9,8 @@ Optimization, Theorem 12.1):
 
 - the projected gradient vanishes: the fit with theta_b held on its bound (`fix`, a `Problem`
   of one parameter fewer, fitted by `granjax.fit.fit` with its scan and safeguards)
-  converges, so d chi^2 / d theta_j = 0 for every other j;
+  converges, so d chi^2 / d theta_j = 0 for every other j (where no other is free, the held
+  fit is the model evaluated on the bound, and this holds trivially);
 - the multiplier has the right sign: chi^2 rises into the range, d chi^2 / d theta_b <= 0 at
   an upper bound (>= 0 at a lower one). The slope g is taken at the bound from the fit's own
   Jacobian (d chi^2/d theta = 2 J^T r). A slope of the wrong sign whose Gauss-Newton step
@@ -36,8 +37,10 @@ import warnings
 import numpy as np
 from scipy.optimize import toms748
 
+from ._optimize import Polished
+from ._problem import Problem
 from ._profile import profile, profile_intervals
-from ._result import BOUND_MARGIN, Identifiability, bounds_reached, physical_bound
+from ._result import BOUND_MARGIN, Identifiability, Status, bounds_reached, build, physical_bound
 from ._statistics import LEVELS, delta_chi2_threshold, statistics
 
 __all__ = ["settle_on_bound"]
@@ -66,15 +69,12 @@ def settle_on_bound(result, refit, intervals=True):
         return result
     bound = {problem.names[j]: (problem.transforms[j].low, problem.transforms[j].high)[end] for j, end in reached}
     if len(bound) == problem.k:
-        # The held fit would have no parameter left: the check below needs one free beside the bound.
-        return dataclasses.replace(result, problems=result.problems + (
-            f"every free parameter ends on a physical bound ({', '.join(f'{n} = {v:g}' for n, v in bound.items())}): "
-            "granjax confirms a constrained optimum only with another parameter free, so this one is not confirmed; "
-            "fix fewer parameters",))
-    with warnings.catch_warnings():
-        # The held fit's own warnings speak of a fit the user did not ask for; its status comes back in the result.
-        warnings.simplefilter("ignore", RuntimeWarning)
-        held = refit(bound)
+        held = _nothing_free(result, bound, intervals)
+    else:
+        with warnings.catch_warnings():
+            # The held fit's own warnings speak of a fit the user did not ask for; its status comes back in the result.
+            warnings.simplefilter("ignore", RuntimeWarning)
+            held = refit(bound)
     if not held.converged:
         return result
     n, k = result.n_points, problem.k
@@ -113,6 +113,20 @@ def settle_on_bound(result, refit, intervals=True):
         notes += note
     notes.append(_note(slopes, bound))
     return _at_bound(result, held, bound, one_sided, notes)
+
+
+def _nothing_free(result, bound, intervals):
+    """The held fit where every free parameter is on its bound: no parameter is left, and its result is the model
+    there, with the search's own history."""
+    problem = result.search.problem
+    held = Problem(problem.data, model=problem.model, fix={**problem.fixed, **bound}, per=problem.per)
+    r, J = held.evaluate(np.zeros((1, 0)))
+    chi2 = float(r[0] @ r[0])
+    ended = Polished(np.zeros(0), chi2, r[0], J[0], result.search.iterations,
+                     Status.CONVERGED if math.isfinite(chi2) else Status.NONFINITE, 0.0, result.search.history)
+    built = build(held, ended, optimizer=result.search.optimizer, tolerance=result.search.tolerance, start=(),
+                  local_minima=(), history=result.search.history, timings=result.search.timings)
+    return built.with_intervals({}) if intervals else built
 
 
 def _others(result, held, bound):

@@ -73,7 +73,7 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
                        "before any JAX computation")
     if optimizer not in MAX_ITERATIONS:
         raise FitError(f"optimizer must be one of {', '.join(MAX_ITERATIONS)}, not {optimizer!r}")
-    problem = Problem(data, model=model, fix=fix, per=per)
+    problem = Problem(data, model=model, fix=fix, per=per).require_free()
     start = _start(problem, start)
     start_z = problem.unconstrained(start)
     timer = time.perf_counter()

@@ -32,7 +32,7 @@ from ..data import LABEL_COLUMNS, BagnoldData
 from ._errors import FitError
 from ._models import BARNOCKI_DAVIS, Model
 
-__all__ = ["MAX_LABELS", "Points", "Problem", "Structure", "columns", "compiled_length", "jacobian", "layout",
+__all__ = ["MAX_LABELS", "Points", "Problem", "Structure", "by_parameter", "columns", "compiled_length", "jacobian", "layout",
            "natural",
            "parameter_values", "residuals"]
 
@@ -95,7 +95,9 @@ class Problem:
     each per-label parameter expanded to ``name[label]`` for its labels in sorted order.
 
     **Raises:** `FitError` for an unknown or doubly given name, a fixed value out of range,
-    a column that is not a label column, one of more than `MAX_LABELS` labels, or no parameter left free.
+    a column that is not a label column, or one of more than `MAX_LABELS` labels. A problem with every parameter
+    fixed evaluates the model there (for a fit whose every free parameter ends on a physical bound); `fit`
+    refuses one.
     """
 
     def __init__(self, data: BagnoldData, model: Model = BARNOCKI_DAVIS, fix: Mapping | None = None,
@@ -123,10 +125,6 @@ class Problem:
             names += copies
             transforms += [parameter.transform] * len(copies)
             bases += [parameter.name] * len(copies)
-        if not names:
-            raise FitError(f"fix: every parameter of the {model.name} model is fixed "
-                           f"({', '.join(f'{name} = {value:g}' for name, value in fix.items())}): nothing is left to "
-                           "fit; leave at least one parameter free")
         self.names, self.transforms, self.bases = tuple(names), tuple(transforms), tuple(bases)
         sigma = np.ones_like(data.mu) if data.mu_err is None else data.mu_err
         groups = tuple(
@@ -143,20 +141,24 @@ class Problem:
     def k(self) -> int:
         return len(self.names)
 
+    def require_free(self) -> Problem:
+        """Itself; `FitError` where every parameter is fixed, and there is nothing to fit or sample."""
+        if not self.k:
+            raise FitError(f"fix: every parameter of the {self.model.name} model is fixed ("
+                           f"{', '.join(f'{name} = {value:g}' for name, value in self.fixed.items())}): nothing is "
+                           "left to fit; leave at least one parameter free")
+        return self
+
     def natural(self, z) -> np.ndarray:
         """theta (natural units) from unconstrained z, along the last axis."""
         return natural(self.structure, np.asarray(z, np.float64), np)
 
     def unconstrained(self, theta) -> np.ndarray:
-        theta = np.asarray(theta, np.float64)
-        return np.concatenate([transform.to_unconstrained(theta[..., start:start + count])
-                               for _, transform, start, count in layout(self.structure)], axis=-1)
+        return by_parameter(self.structure, np.asarray(theta, np.float64), "to_unconstrained")
 
     def derivative(self, z) -> np.ndarray:
         """d theta / dz, elementwise along the last axis (the transform is diagonal)."""
-        z = np.asarray(z, np.float64)
-        return np.concatenate([transform.derivative(z[..., start:start + count])
-                               for _, transform, start, count in layout(self.structure)], axis=-1)
+        return by_parameter(self.structure, np.asarray(z, np.float64), "derivative")
 
     @property
     def chi2_floor(self) -> float:
@@ -308,8 +310,15 @@ def layout(structure) -> tuple:
 
 def natural(structure, z, xp=jnp):
     """theta from z along the last axis, one transform per parameter applied to all its copies at once."""
-    return xp.concatenate([transform.to_natural(z[..., start:start + count], xp)
-                           for _, transform, start, count in layout(structure)], axis=-1)
+    return by_parameter(structure, z, "to_natural", xp)
+
+
+def by_parameter(structure, x, method, xp=np):
+    """The `Transform` ``method`` of each free parameter applied to its coordinates of x (the last axis); x itself
+    where no parameter is free."""
+    parts = [getattr(transform, method)(x[..., start:start + count], xp)
+             for _, transform, start, count in layout(structure)]
+    return xp.concatenate(parts, axis=-1) if parts else x
 
 
 def parameter_values(structure, theta, groups, xp=jnp):

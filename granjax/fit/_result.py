@@ -495,7 +495,10 @@ def _beyond_the_scan(problem, polished, theta):
 
 
 def _singular(problem, J):
-    """Why J^T W J is singular at the optimum, in the data's terms; None where it is not."""
+    """Why J^T W J is singular at the optimum, in the data's terms; None where it is not (or is empty: no
+    parameter is free)."""
+    if not J.shape[1]:
+        return None
     fisher = J.T @ J
     diagonal = np.diag(fisher)
     depends = np.any(J != 0, axis=1)

@@ -217,6 +217,16 @@ def sensitivities(sensitivity, data, path, result=None) -> None:
              "(forward-mode derivatives through the implicit inverse e(N); shaded: Bagnold's regimes)")
     if len(sensitivity.names) > MAX_PANELS:
         title += f"; the first {MAX_PANELS} of {len(sensitivity.names)} parameters, every one in points.csv"
+    if not names:
+        title, lines = title_lines(f"{untrusted(result)}{data_title(data)}: sensitivity of the stress ratio to the "
+                                   "parameters at the fit", 7.5, 9)
+        figure, ((axis,),) = _figure(8.0, 1.2 + 0.16 * lines, top=0.25 + 0.16 * lines)
+        axis.set_axis_off()
+        axis.text(0.5, 0.5, "no parameter is free at the fit (each is fixed or on its physical bound): the stress "
+                  "ratio depends on none of them", ha="center", va="center", fontsize=9, parse_math=False)
+        figure.suptitle(title, fontsize=9, parse_math=False, y=1 - 0.08 / figure.get_figheight(), va="top")
+        figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
+        return
     panel, symbols = 4.0, Symbols(data)
     # The legend sits right of the last panel, beyond its colour bar where there is one (`COLOUR_BAR` inches).
     right = 3.3 + (COLOUR_BAR if symbols.mapped else 0.0)

@@ -73,7 +73,9 @@ def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warm
     if isinstance(target_acceptance, bool) or not isinstance(target_acceptance, (int, float)) or \
             not 0 < target_acceptance < 1:
         raise PosteriorError(f"target_acceptance must lie in (0, 1), not {target_acceptance!r}")
-    problem = data if isinstance(data, Problem) else Problem(as_data(data, columns=columns, units=units, ignore=ignore), model=model, fix=fix, per=per)
+    problem = data if isinstance(data, Problem) else Problem(as_data(data, columns=columns, units=units,
+                                                                       ignore=ignore), model=model, fix=fix, per=per)
+    problem.require_free()
     density = log_density(problem, priors)
     timer = time.perf_counter()
     starts = _starts(density, chains, np.random.default_rng(seed))
