@@ -85,7 +85,8 @@ def add_data_options(parser, default_data: pathlib.Path, default_out: pathlib.Pa
     parser.add_argument("--out", type=pathlib.Path, default=default_out, help="output folder, created if missing")
 
 
-def add_run_options(parser, plot_help: str = "write no figures; matplotlib is not imported") -> None:
+def add_run_options(parser, plot_help: str = "write no figures (and remove those an earlier run left in --out); "
+                                              "matplotlib is not imported") -> None:
     """--nu-max, --no-plot and --no-cache, as every command here takes them."""
     parser.add_argument("--nu-max", type=float, default=0.74, help="maximum packing concentration (default 0.74)")
     parser.add_argument("--no-plot", action="store_true", help=plot_help)
@@ -273,6 +274,7 @@ def draw_figures(program: str, figures: dict, out: pathlib.Path, record=None) ->
             draw(out / name)
         except Exception:
             traceback.print_exc()
+            remove_figures(out, [name])
             print(f"{program}: error: the figure {name} could not be drawn (a bug in granjax; the results "
                   "are written)", file=sys.stderr)
         else:
@@ -281,6 +283,16 @@ def draw_figures(program: str, figures: dict, out: pathlib.Path, record=None) ->
         path, values = record
         write_json(path, {**values, "exit_status": BUG})
     return written
+
+
+def remove_figures(out: pathlib.Path, names) -> None:
+    """Remove the command's own figures ``names`` that an earlier run left in ``out`` where this run draws none
+    (--no-plot, or a figure that failed): beside this run's results they would show another run's, and say so."""
+    removed = [name for name in names if (out / name).is_file()]
+    for name in removed:
+        (out / name).unlink()
+    if removed:
+        print(f"removed {', '.join(removed)} from {out}: an earlier run's figures, which this run does not draw")
 
 
 def enable_compilation_cache(jax) -> None:

@@ -47,7 +47,7 @@ def parse_arguments(argv):
     _cli.add_model_options(parser, law=False, per_help=(
         "also fit every law with this parameter one per label of a column (series, fluid or source), e.g. "
         "--per a=fluid; each --per is one more variant, tested against the shared fit (repeatable)"))
-    _cli.add_run_options(parser, plot_help="write no figure; matplotlib is not imported")
+    _cli.add_run_options(parser, plot_help="write no figure (and remove one an earlier run left in --out); matplotlib is not imported")
     return parser.parse_args(argv)
 
 
@@ -106,6 +106,8 @@ def compare_and_report(args, fix, per) -> int:
             "comparison.png": lambda path: plot.comparison(dataset, models, path)}, args.out,
             (args.out / "comparison.json", summary))
         timings["plot"] = time.perf_counter() - fitted
+    else:
+        _cli.remove_figures(args.out, ["comparison.png"])
     timings["total"] = time.perf_counter() - _started
 
     print(f"data: {args.data} ({len(dataset)} points)"

@@ -133,6 +133,8 @@ def fit_and_report(args) -> int:
         shown = _cli.draw_figures("fit_bagnold.py", figures, args.out, (args.out / "fit.json", summary))
         written += shown
         timings["plot"] = time.perf_counter() - drawn
+    else:
+        _cli.remove_figures(args.out, FIGURES)
     timings["total"] = time.perf_counter() - _started
 
     synthetic = "  [SYNTHETIC - not measurements]" if dataset.synthetic else ""

@@ -173,6 +173,8 @@ def sample_and_report(args) -> int:
             "predictive.png": lambda path: plot.predictive(
                 dataset, bands, path, title=f"Fig. 2 with the posterior median and {100 * BAND:g} % band of mu(N)"),
         }, args.out, (args.out / "posterior.json", record))
+    else:
+        _cli.remove_figures(args.out, FIGURES)
     timings["plot"] = time.perf_counter() - computed
 
     synthetic = "  [SYNTHETIC - not measurements]" if dataset.synthetic else ""

@@ -256,6 +256,21 @@ def test_out_must_be_a_folder(tmp_path):
     assert target.read_text() == "keep me"
 
 
+@pytest.mark.parametrize("name, figures", [("fit_bagnold", ["figure2.png", "convergence.png", "sensitivities.png"]),
+                                            ("compare_models", ["comparison.png"])])
+def test_no_plot_removes_the_figures_an_earlier_run_left_and_nothing_else(tmp_path, name, figures):
+    """Beside this run's results, an earlier run's figures would show another result."""
+    out = tmp_path / "out"
+    out.mkdir()
+    for figure in figures:
+        (out / figure).write_bytes(b"an earlier run's figure")
+    (out / "mine.png").write_bytes(b"the user's own figure")
+    completed = commands.in_process(name, ["--no-plot", "--out", out])
+    assert completed.returncode == 0, completed.stderr
+    assert not any((out / figure).exists() for figure in figures) and (out / "mine.png").exists()
+    assert f"removed {', '.join(figures)} from {out}" in completed.stdout
+
+
 def _strict_json(path):
     """fit.json as strict JSON: NaN or Infinity in it is an error."""
     def refuse(constant):
@@ -504,6 +519,8 @@ def test_a_figure_that_fails_keeps_the_results_names_itself_and_exits_1(tmp_path
 
     monkeypatch.setattr(plot, "sensitivities", broken)
     out = tmp_path / "out"
+    out.mkdir()
+    (out / "sensitivities.png").write_bytes(b"an earlier run's figure, which must not pass for this run's")
     completed = run(["--out", str(out)])
     assert completed.returncode == 1, completed.stderr
     assert "sensitivities.png could not be drawn" in completed.stderr and "Traceback" in completed.stderr
