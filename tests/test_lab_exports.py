@@ -270,7 +270,7 @@ BAD_UNITS = {
     **{f"rotation speed in {unit}": (f"d,shear_rate [{unit}]", f"lab.csv, column 'shear_rate': the unit {unit!r} "
                                      "counts turns or cycles (an angle or Hz), which no column's unit does (a rotation "
                                      "speed becomes a shear rate only through the rheometer's geometry); shear_rate "
-                                     "is in 1/s") for unit in ("rpm", "rev/min", "Hz", "kHz", "cps")},
+                                     "is in 1/s") for unit in ("rpm", "rev/min", "U/min", "Hz", "kHz", "cps")},
 }
 
 
@@ -378,6 +378,7 @@ def test_spreadsheets_are_located_by_sheet_row_and_column(files, tmp_path, monke
     assert problems_of(data.load, path, sheet="Messung") == [
         "bad.xlsx, sheet 'Messung', row 8 (data row 5), column 'mu': empty cell",
         "bad.xlsx, sheet 'Messung', row 6 (data row 3), column 'd': '1,3 mm' is not a number",
+        "(a formula's error value, #DIV/0! or #N/A say, reads as an empty cell)",
     ]
     assert problems_of(data.load, path, sheet="Notizen") == [
         "bad.xlsx: missing required column 'mu' (or else the stresses shear_stress and pressure, from which mu = s/p)",

@@ -10,10 +10,8 @@ it, so that `import granjax` needs neither.
 
 from ._dataset import BagnoldData
 from ._files import DELIMITERS, SPREADSHEETS, as_data, load
-from ._schema import (
-    COLUMN_RANGES, FLOW_COLUMNS, LABEL_COLUMNS, MIN_POINTS, NUMERIC_COLUMNS, PLAUSIBLE_RANGES, SHOWN_PROBLEMS,
-    SI_UNITS, STRESS_COLUMNS, DataError,
-)
+from ._schema import (COLUMN_RANGES, FLOW_COLUMNS, LABEL_COLUMNS, MIN_POINTS, NUMERIC_COLUMNS, PLAUSIBLE_RANGES,
+                      SHOWN_PROBLEMS, SI_UNITS, STRESS_COLUMNS, DataError)
 
 __all__ = ["COLUMN_RANGES", "DELIMITERS", "FLOW_COLUMNS", "LABEL_COLUMNS", "MIN_POINTS", "NUMERIC_COLUMNS",
            "PLAUSIBLE_RANGES", "SHOWN_PROBLEMS", "SI_UNITS", "SPREADSHEETS", "STRESS_COLUMNS", "BagnoldData",

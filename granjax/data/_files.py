@@ -329,5 +329,7 @@ def _spreadsheet(path, name, sheet, **options):
     try:
         return _text(name, path, lines.getvalue(), [], place=f"sheet {chosen!r}, row", delimiter="\t", **options)
     except DataError as error:  # from the first sheet of several, perhaps the wrong one: the others named
-        named = f"(read sheet {chosen!r}; the others are {', '.join(map(repr, others))}: --sheet or sheet= names one)"
-        raise DataError(error.problems + [named] * bool(others)) from None
+        named = [f"(read sheet {chosen!r}; the others are {', '.join(map(repr, others))}: --sheet or sheet= names one)"]
+        errors = ["(a formula's error value, #DIV/0! or #N/A say, reads as an empty cell)"]  # as the reader gives it
+        raise DataError(error.problems + named * bool(others) + errors * any("empty cell" in p for p in error.problems)
+                        ) from None

@@ -13,7 +13,7 @@ def _registry():
     import pint
 
     registry = pint.UnitRegistry()
-    registry.define("@alias revolution = rev")  # rev/min, as rheometers write a rotation speed
+    registry.define("@alias revolution = rev")  # rev/min and U/min (German; U read as rev): a rotation speed
     return registry
 
 
@@ -29,7 +29,7 @@ def si_factors(name, units):
         if text in _PURE and (not si or not text):
             continue
         try:
-            quantity = _registry().Quantity(1.0, "dimensionless" if text in _PURE else text)
+            quantity = _registry().Quantity(1.0, "dimensionless" if text in _PURE else re.sub(r"\bU\b", "rev", text))
         except Exception as error:  # pint's parser raises many kinds (AssertionError, TokenError, ...) on text
             problems.append(f"{name}, column {column!r}: pint cannot read the unit {text!r} ({type(error).__name__}"
                             f"{': ' + str(error) if str(error) else ''}); {expected}" + " (powers are written with ^: "
