@@ -131,8 +131,9 @@ def sample_and_report(args) -> int:
         profile = fitting.fit(dataset, **options)
     fitted = time.perf_counter()
     # The sampler compiles inside `sample`, after the fit, so that its progress line and timings["compile"] time
-    # the compilation itself (compiled in a thread beside the fit, it was reported as 0.0 s).
-    result = posterior.sample(profile.search.problem, samples=args.samples, chains=args.chains, warmup=args.warmup,
+    # the compilation itself. It samples the problem as the user gave it: the fit's own holds a parameter that ends
+    # on its physical bound (eps = 1) there, where the posterior keeps it free within its range.
+    result = posterior.sample(problem, samples=args.samples, chains=args.chains, warmup=args.warmup,
                               seed=args.seed, target_acceptance=args.target_acceptance, progress=True)
     sampled = time.perf_counter()
     bands = posterior.predictive(result, _cli.figure_grid(dataset), level=BAND)

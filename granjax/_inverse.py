@@ -190,8 +190,7 @@ def _is_paper(law, correlation_length, parameters):
 
 
 def _paper_arguments(N, eps, a, nu, nu_max):
-    # The default nu_max left out, as before closures existed: jit then folds it into the
-    # program as a constant, and the results stay the same to the last bit.
+    # The default nu_max is left out, so that jit folds it into the program as a constant.
     return (N, eps, a, nu) if nu_max is NU_MAX else (N, eps, a, nu, nu_max)
 
 

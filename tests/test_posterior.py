@@ -268,6 +268,21 @@ def _run(arguments):
     return commands.in_process("sample_bagnold", arguments)
 
 
+def test_the_posterior_keeps_free_a_parameter_whose_fit_ends_on_its_bound(tmp_path):
+    """Data made at eps = 1 with a fixed: the fit holds eps on its bound, the posterior samples it within (0, 1]."""
+    N, nu = np.geomspace(30, 3e4, 30), np.tile([0.4, 0.5, 0.6], 10)
+    mu = np.asarray(granjax.mu(N, 1.0, 5.0, nu)) * (1 + 0.01 * np.random.default_rng(1).standard_normal(30))
+    path = tmp_path / "elastic.csv"
+    path.write_text("N,mu,nu,mu_err\n" + "".join(f"{n!r},{m!r},{v!r},{0.01 * m!r}\n"
+                                                  for n, m, v in zip(N.tolist(), mu.tolist(), nu.tolist())))
+    completed = _run(["--data", path, "--fix", "a=5", "--samples", 20, "--warmup", 20, "--chains", 1, "--no-plot",
+                      "--out", tmp_path / "out"])
+    assert completed.returncode in (0, 3), completed.stderr[-3000:]
+    record = json.loads((tmp_path / "out" / "posterior.json").read_text())
+    assert list(record["summary"]) == ["eps"] and record["profile_likelihood"]["bound"] == {"eps": 1.0}
+    assert 0 < record["summary"]["eps"]["q05"] <= record["summary"]["eps"]["q95"] <= 1
+
+
 def test_default_command_writes_everything_and_mixes(tmp_path, monkeypatch):
     (tmp_path / "notes.txt").write_text("the user's own file\n")
     titles, save = [], matplotlib.figure.Figure.savefig

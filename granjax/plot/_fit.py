@@ -34,7 +34,7 @@ UNIT_RESIDUAL_LABEL = r"$\mu - \mu_\mathrm{model}$"
 
 
 def _figure(width, height, rows=1, ncols=1, ratios=None, **margins):
-    """A figure with fixed margins (inches): matplotlib's automatic layouts cost a second per figure."""
+    """A figure with fixed margins (inches): matplotlib's layout engines draw a figure once more to measure it."""
     figure = canvas(width, height)
     inches = {"left": 0.8, "right": 0.25, "bottom": 0.6, "top": 0.45, "wspace": 0.75, "hspace": 0.08} | margins
     figure.subplots_adjust(left=inches["left"] / width, right=1 - inches["right"] / width,

@@ -30,7 +30,7 @@ BAND_Z = 1.959963984540054
 """The fitted curves' band: +- this many standard errors, 95 % for a normal error (every fit figure's band)."""
 DPI = 110
 PNG = {"compress_level": 1}
-"""Fast PNG compression: the files are a third larger, and written in a third of the time."""
+"""Pillow's fastest PNG compression: a figure is written at once, in a somewhat larger file."""
 SHAPES = ("o", "s", "^", "D", "v", "P")
 """The data's marker shapes, one per pair of fluids (open, then filled)."""
 MAX_COLOURS = 6
