@@ -93,6 +93,21 @@ def test_the_command_exits_0_at_the_bound(tmp_path):
     assert record["bound"] == {"eps": 1.0} and record["trusted"] and record["exit_status"] == 0
 
 
+def test_nothing_free_on_the_bound_keeps_the_resolution_check_of_the_intervals():
+    """Exact data with unit weights, and errors far below the misfit: chi^2's rounding hides the profile's rise, and
+    eps's one-sided intervals would be rounding; as inside the range, none are reported, and a note says why."""
+    exact = np.asarray(granjax.mu(N, 1.0, 5.0, NU))
+    noisy = exact * (1 + 0.01 * np.random.default_rng(1).standard_normal(len(N)))
+    for mu, mu_err, why in ((exact, None, "chi^2 at its floor"), (noisy, 1e-10 * exact, "carries a rounding")):
+        dataset = data.BagnoldData.from_arrays(N=N, mu=mu, nu=NU, mu_err=mu_err, name="eps = 1, a fixed")
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)
+            result = fit.fit(dataset, fix={"a": 5.0})
+        assert result.bound == {"eps": 1.0} and result.intervals is None, why
+        assert any("the profile cannot resolve intervals" in note or "for the profile to resolve intervals" in note
+                   for note in result.notes) and any(why in note for note in result.notes), result.notes
+
+
 def test_a_comparison_ranks_the_better_model_on_its_bound_and_names_what_it_leaves_out():
     """Data of the exponential law at eps = 1 (seed 0: its fit ends there); a third variant stops after one step."""
     mu_true = np.asarray(granjax.mu(N, 1.0, 3.0, NU, law="exponential"))

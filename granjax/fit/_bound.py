@@ -39,7 +39,7 @@ from scipy.optimize import toms748
 
 from ._optimize import Polished
 from ._problem import Problem
-from ._profile import profile, profile_intervals
+from ._profile import profile, profile_intervals, unresolved
 from ._result import BOUND_MARGIN, Identifiability, Status, bounds_reached, build, physical_bound
 from ._statistics import LEVELS, delta_chi2_threshold, statistics
 
@@ -126,7 +126,11 @@ def _nothing_free(result, bound, intervals):
                      Status.CONVERGED if math.isfinite(chi2) else Status.NONFINITE, 0.0, result.search.history)
     built = build(held, ended, optimizer=result.search.optimizer, tolerance=result.search.tolerance, start=(),
                   local_minima=(), history=result.search.history, timings=result.search.timings)
-    return built.with_intervals({}) if intervals else built
+    if not intervals:
+        return built
+    # The bound parameter's profile is the one to resolve: its thresholds count it.
+    why = unresolved(dataclasses.replace(result, chi2=built.chi2, residuals=built.residuals))
+    return built.with_intervals(None, [why]) if why else built.with_intervals({})
 
 
 def _others(result, held, bound):

@@ -16,11 +16,10 @@ from ._errors import FitError
 from ._models import BARNOCKI_DAVIS, TYPICAL
 from ._optimize import MAX_ITERATIONS, SEEDS, TOLERANCE, polish, prepare, threshold_95
 from ._problem import Problem
-from ._profile import TANGENT, profile_intervals, tangent_rises
+from ._profile import TANGENT, profile_intervals, tangent_rises, unresolved
 from ._bound import settle_on_bound
 from ._result import Identifiability, LocalMinimum, Status, build
 from ._scan import SCAN_POINTS, relabelled, scan
-from ._statistics import LEVELS, delta_chi2_threshold
 
 __all__ = ["DEFAULT_START", "fit"]
 
@@ -107,7 +106,7 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
 
     if intervals:
         timer = time.perf_counter()
-        while result.converged and result.std is not None and _unresolved(result) is None:
+        while result.converged and result.std is not None and unresolved(result) is None:
             found, interval_notes, lower = profile_intervals(result, names=_profiled(problem))
             if lower is None:
                 note = profile_note(result)
@@ -121,9 +120,9 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
             notes.append(f"the profile likelihood found chi^2 lower than the fit's (by {chi2_before - end.chi2:.3g}): "
                          "the fit went on from there")
             result = _result(problem, ranked, optimizer, tolerance, start, timings, notes)
-        unresolved = _unresolved(result) if result.converged and result.std is not None else None
-        if unresolved:
-            result = result.with_intervals(None, [unresolved])
+        why = unresolved(result) if result.converged and result.std is not None else None
+        if why:
+            result = result.with_intervals(None, [why])
         result = result.with_timings(intervals=time.perf_counter() - timer)
     if result.identifiability is Identifiability.ON_BOUND and result.status is not Status.NONFINITE:
         given = dict(zip(problem.names, start))
@@ -207,29 +206,6 @@ def _ranked(ends):
         if not any(np.allclose(end.z, other.z, rtol=1e-6, atol=1e-6) for other in kept):
             kept.append(end)
     return kept
-
-
-RESOLUTION = 1e-3
-"""The profile is resolved where chi^2's rounding at the optimum is below this fraction of its smallest threshold."""
-
-
-def _unresolved(result):
-    """Why the profile cannot resolve intervals at this optimum, or None where it can: chi^2's rounding there
-    (`Problem.chi2_rounding`) must lie below `RESOLUTION` of the profile's smallest threshold. Not so for data
-    fitted to rounding with unit weights, nor where mu_err is so much smaller than the misfit that chi^2's
-    rounding passes 1."""
-    problem = result.search.problem
-    if not result.absolute_sigma and result.chi2 <= problem.chi2_floor:
-        return ("with unit weights and chi^2 at its floor, the profile cannot resolve intervals; the standard errors "
-                "stand")
-    rounding = problem.chi2_rounding(result.residuals)
-    smallest = min(delta_chi2_threshold(level, result.n_points, result.chi2, result.absolute_sigma, problem.k)
-                   for level in LEVELS.values())
-    if rounding < RESOLUTION * smallest:
-        return None
-    return (f"chi^2 = {result.chi2:.4g} carries a rounding of about {rounding:.2g}, not far enough below the "
-            f"profile's threshold {smallest:.3g} for the profile to resolve intervals (mu_err is very much smaller "
-            "than the misfit); the standard errors stand")
 
 
 def _start(problem, start):

@@ -53,7 +53,7 @@ from ._result import physical_bound
 from ._scan import SCAN_POINTS, scan
 from ._statistics import LEVELS, delta_chi2_threshold
 
-__all__ = ["profile", "profile_intervals", "tangent_rises"]
+__all__ = ["RESOLUTION", "profile", "profile_intervals", "tangent_rises", "unresolved"]
 
 FINE_STEP = 0.35
 FINE_RANGE = 6.0
@@ -332,3 +332,26 @@ def profile_intervals(result, levels=LEVELS, names=None):
                     pair.append(None if x is None else float(problem.transforms[j].to_natural(x)))
             intervals[name][level] = tuple(pair)
     return intervals, notes, None
+
+
+RESOLUTION = 1e-3
+"""The profile is resolved where chi^2's rounding at the optimum is below this fraction of its smallest threshold."""
+
+
+def unresolved(result):
+    """Why the profile cannot resolve intervals at this optimum, or None where it can: chi^2's rounding there
+    (`Problem.chi2_rounding`) must lie below `RESOLUTION` of the profile's smallest threshold. Not so for data
+    fitted to rounding with unit weights, nor where mu_err is so much smaller than the misfit that chi^2's
+    rounding passes 1."""
+    problem = result.search.problem
+    if not result.absolute_sigma and result.chi2 <= problem.chi2_floor:
+        return ("with unit weights and chi^2 at its floor, the profile cannot resolve intervals; the standard errors "
+                "stand")
+    rounding = problem.chi2_rounding(result.residuals)
+    smallest = min(delta_chi2_threshold(level, result.n_points, result.chi2, result.absolute_sigma, problem.k)
+                   for level in LEVELS.values())
+    if rounding < RESOLUTION * smallest:
+        return None
+    return (f"chi^2 = {result.chi2:.4g} carries a rounding of about {rounding:.2g}, not far enough below the "
+            f"profile's threshold {smallest:.3g} for the profile to resolve intervals (mu_err is very much smaller "
+            "than the misfit); the standard errors stand")
