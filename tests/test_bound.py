@@ -118,7 +118,7 @@ def test_a_comparison_ranks_the_better_model_on_its_bound_and_names_what_it_leav
                                        "exponential": {"model": fit.EXPONENTIAL},
                                        "one step": {"model": fit.EXPONENTIAL, "max_iterations": 1}}, intervals=False)
     on_bound = comparison.results["exponential"]
-    assert on_bound.bound == {"eps": 1.0} and on_bound.has_optimum
+    assert on_bound.bound == {"eps": 1.0} and on_bound.has_optimum and on_bound.k == 2 == 30 - on_bound.dof
     brute = minimize_scalar(lambda log_a: float(np.sum(((scipy_fit.mu(N, 1.0, np.exp(log_a), NU, law="exponential")
                                                           - mu) / sigma) ** 2)),
                             bounds=(np.log(0.5), np.log(20)), method="bounded", options={"xatol": 1e-12})
@@ -213,6 +213,7 @@ def test_a_fit_whose_only_free_parameter_ends_on_its_bound_is_confirmed_there_ag
         warnings.simplefilter("error", RuntimeWarning)
         result = fit.fit(dataset, fix={"a": 5.0})
     assert result.trusted and result.bound == {"eps": 1.0} and result.names == () and result.fixed == {"a": 5.0}
+    assert result.k == 1 and "no other parameter is free" in result.notes[-1]
     chi2_bound = _chi2(1.0, 5.0, mu, sigma)
     # The reference solves for e itself, whose gap 1 - e (1e-4 at the largest N) carries brentq's 1e-16: about 1e-12
     # of mu there, 1e-10 of r at 1 % errors.
@@ -236,3 +237,9 @@ def test_a_fit_whose_only_free_parameter_ends_on_its_bound_is_confirmed_there_ag
     record = json.loads((tmp_path / "out" / "fit.json").read_text())
     assert record["bound"] == {"eps": 1.0} and record["trusted"] and record["names"] == []
     assert (tmp_path / "out" / "sensitivities.png").stat().st_size > 0
+    # On two points AICc is undefined for the one parameter estimated (eps, on its bound), as the note says.
+    two = fit.fit(data.BagnoldData.from_arrays(N=N[-2:], mu=mu_true[-2:] * [0.99, 1.005], nu=NU[-2:],
+                                               mu_err=sigma[-2:], name="two"), fix={"a": 5.0})
+    assert two.bound == {"eps": 1.0} and two.aicc is None and two.aic == pytest.approx(two.chi2 + 2)
+    assert [note for note in two.notes if "AICc" in note] == [
+        "2 points for 1 parameters: AICc = AIC + 2k(k+1)/(n-k-1) is undefined (n <= k + 1)"]

@@ -40,7 +40,7 @@ from scipy.optimize import toms748
 from ._optimize import Polished
 from ._problem import Problem
 from ._profile import profile, profile_intervals, unresolved
-from ._result import BOUND_MARGIN, Identifiability, Status, bounds_reached, build, physical_bound
+from ._result import BOUND_MARGIN, Identifiability, Status, bounds_reached, build, criteria_notes, physical_bound
 from ._statistics import LEVELS, delta_chi2_threshold, statistics
 
 __all__ = ["settle_on_bound"]
@@ -111,7 +111,7 @@ def settle_on_bound(result, refit, intervals=True):
             return dataclasses.replace(result, problems=result.problems + (note,))
         one_sided.update(found)
         notes += note
-    notes.append(_note(slopes, bound))
+    notes.append(_note(slopes, bound, others=len(bound) < problem.k))
     return _at_bound(result, held, bound, one_sided, notes)
 
 
@@ -237,11 +237,12 @@ def _inside_the_bound(result, name, value, slope):
                                identifiability=identifiability)
 
 
-def _note(slopes, bound):
+def _note(slopes, bound, others):
     parts = [f"{name} = {bound[name]:g} (d chi2/d {name} = {slope:.3g} there)" for name, (slope, _, _) in slopes.items()]
     return ("the optimum lies on a physical bound, " + ", ".join(parts) + ": a constrained optimum, chi^2 rising "
-            "into the range; the other parameters' standard errors are those with it held there, their intervals "
-            "profile it within its range, and its own intervals are one-sided")
+            "into the range; " + ("the other parameters' standard errors are those with it held there, their "
+                                  "intervals profile it within its range, and " if others else "no other parameter is "
+                                  "free, and ") + "its own intervals are one-sided")
 
 
 def _at_bound(result, held, bound, one_sided, notes):
@@ -249,6 +250,10 @@ def _at_bound(result, held, bound, one_sided, notes):
     counts parameters counting them."""
     n, k = result.n_points, len(held.names) + len(bound)
     fitted = statistics(held.chi2, n, k, result.absolute_sigma, held.search.problem.chi2_floor)
+    # The held fit's note on an undefined criterion counts one parameter fewer.
+    stale = criteria_notes(statistics(held.chi2, n, len(held.names), result.absolute_sigma,
+                                      held.search.problem.chi2_floor), n, len(held.names))
+    notes = [*criteria_notes(fitted, n, k), *notes]
     dof = fitted["dof"]
     covariance, std = held.covariance, held.std
     if covariance is not None and not result.absolute_sigma:
@@ -263,5 +268,5 @@ def _at_bound(result, held, bound, one_sided, notes):
                        else held.identifiability)
     return dataclasses.replace(
         held, values={**held.values, **bound}, std=std, covariance=covariance, intervals=intervals, **fitted,
-        identifiability=identifiability, notes=held.notes + tuple(notes),
+        identifiability=identifiability, notes=tuple(note for note in held.notes if note not in stale) + (*notes,),
         fixed=dict(result.fixed), start=result.start, bound=dict(bound))

@@ -111,7 +111,7 @@ class Comparison:
                 + (" (bound)" if key in result.bound else "")
                 for key, value in result.values.items())
             rows.append((
-                name, str(len(result.names)), f"{result.chi2:.4g}", str(result.dof),
+                name, str(result.k), f"{result.chi2:.4g}", str(result.dof),
                 "-" if aic is None else f"{aic:.3f}",
                 "-" if aicc is None else f"{aicc:.3f}",
                 "-" if aicc is None or best_aicc is None else f"{aicc - best_aicc:.3f}",
@@ -135,10 +135,10 @@ class Comparison:
 
 def likelihood_ratio(null: FitResult, alternative: FitResult, names=("null", "alternative")) -> LikelihoodRatio:
     """Wilks' test of ``null`` inside the larger ``alternative`` (module docstring); p from chi^2's survival function."""
-    dof = len(alternative.names) - len(null.names)
+    dof = alternative.k - null.k
     if dof <= 0:
-        raise ValueError(f"likelihood ratio: {names[1]} has {len(alternative.names)} parameters, not more than "
-                         f"{names[0]}'s {len(null.names)}; it cannot contain it")
+        raise ValueError(f"likelihood ratio: {names[1]} has {alternative.k} parameters, not more than "
+                         f"{names[0]}'s {null.k}; it cannot contain it")
     if alternative.absolute_sigma:
         statistic = null.chi2 - alternative.chi2
     elif alternative.chi2 > 0 and null.chi2 > 0:
@@ -179,7 +179,7 @@ def compare(data, variants: Mapping[str, Mapping] | Sequence[tuple[str, Mapping]
         if not result.has_optimum:
             left_out[name] = result.message
         elif result.aicc is None or not math.isfinite(result.aicc):
-            left_out[name] = (f"AICc undefined: {result.n_points} points for {len(result.names)} parameters"
+            left_out[name] = (f"AICc undefined: {result.n_points} points for {result.k} parameters"
                               if result.aic is not None else "AICc undefined: chi^2 at its floor")
         else:
             ranked[name] = result.aicc

@@ -19,7 +19,7 @@ from ._kinks import at_onset, kink_note, points_at_onset, sides_of_the_kink
 from ._statistics import chi2_distribution, statistics
 
 __all__ = ["BOUND_MARGIN", "CONDITION_LIMIT", "MISFIT_P_VALUE", "FitResult", "Identifiability", "LocalMinimum",
-           "Search", "Status", "bounds_reached", "json_ready", "physical_bound"]
+           "Search", "Status", "bounds_reached", "criteria_notes", "json_ready", "physical_bound"]
 
 CONDITION_LIMIT = 1e12
 """J^T J with a larger condition number (after scaling to unit diagonal) counts as singular."""
@@ -128,7 +128,8 @@ class FitResult:
     arrays in the order of ``names``; they, ``std`` and ``intervals`` are None where they
     are not defined (a singular J^T W J, or unit weights with no degrees of freedom). An
     interval end is None where the profile does not cross its threshold before the
-    parameter's bound, or that bound where the physics allows it (1 for eps). ``residuals`` are (mu - mu_model)/sigma at the optimum, data minus model
+    parameter's bound, or that bound where the physics allows it (1 for eps). ``residuals`` are
+    (mu - mu_model)/sigma at the optimum, data minus model
     (mu - mu_model with unit weights).
 
     ``p_value`` is the goodness of fit: P(chi^2_dof >= chi2), the chi^2 distribution's
@@ -181,6 +182,11 @@ class FitResult:
 
     def __getitem__(self, name):
         return self.values[name]
+
+    @property
+    def k(self) -> int:
+        """The parameters estimated: the free ones and those on a physical bound (``dof`` = ``n_points`` - k)."""
+        return len(self.names) + len(self.bound)
 
     @property
     def converged(self) -> bool:
@@ -313,7 +319,8 @@ class FitResult:
                     text += f"   {level}: [{_end(low, std)}, {_end(high, std)}]"
             lines.append(text)
         for name, value in self.bound.items():
-            text = f"  {name:<12} = {value:.8g} (on its physical bound; the others' errors with it held there)"
+            held = "; the others' errors with it held there" if self.names else ""
+            text = f"  {name:<12} = {value:.8g} (on its physical bound{held})"
             if self.intervals is not None and name in self.intervals:
                 for level, (low, high) in self.intervals[name].items():
                     # Digits by the interval's width, as no standard error gives them: 1 - 1e-8 is not 1.
@@ -386,10 +393,7 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
     chi2 = float(r @ r)
     fitted = statistics(chi2, n, k, problem.absolute_sigma, problem.chi2_floor)
     reduced = fitted["reduced_chi2"]
-    if fitted["aic"] is None:
-        notes = (*notes, "the data are fitted to the rounding of mu (chi^2 at its floor): AIC and BIC are undefined")
-    elif fitted["aicc"] is None:
-        notes = (*notes, f"{n} points for {k} parameters: AICc = AIC + 2k(k+1)/(n-k-1) is undefined (n <= k + 1)")
+    notes = (*notes, *criteria_notes(fitted, n, k))
     values = dict(zip(problem.names, (float(x) for x in theta)))
 
     problems, status = [], polished.status
@@ -438,6 +442,16 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
                       timings=dict(timings), jacobian=J, problem=problem),
         doubts=tuple(problem.data.doubts),
     )
+
+
+CRITERIA_NOTES = ("the data are fitted to the rounding of mu (chi^2 at its floor): AIC and BIC are undefined",
+                  "{n} points for {k} parameters: AICc = AIC + 2k(k+1)/(n-k-1) is undefined (n <= k + 1)")
+
+
+def criteria_notes(fitted, n, k) -> tuple:
+    """The note on an information criterion that `statistics` (``fitted``) leaves undefined, if any."""
+    floor, few = CRITERIA_NOTES
+    return (floor,) if fitted["aic"] is None else (few.format(n=n, k=k),) if fitted["aicc"] is None else ()
 
 
 def bounds_reached(problem, theta) -> list[tuple[int, int]]:

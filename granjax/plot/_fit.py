@@ -222,8 +222,10 @@ def sensitivities(sensitivity, data, path, result=None) -> None:
                                    "parameters at the fit", 7.5, 9)
         figure, ((axis,),) = _figure(8.0, 1.2 + 0.16 * lines, top=0.25 + 0.16 * lines)
         axis.set_axis_off()
-        axis.text(0.5, 0.5, "no parameter is free at the fit (each is fixed or on its physical bound): the stress "
-                  "ratio depends on none of them", ha="center", va="center", fontsize=9, parse_math=False)
+        held = ", ".join([f"{name} = {value:g} on its physical bound" for name, value in result.bound.items()]
+                         + [f"{name} = {value:g} fixed" for name, value in result.fixed.items()]) if result else ""
+        axis.text(0.5, 0.5, f"no parameter is free at the fit ({held or 'each is fixed or on its physical bound'}): no "
+                  "sensitivity to draw", ha="center", va="center", fontsize=9, parse_math=False)
         figure.suptitle(title, fontsize=9, parse_math=False, y=1 - 0.08 / figure.get_figheight(), va="top")
         figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
         return
