@@ -189,7 +189,7 @@ BAD_FILES = {
     "mu_err_nonpositive": ([*GOOD_ROWS, "4000,0.3,0.4,-0.01"], "column 'mu_err': -0.01 is outside the valid range"),
     "empty": ([], "the file has no header and no rows (empty?)"),
     "header_only": (["N,mu,nu"], "no data rows"),
-    "too_few_points": (["N,mu,nu", "100,0.5,0.4"], "fewer than the 2 parameters"),
+    "too_few_points": (["N,mu,nu", "100,0.5,0.4"], "fewer than the 2 a data set needs"),
     "unknown_column": (["N,mu,nu,mu_error", "100,0.5,0.4,0.1", "200,0.4,0.4,0.1"], "unknown column(s) 'mu_error'"),
     "empty_cell": ([*GOOD_ROWS, "4000,,0.4,0.01"], "column 'mu': empty cell"),
 }
@@ -232,6 +232,7 @@ def test_a_bad_file_exits_2_from_the_shell_too(tmp_path):
         (["--fix", "eps=high"], "'high' is not a number"),
         (["--fix", "c=1"], "fix: unknown parameter(s) c"),
         (["--fix", "eps=1.5"], "fix: eps = 1.5 is outside its range (0, 1]"),
+        (["--fix", "eps=1.0000001"], "fix: eps = 1.0000001 is outside its range (0, 1]"),
         (["--fix", "eps=0.9", "--fix", "eps=0.8"], "--fix eps given twice"),
         (["--per", "a=nu"], "give one of the label columns series, fluid, source"),
         (["--per", "a=source"], "the data have no 'source' labels"),

@@ -161,8 +161,8 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
         labels[column], column_problems = _label_column(cells.get(column), rows, column, locate)
         problems += column_problems
     if rows < MIN_POINTS:
-        problems.append(f"{name}: {rows} data row{'' if rows == 1 else 's'}, fewer than the {MIN_POINTS} "
-                        "parameters (eps, a) to fit")
+        problems.append(f"{name}: {rows} data row{'' if rows == 1 else 's'}, fewer than the {MIN_POINTS} a data set "
+                        "needs (as many as the paper's model has parameters, eps and a, whatever a fit fixes)")
     if problems:
         raise DataError(problems)
     if "shear_stress" in values:

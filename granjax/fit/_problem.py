@@ -471,7 +471,7 @@ def _check_names(model, fix, per):
             raise FitError(f"fix: {name} = {value!r} is not a number") from None
         interval = Interval(parameter.low, parameter.high, *parameter.closed)
         if not (interval.contains(value) or (name in DOMAINS and DOMAINS[name].contains(value))):
-            raise FitError(f"fix: {name} = {value:g} is outside its range {interval.describe()}")
+            raise FitError(f"fix: {name} = {value!r} is outside its range {interval.describe()}")
         fix[name] = value
     for name, column in per.items():
         if column not in LABEL_COLUMNS:

@@ -24,7 +24,8 @@ class Transform:
 
     def to_natural(self, z, xp=np):
         if math.isfinite(self.low) and math.isfinite(self.high):
-            return self.low + (self.high - self.low) / (1 + xp.exp(-z))
+            with np.errstate(over="ignore"):  # exp(-z) = inf below float64's range is theta = low, as it should be
+                return self.low + (self.high - self.low) / (1 + xp.exp(-z))
         if math.isfinite(self.low):
             return self.low + xp.exp(z)
         if math.isfinite(self.high):
