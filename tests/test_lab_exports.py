@@ -378,7 +378,8 @@ def test_spreadsheets_are_located_by_sheet_row_and_column(files, tmp_path, monke
     assert problems_of(data.load, path, sheet="Messung") == [
         "bad.xlsx, sheet 'Messung', row 8 (data row 5), column 'mu': empty cell",
         "bad.xlsx, sheet 'Messung', row 6 (data row 3), column 'd': '1,3 mm' is not a number",
-        "(a formula's error value, #DIV/0! or #N/A say, reads as an empty cell)",
+        "(as the reader gives them, a formula's error value (#DIV/0!, #N/A) and a formula never computed (a file that "
+        "no spreadsheet program saved) read as empty cells)",
     ]
     assert problems_of(data.load, path, sheet="Notizen") == [
         "bad.xlsx: missing required column 'mu' (or else the stresses shear_stress and pressure, from which mu = s/p)",
@@ -411,6 +412,17 @@ def test_spreadsheets_are_located_by_sheet_row_and_column(files, tmp_path, monke
                                  ("pasted from the rheometer",))
     assert problems_of(data.load, tmp_path / "hash.xlsx") == [
         "hash.xlsx, sheet 'Sheet', row 5 (data row 3), column 'N': '#4' is not a number"]
+    # Text '1,000' beside numbers: one or a thousand? Where no other text cell is a plain decimal comma, no guess.
+    thousands = openpyxl.Workbook()
+    for row in (["N", "mu", "nu"], [120, 0.62, 0.555], ["1,000", 0.41, 0.555]):
+        thousands.active.append(row)
+    thousands.save(tmp_path / "thousands.xlsx")
+    assert problems_of(data.load, tmp_path / "thousands.xlsx") == [
+        "thousands.xlsx, sheet 'Sheet': the text cell '1,000' has a thousands separator or a decimal comma, and no "
+        "other cell says which; enter it as a number"]
+    thousands.active.append(["3,4e2", 0.3, "0,555"])
+    thousands.save(tmp_path / "thousands.xlsx")
+    assert data.load(tmp_path / "thousands.xlsx").N.tolist() == [120, 1.0, 340]
     completed = commands.in_process("fit_bagnold", ["--data", path, "--sheet", "Messung", "--no-plot",
                                                     "--out", tmp_path / "out"])
     assert completed.returncode == 2 and "bad.xlsx, sheet 'Messung', row 6 (data row 3), column 'd'" in completed.stderr

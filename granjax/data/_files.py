@@ -22,6 +22,7 @@ SPREADSHEETS = (".xlsx", ".xlsm", ".xls", ".ods")
 """The file name endings read as spreadsheets, by pandas.read_excel with python-calamine (the ``excel`` extra)."""
 _COMMENT = re.compile(r"^[ \t]*#(.*?)\r?$", re.MULTILINE)
 _DECIMAL_POINT = re.compile(r"[+-]?(?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
+_THOUSANDS = re.compile(r"[+-]?[1-9]\d{0,2}(?:,\d{3})+", re.ASCII)  # 1,000: one or a thousand? (0,5 and 1,25: commas)
 _SPREADSHEET_MAGIC = (b"PK\x03\x04", b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1")  # zip (xlsx, ods), OLE2 (xls)
 _EXCEL_SEPARATOR = re.compile(r"sep=([,;\t])\r?", re.IGNORECASE)  # Excel's line before a header: its separator
 
@@ -100,9 +101,9 @@ def _read_bytes(path):
         return pathlib.Path(path).read_bytes()
     except OSError as error:
         if isinstance(error, FileNotFoundError):
-            raise  # callers tell a missing file apart (the command line says "no such file")
-        # A directory asked after the fact: Windows reports one as PermissionError.
-        raise DataError([f"{path} is a directory, not a data file" if os.path.isdir(path) else
+            raise  # callers tell a missing file apart ("no such file")
+        folder = os.path.isdir(path)  # Windows reports reading a folder as PermissionError
+        raise DataError([f"{path} is a directory, not a data file" if folder else
                          f"{path} cannot be read ({error.strerror or error})"]) from None
 
 
@@ -316,7 +317,11 @@ def _spreadsheet(path, name, sheet, **options):
     # Tabs, beside which a text cell's decimal comma (0,5) reads as one; the numbers then take the text's commas.
     lines = io.StringIO()
     texts = [cell.strip() for cell in grid.ravel() if isinstance(cell, str)]
-    point = "," if any(map(DECIMAL_COMMA.fullmatch, texts)) and not any(map(_DECIMAL_POINT.fullmatch, texts)) else "."
+    commas = [text for text in texts if DECIMAL_COMMA.fullmatch(text) and not _THOUSANDS.fullmatch(text)]
+    point = "," if commas and not any(map(_DECIMAL_POINT.fullmatch, texts)) else "."
+    if point == "." and (ambiguous := [text for text in texts if _THOUSANDS.fullmatch(text)]):
+        raise DataError([f"{name}, sheet {chosen!r}: the text cell {ambiguous[0]!r} has a thousands separator or a "
+                         "decimal comma, and no other cell says which; enter it as a number"])
     for row in grid:
         # repr keeps every float exact; a whole number, a run id say, is shown as the sheet shows it (7, not 7.0).
         cells = ["" if pandas.isna(cell) else format_value(cell).replace(".", point) if isinstance(cell, numbers.Real)
@@ -330,6 +335,7 @@ def _spreadsheet(path, name, sheet, **options):
         return _text(name, path, lines.getvalue(), [], place=f"sheet {chosen!r}, row", delimiter="\t", **options)
     except DataError as error:  # from the first sheet of several, perhaps the wrong one: the others named
         named = [f"(read sheet {chosen!r}; the others are {', '.join(map(repr, others))}: --sheet or sheet= names one)"]
-        errors = ["(a formula's error value, #DIV/0! or #N/A say, reads as an empty cell)"]  # as the reader gives it
+        errors = ["(as the reader gives them, a formula's error value (#DIV/0!, #N/A) and a formula never computed "
+                  "(a file that no spreadsheet program saved) read as empty cells)"]
         raise DataError(error.problems + named * bool(others) + errors * any("empty cell" in p for p in error.problems)
                         ) from None

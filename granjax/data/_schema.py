@@ -26,16 +26,14 @@ COLUMN_RANGES = {
     "mu_err": Interval(1e-150, math.inf, True, False),
     "shear_rate": _POSITIVE, "viscosity": DOMAINS["viscosity"], "rho_p": DOMAINS["rho_p"], "d": DOMAINS["d"],
     # s = 0 would make mu = 0, outside mu's range.
-    "shear_stress": _POSITIVE, "pressure": _POSITIVE, "shear_stress_err": _ERROR, "pressure_err": _ERROR,
-}
+    "shear_stress": _POSITIVE, "pressure": _POSITIVE, "shear_stress_err": _ERROR, "pressure_err": _ERROR}
 """The valid range of each numeric column, in SI units."""
 RANGE_REASONS = {"mu_err": (0.0, "chi^2 = sum ((mu_model - mu)/mu_err)^2 cannot be finite"),
                  "nu": (1.0, "a percentage? give its unit: nu [%] in the header, or --unit nu=%")}
 """Per column, (v, why): a value above v yet out of range gets the reason."""
 SI_UNITS = {
     "N": "", "mu": "", "nu": "", "mu_err": "", "shear_rate": "1/s", "viscosity": "Pa s", "rho_p": "kg/m^3", "d": "m",
-    "shear_stress": "Pa", "pressure": "Pa", "shear_stress_err": "Pa", "pressure_err": "Pa",
-}
+    "shear_stress": "Pa", "pressure": "Pa", "shear_stress_err": "Pa", "pressure_err": "Pa"}
 """The unit of each numeric column's values once read ("" for a pure number); a file may give others."""
 PLAUSIBLE_RANGES = {"d": (1e-6, 0.1), "rho_p": (100.0, 25e3), "viscosity": (1e-6, 1e3), "shear_rate": (1e-4, 1e6),
                     "mu": (1e-2, 1.0), "nu": (1e-2, 1.0)}
@@ -97,8 +95,7 @@ def read_header(name, where, cells, columns=None, ignore=None):
     A cell is a schema name, with or without a unit (``d [mm]``), or mapped by ``columns``
     ({schema name: the header, with or without its unit}). Any other cell is left out and
     listed in one note, unless it is a near miss of a schema name (`near_miss`): that is a
-    problem, unless ``ignore`` names it.
-    """
+    problem, unless ``ignore`` names it."""
     if columns is not None and not isinstance(columns, Mapping):
         raise TypeError(f"columns must be a mapping {{schema name: header}}, not {type(columns).__name__}")
     ignore = [ignore] if isinstance(ignore, str) else list(ignore or ())

@@ -20,8 +20,7 @@ def _registry():
 def si_factors(name, units):
     """{column: the factor that takes its values to SI} for {column: unit text}, and one problem per bad unit.
 
-    A column without a unit, or a pure number's column with ``-`` or ``1``, has no factor.
-    """
+    A column without a unit, or a pure number's column with ``-`` or ``1``, has no factor."""
     factors, problems = {}, []
     for column, text in units.items():
         text, si = text.strip(), SI_UNITS[column]
