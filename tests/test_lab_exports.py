@@ -241,8 +241,12 @@ def test_every_plausible_range_warns_once_with_its_likely_slip():
     # Percent and a thousandfold both bring 22 to 83 into range; only a thousandfold brings 300 to 800.
     assert warnings_of(mu=[22.0, 83.0])[0].endswith("0.01 to 1: is it in %?")
     assert warnings_of(mu=[300.0, 800.0])[0].endswith("is it 1000 times too large (a stress in kPa, the other in Pa)?")
-    assert warnings_of(nu=[0.00375, 0.00555]) == ("nu lies between 0.00375 and 0.00555, outside the plausible "
-                                                  "laboratory range 0.01 to 1: is it a fraction, not %?",)
+    # Under a % header, a spreadsheet's percent-formatted cells hold fractions: 37.5 % is stored as 0.375.
+    percent = pandas.DataFrame({"N": [120.0, 900.0], "mu": [0.5, 0.4], "nu [%]": [0.375, 0.555]})
+    assert data.BagnoldData.from_dataframe(percent).warnings == (
+        "nu lies between 0.00375 and 0.00555, outside the plausible laboratory range 0.01 to 1: is it a fraction, "
+        "not %?",)
+    assert warnings_of(nu=[0.00375, 0.00555])[0].endswith("0.01 to 1: check its unit")
     # With its unit stated, the slip is one from that unit: micrometres under a mm header.
     frame = pandas.DataFrame({"shear_rate": [10.0, 100.0], "viscosity": 1e-3, "rho_p": 2500.0, "d [mm]": 1300.0,
                               "nu": 0.5, "mu": [0.5, 0.4]})

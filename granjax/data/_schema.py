@@ -41,7 +41,7 @@ PLAUSIBLE_RANGES = {"d": (1e-6, 0.1), "rho_p": (100.0, 25e3), "viscosity": (1e-6
 the whole column is outside (`WHOLE_COLUMN`): a mu near 0 is physics (e -> 1); above 1, the theory has none."""
 WHOLE_COLUMN = ("mu", "nu")
 SLIPS = {"d": (("in mm", 1e-3), ("in um", 1e-6), ("in cm", 1e-2)), "rho_p": (("in g/cm^3", 1e3),),
-         "viscosity": (("in mPa s", 1e-3),), "shear_rate": (("in 1/min", 1 / 60),), "nu": (("a fraction, not %", 100.0),),
+         "viscosity": (("in mPa s", 1e-3),), "shear_rate": (("in 1/min", 1 / 60),), "nu": (("a fraction, not %", 1.0),),
          "mu": (("in %", 1e-2), ("1000 times too small (a stress in Pa, the other in kPa)", 1e3),
                 ("1000 times too large (a stress in kPa, the other in Pa)", 1e-3))}
 """What a column outside its plausible range likely is, with the factor that brings it into SI."""
