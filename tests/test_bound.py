@@ -93,6 +93,27 @@ def test_the_command_exits_0_at_the_bound(tmp_path):
     assert record["bound"] == {"eps": 1.0} and record["trusted"] and record["exit_status"] == 0
 
 
+def test_an_optimum_a_hair_inside_eps_1_has_its_interval_ends_where_the_brute_force_profile_crosses():
+    """500 points at eps = 1, 0.1 % noise, unit weights, a fixed (seed 6): the optimum lies 1.5e-11 inside the bound,
+    where one standard error (2e-7) is 1e4 in z = logit(eps): the profile steps by standard errors of eps, not of z.
+    The same optimum, reached twice a hair apart, is not another local minimum."""
+    n = 500
+    N, nu = np.geomspace(30, 3e4, n), np.resize([0.4, 0.5, 0.6], n)
+    mu = np.asarray(granjax.mu(N, 1.0, 5.0, nu)) * (1 + 0.001 * np.random.default_rng(6).standard_normal(n))
+    result = fit.fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, name="a hair inside"), fix={"a": 5.0})
+    assert result.trusted and 1 - 1e-9 < result["eps"] < 1 and result.local_minima == ()
+
+    def chi2(eps):
+        r = np.asarray(granjax.mu(N, eps, 5.0, nu)) - mu
+        return float(r @ r)
+
+    for level, probability in fit.LEVELS.items():
+        low, high = result.intervals["eps"][level]
+        threshold = fit.delta_chi2_threshold(probability, n, result.chi2, False, 1)
+        gap = brentq(lambda x: chi2(1 - x) - result.chi2 - threshold, 1e-12, 1e-3, xtol=1e-20, rtol=1e-12)
+        assert high == 1.0 and 1 - low == pytest.approx(gap, rel=1e-6), level
+
+
 def test_nothing_free_on_the_bound_keeps_the_resolution_check_of_the_intervals():
     """Exact data with unit weights, and errors far below the misfit: chi^2's rounding hides the profile's rise, and
     eps's one-sided intervals would be rounding; as inside the range, none are reported, and a note says why."""

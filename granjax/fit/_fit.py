@@ -188,8 +188,10 @@ def profile_note(result):
 def _result(problem, ranked, optimizer, tolerance, start, timings, notes):
     best = ranked[0]
     threshold = threshold_95(problem, best.chi2)
+    # One within chi^2's rounding of the best is the best itself, reached twice (a hair apart in z near eps = 1).
+    rounding = problem.chi2_rounding(best.r)
     minima = [LocalMinimum(dict(zip(problem.names, problem.natural(end.z).tolist())), end.chi2, end.chi2 - best.chi2)
-              for end in ranked[1:] if end.status is Status.CONVERGED and end.chi2 - best.chi2 <= threshold]
+              for end in ranked[1:] if end.status is Status.CONVERGED and rounding < end.chi2 - best.chi2 <= threshold]
     result = build(problem, best, optimizer=optimizer, tolerance=tolerance, start=start, local_minima=minima,
                    history=best.history, timings=timings, notes=notes)
     if best.status is Status.MAX_ITERATIONS:

@@ -221,8 +221,18 @@ def profile_intervals(result, levels=LEVELS, names=None):
         finite = np.all(np.isfinite(along), axis=1)
         tangents[finite] = along[finite]
     searches = [(names.index(name), side) for name in profiled for side in (-1.0, 1.0)]
-    index = np.array([j for j, _ in searches])
+    index = np.array([j for j, _ in searches], dtype=int)
     side = np.array([s for _, s in searches])
+    # The march's unit per search: the move in z of one standard error in theta on that side, where it is smaller
+    # than the standard error in z. Near a bound (eps within 1e-11 of 1) the transform bends within a standard
+    # error, and a step of the latter would leap to the far end of the range.
+    unit_z = std_z[index].copy()
+    if result.covariance is not None:
+        theta, std = problem.natural(best), np.sqrt(np.diag(result.covariance))
+        for s, (j, sign) in enumerate(searches):
+            transform, moved = problem.transforms[j], theta[j] + sign * std[j]
+            if transform.low < moved < transform.high:
+                unit_z[s] = min(unit_z[s], abs(float(transform.to_unconstrained(moved)) - best[j]))
 
     # Beyond `SCAN_POINTS` points the inner problem is one smooth valley: the warm start alone.
     smooth_valley = len(problem.points) > SCAN_POINTS
@@ -263,7 +273,7 @@ def profile_intervals(result, levels=LEVELS, names=None):
                            for s in range(len(searches))])
         while active.any():
             live = np.flatnonzero(active)
-            scale = std_z[index[live]]
+            scale = unit_z[live]
             offset[live] = np.where(offset[live] < FINE_RANGE * scale, offset[live] + step * scale,
                                     np.maximum(offset[live] * GROWTH, FINE_RANGE * scale))
             Z, chi2, minima = _inner(problem, best, index[live], best[index[live]] + side[live] * offset[live],
@@ -289,7 +299,7 @@ def profile_intervals(result, levels=LEVELS, names=None):
                 previous[s], warm[s], valleys[s] = offset[s], Z[position], minima[position]
                 marched[(s, offset[s])] = delta[position]
                 crossed = all((s, level) in brackets for level in range(len(thresholds)))
-                if (crossed and (delta[position] >= 1.25 * thresholds.max() or offset[s] > FINE_RANGE * std_z[index[s]])
+                if (crossed and (delta[position] >= 1.25 * thresholds.max() or offset[s] > FINE_RANGE * unit_z[s])
                         or offset[s] >= REACH):
                     active[s] = False
 
