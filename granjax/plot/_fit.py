@@ -126,7 +126,9 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
     labels += [*colour_labels, *(label for _, label in style_keys)]
     if any(True for _ in bands):
         handles.append(Patch(color="0.5", alpha=0.3, lw=0))
-        labels.append("95 % band of the fit (delta method)")
+        # On a physical bound the band is that of the others with the bound ones held there: none if nothing is free.
+        held = ", ".join(f"{symbol(name)} held at {value:g}" for name, value in result.bound.items())
+        labels.append(f"95 % band of the fit (delta method; {held})" if held else "95 % band of the fit (delta method)")
     for curve, style in zip(paper, PAPER_STYLES):
         axis.plot(curve.N, curve.mu, color="k", ls=style, lw=1.0, zorder=6)
         handles.append(Line2D([], [], color="k", ls=style, lw=1.0))
@@ -178,6 +180,12 @@ def convergence(result, path, data=None) -> None:
     loss_axis.plot(seconds, excess, "C0.-", ms=4, label=f"{search.optimizer}, {search.iterations} iterations")
     distance_axis.plot(seconds, distance, "C0.-", ms=4, label=search.optimizer)
     distance_axis.axhline(search.tolerance, color="k", ls=":", lw=0.9, label="tolerance")
+    if result.bound and not result.names:
+        # Nothing is free on the bound: the search ran towards it, and the optimum there has no distance to close.
+        bound = ", ".join(f"{symbol(name)} = {value:g}" for name, value in result.bound.items())
+        distance_axis.text(0.5, 0.2, f"the search ran towards the physical bound {bound}, where no parameter is "
+                           "left free: the optimum is the model there", transform=distance_axis.transAxes,
+                           ha="center", fontsize=7, wrap=True, parse_math=False)
     loss_axis.set_ylabel(r"$(\chi^2 - \chi^2_{\min}) / \chi^2_{\min}$ (floor $10^{-16}$)")
     distance_axis.set_ylabel("distance to the optimum, standard errors")
     for axis, values, floor in ((loss_axis, excess, 1e-16), (distance_axis, distance, 1e-12)):
