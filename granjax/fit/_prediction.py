@@ -70,7 +70,8 @@ def prediction(result, N, nu, labels=None) -> Prediction:
     z = problem.unconstrained([result.values[name] for name in problem.names])
     mu, dmu_dz = along(problem, z[None], N, nu, labels)
     nu = np.broadcast_to(np.asarray(nu, np.float64), N.shape).copy()
-    return predicted(result, Curve(nu, labels, N, mu[0], dmu_dz[0] / problem.derivative(z)[None, :]))
+    with np.errstate(divide="ignore", invalid="ignore"):  # NaN on a bound to the last digit, as `curves` gives
+        return predicted(result, Curve(nu, labels, N, mu[0], dmu_dz[0] / problem.derivative(z)[None, :]))
 
 
 def predicted(result, curve) -> Prediction:

@@ -63,8 +63,12 @@ def curves(problem, values, N, groups=None) -> tuple:
     count = len(N)
     mu, dmu_dz = along(problem, z[None], np.tile(N, len(groups)), np.repeat([nu for nu, _ in groups], count),
                        [labels for _, labels in groups], repeat=count)
-    return tuple(Curve(float(nu), dict(labels), N, mu[0, k * count:(k + 1) * count],
-                       dmu_dz[0, k * count:(k + 1) * count] / scale[None, :]) for k, (nu, labels) in enumerate(groups))
+    # On a bound to the last digit (eps = 1 exactly, a fit that stopped there) d theta/dz is 0, and d mu/d theta is
+    # not finite: NaN, as the fit's own Jacobian there, whose problems say so.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return tuple(Curve(float(nu), dict(labels), N, mu[0, k * count:(k + 1) * count],
+                           dmu_dz[0, k * count:(k + 1) * count] / scale[None, :])
+                     for k, (nu, labels) in enumerate(groups))
 
 
 def along(problem, Z, N, nu, labels, repeat=None):
