@@ -240,21 +240,20 @@ def write_netcdf(result, dataset, path):
 
 
 def _beside(result, profile):
-    """The profile likelihood's intervals beside the posterior's central intervals, one line per parameter."""
+    """The profile likelihood's intervals beside the posterior's central intervals, one line per parameter, with the
+    digits the posterior's standard deviation needs."""
+    from granjax.fit import shown
+
     lines = [f"profile likelihood (granjax.fit, {profile.status.value}) beside the posterior:"]
     for name in result.names:
-        fitted = f"{profile.values[name]:.6g}"
-        if profile.intervals is not None and name in profile.intervals:
-            low, high = profile.intervals[name]["95%"]
-            fitted += f", 95 % [{_end(low)}, {_end(high)}]"
         q = result.summary[name]
-        low, high = result.quantile(name, [0.025, 0.975])
-        lines.append(f"  {name:<12} fit {fitted};  posterior median {q['q50']:.6g}, 95 % [{low:.6g}, {high:.6g}]")
+        fitted = shown(profile.values[name], q["std"])
+        if profile.intervals is not None and name in profile.intervals:
+            ends = profile.intervals[name]["95%"]
+            fitted += ", 95 % [" + ", ".join("bound" if end is None else shown(end, q["std"]) for end in ends) + "]"
+        low, high = (shown(end, q["std"]) for end in result.quantile(name, [0.025, 0.975]))
+        lines.append(f"  {name:<12} fit {fitted};  posterior median {shown(q['q50'], q['std'])}, 95 % [{low}, {high}]")
     return "\n".join(lines)
-
-
-def _end(value):
-    return "bound" if value is None else f"{value:.6g}"
 
 
 if __name__ == "__main__":

@@ -281,6 +281,9 @@ def test_the_posterior_keeps_free_a_parameter_whose_fit_ends_on_its_bound(tmp_pa
     record = json.loads((tmp_path / "out" / "posterior.json").read_text())
     assert list(record["summary"]) == ["eps"] and record["profile_likelihood"]["bound"] == {"eps": 1.0}
     assert 0 < record["summary"]["eps"]["q05"] <= record["summary"]["eps"]["q95"] <= 1
+    # Printed with the digits its standard deviation needs: a posterior within 1e-7 of 1 is not "1, 1, 1".
+    q05 = f"{record['summary']['eps']['q05']:.12g}"[:9]
+    assert q05.startswith("0.99999") and q05 in completed.stdout.split("\n  eps ")[1].splitlines()[0], completed.stdout
 
 
 def test_default_command_writes_everything_and_mixes(tmp_path, monkeypatch):

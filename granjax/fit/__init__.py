@@ -18,7 +18,7 @@ from ._models import BARNOCKI_DAVIS, EXPONENTIAL, MODELS, ClosureStressRatio, Mo
 from ._prediction import Prediction, predicted, prediction
 from ._problem import Points, Problem, residuals
 from ._profile import profile, profile_intervals, tangent_rises
-from ._result import FitResult, Identifiability, LocalMinimum, Search, Status, json_ready
+from ._result import FitResult, Identifiability, LocalMinimum, Search, Status, json_ready, shown
 from ._scan import SCAN_CANDIDATES, SCAN_POINTS
 from ._statistics import LEVELS, Criteria, chi2_survival, delta_chi2_threshold, information_criteria
 from ._sensitivity import Curve, Sensitivities, curves, sensitivities
@@ -29,5 +29,5 @@ __all__ = ["AIC_TIE", "BARNOCKI_DAVIS", "DEFAULT_START", "EXPONENTIAL", "LEVELS"
     "FitError", "FitResult", "Identifiability", "LikelihoodRatio", "LocalMinimum", "Model", "ModelParameter",
     "Points", "Prediction", "Problem", "Search", "Sensitivities", "Status", "Transform", "closure_model",
     "chi2_survival", "compare", "curves", "delta_chi2_threshold", "fit", "information_criteria", "json_ready",
-    "likelihood_ratio", "predicted", "prediction", "profile", "profile_intervals", "residuals", "sensitivities",
+    "likelihood_ratio", "predicted", "prediction", "profile", "profile_intervals", "residuals", "sensitivities", "shown",
     "tangent_rises"]

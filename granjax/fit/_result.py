@@ -19,7 +19,7 @@ from ._kinks import at_onset, kink_note, points_at_onset, sides_of_the_kink
 from ._statistics import chi2_distribution, statistics
 
 __all__ = ["BOUND_MARGIN", "CONDITION_LIMIT", "MISFIT_P_VALUE", "FitResult", "Identifiability", "LocalMinimum",
-           "Search", "Status", "bounds_reached", "criteria_notes", "json_ready", "physical_bound"]
+           "Search", "Status", "bounds_reached", "criteria_notes", "json_ready", "physical_bound", "shown"]
 
 CONDITION_LIMIT = 1e12
 """J^T J with a larger condition number (after scaling to unit diagonal) counts as singular."""
@@ -354,12 +354,15 @@ class FitResult:
 
 
 def _end(value, std=None):
-    """An interval's end as printed: 6 digits, or as many more as the standard error needs to show it apart from
-    the value (eps = 0.99999983 +/- 3e-8 would print its ends as 1)."""
-    if value is None:
-        return "bound"
-    finite = std and value and math.isfinite(std) and math.isfinite(value)
-    digits = int(np.clip(math.ceil(math.log10(abs(value) / std)) + 2, 6, 17)) if finite else 6
+    """An interval's end as printed (`shown`); "bound" where the profile does not cross before the bound."""
+    return "bound" if value is None else shown(value, std)
+
+
+def shown(value, scale=None) -> str:
+    """A value as printed: 6 digits, or as many more as ``scale`` (its standard error, an interval's width) needs to
+    show it apart from its neighbours (eps = 0.99999983 +/- 3e-8 would print as 1)."""
+    finite = scale and value and math.isfinite(scale) and math.isfinite(value)
+    digits = int(np.clip(math.ceil(math.log10(abs(value) / scale)) + 2, 6, 17)) if finite else 6
     return f"{value:.{digits}g}"
 
 

@@ -18,7 +18,7 @@ import warnings
 
 import numpy as np
 
-from ..fit import LEVELS, json_ready
+from ..fit import LEVELS, json_ready, shown
 from ._nuts import MAX_DOUBLINGS
 
 __all__ = ["MAX_DIVERGENT", "MIN_ESS_PER_CHAIN", "QUANTILES", "RHAT_LIMIT", "Posterior", "Status", "from_chains"]
@@ -153,12 +153,13 @@ class Posterior:
                      f"{'R-hat':>6} {'ESS':>7}")
         for name in self.names:
             s = self.summary[name]
-            lines.append(f"  {name:<12}   {s['mean']:>11.6g} {s['std']:>10.3g}   {s['q05']:>11.6g} {s['q50']:>11.6g} "
-                         f"{s['q95']:>11.6g}   {self.rhat[name]:>6.4f} {self.ess[name]:>7.0f}")
+            mean, q05, q50, q95 = (shown(s[key], s["std"]) for key in ("mean", "q05", "q50", "q95"))
+            lines.append(f"  {name:<12}   {mean:>11} {s['std']:>10.3g}   {q05:>11} {q50:>11} {q95:>11}   "
+                         f"{self.rhat[name]:>6.4f} {self.ess[name]:>7.0f}")
         for name, prior in self.priors.items():
-            shown = ", ".join(f"{key} = {value:g}" if isinstance(value, float) else f"{value}"
-                              for key, value in prior.describe().items())
-            lines.append(f"  prior of {name}: {shown}")
+            described = ", ".join(f"{key} = {value:g}" if isinstance(value, float) else f"{value}"
+                                  for key, value in prior.describe().items())
+            lines.append(f"  prior of {name}: {described}")
         for problem in self.problems:
             lines.append(f"  warning: {problem}")
         for note in self.notes:
