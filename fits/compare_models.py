@@ -47,7 +47,8 @@ def parse_arguments(argv):
     _cli.add_model_options(parser, law=False, per_help=(
         "also fit every law with this parameter one per label of a column (series, fluid or source), e.g. "
         "--per a=fluid; each --per is one more variant, tested against the shared fit (repeatable)"))
-    _cli.add_run_options(parser, plot_help="write no figure (and remove one an earlier run left in --out); matplotlib is not imported")
+    _cli.add_run_options(parser, plot_help="write no figure (and remove one an earlier run left in --out); "
+                                           "matplotlib is not imported")
     return parser.parse_args(argv)
 
 

@@ -328,7 +328,8 @@ def test_from_arrays_shapes_columns_and_counts():
     ]
     assert problems_of(make, mu=[0.5, 0.4], nu=0.4, shear_rate=[1, 2], d=1e-3)[0].endswith(
         "flow column(s) viscosity, rho_p (N follows from shear_rate, viscosity, rho_p, d by Eq. 8)")
-    too_few = "fewer than the 2 a data set needs (as many as the paper's model has parameters, eps and a, whatever a fit fixes)"
+    too_few = ("fewer than the 2 a data set needs (as many as the paper's model has parameters, eps and a, whatever a "
+               "fit fixes)")
     assert problems_of(make, mu=0.5, nu=0.4, N=10) == [f"arrays: 1 data row, {too_few}"]
     assert problems_of(make, mu=[], nu=0.4, N=10) == [f"arrays: 0 data rows, {too_few}"]
     assert problems_of(make, mu=[0.5, 0.4], nu=0.4, N=[1, 2], provenance=["ok", 7]) == [

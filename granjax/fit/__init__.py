@@ -29,5 +29,5 @@ __all__ = ["AIC_TIE", "BARNOCKI_DAVIS", "DEFAULT_START", "EXPONENTIAL", "LEVELS"
     "FitError", "FitResult", "Identifiability", "LikelihoodRatio", "LocalMinimum", "Model", "ModelParameter",
     "Points", "Prediction", "Problem", "Search", "Sensitivities", "Status", "Transform", "closure_model",
     "chi2_survival", "compare", "curves", "delta_chi2_threshold", "fit", "information_criteria", "json_ready",
-    "likelihood_ratio", "predicted", "prediction", "profile", "profile_intervals", "residuals", "sensitivities", "shown",
-    "tangent_rises"]
+    "likelihood_ratio", "predicted", "prediction", "profile", "profile_intervals", "residuals", "sensitivities",
+    "shown", "tangent_rises"]

@@ -239,10 +239,10 @@ def _inside_the_bound(result, name, value, slope):
 
 def _note(slopes, bound, others):
     parts = [f"{name} = {bound[name]:g} (d chi2/d {name} = {slope:.3g} there)" for name, (slope, _, _) in slopes.items()]
+    held = ("the other parameters' standard errors are those with it held there, their intervals profile it within "
+            "its range, and " if others else "no other parameter is free, and ")
     return ("the optimum lies on a physical bound, " + ", ".join(parts) + ": a constrained optimum, chi^2 rising "
-            "into the range; " + ("the other parameters' standard errors are those with it held there, their "
-                                  "intervals profile it within its range, and " if others else "no other parameter is "
-                                  "free, and ") + "its own intervals are one-sided")
+            f"into the range; {held}its own intervals are one-sided")
 
 
 def _at_bound(result, held, bound, one_sided, notes):

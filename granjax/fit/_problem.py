@@ -32,9 +32,8 @@ from ..data import LABEL_COLUMNS, BagnoldData
 from ._errors import FitError
 from ._models import BARNOCKI_DAVIS, Model
 
-__all__ = ["MAX_LABELS", "Points", "Problem", "Structure", "by_parameter", "columns", "compiled_length", "jacobian", "layout",
-           "natural",
-           "parameter_values", "residuals"]
+__all__ = ["MAX_LABELS", "Points", "Problem", "Structure", "by_parameter", "columns", "compiled_length", "jacobian",
+           "layout", "natural", "parameter_values", "residuals"]
 
 KERNEL_ROWS = 32768
 """Rows x points per kernel call, roughly: the batch of parameter vectors shrinks as the data grow."""
