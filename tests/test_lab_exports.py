@@ -389,7 +389,9 @@ def test_spreadsheets_are_located_by_sheet_row_and_column(files, tmp_path, monke
         "bad.xlsx: missing required column 'mu' (or else the stresses shear_stress and pressure, from which mu = s/p)",
         "bad.xlsx: missing required column 'nu'",
         "bad.xlsx: missing column 'N', or else the flow column(s) shear_rate, viscosity, rho_p, d (N follows from "
-        "shear_rate, viscosity, rho_p, d by Eq. 8)"]
+        "shear_rate, viscosity, rho_p, d by Eq. 8)",
+        "(read as the header: bad.xlsx, sheet 'Notizen', row 1, 'Probenvorbereitung: siehe Laborbuch S. 12'; a title "
+        "row above the header? start it with '#')"]
     assert problems_of(data.load, path, sheet="Tabelle1") == [
         "bad.xlsx: no sheet 'Tabelle1'; its sheets are 'Messung', 'Notizen'"]
     book.move_sheet("Notizen", offset=-1)

@@ -288,3 +288,15 @@ def test_two_points_from_the_command_exit_0_with_undetermined_errors_and_no_warn
     assert status == 0 and err == "", err
     assert "eps          = 0.91894501  (no standard error)" in report
     assert "standard errors are undetermined" in report
+
+
+def test_a_title_row_read_as_the_header_is_named_beside_the_missing_columns(tmp_path):
+    """A lab's title line above the header is taken for the header: the missing columns' error names that line."""
+    path = tmp_path / "title.csv"
+    path.write_text("Messreihe 12 - Glaskugeln\nN,mu,nu\n120,0.6,0.5\n900,0.3,0.5\n")
+    problems = problems_of(data.load, path)
+    assert problems[0].startswith("title.csv: missing required column 'mu'") and problems[-1] == (
+        "(read as the header: title.csv, line 1, 'Messreihe 12 - Glaskugeln'; a title row above the header? start it "
+        "with '#')")
+    path.write_text("# Messreihe 12 - Glaskugeln\nN,mu,nu\n120,0.6,0.5\n900,0.3,0.5\n")
+    assert data.load(path).comments == ("Messreihe 12 - Glaskugeln",)

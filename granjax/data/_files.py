@@ -75,8 +75,7 @@ def load(path, nu_max: float = NU_MAX, columns: Mapping[str, str] | None = None,
 
     **Returns:** a `BagnoldData`, in SI units.
 
-    **Raises:** `DataError` (a ValueError) listing every problem, one line each, located, or naming the path of a
-    folder or an unreadable file; FileNotFoundError for no such file.
+    **Raises:** `DataError` (a ValueError), one located line per problem (a folder's path too); FileNotFoundError.
     """
     path = os.fspath(path)
     name, raw = os.path.basename(path), _read_bytes(path)
@@ -99,11 +98,10 @@ def load(path, nu_max: float = NU_MAX, columns: Mapping[str, str] | None = None,
 def _read_bytes(path):
     try:
         return pathlib.Path(path).read_bytes()
-    except OSError as error:
-        if isinstance(error, FileNotFoundError):
-            raise  # callers tell a missing file apart ("no such file")
-        folder = os.path.isdir(path)  # Windows reports reading a folder as PermissionError
-        raise DataError([f"{path} is a directory, not a data file" if folder else
+    except FileNotFoundError:
+        raise  # callers tell a missing file apart ("no such file")
+    except OSError as error:  # a folder among them: Windows reports reading one as PermissionError
+        raise DataError([f"{path} is a directory, not a data file" if os.path.isdir(path) else
                          f"{path} cannot be read ({error.strerror or error})"]) from None
 
 
@@ -155,6 +153,8 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
     names, header_units, header_notes, problems = read_header(
         name, at(header), _split(at, header, header_text, delimiter), columns, ignore)
     problems = problems or column_problems(name, [column for column in names if column])
+    problems += [f"(read as the header: {at(header)}, {header_text.strip()[:60]!r}; a title row above the header? "
+                 "start it with '#')"] * any(problem.startswith(f"{name}: missing") for problem in problems)
     body, first = text[start:], header + 1
     # A label can start with '#' (run #3: a note says so); a row of the header's cells whose first is '#' alone is one.
     among = [match for match in (_COMMENT.finditer(body) if "#" in body else ()) if match[1].lstrip(" ")[:1] != delimiter
