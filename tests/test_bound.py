@@ -264,3 +264,18 @@ def test_a_fit_whose_only_free_parameter_ends_on_its_bound_is_confirmed_there_ag
     assert two.bound == {"eps": 1.0} and two.aicc is None and two.aic == pytest.approx(two.chi2 + 2)
     assert [note for note in two.notes if "AICc" in note] == [
         "2 points for 1 parameters: AICc = AIC + 2k(k+1)/(n-k-1) is undefined (n <= k + 1)"]
+
+
+def test_exact_data_at_eps_1_with_unit_weights_settle_on_the_bound_where_no_step_reaches_it():
+    """Made at eps = 1 and a = 5 by the brute force's formulas, no noise, unit weights, a free: chi^2 goes as
+    (1 - eps)^2 towards the bound, and its Gauss-Newton distance in standard errors (scaled by chi^2 itself) stays
+    at sqrt(dof), so the polish stalls beyond the scan. The bound is tried there, and is the optimum: a is the
+    value the data were made with, to the rounding of the reference."""
+    mu = scipy_fit.mu(N, 1.0, 5.0, NU)
+    result = fit.fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=NU, name="exact, eps = 1"))
+    assert result.trusted and result.bound == {"eps": 1.0} and result.identifiability is fit.Identifiability.AT_BOUND
+    assert result["a"] == pytest.approx(5.0, rel=1e-12) and result.chi2 < 1e-24
+    # Every point inside the range fits worse, whatever a (the brute force's profile).
+    for eps in (1 - 1e-9, 1 - 1e-6, 1 - 1e-3):
+        assert _profile(eps, mu, np.ones_like(mu))[0] > result.chi2
+    assert result.intervals is None and not any("one-sided" in note for note in result.notes)

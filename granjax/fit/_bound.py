@@ -52,18 +52,20 @@ MARCH = 0.25
 """The one-sided profile's first step, in standard errors of theta_b; each next step doubles."""
 
 
-def settle_on_bound(result, refit, intervals=True):
+def settle_on_bound(result, refit, intervals=True, heading=()):
     """``result`` checked as a constrained optimum on the physical bounds it reached (module docstring).
 
     **Arguments:** the `FitResult` of a fit that ended on a bound; ``refit(fix)``, the same fit with the
-    extra fixed values ``fix`` {name: value}; whether to compute intervals.
+    extra fixed values ``fix`` {name: value}; whether to compute intervals; and ``heading``, the (index, end)
+    of the bounds that a fit which stopped short was moving towards (`granjax.fit._result.heading_out`),
+    tried where it reached none: the bound is then the optimum only if its chi^2 is not above the stop's.
 
     **Returns:** the held fit's `FitResult` with the bound parameters in ``bound`` where the optimum is one;
     else ``result``, with a problem saying why not where the slope has the wrong sign.
     """
     problem = result.search.problem
     theta = np.array([result.values[name] for name in problem.names])
-    reached = bounds_reached(problem, theta)
+    reached = bounds_reached(problem, theta) or list(heading)
     shared = [(j, end) for j, end in reached if problem.names[j] == problem.bases[j]]
     if not reached or len(shared) < len(reached) or not all(physical_bound(problem, j, end) for j, end in reached):
         return result
@@ -76,6 +78,8 @@ def settle_on_bound(result, refit, intervals=True):
             warnings.simplefilter("ignore", RuntimeWarning)
             held = refit(bound)
     if not held.converged:
+        return result
+    if not result.converged and held.chi2 > result.chi2 + problem.chi2_rounding(result.residuals):
         return result
     n, k = result.n_points, problem.k
     s2 = 1.0 if result.absolute_sigma else (held.chi2 / (n - k) if n > k else math.nan)
@@ -111,7 +115,7 @@ def settle_on_bound(result, refit, intervals=True):
             return dataclasses.replace(result, problems=result.problems + (note,))
         one_sided.update(found)
         notes += note
-    notes.append(_note(slopes, bound, others=len(bound) < problem.k))
+    notes.append(_note(slopes, bound, others=len(bound) < problem.k, intervals=bool(one_sided)))
     return _at_bound(result, held, bound, one_sided, notes)
 
 
@@ -237,12 +241,14 @@ def _inside_the_bound(result, name, value, slope):
                                identifiability=identifiability)
 
 
-def _note(slopes, bound, others):
+def _note(slopes, bound, others, intervals):
     parts = [f"{name} = {bound[name]:g} (d chi2/d {name} = {slope:.3g} there)" for name, (slope, _, _) in slopes.items()]
-    held = ("the other parameters' standard errors are those with it held there, their intervals profile it within "
-            "its range, and " if others else "no other parameter is free, and ")
+    held = ("the other parameters' standard errors are those with it held there" + (
+            ", their intervals profile it within its range" if intervals else "") if others
+            else "no other parameter is free")
+    own = ", and its own intervals are one-sided" if intervals else ""
     return ("the optimum lies on a physical bound, " + ", ".join(parts) + ": a constrained optimum, chi^2 rising "
-            f"into the range; {held}its own intervals are one-sided")
+            f"into the range; {held}{own}")
 
 
 def _at_bound(result, held, bound, one_sided, notes):

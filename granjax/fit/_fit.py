@@ -18,7 +18,7 @@ from ._optimize import MAX_ITERATIONS, SEEDS, TOLERANCE, polish, prepare, thresh
 from ._problem import Problem
 from ._profile import TANGENT, profile_intervals, tangent_rises, unresolved
 from ._bound import settle_on_bound
-from ._result import Identifiability, LocalMinimum, Status, build
+from ._result import Identifiability, LocalMinimum, Status, build, heading_out
 from ._scan import SCAN_POINTS, relabelled, scan
 
 __all__ = ["DEFAULT_START", "fit"]
@@ -124,11 +124,14 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
         if why:
             result = result.with_intervals(None, [why])
         result = result.with_timings(intervals=time.perf_counter() - timer)
-    if result.identifiability is Identifiability.ON_BOUND and result.status is not Status.NONFINITE:
+    # A fit that stalled beyond the scan on its way to a physical bound may have its optimum there: with exact data
+    # and unit weights, chi^2 and its standard errors shrink together towards eps = 1, and no step reaches it.
+    heading = heading_out(problem, ranked[0]) if result.status in (Status.STALLED, Status.MAX_ITERATIONS) else []
+    if (result.identifiability is Identifiability.ON_BOUND and result.status is not Status.NONFINITE) or heading:
         given = dict(zip(problem.names, start))
         result = settle_on_bound(result, lambda bound: fit(
             data, optimizer, given, max_iterations, tolerance, learning_rate, intervals, model=model,
-            fix={**problem.fixed, **bound}, per=per), intervals)
+            fix={**problem.fixed, **bound}, per=per), intervals, heading)
     if not result.converged:
         reason = next((problem for problem in result.problems if "max_iterations" in problem), result.status.message)
         warnings.warn(f"the {optimizer} fit did not converge: {reason} (likely cause: {result.status.cause})",

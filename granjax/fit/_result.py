@@ -19,7 +19,8 @@ from ._kinks import at_onset, kink_note, points_at_onset, sides_of_the_kink
 from ._statistics import chi2_distribution, statistics
 
 __all__ = ["BOUND_MARGIN", "CONDITION_LIMIT", "MISFIT_P_VALUE", "FitResult", "Identifiability", "LocalMinimum",
-           "Search", "Status", "bounds_reached", "criteria_notes", "json_ready", "physical_bound", "shown"]
+           "Search", "Status", "bounds_reached", "criteria_notes", "heading_out", "json_ready", "physical_bound",
+           "shown"]
 
 CONDITION_LIMIT = 1e12
 """J^T J with a larger condition number (after scaling to unit diagonal) counts as singular."""
@@ -493,21 +494,25 @@ def _on_bound(problem, theta):
     return messages
 
 
-def _beyond_the_scan(problem, polished, theta):
-    """A line per parameter that a fit which stopped short left outside the global scan's range and was still
-    moving away from it (its Gauss-Newton step there points outwards): the data may push it to an edge."""
+def heading_out(problem, polished) -> list[tuple[int, int]]:
+    """(index, end) of each parameter that a fit which stopped short left outside the global scan's range, still
+    moving away from it (its Gauss-Newton step there points outwards): end 0 towards the low end, 1 the high one."""
     if not (np.all(np.isfinite(polished.J)) and np.all(np.isfinite(polished.r)) and np.all(np.isfinite(polished.z))):
         return []  # on a bound to the last digit (z infinite) or where r is not finite: no step to read
     step = np.linalg.lstsq(polished.J, -polished.r, rcond=None)[0]
+    return [(j, int(polished.z[j] > high)) for j, (low, high) in enumerate(problem.scan_ranges())
+            if (polished.z[j] < low and step[j] < 0) or (polished.z[j] > high and step[j] > 0)]
+
+
+def _beyond_the_scan(problem, polished, theta):
+    """A line per parameter `heading_out` of the scan's range: the data may push it to an edge."""
     lines = []
-    for j, ((low, high), parameter) in enumerate(zip(problem.scan_ranges(), problem.bases)):
-        outwards = (polished.z[j] < low and step[j] < 0) or (polished.z[j] > high and step[j] > 0)
-        if outwards:
-            scan = problem.model.parameter(parameter).scan
-            edge = problem.transforms[j].low if polished.z[j] < low else problem.transforms[j].high
-            lines.append(f"{problem.names[j]} = {theta[j]:.3g} lies outside the global scan's range ({scan[0]:g} to "
-                         f"{scan[1]:g}), and the fit was still moving it towards {edge:g}: the data may push it to the "
-                         "edge of its range, where the model has no optimum")
+    for j, end in heading_out(problem, polished):
+        scan = problem.model.parameter(problem.bases[j]).scan
+        edge = (problem.transforms[j].low, problem.transforms[j].high)[end]
+        lines.append(f"{problem.names[j]} = {theta[j]:.3g} lies outside the global scan's range ({scan[0]:g} to "
+                     f"{scan[1]:g}), and the fit was still moving it towards {edge:g}: the data may push it to the "
+                     "edge of its range, where the model has no optimum")
     return lines
 
 
