@@ -275,13 +275,20 @@ BAD_UNITS = {
                                      "counts turns or cycles (an angle or Hz), which no column's unit does (a rotation "
                                      "speed becomes a shear rate only through the rheometer's geometry); shear_rate "
                                      "is in 1/s") for unit in ("rpm", "rev/min", "U/min", "Hz", "kHz", "cps")},
+    # Brookfield viscometers write centipoise as cps, and cp is a cup to pint.
+    **{f"centipoise as {unit}": (f"d,viscosity [{unit}]", f"lab.csv, column 'viscosity': the unit {unit!r} {why}; "
+                                 "viscosity is in Pa s (centipoise is cP)")
+       for unit, why in (("cps", "counts turns or cycles (an angle or Hz), which no column's unit does (a rotation "
+                                 "speed becomes a shear rate only through the rheometer's geometry)"),
+                         ("cp", "has the dimension [length] ** 3, not [mass] / [length] / [time]"))},
 }
 
 
 @pytest.mark.parametrize("case", BAD_UNITS)
 def test_a_bad_unit_exits_2_naming_the_column_and_the_unit(tmp_path, case):
     header, expected = BAD_UNITS[case]
-    columns = f"shear_rate,viscosity,rho_p,{header}" if "shear_rate" not in header else f"viscosity,rho_p,{header}"
+    columns = f"viscosity,rho_p,{header}" if "shear_rate" in header else f"shear_rate,rho_p,{header}" \
+        if "viscosity" in header else f"shear_rate,viscosity,rho_p,{header}"
     path = write(tmp_path, "lab.csv", f"{columns},nu,mu\n10,1e-3,1000,1,0.5,0.5\n20,1e-3,1000,1,0.5,0.4\n")
     completed = commands.in_process("fit_bagnold", ["--data", path, "--no-plot", "--out", tmp_path / "out"])
     assert completed.returncode == 2 and completed.stderr.startswith(f"fit_bagnold.py: error: {expected}"), \
@@ -477,3 +484,18 @@ def test_a_data_frame_carries_units_in_its_column_names_and_takes_units_and_igno
     assert problems_of(data.BagnoldData.from_dataframe, plain, columns=RAW, units={"d": "mPa s"}) == [
         "DataFrame, column 'd': the unit 'mPa s' has the dimension [mass] / [length] / [time], not [length]; d is "
         "in m"]
+
+
+def test_mu_err_in_another_unit_than_mu_is_refused(tmp_path):
+    """pint reads mu_err [%] as hundredths of 1, a lab most often as a percent of mu: 3 would be taken as 0.03 beside
+    mu = 0.5, where the lab meant 0.015. Only mu and mu_err in one unit are read."""
+    rows = "120,0.5,0.6,3\n900,0.3,0.6,2\n"
+    for header, other in (("N,mu,nu,mu_err [%]", "'none'"), ("N,mu [%],nu,mu_err", "'%'")):
+        path = write(tmp_path, "lab.csv", f"{header}\n{rows}")
+        [problem] = problems_of(data.load, path)
+        assert problem.startswith("lab.csv, column 'mu_err': its unit, ") and f"is not mu's ({other})" in problem, problem
+        assert "3 % of mu = 0.5 is mu_err = 0.015" in problem
+    completed = commands.in_process("fit_bagnold", ["--data", path, "--no-plot", "--out", tmp_path / "out"])
+    assert completed.returncode == 2 and "is not mu's" in completed.stderr
+    both = data.load(write(tmp_path, "lab.csv", "N,mu [%],nu,mu_err [%]\n120,50,0.6,3\n900,30,0.6,2\n"))
+    assert np.array_equal(both.mu, [0.5, 0.3]) and np.array_equal(both.mu_err, [0.03, 0.02])

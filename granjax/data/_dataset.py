@@ -25,9 +25,9 @@ class BagnoldData:
     ``mu_err`` is None when the data give no uncertainties (unit weights; a fit's covariance is then scaled by the
     reduced chi^2). ``line`` is each point's line in the file (row in a spreadsheet), or its row from 1 in arrays
     or a frame, whose ``path`` is the name given. ``notes``: what reading did (columns left out, units converted,
-    mu from s/p, the encoding);
-    ``warnings``: columns outside their plausible range (`granjax.data.PLAUSIBLE_RANGES`); ``doubts``: those on
-    a column whose unit the data do not state (SI taken), each a likely unit slip: a fit gives no result to trust.
+    mu from s/p, the encoding); ``warnings``: columns outside their plausible range (`granjax.data.PLAUSIBLE_RANGES`);
+    ``doubts``: those on a column whose unit the data do not state (SI taken), each a likely unit slip: a fit gives no
+    result to trust.
     """
 
     N: np.ndarray
@@ -143,6 +143,9 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
     stated |= {"N", "nu", "mu_err", *["mu"] * ({"shear_stress", "pressure"} <= stated or "pressure" not in cells)}
     units = dict(units or {})
     factors, problems = si_factors(name, units)
+    if {"mu", "mu_err"} <= set(cells) and factors.get("mu_err", 1.0) != factors.get("mu", 1.0):  # '%': of 1, or of mu?
+        problems.append(f"{name}, column 'mu_err': its unit, {units.get('mu_err', 'none')!r}, is not mu's ("
+                        f"{units.get('mu', 'none')!r}): give both in one unit (3 % of mu = 0.5 is mu_err = 0.015)")
     if problems:
         raise DataError(problems)
     notes = list(notes) + ["converted to SI: " + ", ".join(f"{column} from {units[column].strip()} "

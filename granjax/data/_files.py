@@ -36,9 +36,7 @@ def as_data(data, nu_max: float = NU_MAX, columns=None, units=None, ignore=None)
       mapping from column names to arrays or scalars (`BagnoldData.from_arrays`).
     - ``nu_max``; ``columns``, ``units``, ``ignore`` for a path or a frame: as in `load`.
 
-    **Returns:** a `BagnoldData`.
-
-    **Raises:** `DataError` as the function it goes through; TypeError for anything else
+    **Returns:** a `BagnoldData`. **Raises:** `DataError` as the function it goes through; TypeError for anything else
     (naming the kinds accepted), or for ``columns``, ``units`` or ``ignore`` beside neither.
     """
     header = {"columns": columns, "units": units, "ignore": ignore}
@@ -48,8 +46,7 @@ def as_data(data, nu_max: float = NU_MAX, columns=None, units=None, ignore=None)
         if any(value is not None for value in header.values()):
             raise TypeError("columns, units and ignore are for a file or a data frame, not for a "
                             f"{type(data).__name__} (its columns are the schema's, in SI)")
-        return data if isinstance(data, BagnoldData) else BagnoldData.from_arrays(**data, nu_max=nu_max,
-                                                                                  name="mapping")
+        return data if isinstance(data, BagnoldData) else BagnoldData.from_arrays(**data, nu_max=nu_max, name="mapping")
     if hasattr(data, "columns") and hasattr(data, "__getitem__"):
         return BagnoldData.from_dataframe(data, nu_max=nu_max, **header)
     raise TypeError(f"data must be a granjax.data.BagnoldData, a pandas DataFrame, a path to a CSV file (str or "
@@ -73,9 +70,8 @@ def load(path, nu_max: float = NU_MAX, columns: Mapping[str, str] | None = None,
     - ``ignore``: headers to leave out, though they look like a schema name.
     - ``encoding``: the text's, over the one found; ``sheet``: a spreadsheet's (the first).
 
-    **Returns:** a `BagnoldData`, in SI units.
-
-    **Raises:** `DataError` (a ValueError), one located line per problem (a folder's path too); FileNotFoundError.
+    **Returns:** a `BagnoldData`, in SI units. **Raises:** `DataError` (a ValueError), one located line per problem
+    (a folder's path too); FileNotFoundError.
     """
     path = os.fspath(path)
     name, raw = os.path.basename(path), _read_bytes(path)

@@ -24,7 +24,8 @@ def si_factors(name, units):
     factors, problems = {}, []
     for column, text in units.items():
         text, si = text.strip(), SI_UNITS[column]
-        expected = f"{column} is a pure number (-, 1, % or no unit)" if not si else f"{column} is in {si}"
+        expected = (f"{column} is a pure number (-, 1, % or no unit)" if not si else f"{column} is in {si}"
+                    + " (centipoise is cP)" * (column == "viscosity" and text.lower() in ("cp", "cps")))
         if text in _PURE and (not si or not text):
             continue
         try:
