@@ -401,8 +401,8 @@ def test_per_fluid_records_one_value_per_label_with_eps_shared(tmp_path):
     completed = run(["--per", "a=fluid", "--no-plot", "--out", str(tmp_path)])
     assert completed.returncode == 0, completed.stderr
     record = _strict_json(tmp_path / "fit.json")
-    assert record["names"] == ["eps", "a[mixture]", "a[water]"]
-    assert set(record["per"]["a"]) == {"mixture", "water"}
+    # The labels in the order the file first names them, as the figures' symbols take them: water, then mixture.
+    assert record["names"] == ["eps", "a[water]", "a[mixture]"] and list(record["per"]["a"]) == ["water", "mixture"]
     for label, entry in record["per"]["a"].items():
         assert entry["value"] == record[f"a[{label}]"] and entry["std"] == record[f"a[{label}]_std"]
         assert 4 < entry["value"] < 6  # the synthetic set was made with a = 5 for both fluids

@@ -165,3 +165,15 @@ def test_a_label_whose_point_cannot_be_evaluated_leaves_the_other_labels_parts_o
     squares = np.array([[1.0, 2.0, 4.0, 8.0, 16.0], [1.0, np.inf, 4.0, 8.0, np.nan]])
     # Labels sorted: glycerin, oil, water.
     np.testing.assert_array_equal(by_label(problem, ["a"], squares), [[8.0, 18.0, 5.0], [8.0, np.inf, 5.0]])
+
+
+def test_labels_keep_the_order_the_data_first_name_them_in():
+    """Not text order, where 'run 10' sorts before 'run 2': each point's copy is its own label's."""
+    series = np.array(["run 2", "run 10", "run 2", "run 1", "run 10", "run 1"])
+    N = np.geomspace(100, 1e4, len(series))
+    dataset = data.BagnoldData.from_arrays(N=N, mu=np.asarray(granjax.mu(N, 0.9, 2.0, 0.5)), nu=0.5, series=series)
+    problem = Problem(dataset, per={"a": "series"})
+    assert problem.labels == {"a": ("run 2", "run 10", "run 1")}
+    assert problem.names == ("eps", "a[run 2]", "a[run 10]", "a[run 1]")
+    [group] = problem.points.groups
+    assert [problem.labels["a"][g] for g in np.asarray(group)[:len(series)]] == series.tolist()

@@ -105,7 +105,13 @@ class Problem:
         self.data, self.model, self.fixed, self.per = data, model, fix, per
         _check_names(model, fix, per)
         _check_closure(model, fix, data)
-        self.labels = {name: tuple(sorted(set(getattr(data, column).tolist()))) for name, column in per.items()}
+        # Labels in the order the data first name them, as the figures' symbols take them: run 2 before run 10.
+        groups, self.labels = [], {}
+        for name, column in per.items():
+            distinct, first, inverse = np.unique(getattr(data, column), return_index=True, return_inverse=True)
+            order = np.argsort(first)
+            self.labels[name] = tuple(distinct[order].tolist())
+            groups.append(np.argsort(order)[inverse].astype(np.int32))
         for name, labels in self.labels.items():
             if labels == ("",):
                 raise FitError(f"per: {name} = {per[name]}: the data have no {per[name]!r} labels to fit "
@@ -126,10 +132,7 @@ class Problem:
             bases += [parameter.name] * len(copies)
         self.names, self.transforms, self.bases = tuple(names), tuple(transforms), tuple(bases)
         sigma = np.ones_like(data.mu) if data.mu_err is None else data.mu_err
-        groups = tuple(
-            np.searchsorted(self.labels[name], getattr(data, column)).astype(np.int32) for name, column in per.items()
-        )
-        self.points = Points(data.N, data.nu, data.mu, 1 / sigma, groups)
+        self.points = Points(data.N, data.nu, data.mu, 1 / sigma, tuple(groups))
         self.absolute_sigma = data.mu_err is not None
         self.nu_max = float(data.nu_max)
         self.size = compiled_length(len(data))
