@@ -40,7 +40,8 @@ from scipy.optimize import toms748
 from ._optimize import Polished
 from ._problem import Problem
 from ._profile import profile, profile_intervals, unresolved
-from ._result import BOUND_MARGIN, Identifiability, Status, bounds_reached, build, criteria_notes, physical_bound
+from ._result import (BOUND_MARGIN, CRITERIA_NOTES, Identifiability, Status, bounds_reached, build, criteria_notes,
+                      physical_bound)
 from ._statistics import LEVELS, delta_chi2_threshold, statistics
 
 __all__ = ["settle_on_bound"]
@@ -256,9 +257,8 @@ def _at_bound(result, held, bound, one_sided, notes):
     counts parameters counting them."""
     n, k = result.n_points, len(held.names) + len(bound)
     fitted = statistics(held.chi2, n, k, result.absolute_sigma, held.search.problem.chi2_floor)
-    # The held fit's note on an undefined criterion counts one parameter fewer.
-    stale = criteria_notes(statistics(held.chi2, n, len(held.names), result.absolute_sigma,
-                                      held.search.problem.chi2_floor), n, len(held.names))
+    # The held fit's notes on an undefined criterion count the parameters without the bound ones: these replace them.
+    stale = (CRITERIA_NOTES[0], CRITERIA_NOTES[1].format(n=n, k=len(held.names)))
     notes = [*criteria_notes(fitted, n, k), *notes]
     dof = fitted["dof"]
     covariance, std = held.covariance, held.std

@@ -18,9 +18,9 @@ import numpy as np
 from ._kinks import at_onset, kink_note, points_at_onset, sides_of_the_kink
 from ._statistics import chi2_distribution, statistics
 
-__all__ = ["BOUND_MARGIN", "CONDITION_LIMIT", "MISFIT_P_VALUE", "FitResult", "Identifiability", "LocalMinimum",
-           "Search", "Status", "bounds_reached", "criteria_notes", "heading_out", "json_ready", "physical_bound",
-           "shown"]
+__all__ = ["BOUND_MARGIN", "CONDITION_LIMIT", "CRITERIA_NOTES", "MISFIT_P_VALUE", "FitResult", "Identifiability",
+           "LocalMinimum", "Search", "Status", "bounds_reached", "criteria_notes", "heading_out", "json_ready",
+           "physical_bound", "shown"]
 
 CONDITION_LIMIT = 1e12
 """J^T J with a larger condition number (after scaling to unit diagonal) counts as singular."""
