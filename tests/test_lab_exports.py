@@ -384,10 +384,12 @@ def test_spreadsheets_are_located_by_sheet_row_and_column(files, tmp_path, monke
     book = openpyxl.load_workbook(files["xlsx"])
     book["Messung"]["D6"] = "1,3 mm"
     book["Messung"]["F8"] = None
+    book["Messung"]["F9"] = True  # Excel's TRUE is no 1
     path = tmp_path / "bad.xlsx"
     book.save(path)
     assert problems_of(data.load, path, sheet="Messung") == [
         "bad.xlsx, sheet 'Messung', row 8 (data row 5), column 'mu': empty cell",
+        "bad.xlsx, sheet 'Messung', row 9 (data row 6), column 'mu': 'True' is not a number",
         "bad.xlsx, sheet 'Messung', row 6 (data row 3), column 'd': '1,3 mm' is not a number",
         "(as the reader gives them, a formula's error value (#DIV/0!, #N/A) and a formula never computed (a file that "
         "no spreadsheet program saved) read as empty cells)",
@@ -499,3 +501,42 @@ def test_mu_err_in_another_unit_than_mu_is_refused(tmp_path):
     assert completed.returncode == 2 and "is not mu's" in completed.stderr
     both = data.load(write(tmp_path, "lab.csv", "N,mu [%],nu,mu_err [%]\n120,50,0.6,3\n900,30,0.6,2\n"))
     assert np.array_equal(both.mu, [0.5, 0.3]) and np.array_equal(both.mu_err, [0.03, 0.02])
+
+
+def test_errors_without_a_unit_beside_stresses_with_one_are_refused(tmp_path):
+    """shear_stress [kPa] beside a bare shear_stress_err: a lab means kPa, the schema's rule (no unit: SI) Pa, and
+    mu_err would come out a thousand times too small, the fit trusted. Errors with their own unit convert."""
+    rows = "120,0.5,0.4,0.2,0.01,0\n900,0.5,0.3,0.2,0.01,0.01\n"
+    header = "N,nu,shear_stress [kPa],pressure [kPa],shear_stress_err{},pressure_err{}\n"
+    problems = problems_of(data.load, write(tmp_path, "lab.csv", header.format("", "") + rows))
+    assert problems == [f"lab.csv, column '{error}': its unit, 'none', is not {value}'s ('kPa'): state it (without one "
+                        "it is read in Pa)" for value, error in (("shear_stress", "shear_stress_err"),
+                                                                 ("pressure", "pressure_err"))]
+    both = data.load(write(tmp_path, "lab.csv", header.format(" [kPa]", " [Pa]") + rows))
+    # mu = s/p; the shear stress's error in kPa, the pressure's in Pa (0.01 Pa = 1e-5 kPa).
+    assert both.mu_err == pytest.approx([2.0 * 0.01 / 0.4, 1.5 * np.hypot(0.01 / 0.3, 1e-5 / 0.2)], rel=1e-14)
+
+
+def test_a_header_in_the_iso_form_name_slash_unit_carries_its_unit(tmp_path):
+    """ISO 80000-1 writes a column as quantity / unit, 'd / mm': read as d [mm], mapped by --column or not."""
+    text = "shear_rate,viscosity,rho_p,my d / mm,mu,nu\n10,1e-3,1000,1.3,0.5,0.6\n20,1e-3,1000,1.3,0.3,0.6\n"
+    for path, columns in ((write(tmp_path, "iso.csv", text.replace("my d", "d")), None),
+                          (write(tmp_path, "mapped.csv", text), {"d": "my d / mm"})):
+        read = data.load(path, columns=columns)
+        in_metres = data.load(write(tmp_path, "m.csv", text.replace("my d / mm", "d").replace(",1.3,", ",0.0013,")))
+        assert any("d from mm" in note for note in read.notes) and read.N == pytest.approx(in_metres.N, rel=1e-15)
+    # Without spaces around it, a slash is the name's: s/p is no column of the schema, and is left out.
+    ratio = data.load(write(tmp_path, "ratio.csv", "N,mu,nu,s/p\n120,0.5,0.6,1\n900,0.3,0.6,1\n"))
+    assert "columns left out (not in the schema): 's/p'" in ratio.notes
+
+
+def test_hints_are_shown_past_the_count_of_problems_and_only_where_they_fit(tmp_path):
+    hinted = data.DataError([f"problem {k}" for k in range(12)] + ["(a hint)"])
+    assert str(hinted).splitlines()[-2:] == ["... and 2 more problems", "(a hint)"]
+    # The title-row hint is not for a column the user left out; a duplicate names the way out.
+    path = write(tmp_path, "lab.csv", "N,mu,nu,mu_corr\n120,0.5,0.6,0.4\n900,0.3,0.6,0.2\n")
+    assert problems_of(data.load, path, ignore="mu") == [
+        "lab.csv: missing required column 'mu' (or else the stresses shear_stress and pressure, from which mu = s/p)"]
+    assert problems_of(data.load, path, columns={"mu": "mu_corr"}) == [
+        "lab.csv: column(s) 'mu' appear more than once (a header mapped by --column or columns= beside one of that "
+        "name? leave one out: --ignore or ignore=)"]

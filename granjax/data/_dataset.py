@@ -26,8 +26,7 @@ class BagnoldData:
     reduced chi^2). ``line`` is each point's line in the file (row in a spreadsheet), or its row from 1 in arrays
     or a frame, whose ``path`` is the name given. ``notes``: what reading did (columns left out, units converted,
     mu from s/p, the encoding); ``warnings``: columns outside their plausible range (`granjax.data.PLAUSIBLE_RANGES`);
-    ``doubts``: those on a column whose unit the data do not state (SI taken), each a likely unit slip: a fit gives no
-    result to trust.
+    ``doubts``: those on a column whose unit the data do not state (SI taken), likely unit slips: no fit to trust.
     """
 
     N: np.ndarray
@@ -68,9 +67,8 @@ class BagnoldData:
         - ``provenance``: lines kept as ``comments`` (a string is split into its lines); ``key: value`` lines are
           read as metadata, as in a file.
 
-        **Returns:** a `BagnoldData` whose ``line`` counts the rows from 1.
-
-        **Raises:** `DataError` listing every problem, one line each, located as ``"<name>, row k, column 'mu'"``.
+        **Returns:** a `BagnoldData` whose ``line`` counts the rows from 1. **Raises:** `DataError` listing every
+        problem, one line each, located as ``"<name>, row k, column 'mu'"``.
         """
         unknown = [column for column in columns if column not in KNOWN_COLUMNS]
         if unknown:
@@ -99,9 +97,8 @@ class BagnoldData:
         **Arguments:** ``frame``, one row per point; ``columns``, ``units``, ``ignore``, as in `load`; the others
         as in `from_arrays`.
 
-        **Returns:** a `BagnoldData` whose ``line`` counts the rows from 1.
-
-        **Raises:** `DataError` listing every problem, one line each.
+        **Returns:** a `BagnoldData` whose ``line`` counts the rows from 1. **Raises:** `DataError` listing every
+        problem, one line each.
         """
         originals = list(frame.columns)
         stripped = [column.strip() if isinstance(column, str) else column for column in originals]
@@ -130,8 +127,7 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
     ``cells`` maps each column present to its cells, one per row; ``locate(row)`` names a row. ``text``: the cells
     are a file's, text to read as numbers or float64 read by pandas (NaN for an empty cell); else a string in a
     numeric column is a problem. ``units``: {column: unit of its cells} (SI where absent; None for arrays, SI by
-    contract), converted to SI before the ranges are checked.
-    """
+    contract), converted to SI before the ranges are checked."""
     # Out of range, nu_max would make every N of Eq. (8) NaN rather than fail.
     valid = DOMAINS["nu_max"]
     if not isinstance(nu_max, numbers.Real):
@@ -143,9 +139,15 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
     stated |= {"N", "nu", "mu_err", *["mu"] * ({"shear_stress", "pressure"} <= stated or "pressure" not in cells)}
     units = dict(units or {})
     factors, problems = si_factors(name, units)
-    if {"mu", "mu_err"} <= set(cells) and factors.get("mu_err", 1.0) != factors.get("mu", 1.0):  # '%': of 1, or of mu?
-        problems.append(f"{name}, column 'mu_err': its unit, {units.get('mu_err', 'none')!r}, is not mu's ("
-                        f"{units.get('mu', 'none')!r}): give both in one unit (3 % of mu = 0.5 is mu_err = 0.015)")
+    # An error without a unit beside a value with one is in that unit to a lab, in SI here; and pint's % is of 1, a
+    # lab's mu_err [%] most often of mu.
+    for value, error in (("mu", "mu_err"), ("shear_stress", "shear_stress_err"), ("pressure", "pressure_err")):
+        if {value, error} <= set(cells) and factors.get(error, 1.0) != factors.get(value, 1.0) and (
+                value == "mu" or not units.get(error, "").strip()):
+            problems.append(f"{name}, column {error!r}: its unit, {units.get(error, '').strip() or 'none'!r}, is not "
+                            f"{value}'s ({units.get(value, '').strip() or 'none'!r}): " + (
+                                "give it in mu's (3 % of mu = 0.5 is mu_err = 0.015)" if value == "mu" else
+                                "state it (without one it is read in Pa)"))
     if problems:
         raise DataError(problems)
     notes = list(notes) + ["converted to SI: " + ", ".join(f"{column} from {units[column].strip()} "

@@ -55,11 +55,7 @@ def as_data(data, nu_max: float = NU_MAX, columns=None, units=None, ignore=None)
 
 def load(path, nu_max: float = NU_MAX, columns: Mapping[str, str] | None = None, units: Mapping[str, str] | None = None,
          ignore=None, encoding: str | None = None, sheet: str | None = None) -> BagnoldData:
-    """Read and validate a data file of stress ratio against Bagnold number (schema: data/README.md).
-
-    A file holds comment lines (first non-blank character ``#``; a ``#`` in a cell is data), a header, perhaps a
-    units row, and one row per point, separated by commas, semicolons or tabs (decimal commas with the last two); a
-    spreadsheet's sheet reads as the lines of one.
+    """Read and validate a data file of stress ratio against Bagnold number (the format: data/README.md).
 
     **Arguments:**
     - ``path``: text (UTF-8, UTF-16 with a byte-order mark, else cp1252), or a spreadsheet (`SPREADSHEETS`, with
@@ -75,7 +71,8 @@ def load(path, nu_max: float = NU_MAX, columns: Mapping[str, str] | None = None,
     """
     path = os.fspath(path)
     name, raw = os.path.basename(path), _read_bytes(path)
-    options = {"nu_max": nu_max, "columns": columns, "units": units, "ignore": ignore}
+    options = {"nu_max": nu_max, "columns": columns, "units": units,
+               "ignore": [ignore] if isinstance(ignore, str) else list(ignore or ())}
     # A file's first bytes say what it is, whatever its ending: instruments write tab-separated text as .xls.
     book, ending = raw.startswith(_SPREADSHEET_MAGIC), path.lower().endswith(SPREADSHEETS)
     html = raw[:256].removeprefix(b"\xef\xbb\xbf").lstrip().lower().startswith((b"<!doctype html", b"<html", b"<table"))
@@ -128,8 +125,7 @@ def _decoded(name, raw, encoding):
 def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="line", delimiter=None):
     """A text file: its comments and header found line by line, its rows read by pandas, every problem located.
 
-    ``place`` names a line in messages: ``line``, or ``sheet 'S', row`` in a spreadsheet (its ``delimiter`` given).
-    """
+    ``place`` names a line in messages: ``line``, or ``sheet 'S', row`` in a spreadsheet (its ``delimiter`` given)."""
     at = functools.partial("{}, {} {}".format, name, place)  # at(number): that line, as messages name it
     if "\r" in text and text.count("\r") != text.count("\r\n"):  # pandas ends a line at a lone \r too
         text = text.replace("\r\n", "\n").replace("\r", "\n")
@@ -150,7 +146,8 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
         name, at(header), _split(at, header, header_text, delimiter), columns, ignore)
     problems = problems or column_problems(name, [column for column in names if column])
     problems += [f"(read as the header: {at(header)}, {header_text.strip()[:60]!r}; a title row above the header? "
-                 "start it with '#')"] * any(problem.startswith(f"{name}: missing") for problem in problems)
+                 "start it with '#')"] * (any(problem.startswith(f"{name}: missing") for problem in problems)
+                                          and not set(ignore) & set(KNOWN_COLUMNS))  # not where the user left one out
     body, first = text[start:], header + 1
     # A label can start with '#' (run #3: a note says so); a row of the header's cells whose first is '#' alone is one.
     among = [match for match in (_COMMENT.finditer(body) if "#" in body else ()) if match[1].lstrip(" ")[:1] != delimiter
@@ -234,11 +231,9 @@ def _read(body, delimiter, dtype, empty_is_nan, decimal="."):
 
 
 def _rows(name, at, body, first, delimiter, names, numeric, decimal):
-    """The rows of a body whose first line is ``first``: cells by column, and their lines.
-
-    First as float64 where the schema wants numbers, at pandas' speed; a file that does not read
-    so is read again as text, under a header of its width, to locate why.
-    """
+    """The rows of a body whose first line is ``first``: cells by column, and their lines. First as float64 where
+    the schema wants numbers, at pandas' speed; a file that does not read so is read again as text, under a header of
+    its width, to locate why."""
     import pandas
 
     lines, width = body.count("\n") + (not body.endswith("\n")), len(names)
@@ -321,7 +316,7 @@ def _spreadsheet(path, name, sheet, **options):
     for row in grid:
         # repr keeps every float exact; a whole number, a run id say, is shown as the sheet shows it (7, not 7.0).
         cells = ["" if pandas.isna(cell) else format_value(cell).replace(".", point) if isinstance(cell, numbers.Real)
-                 else " ".join(str(cell).splitlines()) for cell in row]  # a cell's line breaks: spaces
+                 and not isinstance(cell, bool) else " ".join(str(cell).splitlines()) for cell in row]  # TRUE is no 1
         while cells and cells[-1] == "":  # a row of empty cells is a blank line, as a text file has it
             cells.pop()
         # A text cell is data: one that starts with '#' is a comment only alone on its row.
@@ -330,8 +325,8 @@ def _spreadsheet(path, name, sheet, **options):
     try:
         return _text(name, path, lines.getvalue(), [], place=f"sheet {chosen!r}, row", delimiter="\t", **options)
     except DataError as error:  # from the first sheet of several, perhaps the wrong one: the others named
-        named = [f"(read sheet {chosen!r}; the others are {', '.join(map(repr, others))}: --sheet or sheet= names one)"]
-        errors = ["(as the reader gives them, a formula's error value (#DIV/0!, #N/A) and a formula never computed "
-                  "(a file that no spreadsheet program saved) read as empty cells)"]
-        raise DataError(error.problems + named * bool(others) + errors * any("empty cell" in p for p in error.problems)
-                        ) from None
+        empty = any("empty cell" in problem for problem in error.problems)
+        raise DataError(error.problems + [f"(read sheet {chosen!r}; the others are {', '.join(map(repr, others))}: "
+                                          "--sheet or sheet= names one)"] * bool(others) + [
+            "(as the reader gives them, a formula's error value (#DIV/0!, #N/A) and a formula never computed (a file "
+            "that no spreadsheet program saved) read as empty cells)"] * empty) from None

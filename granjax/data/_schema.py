@@ -49,22 +49,25 @@ SLIPS = {"d": (("in mm", 1e-3), ("in um", 1e-6), ("in cm", 1e-2)), "rho_p": (("i
 
 class DataError(ValueError):
     """A data set that cannot be used; ``problems`` holds every problem, one line each, and the message shows
-    the first `SHOWN_PROBLEMS`, then one line with the count of the rest."""
+    the first `SHOWN_PROBLEMS`, then one line with the count of the rest, then the hints among them."""
 
     def __init__(self, problems: list[str]):
-        self.problems, rest = list(problems), len(problems) - SHOWN_PROBLEMS
+        # A hint, in parentheses, speaks of all the problems: it is shown whatever their number.
+        self.problems, hints = list(problems), [problem for problem in problems[SHOWN_PROBLEMS:] if problem[:1] == "("]
+        rest = len(problems) - SHOWN_PROBLEMS - len(hints)
         super().__init__("\n".join(self.problems[:SHOWN_PROBLEMS]
-                                   + [f"... and {rest} more problem{'s' * (rest > 1)}"] * (rest > 0)))
+                                   + [f"... and {rest} more problem{'s' * (rest > 1)}"] * (rest > 0) + hints))
 
 
-_UNIT = re.compile(r"(.*?)\s*(?:\[([^\[\]]*)\]|\(([^()]*)\))")
+_UNIT = re.compile(r"(.*?)\s*(?:\[([^\[\]]*)\]|\(([^()]*)\)|\s/\s+(.*\S))")  # ISO 80000's 'd / mm' too
 _UNIT_CELL = re.compile(r"\s*[\[(]?\s*(.*?)\s*[\])]?\s*")
 
 
 def split_unit(cell):
-    """A header cell as (name, unit): ``d [mm]`` and ``d (mm)`` carry the unit mm; a plain name has None."""
+    """A header cell as (name, unit): ``d [mm]``, ``d (mm)`` and ``d / mm`` carry the unit mm; a plain name has None."""
     match = _UNIT.fullmatch(cell) if isinstance(cell, str) else None
-    return (match[1], match[2] if match[2] is not None else match[3]) if match and match[1] else (cell, None)
+    units = [unit for unit in match.groups()[1:] if unit is not None] if match and match[1] else []
+    return (match[1], units[0]) if units else (cell, None)
 
 
 def near_miss(name):
@@ -92,10 +95,9 @@ def unknown_problem(name, columns):
 def read_header(name, where, cells, columns=None, ignore=None):
     """The schema name of each header cell (None where left out), the units the header gives, notes and problems.
 
-    A cell is a schema name, with or without a unit (``d [mm]``), or mapped by ``columns``
-    ({schema name: the header, with or without its unit}). Any other cell is left out and
-    listed in one note, unless it is a near miss of a schema name (`near_miss`): that is a
-    problem, unless ``ignore`` names it."""
+    A cell is a schema name, with or without a unit (``d [mm]``), or mapped by ``columns`` ({schema name: the
+    header, with or without its unit}). Any other cell is left out and listed in one note, unless it is a near miss
+    of a schema name (`near_miss`): that is a problem, unless ``ignore`` names it."""
     if columns is not None and not isinstance(columns, Mapping):
         raise TypeError(f"columns must be a mapping {{schema name: header}}, not {type(columns).__name__}")
     ignore = [ignore] if isinstance(ignore, str) else list(ignore or ())
@@ -160,7 +162,8 @@ def column_problems(name, columns):
     problems = []
     duplicated = sorted({column for column in columns if columns.count(column) > 1}, key=str)
     if duplicated:
-        problems.append(f"{name}: column(s) {', '.join(map(repr, duplicated))} appear more than once")
+        problems.append(f"{name}: column(s) {', '.join(map(repr, duplicated))} appear more than once (a header "
+                        "mapped by --column or columns= beside one of that name? leave one out: --ignore or ignore=)")
     stresses = [column for column in ("shear_stress", "pressure") if column in columns]
     if "mu" in columns and stresses:
         problems.append(f"{name}: give either column 'mu' or the stresses shear_stress and pressure (mu = s/p), "
