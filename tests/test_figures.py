@@ -66,11 +66,21 @@ def _check(figure, path, user_texts=(*FLUIDS, "a[Glycerin 30%]")):
     assert NAME.replace(" ", "") in shown.replace(" ", ""), f"{path.name} does not name the data file"
     legends = [child for axis in figure.axes for child in [axis.get_legend()] if child is not None]
     assert sum(len(legend.get_texts()) for legend in legends) <= 14, path.name
-    # Nothing cut at the image's edge: every legend lies inside the figure.
+    inside(figure, path.name)
+
+
+def inside(figure, name):
+    """Nothing cut at the image's edge: every legend and every other text lies inside the figure (but the tick
+    labels, which matplotlib keeps for ticks outside the view too, and places itself)."""
     renderer = figure.canvas.get_renderer()
-    for made in legends:
+    legends = [child for axis in figure.axes for child in [axis.get_legend()] if child is not None]
+    placed = {id(text) for made in legends for text in made.findobj(Text)} | {
+        id(label) for axis in figure.axes for label in (*axis.get_xticklabels(which="both"),
+                                                        *axis.get_yticklabels(which="both"))}
+    for made in (*legends, *(text for text in _texts(figure) if id(text) not in placed)):
         box = made.get_window_extent(renderer)
-        assert box.x0 >= 0 and box.y0 >= 0 and box.x1 <= figure.bbox.x1 and box.y1 <= figure.bbox.y1, path.name
+        assert box.x0 >= -1 and box.y0 >= -1 and box.x1 <= figure.bbox.x1 + 1 and box.y1 <= figure.bbox.y1 + 1, (
+            name, made.get_text() if isinstance(made, Text) else "legend")
 
 
 def test_every_fit_figure_draws_a_labs_file(lab, drawn, tmp_path):
@@ -187,3 +197,22 @@ def test_the_legend_names_each_fluid_while_it_has_room_and_the_rest_in_one_unmar
     assert labels[:4] == [f"data, {fluid}" for fluid in twenty[:4]]
     assert labels[4] == "and 16 more fluids: " + ", ".join(twenty[4:]) and handles[4].get_marker() == "None"
     assert len(keys(twenty, beside=0)[1]) == _style.LEGEND_ENTRIES
+
+
+def test_long_labels_stay_inside_and_every_point_is_on_its_axis(drawn, tmp_path):
+    """Labels of 150 characters, fitted per label: the legend's title wraps each fitted value, an axis label is cut
+    to two lines; mu up to 1.4 (above the theory's 0.82, as a mis-scaled column gives) is drawn, not clipped."""
+    long = [f"Versuchsreihe {k} - Glaskugeln 1,3 mm in Glycerin/Wasser 60 % (T = 21 C), " + "lange Beschreibung " * 4
+            for k in range(3)]
+    N = np.geomspace(20, 2e4, 12)
+    mu = np.array(granjax.mu(N, 0.95, 5.0, 0.5))
+    mu[:2] = [1.3, 1.4]
+    dataset = data.BagnoldData.from_arrays(N=np.tile(N, 3), mu=np.tile(mu, 3), nu=0.5, mu_err=0.03 * np.tile(mu, 3),
+                                           fluid=np.repeat(long, 12), name="long labels.csv")
+    result = fit.fit(dataset, per={"a": "fluid"})
+    sensitivity = fit.sensitivities(result)
+    plot.figure2(dataset, result, sensitivity, tmp_path / "figure2.png")
+    plot.sensitivities(sensitivity, dataset, tmp_path / "sensitivities.png")
+    for figure, name in zip(drawn[-2:], ("figure2", "sensitivities")):
+        inside(figure, name)
+    assert drawn[-2].axes[0].get_ylim()[1] >= 1.4 * 1.03

@@ -15,7 +15,8 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from ._style import (BAND_Z, DPI, PNG, N_axis, Symbols, canvas, data_points, data_title, legend, logarithmic,
-                     mark_synthetic, say_if_thinned, shade_regimes, shown, symbol, title_lines, untrusted)
+                     mark_synthetic, mu_range, say_if_thinned, shade_regimes, short, shown, symbol, title_lines,
+                     untrusted)
 
 __all__ = ["comparison", "convergence", "figure2", "sensitivities"]
 
@@ -54,7 +55,7 @@ def _line_styles(curves):
     if len(label_sets) <= len(LINE_STYLES):
         styles = dict(zip(label_sets, LINE_STYLES))
         return styles, [(Line2D([], [], color="0.3", lw=1.6, ls=style),
-                         "fit, " + ", ".join(f"{name} of {label}" for name, label in labels))
+                         "fit, " + ", ".join(f"{name} of {label or '(no label)'}" for name, label in labels))
                         for labels, style in styles.items()]
     names = ", ".join(dict.fromkeys(name for labels in label_sets for name, _ in labels))
     return dict.fromkeys(label_sets, "-"), [(Line2D([], [], color="0.3", lw=1.6),
@@ -139,7 +140,7 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
         labels.append(f"{text}, Eq. (6)")
     shade_regimes(axis)
     axis.set_ylabel(r"stress ratio $\mu = s/p$")
-    axis.set_ylim(0, 1.05)
+    mu_range(axis, data)
     if data.synthetic:
         mark_synthetic(axis)
     axis.set_title(title, fontsize=10, parse_math=False)
@@ -264,7 +265,7 @@ def sensitivities(sensitivity, data, path, result=None) -> None:
     for name, axis in zip(names, axes):
         axis.axhline(0.0, color="k", lw=0.6)
         axis.set_xlabel(r"Bagnold number $N$")
-        axis.set_ylabel(f"\u2202\u03bc / \u2202{symbol(name)}", parse_math=False)
+        axis.set_ylabel(short(f"\u2202\u03bc / \u2202{symbol(name)}", 30), parse_math=False)
         shade_regimes(axis, labels=False)
         say_if_thinned(axis, len(sensitivity.N))
         if data.synthetic:
@@ -315,7 +316,7 @@ def comparison(data, models, path) -> None:
             top.plot(curve.N, curve.mu, color=symbols.colour(curve.nu), ls=styles[tuple(curve.labels.items())],
                      lw=1.4, zorder=3)
         data_points(top, data, symbols, ms=4)
-        top.set_ylim(0, 1.05)
+        mu_range(top, data)
         _residual_panel(bottom, data, np.asarray(model["residuals"]), symbols, data.mu_err is not None)
         bottom.set_xlabel(r"Bagnold number $N$")
         aic = "" if model["aicc"] is None else f"AICc = {model['aicc']:.2f}"

@@ -15,7 +15,7 @@ from matplotlib.patches import Patch
 from matplotlib.ticker import MaxNLocator
 
 from ._style import (DPI, PNG, N_axis, Symbols, canvas, data_points, data_title, legend, logarithmic, mark_synthetic,
-                     shade_regimes, shown, symbol, title_lines)
+                     mu_range, shade_regimes, short, shown, symbol, title_lines)
 
 __all__ = ["corner", "predictive"]
 
@@ -152,7 +152,7 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
             else:
                 axis.set_xticklabels([])
             if j == 0 and i > 0:
-                axis.set_ylabel(symbol(names[i]), parse_math=False)
+                axis.set_ylabel(short(symbol(names[i]), 30), parse_math=False)
             elif j > 0:
                 axis.set_yticklabels([])
             axis.tick_params(labelsize=8)
@@ -246,5 +246,5 @@ def predictive(data, bands, path, title="") -> None:
         labels.append(f"{100 * level:g} % central band of the posterior")
     legend(axis, handles, labels, fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     symbols.colour_bar(figure, relative)
-    axis.set_ylim(0, 1.05)
+    mu_range(axis, data)
     figure.savefig(path, dpi=DPI, pil_kwargs=PNG)

@@ -21,8 +21,8 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import LogFormatterSciNotation, LogLocator
 
 __all__ = ["BAND_Z", "DPI", "GRAIN_INERTIA_LIMIT", "MACRO_VISCOUS_LIMIT", "PNG", "SHOWN_POINTS", "Symbols",
-           "N_axis", "canvas", "data_points", "data_title", "legend", "logarithmic", "mark_synthetic", "say_if_thinned",
-           "shade_regimes", "shown", "symbol", "title_lines", "untrusted"]
+           "N_axis", "canvas", "data_points", "data_title", "legend", "logarithmic", "mark_synthetic", "mu_range",
+           "say_if_thinned", "shade_regimes", "short", "shown", "symbol", "title_lines", "untrusted"]
 
 MACRO_VISCOUS_LIMIT, GRAIN_INERTIA_LIMIT = 40.0, 450.0
 """Bagnold's regimes as Hunt et al. (2002) quote them: N < 40 and N > 450."""
@@ -130,17 +130,27 @@ def title_lines(text, width_inches, fontsize):
     return wrapped, wrapped.count("\n") + 1
 
 
-def _short(text):
-    lines = textwrap.wrap(text, LEGEND_WIDTH) or [""]
+def short(text, width=LEGEND_WIDTH):
+    """``text`` wrapped to ``width`` characters and cut to two lines: a lab's long label in a legend or on an axis."""
+    lines = textwrap.wrap(text, width) or [""]
     return "\n".join(lines[:2]) + ("\u2026" if len(lines) > 2 else "")
 
 
 def legend(holder, handles, labels, title=None, **options):
-    """A legend whose labels and title are drawn literally, each label wrapped and cut to two lines."""
-    made = holder.legend(handles, [_short(label) for label in labels], title=title, **options)
+    """A legend whose labels and title are drawn literally, each label wrapped and cut to two lines, each line of
+    the title wrapped (a fitted value ends it, and stays)."""
+    title = None if title is None else "\n".join(textwrap.fill(line, LEGEND_WIDTH + 8) for line in title.split("\n"))
+    made = holder.legend(handles, [short(label) for label in labels], title=title, **options)
     for text in (*made.get_texts(), made.get_title()):
         text.set_parse_math(False)
     return made
+
+
+def mu_range(axis, data):
+    """mu's axis from 0 to just above 1, or to the data's largest mu with its error bar where that is above: no
+    point is left out unsaid (a mu in %, say)."""
+    top = np.max(data.mu if data.mu_err is None else data.mu + data.mu_err, initial=0.0)
+    axis.set_ylim(0, max(1.05, 1.05 * float(top)))
 
 
 def shown(n):
