@@ -48,8 +48,8 @@ def test_the_kernel_in_blocks_is_the_model_at_every_point():
     Z = np.array([[1.5, 0.3, 1.9], [2.5, 1.1, 0.7]])
     r, J = problem.evaluate(Z)
     for row, z in enumerate(Z):
-        eps, a_glycerin, a_water = problem.natural(z)
-        a = np.where(fluid == "water", a_water, a_glycerin)
+        values = dict(zip(problem.names, problem.natural(z)))
+        eps, a = values["eps"], np.where(fluid == "water", values["a[water]"], values["a[glycerin]"])
         np.testing.assert_allclose(r[row], (np.asarray(granjax.mu(N, eps, a, nu)) - mu) / (0.05 * mu), rtol=1e-12,
                                    atol=1e-12)
         h = 1e-6

@@ -163,8 +163,8 @@ def test_a_label_whose_point_cannot_be_evaluated_leaves_the_other_labels_parts_o
                                            fluid=["water", "oil", "water", "glycerin", "oil"])
     problem = Problem(dataset, per={"a": "fluid"})
     squares = np.array([[1.0, 2.0, 4.0, 8.0, 16.0], [1.0, np.inf, 4.0, 8.0, np.nan]])
-    # Labels sorted: glycerin, oil, water.
-    np.testing.assert_array_equal(by_label(problem, ["a"], squares), [[8.0, 18.0, 5.0], [8.0, np.inf, 5.0]])
+    # Labels in the order the data first name them: water, oil, glycerin.
+    np.testing.assert_array_equal(by_label(problem, ["a"], squares), [[5.0, 18.0, 8.0], [5.0, np.inf, 8.0]])
 
 
 def test_labels_keep_the_order_the_data_first_name_them_in():

@@ -186,7 +186,7 @@ def test_fix_and_per_change_the_sampled_set(tmp_path):
     fixed = posterior.sample(dataset, samples=200, warmup=200, chains=2, seed=1, progress=False, fix={"eps": 0.95})
     assert fixed.names == ("a",) and fixed.draws.shape == (2, 200, 1)
     per = posterior.sample(dataset, samples=200, warmup=200, chains=2, seed=1, progress=False, per={"a": "fluid"})
-    assert per.names == ("eps", "a[mixture]", "a[water]") and per.draws.shape == (2, 200, 3)
+    assert per.names == ("eps", "a[water]", "a[mixture]") and per.draws.shape == (2, 200, 3)
     # Each label's posterior median lies near the fit's per-label estimate: within 0.5 posterior std (the
     # Laplace difference is ~0.05 std on these 40 points, the Monte Carlo error of a median of ~300 effective
     # draws ~0.1 std).
