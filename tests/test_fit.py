@@ -303,3 +303,31 @@ def test_a_model_that_misses_the_data_is_warned_of_but_still_converged(default_d
     assert result.p_value < 1e-3 and result.trusted and result.status is fit.Status.CONVERGED
     warnings_shown = [line for line in result.report().splitlines() if "does not describe the data" in line]
     assert len(warnings_shown) == 1 and "within mu_err" in warnings_shown[0]
+
+
+def test_a_narrow_valley_beside_a_points_onset_is_the_optimum_found():
+    """8 points (seed 103), five on or near the clamped branch: chi^2's deepest valley lies beside one point's onset
+    (N0 = 94.8, under its N = 97.25), 0.05 wide in ln a, between the global scan's grid lines. A brute force on the
+    plain-NumPy reference finds it (a grid over the basin of both valleys, Nelder-Mead from its best cells); so must
+    the fit, with the other valley listed as a local minimum."""
+    from scipy.optimize import minimize
+
+    rng = np.random.default_rng(103)
+    N, nu = np.sort(10 ** rng.uniform(1.3, 3.5, 8)), np.full(8, 0.4)
+    mu = np.asarray(granjax.mu(N, 0.8, 6.0, nu)) + rng.normal(0, 0.02, 8)
+    result = fit.fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, mu_err=np.full(8, 0.02), name="kink"))
+
+    def chi2(x):
+        return float(np.sum(((scipy_fit.mu(N, x[0], np.exp(x[1]), nu) - mu) / 0.02) ** 2))
+
+    grid = [(eps, ln_a) for eps in np.linspace(0.6, 0.95, 36) for ln_a in np.linspace(np.log(2), np.log(20), 61)]
+    values = [chi2(x) for x in grid]
+    ends = sorted((minimize(chi2, grid[k], method="Nelder-Mead", options={"xatol": 1e-11, "fatol": 1e-12,
+                                                                           "maxiter": 4000})
+                   for k in np.argsort(values)[:6]), key=lambda end: end.fun)
+    best, other = ends[0], next(end for end in ends if end.fun > ends[0].fun + 1e-6)
+    assert result.trusted and result.chi2 == pytest.approx(best.fun, rel=1e-10)
+    assert result["eps"] == pytest.approx(best.x[0], rel=1e-7) and result["a"] == pytest.approx(np.exp(best.x[1]),
+                                                                                                 rel=1e-7)
+    [minimum] = result.local_minima
+    assert minimum.chi2 == pytest.approx(other.fun, rel=1e-10)

@@ -424,14 +424,26 @@ def test_a_fit_that_runs_a_towards_zero_says_so():
 
 
 def test_every_point_below_its_onset_says_the_data_say_nothing_there():
-    """N a million times too small (flow columns in the wrong units): every point sits below its onset N0."""
+    """mu at its clamped value mu(e = 0) at every point, N far below the onsets of the scan's range: no parameter
+    moves mu at any point."""
     N = np.geomspace(20, 2e4, 12) * 1e-6
-    mu = np.asarray(granjax.mu(N * 1e6, 0.95, 5.0, 0.5))
+    mu = np.full(12, float(granjax.stress_ratio(0.0)))
     with pytest.warns(RuntimeWarning):
-        result = fit.fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=0.5, mu_err=0.02 * mu, name="N too small"))
+        result = fit.fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=0.5, mu_err=0.02 * mu, name="clamped"))
     assert not result.trusted
     assert any("0 of the 12 points lie above their onset N0" in line and "the data say nothing of the parameters "
                "there" in line for line in result.problems), result.problems
+
+
+def test_an_optimum_far_beyond_the_scans_range_is_found_beside_the_kinks():
+    """mu depends on N and a through N / a alone (beta = a lambda^(1/2) (1 + eps) / N): the model's mu at a million
+    times the N is fitted, at these N, by a million times smaller an a, 5e-6, far below the grid's range of a.
+    There every point sits below its onset; a hair beside a point's onset it does not."""
+    N = np.geomspace(20, 2e4, 12) * 1e-6
+    mu = np.asarray(granjax.mu(N * 1e6, 0.95, 5.0, 0.5))
+    result = fit.fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=0.5, mu_err=0.02 * mu, name="N / a"))
+    assert result.converged and result["eps"] == pytest.approx(0.95, rel=1e-9)
+    assert result["a"] == pytest.approx(5e-6, rel=1e-9) and result.chi2 < 1e-16
 
 
 def test_a_parameter_whose_95_percent_profile_spans_its_range_is_not_determined():

@@ -16,9 +16,12 @@ chi^2 is a table over the shared values and its own, and the shared values' prof
 sum over the labels of each table's minimum over its own values. Each of that profile's
 local minima, every label at its own best, is a seed.
 
-With a coordinate held (the profile likelihood's inner problem), each free coordinate a hair
-to either side of every point's onset is a candidate too (`_beside_the_kinks`): a valley of
-chi^2 can lie between two neighbouring onsets, narrower than any grid.
+A valley of chi^2 can lie between two neighbouring onsets, or beside one, narrower than any
+grid. So each free coordinate a hair to either side of every point's onset is a candidate too
+(`_beside_the_kinks`): with a coordinate held (the profile likelihood's inner problem), all of
+them compete with the grid's minima; else, for one or two coordinates and few points
+(`KINK_BUDGET`), along every line of the grid, and the lowest `KINK_SEEDS` are seeds beside
+the grid's.
 
 With more than `SCAN_POINTS` points the scan evaluates an evenly spread subset of them: the
 seeds only have to fall in the right basins, and the polish runs on all the points.
@@ -80,29 +83,50 @@ def scan(problem, start_z, seeds, hold=None, candidates=SCAN_CANDIDATES):
     if hold is not None:
         candidates[:, hold[0]] = hold[1]
         beside = _beside_the_kinks(problem, np.asarray(start_z, np.float64), hold)
+    elif not problem.per and problem.k <= 2:
+        # Along each line of the grid (the whole axis, for one coordinate), the other coordinate beside each kink.
+        lines = [(j, x) for j, axis in enumerate(axes) for x in axis] if problem.k == 2 else [None]
+        if 2 * len(lines) * len(problem.points) ** 2 <= KINK_BUDGET:
+            beside = np.concatenate([_beside_the_kinks(problem, np.asarray(start_z, np.float64), line)
+                                     for line in lines])
     r, _ = problem.evaluate(np.concatenate([candidates, beside]), dense=False)
     chi2 = np.sum(r * r, axis=1)
     chi2 = np.where(np.isfinite(chi2), chi2, np.inf)
     lowest = grid_minima(chi2[:len(candidates)].reshape((count,) * len(bases))).ravel()
-    lowest = np.concatenate([lowest, np.ones(len(beside), bool)])
-    order = [index for index in np.argsort(chi2) if lowest[index] and np.isfinite(chi2[index])]
+    order = [index for index in np.argsort(chi2[:len(candidates)]) if lowest[index] and np.isfinite(chi2[index])]
+    # Beside the kinks: every candidate where a coordinate is held (the profile's few), the lowest few otherwise.
+    kinked = [index for index in len(candidates) + np.argsort(chi2[len(candidates):]) if np.isfinite(chi2[index])]
     candidates = np.concatenate([candidates, beside])
     found = [np.asarray(start_z, np.float64)]
     if hold is None:
         found += separable_seeds(problem, bases, ranges)[: seeds // 2]
-    found += [candidates[index] for index in order[: seeds - len(found)]]
+        kinked = kinked[:KINK_SEEDS]
+    else:
+        order = sorted(order + kinked, key=lambda index: chi2[index])
+        kinked = []
+    found += [candidates[index] for index in order[: seeds - len(found) - len(kinked)] + kinked]
     return np.array(found)
 
 
-def _beside_the_kinks(problem, z, hold):
-    """z with one free coordinate a hair to either side of a point's onset, for every point and coordinate.
+KINK_SEEDS = 2
+"""Seeds of the polish from beside the points' onsets (`_beside_the_kinks`), after the grid's."""
+KINK_BUDGET = 2**21
+"""Candidates x points beside the kinks at most, on every line of the grid; beyond (above 128 points for two
+coordinates), none: the kernel would spend more on them than on the polish."""
 
-    Along a coordinate, a valley of chi^2 can lie between two neighbouring onsets, narrower than any grid:
-    each side of each kink is a candidate, so that the valley beside it is seen.
+
+def _beside_the_kinks(problem, z, hold=None):
+    """z with one free coordinate a hair to either side of a point's onset, for every point and free coordinate
+    (all, or all but ``hold`` = (j, x), coordinate j held at x).
+
+    Along a coordinate, a valley of chi^2 can lie between two neighbouring onsets, or beside one, narrower than
+    any grid (a tenth of a standard error in ln a, for a few points near N0): each side of each kink is a
+    candidate, so that the valley beside it is seen.
     """
-    free = [j for j in range(problem.k) if j != hold[0]]
+    free = [j for j in range(problem.k) if hold is None or j != hold[0]]
     z = z.copy()
-    z[hold[0]] = hold[1]
+    if hold is not None:
+        z[hold[0]] = hold[1]
     onsets = kinks(problem, np.repeat(z[None], len(free), axis=0), free)
     if onsets is None:
         return np.zeros((0, problem.k))
