@@ -316,7 +316,7 @@ def _spreadsheet(path, name, sheet, **options):
     for row in grid:
         # repr keeps every float exact; a whole number, a run id say, is shown as the sheet shows it (7, not 7.0).
         cells = ["" if pandas.isna(cell) else format_value(cell).replace(".", point) if isinstance(cell, numbers.Real)
-                 and not isinstance(cell, bool) else " ".join(str(cell).splitlines()) for cell in row]  # TRUE is no 1
+                 and not isinstance(cell, bool) else " ".join(str(cell).splitlines()) for cell in row]  # TRUE: text, not 1
         while cells and cells[-1] == "":  # a row of empty cells is a blank line, as a text file has it
             cells.pop()
         # A text cell is data: one that starts with '#' is a comment only alone on its row.
