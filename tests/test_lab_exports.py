@@ -540,3 +540,52 @@ def test_hints_are_shown_past_the_count_of_problems_and_only_where_they_fit(tmp_
     assert problems_of(data.load, path, columns={"mu": "mu_corr"}) == [
         "lab.csv: column(s) 'mu' appear more than once (a header mapped by --column or columns= beside one of that "
         "name? leave one out: --ignore or ignore=)"]
+
+
+def test_empty_cells_beyond_the_header_are_nothing_and_a_description_row_or_decimal_commas_are_named(tmp_path):
+    clean = data.load(write(tmp_path, "clean.csv", "N;mu;nu;fluid\n120;0,5;0,6;water\n900;0,3;0,6;\n"))
+    # An export of a wider range than the table: a separator or two after every row, none after the header.
+    for ending in (";;", "; ;\r", ";"):
+        rows = "".join(f"{row}{ending}\n" for row in ("120;0,5;0,6;water", "900;0,3;0,6;"))
+        wide = data.load(write(tmp_path, "wide.csv", "N;mu;nu;fluid\n" + rows))
+        assert (wide.N.tolist(), wide.mu.tolist(), wide.fluid.tolist(), wide.line.tolist()) == (
+            clean.N.tolist(), clean.mu.tolist(), clean.fluid.tolist(), clean.line.tolist())
+    # A cell beyond the header that holds something is still a problem, located.
+    assert problems_of(data.load, write(tmp_path, "long.csv", "N;mu;nu\n120;0,5;0,6;;\n900;0,3;0,6;x\n")) == [
+        "long.csv, line 3: 4 cells, but the header names 3 columns"]
+    # Decimal commas in a comma-separated file split every number in two.
+    problems = problems_of(data.load, write(tmp_path, "commas.csv", "N,mu,nu\n120,0,5,0,6\n900,0,3,0,6\n"))
+    assert problems[:2] == ["commas.csv, line 2: 5 cells, but the header names 3 columns",
+                            "commas.csv, line 3: 5 cells, but the header names 3 columns"]
+    assert problems[-1].startswith("(decimal commas (0,5) in a comma-separated file split every number in two")
+    # A second header row of descriptions is read as a units row: the hint names its line.
+    problems = problems_of(data.load, write(tmp_path, "described.csv",
+                                            "N,mu,nu\nBagnold number,stress ratio,solid fraction\n120,0.5,0.6\n900,0.3,0.6\n"))
+    assert problems[0].startswith("described.csv, column 'N': pint cannot read the unit 'Bagnold number'")
+    assert problems[-1] == ("(read as a row of units: described.csv, line 2, 'Bagnold number,stress ratio,solid "
+                            "fraction'; a row of descriptions? start it with '#')")
+
+
+def test_a_spreadsheet_column_under_percent_that_holds_fractions_gives_no_result_to_trust(tmp_path):
+    """A cell formatted as percent holds its fraction (37.5 % is 0.375): under nu [%] it reads as 0.375 %."""
+    openpyxl = pytest.importorskip("openpyxl")
+    N = np.geomspace(100.0, 1e5, 8)
+    mu = np.asarray(granjax.mu(N, 0.93, 6.0, 0.5))
+    for header, stored, trusted in (("nu [%]", 0.5, False), ("nu [%]", 50.0, True), ("nu", 0.5, True)):
+        book = openpyxl.Workbook()
+        book.active.append(["N", "mu", header, "mu_err"])
+        for n, m in zip(N, mu):
+            book.active.append([float(n), float(m), stored, 0.02])
+            book.active.cell(book.active.max_row, 3).number_format = "0.0%"
+        book.save(tmp_path / "lab.xlsx")
+        dataset = data.load(tmp_path / "lab.xlsx")
+        assert bool(dataset.doubts) is not trusted, (header, stored)
+        if not trusted:
+            assert dataset.doubts[0].endswith("is it a fraction, not %? (a spreadsheet's cell formatted as percent "
+                                              "holds its fraction: if so, drop its [%])")
+            with pytest.warns(RuntimeWarning, match="no result to trust"):
+                result = fit.fit(dataset)
+            assert result.located and not result.trusted and "a spreadsheet's column under [%]" in result.cause
+    # In a text file the % is what the lab wrote: stated.
+    text = write(tmp_path, "lab.csv", "N,mu,nu [%]\n120,0.5,0.5\n900,0.3,0.5\n")
+    assert data.load(text).warnings and not data.load(text).doubts

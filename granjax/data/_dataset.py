@@ -55,17 +55,14 @@ class BagnoldData:
         """Validate arrays of one data set, in SI units, as `load` validates the columns of a file.
 
         **Arguments:**
-        - ``columns``: those of the schema (data/README.md) as keywords: ``nu``; ``mu``, or ``shear_stress`` and
-          ``pressure`` (mu = s/p); ``N``, or all four flow columns (N by Eq. 8); optionally ``mu_err``, or
-          ``shear_stress_err`` and ``pressure_err``. Each is a sequence or a scalar; together they broadcast to one
-          length. Strings, complex numbers, booleans and NaN or inf are problems, as is a name not in the schema.
-        - ``series``, ``fluid``, ``source``: labels, each a sequence of strings or one string; absent, None or NaN,
-          a label is "" (as an empty cell); any other non-string is a problem.
+        - ``columns``: the schema's (data/README.md) as keywords: ``nu``; ``mu``, or ``shear_stress`` and ``pressure``
+          (mu = s/p); ``N``, or the four flow columns (Eq. 8); optionally ``mu_err``, or the stresses' errors. Each a
+          sequence or a scalar, broadcast to one length; strings, complex numbers, booleans, NaN and inf are problems.
+        - ``series``, ``fluid``, ``source``: labels, strings or one string; absent, None or NaN, a label is "".
         - ``nu_max``: maximum packing concentration for the range of ``nu`` and for Eq. (8).
         - ``synthetic``: True for a set made by a model, as is one whose ``name`` says "synthetic" or whose
           ``provenance`` says ``synthetic: true``. ``name``: in messages, and its ``path``.
-        - ``provenance``: lines kept as ``comments`` (a string is split into its lines); ``key: value`` lines are
-          read as metadata, as in a file.
+        - ``provenance``: lines kept as ``comments`` (a string is split); ``key: value`` lines are metadata.
 
         **Returns:** a `BagnoldData` whose ``line`` counts the rows from 1. **Raises:** `DataError` listing every
         problem, one line each, located as ``"<name>, row k, column 'mu'"``.
@@ -95,10 +92,7 @@ class BagnoldData:
         frame's index label, ``"<name>, row 2 (index 'b'), column 'mu'"``, so that ``frame.loc['b']`` finds it.
 
         **Arguments:** ``frame``, one row per point; ``columns``, ``units``, ``ignore``, as in `load`; the others
-        as in `from_arrays`.
-
-        **Returns:** a `BagnoldData` whose ``line`` counts the rows from 1. **Raises:** `DataError` listing every
-        problem, one line each.
+        as in `from_arrays`. **Returns:** a `BagnoldData` (``line``: rows from 1). **Raises:** `DataError`.
         """
         originals = list(frame.columns)
         stripped = [column.strip() if isinstance(column, str) else column for column in originals]
@@ -120,14 +114,15 @@ class BagnoldData:
                          units=found, notes=notes)
 
 
-def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthetic, units=None,
-              notes=()) -> "BagnoldData":
+def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthetic, units=None, notes=(),
+              sheet=False) -> "BagnoldData":
     """The one validation of every source: units, numbers, ranges, labels, the number of points.
 
     ``cells`` maps each column present to its cells, one per row; ``locate(row)`` names a row. ``text``: the cells
     are a file's, text to read as numbers or float64 read by pandas (NaN for an empty cell); else a string in a
     numeric column is a problem. ``units``: {column: unit of its cells} (SI where absent; None for arrays, SI by
-    contract), converted to SI before the ranges are checked."""
+    contract), converted to SI before the ranges are checked. ``sheet``: a spreadsheet's, whose cells under [%] may
+    be formatted as percent, which holds 37.5 % as 0.375: that header states no unit for sure."""
     # Out of range, nu_max would make every N of Eq. (8) NaN rather than fail.
     valid = DOMAINS["nu_max"]
     if not isinstance(nu_max, numbers.Real):
@@ -138,6 +133,7 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
     # A pure number's bare header states its unit; mu from the stresses is as stated as both their units are.
     stated |= {"N", "nu", "mu_err", *["mu"] * ({"shear_stress", "pressure"} <= stated or "pressure" not in cells)}
     units = dict(units or {})
+    stated -= (percent := {column for column, unit in units.items() if sheet and unit.strip() == "%"})
     factors, problems = si_factors(name, units)
     # An error without a unit beside a value with one is in that unit to a lab, in SI here; and pint's % is of 1, a
     # lab's mu_err [%] most often of mu.
@@ -173,6 +169,8 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
     N = values["N"] if "N" in values else flow_bagnold_number_on_host(
         nu=values["nu"], nu_max=nu_max, **{column: values[column] for column in FLOW_COLUMNS})
     metadata, warnings = _metadata(comments), implausible(values, factors)
+    for column in warnings.keys() & percent:
+        warnings[column] += " (a spreadsheet's cell formatted as percent holds its fraction: if so, drop its [%])"
     synthetic = (bool(synthetic) or "synthetic" in name.lower()
                  or metadata.get("synthetic", "").lower() in ("true", "yes", "1"))
     return BagnoldData(N=N, mu=values["mu"], nu=values["nu"], mu_err=values.get("mu_err"), line=line, path=path,

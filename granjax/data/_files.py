@@ -15,6 +15,7 @@ import numpy as np
 from .._domain import NU_MAX, format_value
 from ._dataset import DECIMAL_COMMA, NUMBER, BagnoldData, validated
 from ._schema import KNOWN_COLUMNS, NUMERIC_COLUMNS, SI_UNITS, DataError, column_problems, column_units, read_header
+from ._units import si_factors
 
 DELIMITERS = (",", ";", "\t")
 """The column separators a text file may use, found from its header line."""
@@ -30,14 +31,11 @@ _EXCEL_SEPARATOR = re.compile(r"sep=([,;\t])\r?", re.IGNORECASE)  # Excel's line
 def as_data(data, nu_max: float = NU_MAX, columns=None, units=None, ignore=None) -> BagnoldData:
     """A validated data set from what a user holds: the one door of `granjax.fit.fit` and its kin.
 
-    **Arguments:**
-    - ``data``: a `BagnoldData` (returned as it is); a path, ``str`` or ``os.PathLike`` (`load`);
-      a pandas DataFrame, or any object with ``columns`` (`BagnoldData.from_dataframe`); or a
-      mapping from column names to arrays or scalars (`BagnoldData.from_arrays`).
-    - ``nu_max``; ``columns``, ``units``, ``ignore`` for a path or a frame: as in `load`.
-
-    **Returns:** a `BagnoldData`. **Raises:** `DataError` as the function it goes through; TypeError for anything else
-    (naming the kinds accepted), or for ``columns``, ``units`` or ``ignore`` beside neither.
+    **Arguments:** ``data``: a `BagnoldData` (returned as it is); a path, ``str`` or ``os.PathLike`` (`load`); a
+    pandas DataFrame, or any object with ``columns`` (`BagnoldData.from_dataframe`); or a mapping from column names
+    to arrays or scalars (`BagnoldData.from_arrays`). ``nu_max``; ``columns``, ``units``, ``ignore`` (a path or a
+    frame's): as in `load`. **Returns:** a `BagnoldData`. **Raises:** `DataError` as the function it goes through;
+    TypeError for anything else (naming the kinds accepted), or for ``columns``, ``units`` or ``ignore`` beside neither.
     """
     header = {"columns": columns, "units": units, "ignore": ignore}
     if isinstance(data, (str, os.PathLike)):
@@ -58,17 +56,15 @@ def load(path, nu_max: float = NU_MAX, columns: Mapping[str, str] | None = None,
     """Read and validate a data file of stress ratio against Bagnold number (the format: data/README.md).
 
     **Arguments:**
-    - ``path``: text (UTF-8, UTF-16 with a byte-order mark, else cp1252), or a spreadsheet (`SPREADSHEETS`, with
-      the ``excel`` extra). ``nu_max``: for nu's range and Eq. (8).
+    - ``path``: text (UTF-8, UTF-16 with a byte-order mark, else cp1252), or a spreadsheet (`SPREADSHEETS`, the
+      ``excel`` extra). ``nu_max``: for nu's range and Eq. (8). ``encoding``: the text's; ``sheet``: the one to read.
     - ``columns``: {schema name: the file's own header}, e.g. ``{"N": "Bagnold number"}``.
     - ``units``: {schema name: unit}, e.g. ``{"d": "mm"}``, read by pint, where the header (``d [mm]``) or a units
       row gives none (another there is a problem). A column without one is in SI.
     - ``ignore``: headers to leave out, though they look like a schema name.
-    - ``encoding``: the text's, over the one found; ``sheet``: a spreadsheet's (the first).
 
-    **Returns:** a `BagnoldData`, in SI units. **Raises:** `DataError` (a ValueError), one located line per problem
-    (a folder's path too); FileNotFoundError.
-    """
+    **Returns:** a `BagnoldData`, in SI. **Raises:** `DataError` (a ValueError), one located line per problem;
+    FileNotFoundError."""
     path = os.fspath(path)
     name, raw = os.path.basename(path), _read_bytes(path)
     options = {"nu_max": nu_max, "columns": columns, "units": units,
@@ -123,8 +119,7 @@ def _decoded(name, raw, encoding):
 
 
 def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="line", delimiter=None):
-    """A text file: its comments and header found line by line, its rows read by pandas, every problem located.
-
+    """A text file: its comments and header found line by line, its rows read by pandas, every problem located;
     ``place`` names a line in messages: ``line``, or ``sheet 'S', row`` in a spreadsheet (its ``delimiter`` given)."""
     at = functools.partial("{}, {} {}".format, name, place)  # at(number): that line, as messages name it
     if "\r" in text and text.count("\r") != text.count("\r\n"):  # pandas ends a line at a lone \r too
@@ -160,7 +155,7 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
     body = _COMMENT.sub(lambda match: "" if match.start() in spans else match[0], body) if among else body
     numeric = [k for k, column in enumerate(names) if column in NUMERIC_COLUMNS]
     below = re.search(rf"(?m)^.*[^\s\"{re.escape(delimiter)}].*$", body)  # the first below the header with a cell
-    row = _split(at, first + body.count("\n", 0, below.start()), below[0], delimiter) if below else []
+    row = _split(at, units_line := first + body.count("\n", 0, below.start()), below[0], delimiter) if below else []
     cells = [(row[k], SI_UNITS[names[k]]) for k in numeric if k < len(row)]
     numbers = [cell for cell, si in cells if NUMBER.fullmatch(cell) or DECIMAL_COMMA.fullmatch(cell)]
     # A units row holds units: a pure number's "1" among them is its unit, not a value.
@@ -170,6 +165,9 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
     else:
         row = None
     found, unit_problems = column_units(name, names, header_units, row, units)
+    if row is not None and not unit_problems and (unit_problems := si_factors(name, found)[1]):
+        unit_problems.append(f"(read as a row of units: {at(units_line)}, {below[0].strip()[:60]!r}; a row of "
+                             "descriptions? start it with '#')")
     if problems + unit_problems:
         raise DataError(problems + unit_problems)
     data = re.search(r"(?m)^.*\S.*$", body)  # the first row that is not blank
@@ -181,7 +179,7 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
     if delimiter != "," and any(table[names[k]].dtype.kind == "U" for k in numeric):
         _decimal_commas(name, place, table, line, [names[k] for k in numeric])
     return validated(name, path, table, lambda row: f"{at(line[row])} (data row {row + 1})", line, nu_max=nu_max,
-                     text=True, comments=tuple(comments), synthetic=False, units=found,
+                     text=True, comments=tuple(comments), synthetic=False, units=found, sheet=place != "line",
                      notes=notes + header_notes + commented)
 
 
@@ -231,9 +229,9 @@ def _read(body, delimiter, dtype, empty_is_nan, decimal="."):
 
 
 def _rows(name, at, body, first, delimiter, names, numeric, decimal):
-    """The rows of a body whose first line is ``first``: cells by column, and their lines. First as float64 where
-    the schema wants numbers, at pandas' speed; a file that does not read so is read again as text, under a header of
-    its width, to locate why."""
+    """The rows of a body whose first line is ``first``: cells by column, and their lines. As float64 where the schema
+    wants numbers, at pandas' speed; else read again as text under a header of its width, to locate why, and without
+    the empty cells beyond that width (an export of a wider range than the table)."""
     import pandas
 
     lines, width = body.count("\n") + (not body.endswith("\n")), len(names)
@@ -254,9 +252,13 @@ def _rows(name, at, body, first, delimiter, names, numeric, decimal):
             for k, text in enumerate(body.split("\n")):  # a quoted cell runs on past its line: which one
                 _split(at, first + k, text, delimiter)
             raise DataError([f"{name}: a quoted cell runs on past its line (cells cannot span lines)"])
+        if long and (bare := re.sub(rf"(?m)(?:[ \t]*{re.escape(delimiter)}[ \t]*)+(?=\r?$)", "", body)) != body:
+            return _rows(name, at, bare, first, delimiter, names, numeric, decimal)
         if long:
             raise DataError([f"{at(line + first - 2)}: {saw} cells, but the header names {width} columns"
-                             for line, saw in sorted(long.items())])
+                             for line, saw in sorted(long.items())] + [
+                "(decimal commas (0,5) in a comma-separated file split every number in two: separate the columns by "
+                "semicolons, or write decimal points)"] * (delimiter == "," and len(long) == lines))
         cells = [_stripped(frame[k].iloc[1:]) for k in range(width)]
     # Rows of bare separators and blank or comment lines are dropped.
     keep = np.flatnonzero(~np.logical_and.reduce([np.isnan(v) if v.dtype.kind == "f" else v == "" for v in cells]))

@@ -218,7 +218,8 @@ class FitResult:
     def cause(self) -> str:
         """The likely cause where the result is not to be trusted: the start, or the data."""
         if self.doubts:  # the likelier cause, where the fit fails as well
-            return ("the data: a column whose unit they do not state (SI taken) lies outside its plausible range; "
+            return ("the data: a column whose unit they do not state (SI taken), or a spreadsheet's column under [%], "
+                    "lies outside its plausible range; "
                     "state its unit, in its header (NAME [UNIT]) or by --unit NAME=UNIT (units= in Python): a stated "
                     "unit, SI included, is taken as meant")
         return self.status.cause if not self.converged else self.identifiability.cause
