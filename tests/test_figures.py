@@ -98,6 +98,7 @@ def test_every_fit_figure_draws_a_labs_file(lab, drawn, tmp_path):
         for figure, path in zip(drawn[-3:], paths):
             _check(figure, path, FLUIDS if name == "shared" else (*FLUIDS, f"a[{FLUIDS[1]}]"))
             assert not any("NO RESULT TO TRUST" in text.get_text() for text in _texts(figure)), path.name
+        _fit_keys_unlike_the_papers(drawn[-3], 2 if name == "per_fluid" else 1)
     # A fit that gives no result to trust says so, and why, in the title of every figure of it.
     stalled = dataclasses.replace(shared, status=fit.Status.STALLED)
     sensitivity = fit.sensitivities(stalled)
@@ -197,6 +198,22 @@ def test_the_legend_names_each_fluid_while_it_has_room_and_the_rest_in_one_unmar
     assert labels[:4] == [f"data, {fluid}" for fluid in twenty[:4]]
     assert labels[4] == "and 16 more fluids: " + ", ".join(twenty[4:]) and handles[4].get_marker() == "None"
     assert len(keys(twenty, beside=0)[1]) == _style.LEGEND_ENTRIES
+
+
+def _fit_keys_unlike_the_papers(figure, count):
+    """figure2's legend entries of the fitted curves are grey, the paper's black, and no fitted curve's dashes (as
+    drawn: matplotlib scales a pattern by the line's width) are within a third of a paper line's."""
+    legend = figure.axes[0].get_legend()
+    keys = {text.get_text(): handle for text, handle in zip(legend.get_texts(), legend.legend_handles)}
+    fitted = [handle for text, handle in keys.items() if text.startswith("fit")]
+    paper = [handle for text, handle in keys.items() if text.startswith("paper")]
+    assert len(fitted) == count and len(paper) == 2
+    for ours in fitted:
+        dashes = ours._dash_pattern[1]
+        for theirs in paper:
+            assert ours.get_color() != theirs.get_color()
+            assert dashes is None or theirs._dash_pattern[1] is None or len(dashes) != len(theirs._dash_pattern[1]) \
+                or not np.allclose(dashes, theirs._dash_pattern[1], rtol=1 / 3)
 
 
 def test_long_labels_stay_inside_and_every_point_is_on_its_axis(drawn, tmp_path):

@@ -24,8 +24,11 @@ PAPER_STYLES = ((0, (6, 2)), (0, (1, 1.3)), (0, (4, 1.5, 1, 1.5, 1, 1.5)))
 """The paper's lines: black, thin, on top, in dash patterns that no fitted curve or limit uses."""
 LIMIT_STYLES = ("-.", (0, (10, 3)))
 """mu's limits e = 0 (the paper's dot-dashed line) and e = eps: grey, so that they read as references."""
-LINE_STYLES = ("-", "--", ":")
-"""The curves of a per-label fit, one style per set of labels, while there are at most this many sets."""
+LINE_STYLES = ("-", (0, (1.5, 1.5)), ":")
+"""The curves of a per-label fit, one style per set of labels, while there are at most this many sets: short dashes,
+as matplotlib scales a pattern by the curves' width, would otherwise be the paper's long ones."""
+FIT_KEY = "0.55"
+"""The colour of a fitted curve's legend entry: grey, apart from the paper's black (the curves take nu's colour)."""
 SHOWN_VALUES = 6
 """The legend's title lists up to this many fitted values; beyond, per-label parameters are counted, not listed."""
 MAX_PANELS = 4
@@ -51,14 +54,14 @@ def _line_styles(curves):
     """{labels: line style} of a fit's curves, and the legend's entries for them (line, label)."""
     label_sets = list(dict.fromkeys(tuple(curve.labels.items()) for curve in curves))
     if len(label_sets) == 1:
-        return {label_sets[0]: "-"}, [(Line2D([], [], color="0.3", lw=1.6), "fit")]
+        return {label_sets[0]: "-"}, [(Line2D([], [], color=FIT_KEY, lw=1.6), "fit")]
     if len(label_sets) <= len(LINE_STYLES):
         styles = dict(zip(label_sets, LINE_STYLES))
-        return styles, [(Line2D([], [], color="0.3", lw=1.6, ls=style),
+        return styles, [(Line2D([], [], color=FIT_KEY, lw=1.6, ls=style),
                          "fit, " + ", ".join(f"{name} of {label or '(no label)'}" for name, label in labels))
                         for labels, style in styles.items()]
     names = ", ".join(dict.fromkeys(name for labels in label_sets for name, _ in labels))
-    return dict.fromkeys(label_sets, "-"), [(Line2D([], [], color="0.3", lw=1.6),
+    return dict.fromkeys(label_sets, "-"), [(Line2D([], [], color=FIT_KEY, lw=1.6),
                                              f"fit: one curve per \u03bd and label of {names} "
                                              f"({len(label_sets)} labels)")]
 
