@@ -571,7 +571,8 @@ def test_a_spreadsheet_column_under_percent_that_holds_fractions_gives_no_result
     openpyxl = pytest.importorskip("openpyxl")
     N = np.geomspace(100.0, 1e5, 8)
     mu = np.asarray(granjax.mu(N, 0.93, 6.0, 0.5))
-    for header, stored, trusted in (("nu [%]", 0.5, False), ("nu [%]", 50.0, True), ("nu", 0.5, True)):
+    for header, stored, trusted in (("nu [%]", 0.5, False), ("nu [% v/v]", 0.5, False), ("nu [percent]", 0.5, False),
+                                    ("nu [%]", 50.0, True), ("nu", 0.5, True)):
         book = openpyxl.Workbook()
         book.active.append(["N", "mu", header, "mu_err"])
         for n, m in zip(N, mu):
@@ -582,10 +583,51 @@ def test_a_spreadsheet_column_under_percent_that_holds_fractions_gives_no_result
         assert bool(dataset.doubts) is not trusted, (header, stored)
         if not trusted:
             assert dataset.doubts[0].endswith("is it a fraction, not %? (a spreadsheet's cell formatted as percent "
-                                              "holds its fraction: if so, drop its [%])")
+                                              "holds its fraction: if so, drop its unit)")
             with pytest.warns(RuntimeWarning, match="no result to trust"):
                 result = fit.fit(dataset)
             assert result.located and not result.trusted and "a spreadsheet's column under [%]" in result.cause
     # In a text file the % is what the lab wrote: stated.
     text = write(tmp_path, "lab.csv", "N,mu,nu [%]\n120,0.5,0.5\n900,0.3,0.5\n")
     assert data.load(text).warnings and not data.load(text).doubts
+
+
+def test_a_mass_fraction_is_refused_as_nu_and_a_unit_written_out_is_read(tmp_path):
+    rows = "\n".join(f"{n},{m},0.375,0.02" for n, m in ((120, 0.5), (900, 0.3)))
+    for unit in ("% w/w", "wt%", "g/g", "kg/kg", "% m/m", "mass %"):
+        [problem] = problems_of(data.load, write(tmp_path, "ww.csv", f"N,mu,nu [{unit}],mu_err\n{rows}\n"))
+        assert problem == (f"ww.csv, column 'nu': {unit!r} is a mass fraction, and nu the solids' volume fraction: "
+                           "convert it by the densities, nu = (w/rho_p) / (w/rho_p + (1 - w)/rho_fluid)")
+    assert data.load(write(tmp_path, "vv.csv", f"N,mu,nu [% v/v],mu_err\n{rows}\n")).nu.tolist() == [0.00375] * 2
+    # DIN 1313's 'Viskosität in mPa s', 'viscosity/mPa s' and 'viscosity, mPa s': the unit is read where it has the
+    # column's dimension, mapped or not; anything else stays a name.
+    flow = "1,20.0,2500,1.3,0.5,0.5\n2,200.0,2500,1.3,0.5,0.3\n"
+    reference = data.load(write(tmp_path, "si.csv", "viscosity [mPa s],shear_rate [1/s],rho_p,d [mm],nu,mu\n" + flow))
+    for header, columns in (("Viskosität in mPa s", {"viscosity": "Viskosität in mPa s"}), ("viscosity/mPa s", None),
+                            ('"viscosity, mPa s"', None), ("viscosity in mPa s", None)):
+        read = data.load(write(tmp_path, "din.csv", f"{header},shear_rate/s^-1,rho_p,d in mm,nu,mu\n" + flow),
+                         columns=columns)
+        assert read.N.tolist() == reference.N.tolist(), header
+    ratio = data.load(write(tmp_path, "ratio.csv", "N,mu,nu,d/D,s/p\n120,0.5,0.6,3,1\n900,0.3,0.6,3,1\n"))
+    assert ratio.notes == ("columns left out (not in the schema): 'd/D', 's/p'",)
+
+
+def test_integers_with_thousands_separators_are_refused_and_labels_read_as_one_text(tmp_path):
+    # In a file separated by semicolons, 2.000 is two thousand or two: only another number says which.
+    header = "N;mu;nu\n"
+    [problem] = problems_of(data.load, write(tmp_path, "de.csv", header + "120;1;1\n2.000;1;1\n"))
+    assert problem == ("de.csv, line 3: '2.000' has a thousands separator or a decimal point, and no other number says "
+                       "which: write 2000 for a thousands separator, or 2.0000 for a decimal point")
+    assert data.load(write(tmp_path, "points.csv", header + "120;0.5;0.6\n2.000;0.3;0.6\n")).N.tolist() == [120, 2]
+    assert "(line 3, column 'N': '2.000')" in problems_of(data.load, write(tmp_path, "commas.csv",
+                                                                         header + "120;0,5;0,6\n2.000;0,3;0,6\n"))[0]
+    assert data.load(write(tmp_path, "plain.csv", "N,mu,nu\n120,1,0.6\n2.000,1,0.6\n")).N.tolist() == [120, 2]
+    # macOS's decomposed umlaut and a no-break space are the same label as the composed and the plain space.
+    lab = write(tmp_path, "labels.csv", "N,mu,nu,fluid\n120,0.5,0.6,Glycerin-O\u0308l\n900,0.3,0.6,Glycerin-\u00d6l\n"
+                                         "200,0.4,0.6,Glycerin\u00a060 %\n300,0.4,0.6,Glycerin  60 %\n")
+    assert data.load(lab).fluid.tolist() == ["Glycerin-\u00d6l"] * 2 + ["Glycerin 60 %"] * 2
+    arrays = data.BagnoldData.from_arrays(N=[120, 900], mu=[0.5, 0.3], nu=0.6, fluid=["a\u00a0b", " a b "])
+    assert arrays.fluid.tolist() == ["a b", "a b"]
+    # A tab-separated header whose cell holds a comma: the separator is the one that names the columns.
+    read = data.load(write(tmp_path, "lab.tsv", "N\tmu\tnu\tTemperature, \u00b0C\n120\t0.5\t0.6\t21\n900\t0.3\t0.6\t21\n"))
+    assert read.mu.tolist() == [0.5, 0.3] and read.notes == ("columns left out (not in the schema): 'Temperature, \u00b0C'",)

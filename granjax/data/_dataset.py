@@ -4,6 +4,7 @@ import dataclasses
 import math
 import numbers
 import re
+import unicodedata
 from collections.abc import Mapping
 
 import numpy as np
@@ -121,8 +122,8 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
     ``cells`` maps each column present to its cells, one per row; ``locate(row)`` names a row. ``text``: the cells
     are a file's, text to read as numbers or float64 read by pandas (NaN for an empty cell); else a string in a
     numeric column is a problem. ``units``: {column: unit of its cells} (SI where absent; None for arrays, SI by
-    contract), converted to SI before the ranges are checked. ``sheet``: a spreadsheet's, whose cells under [%] may
-    be formatted as percent, which holds 37.5 % as 0.375: that header states no unit for sure."""
+    contract), converted to SI before the ranges are checked. ``sheet``: a spreadsheet's, whose cells under a percent
+    unit may be formatted as percent, which holds 37.5 % as 0.375: that unit is not stated for sure."""
     # Out of range, nu_max would make every N of Eq. (8) NaN rather than fail.
     valid = DOMAINS["nu_max"]
     if not isinstance(nu_max, numbers.Real):
@@ -133,8 +134,9 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
     # A pure number's bare header states its unit; mu from the stresses is as stated as both their units are.
     stated |= {"N", "nu", "mu_err", *["mu"] * ({"shear_stress", "pressure"} <= stated or "pressure" not in cells)}
     units = dict(units or {})
-    stated -= (percent := {column for column, unit in units.items() if sheet and unit.strip() == "%"})
     factors, problems = si_factors(name, units)
+    stated -= (percent := {column for column, factor in factors.items() if sheet and factor == 0.01
+                           and not SI_UNITS[column]})
     # An error without a unit beside a value with one is in that unit to a lab, in SI here; and pint's % is of 1, a
     # lab's mu_err [%] most often of mu.
     for value, error in (("mu", "mu_err"), ("shear_stress", "shear_stress_err"), ("pressure", "pressure_err")):
@@ -170,7 +172,7 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
         nu=values["nu"], nu_max=nu_max, **{column: values[column] for column in FLOW_COLUMNS})
     metadata, warnings = _metadata(comments), implausible(values, factors)
     for column in warnings.keys() & percent:
-        warnings[column] += " (a spreadsheet's cell formatted as percent holds its fraction: if so, drop its [%])"
+        warnings[column] += " (a spreadsheet's cell formatted as percent holds its fraction: if so, drop its unit)"
     synthetic = (bool(synthetic) or "synthetic" in name.lower()
                  or metadata.get("synthetic", "").lower() in ("true", "yes", "1"))
     return BagnoldData(N=N, mu=values["mu"], nu=values["nu"], mu_err=values.get("mu_err"), line=line, path=path,
@@ -271,13 +273,18 @@ def _real(cell, text):
     return None, None, f"{cell!r} is not a number"
 
 
+def label(text):
+    """A label as one text: Unicode's composed form (macOS writes the decomposed), whitespace runs as one space."""
+    return unicodedata.normalize("NFC", " ".join(text.split()))
+
+
 def _label_column(cells, rows, column, locate):
     if cells is None or isinstance(cells, np.ndarray) and cells.dtype.kind == "U":  # a file's, already stripped
         return np.full(rows, "", dtype=str) if cells is None else cells, []
     empty = [cell is None or isinstance(cell, float) and math.isnan(cell) for cell in cells]  # from pandas or arrays
     problems = [f"{locate(row)}, column '{column}': {cell!r} is not a string (labels are text)"
                 for row, (cell, blank) in enumerate(zip(cells, empty)) if not blank and not isinstance(cell, str)]
-    return np.array(["" if blank or not isinstance(cell, str) else cell.strip() for cell, blank in zip(cells, empty)],
+    return np.array(["" if blank or not isinstance(cell, str) else label(cell) for cell, blank in zip(cells, empty)],
                     dtype=str), problems
 
 

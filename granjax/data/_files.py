@@ -13,8 +13,9 @@ from collections.abc import Mapping
 import numpy as np
 
 from .._domain import NU_MAX, format_value
-from ._dataset import DECIMAL_COMMA, NUMBER, BagnoldData, validated
-from ._schema import KNOWN_COLUMNS, NUMERIC_COLUMNS, SI_UNITS, DataError, column_problems, column_units, read_header
+from ._dataset import DECIMAL_COMMA, NUMBER, BagnoldData, label, validated
+from ._schema import (KNOWN_COLUMNS, NUMERIC_COLUMNS, SI_UNITS, DataError, column_problems, column_units, read_header,
+                      split_unit)
 from ._units import si_factors
 
 DELIMITERS = (",", ";", "\t")
@@ -24,6 +25,8 @@ SPREADSHEETS = (".xlsx", ".xlsm", ".xls", ".ods")
 _COMMENT = re.compile(r"^[ \t]*#(.*?)\r?$", re.MULTILINE)
 _DECIMAL_POINT = re.compile(r"[+-]?(?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
 _THOUSANDS = re.compile(r"[+-]?[1-9]\d{0,2}(?:,\d{3})+", re.ASCII)  # 1,000: one or a thousand? (0,5 and 1,25: commas)
+_GROUPED = re.compile(r"[+-]?[1-9]\d{0,2}(?:\.\d{3})+")  # 2.000: two, or two thousands?
+_POINT_CELL = re.compile(r'(?m)(?:^|(?<=[;\t]))[ "]*([+-]?(?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?)[ "]*(?=[;\t\r]|$)')
 _SPREADSHEET_MAGIC = (b"PK\x03\x04", b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1")  # zip (xlsx, ods), OLE2 (xls)
 _EXCEL_SEPARATOR = re.compile(r"sep=([,;\t])\r?", re.IGNORECASE)  # Excel's line before a header: its separator
 
@@ -175,6 +178,12 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
         raise DataError([f"{name}: the header is there but no data rows follow (an empty table)"] + commented)
     commas = any(DECIMAL_COMMA.fullmatch(cell) for cell in _split(at, first, data[0], delimiter))
     decimal = "," if delimiter != "," and commas else "."
+    # Where commas are decimal (files separated by semicolons or tabs) 2.000 can be 2000: only another number says.
+    if place == "line" and delimiter != "," and decimal == "." and (grouped := next(_POINT_CELL.finditer(body), 0)) \
+            and all(_GROUPED.fullmatch(match[1]) for match in _POINT_CELL.finditer(body)):
+        raise DataError([f"{at(first + body.count(chr(10), 0, grouped.start()))}: {grouped[1]!r} has a thousands "
+                         f"separator or a decimal point, and no other number says which: write {grouped[1].replace('.', '')}"
+                         f" for a thousands separator, or {grouped[1]}0 for a decimal point"])
     table, line = _rows(name, at, body, first, delimiter, names, numeric, decimal)
     if delimiter != "," and any(table[names[k]].dtype.kind == "U" for k in numeric):
         _decimal_commas(name, place, table, line, [names[k] for k in numeric])
@@ -197,7 +206,11 @@ def _split(at, number, line, delimiter):
 
 def _delimiter(at, number, header):
     """The delimiter of the header line, or a DataError naming what separates its names instead."""
-    found = [char for char in DELIMITERS if len(_split(at, number, header, char)) > 1]
+    splits = {char: _split(at, number, header, char) for char in DELIMITERS}
+    found = [char for char in DELIMITERS if len(splits[char]) > 1]
+    if len(found) > 1:  # a name's own comma ('T, °C'), or tabs that align the columns: the one that names columns
+        named = {char: sum(split_unit(cell)[0] in KNOWN_COLUMNS for cell in splits[char]) for char in found}
+        found = [char for char in found if named[char] == max(named.values())]
     if len(found) > 1 and "\t" in found:
         found.remove("\t")  # tabs beside commas or semicolons align the columns; cells are stripped of them
     if len(found) == 1:
@@ -275,8 +288,8 @@ def _rows(name, at, body, first, delimiter, names, numeric, decimal):
 
 
 def _stripped(column):
-    """A categorical column's text cells stripped, as a NumPy string array: each distinct text stripped once."""
-    return np.char.strip(np.asarray(column.cat.categories, dtype=str))[column.cat.codes.to_numpy()]
+    """A categorical column's text cells as labels (`label`), a NumPy string array: each distinct text read once."""
+    return np.array([label(text) for text in column.cat.categories], dtype=str)[column.cat.codes.to_numpy()]
 
 
 def _decimal_commas(name, place, table, line, numeric):

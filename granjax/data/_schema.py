@@ -70,6 +70,16 @@ def split_unit(cell):
     return (match[1], units[0]) if units else (cell, None)
 
 
+def _written_out(cell, column=None):
+    """(name, unit) of a header that writes its unit out, ``viscosity in mPa s`` (DIN 1313), ``viscosity/mPa s`` or
+    ``viscosity, mPa s``, where the unit has ``column``'s dimension (the name's, if none is given); else None."""
+    match = re.fullmatch(r"(.*?\S)(?:\s+in\s+|\s*/\s*|\s*,\s+)(\S.*)", cell) if isinstance(cell, str) else None
+    if not match or not SI_UNITS.get(column or match[1]):
+        return None
+    from ._units import si_factors  # pint, for such a header only
+    return None if si_factors("", {column or match[1]: match[2]})[1] else (match[1], match[2])
+
+
 def near_miss(name):
     """The schema column a header is close to but not (case, spaces, underscores, a letter or two), or None."""
     def plain(text):
@@ -126,8 +136,13 @@ def read_header(name, where, cells, columns=None, ignore=None):
             ignored.append(cell)
         elif cell == "" or label in KNOWN_COLUMNS:
             names[k] = label
+        elif written := _written_out(cell):
+            names[k], split[k] = written[0], written
         else:
             (misses if near_miss(label) else ignored).append(cell)
+    for k, column in enumerate(names):  # a mapped header that writes its unit out
+        if column and split[k][1] is None and (written := _written_out(cells[k], column)):
+            split[k] = written
     problems += [f"{name}: ignore={text!r} names no column of the data" for text in ignore
                  if text not in cells and text not in [label for label, _ in split]]
     problems += [unknown_problem(name, misses)] if misses else []

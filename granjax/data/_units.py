@@ -6,6 +6,7 @@ import re
 from ._schema import PLAUSIBLE_RANGES, SI_UNITS, SLIPS, WHOLE_COLUMN
 
 _PURE = ("", "-", "1")  # a pure number's unit as labs write it (pint reads '%' by itself, as 0.01)
+_MASS_FRACTION = re.compile(r"w/w|m/m|wt|mass|gew|weight|\bm?k?g\s*/\s*k?g\b", re.IGNORECASE)
 
 
 @functools.cache
@@ -27,6 +28,10 @@ def si_factors(name, units):
         expected = (f"{column} is a pure number (-, 1, % or no unit)" if not si else f"{column} is in {si}"
                     + " (centipoise is cP)" * (column == "viscosity" and text.lower() in ("cp", "cps")))
         if text in _PURE and (not si or not text):
+            continue
+        if column == "nu" and _MASS_FRACTION.search(text):  # pint reads g/g, w/w as pure numbers
+            problems.append(f"{name}, column 'nu': {text!r} is a mass fraction, and nu the solids' volume fraction: "
+                            "convert it by the densities, nu = (w/rho_p) / (w/rho_p + (1 - w)/rho_fluid)")
             continue
         try:
             quantity = _registry().Quantity(1.0, "dimensionless" if text in _PURE else re.sub(r"\bU\b", "rev", text))
