@@ -14,8 +14,8 @@ import numpy as np
 
 from .._domain import NU_MAX, format_value
 from ._dataset import DECIMAL_COMMA, NUMBER, BagnoldData, label, validated
-from ._schema import (KNOWN_COLUMNS, NUMERIC_COLUMNS, SI_UNITS, DataError, column_problems, column_units, read_header,
-                      split_unit)
+from ._schema import (KNOWN_COLUMNS, LABEL_COLUMNS, NUMERIC_COLUMNS, SI_UNITS, DataError, column_problems,
+                      column_units, read_header, split_unit)
 from ._units import si_factors
 
 DELIMITERS = (",", ";", "\t")
@@ -182,8 +182,8 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
     if place == "line" and delimiter != "," and decimal == "." and (grouped := next(_POINT_CELL.finditer(body), 0)) \
             and all(_GROUPED.fullmatch(match[1]) for match in _POINT_CELL.finditer(body)):
         raise DataError([f"{at(first + body.count(chr(10), 0, grouped.start()))}: {grouped[1]!r} has a thousands "
-                         f"separator or a decimal point, and no other number says which: write {grouped[1].replace('.', '')}"
-                         f" for a thousands separator, or {grouped[1]}0 for a decimal point"])
+                         "separator or a decimal point, and no other number says which: write "
+                         f"{grouped[1].replace('.', '')} for a thousands separator, or {grouped[1]}0 for a decimal point"])
     table, line = _rows(name, at, body, first, delimiter, names, numeric, decimal)
     if delimiter != "," and any(table[names[k]].dtype.kind == "U" for k in numeric):
         _decimal_commas(name, place, table, line, [names[k] for k in numeric])
@@ -272,7 +272,7 @@ def _rows(name, at, body, first, delimiter, names, numeric, decimal):
                              for line, saw in sorted(long.items())] + [
                 "(decimal commas (0,5) in a comma-separated file split every number in two: separate the columns by "
                 "semicolons, or write decimal points)"] * (delimiter == "," and len(long) == lines))
-        cells = [_stripped(frame[k].iloc[1:]) for k in range(width)]
+        cells = [_stripped(frame[k].iloc[1:], names[k] in LABEL_COLUMNS) for k in range(width)]
     # Rows of bare separators and blank or comment lines are dropped.
     keep = np.flatnonzero(~np.logical_and.reduce([np.isnan(v) if v.dtype.kind == "f" else v == "" for v in cells]))
     line, table = np.arange(first, first + lines)[keep], {}
@@ -287,9 +287,12 @@ def _rows(name, at, body, first, delimiter, names, numeric, decimal):
     return table, line
 
 
-def _stripped(column):
-    """A categorical column's text cells as labels (`label`), a NumPy string array: each distinct text read once."""
-    return np.array([label(text) for text in column.cat.categories], dtype=str)[column.cat.codes.to_numpy()]
+def _stripped(column, labels=True):
+    """A categorical column's text cells, stripped (as `label`s in a label column), a NumPy string array: each
+    distinct text read once."""
+    texts = np.asarray(column.cat.categories, dtype=str)
+    return (np.array([label(text) for text in texts], dtype=str) if labels else np.char.strip(texts))[
+        column.cat.codes.to_numpy()]
 
 
 def _decimal_commas(name, place, table, line, numeric):
