@@ -151,6 +151,39 @@ def test_interval_ends_with_many_points(n, weights, monkeypatch):
             assert marched[name][level] == pytest.approx(ends, abs=1e-5 * result.std[name]), (name, level)
 
 
+def test_the_profile_beyond_the_scans_points_finds_a_far_valley_and_passes_a_crease():
+    """1500 points with N only up to 300, most below their onset N0 (seed 8). Along eps's profile a second valley
+    of a lies far from the first (at eps = 0.0632, a = 2 against 0.25): held to the first, the 95 % ends of eps and
+    a were reported, trusted; the profile stays below the threshold out to eps = 1 and a's bounds. Beside the
+    first valley's minimum a concave crease of chi^2 (a point crossing its onset) holds a shallow local one: a 68 %
+    end of a stood 5e-4 standard errors short of it. Each is checked against a brute force of the inner minimum."""
+    rng = np.random.default_rng(8)
+    eps, a, noise = rng.uniform(0.5, 0.99), rng.uniform(1.0, 20.0), rng.uniform(0.02, 0.05)
+    N, nu = np.exp(rng.uniform(np.log(10.0), np.log(300.0), 1500)), rng.uniform(0.4, 0.6, 1500)
+    mu = np.asarray(granjax.mu(N, eps, a, nu))
+    result = quiet_fit({"N": N, "mu": mu + noise * mu * rng.standard_normal(1500), "nu": nu, "mu_err": noise * mu})
+    assert result.converged and result.identifiability is fit.Identifiability.UNBOUNDED
+    assert result.intervals["eps"]["95%"] == (None, 1.0) and result.intervals["a"]["95%"] == (None, None)
+    problem = result.search.problem
+    far = problem.unconstrained([0.0632, result["a"]])
+    assert fit.profile(result, "eps", [0.0632])[0] == pytest.approx(
+        brute_force.profile_value(problem, 0, far[0]), rel=1e-12, abs=1e-9)
+    std_z = np.sqrt(np.diag(result.covariance)) / np.abs(problem.derivative(problem.unconstrained(
+        [result[name] for name in problem.names])))
+    threshold = fit.delta_chi2_threshold(fit.LEVELS["68.27%"], result.n_points, result.chi2, result.absolute_sigma)
+    for j, name in enumerate(problem.names):
+        for end in result.intervals[name]["68.27%"]:
+            z = problem.unconstrained([end if other == name else result[other] for other in problem.names])
+            # The inner minimum moves along the profile: a grid of 3 standard errors about the optimum's, refined.
+            grid = z[1 - j] + np.linspace(-3, 3, 3001) * std_z[1 - j]
+            Z = np.repeat(z[None], len(grid), 0)
+            Z[:, 1 - j] = grid
+            k = int(np.argmin(brute_force.chi2(problem, Z)))
+            window = (grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)])
+            rise = brute_force.profile_value(problem, j, z[j], window=window) - result.chi2
+            assert rise == pytest.approx(threshold, abs=3e-6), (name, end)
+
+
 def _assert_ends_match(result):
     """Every interval end against the brute-force profile's crossing; returns those crossings (natural units)."""
     problem = brute_force.widened(result.search.problem)

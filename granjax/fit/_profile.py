@@ -8,12 +8,13 @@ on each side of the optimum.
 - The inner minimum is the fit's own minimizer (``granjax.fit._optimize.minimize``, the
   coordinate held). At each point of the march it starts from the previous point's minimum,
   from the optimum, and, since the N0 clamp can make chi^2 multimodal along the others, from
-  the deepest points of the global scan (``granjax.fit._scan``) with the coordinate held (up
-  to `SCAN_POINTS` points; beyond, the inner problem is one smooth valley, and the previous
-  point's minimum alone starts it). Inside a bracket it starts from the previous evaluation's
-  minimum and from every distinct minimum found at the bracket's two ends: a valley that is
-  the lowest somewhere inside is one of these (beyond `SCAN_POINTS` points, from the inside
-  end's: a try far out can leave the previous evaluation's minimum on a plateau, a -> 0).
+  the deepest points of the global scan (``granjax.fit._scan``, on the fit's subset of
+  `SCAN_POINTS` points) with the coordinate held; and it is probed past the creases beside it
+  (`CREASE_STEPS`). Beyond `SEARCHED_POINTS` points the inner problem is one smooth valley, and
+  the previous point's minimum alone starts it. Inside a bracket it starts from the previous
+  evaluation's minimum and from every distinct minimum found at the bracket's two ends: a valley
+  that is the lowest somewhere inside is one of these (beyond `SEARCHED_POINTS` points, from the
+  inside end's: a try far out can leave the previous evaluation's minimum on a plateau, a -> 0).
 - The march: from the optimum, outwards on each side by `FINE_STEP` standard errors out to
   `FINE_RANGE` of them, then in steps growing by `GROWTH`, until P is above every threshold
   (and a margin, to see a region that is not connected) or the coordinate has gone `REACH`
@@ -40,7 +41,8 @@ chi^2 - chi^2_min equals the threshold: k equations in k unknowns, solved by
 the Gauss-Newton Jacobian of that system. Each step costs one kernel call, where the march and
 toms748 cost an inner minimisation of several. An end is taken only where the system's
 residual vanishes (the gradient and the excess below `JOINT_RESIDUAL`) on the side searched and
-near the prediction; otherwise that search marches as above.
+near the prediction, and, up to `SEARCHED_POINTS` points, where the inner search finds no lower
+minimum; otherwise that search marches as above.
 """
 
 from __future__ import annotations
@@ -74,6 +76,38 @@ INNER_SEEDS = 4
 """The inner minimum starts, besides the warm start and the optimum, from this many of the deepest points of a
 scan of `INNER_CANDIDATES` points with the coordinate held."""
 
+CREASE_STEPS = (0.01, 0.03, 0.1, 0.3, 1.0)
+"""An inner minimum is probed this many conditional standard errors (1/|dr/dz_o|) to either side along each other
+coordinate o: a concave crease of chi^2, where a point crosses its onset N0, can hold a shallow local minimum a
+fraction of a standard error beside the inner one, and a local method stays in it."""
+SEARCHED_POINTS = 10_000
+"""Up to this many points the inner problem is searched beyond its warm start: from the deepest points of a scan
+of the fit's subset of `SCAN_POINTS` points with the coordinate held (the N0 clamp can leave a second valley far
+along the others, and a joint end in the first is then checked by that search), and past the creases beside its
+minimum (`CREASE_STEPS`). Beyond, it is taken as one smooth valley, as a crease's depth, one point's share of
+chi^2, falls as 1/n: each search costs kernel calls on every point, which doubles the intervals' time at 1e5
+points (benchmarks/crease_probe.py measures the ends' error without the search, and the time)."""
+CREASE_PASSES = 4
+
+
+def _past_a_crease(problem, z, r, J, held):
+    """The lowest of the probes (`CREASE_STEPS`) beside the inner minimum z (coordinate ``held`` kept) where it is
+    lower than z by more than the ends' precision and chi^2's rounding, or None."""
+    if len(problem.points) > SEARCHED_POINTS or problem.k > SEPARABLE_POLISH or not np.isfinite(r @ r):
+        return None
+    norms = np.sqrt(np.einsum("nk,nk->k", J, J))
+    steps = np.concatenate([CREASE_STEPS, np.negative(CREASE_STEPS)])
+    probes = np.array([z + step / norms[o] * np.eye(problem.k)[o] for o in range(problem.k)
+                       if o != held and norms[o] > 0 for step in steps])
+    if not len(probes):
+        return None
+    residuals, _ = problem.evaluate(probes)
+    chi2 = np.sum(residuals * residuals, axis=1)
+    lowest = int(np.argmin(np.where(np.isfinite(chi2), chi2, np.inf)))
+    # A shallower one moves no end by more than the ends' own precision (`JOINT_RESIDUAL`, in units of s^2).
+    unit = 1.0 if problem.absolute_sigma else r @ r / max(len(problem.points) - problem.k, 1)
+    return probes[lowest] if chi2[lowest] < r @ r - max(problem.chi2_rounding(r), JOINT_RESIDUAL * unit) else None
+
 
 class _Lower(Exception):
     """The profile reached a chi^2 below the fit's, at ``z``."""
@@ -97,8 +131,16 @@ def _inner(problem, best, index, x, warm, valleys=None, tangents=None):
     for row, (j, value) in enumerate(zip(index, x)):
         moved = [z + (value - z[j]) * tangents[j] for z in [warm[row]] + ([best] if search else [])]
         candidates = moved + ([] if search else list(valleys[row]))
-        if search and len(problem.points) <= SCAN_POINTS:
-            candidates += list(scan(problem, best, INNER_SEEDS + 1, hold=(j, value), candidates=INNER_CANDIDATES)[1:])
+        if search and len(problem.points) <= SEARCHED_POINTS:
+            found = list(scan(problem.spread(SCAN_POINTS), best, INNER_SEEDS + 1, hold=(j, value),
+                              candidates=INNER_CANDIDATES)[1:])
+            if found and len(problem.points) > SCAN_POINTS:
+                # Found on the subset: polished on every point only where already lower there than the warm starts.
+                r, _ = problem.evaluate(np.array(moved + found))
+                chi2 = np.sum(r * r, axis=1)
+                chi2 = np.where(np.isfinite(chi2), chi2, np.inf)
+                found = [z for z, at in zip(found, chi2[len(moved):]) if at < np.min(chi2[:len(moved)])]
+            candidates += found
         for z in candidates:
             z = np.array(z, np.float64)
             z[j] = value
@@ -110,6 +152,19 @@ def _inner(problem, best, index, x, warm, valleys=None, tangents=None):
     ends = minimize(problem, starts, held=held)
     chi2 = np.array([end.chi2 if np.isfinite(end.chi2) else np.inf for end in ends])
     pick = [np.flatnonzero(rows == row)[np.argmin(chi2[rows == row])] for row in range(len(index))]
+    for row, position in enumerate(pick):
+        # Past a crease beside the minimum, if one holds it: polished again from the probe that is lower.
+        kept = held[position][None]
+        for _ in range(CREASE_PASSES):
+            beside = _past_a_crease(problem, ends[position].z, ends[position].r, ends[position].J, index[row])
+            if beside is None:
+                break
+            ends.append(minimize(problem, beside[None], held=kept)[0])
+            rows = np.append(rows, row)
+            if not ends[-1].chi2 < ends[position].chi2:
+                break
+            position = pick[row] = len(ends) - 1
+    chi2 = np.array([end.chi2 if np.isfinite(end.chi2) else np.inf for end in ends])
     Z, lowest = np.array([ends[position].z for position in pick]), chi2[pick]
     minima = [[] for _ in index]
     for end, row in zip(ends, rows):
@@ -188,7 +243,14 @@ def _joint_end(problem, best, chi2_min, threshold, j, side, std_z, tangent, unit
     ratio = found.x[j] / predicted[j]
     if not (np.all(np.isfinite(found.fun)) and np.all(np.abs(found.fun) <= JOINT_RESIDUAL) and 0.25 < ratio < 4):
         return None
-    return best[j] + found.x[j] * std_z[j]
+    # An end whose inner minimum is not the lowest (another valley, a crease beside it) is the march's to find.
+    end = best + found.x * std_z
+    if len(problem.points) <= SEARCHED_POINTS:
+        r, _ = problem.evaluate(end[None])
+        _, lowest, _ = _inner(problem, best, [j], [end[j]], end[None])
+        if lowest[0] < r[0] @ r[0] - JOINT_RESIDUAL * unit:
+            return None
+    return end[j]
 
 
 def profile_intervals(result, levels=LEVELS, names=None):
@@ -236,11 +298,12 @@ def profile_intervals(result, levels=LEVELS, names=None):
 
     # Beyond `SCAN_POINTS` points the inner problem is one smooth valley: the warm start alone.
     smooth_valley = len(problem.points) > SCAN_POINTS
+    searched = len(problem.points) <= SEARCHED_POINTS
 
     def P(s, t, warm, valleys):
         # In a smooth valley the bracket's inside minimum is the one other start: a try far out can leave the warm
         # start on a plateau (a -> 0, where mu no longer depends on a) that the next try cannot leave.
-        known = valleys[:1] if smooth_valley else valleys
+        known = valleys[:1] if smooth_valley and not searched else valleys
         Z, chi2, _ = _inner(problem, best, [index[s]], [best[index[s]] + side[s] * t], warm[None], [known], tangents)
         if chi2[0] - chi2_min < lower_limit:
             raise _Lower(Z[0])
@@ -277,7 +340,7 @@ def profile_intervals(result, levels=LEVELS, names=None):
             offset[live] = np.where(offset[live] < FINE_RANGE * scale, offset[live] + step * scale,
                                     np.maximum(offset[live] * GROWTH, FINE_RANGE * scale))
             Z, chi2, minima = _inner(problem, best, index[live], best[index[live]] + side[live] * offset[live],
-                                     warm[live], [[] for _ in live] if smooth_valley else None, tangents)
+                                     warm[live], None if searched else [[] for _ in live], tangents)
             delta = chi2 - chi2_min
             for position, s in enumerate(live):
                 if delta[position] < lower_limit:
