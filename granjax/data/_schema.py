@@ -1,6 +1,7 @@
 """The columns of a data set (data/README.md lists them): names, SI units, ranges, and a header read against them."""
 
 import difflib
+import functools
 import math
 import re
 from collections.abc import Mapping
@@ -76,8 +77,21 @@ def _written_out(cell, column=None):
     match = re.fullmatch(r"(.*?\S)(?:\s+in\s+|\s*/\s*|\s*,\s+)(\S.*)", cell) if isinstance(cell, str) else None
     if not match or not SI_UNITS.get(column or match[1]):
         return None
-    from ._units import si_factors  # pint, for such a header only
-    return None if si_factors("", {column or match[1]: match[2]})[1] else (match[1], match[2])
+    try:
+        unit, si = registry().Quantity(1.0, match[2]), registry().Quantity(1.0, SI_UNITS[column or match[1]])
+    except Exception:  # pint's parser raises many kinds on text that is no unit
+        return None
+    return (match[1], match[2]) if unit.dimensionality == si.dimensionality else None
+
+
+@functools.cache
+def registry():
+    """pint's unit registry, imported by the first unit to read."""
+    import pint
+
+    units = pint.UnitRegistry()
+    units.define("@alias revolution = rev")  # rev/min and U/min (German; U read as rev): a rotation speed
+    return units
 
 
 def near_miss(name):

@@ -1,21 +1,11 @@
 """A lab's units converted to SI by pint (imported by the first unit to convert), and the plausible ranges."""
 
-import functools
 import re
 
-from ._schema import PLAUSIBLE_RANGES, SI_UNITS, SLIPS, WHOLE_COLUMN
+from ._schema import PLAUSIBLE_RANGES, SI_UNITS, SLIPS, WHOLE_COLUMN, registry
 
 _PURE = ("", "-", "1")  # a pure number's unit as labs write it (pint reads '%' by itself, as 0.01)
 _MASS_FRACTION = re.compile(r"w/w|m/m|wt|mass|gew|weight|\bm?k?g\s*/\s*k?g\b", re.IGNORECASE)
-
-
-@functools.cache
-def _registry():
-    import pint
-
-    registry = pint.UnitRegistry()
-    registry.define("@alias revolution = rev")  # rev/min and U/min (German; U read as rev): a rotation speed
-    return registry
 
 
 def si_factors(name, units):
@@ -34,13 +24,13 @@ def si_factors(name, units):
                             "convert it by the densities, nu = (w/rho_p) / (w/rho_p + (1 - w)/rho_fluid)")
             continue
         try:
-            quantity = _registry().Quantity(1.0, "dimensionless" if text in _PURE else re.sub(r"\bU\b", "rev", text))
+            quantity = registry().Quantity(1.0, "dimensionless" if text in _PURE else re.sub(r"\bU\b", "rev", text))
         except Exception as error:  # pint's parser raises many kinds (AssertionError, TokenError, ...) on text
             problems.append(f"{name}, column {column!r}: pint cannot read the unit {text!r} ({type(error).__name__}"
                             f"{': ' + str(error) if str(error) else ''}); {expected}" + " (powers are written with ^: "
                             "m^3, s^-1)" * bool(re.search(r"[A-Za-z]-?\d", text)))
             continue
-        target = _registry().Quantity(1.0, si or "dimensionless")
+        target = registry().Quantity(1.0, si or "dimensionless")
         # pint takes an angle or a count for a pure number, and Hz for 1/s: a rotation speed would pass for a rate.
         angle = any(word in str(quantity.to_root_units().units) for word in ("radian", "count")) or "hertz" in str(
             quantity.units)
