@@ -18,6 +18,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import argparse  # noqa: E402
+import json  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
 
@@ -52,7 +53,9 @@ def main():
     parser.add_argument("--seeds", type=int, default=4)
     arguments = parser.parse_args()
     default = _profile.SEARCHED_POINTS
-    rows = []
+    stored = _common.RESULTS / "crease_probe.json"
+    # Sizes measured before (another --sizes, other seeds) are kept; a size measured again is replaced.
+    rows = {row[0]: row for row in json.loads(stored.read_text())["rows"]} if stored.exists() else {}
     for n in arguments.sizes:
         worst, lost, seconds = 0.0, 0, {"with": 0.0, "without": 0.0}
         for seed in range(arguments.seeds):
@@ -70,17 +73,18 @@ def main():
                         for end, other in zip(ends, plain.intervals[name][level]):
                             if end is not None and other is not None:
                                 worst = max(worst, abs(end - other) / std)
-        rows.append((n, lost, worst, seconds["with"], seconds["without"]))
+        rows[n] = (n, arguments.seeds, lost, worst, seconds["with"], seconds["without"])
         print(f"n = {n}: {lost} of {arguments.seeds} trusted only without the search; largest difference of an end "
               f"{worst:.2g} standard errors; fit {seconds['with']:.2f} s with the search, {seconds['without']:.2f} s "
               "without", flush=True)
+    stored.write_text(json.dumps({"machine": _common.machine(), "rows": sorted(rows.values())}, indent=1))
     lines = ["# The profile's inner search: intervals with it and without it", "",
-             f"Sets with N from 10 to 300 only (most points near their onset), {arguments.seeds} seeds per size; "
-             f"the fit searches up to SEARCHED_POINTS = {default:,} points.", "",
-             "| points | trusted only without the search | largest difference of an end (both trusted), standard "
-             "errors | fit with intervals, with the search, s | without, s |", "|---|---|---|---|---|"]
-    lines += [f"| {n:,} | {lost} of {arguments.seeds} | {worst:.2g} | {with_:.2f} | {without:.2f} |"
-              for n, lost, worst, with_, without in rows]
+             "Sets with N from 10 to 300 only (most points near their onset), seeds 0, 1, ... per size; the fit "
+             f"searches up to SEARCHED_POINTS = {default:,} points.", "",
+             "| points | sets | trusted only without the search | largest difference of an end (both trusted), "
+             "standard errors | fit with intervals, with the search, s | without, s |", "|---|---|---|---|---|---|"]
+    lines += [f"| {n:,} | {seeds} | {lost} | {worst:.2g} | {with_:.2f} | {without:.2f} |"
+              for n, seeds, lost, worst, with_, without in sorted(rows.values())]
     lines += ["", f"Measured on: {_common.machine()}", ""]
     (_common.RESULTS / "crease_probe.md").write_text("\n".join(lines))
 

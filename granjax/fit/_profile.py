@@ -88,6 +88,7 @@ minimum (`CREASE_STEPS`). Beyond, it is taken as one smooth valley, as a crease'
 chi^2, falls as 1/n: each search costs kernel calls on every point, which doubles the intervals' time at 1e5
 points (benchmarks/crease_probe.py measures the ends' error without the search, and the time)."""
 CREASE_PASSES = 4
+"""At most this many polishes past a crease per inner minimum: each lowers chi^2, and a bound ends it."""
 
 
 def _past_a_crease(problem, z, r, J, held):
@@ -296,7 +297,8 @@ def profile_intervals(result, levels=LEVELS, names=None):
             if transform.low < moved < transform.high:
                 unit_z[s] = min(unit_z[s], abs(float(transform.to_unconstrained(moved)) - best[j]))
 
-    # Beyond `SCAN_POINTS` points the inner problem is one smooth valley: the warm start alone.
+    # Beyond `SCAN_POINTS` points the joint system first, and larger steps; beyond `SEARCHED_POINTS` the inner
+    # problem is one smooth valley: the warm start alone.
     smooth_valley = len(problem.points) > SCAN_POINTS
     searched = len(problem.points) <= SEARCHED_POINTS
 
