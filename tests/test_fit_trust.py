@@ -153,10 +153,10 @@ def test_interval_ends_with_many_points(n, weights, monkeypatch):
 
 def test_the_profile_beyond_the_scans_points_finds_a_far_valley_and_passes_a_crease():
     """1500 points with N only up to 300, most below their onset N0 (seed 8). Along eps's profile a second valley
-    of a lies far from the first (at eps = 0.0632, a = 2 against 0.25): held to the first, the 95 % ends of eps and
-    a were reported, trusted; the profile stays below the threshold out to eps = 1 and a's bounds. Beside the
-    first valley's minimum a concave crease of chi^2 (a point crossing its onset) holds a shallow local one: a 68 %
-    end of a stood 5e-4 standard errors short of it. Each is checked against a brute force of the inner minimum."""
+    of a lies far from the first (at eps = 0.0632, a = 2 against 0.25): held to the first, the profile would cross
+    its 95 % threshold; searched, it stays below it out to eps = 1 and a's bounds. Beside the first valley's
+    minimum a concave crease of chi^2 (a point crossing its onset) holds a shallow local one, 5e-4 standard errors
+    of a's 68 % end away. Each is checked against a brute force of the inner minimum."""
     rng = np.random.default_rng(8)
     eps, a, noise = rng.uniform(0.5, 0.99), rng.uniform(1.0, 20.0), rng.uniform(0.02, 0.05)
     N, nu = np.exp(rng.uniform(np.log(10.0), np.log(300.0), 1500)), rng.uniform(0.4, 0.6, 1500)

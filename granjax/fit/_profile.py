@@ -85,8 +85,8 @@ SEARCHED_POINTS = 10_000
 of the fit's subset of `SCAN_POINTS` points with the coordinate held (the N0 clamp can leave a second valley far
 along the others, and a joint end in the first is then checked by that search), and past the creases beside its
 minimum (`CREASE_STEPS`). Beyond, it is taken as one smooth valley, as a crease's depth, one point's share of
-chi^2, falls as 1/n: each search costs kernel calls on every point, which doubles the intervals' time at 1e5
-points (benchmarks/crease_probe.py measures the ends' error without the search, and the time)."""
+chi^2, falls as 1/n, and each search costs kernel calls on every point (benchmarks/crease_probe.py measures the
+ends with and without the search, and the time)."""
 CREASE_PASSES = 4
 """At most this many polishes past a crease per inner minimum: each lowers chi^2, and a bound ends it."""
 
