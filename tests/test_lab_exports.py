@@ -631,3 +631,25 @@ def test_integers_with_thousands_separators_are_refused_and_labels_read_as_one_t
     # A tab-separated header whose cell holds a comma: the separator is the one that names the columns.
     read = data.load(write(tmp_path, "lab.tsv", "N\tmu\tnu\tTemperature, \u00b0C\n120\t0.5\t0.6\t21\n900\t0.3\t0.6\t21\n"))
     assert read.mu.tolist() == [0.5, 0.3] and read.notes == ("columns left out (not in the schema): 'Temperature, \u00b0C'",)
+
+
+def test_volume_percents_a_minus_sign_a_header_again_and_a_left_out_column_beside_a_missing_one(tmp_path):
+    rows = "\n".join(f"{n},{m},37.5,0.02" for n, m in ((120, 0.5), (900, 0.3)))
+    for unit in ("vol%", "Vol.-%", "% vol", "volume %", "pct", "% v/v"):
+        assert data.load(write(tmp_path, "vol.csv", f"N,mu,nu [{unit}],mu_err\n{rows}\n")).nu.tolist() == [0.375] * 2
+    # Typesetting's minus sign (U+2212), as word processors write an exponent: the same number as '-'.
+    minus = data.load(write(tmp_path, "minus.csv", "N,mu,nu,mu_err\n120,0.5,0.6,2e\u22122\n900,0.3,0.6,2e-2\n"))
+    assert minus.mu_err.tolist() == [0.02, 0.02]
+    # Runs written one after another, each with its header (and units row): one error, at the second header.
+    [problem] = problems_of(data.load, write(tmp_path, "runs.csv", "N,mu,nu\n-,-,-\n120,0.5,0.6\nN,mu,nu \n-,-,-\n"
+                                                                     "900,0.3,0.6\n"))
+    assert problem == ("runs.csv, line 4: the header again (runs one after another, each with its header?): keep the "
+                       "first; start the others, and their rows of units, with '#'")
+    assert data.load(write(tmp_path, "runs.csv", "N,mu,nu\n120,0.5,0.6\n# N,mu,nu\n900,0.3,0.6\n")).N.tolist() == [
+        120, 900]
+    # nu under a header of the lab's own: the missing column's error names the columns left out.
+    problems = problems_of(data.load, write(tmp_path, "phi.csv", "N,\u03a6 [%],mu\n120,37.5,0.5\n900,37.5,0.3\n"))
+    assert problems[:2] == ["phi.csv: missing required column 'nu'",
+                            "(columns left out (not in the schema): '\u03a6 [%]': is one the missing column? map it: "
+                            "--column NAME=HEADER, or columns={NAME: HEADER})"]
+    assert data.load(tmp_path / "phi.csv", columns={"nu": "\u03a6 [%]"}).nu.tolist() == [0.375] * 2

@@ -258,8 +258,8 @@ def _real(cell, text):
         shown = cell.strip()
         if not shown:
             return None, None, "empty cell"
-        if NUMBER.fullmatch(shown):
-            return float(shown), shown, None
+        if NUMBER.fullmatch(number := shown.replace("\u2212", "-")):  # typesetting's minus sign, U+2212
+            return float(number), shown, None
         hint = (f" (a decimal comma: write {shown.replace(',', '.')}; decimal commas are read only in files "
                 "separated by semicolons or tabs)" if DECIMAL_COMMA.fullmatch(shown) else
                 f" (digits grouped by '_': write {shown.replace('_', '')})"

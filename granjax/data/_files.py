@@ -143,9 +143,12 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
     names, header_units, header_notes, problems = read_header(
         name, at(header), _split(at, header, header_text, delimiter), columns, ignore)
     problems = problems or column_problems(name, [column for column in names if column])
+    # Not where the user left a column out; a header that names no column is more likely a title.
+    missing = any(problem.startswith(f"{name}: missing") for problem in problems) and not set(ignore) & set(KNOWN_COLUMNS)
+    problems += [f"({note}: is one the missing column? map it: --column NAME=HEADER, or columns={{NAME: HEADER}})"
+                 for note in header_notes] * (missing and any(names))
     problems += [f"(read as the header: {at(header)}, {header_text.strip()[:60]!r}; a title row above the header? "
-                 "start it with '#')"] * (any(problem.startswith(f"{name}: missing") for problem in problems)
-                                          and not set(ignore) & set(KNOWN_COLUMNS))  # not where the user left one out
+                 "start it with '#')"] * missing
     body, first = text[start:], header + 1
     # A label can start with '#' (run #3: a note says so); a row of the header's cells whose first is '#' alone is one.
     among = [match for match in (_COMMENT.finditer(body) if "#" in body else ()) if match[1].lstrip(" ")[:1] != delimiter
@@ -184,6 +187,10 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
         raise DataError([f"{at(first + body.count(chr(10), 0, grouped.start()))}: {grouped[1]!r} has a thousands "
                          "separator or a decimal point, and no other number says which: write "
                          f"{grouped[1].replace('.', '')} for a thousands separator, or {grouped[1]}0 for a decimal point"])
+    again = ("\n" + body).find("\n" + (bare := header_text.strip()))  # str.find, not a regex: it reads every row
+    if again >= 0 and not body[again + len(bare):body.find("\n", again) % (len(body) + 1)].strip():
+        raise DataError([f"{at(first + body.count(chr(10), 0, again))}: the header again (runs one after another, each "
+                         "with its header?): keep the first; start the others, and their rows of units, with '#'"])
     table, line = _rows(name, at, body, first, delimiter, names, numeric, decimal)
     if delimiter != "," and any(table[names[k]].dtype.kind == "U" for k in numeric):
         _decimal_commas(name, place, table, line, [names[k] for k in numeric])

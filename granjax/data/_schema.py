@@ -91,6 +91,7 @@ def registry():
 
     units = pint.UnitRegistry()
     units.define("@alias revolution = rev")  # rev/min and U/min (German; U read as rev): a rotation speed
+    units.define("@alias percent = pct")  # else pico-carats, a mass
     return units
 
 

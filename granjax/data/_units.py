@@ -6,6 +6,7 @@ from ._schema import PLAUSIBLE_RANGES, SI_UNITS, SLIPS, WHOLE_COLUMN, registry
 
 _PURE = ("", "-", "1")  # a pure number's unit as labs write it (pint reads '%' by itself, as 0.01)
 _MASS_FRACTION = re.compile(r"w/w|m/m|wt|mass|gew|weight|\bm?k?g\s*/\s*k?g\b", re.IGNORECASE)
+_VOLUME = re.compile(r"\bvol(?:ume)?\b\.?-?", re.IGNORECASE)  # vol%, Vol.-% (DIN), % vol: what nu is, a volume's
 
 
 def si_factors(name, units):
@@ -23,8 +24,9 @@ def si_factors(name, units):
             problems.append(f"{name}, column 'nu': {text!r} is a mass fraction, and nu the solids' volume fraction: "
                             "convert it by the densities, nu = (w/rho_p) / (w/rho_p + (1 - w)/rho_fluid)")
             continue
+        read = _VOLUME.sub("", text).strip() if column == "nu" else re.sub(r"\bU\b", "rev", text)
         try:
-            quantity = registry().Quantity(1.0, "dimensionless" if text in _PURE else re.sub(r"\bU\b", "rev", text))
+            quantity = registry().Quantity(1.0, "dimensionless" if read in _PURE else read)
         except Exception as error:  # pint's parser raises many kinds (AssertionError, TokenError, ...) on text
             problems.append(f"{name}, column {column!r}: pint cannot read the unit {text!r} ({type(error).__name__}"
                             f"{': ' + str(error) if str(error) else ''}); {expected}" + " (powers are written with ^: "
