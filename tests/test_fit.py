@@ -32,6 +32,18 @@ def test_agrees_with_scipy_least_squares_and_brentq(tmp_path, weighted):
     assert result.absolute_sigma is weighted
 
 
+def test_a_label_missing_on_some_rows_of_a_per_label_column_is_refused_with_its_lines():
+    """A spreadsheet's merged cells hold a label in their first row alone: the others would fit as a label ''."""
+    dataset = data.BagnoldData.from_arrays(N=[120.0, 340.0, 900.0, 2500.0], mu=[0.6, 0.4, 0.3, 0.25], nu=0.5,
+                                           fluid=["water", "", "glycerin", ""], name="merged.xlsx")
+    with pytest.raises(fit.FitError) as raised:
+        fit.Problem(dataset, per={"a": "fluid"})
+    assert str(raised.value) == (
+        "per: a = fluid: 2 row(s) have no 'fluid' label, where the others have one (line(s) 2, 4 of merged.xlsx): give "
+        "each its label (a spreadsheet's merged cells hold it in the first alone), or leave those rows out")
+    assert fit.Problem(dataset).names == ("eps", "a")
+
+
 def test_the_kernel_in_blocks_is_the_model_at_every_point():
     """Beyond one block of points (`_problem.BUCKET`) the kernel runs block by block: its residuals and its
     Jacobian are the model's, point for point, per-label copies and the padding's last block included."""

@@ -116,6 +116,12 @@ class Problem:
             if labels == ("",):
                 raise FitError(f"per: {name} = {per[name]}: the data have no {per[name]!r} labels to fit "
                                f"{name} per label")
+            if "" in labels:
+                lines = data.line[getattr(data, per[name]) == ""]
+                raise FitError(f"per: {name} = {per[name]}: {len(lines)} row(s) have no {per[name]!r} label, where the "
+                               f"others have one (line(s) {', '.join(map(str, lines[:5]))}{', ...' * (len(lines) > 5)} of "
+                               f"{data.path}): give each its label (a spreadsheet's merged cells hold it in the first "
+                               "alone), or leave those rows out")
             if len(labels) > MAX_LABELS:
                 raise FitError(f"per: {name} = {per[name]}: the data have {len(labels)} {per[name]!r} labels, more "
                                f"than the {MAX_LABELS} a fit with one {name} per label supports (its polish and "
