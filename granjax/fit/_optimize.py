@@ -41,7 +41,10 @@ dropped and the surface of the rest solved again; a polish that stalls on the su
 further point at its onset (along a coordinate still free) takes that constraint in: the
 active-set method. optax has no constrained minimizer for a surface that is not a box, hence
 this step. Beyond `SEPARABLE_POLISH` coordinates a surface, like the whole space, is first
-solved by scipy's ``least_squares`` in its free coordinates.
+solved by scipy's ``least_squares`` in its free coordinates. Where no surface passes (many
+points near their onsets crease chi^2 all over, and each crease stops a descent along the
+gradient), scipy's Nelder-Mead, which uses no gradient, takes the stalled end on, and the
+polish follows from where it stops (`past_the_stall`).
 """
 
 from __future__ import annotations
@@ -55,6 +58,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 from scipy.optimize import least_squares
+from scipy.optimize import minimize as scipy_minimize
 from scipy.sparse import csr_matrix
 
 from ._kinks import at_onset, on_surface
@@ -63,9 +67,9 @@ from ._result import CONDITION_LIMIT, Status
 from ._scan import SCAN_POINTS
 from ._statistics import LEVELS, delta_chi2_threshold
 
-__all__ = ["MAX_ITERATIONS", "PATIENCE", "SEEDS", "TOLERANCE", "Polished", "gauss_newton", "least_squares_first",
-           "least_squares_polish", "minimize", "minimum_on_kinks", "normal_equations", "polish", "prepare",
-           "threshold_95"]
+__all__ = ["MAX_ITERATIONS", "PATIENCE", "SEARCHED_POINTS", "SEEDS", "TOLERANCE", "Polished", "gauss_newton",
+           "least_squares_first", "least_squares_polish", "minimize", "minimum_on_kinks", "normal_equations",
+           "past_the_stall", "polish", "prepare", "threshold_95"]
 
 TOLERANCE = 1e-8
 """Converged when the estimated distance to the optimum is below this many standard errors."""
@@ -429,9 +433,57 @@ def polish(problem, seeds, optimizer="lbfgs", max_iterations=None, tolerance=TOL
     if not finite:
         return ends
     lowest = min(finite)
-    return [(minimum_on_kinks(problem, end, tolerance) or end)
+    return [past_the_stall(problem, end, tolerance)
             if end.status is Status.STALLED and end.chi2 - lowest <= 2 * threshold_95(problem, lowest) else end
             for end in ends]
+
+
+SEARCHED_POINTS = 10_000
+"""Up to this many points a stall is searched past, here by Nelder-Mead, and in the profile's inner problem from a
+scan and past the creases (``granjax.fit._profile``): chi^2 of many points near their onsets is creased all over,
+each crease one point's share of chi^2, which falls as 1/n; beyond, each search costs kernel calls on every point
+(benchmarks/crease_probe.py measures the intervals' ends with and without the searches, and the time)."""
+STALL_SIMPLEX = 10.0
+"""Nelder-Mead's first simplex spans this many conditional standard errors (1/|dr/dz_j|) along each coordinate."""
+STALL_RESOLUTION = 1e-3
+"""Nelder-Mead stops once its simplex lies within this many conditional standard errors: the polish that follows
+locates the optimum to the tolerance."""
+STALL_EVALUATIONS = 1000
+
+
+def past_the_stall(problem, end, tolerance, held=None):
+    """A stalled end on the kink surface it stalled on (`minimum_on_kinks`, with no coordinate ``held``); else, up
+    to `SEARCHED_POINTS` points and `SEPARABLE_POLISH` coordinates, taken on by scipy's Nelder-Mead in the free
+    coordinates and polished again there: chi^2 of many points near their onsets is creased all over, and a descent
+    along its gradient stops at each crease it meets, where a simplex, which uses no gradient, steps over it. The
+    lower of that and ``end``."""
+    on_kink = minimum_on_kinks(problem, end, tolerance) if held is None else None
+    if on_kink is not None or len(problem.points) > SEARCHED_POINTS or problem.k > SEPARABLE_POLISH:
+        return on_kink or end
+    free = np.ones(problem.k, bool) if held is None else np.isnan(held)
+    # In conditional standard errors (1/|dr/dz_j|) from the stall: the simplex needs only to reach the basin.
+    column = np.sqrt(np.einsum("nk,nk->k", end.J, end.J))[free]
+    unit = np.where(np.isfinite(column) & (column > 0), 1 / np.where(column > 0, column, 1.0), 0.1)
+
+    def moved_by(u):
+        z = end.z.copy()
+        z[free] += u * unit
+        return z
+
+    def chi2(u):
+        r, _ = problem.evaluate(moved_by(u)[None])
+        return float(r[0] @ r[0]) if np.all(np.isfinite(r)) else np.inf
+
+    with np.errstate(all="ignore"):
+        found = scipy_minimize(chi2, np.zeros(free.sum()), method="Nelder-Mead", options=dict(
+            initial_simplex=np.vstack([np.zeros(free.sum()), STALL_SIMPLEX * np.eye(free.sum())]),
+            xatol=STALL_RESOLUTION, fatol=np.inf, maxfev=STALL_EVALUATIONS))
+    if not found.fun < end.chi2:
+        return end
+    [moved] = minimize(problem, moved_by(found.x)[None], held=None if held is None else held[None], tolerance=tolerance)
+    if held is None and moved.status is Status.STALLED:
+        moved = minimum_on_kinks(problem, moved, tolerance) or moved
+    return moved if moved.chi2 < end.chi2 else end
 
 
 SEPARABLE_POLISH = 4
