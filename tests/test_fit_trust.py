@@ -184,6 +184,39 @@ def test_the_profile_beyond_the_scans_points_finds_a_far_valley_and_passes_a_cre
             assert rise == pytest.approx(threshold, abs=3e-6), (name, end)
 
 
+def test_ten_thousand_points_near_their_onsets_reach_the_brute_force_optimum_and_profile():
+    """10,000 points with N only up to 300 (seed 7 of benchmarks/crease_probe.py): chi^2 is creased all over, and
+    each crease stops a descent along the gradient. From every seed the polish stalled short of the valley at
+    eps = 0.82 (a simplex takes it on); the inner minimum at a = 16.1 lies where the optimum's tangent does not
+    lead (the optimum moved alone does); along a's profile the minimum followed inside a bracket jumps to eps = 1,
+    and the root there is no end (searched afresh, the profile is below the threshold, and the march goes on)."""
+    rng = np.random.default_rng(7)
+    eps, a, noise = rng.uniform(0.5, 0.99), rng.uniform(1.0, 20.0), rng.uniform(0.02, 0.05)
+    n = 10_000
+    N, nu = np.exp(rng.uniform(np.log(10.0), np.log(300.0), n)), rng.uniform(0.4, 0.6, n)
+    mu = np.asarray(granjax.mu(N, eps, a, nu))
+    result = quiet_fit({"N": N, "mu": mu + noise * mu * rng.standard_normal(n), "nu": nu, "mu_err": noise * mu},
+                       intervals=False)
+    problem = result.search.problem
+    lowest, _ = brute_force.global_minimum(problem, per_axis=60, polish=4)
+    assert result.converged and result.chi2 == pytest.approx(lowest, rel=1e-12)
+
+    def brute_profile(value):
+        z = problem.unconstrained([result["eps"], value])
+        grid = np.linspace(-12.0, 40.0, 4001)
+        k = int(np.argmin(brute_force.chi2(problem, np.column_stack([grid, np.full(len(grid), z[1])]))))
+        return brute_force.profile_value(problem, 1, z[1], window=(grid[max(k - 1, 0)], grid[min(k + 1, 4000)]))
+
+    np.testing.assert_allclose(fit.profile(result, "a", [16.1, 4.83]), [brute_profile(16.1), brute_profile(4.83)],
+                               rtol=1e-12)
+    level = {"68.27%": fit.LEVELS["68.27%"]}
+    found, _, lower = _profile.profile_intervals(result, levels=level, names=["a"])
+    threshold = fit.delta_chi2_threshold(fit.LEVELS["68.27%"], n, result.chi2, result.absolute_sigma)
+    assert lower is None
+    for end in found["a"]["68.27%"]:
+        assert brute_profile(end) - result.chi2 == pytest.approx(threshold, abs=1e-6), end
+
+
 def _assert_ends_match(result):
     """Every interval end against the brute-force profile's crossing; returns those crossings (natural units)."""
     problem = brute_force.widened(result.search.problem)
@@ -452,8 +485,8 @@ def test_a_fit_that_runs_a_towards_zero_says_so():
     with pytest.warns(RuntimeWarning):
         result = fit.fit(dataset)
     assert not result.trusted and result.values["a"] < 1e-3
-    assert any(line.startswith("a = ") and "lies outside the global scan's range (0.001 to 1000), and the fit was "
-               "still moving it towards 0" in line for line in result.problems), result.problems
+    assert any(line.startswith("a = ") and "ends on the edge of its range (0, inf), a bound the physics does not "
+               "have, so no optimum" in line for line in result.problems), result.problems
 
 
 def test_every_point_below_its_onset_says_the_data_say_nothing_there():

@@ -6,12 +6,14 @@ confidence level ends where P first crosses the level's threshold (``granjax.fit
 on each side of the optimum.
 
 - The inner minimum is the fit's own minimizer (``granjax.fit._optimize.minimize``, the
-  coordinate held). At each point of the march it starts from the previous point's minimum,
-  from the optimum, and, since the N0 clamp can make chi^2 multimodal along the others, from
-  the deepest points of the global scan (``granjax.fit._scan``, on the fit's subset of
-  `SCAN_POINTS` points) with the coordinate held; and it is probed past the creases beside it
-  (`CREASE_STEPS`). Beyond `SEARCHED_POINTS` points the inner problem is one smooth valley, and
-  the previous point's minimum alone starts it. Inside a bracket it starts from the previous
+  coordinate held). At each point of the march it starts from the previous point's minimum
+  and from the optimum, each moved to the held value along the profile's tangent and alone,
+  and, since the N0 clamp can make chi^2 multimodal along the others, from the deepest points
+  of the global scan (``granjax.fit._scan``, on the fit's subset of `SCAN_POINTS` points) with
+  the coordinate held; it is probed past the creases beside it (`CREASE_STEPS`), and taken on
+  by Nelder-Mead where it stalls (``granjax.fit._optimize.past_the_stall``). Beyond
+  `SEARCHED_POINTS` points the inner problem is one smooth valley, and the previous point's
+  minimum alone starts it. Inside a bracket it starts from the previous
   evaluation's minimum and from every distinct minimum found at the bracket's two ends: a valley
   that is the lowest somewhere inside is one of these (beyond `SEARCHED_POINTS` points, from the
   inside end's: a try far out can leave the previous evaluation's minimum on a plateau, a -> 0).
@@ -26,7 +28,11 @@ on each side of the optimum.
   says so.
 - Each bracket is closed by ``scipy.optimize.toms748`` on the host, to `X_TOLERANCE` in x, on
   the signed root sign(P) |P|^(1/2) - threshold^(1/2): where the profile is quadratic it is
-  linear in x, and the root finder's interpolation lands on the end in a step or two.
+  linear in x, and the root finder's interpolation lands on the end in a step or two. Inside
+  a bracket the inner minimum is followed from its ends' minima, and can leave one valley for
+  another: toms748 then closes on that jump. So, up to `SEARCHED_POINTS` points, the inner
+  minimum is searched afresh at each root; where P there is below the threshold, the march
+  goes on from it, searched at each step, and toms748 closes the bracket it then finds.
 
 A P that is not finite is never read as a bound: that end is None and a note says why. A P
 below zero means a lower chi^2 than the fit's: `profile_intervals` returns that point, and
@@ -50,8 +56,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import root, toms748
 
-from ._optimize import SEPARABLE_POLISH, minimize
-from ._result import physical_bound
+from ._optimize import SEARCHED_POINTS, SEPARABLE_POLISH, TOLERANCE, minimize, past_the_stall
+from ._result import Status, physical_bound
 from ._scan import SCAN_POINTS, scan
 from ._statistics import LEVELS, delta_chi2_threshold
 
@@ -80,13 +86,6 @@ CREASE_STEPS = (0.01, 0.03, 0.1, 0.3, 1.0)
 """An inner minimum is probed this many conditional standard errors (1/|dr/dz_o|) to either side along each other
 coordinate o: a concave crease of chi^2, where a point crosses its onset N0, can hold a shallow local minimum a
 fraction of a standard error beside the inner one, and a local method stays in it."""
-SEARCHED_POINTS = 10_000
-"""Up to this many points the inner problem is searched beyond its warm start: from the deepest points of a scan
-of the fit's subset of `SCAN_POINTS` points with the coordinate held (the N0 clamp can leave a second valley far
-along the others, and a joint end in the first is then checked by that search), and past the creases beside its
-minimum (`CREASE_STEPS`). Beyond, it is taken as one smooth valley, as a crease's depth, one point's share of
-chi^2, falls as 1/n, and each search costs kernel calls on every point (benchmarks/crease_probe.py measures the
-ends with and without the search, and the time)."""
 CREASE_PASSES = 4
 """At most this many polishes past a crease per inner minimum: each lowers chi^2, and a bound ends it."""
 
@@ -130,7 +129,9 @@ def _inner(problem, best, index, x, warm, valleys=None, tangents=None):
     tangents = np.eye(problem.k) if tangents is None else tangents
     starts, rows = [], []
     for row, (j, value) in enumerate(zip(index, x)):
-        moved = [z + (value - z[j]) * tangents[j] for z in [warm[row]] + ([best] if search else [])]
+        # Far from the optimum its tangent can point into another valley: the warm start also moves alone.
+        moved = [z + (value - z[j]) * along for z in [warm[row]] + ([best] if search else [])
+                 for along in [tangents[j]] + [np.eye(problem.k)[j]] * search]
         candidates = moved + ([] if search else list(valleys[row]))
         if search and len(problem.points) <= SEARCHED_POINTS:
             found = list(scan(problem.spread(SCAN_POINTS), best, INNER_SEEDS + 1, hold=(j, value),
@@ -165,6 +166,11 @@ def _inner(problem, best, index, x, warm, valleys=None, tangents=None):
             if not ends[-1].chi2 < ends[position].chi2:
                 break
             position = pick[row] = len(ends) - 1
+        if ends[position].status is Status.STALLED:
+            ends.append(past_the_stall(problem, ends[position], TOLERANCE, kept[0]))
+            rows = np.append(rows, row)
+            if ends[-1].chi2 < ends[position].chi2:
+                pick[row] = len(ends) - 1
     chi2 = np.array([end.chi2 if np.isfinite(end.chi2) else np.inf for end in ends])
     Z, lowest = np.array([ends[position].z for position in pick]), chi2[pick]
     minima = [[] for _ in index]
@@ -305,8 +311,9 @@ def profile_intervals(result, levels=LEVELS, names=None):
     def P(s, t, warm, valleys):
         # In a smooth valley the bracket's inside minimum is the one other start: a try far out can leave the warm
         # start on a plateau (a -> 0, where mu no longer depends on a) that the next try cannot leave.
-        known = valleys[:1] if smooth_valley and not searched else valleys
-        Z, chi2, _ = _inner(problem, best, [index[s]], [best[index[s]] + side[s] * t], warm[None], [known], tangents)
+        # valleys None: the inner minimum searched (`_inner`).
+        known = None if valleys is None else [valleys[:1] if smooth_valley and not searched else valleys]
+        Z, chi2, _ = _inner(problem, best, [index[s]], [best[index[s]] + side[s] * t], warm[None], known, tangents)
         if chi2[0] - chi2_min < lower_limit:
             raise _Lower(Z[0])
         return chi2[0] - chi2_min, Z[0]
@@ -372,7 +379,7 @@ def profile_intervals(result, levels=LEVELS, names=None):
         for (s, level), (inside, outside, start, known) in sorted(brackets.items(), key=lambda item: item[0]):
             if (s, level) in ends:
                 continue
-            warm_start = [start]
+            warm_start, known = [start], list(known)
 
             def excess(t, s=s, level=level, known=known):
                 if (s, t) in marched:
@@ -384,9 +391,29 @@ def profile_intervals(result, levels=LEVELS, names=None):
                 return np.sign(value) * np.sqrt(abs(value)) - np.sqrt(thresholds[level])
 
             scale = 1 + abs(best[index[s]])
-            t = toms748(excess, inside, outside, xtol=X_TOLERANCE * scale, rtol=4 * np.finfo(float).eps) \
-                if inside < outside else outside
-            ends[(s, level)] = best[index[s]] + side[s] * t
+            while True:
+                t = toms748(excess, inside, outside, xtol=X_TOLERANCE * scale, rtol=4 * np.finfo(float).eps) \
+                    if inside < outside else outside
+                if not searched:
+                    break
+                # The inner minimum followed from the bracket's ends can leave one valley for another inside it, and
+                # toms748 then closes on the jump: searched afresh at the root, P decides. Below the threshold there,
+                # the march goes on from it, searched at each step, and toms748 closes the bracket it then finds.
+                value, z = P(s, t, warm_start[0], None)
+                if value >= thresholds[level] - max(1e-6 * thresholds[level], problem.chi2_rounding(result.residuals)):
+                    break
+                while value < thresholds[level] and t < REACH:
+                    marched[(s, t)], inside, warm_start[0] = value, t, z
+                    known.append(z)
+                    t = t + step * unit_z[s] if t < FINE_RANGE * unit_z[s] else t * GROWTH
+                    value, z = P(s, t, z, None)
+                if value < thresholds[level]:
+                    t, offset[s] = None, max(offset[s], t)  # past REACH: a physical bound closes it (below)
+                    break
+                marched[(s, t)], outside = value, t
+                known.append(z)
+            if t is not None:
+                ends[(s, level)] = best[index[s]] + side[s] * t
         # A profile below a threshold out to a bound the physics allows (eps = 1) ends there: the interval is
         # closed by the bound, as it is for an optimum on it (`granjax.fit._bound`).
         for s, (j, sign) in enumerate(searches):
