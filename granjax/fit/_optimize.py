@@ -449,6 +449,7 @@ STALL_RESOLUTION = 1e-3
 """Nelder-Mead stops once its simplex lies within this many conditional standard errors: the polish that follows
 locates the optimum to the tolerance."""
 STALL_EVALUATIONS = 1000
+"""Nelder-Mead's evaluations of chi^2 at most, one kernel call each."""
 
 
 def past_the_stall(problem, end, tolerance, held=None):
