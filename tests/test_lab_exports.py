@@ -641,7 +641,7 @@ def test_volume_percents_a_minus_sign_a_header_again_and_a_left_out_column_besid
     minus = data.load(write(tmp_path, "minus.csv", "N,mu,nu,mu_err\n120,0.5,0.6,2e\u22122\n900,0.3,0.6,2e-2\n"))
     assert minus.mu_err.tolist() == [0.02, 0.02]
     # Runs written one after another, each with its header (and units row): one error, at the second header.
-    [problem] = problems_of(data.load, write(tmp_path, "runs.csv", "N,mu,nu\n-,-,-\n120,0.5,0.6\nN,mu,nu \n-,-,-\n"
+    [problem] = problems_of(data.load, write(tmp_path, "runs.csv", "N,mu,nu\n-,-,-\n120,0.5,0.6\n  N,mu,nu \n-,-,-\n"
                                                                      "900,0.3,0.6\n"))
     assert problem == ("runs.csv, line 4: the header again (runs one after another, each with its header?): keep the "
                        "first; start the others, and their rows of units, with '#'")

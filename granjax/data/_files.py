@@ -187,8 +187,9 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
         raise DataError([f"{at(first + body.count(chr(10), 0, grouped.start()))}: {grouped[1]!r} has a thousands "
                          "separator or a decimal point, and no other number says which: write "
                          f"{grouped[1].replace('.', '')} for a thousands separator, or {grouped[1]}0 for a decimal point"])
-    again = ("\n" + body).find("\n" + (bare := header_text.strip()))  # str.find, not a regex: it reads every row
-    if again >= 0 and not body[again + len(bare):body.find("\n", again) % (len(body) + 1)].strip():
+    again = body.find(bare := header_text.strip())  # str.find, not a regex: it reads every row
+    if again >= 0 and not body[body.rfind("\n", 0, again) + 1:again].strip() and not body[
+            again + len(bare):body.find("\n", again) % (len(body) + 1)].strip():
         raise DataError([f"{at(first + body.count(chr(10), 0, again))}: the header again (runs one after another, each "
                          "with its header?): keep the first; start the others, and their rows of units, with '#'"])
     table, line = _rows(name, at, body, first, delimiter, names, numeric, decimal)
