@@ -331,6 +331,11 @@ def profile_intervals(result, levels=LEVELS, names=None):
             if end is not None:
                 ends[(s, level)] = end
     step = LARGE_STEP if smooth_valley else FINE_STEP
+
+    def further(t, unit):
+        # The march's next point out, ``unit`` the move in z of one standard error.
+        return np.where(t < FINE_RANGE * unit, t + step * unit, np.maximum(t * GROWTH, FINE_RANGE * unit))
+
     brackets = {}  # (search, level) -> (t inside, t outside, warm start, the minima at both ends)
     marched = {(s, 0.0): 0.0 for s in range(len(searches))}  # (search, t) -> P: toms748 asks for its bracket's ends
     notes, disconnected = [], set()
@@ -346,8 +351,7 @@ def profile_intervals(result, levels=LEVELS, names=None):
         while active.any():
             live = np.flatnonzero(active)
             scale = unit_z[live]
-            offset[live] = np.where(offset[live] < FINE_RANGE * scale, offset[live] + step * scale,
-                                    np.maximum(offset[live] * GROWTH, FINE_RANGE * scale))
+            offset[live] = further(offset[live], scale)
             Z, chi2, minima = _inner(problem, best, index[live], best[index[live]] + side[live] * offset[live],
                                      warm[live], None if searched else [[] for _ in live], tangents)
             delta = chi2 - chi2_min
@@ -405,7 +409,7 @@ def profile_intervals(result, levels=LEVELS, names=None):
                 while value < thresholds[level] and t < REACH:
                     marched[(s, t)], inside, warm_start[0] = value, t, z
                     known.append(z)
-                    t = t + step * unit_z[s] if t < FINE_RANGE * unit_z[s] else t * GROWTH
+                    t = float(further(t, unit_z[s]))
                     value, z = P(s, t, z, None)
                 if value < thresholds[level]:
                     t, offset[s] = None, max(offset[s], t)  # past REACH: a physical bound closes it (below)
