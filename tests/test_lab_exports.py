@@ -379,6 +379,64 @@ def test_granjax_fit_compare_and_sample_take_columns_units_and_ignore_with_a_pat
         fit.fit({"N": [1.0, 2.0], "mu": [0.5, 0.4], "nu": 0.4}, columns={"N": "x"})
 
 
+def opendocument(path, rows, hidden=(), name="Tabelle1"):
+    """A minimal .ods of one sheet of ``rows``, those numbered (from 1) in ``hidden`` collapsed, as LibreOffice hides
+    a row."""
+    import zipfile
+
+    def cell(value):
+        if isinstance(value, str):
+            return f'<table:table-cell office:value-type="string"><text:p>{value}</text:p></table:table-cell>'
+        return f'<table:table-cell office:value-type="float" office:value="{value!r}"/>'
+
+    body = "".join("<table:table-row%s>%s</table:table-row>" % (' table:visibility="collapsed"' * (k in hidden),
+                                                               "".join(map(cell, row))) for k, row in enumerate(rows, 1))
+    namespaces = " ".join(f'xmlns:{prefix}="urn:oasis:names:tc:opendocument:xmlns:{prefix}:1.0"'
+                          for prefix in ("office", "table", "text"))
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("mimetype", "application/vnd.oasis.opendocument.spreadsheet", zipfile.ZIP_STORED)
+        archive.writestr("META-INF/manifest.xml", (
+            '<manifest:manifest xmlns:manifest="urn:oasis:names:tc:opendocument:xmlns:manifest:1.0" '
+            'manifest:version="1.2"><manifest:file-entry manifest:full-path="/" manifest:media-type='
+            '"application/vnd.oasis.opendocument.spreadsheet"/><manifest:file-entry manifest:full-path="content.xml" '
+            'manifest:media-type="text/xml"/></manifest:manifest>'))
+        archive.writestr("content.xml", f'<office:document-content {namespaces} office:version="1.2"><office:body>'
+                         f'<office:spreadsheet><table:table table:name="{name}">{body}</table:table>'
+                         "</office:spreadsheet></office:body></office:document-content>")
+
+
+def test_hidden_rows_that_hold_data_are_an_error_and_hidden_sheets_are_passed_over(tmp_path):
+    """A lab hides the runs it leaves out (by hand, or by a filter): reading them, or not, would be a guess."""
+    openpyxl = pytest.importorskip("openpyxl")
+    rows = [["# Rheometer"], ["N", "mu", "nu"], [100, 0.5, 0.4], [200, 0.45, 0.4], ["# run 3 repeated"], [],
+            [300, 0.4, 0.4], [400, 0.38, 0.4]]
+    book = openpyxl.Workbook()
+    for row in rows:
+        book.active.append(row)
+    for number in (1, 5, 6):  # a comment row and a blank one hidden: no data in them
+        book.active.row_dimensions[number].hidden = True
+    calculations = book.create_sheet("Rechnung", 0)
+    calculations["A1"] = "intermediate values"
+    calculations.sheet_state = "hidden"
+    book.save(tmp_path / "shown.xlsx")
+    shown = data.load(tmp_path / "shown.xlsx")
+    assert shown.N.tolist() == [100, 200, 300, 400] and shown.comments == ("Rheometer", "run 3 repeated")
+    with pytest.raises(data.DataError, match="sheet 'Rechnung', row 1, 'intermediate values'"):
+        data.load(tmp_path / "shown.xlsx", sheet="Rechnung")  # a hidden sheet named is read
+    for number in (4, 7, 8):
+        book["Sheet"].row_dimensions[number].hidden = True
+    book.save(tmp_path / "hidden.xlsx")
+    assert problems_of(data.load, tmp_path / "hidden.xlsx") == [
+        "hidden.xlsx, sheet 'Sheet', rows 4, 7, 8: hidden (or filtered out), and holding data: granjax reads what a "
+        "sheet holds, not what it shows; show the rows to fit them, or delete them to leave them out"]
+    opendocument(tmp_path / "shown.ods", rows, hidden={1, 6})
+    assert data.load(tmp_path / "shown.ods").N.tolist() == [100, 200, 300, 400]
+    opendocument(tmp_path / "hidden.ods", rows, hidden={3})
+    assert problems_of(data.load, tmp_path / "hidden.ods") == [
+        "hidden.ods, sheet 'Tabelle1', row 3: hidden (or filtered out), and holding data: granjax reads what a "
+        "sheet holds, not what it shows; show the rows to fit them, or delete them to leave them out"]
+
+
 def test_spreadsheets_are_located_by_sheet_row_and_column(files, tmp_path, monkeypatch):
     openpyxl = pytest.importorskip("openpyxl")
     book = openpyxl.load_workbook(files["xlsx"])

@@ -327,7 +327,10 @@ def _spreadsheet(path, name, sheet, **options):
                          "(or pip install python-calamine)"]) from None
     except Exception as error:  # the engine's own error kinds, for a file that is no spreadsheet
         raise DataError([f"{name}: cannot be read as a spreadsheet ({type(error).__name__}: {error})"]) from None
-    chosen, others = (book.sheet_names[0], book.sheet_names[1:]) if sheet is None else (sheet, [])
+    # By default the first sheet the workbook shows: a hidden one holds what its author keeps out of view.
+    shown = [meta.name for meta in book.book.sheets_metadata if meta.visible == type(meta.visible).Visible]
+    chosen = (shown or book.sheet_names)[0] if sheet is None else sheet
+    others = [other for other in book.sheet_names if other != chosen] if sheet is None else []
     if chosen not in book.sheet_names:
         raise DataError([f"{name}: no sheet {sheet!r}; its sheets are {', '.join(map(repr, book.sheet_names))}"])
     grid = pandas.read_excel(book, sheet_name=chosen, header=None, dtype=object).to_numpy(dtype=object)
@@ -339,7 +342,8 @@ def _spreadsheet(path, name, sheet, **options):
     if point == "." and (ambiguous := [text for text in texts if _THOUSANDS.fullmatch(text)]):
         raise DataError([f"{name}, sheet {chosen!r}: the text cell {ambiguous[0]!r} has a thousands separator or a "
                          "decimal comma, and no other cell says which; enter it as a number"])
-    for row in grid:
+    hidden, held = _hidden_rows(path, chosen), []
+    for number, row in enumerate(grid, 1):
         # repr keeps every float exact; a whole number, a run id say, is shown as the sheet shows it (7, not 7.0).
         cells = ["" if pandas.isna(cell) else format_value(cell).replace(".", point) if isinstance(cell, numbers.Real)
                  and not isinstance(cell, bool) else " ".join(str(cell).splitlines()) for cell in row]  # TRUE: text, not 1
@@ -348,6 +352,14 @@ def _spreadsheet(path, name, sheet, **options):
         # A text cell is data: one that starts with '#' is a comment only alone on its row.
         quoting = csv.QUOTE_ALL if cells and cells[0].lstrip().startswith("#") and any(cells[1:]) else csv.QUOTE_MINIMAL
         csv.writer(lines, delimiter="\t", lineterminator="\n", quoting=quoting).writerow(cells)
+        # A hidden or filtered-out row is often a run the lab left out: fitting it, or not, would be a guess.
+        if number in hidden and cells and (quoting == csv.QUOTE_ALL or not cells[0].lstrip().startswith("#")):
+            held.append(str(number))
+    if held:
+        raise DataError([f"{name}, sheet {chosen!r}, row{'s' * (len(held) > 1)} {', '.join(held[:8])}"
+                         f"{', ...' * (len(held) > 8)}: hidden (or filtered out), and holding data: granjax reads "
+                         "what a sheet holds, not what it shows; show the rows to fit them, or delete them to leave "
+                         "them out"])
     try:
         return _text(name, path, lines.getvalue(), [], place=f"sheet {chosen!r}, row", delimiter="\t", **options)
     except DataError as error:  # from the first sheet of several, perhaps the wrong one: the others named
@@ -356,3 +368,39 @@ def _spreadsheet(path, name, sheet, **options):
                                           "--sheet or sheet= names one)"] * bool(others) + [
             "(as the reader gives them, a formula's error value (#DIV/0!, #N/A) and a formula never computed (a file "
             "that no spreadsheet program saved) read as empty cells)"] * empty) from None
+
+
+def _hidden_rows(path, sheet):
+    """The rows (from 1) that a sheet of an .xlsx, .xlsm or .ods hides, by hand or by a filter; none in an .xls."""
+    import zipfile
+    from xml.etree import ElementTree
+
+    hidden, number = set(), 0
+    if not zipfile.is_zipfile(path):
+        return hidden
+    with zipfile.ZipFile(path) as archive:
+        if "content.xml" in archive.namelist():  # OpenDocument: rows may repeat, a run of them in one element
+            table, content = "{urn:oasis:names:tc:opendocument:xmlns:table:1.0}", archive.read("content.xml")
+            rows = next(element for element in ElementTree.fromstring(content).iter(table + "table") if element.get(
+                table + "name") == sheet).iter(table + "table-row") if b"visibility=" in content else ()
+            for row in rows:
+                repeated = int(row.get(table + "number-rows-repeated", 1))
+                if row.get(table + "visibility", "visible") != "visible":
+                    hidden.update(range(number + 1, number + 1 + min(repeated, 2**20)))
+                number += repeated
+            return hidden
+        main, relation = "{http://schemas.openxmlformats.org/spreadsheetml/2006/main}", "{http://schemas." \
+            "openxmlformats.org/officeDocument/2006/relationships}id"
+        [key] = [element.get(relation) for element in ElementTree.fromstring(archive.read("xl/workbook.xml")).iter(
+            main + "sheet") if element.get("name") == sheet]
+        target = next(element.get("Target") for element in ElementTree.fromstring(archive.read(
+            "xl/_rels/workbook.xml.rels")) if element.get("Id") == key)
+        content = archive.read(target[1:] if target[0] == "/" else "xl/" + target)
+    # The XML is parsed only where some element hides: most sheets hide nothing, and a million rows take seconds.
+    for _, row in ElementTree.iterparse(io.BytesIO(content)) if re.search(rb'hidden="(1|true)"', content) else ():
+        if row.tag == main + "row":
+            number = int(row.get("r", number + 1))
+            if row.get("hidden") in ("1", "true"):
+                hidden.add(number)
+        row.clear()  # every element once read: a sheet of a million rows in little memory
+    return hidden
