@@ -194,7 +194,10 @@ def convergence(result, path, data=None) -> None:
     distance_axis.set_ylabel("distance to the optimum, standard errors")
     for axis, values, floor in ((loss_axis, excess, 1e-16), (distance_axis, distance, 1e-12)):
         if not np.isfinite(values).any():
-            axis.set_xlim(seconds.min() / 2, seconds.max() * 2)
+            # y not from the tolerance's line alone, a single value, whose limits would coincide; x as matplotlib
+            # widens one time, by a decade, where the other panel draws it.
+            axis.set_autoscaley_on(False)
+            axis.set_xlim(*axis.xaxis.get_major_locator().nonsingular(seconds.min(), seconds.max()))
             axis.set_ylim(floor, 1.0)
             axis.text(0.5, 0.5, "not finite at any iterate", transform=axis.transAxes, ha="center", fontsize=9)
         axis.set_xlabel("wall time since the polish began, s")
