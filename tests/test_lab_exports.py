@@ -407,6 +407,8 @@ def opendocument(path, rows, hidden=(), name="Tabelle1"):
 
 def test_hidden_rows_that_hold_data_are_an_error_and_hidden_sheets_are_passed_over(tmp_path):
     """A lab hides the runs it leaves out (by hand, or by a filter): reading them, or not, would be a guess."""
+    import zipfile
+
     openpyxl = pytest.importorskip("openpyxl")
     rows = [["# Rheometer"], ["N", "mu", "nu"], [100, 0.5, 0.4], [200, 0.45, 0.4], ["# run 3 repeated"], [],
             [300, 0.4, 0.4], [400, 0.38, 0.4]]
@@ -418,6 +420,7 @@ def test_hidden_rows_that_hold_data_are_an_error_and_hidden_sheets_are_passed_ov
     calculations = book.create_sheet("Rechnung", 0)
     calculations["A1"] = "intermediate values"
     calculations.sheet_state = "hidden"
+    book.create_chartsheet("Diagramm", 0)  # a chart sheet holds no cells: not among the sheets read
     book.save(tmp_path / "shown.xlsx")
     shown = data.load(tmp_path / "shown.xlsx")
     assert shown.N.tolist() == [100, 200, 300, 400] and shown.comments == ("Rheometer", "run 3 repeated")
@@ -429,6 +432,19 @@ def test_hidden_rows_that_hold_data_are_an_error_and_hidden_sheets_are_passed_ov
     assert problems_of(data.load, tmp_path / "hidden.xlsx") == [
         "hidden.xlsx, sheet 'Sheet', rows 4, 7, 8: hidden (or filtered out), and holding data: granjax reads what a "
         "sheet holds, not what it shows; show the rows to fit them, or delete them to leave them out"]
+    # Strict Open XML (Excel's "Strict Open XML Spreadsheet"), with namespaces of its own, and a row of zero height.
+    strict = [(b"http://schemas.openxmlformats.org/spreadsheetml/2006/main",
+               b"http://purl.oclc.org/ooxml/spreadsheetml/main"),
+              (b"http://schemas.openxmlformats.org/officeDocument/2006/relationships",
+               b"http://purl.oclc.org/ooxml/officeDocument/relationships"), (b'<row r="7" hidden="1"', b'<row r="7" ht="0"')]
+    with zipfile.ZipFile(tmp_path / "hidden.xlsx") as source, zipfile.ZipFile(tmp_path / "strict.xlsx", "w") as copy:
+        for part in source.namelist():
+            content = source.read(part)
+            for before, after in strict * part.startswith("xl/"):
+                content = content.replace(before, after)
+            copy.writestr(part, content)
+    assert problems_of(data.load, tmp_path / "strict.xlsx")[0].startswith(
+        "strict.xlsx, sheet 'Sheet', rows 4, 7, 8: hidden (or filtered out), and holding data")
     opendocument(tmp_path / "shown.ods", rows, hidden={1, 6})
     assert data.load(tmp_path / "shown.ods").N.tolist() == [100, 200, 300, 400]
     opendocument(tmp_path / "hidden.ods", rows, hidden={3})

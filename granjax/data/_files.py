@@ -328,12 +328,18 @@ def _spreadsheet(path, name, sheet, **options):
     except Exception as error:  # the engine's own error kinds, for a file that is no spreadsheet
         raise DataError([f"{name}: cannot be read as a spreadsheet ({type(error).__name__}: {error})"]) from None
     # By default the first sheet the workbook shows: a hidden one holds what its author keeps out of view.
-    shown = [meta.name for meta in book.book.sheets_metadata if meta.visible == type(meta.visible).Visible]
+    # (A chart sheet is not among the sheet names.)
+    shown = [meta.name for meta in book.book.sheets_metadata if meta.visible == type(meta.visible).Visible
+             and meta.name in book.sheet_names]
     chosen = (shown or book.sheet_names)[0] if sheet is None else sheet
     others = [other for other in book.sheet_names if other != chosen] if sheet is None else []
     if chosen not in book.sheet_names:
         raise DataError([f"{name}: no sheet {sheet!r}; its sheets are {', '.join(map(repr, book.sheet_names))}"])
-    grid = pandas.read_excel(book, sheet_name=chosen, header=None, dtype=object).to_numpy(dtype=object)
+    try:
+        grid = pandas.read_excel(book, sheet_name=chosen, header=None, dtype=object).to_numpy(dtype=object)
+    except Exception as error:  # the engine's own error kinds, for a sheet whose part is not where the index says
+        raise DataError([f"{name}: sheet {chosen!r} cannot be read ({type(error).__name__}: {error})"]) from None
+    hidden, held = _hidden_rows(name, path, chosen), []
     # Tabs, beside which a text cell's decimal comma (0,5) reads as one; the numbers then take the text's commas.
     lines = io.StringIO()
     texts = [cell.strip() for cell in grid.ravel() if isinstance(cell, str)]
@@ -342,7 +348,6 @@ def _spreadsheet(path, name, sheet, **options):
     if point == "." and (ambiguous := [text for text in texts if _THOUSANDS.fullmatch(text)]):
         raise DataError([f"{name}, sheet {chosen!r}: the text cell {ambiguous[0]!r} has a thousands separator or a "
                          "decimal comma, and no other cell says which; enter it as a number"])
-    hidden, held = _hidden_rows(path, chosen), []
     for number, row in enumerate(grid, 1):
         # repr keeps every float exact; a whole number, a run id say, is shown as the sheet shows it (7, not 7.0).
         cells = ["" if pandas.isna(cell) else format_value(cell).replace(".", point) if isinstance(cell, numbers.Real)
@@ -370,37 +375,50 @@ def _spreadsheet(path, name, sheet, **options):
             "that no spreadsheet program saved) read as empty cells)"] * empty) from None
 
 
-def _hidden_rows(path, sheet):
-    """The rows (from 1) that a sheet of an .xlsx, .xlsm or .ods hides, by hand or by a filter; none in an .xls."""
+def _hidden_rows(name, path, sheet):
+    """The rows (from 1) that a sheet of an .xlsx, .xlsm or .ods hides (by hand, a filter or a zero height); none in
+    an .xls. Elements are matched by their local names: Strict Open XML has namespaces of its own."""
+    import posixpath
     import zipfile
     from xml.etree import ElementTree
+
+    def local(key):
+        return key.rpartition("}")[2]
 
     hidden, number = set(), 0
     if not zipfile.is_zipfile(path):
         return hidden
     with zipfile.ZipFile(path) as archive:
-        if "content.xml" in archive.namelist():  # OpenDocument: rows may repeat, a run of them in one element
-            table, content = "{urn:oasis:names:tc:opendocument:xmlns:table:1.0}", archive.read("content.xml")
-            rows = next(element for element in ElementTree.fromstring(content).iter(table + "table") if element.get(
-                table + "name") == sheet).iter(table + "table-row") if b"visibility=" in content else ()
-            for row in rows:
-                repeated = int(row.get(table + "number-rows-repeated", 1))
-                if row.get(table + "visibility", "visible") != "visible":
+        parts = {part.lower(): part for part in archive.namelist()}  # Excel's part names ignore case
+        if "content.xml" in parts:  # OpenDocument: rows may repeat, a run of them in one element
+            content = archive.read(parts["content.xml"])
+            tables = ElementTree.fromstring(content).iter() if b"visibility" in content else ()
+            table = next((element for element in tables if local(element.tag) == "table" and any(
+                local(key) == "name" and value == sheet for key, value in element.items())), None)
+            for row in () if table is None else (row for row in table.iter() if local(row.tag) == "table-row"):
+                attributes = {local(key): value for key, value in row.items()}
+                repeated = int(attributes.get("number-rows-repeated", 1))
+                if attributes.get("visibility", "visible") != "visible":
                     hidden.update(range(number + 1, number + 1 + min(repeated, 2**20)))
                 number += repeated
             return hidden
-        main, relation = "{http://schemas.openxmlformats.org/spreadsheetml/2006/main}", "{http://schemas." \
-            "openxmlformats.org/officeDocument/2006/relationships}id"
-        [key] = [element.get(relation) for element in ElementTree.fromstring(archive.read("xl/workbook.xml")).iter(
-            main + "sheet") if element.get("name") == sheet]
-        target = next(element.get("Target") for element in ElementTree.fromstring(archive.read(
-            "xl/_rels/workbook.xml.rels")) if element.get("Id") == key)
-        content = archive.read(target[1:] if target[0] == "/" else "xl/" + target)
-    # The XML is parsed only where some element hides: most sheets hide nothing, and a million rows take seconds.
-    for _, row in ElementTree.iterparse(io.BytesIO(content)) if re.search(rb'hidden="(1|true)"', content) else ():
-        if row.tag == main + "row":
+        try:
+            [key] = [value for element in ElementTree.fromstring(archive.read(parts["xl/workbook.xml"])).iter()
+                     if local(element.tag) == "sheet" and element.get("name") == sheet
+                     for attribute, value in element.items() if local(attribute) == "id"]
+            target = next(element.get("Target") for element in ElementTree.fromstring(archive.read(
+                parts["xl/_rels/workbook.xml.rels"])) if element.get("Id") == key)
+            target = posixpath.normpath(target[1:] if target.startswith("/") else posixpath.join("xl", target))
+            content = archive.read(parts[target.lower()])
+        except (KeyError, ValueError, StopIteration, ElementTree.ParseError):
+            raise DataError([f"{name}: the part of sheet {sheet!r} is not where the workbook's index says (a "
+                             "damaged file? open it and save it again)"]) from None
+    # The XML is parsed only where it may hide a row: most sheets hide none, and a million rows take seconds.
+    for _, row in ElementTree.iterparse(io.BytesIO(content)) if re.search(rb"hidden|\bht\s*=\s*[\"']0*\.?0*[\"']",
+                                                                          content) else ():
+        if local(row.tag) == "row":
             number = int(row.get("r", number + 1))
-            if row.get("hidden") in ("1", "true"):
+            if row.get("hidden") in ("1", "true") or float(row.get("ht", 1)) == 0:
                 hidden.add(number)
         row.clear()  # every element once read: a sheet of a million rows in little memory
     return hidden
