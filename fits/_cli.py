@@ -81,7 +81,7 @@ def add_data_options(parser, default_data: pathlib.Path, default_out: pathlib.Pa
                         help="leave the file's column HEADER out, though it looks like a schema name (repeatable)")
     parser.add_argument("--encoding", help="the text file's encoding (default: UTF-8, UTF-16 with a byte-order "
                                            "mark, else cp1252)")
-    parser.add_argument("--sheet", help="the sheet of a spreadsheet (.xlsx, .ods) to read (default: the first)")
+    parser.add_argument("--sheet", help="the sheet of a spreadsheet (.xlsx, .ods) to read (default: the first not hidden)")
     parser.add_argument("--out", type=pathlib.Path, default=default_out, help="output folder, created if missing")
 
 

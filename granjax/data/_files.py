@@ -60,7 +60,8 @@ def load(path, nu_max: float = NU_MAX, columns: Mapping[str, str] | None = None,
 
     **Arguments:**
     - ``path``: text (UTF-8, UTF-16 with a byte-order mark, else cp1252), or a spreadsheet (`SPREADSHEETS`, the
-      ``excel`` extra). ``nu_max``: for nu's range and Eq. (8). ``encoding``: the text's; ``sheet``: the one to read.
+      ``excel`` extra). ``nu_max``: for nu's range and Eq. (8). ``encoding``: the text's; ``sheet``: the one to read
+      (default: the first not hidden; a hidden row that holds data is an error).
     - ``columns``: {schema name: the file's own header}, e.g. ``{"N": "Bagnold number"}``.
     - ``units``: {schema name: unit}, e.g. ``{"d": "mm"}``, read by pint, where the header (``d [mm]``) or a units
       row gives none (another there is a problem). A column without one is in SI.
