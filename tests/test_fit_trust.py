@@ -487,6 +487,33 @@ def test_a_fit_that_runs_a_towards_zero_says_so():
     assert not result.trusted and result.values["a"] < 1e-3
     assert any(line.startswith("a = ") and "ends on the edge of its range (0, inf), a bound the physics does not "
                "have, so no optimum" in line for line in result.problems), result.problems
+    assert result.cause.startswith("the data"), "however the search ended, the edge is the data's doing"
+
+
+def test_data_as_well_fitted_at_a_to_zero_as_anywhere_have_no_optimum():
+    """Six repeats at N = 1000 and at 2000, the same values at both: mu does not depend on N, which the model gives
+    only where e = eps at every St, as a -> 0. chi^2 there is the repeats' scatter about their mean, 35 exactly. In
+    z = log a the gradient vanishes on the way, and the polish converges where it comes to rest (a = 1e-7): the
+    profile, as low out at a = 1e-25, says that the optimum is the edge, which the physics does not have."""
+    mu = np.repeat([0.31, 0.32, 0.33, 0.34, 0.35, 0.36], 2)
+    dataset = data.BagnoldData.from_arrays(N=np.tile([1000.0, 2000.0], 6), mu=mu, nu=0.5, mu_err=0.01, name="flat")
+    with pytest.warns(RuntimeWarning, match="no result to trust"):
+        result = fit.fit(dataset)
+    scatter = np.sum((mu - mu.mean()) ** 2) / 0.01**2
+    assert scatter == pytest.approx(35.0, rel=1e-12) and result.chi2 == pytest.approx(scatter, rel=1e-12)
+    edge = np.asarray(granjax.mu(np.array([1000.0, 2000.0]), result["eps"], 1e-30, 0.5))
+    assert edge == pytest.approx(np.full(2, mu.mean()), rel=1e-6), "at the edge mu is constant, at the data's mean"
+    assert not result.trusted and result.identifiability is fit.Identifiability.ON_BOUND
+    assert any(line.startswith("a = ") and "the data push a to that edge, where the model has no optimum" in line
+               for line in result.problems), result.problems
+    assert result.cause.startswith("the data") and result.intervals["a"]["95%"][0] is None
+    # On the plateau above the onsets the polish stalls on its way to a -> 0: the cause is still the data's.
+    N = np.geomspace(1e4, 1e5, 8)
+    mu = [0.311324, 0.303585, 0.30375, 0.285252, 0.323496, 0.316871, 0.302981, 0.312973]
+    with pytest.warns(RuntimeWarning, match="likely cause: the data"):
+        stalled = fit.fit(data.BagnoldData.from_arrays(N=N, mu=mu, nu=0.5, mu_err=0.03 * np.array(mu), name="above"))
+    assert stalled.status is fit.Status.STALLED and stalled.identifiability is fit.Identifiability.ON_BOUND
+    assert stalled.cause.startswith("the data") and stalled["a"] < 1e-3
 
 
 def test_every_point_below_its_onset_says_the_data_say_nothing_there():

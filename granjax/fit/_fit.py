@@ -16,7 +16,7 @@ from ._errors import FitError
 from ._models import BARNOCKI_DAVIS, TYPICAL
 from ._optimize import MAX_ITERATIONS, SEEDS, TOLERANCE, polish, prepare, threshold_95
 from ._problem import Problem
-from ._profile import TANGENT, profile_intervals, tangent_rises, unresolved
+from ._profile import TANGENT, profile_intervals, runs_to_the_edge, tangent_rises, unresolved
 from ._bound import settle_on_bound
 from ._result import Identifiability, LocalMinimum, Status, build, heading_out
 from ._scan import SCAN_POINTS, relabelled, scan
@@ -110,7 +110,8 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
             found, interval_notes, lower = profile_intervals(result, names=_profiled(problem))
             if lower is None:
                 note = profile_note(result)
-                result = result.with_intervals(found, interval_notes + ([note] if note else []))
+                result = result.with_intervals(found, interval_notes + ([note] if note else []),
+                                               edges=runs_to_the_edge(result, found))
                 break
             # The profile reached a lower chi^2 than the fit's: the polish goes on from there. Each pass lowers
             # chi^2 by more than the profile's resolution, so this ends.
@@ -134,7 +135,7 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
             fix={**problem.fixed, **bound}, per=per), intervals, heading)
     if not result.converged:
         reason = next((problem for problem in result.problems if "max_iterations" in problem), result.status.message)
-        warnings.warn(f"the {optimizer} fit did not converge: {reason} (likely cause: {result.status.cause})",
+        warnings.warn(f"the {optimizer} fit did not converge: {reason} (likely cause: {result.cause})",
                       RuntimeWarning, stacklevel=2)
     elif not result.trusted:
         warnings.warn(f"the fit gives no result to trust: {result.message} (likely cause: {result.cause})",

@@ -34,7 +34,9 @@ on each side of the optimum.
   minimum is searched afresh at each root; where P there is below the threshold, the march
   goes on from it, searched at each step, and toms748 closes the bracket it then finds.
 
-A P that is not finite is never read as a bound: that end is None and a note says why. A P
+A P that is not finite is never read as a bound: that end is None and a note says why. An end left open
+towards a bound the physics does not have, where P out there is as low as at the optimum, means that the optimum
+is that edge (`runs_to_the_edge`): the fit then has no optimum to trust. A P
 below zero means a lower chi^2 than the fit's: `profile_intervals` returns that point, and
 the fit goes on from it.
 
@@ -61,7 +63,7 @@ from ._result import Status, physical_bound
 from ._scan import SCAN_POINTS, scan
 from ._statistics import LEVELS, delta_chi2_threshold
 
-__all__ = ["RESOLUTION", "profile", "profile_intervals", "tangent_rises", "unresolved"]
+__all__ = ["RESOLUTION", "profile", "profile_intervals", "runs_to_the_edge", "tangent_rises", "unresolved"]
 
 FINE_STEP = 0.35
 FINE_RANGE = 6.0
@@ -442,6 +444,33 @@ def profile_intervals(result, levels=LEVELS, names=None):
 
 RESOLUTION = 1e-3
 """The profile is resolved where chi^2's rounding at the optimum is below this fraction of its smallest threshold."""
+
+
+def runs_to_the_edge(result, intervals):
+    """A line for each parameter whose ``intervals`` (`profile_intervals`) stay open (an end None) towards a bound the physics does not have
+    (a -> 0 or a -> infinity), where the profile `REACH` beyond the optimum in z, out that way, is within `RESOLUTION`
+    of the smallest threshold: chi^2 is as low at that edge as at the optimum, and the parameter has no optimum
+    inside its range. A log-scaled parameter shows this: towards a -> 0, mu stops depending on a, the gradient in
+    z = log a vanishes, and the polish converges wherever it comes to rest (a = 1e-7, say)."""
+    problem = result.search.problem
+    best = problem.unconstrained([result.values[name] for name in problem.names])
+    level = RESOLUTION * min(delta_chi2_threshold(level, result.n_points, result.chi2, result.absolute_sigma, problem.k)
+                             for level in LEVELS.values())
+    lines = []
+    for name, levels in (intervals or {}).items():
+        j = problem.names.index(name)
+        transform = problem.transforms[j]
+        for end, sign in ((0, -1.0), (1, 1.0)):
+            if all(ends[end] is not None for ends in levels.values()) or physical_bound(problem, j, end):
+                continue
+            far = best[j] + sign * REACH
+            _, chi2, _ = _inner(problem, best, [j], [far], best[None])
+            if chi2[0] - result.chi2 <= level:
+                lines.append(f"{name} = {result.values[name]:.6g}: chi^2 is as low (within {level:.2g}) at {name} = "
+                             f"{float(transform.to_natural(far)):.3g}, out towards the edge of its range "
+                             f"({transform.low:g}, {transform.high:g}), a bound the physics does not have: the data "
+                             f"push {name} to that edge, where the model has no optimum")
+    return lines
 
 
 def unresolved(result):

@@ -222,7 +222,9 @@ class FitResult:
                     "lies outside its plausible range; "
                     "state its unit, in its header (NAME [UNIT]) or by --unit NAME=UNIT (units= in Python): a stated "
                     "unit, SI included, is taken as meant")
-        return self.status.cause if not self.converged else self.identifiability.cause
+        # A parameter at the edge of its range is the data's doing, however the search ended there.
+        return (self.status.cause if not self.converged and self.identifiability is not Identifiability.ON_BOUND
+                else self.identifiability.cause)
 
     @property
     def misfit(self) -> str:
@@ -287,10 +289,14 @@ class FitResult:
         return dataclasses.replace(self, search=dataclasses.replace(self.search,
                                                                     timings=dict(self.search.timings, **timings)))
 
-    def with_intervals(self, intervals, notes=()) -> FitResult:
+    def with_intervals(self, intervals, notes=(), edges=()) -> FitResult:
         """The result with its profile-likelihood intervals; UNBOUNDED where one reaches both bounds at a level: the
-        data then allow a parameter anywhere in its range at that confidence, whatever its curvature says."""
-        identifiability, problems = self.identifiability, self.problems
+        data then allow a parameter anywhere in its range at that confidence, whatever its curvature says. ``edges``:
+        a line for each parameter whose profile is as low at an edge the physics does not have as at the optimum
+        (`granjax.fit._profile.runs_to_the_edge`): ON_BOUND, no optimum inside the range."""
+        identifiability, problems = self.identifiability, self.problems + tuple(edges)
+        if edges:
+            identifiability = Identifiability.ON_BOUND
         for name, levels in (intervals or {}).items():
             open_at = [level for level, ends in levels.items() if ends == (None, None)]
             if open_at:
