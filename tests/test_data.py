@@ -233,6 +233,12 @@ def test_decimal_commas_mixed_with_points_are_one_problem_and_in_comma_files_one
         "german.csv, line 2 (data row 1), column 'mu': '0,5' is not a number (a decimal comma: write 0.5; decimal "
         "commas are read only in files separated by semicolons or tabs)",
     ]
+    # Quoted '2,500' (a spreadsheet's thousands separator) is 2500 or 2.5: both readings, no guess.
+    path.write_text('N,mu,nu\n"2,500",0.5,0.4\n3000,0.45,0.4\n')
+    assert problems_of(data.load, path) == [
+        "german.csv, line 2 (data row 1), column 'N': '2,500' is not a number (write 2500 for a thousands "
+        "separator, or 2.500 for a decimal comma; decimal commas are read only in files separated by semicolons or "
+        "tabs)"]
 
 
 @pytest.mark.parametrize("header,expected", [

@@ -17,6 +17,7 @@ from ._units import implausible, si_factors
 
 NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|inf|infinity|nan)", re.ASCII | re.IGNORECASE)
 DECIMAL_COMMA = re.compile(r"[+-]?\d*,\d+(?:[eE][+-]?\d+)?", re.ASCII)
+THOUSANDS = re.compile(r"[+-]?[1-9]\d{0,2}(?:,\d{3})+", re.ASCII)  # 1,000: one or a thousand? (0,5 and 1,25: commas)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -260,7 +261,10 @@ def _real(cell, text):
             return None, None, "empty cell"
         if NUMBER.fullmatch(number := shown.replace("\u2212", "-")):  # typesetting's minus sign, U+2212
             return float(number), shown, None
-        hint = (f" (a decimal comma: write {shown.replace(',', '.')}; decimal commas are read only in files "
+        hint = (f" (write {shown.replace(',', '')} for a thousands separator, or {shown.replace(',', '.')} for a "
+                "decimal comma; decimal commas are read only in files separated by semicolons or tabs)"
+                if THOUSANDS.fullmatch(shown) else
+                f" (a decimal comma: write {shown.replace(',', '.')}; decimal commas are read only in files "
                 "separated by semicolons or tabs)" if DECIMAL_COMMA.fullmatch(shown) else
                 f" (digits grouped by '_': write {shown.replace('_', '')})"
                 if "_" in shown and NUMBER.fullmatch(shown.replace("_", "")) else "")

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from .._domain import NU_MAX, format_value
-from ._dataset import DECIMAL_COMMA, NUMBER, BagnoldData, label, validated
+from ._dataset import DECIMAL_COMMA, NUMBER, THOUSANDS, BagnoldData, label, validated
 from ._schema import (KNOWN_COLUMNS, LABEL_COLUMNS, NUMERIC_COLUMNS, SI_UNITS, DataError, column_problems,
                       column_units, read_header, split_unit)
 from ._units import si_factors
@@ -24,7 +24,6 @@ SPREADSHEETS = (".xlsx", ".xlsm", ".xls", ".ods")
 """The file name endings read as spreadsheets, by pandas.read_excel with python-calamine (the ``excel`` extra)."""
 _COMMENT = re.compile(r"^[ \t]*#(.*?)\r?$", re.MULTILINE)
 _DECIMAL_POINT = re.compile(r"[+-]?(?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
-_THOUSANDS = re.compile(r"[+-]?[1-9]\d{0,2}(?:,\d{3})+", re.ASCII)  # 1,000: one or a thousand? (0,5 and 1,25: commas)
 _GROUPED = re.compile(r"[+-]?[1-9]\d{0,2}(?:\.\d{3})+")  # 2.000: two, or two thousands?
 _POINT_CELL = re.compile(r'(?m)(?:^|(?<=[;\t]))[ "]*([+-]?(?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?)[ "]*(?=[;\t\r]|$)')
 _SPREADSHEET_MAGIC = (b"PK\x03\x04", b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1")  # zip (xlsx, ods), OLE2 (xls)
@@ -344,9 +343,9 @@ def _spreadsheet(path, name, sheet, **options):
     # Tabs, beside which a text cell's decimal comma (0,5) reads as one; the numbers then take the text's commas.
     lines = io.StringIO()
     texts = [cell.strip() for cell in grid.ravel() if isinstance(cell, str)]
-    commas = [text for text in texts if DECIMAL_COMMA.fullmatch(text) and not _THOUSANDS.fullmatch(text)]
+    commas = [text for text in texts if DECIMAL_COMMA.fullmatch(text) and not THOUSANDS.fullmatch(text)]
     point = "," if commas and not any(map(_DECIMAL_POINT.fullmatch, texts)) else "."
-    if point == "." and (ambiguous := [text for text in texts if _THOUSANDS.fullmatch(text)]):
+    if point == "." and (ambiguous := [text for text in texts if THOUSANDS.fullmatch(text)]):
         raise DataError([f"{name}, sheet {chosen!r}: the text cell {ambiguous[0]!r} has a thousands separator or a "
                          "decimal comma, and no other cell says which; enter it as a number"])
     for number, row in enumerate(grid, 1):
