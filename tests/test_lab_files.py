@@ -300,3 +300,9 @@ def test_a_title_row_read_as_the_header_is_named_beside_the_missing_columns(tmp_
         "with '#')")
     path.write_text("# Messreihe 12 - Glaskugeln\nN,mu,nu\n120,0.6,0.5\n900,0.3,0.5\n")
     assert data.load(path).comments == ("Messreihe 12 - Glaskugeln",)
+    # numpy.savetxt(..., header="N,mu,nu", delimiter=",") writes the header as a comment: the first row is read as one.
+    path.write_text("# N,mu,nu [-]\n1.2e+02,6.0e-01,5.0e-01\n9.0e+02,3.0e-01,5.0e-01\n")
+    assert problems_of(data.load, path)[-1] == (
+        "(read as the header: title.csv, line 2, '1.2e+02,6.0e-01,5.0e-01'; the comment above it, line 1, "
+        "'N,mu,nu [-]', names columns: is that the header? drop its '#'; numpy.savetxt writes one unless given "
+        "comments='')")

@@ -133,6 +133,7 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
         header_text, start = text[start:end], end + 1
         if header_text.strip().startswith("#"):
             comments.append(header_text.strip()[1:].strip())
+            commented_out = number  # the last comment above the header: numpy.savetxt writes its header as one
         elif named is None and (excel := _EXCEL_SEPARATOR.fullmatch(header_text)):
             named = excel[1]
         elif header_text.strip():
@@ -147,8 +148,12 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
     missing = any(problem.startswith(f"{name}: missing") for problem in problems) and not set(ignore) & set(KNOWN_COLUMNS)
     problems += [f"({note}: is one the missing column? map it: --column NAME=HEADER, or columns={{NAME: HEADER}})"
                  for note in header_notes] * (missing and any(names))
-    problems += [f"(read as the header: {at(header)}, {header_text.strip()[:60]!r}; a title row above the header? "
-                 "start it with '#')"] * missing
+    named_above = comments and sum(split_unit(cell.strip(' "'))[0] in KNOWN_COLUMNS
+                                   for cell in re.split(r"[,;\t]", comments[-1])) >= 2
+    problems += [f"(read as the header: {at(header)}, {header_text.strip()[:60]!r}; " + (
+        f"the comment above it, {place} {commented_out}, {comments[-1][:60]!r}, names columns: is that the header? "
+        "drop its '#'; numpy.savetxt writes one unless given comments=''" if named_above else
+        "a title row above the header? start it with '#'") + ")"] * missing
     body, first = text[start:], header + 1
     # A label can start with '#' (run #3: a note says so); a row of the header's cells whose first is '#' alone is one.
     among = [match for match in (_COMMENT.finditer(body) if "#" in body else ()) if match[1].lstrip(" ")[:1] != delimiter
