@@ -612,8 +612,12 @@ def test_hints_are_shown_past_the_count_of_problems_and_only_where_they_fit(tmp_
     assert problems_of(data.load, path, ignore="mu") == [
         "lab.csv: missing required column 'mu' (or else the stresses shear_stress and pressure, from which mu = s/p)"]
     assert problems_of(data.load, path, columns={"mu": "mu_corr"}) == [
-        "lab.csv: column(s) 'mu' appear more than once (a header mapped by --column or columns= beside one of that "
-        "name? leave one out: --ignore or ignore=)"]
+        "lab.csv: column 'mu' appears more than once (columns 2, 4; a header mapped by --column or columns= beside "
+        "one of that name? leave one out: --ignore or ignore=)"]
+    # The same header twice: --ignore would leave out both.
+    twice = write(tmp_path, "twice.csv", "N,mu,nu,mu_err,mu\n120,0.5,0.6,0.02,1.0\n900,0.3,0.6,0.02,0.6\n")
+    assert problems_of(data.load, twice) == [
+        "twice.csv: column 'mu' appears more than once (columns 2, 5): rename or delete all but one"]
 
 
 def test_empty_cells_beyond_the_header_are_nothing_and_a_description_row_or_decimal_commas_are_named(tmp_path):

@@ -102,7 +102,7 @@ class BagnoldData:
         kept = [column for column in names if column is not None]
         found, unit_problems = column_units(name, kept, header_units, units=units)
         comments, provenance_problems = _provenance(name, provenance)
-        problems = provenance_problems + (problems or column_problems(name, kept) + unit_problems)
+        problems = provenance_problems + (problems or column_problems(name, names, stripped) + unit_problems)
         if problems:
             raise DataError(problems)
         # A column of numbers as float64 (checked at once), any other as its cells.

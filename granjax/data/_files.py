@@ -141,9 +141,9 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
     if header is None:
         raise DataError([f"{name}: {'the file' if place == 'line' else place[:-5]} has no header and no rows (empty?)"])
     delimiter = delimiter or named or _delimiter(at, header, header_text)
-    names, header_units, header_notes, problems = read_header(
-        name, at(header), _split(at, header, header_text, delimiter), columns, ignore)
-    problems = problems or column_problems(name, [column for column in names if column])
+    cells = _split(at, header, header_text, delimiter)
+    names, header_units, header_notes, problems = read_header(name, at(header), cells, columns, ignore)
+    problems = problems or column_problems(name, names, cells)
     # Not where the user left a column out; a header that names no column is more likely a title.
     missing = any(problem.startswith(f"{name}: missing") for problem in problems) and not set(ignore) & set(KNOWN_COLUMNS)
     problems += [f"({note}: is one the missing column? map it: --column NAME=HEADER, or columns={{NAME: HEADER}})"

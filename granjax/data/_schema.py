@@ -187,13 +187,19 @@ def column_units(name, names, header_units, row=None, units=None):
     return {column: text for column, text in (stated | dict(units or {})).items() if column in SI_UNITS}, problems
 
 
-def column_problems(name, columns):
-    """The problems of a set of columns as a whole: duplicates, what is missing, what is given twice over."""
+def column_problems(name, columns, headers=None):
+    """The problems of a set of columns as a whole: duplicates, what is missing, what is given twice over.
+    ``columns``: the schema name of each, in order (None or "" where one is left out); ``headers``: the file's own
+    header of each, where there is one, to tell a header written twice from one mapped beside another."""
     problems = []
-    duplicated = sorted({column for column in columns if columns.count(column) > 1}, key=str)
-    if duplicated:
-        problems.append(f"{name}: column(s) {', '.join(map(repr, duplicated))} appear more than once (a header "
-                        "mapped by --column or columns= beside one of that name? leave one out: --ignore or ignore=)")
+    for column in sorted({column for column in columns if column and columns.count(column) > 1}, key=str):
+        where = [k for k, other in enumerate(columns) if other == column]
+        twice = headers is not None and len({headers[k] for k in where}) == 1
+        problems.append(f"{name}: column {column!r} appears more than once (columns "
+                        f"{', '.join(str(k + 1) for k in where)}" + ("): rename or delete all but one" if twice else
+                        "; a header mapped by --column or columns= beside one of that name? leave one out: --ignore "
+                        "or ignore=)"))
+    columns = [column for column in columns if column]
     stresses = [column for column in ("shear_stress", "pressure") if column in columns]
     if "mu" in columns and stresses:
         problems.append(f"{name}: give either column 'mu' or the stresses shear_stress and pressure (mu = s/p), "
