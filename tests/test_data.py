@@ -383,6 +383,10 @@ def test_from_dataframe_names_rows_by_index_label():
     unknown = frame.assign(mu_error=0.1)
     assert problems_of(data.BagnoldData.from_dataframe, unknown)[0].startswith(
         "DataFrame: unknown column(s) 'mu_error' (did you mean 'mu_err'?); the known columns are N, mu, nu")
+    # A near miss with its unit beside it is named by its name.
+    units = frame.rename(columns={"N": "Shear_rate (1/s)", " mu ": "Mu [-]"})
+    assert problems_of(data.BagnoldData.from_dataframe, units)[0].startswith(
+        "DataFrame: unknown column(s) 'Shear_rate (1/s)' (did you mean 'shear_rate'?), 'Mu [-]' (did you mean 'mu'?)")
     good = frame.assign(**{" mu ": [0.5, 0.4, 0.3], "nu": 0.4, "series": "A"})
     dataset = data.BagnoldData.from_dataframe(good)
     assert list(dataset.mu) == [0.5, 0.4, 0.3]

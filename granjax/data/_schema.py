@@ -109,8 +109,8 @@ def near_miss(name):
 
 
 def unknown_problem(name, columns):
-    """One line naming the columns no schema name fits, each with its near miss."""
-    shown = [repr(column) + (f" (did you mean {near_miss(column)!r}?)" if near_miss(column) else "")
+    """One line naming the columns no schema name fits, each with its near miss (by its name, a unit beside it)."""
+    shown = [repr(column) + (f" (did you mean {near!r}?)" if (near := near_miss(split_unit(column)[0])) else "")
              for column in columns]
     return (f"{name}: unknown column(s) {', '.join(shown)}; the known columns are {', '.join(KNOWN_COLUMNS)} (names "
             "are exact; map a header of your own with columns={'N': 'Bagnold number'}, or --column N='Bagnold "
