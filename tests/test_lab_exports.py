@@ -262,12 +262,13 @@ def write(folder, name, text):
 
 BAD_UNITS = {
     "unparsable": ("d [Zoll pro Woche]", "lab.csv, column 'd': pint cannot read the unit 'Zoll pro Woche' "
-                                         "(UndefinedUnitError: 'Zoll' is not defined in the unit registry); d is in m"),
+                                         "('Zoll' is not defined in the unit registry); d is in m"),
+    "a product with -": ("d,viscosity [mPa-s]", "lab.csv, column 'viscosity': pint cannot read the unit 'mPa-s'; "
+                                              "viscosity is in Pa s (a product is written with a space or *: mPa s)"),
     "dimension": ("d [mPa s]", "lab.csv, column 'd': the unit 'mPa s' has the dimension [mass] / [length] / [time], "
                                "not [length]; d is in m"),
-    "a power without ^": ("d [mm3]", "lab.csv, column 'd': pint cannot read the unit 'mm3' (UndefinedUnitError: 'mm3' "
-                                     "is not defined in the unit registry); d is in m (powers are written with ^: m^3, "
-                                     "s^-1)"),
+    "a power without ^": ("d [mm3]", "lab.csv, column 'd': pint cannot read the unit 'mm3' ('mm3' is not defined in "
+                                     "the unit registry); d is in m (powers are written with ^: m^3, s^-1)"),
     "pure number for a length": ("d [-]", "lab.csv, column 'd': the unit '-' has the dimension dimensionless, not "
                                           "[length]; d is in m"),
     # pint reads an angle as a pure number, so rpm would pass for 2 pi/60 1/s, and Hz for 1/s.
@@ -282,6 +283,14 @@ BAD_UNITS = {
                                  "speed becomes a shear rate only through the rheometer's geometry)"),
                          ("cp", "has the dimension [length] ** 3, not [mass] / [length] / [time]"))},
 }
+
+
+def test_a_unit_quoted_in_its_brackets_is_read():
+    pandas = pytest.importorskip("pandas")
+    columns = {"shear_rate": [10.0, 20.0], "viscosity": 1e-3, "rho_p": 1000.0, "nu": 0.5, "mu": [0.5, 0.4]}
+    quoted = data.BagnoldData.from_dataframe(pandas.DataFrame({**columns, 'd ["mm"]': 1.0}))
+    si = data.BagnoldData.from_dataframe(pandas.DataFrame({**columns, "d": 1e-3}))
+    assert quoted.notes[0] == 'converted to SI: d from "mm" (m)' and quoted.N.tolist() == si.N.tolist()
 
 
 @pytest.mark.parametrize("case", BAD_UNITS)

@@ -332,8 +332,7 @@ def _spreadsheet(path, name, sheet, **options):
                          "(or pip install python-calamine)"]) from None
     except Exception as error:  # the engine's own error kinds, for a file that is no spreadsheet
         raise DataError([f"{name}: cannot be read as a spreadsheet ({type(error).__name__}: {error})"]) from None
-    # By default the first sheet the workbook shows: a hidden one holds what its author keeps out of view.
-    # (A chart sheet is not among the sheet names.)
+    # By default the first sheet the workbook shows, not a chart: a hidden one holds what its author keeps out of view.
     shown = [meta.name for meta in book.book.sheets_metadata if meta.visible == type(meta.visible).Visible
              and meta.name in book.sheet_names]
     chosen = (shown or book.sheet_names)[0] if sheet is None else sheet
@@ -397,10 +396,9 @@ def _hidden_rows(name, path, sheet):
         parts = {part.lower(): part for part in archive.namelist()}  # Excel's part names ignore case
         if "content.xml" in parts:  # OpenDocument: rows may repeat, a run of them in one element
             content = archive.read(parts["content.xml"])
-            tables = ElementTree.fromstring(content).iter() if b"visibility" in content else ()
-            table = next((element for element in tables if local(element.tag) == "table" and any(
-                local(key) == "name" and value == sheet for key, value in element.items())), None)
-            for row in () if table is None else (row for row in table.iter() if local(row.tag) == "table-row"):
+            rows = next((table.iter() for table in ElementTree.fromstring(content).iter() if local(table.tag) == "table"
+                         and sheet in table.attrib.values()), ()) if b"visibility" in content else ()
+            for row in (row for row in rows if local(row.tag) == "table-row"):
                 attributes = {local(key): value for key, value in row.items()}
                 repeated = int(attributes.get("number-rows-repeated", 1))
                 if attributes.get("visibility", "visible") != "visible":

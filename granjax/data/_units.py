@@ -24,13 +24,16 @@ def si_factors(name, units):
             problems.append(f"{name}, column 'nu': {text!r} is a mass fraction, and nu the solids' volume fraction: "
                             "convert it by the densities, nu = (w/rho_p) / (w/rho_p + (1 - w)/rho_fluid)")
             continue
-        read = _VOLUME.sub("", text).strip() if column == "nu" else re.sub(r"\bU\b", "rev", text)
+        read = text.strip("\"'")  # a unit quoted in its brackets, d ["mm"]
+        read = _VOLUME.sub("", read).strip() if column == "nu" else re.sub(r"\bU\b", "rev", read)
         try:
             quantity = registry().Quantity(1.0, "dimensionless" if read in _PURE else read)
         except Exception as error:  # pint's parser raises many kinds (AssertionError, TokenError, ...) on text
-            problems.append(f"{name}, column {column!r}: pint cannot read the unit {text!r} ({type(error).__name__}"
-                            f"{': ' + str(error) if str(error) else ''}); {expected}" + " (powers are written with ^: "
-                            "m^3, s^-1)" * bool(re.search(r"[A-Za-z]-?\d", text)))
+            # Only pint's own word on a name it does not know says something; its parser's errors do not.
+            undefined = f" ({error})" * (type(error).__name__ == "UndefinedUnitError")
+            problems.append(f"{name}, column {column!r}: pint cannot read the unit {text!r}{undefined}; {expected}"
+                            + " (powers are written with ^: m^3, s^-1)" * bool(re.search(r"[A-Za-z]-?\d", read))
+                            + " (a product is written with a space or *: mPa s)" * bool(re.search("[A-Za-z]-[A-Za-z]", read)))
             continue
         target = registry().Quantity(1.0, si or "dimensionless")
         # pint takes an angle or a count for a pure number, and Hz for 1/s: a rotation speed would pass for a rate.
