@@ -300,6 +300,10 @@ def test_a_title_row_read_as_the_header_is_named_beside_the_missing_columns(tmp_
         "with '#')")
     path.write_text("# Messreihe 12 - Glaskugeln\nN,mu,nu\n120,0.6,0.5\n900,0.3,0.5\n")
     assert data.load(path).comments == ("Messreihe 12 - Glaskugeln",)
+    # A header that names columns is the header, whatever it lacks: no title row to suspect.
+    path.write_text("N,nu,mu_err\n120,0.5,0.01\n900,0.5,0.01\n")
+    assert problems_of(data.load, path) == [
+        "title.csv: missing required column 'mu' (or else the stresses shear_stress and pressure, from which mu = s/p)"]
     # numpy.savetxt(..., header="N,mu,nu", delimiter=",") writes the header as a comment: the first row is read as one.
     path.write_text("# N,mu,nu [-]\n1.2e+02,6.0e-01,5.0e-01\n9.0e+02,3.0e-01,5.0e-01\n")
     assert problems_of(data.load, path)[-1] == (

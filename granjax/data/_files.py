@@ -148,12 +148,13 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
     missing = any(problem.startswith(f"{name}: missing") for problem in problems) and not set(ignore) & set(KNOWN_COLUMNS)
     problems += [f"({note}: is one the missing column? map it: --column NAME=HEADER, or columns={{NAME: HEADER}})"
                  for note in header_notes] * (missing and any(names))
+    title = sum(map(bool, names)) < 2  # a header that names two schema columns is the header, not a title above it
     named_above = comments and sum(split_unit(cell.strip(' "'))[0] in KNOWN_COLUMNS
                                    for cell in re.split(r"[,;\t]", comments[-1])) >= 2
     problems += [f"(read as the header: {at(header)}, {header_text.strip()[:60]!r}; " + (
         f"the comment above it, {place} {commented_out}, {comments[-1][:60]!r}, names columns: is that the header? "
         "drop its '#'; numpy.savetxt writes one unless given comments=''" if named_above else
-        "a title row above the header? start it with '#'") + ")"] * missing
+        "a title row above the header? start it with '#'") + ")"] * (missing and (named_above or title))
     body, first = text[start:], header + 1
     # A label can start with '#' (run #3: a note says so); a row of the header's cells whose first is '#' alone is one.
     among = [match for match in (_COMMENT.finditer(body) if "#" in body else ()) if match[1].lstrip(" ")[:1] != delimiter
