@@ -34,11 +34,11 @@ on each side of the optimum.
   minimum is searched afresh at each root; where P there is below the threshold, the march
   goes on from it, searched at each step, and toms748 closes the bracket it then finds.
 
-A P that is not finite is never read as a bound: that end is None and a note says why. An end left open
-towards a bound the physics does not have, where P out there is as low as at the optimum, means that the optimum
-is that edge (`runs_to_the_edge`): the fit then has no optimum to trust. A P
+A P that is not finite is never read as a bound: that end is None and a note says why. A P
 below zero means a lower chi^2 than the fit's: `profile_intervals` returns that point, and
-the fit goes on from it.
+the fit goes on from it. An end left open towards a bound the physics does not have, where P
+out there is as low as at the optimum, means that the optimum is that edge
+(`runs_to_the_edge`): the fit then has no optimum to trust.
 
 Beyond `SCAN_POINTS` points, with a dense Jacobian (at most `SEPARABLE_POLISH` coordinates),
 chi^2 is one smooth valley and its profile nearly quadratic: there each end is first solved
@@ -447,11 +447,11 @@ RESOLUTION = 1e-3
 
 
 def runs_to_the_edge(result, intervals):
-    """A line for each parameter whose ``intervals`` (`profile_intervals`) stay open (an end None) towards a bound the physics does not have
-    (a -> 0 or a -> infinity), where the profile `REACH` beyond the optimum in z, out that way, is within `RESOLUTION`
-    of the smallest threshold: chi^2 is as low at that edge as at the optimum, and the parameter has no optimum
-    inside its range. A log-scaled parameter shows this: towards a -> 0, mu stops depending on a, the gradient in
-    z = log a vanishes, and the polish converges wherever it comes to rest (a = 1e-7, say)."""
+    """A line for each parameter whose ``intervals`` (`profile_intervals`) stay open (an end None) towards a bound
+    the physics does not have (a -> 0 or a -> infinity), where the profile `REACH` beyond the optimum in z, out that
+    way, is within `RESOLUTION` of the smallest threshold: chi^2 is as low at that edge as at the optimum, and the
+    parameter has no optimum inside its range. A log-scaled parameter shows this: towards a -> 0, mu stops depending
+    on a, the gradient in z = log a vanishes, and the polish converges wherever it comes to rest (a = 1e-7, say)."""
     problem = result.search.problem
     best = problem.unconstrained([result.values[name] for name in problem.names])
     level = RESOLUTION * min(delta_chi2_threshold(level, result.n_points, result.chi2, result.absolute_sigma, problem.k)
