@@ -263,6 +263,7 @@ def write(folder, name, text):
 BAD_UNITS = {
     "unparsable": ("d [Zoll pro Woche]", "lab.csv, column 'd': pint cannot read the unit 'Zoll pro Woche' "
                                          "('Zoll' is not defined in the unit registry); d is in m"),
+    "a scale in the unit, no power": ("d [1e3 mm]", "lab.csv, column 'd': pint cannot read the unit '1e3 mm'; d is in m"),
     "a product with -": ("d,viscosity [mPa-s]", "lab.csv, column 'viscosity': pint cannot read the unit 'mPa-s'; "
                                               "viscosity is in Pa s (a product is written with a space or *: mPa s)"),
     "dimension": ("d [mPa s]", "lab.csv, column 'd': the unit 'mPa s' has the dimension [mass] / [length] / [time], "

@@ -32,7 +32,7 @@ def si_factors(name, units):
             # Only pint's own word on a name it does not know says something; its parser's errors do not.
             undefined = f" ({error})" * (type(error).__name__ == "UndefinedUnitError")
             problems.append(f"{name}, column {column!r}: pint cannot read the unit {text!r}{undefined}; {expected}"
-                            + " (powers are written with ^: m^3, s^-1)" * bool(re.search(r"[A-Za-z]-?\d", read))
+                            + " (powers are written with ^: m^3, s^-1)" * bool(re.search(r"(?<![\d.])[A-Za-z]-?\d", read))
                             + " (a product is written with a space or *: mPa s)" * bool(re.search("[A-Za-z]-[A-Za-z]", read)))
             continue
         target = registry().Quantity(1.0, si or "dimensionless")
