@@ -261,19 +261,29 @@ def figure_grid(dataset):
 
 
 def draw_figures(program: str, figures: dict, out: pathlib.Path, record=None) -> list:
-    """Draw each figure {file name: function of its path} into ``out``; returns the names of those written.
+    """Draw each figure {file name: function of (`granjax.plot`, its path)} into ``out``; returns the names of
+    those written.
 
     A figure that cannot be drawn is a bug of granjax (the data were checked when they were
     read, and the results are already written): its traceback and name go to stderr, the other
-    figures are still drawn, and the command exits with status 1 (`BUG`) when one is missing.
+    figures are still drawn, and the command exits with status 1 (`BUG`) when one is missing;
+    so too where granjax.plot (matplotlib) cannot be imported, once for every figure.
     ``record``, (path, record) of the result file written before: its ``exit_status`` then says 1 too.
     """
     written = []
+    try:
+        from granjax import plot
+    except Exception:
+        traceback.print_exc()
+        plot = None
     for name, draw in figures.items():
         try:
-            draw(out / name)
+            if plot is None:
+                raise ImportError("granjax.plot could not be imported (the traceback above)")
+            draw(plot, out / name)
         except Exception:
-            traceback.print_exc()
+            if plot is not None:
+                traceback.print_exc()
             remove_figures(out, [name])
             print(f"{program}: error: the figure {name} could not be drawn (a bug in granjax; the results "
                   "are written)", file=sys.stderr)

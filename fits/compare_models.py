@@ -96,15 +96,13 @@ def compare_and_report(args, fix, per) -> int:
     _cli.write_json(args.out / "comparison.json", summary)
     written = ["comparison.json"]
     if not args.no_plot:
-        from granjax import plot
-
         grid = _cli.figure_grid(dataset)
         models = [{"name": name, "curves": fitting.curves(result.search.problem, result.values, grid),
                    "residuals": result.residuals, "aicc": result.aicc, "best": name == comparison.best,
                    "tied": name in comparison.indistinguishable}
                   for name, result in comparison.results.items()]
         written += _cli.draw_figures("compare_models.py", {
-            "comparison.png": lambda path: plot.comparison(dataset, models, path)}, args.out,
+            "comparison.png": lambda plot, path: plot.comparison(dataset, models, path)}, args.out,
             (args.out / "comparison.json", summary))
         timings["plot"] = time.perf_counter() - fitted
     else:

@@ -121,14 +121,12 @@ def fit_and_report(args) -> int:
 
     written = list(RESULTS)
     if not args.no_plot:
-        from granjax import plot
-
         drawn = time.perf_counter()
         figures = {
-            "figure2.png": lambda path: plot.figure2(dataset, result, sensitivity, path, paper=paper, limits=limits,
-                                                     bands=bands),
-            "convergence.png": lambda path: plot.convergence(result, path, data=dataset),
-            "sensitivities.png": lambda path: plot.sensitivities(sensitivity, dataset, path, result=result),
+            "figure2.png": lambda plot, path: plot.figure2(dataset, result, sensitivity, path, paper=paper,
+                                                           limits=limits, bands=bands),
+            "convergence.png": lambda plot, path: plot.convergence(result, path, data=dataset),
+            "sensitivities.png": lambda plot, path: plot.sensitivities(sensitivity, dataset, path, result=result),
         }
         shown = _cli.draw_figures("fit_bagnold.py", figures, args.out, (args.out / "fit.json", summary))
         written += shown

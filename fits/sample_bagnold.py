@@ -3,7 +3,7 @@
     python fits/sample_bagnold.py [--data CSV] [--column NAME=HEADER] [--out DIR] [--samples N] [--chains K] [--seed S]
                                   [--warmup W] [--target-acceptance 0.8] [--law barnocki-davis|exponential]
                                   [--fix NAME=VALUE]
-                                  [--per NAME=COLUMN] [--nu-max 0.74] [--no-plot] [--no-cache]
+                                  [--per NAME=COLUMN] [--nu-max 0.74] [--no-plot] [--no-cache] [--version]
 
 Reads a data set with mu_err (default: the bundled SYNTHETIC set data/synthetic_bagnold.csv),
 draws from the posterior of the model's parameters by NUTS (K chains under vmap, Stan's window
@@ -164,14 +164,12 @@ def sample_and_report(args) -> int:
     _cli.write_atomically(args.out / "draws.npz", lambda handle: write_draws(result, handle), mode="wb")
     _cli.write_atomically(args.out / "posterior.nc", lambda path: write_netcdf(result, dataset, path), mode=None)
     if not args.no_plot:
-        from granjax import plot
-
         title = (f"posterior ({problem.model.name}; NUTS, {result.chains} chains x {result.samples} draws) beside "
                  "the profile likelihood (granjax.fit)")
         written += _cli.draw_figures("sample_bagnold.py", {
-            "corner.png": lambda path: plot.corner(result.names, result.flat, path, intervals=profile.intervals,
-                                                   estimate=profile.values, title=title, data=dataset),
-            "predictive.png": lambda path: plot.predictive(
+            "corner.png": lambda plot, path: plot.corner(result.names, result.flat, path, intervals=profile.intervals,
+                                                         estimate=profile.values, title=title, data=dataset),
+            "predictive.png": lambda plot, path: plot.predictive(
                 dataset, bands, path, title=f"Fig. 2 with the posterior median and {100 * BAND:g} % band of mu(N)"),
         }, args.out, (args.out / "posterior.json", record))
     else:

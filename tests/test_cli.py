@@ -529,6 +529,16 @@ def test_a_figure_that_fails_keeps_the_results_names_itself_and_exits_1(tmp_path
         assert (out / name).stat().st_size > 1_000, name
     assert not (out / "sensitivities.png").exists()
     assert json.loads((out / "fit.json").read_text())["exit_status"] == 1, "fit.json: the command's own status"
+    # A plotting library that cannot be imported fails every figure, after the results, in the same way.
+    import granjax
+
+    monkeypatch.delattr(granjax, "plot")
+    monkeypatch.setitem(sys.modules, "granjax.plot", None)
+    completed = run(["--out", str(out)])
+    assert completed.returncode == 1 and "Traceback" in completed.stderr, completed.stderr
+    assert all(f"the figure {name} could not be drawn" in completed.stderr
+               for name in ("figure2.png", "convergence.png", "sensitivities.png")), completed.stderr
+    assert not list(out.glob("*.png")) and json.loads((out / "fit.json").read_text())["exit_status"] == 1
 
 
 def test_a_bug_is_a_traceback_and_exit_1_not_bad_input(tmp_path, monkeypatch):
