@@ -42,6 +42,10 @@ def _spans_decades(values):
     return values.min() > 0 and values.max() / values.min() > 10
 
 
+LABEL_WIDTH = 26
+"""Characters of a corner panel's axis label per line: a panel's width at the label's size."""
+
+
 def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, title="", data=None) -> None:
     """The posterior's marginals (diagonal) and joint densities (below it), with the profile-likelihood intervals.
 
@@ -61,7 +65,11 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
 
     draws = np.asarray(draws, np.float64).reshape(len(draws), -1)
     k = len(names)
-    panel, left, bottom, top, gap = 2.4, 0.85, 0.65, 0.75, 0.12
+    # A lab's long labels wrap to a panel's width, two lines at most; the margins make room for them and for the
+    # tick labels, turned as corner plots turn them, so that neighbouring panels' do not run together.
+    labels = [short(symbol(name), LABEL_WIDTH) for name in names]
+    label_lines = max(label.count("\n") for label in labels) + 1
+    panel, left, bottom, top, gap = 2.4, 1.0 + 0.17 * label_lines, 0.85 + 0.17 * label_lines, 0.75, 0.12
     legend = 2.7 if k == 1 else 0.0  # one parameter: the legend beside its panel, else above the diagonal
     grid = k * panel + (k - 1) * gap
     width, height = left + grid + 0.25 + legend, bottom + grid + top
@@ -148,11 +156,13 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
             if synthetic:
                 mark_synthetic(axis, fontsize=13)
             if i == k - 1:
-                axis.set_xlabel(symbol(names[j]), parse_math=False)
+                axis.set_xlabel(labels[j], parse_math=False)
+                axis.tick_params(axis="x", labelrotation=45)
             else:
                 axis.set_xticklabels([])
             if j == 0 and i > 0:
-                axis.set_ylabel(short(symbol(names[i]), 30), parse_math=False)
+                axis.set_ylabel(labels[i], parse_math=False)
+                axis.tick_params(axis="y", labelrotation=45)
             elif j > 0:
                 axis.set_yticklabels([])
             axis.tick_params(labelsize=8)
