@@ -15,8 +15,8 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from ._style import (BAND_Z, DPI, PNG, N_axis, Symbols, canvas, data_points, data_title, legend, logarithmic,
-                     mark_synthetic, mu_range, say_if_thinned, shade_regimes, short, shown, symbol, title_lines,
-                     untrusted)
+                     mark_synthetic, mu_range, residual_panel, say_if_thinned, shade_regimes, short, shown, symbol,
+                     title_lines, untrusted)
 
 __all__ = ["comparison", "convergence", "figure2", "sensitivities"]
 
@@ -33,8 +33,6 @@ SHOWN_VALUES = 6
 """The legend's title lists up to this many fitted values; beyond, per-label parameters are counted, not listed."""
 MAX_PANELS = 4
 """The sensitivities figure draws at most this many parameters' panels (points.csv holds every derivative)."""
-RESIDUAL_LABEL = r"$(\mu - \mu_\mathrm{model})/\sigma$"
-UNIT_RESIDUAL_LABEL = r"$\mu - \mu_\mathrm{model}$"
 
 
 def _figure(width, height, rows=1, ncols=1, ratios=None, **margins):
@@ -76,19 +74,6 @@ def _fitted_values(result):
                   *(f"{symbol(name)}: {sum(key.startswith(name + '[') for key in result.values)} values, one per "
                     f"label of {column} (fit.json)" for name, column in result.per.items())]
     return "\n".join(values)
-
-
-def _residual_panel(axis, data, residuals, symbols, absolute):
-    chosen = shown(len(data.N))
-    for fluid in symbols.fluids:
-        for nu in np.unique(data.nu[chosen & (data.fluid == fluid)]).tolist():
-            points = chosen & (data.fluid == fluid) & (data.nu == nu)
-            axis.plot(data.N[points], residuals[points], ls="none", zorder=4, **symbols.style(fluid, nu, 4))
-    axis.axhline(0.0, color="0.3", lw=0.8)
-    if absolute:
-        for level in (-2, 2):
-            axis.axhline(level, color="0.4", lw=0.8, ls=":")
-    axis.set_ylabel(RESIDUAL_LABEL + "\ndotted: $\\pm 2$" if absolute else UNIT_RESIDUAL_LABEL, fontsize=8)
 
 
 def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) -> None:
@@ -149,7 +134,7 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
     axis.set_title(title, fontsize=10, parse_math=False)
     legend(axis, handles, labels, title="fit: " + _fitted_values(result), fontsize=7, loc="upper left",
            bbox_to_anchor=(1.02, 1.0), title_fontsize=7, alignment="left")
-    _residual_panel(below, data, result.residuals, symbols, result.absolute_sigma)
+    residual_panel(below, data, result.residuals, symbols, result.absolute_sigma)
     shade_regimes(below, labels=False)
     below.set_xlabel(r"Bagnold number $N$, Eq. (8)")
     symbols.colour_bar(figure, below)
@@ -323,7 +308,7 @@ def comparison(data, models, path) -> None:
                      lw=1.4, zorder=3)
         data_points(top, data, symbols, ms=4)
         mu_range(top, data)
-        _residual_panel(bottom, data, np.asarray(model["residuals"]), symbols, data.mu_err is not None)
+        residual_panel(bottom, data, np.asarray(model["residuals"]), symbols, data.mu_err is not None)
         bottom.set_xlabel(r"Bagnold number $N$")
         aic = "" if model["aicc"] is None else f"AICc = {model['aicc']:.2f}"
         if model["aicc"] is not None and best_aicc is not None:

@@ -15,7 +15,7 @@ from matplotlib.patches import Patch
 from matplotlib.ticker import MaxNLocator
 
 from ._style import (DPI, PNG, N_axis, Symbols, canvas, data_points, data_title, legend, logarithmic, mark_synthetic,
-                     mu_range, shade_regimes, short, shown, symbol, title_lines)
+                     mu_range, residual_panel, shade_regimes, short, symbol, title_lines)
 
 __all__ = ["corner", "predictive"]
 
@@ -187,8 +187,8 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
 def predictive(data, bands, path, title="") -> None:
     """The paper's Fig. 2 with the posterior: data, and the posterior median and central band of mu(N).
 
-    Above, mu against N as in Fig. 2; in the middle, the data relative to the median at each
-    concentration, with the band; below, the band alone on its own scale, where it shows
+    Above, mu against N as in Fig. 2; in the middle, the residuals (mu - median)/sigma at the
+    data, as figure2 draws the fit's; below, the band alone, in % of the median, where it shows
     however narrow it is. Symbols as in `granjax.plot.figure2`; the legend names the band's
     level (the posterior's, which need not be figure2's 95 %).
 
@@ -209,33 +209,25 @@ def predictive(data, bands, path, title="") -> None:
     symbols = Symbols(data)
     label_sets = list(dict.fromkeys(tuple(band.labels.items()) for band in bands))
     styles = dict(zip(label_sets, ("-", "--", ":") if 1 < len(label_sets) <= 3 else ("-",) * len(label_sets)))
-    chosen = shown(len(data.N))
+    residuals = np.full(len(data.N), np.nan)
     for band in bands:
         colour, style = symbols.colour(band.nu), styles[tuple(band.labels.items())]
         lower, upper = 100 * (band.low / band.median - 1), 100 * (band.high / band.median - 1)
         axis.fill_between(band.N, band.low, band.high, color=colour, alpha=0.35, lw=0, zorder=2)
         axis.plot(band.N, band.median, color=colour, lw=1.5, ls=style, zorder=3)
-        for panel in (relative, width_axis):
-            panel.fill_between(band.N, lower, upper, color=colour, alpha=0.3, lw=0, zorder=2)
-            panel.plot(band.N, lower, band.N, upper, color=colour, lw=0.8, ls=style, zorder=3)
-        points = np.isclose(data.nu, band.nu) & chosen
+        width_axis.fill_between(band.N, lower, upper, color=colour, alpha=0.3, lw=0, zorder=2)
+        width_axis.plot(band.N, lower, band.N, upper, color=colour, lw=0.8, ls=style, zorder=3)
+        points = np.isclose(data.nu, band.nu)
         for name, label in band.labels.items():
             points &= getattr(data, band.columns[name]) == label
-        for fluid in symbols.fluids:
-            picked = points & (data.fluid == fluid)
-            if not picked.any():
-                continue
-            median = np.interp(np.log(data.N[picked]), np.log(band.N), band.median)
-            error = None if data.mu_err is None else 100 * data.mu_err[picked] / median
-            relative.errorbar(data.N[picked], 100 * (data.mu[picked] / median - 1), yerr=error, ls="none", lw=0.7,
-                              capsize=1.5, zorder=4, **symbols.style(fluid, band.nu, 4))
+        median = np.interp(np.log(data.N[points]), np.log(band.N), band.median)
+        residuals[points] = (data.mu[points] - median) / (1.0 if data.mu_err is None else data.mu_err[points])
+    residual_panel(relative, data, residuals, symbols, data.mu_err is not None, model=r"\mu_\mathrm{median}")
     data_points(axis, data, symbols)
     for panel in (axis, relative, width_axis):
         shade_regimes(panel, labels=panel is axis)
-    for panel in (relative, width_axis):
-        panel.axhline(0.0, color="k", lw=0.6)
+    width_axis.axhline(0.0, color="k", lw=0.6)
     width_axis.set_xlabel(r"Bagnold number $N$, Eq. (8)")
-    relative.set_ylabel("data relative to the\nposterior median, %", fontsize=8)
     width_axis.set_ylabel("the band alone,\n% of the median", fontsize=8)
     axis.set_ylabel(r"stress ratio $\mu = s/p$")
     if data.synthetic:

@@ -22,7 +22,8 @@ from matplotlib.ticker import LogFormatterSciNotation, LogLocator
 
 __all__ = ["BAND_Z", "DPI", "GRAIN_INERTIA_LIMIT", "MACRO_VISCOUS_LIMIT", "PNG", "SHOWN_POINTS", "Symbols",
            "N_axis", "canvas", "data_points", "data_title", "legend", "logarithmic", "mark_synthetic", "mu_range",
-           "say_if_thinned", "shade_regimes", "short", "shown", "symbol", "title_lines", "untrusted"]
+           "residual_panel", "say_if_thinned", "shade_regimes", "short", "shown", "symbol", "title_lines",
+           "untrusted"]
 
 MACRO_VISCOUS_LIMIT, GRAIN_INERTIA_LIMIT = 40.0, 450.0
 """Bagnold's regimes as Hunt et al. (2002) quote them: N < 40 and N > 450."""
@@ -238,6 +239,22 @@ class Symbols:
         bar = figure.colorbar(ScalarMappable(self.norm, self.cmap), cax=strip)
         bar.set_label("concentration \u03bd", fontsize=7)
         bar.ax.tick_params(labelsize=7)
+
+
+def residual_panel(axis, data, residuals, symbols, absolute, model=r"\mu_\mathrm{model}"):
+    """The residuals (mu - mu_model)/sigma at the data, as lmfit's ``plot_fit`` draws them (mu - mu_model with
+    unit weights, ``absolute`` False), in the data's symbols, with dotted +-2; ``model`` names the model in TeX.
+    A point whose residual is NaN (no model drawn there) is left out."""
+    chosen = shown(len(data.N))
+    for fluid in symbols.fluids:
+        for nu in np.unique(data.nu[chosen & (data.fluid == fluid)]).tolist():
+            points = chosen & (data.fluid == fluid) & (data.nu == nu)
+            axis.plot(data.N[points], residuals[points], ls="none", zorder=4, **symbols.style(fluid, nu, 4))
+    axis.axhline(0.0, color="0.3", lw=0.8)
+    if absolute:
+        for level in (-2, 2):
+            axis.axhline(level, color="0.4", lw=0.8, ls=":")
+    axis.set_ylabel(f"$(\\mu - {model})/\\sigma$\ndotted: $\\pm 2$" if absolute else f"$\\mu - {model}$", fontsize=8)
 
 
 def data_points(axis, data, symbols, ms=6, where=None):
