@@ -149,6 +149,10 @@ def test_the_posterior_figures_draw_a_labs_file(lab, drawn, tmp_path):
     plot.predictive(dataset, bands, tmp_path / "predictive.png", title="Fig. 2 with the posterior")
     _check(drawn[-1], tmp_path / "predictive.png")
     assert any("90 % central band" in text.get_text() for text in _texts(drawn[-1])), "the band's level is named"
+    # The middle panel: the one residual, (mu - median)/sigma; here the median is the fit's curve, so the fit's.
+    middle = next(axis for axis in drawn[-1].axes if "median" in axis.get_ylabel())
+    plotted = np.concatenate([line.get_ydata() for line in middle.get_lines() if line.get_linestyle() == "None"])
+    np.testing.assert_allclose(np.sort(plotted), np.sort(per_fluid.residuals), atol=0.02)
 
 
 def test_one_series_of_water_draws_open_circles(tmp_path, drawn):
