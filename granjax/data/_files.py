@@ -417,7 +417,7 @@ def _hidden_rows(name, path, sheet):
         except (KeyError, ValueError, StopIteration, ElementTree.ParseError):
             raise DataError([f"{name}: the part of sheet {sheet!r} is not where the workbook's index says (a "
                              "damaged file? open it and save it again)"]) from None
-    # The XML is parsed only where it may hide a row: most sheets hide none, and a million rows take seconds.
+    # The XML is parsed only where it may hide a row: most sheets hide none, and the engine has parsed it once already.
     for _, row in ElementTree.iterparse(io.BytesIO(content)) if re.search(rb"hidden|\bht\s*=\s*[\"']0*\.?0*[\"']",
                                                                           content) else ():
         if local(row.tag) == "row":
