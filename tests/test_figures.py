@@ -184,7 +184,7 @@ def test_the_corner_plot_draws_a_parameter_that_spans_decades_on_a_log_axis(draw
     assert [scale for _, scale in scales] == ["linear", "log"]
 
 
-def test_the_legend_names_each_fluid_while_it_has_room_and_the_rest_in_one_unmarked_entry():
+def test_the_legend_names_each_fluid_while_it_has_room_and_no_two_fluids_look_alike():
     from granjax.plot import _style
 
     def keys(fluids, beside):
@@ -192,16 +192,28 @@ def test_the_legend_names_each_fluid_while_it_has_room_and_the_rest_in_one_unmar
         return _style.Symbols(made).fluid_keys(beside=beside)
 
     five = [f"fluid {k}" for k in range(5)]
-    handles, labels = keys(five, beside=11)
+    handles, labels = keys(five, beside=7)
     assert labels == [f"data, {fluid}" for fluid in five]
     # Each listed fluid shows its own marker: open, filled, then the next shape open and filled.
     assert [(handle.get_marker(), handle.get_markerfacecolor() == "white") for handle in handles] == [
         (_style.SHAPES[k // 2], k % 2 == 0) for k in range(5)]
     twenty = [f"fluid {k}" for k in range(20)]
     handles, labels = keys(twenty, beside=11)
-    assert labels[:4] == [f"data, {fluid}" for fluid in twenty[:4]]
-    assert labels[4] == "and 16 more fluids: " + ", ".join(twenty[4:]) and handles[4].get_marker() == "None"
-    assert len(keys(twenty, beside=0)[1]) == _style.LEGEND_ENTRIES
+    assert labels[:3] == [f"data, {fluid}" for fluid in twenty[:3]]
+    # Some of the rest have markers of their own: their entry shows none.
+    assert labels[3] == "and 17 more fluids: " + ", ".join(twenty[3:]) and handles[3].get_marker() == "None"
+    handles, labels = keys(twenty, beside=0)
+    assert len(labels) == _style.LEGEND_ENTRIES == 12
+    # Of 20 fluids, the first 11 keep a marker each, none alike; the other 9 share the rest's entry and its marker.
+    symbols = _style.Symbols(data.BagnoldData.from_arrays(N=np.geomspace(10, 1e4, 20), mu=0.5, nu=0.4, fluid=twenty))
+    markers = [symbols.marker(fluid) for fluid in twenty]
+    assert len(set(markers[:11])) == 11 and set(markers[11:]) == {(_style.SHARED_SHAPE, False)}
+    assert (_style.SHARED_SHAPE, False) not in markers[:11]
+    assert labels[11] == "and 9 more fluids: " + ", ".join(twenty[11:])
+    assert handles[11].get_marker() == _style.SHARED_SHAPE
+    # Twelve fluids: each its own marker, all listed.
+    assert len({symbols_of for symbols_of in map(_style.Symbols(data.BagnoldData.from_arrays(
+        N=np.geomspace(10, 1e4, 12), mu=0.5, nu=0.4, fluid=twenty[:12])).marker, twenty[:12])}) == 12
 
 
 def _fit_keys_unlike_the_papers(figure, count):

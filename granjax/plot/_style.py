@@ -34,12 +34,16 @@ PNG = {"compress_level": 1}
 """Pillow's fastest PNG compression: a figure is written at once, in a somewhat larger file."""
 SHAPES = ("o", "s", "^", "D", "v", "P")
 """The data's marker shapes, one per pair of fluids (open, then filled)."""
+SHARED_SHAPE = "x"
+"""The one marker of the fluids beyond the ``2 len(SHAPES)`` that the data name first: where more fluids than that
+share a figure, the first ``2 len(SHAPES) - 1`` keep a marker of their own and the rest share this one (which has
+no fill, so no fluid's marker could be mistaken for it)."""
 MAX_COLOURS = 6
 """Up to this many concentrations each have a colour of their own and a legend entry; more share a colour map and
 a colour bar."""
 MAX_FLUIDS = 3
 """The fluids a legend names one by one at least; more where the legend has room (`LEGEND_ENTRIES`)."""
-LEGEND_ENTRIES = 16
+LEGEND_ENTRIES = 12
 """The most entries of one legend: beyond, the fluids that do not fit share one entry."""
 LEGEND_WIDTH = 36
 """Characters a legend line holds at its font size in the space beside the axes; a longer label wraps, and is cut
@@ -177,7 +181,9 @@ class Symbols:
     """The data's symbols, the same in every figure: colour means concentration, the marker means the fluid.
 
     Fluids take markers in the order the data first name them: the first open circles, the
-    next filled circles, then open and filled squares, triangles, ... . Up to `MAX_COLOURS`
+    next filled circles, then open and filled squares, triangles, ... . Of more fluids than
+    these markers serve, the last ones share `SHARED_SHAPE`, so that no two markers that
+    mean different fluids look alike. Up to `MAX_COLOURS`
     concentrations take the colours C0, C1, ...; more take viridis along nu, shown by a
     colour bar (`colour_bar`).
     """
@@ -185,6 +191,8 @@ class Symbols:
     def __init__(self, data):
         self.concentrations = sorted(float(nu) for nu in np.unique(np.asarray(data.nu, np.float64)))
         self.fluids = [str(fluid) for fluid in _in_order(data.fluid)]
+        own = 2 * len(SHAPES)
+        self.distinct = self.fluids if len(self.fluids) <= own else self.fluids[:own - 1]
         self.mapped = len(self.concentrations) > MAX_COLOURS
         self.norm = Normalize(self.concentrations[0], self.concentrations[-1])
         self.cmap = ListedColormap(colormaps["viridis"](np.linspace(0.0, 0.85, 256)))  # no pale yellow on white
@@ -197,8 +205,10 @@ class Symbols:
 
     def marker(self, fluid):
         """(shape, filled) of a fluid's points."""
-        k = self.fluids.index(str(fluid)) if str(fluid) in self.fluids else 0
-        return SHAPES[(k // 2) % len(SHAPES)], k % 2 == 1
+        if str(fluid) not in self.distinct:
+            return SHARED_SHAPE, False
+        k = self.distinct.index(str(fluid))
+        return SHAPES[k // 2], k % 2 == 1
 
     def style(self, fluid, nu, ms):
         """The keyword arguments of a fluid's points at a concentration."""
@@ -208,7 +218,8 @@ class Symbols:
 
     def fluid_keys(self, what="data", beside=0):
         """(handles, labels) for the fluids, each "``what``, fluid": one each as far as a legend of ``beside``
-        other entries has room (`LEGEND_ENTRIES`, and `MAX_FLUIDS` at least), then one, unmarked, naming the rest."""
+        other entries has room (`LEGEND_ENTRIES`, and `MAX_FLUIDS` at least), then one naming the rest: with
+        their marker where they are the fluids that share `SHARED_SHAPE`, unmarked where some have their own."""
         handles, labels = [], []
         room = max(MAX_FLUIDS + 1, LEGEND_ENTRIES - beside)
         listed = self.fluids if len(self.fluids) <= room else self.fluids[:room - 1]
@@ -219,8 +230,8 @@ class Symbols:
             labels.append(f"{what}, {fluid}" if fluid else what)
         rest = len(self.fluids) - len(listed)
         if rest:
-            # No marker: any would be some listed fluid's, or one of the rest's alone.
-            handles.append(Line2D([], [], ls="none"))
+            shared = listed == self.distinct
+            handles.append(Line2D([], [], ls="none", marker=SHARED_SHAPE if shared else "None", color="0.3", ms=6))
             labels.append(f"and {rest} more fluids: {', '.join(self.fluids[len(listed):])}")
         return handles, labels
 
