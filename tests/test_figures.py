@@ -116,6 +116,16 @@ def test_every_fit_figure_draws_a_labs_file(lab, drawn, tmp_path):
     plot.convergence(singular, tmp_path / "singular_convergence.png", data=dataset)
     _check(drawn[-1], tmp_path / "singular_convergence.png")
     assert "not finite at any iterate" in [text.get_text() for text in _texts(drawn[-1])]
+    # Each stage of the polish is a series of its own; scipy's trust region on a sparse Jacobian has no distance.
+    staged = dataclasses.replace(per_fluid, search=dataclasses.replace(per_fluid.search, iterations=1, history={
+        "seconds": [1e-3, 2e-3, 3e-3, 4e-3], "chi2": per_fluid.chi2 * np.array([2.0, 1.1, 1.0, 1.0]),
+        "distance": [np.nan, np.nan, 1e-6, 1e-9], "stage": ["least_squares"] * 2 + ["lbfgs"] * 2}))
+    plot.convergence(staged, tmp_path / "staged_convergence.png", data=dataset)
+    _check(drawn[-1], tmp_path / "staged_convergence.png")
+    loss, distance = ([text.get_text().replace("\n", " ") for text in axis.get_legend().get_texts()]
+                      for axis in drawn[-1].axes[:2])
+    assert loss == ["scipy least_squares (trf), 2 evaluations", "optax L-BFGS, 1 iteration"]
+    assert distance == ["optax L-BFGS", "tolerance"]
     models = [{"name": f"barnocki-davis, {label} 100% $x$", "curves": fit.curves(result.search.problem, result.values,
                                                                                   np.geomspace(1, 1e5, 100)),
                "residuals": result.residuals, "aicc": result.aicc, "best": label == "shared", "tied": False}

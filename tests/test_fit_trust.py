@@ -121,6 +121,15 @@ def test_interval_ends_with_many_points(n, weights, monkeypatch):
                         joint_ends[-1])
     result = quiet_fit(dataset)
     assert result.trusted
+    # The error against time starts with scipy's trust region on all the points: each of its iterates lower, in
+    # time order, down to the optimum's chi^2; L-BFGS then confirms the optimum there.
+    history = result.search.history
+    stages = np.array(history["stage"])
+    trust_region = stages == "least_squares"
+    assert trust_region[0] and set(stages[~trust_region]) == {"lbfgs"}
+    assert np.all(np.diff(np.array(history["chi2"])[trust_region]) < 0) and np.all(np.diff(history["seconds"]) >= 0)
+    assert np.all(np.isfinite(np.array(history["distance"])[trust_region]))
+    assert np.array(history["chi2"])[trust_region][-1] == pytest.approx(result.chi2, rel=1e-12)
     # A smooth valley: the joint solve finds all 8 ends, and the march is not needed.
     assert len(joint_ends) == 8 and all(end is not None for end in joint_ends)
     problem = result.search.problem

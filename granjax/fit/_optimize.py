@@ -14,7 +14,8 @@ value and gradient come from the kernel rather than from ``optax.value_and_grad_
 because the stopping test needs J at every iterate anyway: the state's copy would save no
 evaluation and would compile a second copy of the model into the step. With per-label copies,
 or beyond `SCAN_POINTS` points, scipy's ``least_squares`` first moves each row to its optimum
-(`least_squares_polish`), and the loop above only confirms it there.
+(`least_squares_polish`), and the loop above only confirms it there. Each row's history (its error against
+time, `_history`) holds the trust region's iterates, then the loop's, each named by its stage.
 
 Stopping. A row has converged when the Gauss-Newton estimate of its distance to the
 optimum, (g^T (J^T J)^-1 g)^(1/2) with g = J^T r over the free coordinates, is below
@@ -285,8 +286,10 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
     constrained = np.full((m, k), -1, np.int32) if constrained is None else np.asarray(constrained, np.int32)
     free = np.isnan(held) & (constrained < 0)
     known = None
+    timer = time.perf_counter()
+    histories = [_history() for _ in range(m)]
     if least_squares_first(problem):
-        Z, evaluated = least_squares_polish(problem, Z, held, constrained)
+        Z, evaluated = least_squares_polish(problem, Z, held, constrained, histories=histories)
         # Where least_squares evaluated every row at its end, the first iteration below starts from those.
         if all(pair is not None for pair in evaluated):
             known = (Z.copy(), np.stack([r for r, _ in evaluated]),
@@ -320,10 +323,8 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
                                              *arguments)
                     Y[row] = np.asarray(y)
 
-    timer = time.perf_counter()
     done = [None] * m
     best_distance, since_best = np.full(m, np.inf), np.zeros(m, int)
-    histories = [{"seconds": [], "chi2": [], "distance": []} for _ in range(m)]
     previous = {}
     for iteration in range(max_iterations + 1):
         # Only the rows still running are evaluated; position i of these arrays is row live[i].
@@ -342,8 +343,7 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
                 done[row] = Polished(z_before.copy(), float(chi2_before), r_before, J_before, iteration - 1,
                                      Status.STALLED, float(distance_before), histories[row])
                 continue
-            for key, value in zip(("seconds", "chi2", "distance"), (elapsed, chi2[i], distance[i])):
-                histories[row][key].append(float(value))
+            _record(histories[row], optimizer, elapsed, chi2[i], distance[i])
             # Within rounding: a Gauss-Newton step below the rounding of z, or a decrease of chi^2 it predicts
             # below the rounding of chi^2, which no line search on chi^2 can see (the finishing step takes it).
             predicted = -float(J[i].T @ r[i] @ steps[i])
@@ -500,7 +500,20 @@ def least_squares_first(problem) -> bool:
 LEAST_SQUARES_EVALUATIONS = 200
 
 
-def least_squares_polish(problem, seeds, held=None, constrained=None, evaluations=LEAST_SQUARES_EVALUATIONS):
+def _history():
+    """A row's error against time: per iterate, the seconds since its polish began, chi^2, the estimated distance
+    to the optimum (NaN where not estimated) and the stage that took it (``least_squares``, or the optimizer)."""
+    return {"seconds": [], "chi2": [], "distance": [], "stage": []}
+
+
+def _record(history, stage, seconds, chi2, distance):
+    for key, value in zip(("seconds", "chi2", "distance"), (seconds, chi2, distance)):
+        history[key].append(float(value))
+    history["stage"].append(stage)
+
+
+def least_squares_polish(problem, seeds, held=None, constrained=None, evaluations=LEAST_SQUARES_EVALUATIONS,
+                         histories=None):
     """The seeds moved by scipy's ``least_squares`` (trust-region reflective), the coordinates ``held`` (not NaN)
     kept at their values, and those ``constrained`` (>= 0) on their kink surface (`granjax.fit._kinks.on_surface`:
     a row on one is solved in the others, with the dense Jacobian through the surface, `_embedded`).
@@ -517,7 +530,9 @@ def least_squares_polish(problem, seeds, held=None, constrained=None, evaluation
       kernel calls.
 
     ``minimize`` then judges every seed as it does any other (kinks included), and stops at its first
-    iteration where the seed is already at its optimum.
+    iteration where the seed is already at its optimum. Each evaluation that the trust region accepts as lower
+    than the last goes into the row's ``histories`` (`_history`), stage ``least_squares``; with the distance to
+    the optimum where the Jacobian is dense (a sparse one's distance is left to `minimize`).
 
     **Returns:** (Z, evaluated): the moved seeds, and per row (r, J) at its end (J dense) where the last
     evaluation was there, else None.
@@ -530,6 +545,7 @@ def least_squares_polish(problem, seeds, held=None, constrained=None, evaluation
     n = len(problem.points)
     where = columns(problem.structure, problem.points.groups, n, np)
     ends = [None] * m
+    timer = time.perf_counter()
     for row in range(m):
         surface = bool(np.any(constrained[row] >= 0))
         sparse = problem.k > SEPARABLE_POLISH and not surface
@@ -552,6 +568,15 @@ def least_squares_polish(problem, seeds, held=None, constrained=None, evaluation
                     evaluated[key] = (r, J)
                 else:
                     evaluated[key] = problem.evaluate(z[None], dense=not sparse)
+                if histories is not None:
+                    r, J = evaluated[key]
+                    chi2 = float(r[0] @ r[0])
+                    history = histories[row]
+                    # The trust region's rejected trials are not iterates: only a lower chi^2 is.
+                    if np.isfinite(chi2) and not (history["chi2"] and chi2 >= history["chi2"][-1]):
+                        distance = np.nan if sparse else gauss_newton(r, J * free, problem.absolute_sigma,
+                                                                     free[None])[1][0]
+                        _record(history, "least_squares", time.perf_counter() - timer, chi2, distance)
             return evaluated[key]
 
         def residuals(x):
@@ -569,7 +594,7 @@ def least_squares_polish(problem, seeds, held=None, constrained=None, evaluation
         # Tolerances at rounding: the seed should leave at its optimum, for `minimize` to confirm in one call.
         found = least_squares(residuals, Z[row][free], jac=jacobian, method="trf",
                               tr_solver="lsmr" if sparse else "exact", x_scale="jac", max_nfev=evaluations,
-                              **({} if sparse else dict(ftol=ROUNDING, xtol=1e-10, gtol=ROUNDING)))
+                              ftol=ROUNDING, xtol=1e-10, gtol=ROUNDING)
         Z[row][free] = found.x
         if surface:
             Z[row] = on_surface(problem.structure, Z[row], constrained[row], problem.points, np)

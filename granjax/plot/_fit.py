@@ -141,8 +141,13 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
     figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
 
 
+STAGE_NAMES = {"least_squares": "scipy least_squares (trf)", "lbfgs": "optax L-BFGS", "adam": "optax Adam"}
+"""How convergence.png's legend names each stage of the polish (``history["stage"]``)."""
+
+
 def convergence(result, path, data=None) -> None:
-    """The fit's error against wall time: excess chi^2, and the estimated distance to the optimum.
+    """The fit's error against wall time: excess chi^2, and the estimated distance to the optimum, a series per
+    stage of the polish (`STAGE_NAMES`).
 
     **Arguments:** the `FitResult` (the polish's history of the winning seed, in
     ``result.search``, against the optimum's chi^2); the file to write; the `BagnoldData`
@@ -166,8 +171,17 @@ def convergence(result, path, data=None) -> None:
     for axis in (loss_axis, distance_axis):  # log before the points: a single point's limits are then a decade
         logarithmic(axis, "x")
         logarithmic(axis, "y")
-    loss_axis.plot(seconds, excess, "C0.-", ms=4, label=f"{search.optimizer}, {search.iterations} iterations")
-    distance_axis.plot(seconds, distance, "C0.-", ms=4, label=search.optimizer)
+    # Each stage of the polish its own series: scipy's trust region first where it moves the rows (many points,
+    # per-label copies), then the optimizer's iterations from where it stopped.
+    stages = np.asarray(history.get("stage", [search.optimizer] * len(seconds)), dtype=object)
+    for colour, stage in enumerate(dict.fromkeys(stages.tolist())):
+        at = stages == stage
+        named = STAGE_NAMES.get(stage, stage)
+        count, unit = (int(at.sum()), "evaluation") if stage == "least_squares" else (search.iterations, "iteration")
+        count = f"{count} {unit}{'' if count == 1 else 's'}"
+        loss_axis.plot(seconds[at], excess[at], f"C{colour}.-", ms=4, label=f"{named}, {count}")
+        if np.isfinite(distance[at]).any():  # scipy's trust region on a sparse Jacobian estimates none
+            distance_axis.plot(seconds[at], distance[at], f"C{colour}.-", ms=4, label=named)
     distance_axis.axhline(search.tolerance, color="k", ls=":", lw=0.9, label="tolerance")
     if result.bound and not result.names:
         # Nothing is free on the bound: the search ran towards it, and the optimum there has no distance to close.
