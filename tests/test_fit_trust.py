@@ -130,6 +130,8 @@ def test_interval_ends_with_many_points(n, weights, monkeypatch):
     assert np.all(np.diff(np.array(history["chi2"])[trust_region]) < 0) and np.all(np.diff(history["seconds"]) >= 0)
     assert np.all(np.isfinite(np.array(history["distance"])[trust_region]))
     assert np.array(history["chi2"])[trust_region][-1] == pytest.approx(result.chi2, rel=1e-12)
+    assert f"({result.search.iterations} iterations, after {trust_region.sum()} of scipy's least_squares)" in \
+        result.report()
     # A smooth valley: the joint solve finds all 8 ends, and the march is not needed.
     assert len(joint_ends) == 8 and all(end is not None for end in joint_ends)
     problem = result.search.problem

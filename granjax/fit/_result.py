@@ -312,8 +312,12 @@ class FitResult:
         lines = []
         if synthetic:
             lines.append("SYNTHETIC DATA (made by a model, not measured): a test of the machinery, not of the physics.")
+        # Where scipy's trust region moved the rows first (many points, per-label copies), the optimizer's
+        # iterations alone would understate the search: its iterates are counted too.
+        moved = self.search.history.get("stage", []).count("least_squares")
+        after = f", after {moved} of scipy's least_squares" if moved else ""
         lines.append(f"model {self.model}, optimizer {self.search.optimizer}: {self.message} "
-                     f"({self.search.iterations} iterations)")
+                     f"({self.search.iterations} iterations{after})")
         if not self.trusted:
             lines.append(f"  likely cause: {self.cause}")
         sigma = "absolute (mu_err)" if self.absolute_sigma else "unit weights, scaled by reduced chi^2"
