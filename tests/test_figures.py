@@ -99,6 +99,10 @@ def test_every_fit_figure_draws_a_labs_file(lab, drawn, tmp_path):
             _check(figure, path, FLUIDS if name == "shared" else (*FLUIDS, f"a[{FLUIDS[1]}]"))
             assert not any("NO RESULT TO TRUST" in text.get_text() for text in _texts(figure)), path.name
         _fit_keys_unlike_the_papers(drawn[-3], 2 if name == "per_fluid" else 1)
+        # A limit is named on its line, not in the legend, whose room is the fluids'.
+        legend_texts = [text.get_text() for text in drawn[-3].axes[0].get_legend().get_texts()]
+        assert "e = 0, Eq. (6)" in [text.get_text() for text in drawn[-3].axes[0].texts]
+        assert not any("Eq. (6)" in text for text in legend_texts)
     # A fit that gives no result to trust says so, and why, in the title of every figure of it.
     stalled = dataclasses.replace(shared, status=fit.Status.STALLED)
     sensitivity = fit.sensitivities(stalled)
@@ -192,6 +196,23 @@ def test_the_corner_plot_draws_a_parameter_that_spans_decades_on_a_log_axis(draw
     # The grid's lower row: eps's column linear, a's column logarithmic.
     scales = sorted((axis.get_position().x0, axis.get_xscale()) for axis in axes if axis.get_position().y0 < 0.3)
     assert [scale for _, scale in scales] == ["linear", "log"]
+
+
+def test_a_per_label_curve_carries_the_marker_of_its_datas_one_fluid():
+    from types import SimpleNamespace
+
+    from granjax.plot import _fit, _style
+
+    fluids = np.repeat([f"fluid {k}" for k in range(5)], 2)
+    made = data.BagnoldData.from_arrays(N=np.geomspace(10, 1e4, 10), mu=0.5, nu=0.4, fluid=fluids,
+                                        series=[f"run {k // 3}" for k in range(10)])
+    symbols = _style.Symbols(made)
+    marks = _fit._curve_marks(SimpleNamespace(labels={"a": "fluid 3"}, nu=0.4), made, {"a": "fluid"}, symbols, 2)
+    shape, filled = symbols.marker("fluid 3")
+    assert (marks["marker"], marks["mfc"] != "white", marks["markevery"]) == (shape, filled, (6, _fit.CURVE_MARKS))
+    # A label whose points hold two fluids (run 1: fluids 1 and 2), or a concentration it has no points at: none.
+    assert _fit._curve_marks(SimpleNamespace(labels={"a": "run 1"}, nu=0.4), made, {"a": "series"}, symbols, 0) == {}
+    assert _fit._curve_marks(SimpleNamespace(labels={"a": "fluid 3"}, nu=0.5), made, {"a": "fluid"}, symbols, 0) == {}
 
 
 def test_the_legend_names_each_fluid_while_it_has_room_and_no_two_fluids_look_alike():

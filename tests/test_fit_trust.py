@@ -126,7 +126,7 @@ def test_interval_ends_with_many_points(n, weights, monkeypatch):
     history = result.search.history
     stages = np.array(history["stage"])
     trust_region = stages == "least_squares"
-    assert trust_region[0] and set(stages[~trust_region]) == {"lbfgs"}
+    assert trust_region[0] and set(stages[~trust_region]) <= {"lbfgs", "gauss_newton"} and stages[-1] != "least_squares"
     assert np.all(np.diff(np.array(history["chi2"])[trust_region]) < 0) and np.all(np.diff(history["seconds"]) >= 0)
     assert np.all(np.isfinite(np.array(history["distance"])[trust_region]))
     assert np.array(history["chi2"])[trust_region][-1] == pytest.approx(result.chi2, rel=1e-12)

@@ -373,16 +373,18 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
         value, gradient = np.zeros(len(Y)), np.zeros(Y.shape)
         value[live], gradient[live] = chi2, 2 * np.einsum("mnk,mn->mk", J, r)
         advance(value, gradient)
-    return _gauss_newton_finish(problem, done, free, constrained)
+    return _gauss_newton_finish(problem, done, free, constrained, timer)
 
 
-def _gauss_newton_finish(problem, done, free, constrained):
+def _gauss_newton_finish(problem, done, free, constrained, timer):
     """One Gauss-Newton step from each converged row, kept where it lowers chi^2.
 
     L-BFGS stops once within ``tolerance`` of the optimum; chi^2 is nearly quadratic there, so
     one Gauss-Newton step lands on the optimum to rounding. That matters where the tolerance is
     not in standard errors: without degrees of freedom the optimum is the exact solution, which a
-    user compares with scipy's to the last digits. Rows on a kink surface keep their point.
+    user compares with scipy's to the last digits. A step is kept where it lowers chi^2, or, where chi^2
+    changes by less than its rounding, brings the row nearer the optimum. Rows on a kink surface keep
+    their point. A step kept is the last iterate of the row's history, stage ``gauss_newton``.
     """
     rows = [row for row, end in enumerate(done) if end.status is Status.CONVERGED and end.distance > 0
             and not np.any(constrained[row] >= 0)]
@@ -400,8 +402,12 @@ def _gauss_newton_finish(problem, done, free, constrained):
     _, distance, _ = gauss_newton(r, J, problem.absolute_sigma, free[rows])
     for i, row in enumerate(rows):
         chi2 = float(r[i] @ r[i])
-        if chi2 <= done[row].chi2:
+        # Within a hair of the optimum chi^2 cannot tell the two points apart (its change is below its rounding):
+        # there the nearer to the optimum by the Gauss-Newton distance is kept.
+        if chi2 <= done[row].chi2 or (chi2 <= done[row].chi2 + problem.chi2_rounding(r[i])
+                                      and distance[i] < done[row].distance):
             done[row] = dataclasses.replace(done[row], z=Z[i], chi2=chi2, r=r[i], J=J[i], distance=float(distance[i]))
+            _record(done[row].history, "gauss_newton", time.perf_counter() - timer, chi2, distance[i])
     return done
 
 

@@ -60,8 +60,29 @@ def _line_styles(curves):
                         for labels, style in styles.items()]
     names = ", ".join(dict.fromkeys(name for labels in label_sets for name, _ in labels))
     return dict.fromkeys(label_sets, "-"), [(Line2D([], [], color=FIT_KEY, lw=1.6),
-                                             f"fit: one curve per \u03bd and label of {names} "
-                                             f"({len(label_sets)} labels)")]
+                                             f"fit: a curve per \u03bd and label of {names} "
+                                             f"({len(label_sets)} labels), in its data's marker")]
+
+
+CURVE_MARKS = 30
+"""Where the line styles cannot tell a fit's curves apart (more label sets than `LINE_STYLES`), each carries its
+data's marker every this many of its points (of the figure's 300), each curve's marks a few points on from the
+last's, so that marks of curves that run together do not fall on one another."""
+
+
+def _curve_marks(curve, data, per, symbols, k):
+    """The keyword arguments that put its data's marker along a per-label ``curve`` (`CURVE_MARKS`): the marker of
+    the one fluid of the points of its labels; none where those points hold several fluids, or no points."""
+    mine = np.ones(len(data.N), bool)
+    for name, label in curve.labels.items():
+        mine &= np.asarray(getattr(data, per[name])) == label
+    fluids = np.unique(np.asarray(data.fluid)[mine & (np.asarray(data.nu) == curve.nu)])
+    if len(fluids) != 1:
+        return {}
+    shape, filled = symbols.marker(fluids[0])
+    colour = symbols.colour(curve.nu)
+    return {"marker": shape, "ms": 5, "mec": colour, "mfc": colour if filled else "white",
+            "markevery": (3 * k % CURVE_MARKS, CURVE_MARKS)}
 
 
 def _fitted_values(result):
@@ -88,7 +109,7 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
 
     **Arguments:** the `BagnoldData`; the `FitResult`; its `Sensitivities` (whose curves are
     drawn); the file to write; ``paper``, `Curve`s of the paper's parameters; ``limits``,
-    {label: mu} for horizontal lines; ``bands``, a `granjax.fit.Prediction` per curve (in
+    {label: mu} for horizontal lines, each named on its line; ``bands``, a `granjax.fit.Prediction` per curve (in
     the order of the curves; none where the fit has no covariance).
     """
     curves, limits = sensitivity.curves, limits or {}
@@ -101,15 +122,18 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
     N_axis(axis, N, data.N)
     symbols = Symbols(data)
     styles, style_keys = _line_styles(curves)
-    for curve in curves:
-        axis.plot(curve.N, curve.mu, color=symbols.colour(curve.nu), lw=1.6, zorder=3,
-                  ls=styles[tuple(curve.labels.items())])
+    marked = len(styles) > len(LINE_STYLES)
+    for k, curve in enumerate(curves):
+        # Above the data: two thousand points with their error bars would hide the curves beneath them.
+        axis.plot(curve.N, curve.mu, color=symbols.colour(curve.nu), lw=1.6, zorder=5,
+                  ls=styles[tuple(curve.labels.items())],
+                  **(_curve_marks(curve, data, result.per, symbols, k) if marked else {}))
     for curve, band in zip(curves, bands):
         low, high = band.band(BAND_Z)
         axis.fill_between(curve.N, low, high, color=symbols.colour(curve.nu), alpha=0.3, lw=0, zorder=2)
     data_points(axis, data, symbols)
     colour_handles, colour_labels = symbols.colour_keys()
-    beside = len(colour_labels) + len(style_keys) + any(True for _ in bands) + len(paper) + len(limits)
+    beside = len(colour_labels) + len(style_keys) + any(True for _ in bands) + len(paper)
     handles, labels = symbols.fluid_keys(beside=beside)
     handles += [*colour_handles, *(line for line, _ in style_keys)]
     labels += [*colour_labels, *(label for _, label in style_keys)]
@@ -124,8 +148,11 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
         labels.append(f"paper (\u03b5 = 0.95, a = 5), \u03bd = {curve.nu:.2f}")
     for (text, value), style in zip(limits.items(), LIMIT_STYLES):
         axis.axhline(value, color="0.45", ls=style, lw=0.9, zorder=1)
-        handles.append(Line2D([], [], color="0.45", ls=style, lw=0.9))
-        labels.append(f"{text}, Eq. (6)")
+        # Named on the line where no curve runs along it (the curves leave the upper limit for the lower as N
+        # grows): the upper at the right, the lower at the left; the legend's room is left to the fluids.
+        upper = value >= max(limits.values())
+        axis.text(0.99 if upper else 0.01, value, f"{text}, Eq. (6)", transform=axis.get_yaxis_transform(),
+                  ha="right" if upper else "left", va="bottom", color="0.35", fontsize=7, parse_math=False, zorder=1)
     shade_regimes(axis)
     axis.set_ylabel(r"stress ratio $\mu = s/p$")
     mu_range(axis, data)
@@ -141,7 +168,8 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
     figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
 
 
-STAGE_NAMES = {"least_squares": "scipy least_squares (trf)", "lbfgs": "optax L-BFGS", "adam": "optax Adam"}
+STAGE_NAMES = {"least_squares": "scipy least_squares (trf)", "lbfgs": "optax L-BFGS", "adam": "optax Adam",
+               "gauss_newton": "a last Gauss-Newton step"}
 """How convergence.png's legend names each stage of the polish (``history["stage"]``)."""
 
 
@@ -168,6 +196,8 @@ def convergence(result, path, data=None) -> None:
                                f"global scan of {1e3 * search.timings['scan']:.0f} ms; compilation excluded)", 9.0, 10)
     figure, ((loss_axis, distance_axis),) = _figure(10.0, 4.1 + 0.17 * lines, ncols=2, left=0.9, wspace=1.0,
                                                    top=0.3 + 0.17 * lines)
+    # One time axis: a stage with no distance estimated would otherwise leave the panels' times apart.
+    distance_axis.sharex(loss_axis)
     for axis in (loss_axis, distance_axis):  # log before the points: a single point's limits are then a decade
         logarithmic(axis, "x")
         logarithmic(axis, "y")
@@ -178,8 +208,8 @@ def convergence(result, path, data=None) -> None:
         at = stages == stage
         named = STAGE_NAMES.get(stage, stage)
         count, unit = (int(at.sum()), "evaluation") if stage == "least_squares" else (search.iterations, "iteration")
-        count = f"{count} {unit}{'' if count == 1 else 's'}"
-        loss_axis.plot(seconds[at], excess[at], f"C{colour}.-", ms=4, label=f"{named}, {count}")
+        count = "" if stage == "gauss_newton" else f", {count} {unit}{'' if count == 1 else 's'}"
+        loss_axis.plot(seconds[at], excess[at], f"C{colour}.-", ms=4, label=f"{named}{count}")
         if np.isfinite(distance[at]).any():  # scipy's trust region on a sparse Jacobian estimates none
             distance_axis.plot(seconds[at], distance[at], f"C{colour}.-", ms=4, label=named)
     distance_axis.axhline(search.tolerance, color="k", ls=":", lw=0.9, label="tolerance")
