@@ -597,10 +597,13 @@ def least_squares_polish(problem, seeds, held=None, constrained=None, evaluation
         # A start on a bound (eps = 1 is z = +inf) is left to `minimize`'s own loop: the trust region needs finite x.
         if not free.any() or not np.all(np.isfinite(Z[row][free])) or not np.all(np.isfinite(at(Z[row][free])[0])):
             continue
-        # Tolerances at rounding: the seed should leave at its optimum, for `minimize` to confirm in one call.
+        # Dense: tolerances at rounding, so that the seed leaves at its optimum for `minimize` to confirm in one
+        # call. Sparse (per-label copies): scipy's defaults, and `minimize` goes on from there. Driven to rounding,
+        # the trust region follows a label's copy into the valley beside a crease of its chi^2 (a point crossing
+        # its onset) and stays there, where from its default stop L-BFGS reaches the deeper one.
         found = least_squares(residuals, Z[row][free], jac=jacobian, method="trf",
                               tr_solver="lsmr" if sparse else "exact", x_scale="jac", max_nfev=evaluations,
-                              ftol=ROUNDING, xtol=1e-10, gtol=ROUNDING)
+                              **({} if sparse else dict(ftol=ROUNDING, xtol=1e-10, gtol=ROUNDING)))
         Z[row][free] = found.x
         if surface:
             Z[row] = on_surface(problem.structure, Z[row], constrained[row], problem.points, np)
