@@ -568,3 +568,43 @@ def test_a_parameter_whose_95_percent_profile_spans_its_range_is_not_determined(
     for a in (1e-3, 1e-1, 10.0, 1e3):
         x = problem.transforms[index].to_unconstrained(a)
         assert brute_force.profile_value(problem, index, x) - result.chi2 < threshold, a
+
+
+def _twelve_fluids_near_their_onsets():
+    """12 fluids of 3-10 points from below to far above their onsets, each its own a (0.1 to 50), one eps."""
+    rng = np.random.default_rng([1, 12, sum(map(ord, "onset")), 1])
+    eps, noise = rng.uniform(0.5, 0.999), rng.uniform(0.02, 0.08)
+    N, nu, mu, fluid = [], [], [], []
+    for label in range(12):
+        a, concentration, m = 10 ** rng.uniform(-1, np.log10(50)), float(rng.choice([0.3, 0.45, 0.6])), \
+            int(rng.integers(3, 11))
+        onset = float(granjax.bagnold_number(0.0, eps, a, concentration))
+        at = np.clip(onset * np.geomspace(0.3, 30, m) * 10 ** rng.uniform(-0.1, 0.1, m), 1, 1e5)
+        N.append(at)
+        nu.append(np.full(m, concentration))
+        mu.append(np.asarray(granjax.mu(at, eps, a, concentration)) * rng.lognormal(0, noise, m))
+        fluid += [f"f{label}"] * m
+    N, nu, mu = (np.concatenate(x) for x in (N, nu, mu))
+    return data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, mu_err=noise * mu, fluid=np.array(fluid))
+
+
+def test_eps_profile_of_a_per_fluid_fit_leaves_no_label_beside_a_crease():
+    """a per fluid, 12 fluids near their onsets: with eps held the labels are independent, so eps's profile is
+    the sum over the fluids of each one's own profile, each found by brute force. Held at eps's 95 % end, one
+    fluid's a (f7, 6 points) has a shallow valley behind a concave crease beside its deepest one: the inner
+    minimum must leave it, or the end falls short of the brute force's."""
+    dataset = _twelve_fluids_near_their_onsets()
+    result = quiet_fit(dataset, per={"a": "fluid"})
+    assert result.trusted, result.problems
+    problem = result.search.problem
+    threshold = fit.delta_chi2_threshold(fit.LEVELS["95%"], result.n_points, result.chi2, True)
+    fluids = [brute_force.widened(fit.Problem(brute_force._subset(dataset, dataset.fluid == label),
+                                              model=problem.model)) for label in problem.labels["a"]]
+    to_z = problem.transforms[0].to_unconstrained
+
+    def brute(eps):
+        return sum(brute_force.profile_value(one, 0, float(to_z(np.array(eps)))) for one in fluids)
+
+    low, high = result.intervals["eps"]["95%"]
+    crossing = brentq(lambda eps: brute(eps) - result.chi2 - threshold, low - 0.02, low + 0.005, xtol=1e-12)
+    assert low == pytest.approx(crossing, abs=1e-6 * result.std["eps"])

@@ -19,7 +19,7 @@ from ._problem import Problem
 from ._profile import TANGENT, profile_intervals, runs_to_the_edge, tangent_rises, unresolved
 from ._bound import settle_on_bound
 from ._result import Identifiability, LocalMinimum, Status, build, heading_out
-from ._scan import SCAN_POINTS, relabelled, scan
+from ._scan import RELABEL_PASSES, SCAN_POINTS, relabelled, scan
 
 __all__ = ["DEFAULT_START", "fit"]
 
@@ -143,8 +143,6 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     return result
 
 
-RELABEL_PASSES = 5
-"""At most this many rounds of `granjax.fit._scan.relabelled` after the polish."""
 PROFILED_LABELS = 10
 """Per-label copies get profile intervals up to this many labels of their parameter; beyond, their standard errors.
 

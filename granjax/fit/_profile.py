@@ -60,7 +60,7 @@ from scipy.optimize import root, toms748
 
 from ._optimize import SEARCHED_POINTS, SEPARABLE_POLISH, TOLERANCE, minimize, past_the_stall
 from ._result import Status, physical_bound
-from ._scan import SCAN_POINTS, scan
+from ._scan import RELABEL_PASSES, SCAN_POINTS, relabelled, scan
 from ._statistics import LEVELS, delta_chi2_threshold
 
 __all__ = ["RESOLUTION", "profile", "profile_intervals", "runs_to_the_edge", "tangent_rises", "unresolved"]
@@ -164,6 +164,18 @@ def _inner(problem, best, index, x, warm, valleys=None, tangents=None):
             if beside is None:
                 break
             ends.append(minimize(problem, beside[None], held=kept)[0])
+            rows = np.append(rows, row)
+            if not ends[-1].chi2 < ends[position].chi2:
+                break
+            position = pick[row] = len(ends) - 1
+        # With the shared values held the labels are independent: a label's copies left in a valley of its own
+        # that is not its deepest (beside a crease, where no probe above reaches) move to it (`relabelled`).
+        for _ in range(RELABEL_PASSES if problem.per else 0):
+            moved = relabelled(problem, ends[position].z) if np.isfinite(ends[position].chi2) else None
+            if moved is None:
+                break
+            moved[index[row]] = x[row]
+            ends.append(minimize(problem, moved[None], held=kept)[0])
             rows = np.append(rows, row)
             if not ends[-1].chi2 < ends[position].chi2:
                 break

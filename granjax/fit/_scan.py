@@ -36,7 +36,8 @@ import numpy as np
 from ._kinks import kinks
 from ._problem import layout
 
-__all__ = ["SCAN_CANDIDATES", "SCAN_POINTS", "SEPARABLE_OWN", "grid_minima", "relabelled", "scan", "separable_seeds"]
+__all__ = ["RELABEL_PASSES", "SCAN_CANDIDATES", "SCAN_POINTS", "SEPARABLE_OWN", "grid_minima", "relabelled", "scan",
+           "separable_seeds"]
 
 SCAN_CANDIDATES = 1024
 """Grid points of the global scan (32 x 32 for two parameters)."""
@@ -200,6 +201,10 @@ def by_label(problem, per, squares):
     if finite.all():
         return squares @ one_hot
     return np.where((~finite).astype(np.float64) @ one_hot > 0, np.inf, np.where(finite, squares, 0.0) @ one_hot)
+
+
+RELABEL_PASSES = 5
+"""At most this many rounds of `relabelled` after a polish: each lowers chi^2, so this ends."""
 
 
 def relabelled(problem, z, spread=1e-6):
