@@ -11,6 +11,7 @@ from __future__ import annotations
 import textwrap
 
 import numpy as np
+from matplotlib import patheffects
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
@@ -64,6 +65,8 @@ def _line_styles(curves):
                                              f"({len(label_sets)} labels), in its data's marker")]
 
 
+CURVE_EDGE = [patheffects.Stroke(linewidth=3.2, foreground="white"), patheffects.Normal()]
+"""The fitted curves' white edge in figure2."""
 CURVE_MARKS = 30
 """Where the line styles cannot tell a fit's curves apart (more label sets than `LINE_STYLES`), each carries its
 data's marker every this many of its points (of the figure's 300), each curve's marks a few points on from the
@@ -124,9 +127,10 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
     styles, style_keys = _line_styles(curves)
     marked = len(styles) > len(LINE_STYLES)
     for k, curve in enumerate(curves):
-        # Above the data: two thousand points with their error bars would hide the curves beneath them.
+        # Above the data, edged in white: two thousand points of the curve's own colour, with their error bars,
+        # would hide it beneath them or blend with it.
         axis.plot(curve.N, curve.mu, color=symbols.colour(curve.nu), lw=1.6, zorder=5,
-                  ls=styles[tuple(curve.labels.items())],
+                  ls=styles[tuple(curve.labels.items())], path_effects=CURVE_EDGE,
                   **(_curve_marks(curve, data, result.per, symbols, k) if marked else {}))
     for curve, band in zip(curves, bands):
         low, high = band.band(BAND_Z)
