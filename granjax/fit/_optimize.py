@@ -13,7 +13,7 @@ costs more than the calls it saves.) The
 value and gradient come from the kernel rather than from ``optax.value_and_grad_from_state``
 because the stopping test needs J at every iterate anyway: the state's copy would save no
 evaluation and would compile a second copy of the model into the step. With per-label copies,
-or from `SCAN_POINTS` points on, scipy's ``least_squares`` first moves each row to its optimum
+or beyond `SCAN_POINTS` points, scipy's ``least_squares`` first moves each row to its optimum
 (`least_squares_polish`), and the loop above only confirms it there. Each row's history (its error against
 time, `_history`) holds the trust region's iterates, then the loop's, each named by its stage.
 
@@ -495,12 +495,12 @@ def past_the_stall(problem, end, tolerance, held=None):
 
 SEPARABLE_POLISH = 4
 """Beyond this many free coordinates (per-label copies), `minimize` moves its rows first by
-`least_squares_polish`, as it does from `SCAN_POINTS` points on."""
+`least_squares_polish`, as it does on more than `SCAN_POINTS` points."""
 
 
 def least_squares_first(problem) -> bool:
     """Whether `minimize` moves its rows by `least_squares_polish` before its own loop (`SEPARABLE_POLISH`)."""
-    return problem.k > SEPARABLE_POLISH or len(problem.points) >= SCAN_POINTS
+    return problem.k > SEPARABLE_POLISH or len(problem.points) > SCAN_POINTS
 
 
 LEAST_SQUARES_EVALUATIONS = 200
@@ -530,10 +530,10 @@ def least_squares_polish(problem, seeds, held=None, constrained=None, evaluation
       so the compressed Jacobian (`granjax.fit._problem.jacobian`) is a sparse matrix with a few
       nonzeros per row; a trust-region step on it (LSMR) costs little beside a kernel call, where
       L-BFGS would take hundreds of steps in a thousand coordinates;
-    - many points and few coordinates (from `SCAN_POINTS` points on: the polish of the seeds on the
-      scan's subset, the main polish from the subset's optima, and the profile's inner minima from
-      warm starts): chi^2 is one smooth valley there, and the trust region's Gauss-Newton steps on
-      the dense Jacobian converge in a few kernel calls.
+    - many points and few coordinates (beyond `SCAN_POINTS` points: the main polish from the
+      subset's optima, and the profile's inner minima from warm starts): chi^2 is one smooth valley
+      there, and the trust region's Gauss-Newton steps on the dense Jacobian converge in a few
+      kernel calls.
 
     ``minimize`` then judges every seed as it does any other (kinks included), and stops at its first
     iteration where the seed is already at its optimum. Each evaluation that the trust region accepts as lower
