@@ -608,3 +608,30 @@ def test_eps_profile_of_a_per_fluid_fit_leaves_no_label_beside_a_crease():
     low, high = result.intervals["eps"]["95%"]
     crossing = brentq(lambda eps: brute(eps) - result.chi2 - threshold, low - 0.02, low + 0.005, xtol=1e-12)
     assert low == pytest.approx(crossing, abs=1e-6 * result.std["eps"])
+
+
+def test_both_parameters_per_fluid_reach_each_fluids_own_brute_force_optimum():
+    """eps and a per fluid, 6 fluids of 3-10 points near their onsets: the fluids are independent problems, so
+    the fit's chi^2 is the sum of each fluid's own global minimum, found by brute force. One fluid (f0, 4 points)
+    has its deepest valley (eps 0.496, a 24.3) narrower than a cell of a 16 x 16 grid of its own two values."""
+    rng = np.random.default_rng([2, 6, sum(map(ord, "onset")), 2])
+    rng.uniform(0.5, 0.999)
+    noise = rng.uniform(0.02, 0.08)
+    N, nu, mu, fluid = [], [], [], []
+    for label in range(6):
+        eps, a = rng.uniform(0.5, 0.999), 10 ** rng.uniform(-1, np.log10(50))
+        concentration, m = float(rng.choice([0.3, 0.45, 0.6])), int(rng.integers(3, 11))
+        onset = float(granjax.bagnold_number(0.0, eps, a, concentration))
+        at = np.clip(onset * np.geomspace(0.3, 30, m) * 10 ** rng.uniform(-0.1, 0.1, m), 1, 1e5)
+        N.append(at)
+        nu.append(np.full(m, concentration))
+        mu.append(np.asarray(granjax.mu(at, eps, a, concentration)) * rng.lognormal(0, noise, m))
+        fluid += [f"f{label}"] * m
+    N, nu, mu = (np.concatenate(x) for x in (N, nu, mu))
+    dataset = data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, mu_err=noise * mu, fluid=np.array(fluid))
+    result = quiet_fit(dataset, per={"a": "fluid", "eps": "fluid"}, intervals=False)
+    assert result.trusted, result.problems
+    brute = sum(brute_force.global_minimum(brute_force.widened(fit.Problem(
+        brute_force._subset(dataset, dataset.fluid == label))), per_axis=100, polish=6)[0]
+        for label in result.search.problem.labels["a"])
+    assert result.chi2 == pytest.approx(brute, rel=1e-7)

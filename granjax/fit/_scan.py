@@ -181,13 +181,13 @@ def separable_seeds(problem, bases, ranges):
     return seeds
 
 
-def _per_label(problem, bases, ranges):
-    """The per-label parameters among ``bases`` and the grid of their own values (`SEPARABLE_OWN` points over the
+def _per_label(problem, bases, ranges, size=SEPARABLE_OWN):
+    """The per-label parameters among ``bases`` and the grid of their own values (``size`` points over the
     scan ``ranges``); ([], None) where there are none, or they are not all of one column."""
     per = [base for base in bases if base in problem.per]
     if not per or len({problem.per[base] for base in per}) != 1:
         return [], None
-    own_count = max(2, int(SEPARABLE_OWN ** (1 / len(per))))
+    own_count = max(2, int(size ** (1 / len(per))))
     return per, np.array(list(itertools.product(*[np.linspace(*ranges[base], own_count) for base in per])))
 
 
@@ -205,27 +205,31 @@ def by_label(problem, per, squares):
 
 RELABEL_PASSES = 5
 """At most this many rounds of `relabelled` after a polish: each lowers chi^2, so this ends."""
+RELABEL_BUDGET = 2**20
+"""Rows x points of `relabelled`'s table at most (one call of ``Problem.chi2_terms``)."""
 
 
 def relabelled(problem, z, spread=1e-6):
     """z with the copies of every label whose own part of chi^2, the shared values held at z's, is lower at
-    another point of the per-label grid (`SEPARABLE_OWN` points) than at z by more than ``spread``; None where
-    none is.
+    another point of the per-label grid than at z by more than ``spread``; None where none is.
 
     With the shared values held the labels are independent: each label's part of chi^2 over its own values is
     one small table, and a label whose polish ended in a valley that is not its deepest one is seen in it (the
-    shared values the polish found are not those of the grid that seeded it).
+    shared values the polish found are not those of the grid that seeded it). The grid has `SEPARABLE_OWN`
+    points along each per-label parameter, as far as `RELABEL_BUDGET` allows (at least `SEPARABLE_OWN` in
+    all): with two per-label parameters a label's deepest valley can be narrower than a cell of the seeds' grid.
     """
-    per, own_grid = _per_label(problem, dict.fromkeys(problem.bases), dict(zip(problem.bases, problem.scan_ranges())))
+    size = min(SEPARABLE_OWN ** len(problem.per), max(SEPARABLE_OWN, RELABEL_BUDGET // len(problem.points)))
+    per, own_grid = _per_label(problem, dict.fromkeys(problem.bases), dict(zip(problem.bases, problem.scan_ranges())),
+                               size)
     if not per:
         return None
     candidates = np.repeat(np.asarray(z, np.float64)[None], len(own_grid) + 1, axis=0)
     for base, _, start, count in layout(problem.structure):
         if base in per:
             candidates[1:, start:start + count] = own_grid[:, per.index(base)][:, None]
-    r, _ = problem.evaluate(candidates, dense=False)
     with np.errstate(over="ignore", invalid="ignore"):
-        tables = by_label(problem, per, np.where(np.isfinite(r), r * r, np.inf))
+        tables = by_label(problem, per, problem.chi2_terms(candidates))
     best = np.argmin(tables[1:], axis=0)
     lower = tables[1:][best, np.arange(tables.shape[1])] < tables[0] - spread * (1 + tables[0])
     if not lower.any():
