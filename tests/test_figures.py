@@ -12,6 +12,7 @@ from matplotlib.text import Text
 
 import granjax
 from granjax import data, fit, plot
+from granjax.plot._style import LEGEND_ENTRIES
 
 FLUIDS = ("Glycerin 30%", r"#3 $oil$ a_{b}^c \ {x}")
 SERIES = [rf"run {k:02d} $\alpha$_{k}% #{{{k}}}" for k in range(50)]
@@ -65,7 +66,7 @@ def _check(figure, path, user_texts=(*FLUIDS, "a[Glycerin 30%]")):
             assert not text.get_parse_math(), (path.name, text.get_text())
     assert NAME.replace(" ", "") in shown.replace(" ", ""), f"{path.name} does not name the data file"
     legends = [child for axis in figure.axes for child in [axis.get_legend()] if child is not None]
-    assert sum(len(legend.get_texts()) for legend in legends) <= 14, path.name
+    assert sum(len(legend.get_texts()) for legend in legends) <= LEGEND_ENTRIES, path.name
     inside(figure, path.name)
 
 
@@ -261,6 +262,38 @@ def _fit_keys_unlike_the_papers(figure, count):
             assert ours.get_color() != theirs.get_color()
             assert dashes is None or theirs._dash_pattern[1] is None or len(dashes) != len(theirs._dash_pattern[1]) \
                 or not np.allclose(dashes, theirs._dash_pattern[1], rtol=1 / 3)
+
+
+def test_six_concentrations_and_five_fluids_keep_the_legend_to_a_dozen_and_the_panels_clear(drawn, tmp_path):
+    """2,500 points of five fluids at six concentrations (a colour each): figure2's legend holds the fluids it can
+    name within `LEGEND_ENTRIES`, the paper's two lines in one entry and the band in its title; the sensitivities
+    say once, in the title, which points they draw, and nothing lies inside a panel over the points."""
+    rng = np.random.default_rng(6)
+    fluids = [f"fluid {k} ({k * 10}% glycerol)" for k in range(5)]
+    nu = np.tile(np.repeat([0.3, 0.35, 0.4, 0.45, 0.5, 0.55], 5), 84)[:2500]
+    N = 10 ** rng.uniform(0.5, 4.5, 2500)
+    mu = np.asarray(granjax.mu(N, 0.93, 4.0, nu)) * rng.lognormal(0, 0.03, 2500)
+    dataset = data.BagnoldData.from_arrays(N=N, mu=mu, nu=nu, mu_err=0.03 * mu, fluid=np.resize(fluids, 2500),
+                                           name="six concentrations.csv")
+    result = fit.fit(dataset, intervals=False)
+    sensitivity = fit.sensitivities(result)
+    paper = fit.curves(fit.Problem(dataset), {"eps": 0.95, "a": 5.0}, sensitivity.curves[0].N,
+                       groups=[(0.40, {}), (0.56, {})])
+    plot.figure2(dataset, result, sensitivity, tmp_path / "figure2.png", paper=paper,
+                 bands=[fit.predicted(result, curve) for curve in sensitivity.curves])
+    plot.sensitivities(sensitivity, dataset, tmp_path / "sensitivities.png")
+    made = drawn[-2].axes[0].get_legend()
+    labels = [text.get_text().replace("\n", " ") for text in made.get_texts()]
+    assert len(labels) == LEGEND_ENTRIES
+    assert labels[:3] == [f"data, {fluid}" for fluid in fluids[:3]] and labels[3].startswith("and 2 more fluids")
+    assert [label for label in labels if label.startswith("paper")] == [
+        "paper (\u03b5 = 0.95, a = 5), \u03bd = 0.40, 0.56 (dashes in that order)"]
+    assert made.get_title().get_text().endswith("shaded: 95 % band of the fit (delta method)")
+    title = drawn[-1].texts[-1].get_text().replace("\n", " ")
+    assert "2,000 of the 2,500 data points shown, spread evenly" in title
+    assert not [text for axis in drawn[-1].axes for text in axis.texts if "shown" in text.get_text()]
+    for figure, name in zip(drawn[-2:], ("figure2", "sensitivities")):
+        inside(figure, name)
 
 
 def test_long_labels_stay_inside_and_every_point_is_on_its_axis(drawn, tmp_path):

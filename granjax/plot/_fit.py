@@ -12,12 +12,13 @@ import textwrap
 
 import numpy as np
 from matplotlib import patheffects
+from matplotlib.legend_handler import HandlerTuple
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from ._style import (BAND_Z, DPI, PNG, N_axis, Symbols, canvas, data_points, data_title, legend, logarithmic,
-                     mark_synthetic, mu_range, residual_panel, say_if_thinned, shade_regimes, short, shown, symbol,
-                     title_lines, untrusted)
+from ._style import (BAND_Z, DPI, LEGEND_ENTRIES, PNG, N_axis, Symbols, canvas, data_points, data_title, legend,
+                     logarithmic, mark_synthetic, mu_range, residual_panel, shade_regimes, short, shown, symbol,
+                     thinned, title_lines, untrusted)
 
 __all__ = ["comparison", "convergence", "figure2", "sensitivities"]
 
@@ -137,19 +138,28 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
         axis.fill_between(curve.N, low, high, color=symbols.colour(curve.nu), alpha=0.3, lw=0, zorder=2)
     data_points(axis, data, symbols)
     colour_handles, colour_labels = symbols.colour_keys()
-    beside = len(colour_labels) + len(style_keys) + any(True for _ in bands) + len(paper)
-    handles, labels = symbols.fluid_keys(beside=beside)
-    handles += [*colour_handles, *(line for line, _ in style_keys)]
-    labels += [*colour_labels, *(label for _, label in style_keys)]
-    if any(True for _ in bands):
-        handles.append(Patch(color="0.5", alpha=0.3, lw=0))
-        # On a physical bound the band is that of the others with the bound ones held there: none if nothing is free.
-        held = ", ".join(f"{symbol(name)} held at {value:g}" for name, value in result.bound.items())
-        labels.append(f"95 % band of the fit (delta method; {held})" if held else "95 % band of the fit (delta method)")
+    # On a physical bound the band is that of the others with the bound ones held there: none if nothing is free.
+    held = ", ".join(f"{symbol(name)} held at {value:g}" for name, value in result.bound.items())
+    band = f"95 % band of the fit (delta method; {held})" if held else "95 % band of the fit (delta method)"
+    band_keys = [(Patch(color="0.5", alpha=0.3, lw=0), band)] if len(bands) else []
+    paper_keys = [(Line2D([], [], color="k", ls=style, lw=1.0), f"paper (\u03b5 = 0.95, a = 5), \u03bd = {nu:.2f}")
+                  for nu, style in zip((curve.nu for curve in paper), PAPER_STYLES)]
     for curve, style in zip(paper, PAPER_STYLES):
         axis.plot(curve.N, curve.mu, color="k", ls=style, lw=1.0, zorder=6)
-        handles.append(Line2D([], [], color="k", ls=style, lw=1.0))
-        labels.append(f"paper (\u03b5 = 0.95, a = 5), \u03bd = {curve.nu:.2f}")
+    others = [*zip(colour_handles, colour_labels), *style_keys, *band_keys, *paper_keys]
+    handles, labels = symbols.fluid_keys(beside=len(others))
+    shaded = ""
+    if len(labels) + len(others) > LEGEND_ENTRIES:
+        # The legend's room is the data's: past it the band is named in the legend's title, and the paper's lines
+        # share one entry, their dashes side by side in the order of their concentrations.
+        shaded = "".join(f"\nshaded: {label}" for _, label in band_keys)
+        if len(paper_keys) > 1:
+            paper_keys = [(tuple(line for line, _ in paper_keys), "paper (\u03b5 = 0.95, a = 5), \u03bd = "
+                           + ", ".join(f"{curve.nu:.2f}" for curve in paper) + " (dashes in that order)")]
+        others = [*zip(colour_handles, colour_labels), *style_keys, *paper_keys]
+        handles, labels = symbols.fluid_keys(beside=len(others))
+    handles += [handle for handle, _ in others]
+    labels += [label for _, label in others]
     for (text, value), style in zip(limits.items(), LIMIT_STYLES):
         axis.axhline(value, color="0.45", ls=style, lw=0.9, zorder=1)
         # Named on the line where no curve runs along it (the curves leave the upper limit for the lower as N
@@ -163,8 +173,9 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
     if data.synthetic:
         mark_synthetic(axis)
     axis.set_title(title, fontsize=10, parse_math=False)
-    legend(axis, handles, labels, title="fit: " + _fitted_values(result), fontsize=7, loc="upper left",
-           bbox_to_anchor=(1.02, 1.0), title_fontsize=7, alignment="left")
+    legend(axis, handles, labels, title="fit: " + _fitted_values(result) + shaded, fontsize=7, loc="upper left",
+           bbox_to_anchor=(1.02, 1.0), title_fontsize=7, alignment="left",
+           handler_map={tuple: HandlerTuple(ndivide=None)})
     residual_panel(below, data, result.residuals, symbols, result.absolute_sigma)
     shade_regimes(below, labels=False)
     below.set_xlabel(r"Bagnold number $N$, Eq. (8)")
@@ -265,6 +276,8 @@ def sensitivities(sensitivity, data, path, result=None) -> None:
              "(forward-mode derivatives through the implicit inverse e(N); shaded: Bagnold's regimes)")
     if len(sensitivity.names) > MAX_PANELS:
         title += f"; the first {MAX_PANELS} of {len(sensitivity.names)} parameters, every one in points.csv"
+    # Said once, above the panels: inside one it would lie over the points whose derivative is zero.
+    title += f"; {thinned(len(sensitivity.N))}" if thinned(len(sensitivity.N)) else ""
     if not names:
         title, lines = title_lines(f"{untrusted(result)}{data_title(data)}: sensitivity of the stress ratio to the "
                                    "parameters at the fit", 7.5, 9)
@@ -306,7 +319,6 @@ def sensitivities(sensitivity, data, path, result=None) -> None:
         axis.set_xlabel(r"Bagnold number $N$")
         axis.set_ylabel(short(f"\u2202\u03bc / \u2202{symbol(name)}", 30), parse_math=False)
         shade_regimes(axis, labels=False)
-        say_if_thinned(axis, len(sensitivity.N))
         if data.synthetic:
             mark_synthetic(axis)
     handles, labels = symbols.colour_keys("curves and points")

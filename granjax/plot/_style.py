@@ -22,7 +22,7 @@ from matplotlib.ticker import LogFormatterSciNotation, LogLocator
 
 __all__ = ["BAND_Z", "DPI", "GRAIN_INERTIA_LIMIT", "MACRO_VISCOUS_LIMIT", "PNG", "SHOWN_POINTS", "Symbols",
            "N_axis", "canvas", "data_points", "data_title", "legend", "logarithmic", "mark_synthetic", "mu_range",
-           "residual_panel", "say_if_thinned", "shade_regimes", "short", "shown", "symbol", "title_lines",
+           "residual_panel", "say_if_thinned", "shade_regimes", "short", "shown", "symbol", "thinned", "title_lines",
            "untrusted"]
 
 MACRO_VISCOUS_LIMIT, GRAIN_INERTIA_LIMIT = 40.0, 450.0
@@ -165,10 +165,14 @@ def shown(n):
     return mask
 
 
+def thinned(n) -> str:
+    """What a figure of n data points says of those it leaves out (`shown`): "" where it draws them all."""
+    return f"{SHOWN_POINTS:,} of the {n:,} data points shown, spread evenly" if n > SHOWN_POINTS else ""
+
+
 def say_if_thinned(axis, n):
     if n > SHOWN_POINTS:
-        axis.text(0.01, 0.01, f"{SHOWN_POINTS:,} of the {n:,} data points shown, spread evenly",
-                  transform=axis.transAxes, fontsize=7, va="bottom")
+        axis.text(0.01, 0.01, thinned(n), transform=axis.transAxes, fontsize=7, va="bottom")
 
 
 def _in_order(values):
