@@ -608,6 +608,10 @@ def test_eps_profile_of_a_per_fluid_fit_leaves_no_label_beside_a_crease():
     low, high = result.intervals["eps"]["95%"]
     crossing = brentq(lambda eps: brute(eps) - result.chi2 - threshold, low - 0.02, low + 0.005, xtol=1e-12)
     assert low == pytest.approx(crossing, abs=1e-6 * result.std["eps"])
+    # A standard error beyond, f9's a holds a point at its onset: the inner polish stalls on that kink, and the
+    # active set, with eps held, takes it on (each other fluid's a stopped short of its optimum with it).
+    beyond = low - result.std["eps"]
+    assert fit.profile(result, "eps", [beyond])[0] == pytest.approx(brute(beyond), rel=1e-9)
 
 
 def test_both_parameters_per_fluid_reach_each_fluids_own_brute_force_optimum():

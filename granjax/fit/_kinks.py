@@ -70,12 +70,13 @@ def _gaps_to_onset(problem, z):
         return found, np.abs(found - np.asarray(z)[:, None])
 
 
-def at_onset(problem, z, within=AT_ONSET) -> dict:
+def at_onset(problem, z, within=AT_ONSET, free=None) -> dict:
     """{coordinate j: point i}: one point at its onset per coordinate at z, each point under one coordinate.
 
     A point at its onset sits on one surface, met along every coordinate its onset depends on: it is
     one constraint, held by the coordinate that the fewest points depend on (a label's own a rather
-    than the shared eps), so that the other coordinates stay free to move on the surface.
+    than the shared eps), so that the other coordinates stay free to move on the surface. With ``free``
+    (a mask of the coordinates; all by default) only those free to move carry a constraint.
     """
     found_kinks, gaps = _gaps_to_onset(problem, z)
     if found_kinks is None:
@@ -83,7 +84,7 @@ def at_onset(problem, z, within=AT_ONSET) -> dict:
     found = {}
     reach = np.sum(np.isfinite(found_kinks), axis=1)
     for j in np.argsort(reach, kind="stable"):
-        if np.any(np.isfinite(gaps[j])):
+        if (free is None or free[j]) and np.any(np.isfinite(gaps[j])):
             i = int(np.nanargmin(gaps[j]))
             if gaps[j, i] <= within and i not in found.values():
                 found[int(j)] = i

@@ -459,12 +459,12 @@ STALL_EVALUATIONS = 1000
 
 
 def past_the_stall(problem, end, tolerance, held=None):
-    """A stalled end on the kink surface it stalled on (`minimum_on_kinks`, with no coordinate ``held``); else, up
+    """A stalled end on the kink surface it stalled on (`minimum_on_kinks`, the coordinates ``held`` kept); else, up
     to `SEARCHED_POINTS` points and `SEPARABLE_POLISH` coordinates, taken on by scipy's Nelder-Mead in the free
     coordinates and polished again there: chi^2 of many points near their onsets is creased all over, and a descent
     along its gradient stops at each crease it meets, where a simplex, which uses no gradient, steps over it. The
     lower of that and ``end``."""
-    on_kink = minimum_on_kinks(problem, end, tolerance) if held is None else None
+    on_kink = minimum_on_kinks(problem, end, tolerance, held)
     if on_kink is not None or len(problem.points) > SEARCHED_POINTS or problem.k > SEPARABLE_POLISH:
         return on_kink or end
     free = np.ones(problem.k, bool) if held is None else np.isnan(held)
@@ -488,8 +488,8 @@ def past_the_stall(problem, end, tolerance, held=None):
     if not found.fun < end.chi2:
         return end
     [moved] = minimize(problem, moved_by(found.x)[None], held=None if held is None else held[None], tolerance=tolerance)
-    if held is None and moved.status is Status.STALLED:
-        moved = minimum_on_kinks(problem, moved, tolerance) or moved
+    if moved.status is Status.STALLED:
+        moved = minimum_on_kinks(problem, moved, tolerance, held) or moved
     return moved if moved.chi2 < end.chi2 else end
 
 
@@ -620,13 +620,15 @@ def threshold_95(problem, chi2):
     return delta_chi2_threshold(LEVELS["95%"], len(problem.points), chi2, problem.absolute_sigma, problem.k)
 
 
-def minimum_on_kinks(problem, end, tolerance):
-    """The active-set step at a stalled end: chi^2 minimised on the kink surface it stalled on, and tested there.
+def minimum_on_kinks(problem, end, tolerance, held=None):
+    """The active-set step at a stalled end: chi^2 minimised on the kink surface it stalled on, and tested there;
+    the coordinates ``held`` (not NaN; a profile's inner problem) kept at their values.
 
     **Returns:** a `Polished`, CONVERGED with ``kink`` True, or None where there is no point at its onset or no
     surface passes the test of its multipliers (module docstring).
     """
-    active = at_onset(problem, end.z)
+    free = np.ones(problem.k, bool) if held is None else np.isnan(held)
+    active = at_onset(problem, end.z, free=free)
     z = end.z.copy()
     # Each step adds a coordinate or drops one: a bound on the steps, not a tolerance.
     for _ in range(2 * problem.k + 1):
@@ -635,22 +637,23 @@ def minimum_on_kinks(problem, end, tolerance):
         constrained = np.full((1, problem.k), -1, np.int32)
         for j, i in active.items():
             constrained[0, j] = i
-        [on] = minimize(problem, z[None], constrained=constrained, tolerance=tolerance)
+        [on] = minimize(problem, z[None], held=None if held is None else held[None], constrained=constrained,
+                        tolerance=tolerance)
         if not np.isfinite(on.chi2):
             return None
         z = on.z
         # Stalled on the surface at a further kink (another point at its onset along a coordinate still free):
         # that constraint blocks the step, and joins the active set.
-        blocking = {j: i for j, i in at_onset(problem, z).items() if j not in active} \
+        blocking = {j: i for j, i in at_onset(problem, z, free=free).items() if j not in active} \
             if on.status is Status.STALLED else {}
         if blocking:
             active = {**active, **blocking}
             continue
         wrong = _wrong_multipliers(problem, z, active, tolerance)
         if not wrong:
-            # Confirmed without the surface too: no point a hair away in any coordinate is lower.
-            hair = 1e-8 * (1 + np.abs(z))
-            r, J = problem.evaluate(np.concatenate([z[None], z + np.diag(hair), z - np.diag(hair)]))
+            # Confirmed without the surface too: no point a hair away in any free coordinate is lower.
+            hair = np.diag(1e-8 * (1 + np.abs(z)))[free]
+            r, J = problem.evaluate(np.concatenate([z[None], z + hair, z - hair]))
             chi2 = np.sum(r * r, axis=1)
             if np.all(chi2[1:] >= chi2[0] - SAME_CHI2 * (1 + chi2[0])) and \
                     chi2[0] <= end.chi2 + SAME_CHI2 * (1 + end.chi2):
