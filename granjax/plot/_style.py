@@ -125,8 +125,13 @@ def data_title(data) -> str:
 
 
 def untrusted(result) -> str:
-    """A title's opening words where the fit gives no result to trust, with the reason; else ""."""
-    return "" if result is None or result.trusted else f"NO RESULT TO TRUST ({result.message}). "
+    """A title's opening words where the fit gives no result to trust, with the reason, or where its chi^2 is
+    improbable under mu_err (`granjax.fit.FitResult.misfit`, a finding about the model); else ""."""
+    if result is None:
+        return ""
+    if not result.trusted:
+        return f"NO RESULT TO TRUST ({result.message}). "
+    return f"MISFIT: {result.misfit}. " if result.misfit else ""
 
 
 def title_lines(text, width_inches, fontsize):
