@@ -639,3 +639,29 @@ def test_both_parameters_per_fluid_reach_each_fluids_own_brute_force_optimum():
         brute_force._subset(dataset, dataset.fluid == label))), per_axis=100, polish=6)[0]
         for label in result.search.problem.labels["a"])
     assert result.chi2 == pytest.approx(brute, rel=1e-7)
+
+
+def test_a_step_compiled_mid_polish_is_left_out_of_the_error_against_time(monkeypatch):
+    """With per-label copies scipy's trust region moves the rows first and the optax step compiles at its first
+    use, inside the polish: that compilation is not run time, and convergence.png's clock leaves it out. A clock
+    that jumps 1000 s while the step is made shows it."""
+    import types
+
+    from granjax.fit import _optimize
+
+    clock = {"offset": 0.0}
+    real = _optimize.time.perf_counter
+    fake = types.SimpleNamespace(perf_counter=lambda: real() + clock["offset"])
+    made, program = [], _optimize._program
+
+    def slow_to_make(*arguments):
+        made.append(arguments)
+        clock["offset"] += 1000.0
+        return program(*arguments)
+
+    monkeypatch.setattr(_optimize, "time", fake)
+    monkeypatch.setattr(_optimize, "_program", slow_to_make)
+    dataset = _twelve_fluids_near_their_onsets()
+    result = quiet_fit(dataset, per={"a": "fluid"}, intervals=False)
+    assert made and "lbfgs" in result.search.history["stage"]
+    assert max(result.search.history["seconds"]) < 1000.0, result.search.history["seconds"]

@@ -312,7 +312,12 @@ def minimize(problem, Z, held=None, constrained=None, optimizer="lbfgs", max_ite
     patience = PATIENCE[optimizer]
 
     def advance(chi2, gradient):
+        nonlocal timer
+        compiling = time.perf_counter()
         program, placeholder = _program(problem, optimizer, learning_rate)
+        # A step compiled here, at its first use (`prepare` compiles none where least_squares moves the rows
+        # first), is compilation, not the polish's run time: the history's clock leaves it out.
+        timer += time.perf_counter() - compiling
         with jax.numpy_dtype_promotion("standard"):
             for row in range(m):
                 if done[row] is None:
