@@ -104,28 +104,21 @@ def test_every_fit_figure_draws_a_labs_file(lab, drawn, tmp_path):
         legend_texts = [text.get_text() for text in drawn[-3].axes[0].get_legend().get_texts()]
         assert "e = 0, Eq. (6)" in [text.get_text() for text in drawn[-3].axes[0].texts]
         assert not any("Eq. (6)" in text for text in legend_texts)
-    # A fit that gives no result to trust says so, and why, in the title of every figure of it.
-    stalled = dataclasses.replace(shared, status=fit.Status.STALLED)
-    sensitivity = fit.sensitivities(stalled)
-    paths = [tmp_path / f"stalled_{figure}.png" for figure in ("figure2", "convergence", "sensitivities")]
-    plot.figure2(dataset, stalled, sensitivity, paths[0])
-    plot.convergence(stalled, paths[1], data=dataset)
-    plot.sensitivities(sensitivity, dataset, paths[2], result=stalled)
-    for figure, path in zip(drawn[-3:], paths):
-        _check(figure, path)
-        shown = " ".join(text.get_text().replace("\n", " ") for text in _texts(figure))
-        assert f"NO RESULT TO TRUST ({fit.Status.STALLED.message})" in shown, path.name
-    # A fit whose chi^2 is improbable under mu_err says so in every title: a finding about the model.
-    misfit = dataclasses.replace(shared, p_value=1e-81)
-    sensitivity = fit.sensitivities(misfit)
-    paths = [tmp_path / f"misfit_{figure}.png" for figure in ("figure2", "convergence", "sensitivities")]
-    plot.figure2(dataset, misfit, sensitivity, paths[0])
-    plot.convergence(misfit, paths[1], data=dataset)
-    plot.sensitivities(sensitivity, dataset, paths[2], result=misfit)
-    for figure, path in zip(drawn[-3:], paths):
-        _check(figure, path)
-        shown = " ".join(text.get_text().replace("\n", " ") for text in _texts(figure))
-        assert "MISFIT: chi2 = " in shown and "the model does not describe the data within mu_err" in shown, path.name
+    # A fit that gives no result to trust says so, and why, in the title of every figure of it; so does one whose
+    # chi^2 is improbable under mu_err (a finding about the model).
+    for name, changed, said in (
+            ("stalled", {"status": fit.Status.STALLED}, [f"NO RESULT TO TRUST ({fit.Status.STALLED.message})"]),
+            ("misfit", {"p_value": 1e-81}, ["MISFIT: chi2 = ", "the model does not describe the data within mu_err"])):
+        result = dataclasses.replace(shared, **changed)
+        sensitivity = fit.sensitivities(result)
+        paths = [tmp_path / f"{name}_{figure}.png" for figure in ("figure2", "convergence", "sensitivities")]
+        plot.figure2(dataset, result, sensitivity, paths[0])
+        plot.convergence(result, paths[1], data=dataset)
+        plot.sensitivities(sensitivity, dataset, paths[2], result=result)
+        for figure, path in zip(drawn[-3:], paths):
+            _check(figure, path)
+            shown = " ".join(text.get_text().replace("\n", " ") for text in _texts(figure))
+            assert all(words in shown for words in said), path.name
     # A polish that stopped where it started, J^T W J singular: a distance that is inf at its only iterate.
     singular = dataclasses.replace(per_fluid, search=dataclasses.replace(
         per_fluid.search, history={"seconds": [1e-3], "chi2": [per_fluid.chi2], "distance": [np.inf]}))
