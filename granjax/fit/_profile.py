@@ -260,7 +260,9 @@ def _joint_end(problem, best, chi2_min, threshold, j, side, std_z, tangent, unit
 
     predicted = side * np.sqrt(threshold / unit) * std_z[j] * tangent / std_z
     with np.errstate(all="ignore"):
-        found = root(system, predicted, jac=True, method="lm")
+        # MINPACK's step test at 1e-6 of u, not 1.5e-8: the step after the one that brings F below 1e-6 lands
+        # near 1e-10 (the system converges quadratically), and the solve stops there, a kernel call sooner.
+        found = root(system, predicted, jac=True, method="lm", options={"xtol": 1e-6})
     ratio = found.x[j] / predicted[j]
     if not (np.all(np.isfinite(found.fun)) and np.all(np.abs(found.fun) <= JOINT_RESIDUAL) and 0.25 < ratio < 4):
         return None
