@@ -614,6 +614,30 @@ def test_eps_profile_of_a_per_fluid_fit_leaves_no_label_beside_a_crease():
     assert fit.profile(result, "eps", [beyond])[0] == pytest.approx(brute(beyond), rel=1e-9)
 
 
+def test_a_labels_narrow_deepest_valley_between_the_grids_points_is_found_at_the_profiles_end():
+    """6 fluids of 8 points, a per fluid: held at eps's 95 % end, fluid 2's own chi^2 has its deepest valley (a near
+    7.46) narrower than a cell of the per-label grid, beside a shallower one (a 8.11) where the inner polish ends.
+    The finer grid around each label's lowest cells finds it: the end and the profile beside it are the sums of
+    each fluid's brute-force profile (the end lay 0.0031 standard errors inside, the profile 2.8e-4 too high)."""
+    dataset, per = random_sets.per_fluid(np.random.default_rng(5202), fluids=(6, 6))
+    result = quiet_fit(dataset, per=per)
+    assert result.trusted, result.problems
+    problem = result.search.problem
+    fluids = [brute_force.widened(fit.Problem(brute_force._subset(dataset, dataset.fluid == label),
+                                              model=problem.model)) for label in problem.labels["a"]]
+    to_z = problem.transforms[0].to_unconstrained
+
+    def brute(eps):
+        return sum(brute_force.profile_value(one, 0, float(to_z(np.array(eps)))) for one in fluids)
+
+    threshold = fit.delta_chi2_threshold(fit.LEVELS["95%"], result.n_points, result.chi2, True)
+    low = result.intervals["eps"]["95%"][0]
+    crossing = brentq(lambda eps: brute(eps) - result.chi2 - threshold, low - 0.005, low + 0.002, xtol=1e-12)
+    assert low == pytest.approx(crossing, abs=1e-6 * result.std["eps"])
+    beside = low - 0.05 * result.std["eps"]
+    assert fit.profile(result, "eps", [beside])[0] == pytest.approx(brute(beside), rel=1e-9)
+
+
 def test_both_parameters_per_fluid_reach_each_fluids_own_brute_force_optimum():
     """eps and a per fluid, 6 fluids of 3-10 points near their onsets: the fluids are independent problems, so
     the fit's chi^2 is the sum of each fluid's own global minimum, found by brute force. One fluid (f0, 4 points)

@@ -207,6 +207,9 @@ RELABEL_PASSES = 5
 """At most this many rounds of `relabelled` after a polish: each lowers chi^2, so this ends."""
 RELABEL_BUDGET = 2**20
 """Rows x points of `relabelled`'s table at most (one call of ``Problem.chi2_terms``)."""
+REFINED_CELLS, REFINED_POINTS = 4, 9
+"""`relabelled` looks again around each label's `REFINED_CELLS` lowest points of its grid, on a grid of
+`REFINED_POINTS` points across two cells along each per-label parameter."""
 
 
 def relabelled(problem, z, spread=1e-6):
@@ -218,24 +221,54 @@ def relabelled(problem, z, spread=1e-6):
     shared values the polish found are not those of the grid that seeded it). The grid has `SEPARABLE_OWN`
     points along each per-label parameter, as far as `RELABEL_BUDGET` allows (at least `SEPARABLE_OWN` in
     all): with two per-label parameters a label's deepest valley can be narrower than a cell of the seeds' grid.
+    Where a label's points cross their onsets close together its chi^2 is creased into valleys narrower than a
+    cell even along one parameter: around each label's lowest points of the grid a finer one looks again
+    (`REFINED_CELLS`, `REFINED_POINTS`).
     """
     size = min(SEPARABLE_OWN ** len(problem.per), max(SEPARABLE_OWN, RELABEL_BUDGET // len(problem.points)))
     per, own_grid = _per_label(problem, dict.fromkeys(problem.bases), dict(zip(problem.bases, problem.scan_ranges())),
                                size)
     if not per:
         return None
-    candidates = np.repeat(np.asarray(z, np.float64)[None], len(own_grid) + 1, axis=0)
-    for base, _, start, count in layout(problem.structure):
-        if base in per:
-            candidates[1:, start:start + count] = own_grid[:, per.index(base)][:, None]
-    with np.errstate(over="ignore", invalid="ignore"):
-        tables = by_label(problem, per, problem.chi2_terms(candidates))
+    z = np.asarray(z, np.float64)
+    labels = len(problem.labels[per[0]])
+    coarse = _squares(problem, per, z, own_grid)
+    # The finer grid's rows give each label values of its own, (rows, labels, per): the labels are independent.
+    finer = _finer(own_grid, per, labels, coarse)
+    own = np.concatenate([np.repeat(own_grid[:, None, :], labels, axis=1), finer])
+    tables = np.concatenate([coarse, _squares(problem, per, z, finer)[1:]])
     best = np.argmin(tables[1:], axis=0)
-    lower = tables[1:][best, np.arange(tables.shape[1])] < tables[0] - spread * (1 + tables[0])
+    lower = tables[1:][best, np.arange(labels)] < tables[0] - spread * (1 + tables[0])
     if not lower.any():
         return None
-    moved = np.asarray(z, np.float64).copy()
+    moved = z.copy()
     for base, _, start, count in layout(problem.structure):
         if base in per:
-            moved[start:start + count] = np.where(lower, own_grid[best, per.index(base)], moved[start:start + count])
+            moved[start:start + count] = np.where(lower, own[best, np.arange(labels), per.index(base)],
+                                                  moved[start:start + count])
     return moved
+
+
+def _squares(problem, per, z, own):
+    """Each label's part of chi^2 at z, then with its copies at each row of ``own``: (1 + rows, labels). ``own``
+    is (rows, per) values shared by every label, or (rows, labels, per) values of each label's own."""
+    own = np.asarray(own)
+    labels = len(problem.labels[per[0]])
+    own = np.repeat(own[:, None, :], labels, axis=1) if own.ndim == 2 else own
+    candidates = np.repeat(z[None], len(own) + 1, axis=0)
+    for base, _, start, count in layout(problem.structure):
+        if base in per:
+            candidates[1:, start:start + count] = own[:, :, per.index(base)]
+    with np.errstate(over="ignore", invalid="ignore"):
+        return by_label(problem, per, problem.chi2_terms(candidates))
+
+
+def _finer(own_grid, per, labels, tables):
+    """For each label, a grid of `REFINED_POINTS` points along each per-label parameter across the two cells
+    beside each of its `REFINED_CELLS` lowest points in ``tables`` (its part of chi^2 on ``own_grid``, with the
+    row of the start first): (rows, labels, per)."""
+    spacing = np.array([np.ptp(own_grid[:, i]) / max(len(np.unique(own_grid[:, i])) - 1, 1) for i in range(len(per))])
+    steps = np.array(list(itertools.product(*[np.linspace(-1, 1, REFINED_POINTS)] * len(per)))) * spacing
+    lowest = np.argsort(tables[1:], axis=0)[:REFINED_CELLS]  # (cells, labels)
+    around = own_grid[lowest]  # (cells, labels, per)
+    return (around[:, None, :, :] + steps[None, :, None, :]).reshape(-1, labels, len(per))
