@@ -572,14 +572,20 @@ def test_a_parameter_whose_95_percent_profile_spans_its_range_is_not_determined(
 
 def _twelve_fluids_near_their_onsets():
     """12 fluids of 3-10 points from below to far above their onsets, each its own a (0.1 to 50), one eps."""
-    rng = np.random.default_rng([1, 12, sum(map(ord, "onset")), 1])
+    return _fluids_near_their_onsets([1, 12, sum(map(ord, "onset")), 1], 12, (3, 10), (0.3, 30))
+
+
+def _fluids_near_their_onsets(seed, fluids, points, span):
+    """``fluids`` fluids of ``points`` (a range) points each, from ``span[0]`` to ``span[1]`` times their onset N0
+    (each scattered by 10^+-0.1), each its own a (0.1 to 50), one eps (0.5 to 0.999), 2-8 % noise."""
+    rng = np.random.default_rng(seed)
     eps, noise = rng.uniform(0.5, 0.999), rng.uniform(0.02, 0.08)
     N, nu, mu, fluid = [], [], [], []
-    for label in range(12):
+    for label in range(fluids):
         a, concentration, m = 10 ** rng.uniform(-1, np.log10(50)), float(rng.choice([0.3, 0.45, 0.6])), \
-            int(rng.integers(3, 11))
+            int(rng.integers(points[0], points[1] + 1))
         onset = float(granjax.bagnold_number(0.0, eps, a, concentration))
-        at = np.clip(onset * np.geomspace(0.3, 30, m) * 10 ** rng.uniform(-0.1, 0.1, m), 1, 1e5)
+        at = np.clip(onset * np.geomspace(*span, m) * 10 ** rng.uniform(-0.1, 0.1, m), 1, 1e5)
         N.append(at)
         nu.append(np.full(m, concentration))
         mu.append(np.asarray(granjax.mu(at, eps, a, concentration)) * rng.lognormal(0, noise, m))
@@ -634,8 +640,25 @@ def test_a_labels_narrow_deepest_valley_between_the_grids_points_is_found_at_the
     low = result.intervals["eps"]["95%"][0]
     crossing = brentq(lambda eps: brute(eps) - result.chi2 - threshold, low - 0.005, low + 0.002, xtol=1e-12)
     assert low == pytest.approx(crossing, abs=1e-6 * result.std["eps"])
-    beside = low - 0.05 * result.std["eps"]
-    assert fit.profile(result, "eps", [beside])[0] == pytest.approx(brute(beside), rel=1e-9)
+    # Just outside the end and just inside it (where only the finer grid held fluid 2 apart from its shallow valley).
+    beside = [low - 0.05 * result.std["eps"], low + 0.2 / 7 * result.std["eps"]]
+    assert fit.profile(result, "eps", beside) == pytest.approx([brute(eps) for eps in beside], rel=1e-9)
+
+
+def test_a_profile_point_beyond_the_end_has_every_fluid_at_its_own_minimum():
+    """6 fluids of 4-10 points from 0.3 to 30 times their onsets, a per fluid: a standard error beyond eps's low
+    95 % end, fluid f3's a stopped 8e-5 in chi^2 above its own minimum (a 0.23444 against 0.23410) on a grid of 256
+    points along a; the profile there is the sum of each fluid's brute-force profile (found by a helper's hunt)."""
+    dataset = _fluids_near_their_onsets([11, 6], 6, (4, 10), (0.3, 30))
+    result = quiet_fit(dataset, per={"a": "fluid"})
+    assert result.trusted, result.problems
+    problem = result.search.problem
+    to_z = problem.transforms[0].to_unconstrained
+    fluids = [brute_force.widened(fit.Problem(brute_force._subset(dataset, dataset.fluid == label),
+                                              model=problem.model)) for label in problem.labels["a"]]
+    beyond = result.intervals["eps"]["95%"][0] - result.std["eps"]
+    brute = sum(brute_force.profile_value(one, 0, float(to_z(np.array(beyond)))) for one in fluids)
+    assert fit.profile(result, "eps", [beyond])[0] == pytest.approx(brute, rel=1e-9)
 
 
 def test_both_parameters_per_fluid_reach_each_fluids_own_brute_force_optimum():

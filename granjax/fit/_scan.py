@@ -207,6 +207,9 @@ RELABEL_PASSES = 5
 """At most this many rounds of `relabelled` after a polish: each lowers chi^2, so this ends."""
 RELABEL_BUDGET = 2**20
 """Rows x points of `relabelled`'s table at most (one call of ``Problem.chi2_terms``)."""
+RELABEL_OWN = 4096
+"""`relabelled`'s grid points along each per-label parameter at most: a label's valley between the creases where
+its points cross their onsets can be a hundredth of a unit of ln a wide."""
 REFINED_CELLS, REFINED_POINTS = 4, 9
 """`relabelled` looks again around each label's `REFINED_CELLS` lowest points of its grid, on a grid of
 `REFINED_POINTS` points across two cells along each per-label parameter."""
@@ -218,14 +221,14 @@ def relabelled(problem, z, spread=1e-6):
 
     With the shared values held the labels are independent: each label's part of chi^2 over its own values is
     one small table, and a label whose polish ended in a valley that is not its deepest one is seen in it (the
-    shared values the polish found are not those of the grid that seeded it). The grid has `SEPARABLE_OWN`
+    shared values the polish found are not those of the grid that seeded it). The grid has up to `RELABEL_OWN`
     points along each per-label parameter, as far as `RELABEL_BUDGET` allows (at least `SEPARABLE_OWN` in
-    all): with two per-label parameters a label's deepest valley can be narrower than a cell of the seeds' grid.
+    all): a label's deepest valley can be narrower than a cell of the seeds' grid.
     Where a label's points cross their onsets close together its chi^2 is creased into valleys narrower than a
     cell even along one parameter: around each label's lowest points of the grid a finer one looks again
     (`REFINED_CELLS`, `REFINED_POINTS`).
     """
-    size = min(SEPARABLE_OWN ** len(problem.per), max(SEPARABLE_OWN, RELABEL_BUDGET // len(problem.points)))
+    size = min(RELABEL_OWN ** len(problem.per), max(SEPARABLE_OWN, RELABEL_BUDGET // len(problem.points)))
     per, own_grid = _per_label(problem, dict.fromkeys(problem.bases), dict(zip(problem.bases, problem.scan_ranges())),
                                size)
     if not per:
@@ -233,7 +236,7 @@ def relabelled(problem, z, spread=1e-6):
     z = np.asarray(z, np.float64)
     labels = len(problem.labels[per[0]])
     coarse = _squares(problem, per, z, own_grid)
-    # The finer grid's rows give each label values of its own, (rows, labels, per): the labels are independent.
+    # The finer rows give each label values of its own, (rows, labels, per): the labels are independent.
     finer = _finer(own_grid, per, labels, coarse)
     own = np.concatenate([np.repeat(own_grid[:, None, :], labels, axis=1), finer])
     tables = np.concatenate([coarse, _squares(problem, per, z, finer)[1:]])
