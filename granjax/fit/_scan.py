@@ -207,7 +207,7 @@ RELABEL_PASSES = 5
 """At most this many rounds of `relabelled` after a polish: each lowers chi^2, so this ends."""
 RELABEL_BUDGET = 2**20
 """Rows x points of `relabelled`'s table at most (one call of ``Problem.chi2_terms``)."""
-RELABEL_OWN = 4096
+RELABEL_OWN = 1024
 """`relabelled`'s grid points along each per-label parameter at most: a label's valley between the creases where
 its points cross their onsets can be a hundredth of a unit of ln a wide."""
 REFINED_CELLS, REFINED_POINTS = 4, 9
