@@ -207,9 +207,11 @@ RELABEL_PASSES = 5
 """At most this many rounds of `relabelled` after a polish: each lowers chi^2, so this ends."""
 RELABEL_BUDGET = 2**20
 """Rows x points of `relabelled`'s table at most (one call of ``Problem.chi2_terms``)."""
-RELABEL_OWN = 1024
-"""`relabelled`'s grid points along each per-label parameter at most: a label's valley between the creases where
-its points cross their onsets can be a hundredth of a unit of ln a wide."""
+RELABEL_OWN, RELABEL_BUDGET_ONE = 1024, 2**18
+"""`relabelled`'s grid points along one per-label parameter at most, and its rows x points at most there: a label
+of a few points has valleys between the creases where its points cross their onsets as narrow as a hundredth of a
+unit of ln a, and the table of many labels' points, evaluated at every inner minimum of a profile, would cost more
+than the profile's polish."""
 REFINED_CELLS, REFINED_POINTS = 4, 9
 """`relabelled` looks again around each label's `REFINED_CELLS` lowest points of its grid, on a grid of
 `REFINED_POINTS` points across two cells along each per-label parameter."""
@@ -222,13 +224,15 @@ def relabelled(problem, z, spread=1e-6):
     With the shared values held the labels are independent: each label's part of chi^2 over its own values is
     one small table, and a label whose polish ended in a valley that is not its deepest one is seen in it (the
     shared values the polish found are not those of the grid that seeded it). The grid has up to `RELABEL_OWN`
-    points along each per-label parameter, as far as `RELABEL_BUDGET` allows (at least `SEPARABLE_OWN` in
-    all): a label's deepest valley can be narrower than a cell of the seeds' grid.
+    points along one per-label parameter (`SEPARABLE_OWN` along each of two), as far as `RELABEL_BUDGET_ONE`
+    (`RELABEL_BUDGET`) allows, and at least `SEPARABLE_OWN` in all: a label's deepest valley can be narrower than
+    a cell of the seeds' grid.
     Where a label's points cross their onsets close together its chi^2 is creased into valleys narrower than a
     cell even along one parameter: around each label's lowest points of the grid a finer one looks again
     (`REFINED_CELLS`, `REFINED_POINTS`).
     """
-    size = min(RELABEL_OWN ** len(problem.per), max(SEPARABLE_OWN, RELABEL_BUDGET // len(problem.points)))
+    budget, most = (RELABEL_BUDGET_ONE, RELABEL_OWN) if len(problem.per) == 1 else (RELABEL_BUDGET, SEPARABLE_OWN ** 2)
+    size = min(most, max(SEPARABLE_OWN, budget // len(problem.points)))
     per, own_grid = _per_label(problem, dict.fromkeys(problem.bases), dict(zip(problem.bases, problem.scan_ranges())),
                                size)
     if not per:
