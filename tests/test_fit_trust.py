@@ -614,8 +614,8 @@ def test_eps_profile_of_a_per_fluid_fit_leaves_no_label_beside_a_crease():
     low, high = result.intervals["eps"]["95%"]
     crossing = brentq(lambda eps: brute(eps) - result.chi2 - threshold, low - 0.02, low + 0.005, xtol=1e-12)
     assert low == pytest.approx(crossing, abs=1e-6 * result.std["eps"])
-    # A standard error beyond, f9's a holds a point at its onset: the inner polish stalls on that kink, and the
-    # active set, with eps held, takes it on (each other fluid's a stopped short of its optimum with it).
+    # A standard error beyond, f9's a holds a point at its onset: the inner polish stalls on that kink, and every
+    # other fluid's a with it, unless the active set, with eps held, takes it on.
     beyond = low - result.std["eps"]
     assert fit.profile(result, "eps", [beyond])[0] == pytest.approx(brute(beyond), rel=1e-9)
 
@@ -623,8 +623,9 @@ def test_eps_profile_of_a_per_fluid_fit_leaves_no_label_beside_a_crease():
 def test_a_labels_narrow_deepest_valley_between_the_grids_points_is_found_at_the_profiles_end():
     """6 fluids of 8 points, a per fluid: held at eps's 95 % end, fluid 2's own chi^2 has its deepest valley (a near
     7.46) narrower than a cell of the per-label grid, beside a shallower one (a 8.11) where the inner polish ends.
-    The finer grid around each label's lowest cells finds it: the end and the profile beside it are the sums of
-    each fluid's brute-force profile (the end lay 0.0031 standard errors inside, the profile 2.8e-4 too high)."""
+    The per-label grid and its refinement around each label's lowest cells find it: the end and the profile on
+    either side of it are the sums of each fluid's brute-force profile (left there, the end falls 0.0031 standard
+    errors inside, and the profile is 2.8e-4 too high)."""
     dataset, per = random_sets.per_fluid(np.random.default_rng(5202), fluids=(6, 6))
     result = quiet_fit(dataset, per=per)
     assert result.trusted, result.problems
@@ -640,15 +641,15 @@ def test_a_labels_narrow_deepest_valley_between_the_grids_points_is_found_at_the
     low = result.intervals["eps"]["95%"][0]
     crossing = brentq(lambda eps: brute(eps) - result.chi2 - threshold, low - 0.005, low + 0.002, xtol=1e-12)
     assert low == pytest.approx(crossing, abs=1e-6 * result.std["eps"])
-    # Just outside the end and just inside it (where only the finer grid held fluid 2 apart from its shallow valley).
+    # Just outside the end, and just inside it, where the valley is a hundredth of a unit of ln a wide.
     beside = [low - 0.05 * result.std["eps"], low + 0.2 / 7 * result.std["eps"]]
     assert fit.profile(result, "eps", beside) == pytest.approx([brute(eps) for eps in beside], rel=1e-9)
 
 
 def test_a_profile_point_beyond_the_end_has_every_fluid_at_its_own_minimum():
     """6 fluids of 4-10 points from 0.3 to 30 times their onsets, a per fluid: a standard error beyond eps's low
-    95 % end, fluid f3's a stopped 8e-5 in chi^2 above its own minimum (a 0.23444 against 0.23410) on a grid of 256
-    points along a; the profile there is the sum of each fluid's brute-force profile (found by a helper's hunt)."""
+    95 % end, fluid f3's own minimum (a 0.23410) lies where a grid of 256 points along a leaves it 8e-5 in chi^2
+    higher (a 0.23444); the profile there is the sum of each fluid's brute-force profile."""
     dataset = _fluids_near_their_onsets([11, 6], 6, (4, 10), (0.3, 30))
     result = quiet_fit(dataset, per={"a": "fluid"})
     assert result.trusted, result.problems
