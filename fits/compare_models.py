@@ -19,8 +19,9 @@ dAICc < 2 of it cannot be told apart from it, and the table says so; a model not
 named in the verdict with its reason. Nested pairs (a law shared against the same
 law per label) get a likelihood-ratio test.
 
-Exit status: 0 when the best model's fit is one to trust; 3 when no fit is (the outputs are
-still written, with each fit's status); 2 for bad input (one line, nothing written); 1 for a
+Exit status: 0 when a model is ranked best (its fit one to trust); 3 when none can be ranked,
+because no fit gives a result to trust or because none has an AICc (n <= k + 1 points) (the
+outputs are still written, with each fit's status); 2 for bad input (one line, nothing written); 1 for a
 bug (a traceback; where only the figure failed, comparison.json is written and the message
 names the figure).
 """
@@ -119,8 +120,8 @@ def compare_and_report(args, fix, per) -> int:
                   file=sys.stderr)
     print(f"wrote {', '.join(written)} to {args.out}")
     if status != _cli.RESULT:
-        causes = "; ".join(f"{name}: {result.message}" for name, result in comparison.results.items())
-        print(f"compare_models.py: no fit gives a result to trust ({causes})", file=sys.stderr)
+        causes = "; ".join(f"{name}: {why}" for name, why in comparison.left_out.items())
+        print(f"compare_models.py: no model can be ranked ({causes})", file=sys.stderr)
     if not args.no_plot and "comparison.png" not in written:
         return _cli.BUG
     return status

@@ -260,3 +260,26 @@ def test_a_comparison_with_no_result_to_trust_warns_by_model_name_in_one_line_ea
     assert [line.split(":")[1].strip() for line in lines if line.startswith("WARNING: ") and "no result" in line] == [
         "barnocki-davis", "exponential"]
     assert "RuntimeWarning" not in completed.stderr and "_compare.py" not in completed.stderr
+
+
+def test_three_points_leave_every_trusted_fit_unranked_and_say_why_not_that_they_are_untrusted(tmp_path):
+    """With 3 points for 2 parameters AICc = AIC + 2k(k+1)/(n-k-1) is undefined: both laws fit, each a result to
+    trust, and the comparison ranks neither. The verdict and the command's last line give that reason, and no
+    line calls the fits untrusted."""
+    N = np.array([200.0, 1000.0, 5000.0])
+    mu = np.asarray(granjax.mu(N, 0.9, 3.0, 0.5)) * np.array([1.02, 0.98, 1.01])
+    path = tmp_path / "three.csv"
+    path.write_text("N,mu,nu,mu_err\n" + "".join(f"{n:.17g},{m:.17g},0.5,{0.03 * m:.17g}\n" for n, m in zip(N, mu)))
+    completed = run(["--data", path, "--out", tmp_path / "out", "--no-plot"])
+    assert completed.returncode == 3, completed.stderr
+    record = json.loads((tmp_path / "out" / "comparison.json").read_text())
+    assert [model["trusted"] for model in record["models"]] == [True, True]
+    assert record["best"] is None
+    assert record["left_out"] == {name: "AICc undefined: 3 points for 2 parameters"
+                                  for name in ("barnocki-davis", "exponential")}
+    assert record["verdict"].startswith("best by AICc: none (no model can be ranked); not ranked: barnocki-davis "
+                                        "(AICc undefined: 3 points for 2 parameters)")
+    last = completed.stderr.strip().splitlines()[-1]
+    assert last == ("compare_models.py: no model can be ranked (barnocki-davis: AICc undefined: 3 points for 2 "
+                    "parameters; exponential: AICc undefined: 3 points for 2 parameters)")
+    assert "no result to trust" not in completed.stderr

@@ -69,7 +69,7 @@ class Comparison:
     def verdict(self) -> str:
         """The best by AICc, whether AICc can tell it from the other ranked models, and which were not ranked."""
         if self.best is None:
-            text = "best by AICc: none (no fit has an optimum to rank)"
+            text = "best by AICc: none (no model can be ranked)"
         elif not self.indistinguishable:
             others = len(self.weights) - 1
             text = (f"best by AICc: {self.best} (every other ranked model lies dAICc >= {AIC_TIE:g} above it)"
