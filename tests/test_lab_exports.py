@@ -329,6 +329,14 @@ def test_units_from_the_command_line_and_from_python_with_their_errors(tmp_path)
         "stated.csv, column 'viscosity': the file gives its unit as 'Pa s' and units= (--unit) as 'mPa s'; give it "
         "once", "stated.csv, column 'd': the file gives its unit as 'mm' and units= (--unit) as 'm'; give it once"]
     np.testing.assert_array_equal(data.load(stated, units={"viscosity": "Pa s", "rho_p": "kg/m^3"}).N, si.N)
+    # One unit in two spellings agrees: the file's mm, and milli-metre, \u00b5 and u for micro, a product by * or space.
+    micro = write(tmp_path, "micro.csv", "shear_rate,viscosity [mPa s],rho_p,d [\u00b5m],nu,mu\n"
+                                         "10,1,1000,1000,0.5,0.5\n20,1,1000,1000,0.5,0.4\n")
+    for spelled in ({"d": "um"}, {"d": "micrometer", "viscosity": "mPa*s"}, {"d": "\u03bcm"}):
+        np.testing.assert_array_equal(data.load(micro, units=spelled).N, si.N)
+    np.testing.assert_array_equal(data.load(stated, units={"d": "millimetre"}).N, si.N)
+    assert problems_of(data.load, micro, units={"d": "mm"}) == [
+        "micro.csv, column 'd': the file gives its unit as '\u00b5m' and units= (--unit) as 'mm'; give it once"]
     completed = commands.in_process("fit_bagnold", ["--data", stated, "--unit", "d=cm", *out])
     assert completed.returncode == 2 and "'mm' and units= (--unit) as 'cm'" in completed.stderr, completed.stderr
     located = write(tmp_path, "minus.csv", "shear_rate,viscosity,rho_p,d [mm],nu,mu\n10,1e-3,1000,1,0.5,0.5\n"

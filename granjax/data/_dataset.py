@@ -12,8 +12,8 @@ import numpy as np
 from .._bagnold import flow_bagnold_number_on_host
 from .._domain import DOMAINS, NU_MAX, format_value
 from ._schema import (COLUMN_RANGES, FLOW_COLUMNS, KNOWN_COLUMNS, LABEL_COLUMNS, MIN_POINTS, NUMERIC_COLUMNS,
-                      RANGE_REASONS, SI_UNITS, DataError, column_problems, column_units, read_header, unknown_problem)
-from ._units import implausible, si_factors
+                      RANGE_REASONS, SI_UNITS, DataError, column_problems, read_header, unknown_problem)
+from ._units import column_units, implausible, si_factors
 
 NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|inf|infinity|nan)", re.ASCII | re.IGNORECASE)
 DECIMAL_COMMA = re.compile(r"[+-]?\d*,\d+(?:[eE][+-]?\d+)?", re.ASCII)

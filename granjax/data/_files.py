@@ -15,8 +15,8 @@ import numpy as np
 from .._domain import NU_MAX, format_value
 from ._dataset import DECIMAL_COMMA, NUMBER, THOUSANDS, BagnoldData, label, validated
 from ._schema import (KNOWN_COLUMNS, LABEL_COLUMNS, NUMERIC_COLUMNS, SI_UNITS, DataError, column_problems,
-                      column_units, read_header, split_unit)
-from ._units import si_factors
+                      read_header, split_unit)
+from ._units import column_units, si_factors
 
 DELIMITERS = (",", ";", "\t")
 """The column separators a text file may use, found from its header line."""

@@ -61,7 +61,6 @@ class DataError(ValueError):
 
 
 _UNIT = re.compile(r"(.*?)\s*(?:\[([^\[\]]*)\]|\(([^()]*)\)|\s/\s+(.*\S))")  # ISO 80000's 'd / mm' too
-_UNIT_CELL = re.compile(r"\s*[\[(]?\s*(.*?)\s*[\])]?\s*")
 
 
 def split_unit(cell):
@@ -164,27 +163,6 @@ def read_header(name, where, cells, columns=None, ignore=None):
     notes = [f"columns left out (not in the schema): {', '.join(map(repr, ignored))}"] if ignored else []
     return names, {names[k]: unit for k, (_, unit) in enumerate(split) if names[k] and unit is not None}, notes, \
         problems
-
-
-def column_units(name, names, header_units, row=None, units=None):
-    """{column: unit text} from the header, a units row (a cell per header cell) or ``units``, which must agree:
-    where two give a column's unit, either could be the slip."""
-    if units is not None and not isinstance(units, Mapping):
-        raise TypeError(f"units must be a mapping {{schema name: unit}}, not {type(units).__name__}")
-    in_row = {column: _UNIT_CELL.fullmatch(cell)[1] for column, cell in zip(names, row or ())
-              if column and isinstance(cell, str)}
-    stated = in_row | dict(header_units)
-    problems = [f"{name}: the unit {column}={text!r} names no numeric column of the data; the data have "
-                f"{', '.join(c for c in names if c in SI_UNITS)}" for column, text in (units or {}).items()
-                if column not in names or column not in SI_UNITS]
-    for where, by, first, second in (("header", "the units row", header_units, in_row),
-                                     ("file", "units= (--unit)", stated, units or {})):
-        for column, text in second.items():
-            mine, theirs = str(first.get(column, "")).strip(), str(text).strip()
-            if mine and theirs and mine != theirs:
-                problems.append(f"{name}, column {column!r}: the {where} gives its unit as {mine!r} and {by} as "
-                                f"{theirs!r}; give it once")
-    return {column: text for column, text in (stated | dict(units or {})).items() if column in SI_UNITS}, problems
 
 
 def column_problems(name, columns, headers=None):

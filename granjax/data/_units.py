@@ -1,11 +1,13 @@
 """A lab's units converted to SI by pint (imported by the first unit to convert), and the plausible ranges."""
 
 import re
+from collections.abc import Mapping
 
 from ._schema import PLAUSIBLE_RANGES, SI_UNITS, SLIPS, WHOLE_COLUMN, registry
 
 _PURE = ("", "-", "1")  # a pure number's unit as labs write it (pint reads '%' by itself, as 0.01)
 _MASS_FRACTION = re.compile(r"w/w|m/m|wt|mass|gew|weight|\bm?k?g\s*/\s*k?g\b", re.IGNORECASE)
+UNIT_CELL = re.compile(r"\s*[\[(]?\s*(.*?)\s*[\])]?\s*")  # a units row's cell: mm, [mm], (mm)
 _VOLUME = re.compile(r"\bvol(?:ume)?\b\.?-?", re.IGNORECASE)  # vol%, Vol.-% (DIN), % vol: what nu is, a volume's
 
 
@@ -64,3 +66,32 @@ def implausible(values, factors):
             warnings[column] = (f"{column} {runs}, outside the plausible laboratory range {low:g} to {high:g}{unit}: "
                                 + (f"is it {slips[0]}?" if slips else "check its unit"))
     return warnings
+
+
+def column_units(name, names, header_units, row=None, units=None):
+    """{column: unit text} from the header, a units row (a cell per header cell) or ``units``, which must agree:
+    where two give a column's unit, either could be the slip."""
+    if units is not None and not isinstance(units, Mapping):
+        raise TypeError(f"units must be a mapping {{schema name: unit}}, not {type(units).__name__}")
+    in_row = {column: UNIT_CELL.fullmatch(cell)[1] for column, cell in zip(names, row or ())
+              if column and isinstance(cell, str)}
+    stated = in_row | dict(header_units)
+    problems = [f"{name}: the unit {column}={text!r} names no numeric column of the data; the data have "
+                f"{', '.join(c for c in names if c in SI_UNITS)}" for column, text in (units or {}).items()
+                if column not in names or column not in SI_UNITS]
+    for where, by, first, second in (("header", "the units row", header_units, in_row),
+                                     ("file", "units= (--unit)", stated, units or {})):
+        for column, text in second.items():
+            mine, theirs = str(first.get(column, "")).strip(), str(text).strip()
+            if mine and theirs and not _same_unit(column, mine, theirs):
+                problems.append(f"{name}, column {column!r}: the {where} gives its unit as {mine!r} and {by} as "
+                                f"{theirs!r}; give it once")
+    return {column: text for column, text in (stated | dict(units or {})).items() if column in SI_UNITS}, problems
+
+
+def _same_unit(column, first, second):
+    """Whether two texts name one unit of ``column`` (um and \u00b5m, mPa s and mPa*s): both read, to one factor."""
+    if first == second:
+        return True
+    (one, one_problems), (two, two_problems) = (si_factors("", {column: text}) for text in (first, second))
+    return not one_problems and not two_problems and one.get(column, 1.0) == two.get(column, 1.0)
