@@ -411,12 +411,13 @@ def test_per_fluid_records_one_value_per_label_with_eps_shared(tmp_path):
 
 
 def test_fix_holds_a_parameter_and_records_it(tmp_path):
-    completed = run(["--fix", "eps=0.95", "--start", "0.5,2", "--no-plot", "--out", str(tmp_path)])
+    """The fixed value is recorded and printed as given, to its last digit: 1 - 1e-12 is not 1."""
+    completed = run(["--fix", "eps=0.999999999999", "--start", "0.5,2", "--no-plot", "--out", str(tmp_path)])
     assert completed.returncode == 0, completed.stderr
     record = _strict_json(tmp_path / "fit.json")
-    assert record["names"] == ["a"] and record["fixed"] == {"eps": 0.95} and record["per"] == {}
+    assert record["names"] == ["a"] and record["fixed"] == {"eps": 0.999999999999} and record["per"] == {}
     assert record["start"] == {"a": 2.0}
-    assert "eps          = 0.95 (fixed)" in completed.stdout
+    assert "eps          = 0.999999999999 (fixed)" in completed.stdout
 
 
 def test_law_exponential_fits_the_exponential_set(tmp_path):

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from .._domain import format_value
 from ._kinks import at_onset, kink_note, points_at_onset, sides_of_the_kink
 from ._statistics import chi2_distribution, statistics
 
@@ -340,7 +341,7 @@ class FitResult:
                     text += f"   {level}: [{_end(low, width)}, {_end(high, width)}]"
             lines.append(text)
         for name, value in self.fixed.items():
-            lines.append(f"  {name:<12} = {value:.8g} (fixed)")
+            lines.append(f"  {name:<12} = {format_value(value)} (fixed)")
         if self.correlation is not None and len(self.names) > PRINTED_CORRELATIONS:
             lines.append(f"  correlations of the {len(self.names)} parameters: in fit.json (to_dict)")
         elif self.correlation is not None:

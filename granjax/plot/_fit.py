@@ -16,6 +16,7 @@ from matplotlib.legend_handler import HandlerTuple
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
+from .._domain import format_value
 from ._style import (BAND_Z, DPI, LEGEND_ENTRIES, PNG, N_axis, Symbols, canvas, data_points, data_title, legend,
                      logarithmic, mark_synthetic, mu_range, residual_panel, shade_regimes, short, shown, symbol,
                      thinned, title_lines, untrusted)
@@ -92,10 +93,10 @@ def _curve_marks(curve, data, per, symbols, k):
 def _fitted_values(result):
     """The legend title's lines of fitted values: every value while few, else the shared ones and a count."""
     values = [*(f"{symbol(name)} = {value:.4g}" for name, value in result.values.items()),
-              *(f"{symbol(name)} = {value:.4g} (fixed)" for name, value in result.fixed.items())]
+              *(f"{symbol(name)} = {format_value(value)} (fixed)" for name, value in result.fixed.items())]
     if len(values) > SHOWN_VALUES:
         values = [*(f"{symbol(name)} = {value:.4g}" for name, value in result.values.items() if "[" not in name),
-                  *(f"{symbol(name)} = {value:.4g} (fixed)" for name, value in result.fixed.items()),
+                  *(f"{symbol(name)} = {format_value(value)} (fixed)" for name, value in result.fixed.items()),
                   *(f"{symbol(name)}: {sum(key.startswith(name + '[') for key in result.values)} values, one per "
                     f"label of {column} (fit.json)" for name, column in result.per.items())]
     return "\n".join(values)
