@@ -584,11 +584,14 @@ def test_mu_err_in_another_unit_than_mu_is_refused(tmp_path):
     """pint reads mu_err [%] as hundredths of 1, a lab most often as a percent of mu: 3 would be taken as 0.03 beside
     mu = 0.5, where the lab meant 0.015. Only mu and mu_err in one unit are read."""
     rows = "120,0.5,0.6,3\n900,0.3,0.6,2\n"
-    for header, other in (("N,mu,nu,mu_err [%]", "'none'"), ("N,mu [%],nu,mu_err", "'%'")):
+    # The hint answers the slip each header makes: a relative mu_err [%], or mu_err's unit left out beside mu's.
+    for header, problem in (
+            ("N,mu,nu,mu_err [%]", "its unit, '%', is not mu's ('none'): give it in mu's (3 % of mu = 0.5 is mu_err "
+                                   "= 0.015)"),
+            ("N,mu [%],nu,mu_err", "its unit, 'none', is not mu's ('%'): state it too (mu_err [%] where it is in "
+                                   "mu's unit)")):
         path = write(tmp_path, "lab.csv", f"{header}\n{rows}")
-        [problem] = problems_of(data.load, path)
-        assert problem.startswith("lab.csv, column 'mu_err': its unit, ") and f"is not mu's ({other})" in problem, problem
-        assert "3 % of mu = 0.5 is mu_err = 0.015" in problem
+        assert problems_of(data.load, path) == [f"lab.csv, column 'mu_err': {problem}"]
     completed = commands.in_process("fit_bagnold", ["--data", path, "--no-plot", "--out", tmp_path / "out"])
     assert completed.returncode == 2 and "is not mu's" in completed.stderr
     both = data.load(write(tmp_path, "lab.csv", "N,mu [%],nu,mu_err [%]\n120,50,0.6,3\n900,30,0.6,2\n"))

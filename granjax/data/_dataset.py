@@ -145,7 +145,8 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
                 value == "mu" or not units.get(error, "").strip()):
             problems.append(f"{name}, column {error!r}: its unit, {units.get(error, '').strip() or 'none'!r}, is not "
                             f"{value}'s ({units.get(value, '').strip() or 'none'!r}): " + (
-                                "give it in mu's (3 % of mu = 0.5 is mu_err = 0.015)" if value == "mu" else
+                                f"state it too ({error} [{units[value].strip()}] where it is in {value}'s unit)"
+                                if not units.get(error, "").strip() else "give it in mu's (3 % of mu = 0.5 is mu_err = 0.015)" if value == "mu" else
                                 "state it (without one it is read in Pa)"))
     if problems:
         raise DataError(problems)
