@@ -239,6 +239,17 @@ def test_decimal_commas_mixed_with_points_are_one_problem_and_in_comma_files_one
         "german.csv, line 2 (data row 1), column 'N': '2,500' is not a number (write 2500 for a thousands "
         "separator, or 2.500 for a decimal comma; decimal commas are read only in files separated by semicolons or "
         "tabs)"]
+    # Beside decimal commas, points that group thousands (1.000, 1.033,656: German, DIN 1333): both readings, or the
+    # number to write.
+    path.write_text("N;mu;nu\n1.000;0,5;0,5\n2.000;0,3;0,5\n")
+    assert problems_of(data.load, path) == [
+        "german.csv: numbers with decimal commas (line 2, column 'mu': '0,5') and with decimal points (line 2, "
+        "column 'N': '1.000') in one file; write every number with the same one ('1.000' is 1000 if its point "
+        "groups thousands, 1.000 if it is a decimal point)"]
+    path.write_text("N;mu;nu\n74,3907;0,7973;0,4\n1.033,6560;0,5;0,4\n")
+    assert problems_of(data.load, path) == [
+        "german.csv, line 3 (data row 2), column 'N': '1.033,6560' is not a number (points that group thousands "
+        "beside a decimal comma: write 1033,6560; thousands separators are not read)"]
 
 
 @pytest.mark.parametrize("header,expected", [

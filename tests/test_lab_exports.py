@@ -588,8 +588,8 @@ def test_mu_err_in_another_unit_than_mu_is_refused(tmp_path):
     for header, problem in (
             ("N,mu,nu,mu_err [%]", "its unit, '%', is not mu's ('none'): give it in mu's (3 % of mu = 0.5 is mu_err "
                                    "= 0.015)"),
-            ("N,mu [%],nu,mu_err", "its unit, 'none', is not mu's ('%'): state it too (mu_err [%] where it is in "
-                                   "mu's unit)")):
+            ("N,mu [%],nu,mu_err", "its unit, 'none', is not mu's ('%'): state it (mu_err [%] where it is in mu's "
+                                   "unit)")):
         path = write(tmp_path, "lab.csv", f"{header}\n{rows}")
         assert problems_of(data.load, path) == [f"lab.csv, column 'mu_err': {problem}"]
     completed = commands.in_process("fit_bagnold", ["--data", path, "--no-plot", "--out", tmp_path / "out"])
@@ -604,9 +604,9 @@ def test_errors_without_a_unit_beside_stresses_with_one_are_refused(tmp_path):
     rows = "120,0.5,0.4,0.2,0.01,0\n900,0.5,0.3,0.2,0.01,0.01\n"
     header = "N,nu,shear_stress [kPa],pressure [kPa],shear_stress_err{},pressure_err{}\n"
     problems = problems_of(data.load, write(tmp_path, "lab.csv", header.format("", "") + rows))
-    assert problems == [f"lab.csv, column '{error}': its unit, 'none', is not {value}'s ('kPa'): state it (without one "
-                        "it is read in Pa)" for value, error in (("shear_stress", "shear_stress_err"),
-                                                                 ("pressure", "pressure_err"))]
+    assert problems == [f"lab.csv, column '{error}': its unit, 'none', is not {value}'s ('kPa'): state it ({error} "
+                        f"[kPa] where it is in {value}'s unit)" for value, error in (("shear_stress", "shear_stress_err"),
+                                                                                    ("pressure", "pressure_err"))]
     both = data.load(write(tmp_path, "lab.csv", header.format(" [kPa]", " [Pa]") + rows))
     # mu = s/p; the shear stress's error in kPa, the pressure's in Pa (0.01 Pa = 1e-5 kPa).
     assert both.mu_err == pytest.approx([2.0 * 0.01 / 0.4, 1.5 * np.hypot(0.01 / 0.3, 1e-5 / 0.2)], rel=1e-14)

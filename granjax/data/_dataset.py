@@ -18,6 +18,7 @@ from ._units import column_units, implausible, si_factors
 NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|inf|infinity|nan)", re.ASCII | re.IGNORECASE)
 DECIMAL_COMMA = re.compile(r"[+-]?\d*,\d+(?:[eE][+-]?\d+)?", re.ASCII)
 THOUSANDS = re.compile(r"[+-]?[1-9]\d{0,2}(?:,\d{3})+", re.ASCII)  # 1,000: one or a thousand? (0,5 and 1,25: commas)
+THOUSANDS_BY_POINTS = re.compile(r"[+-]?[1-9]\d{0,2}(?:\.\d{3})+(?:,\d+)?", re.ASCII)  # 2.000 and 1.033,5 (DIN 1333)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -126,11 +127,10 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
     contract), converted to SI before the ranges are checked. ``sheet``: a spreadsheet's, whose cells under a percent
     unit may be formatted as percent, which holds 37.5 % as 0.375: that unit is not stated for sure."""
     # Out of range, nu_max would make every N of Eq. (8) NaN rather than fail.
-    valid = DOMAINS["nu_max"]
-    if not isinstance(nu_max, numbers.Real):
-        raise DataError([f"nu_max = {nu_max!r} is not a number; its valid range is {valid.describe()}"])
-    if not valid.contains(float(nu_max)):
-        raise DataError([f"nu_max = {format_value(nu_max)} is outside its valid range {valid.describe()}"])
+    valid, real = DOMAINS["nu_max"], isinstance(nu_max, numbers.Real)
+    if not real or not valid.contains(float(nu_max)):
+        raise DataError([f"nu_max = {format_value(nu_max)} is outside its valid range {valid.describe()}" if real else
+                         f"nu_max = {nu_max!r} is not a number; its valid range is {valid.describe()}"])
     stated = set(NUMERIC_COLUMNS) if units is None else {column for column, unit in units.items() if unit.strip()}
     # A pure number's bare header states its unit; mu from the stresses is as stated as both their units are.
     stated |= {"N", "nu", "mu_err", *["mu"] * ({"shear_stress", "pressure"} <= stated or "pressure" not in cells)}
@@ -141,13 +141,13 @@ def validated(name, path, cells, locate, line, *, nu_max, text, comments, synthe
     # An error without a unit beside a value with one is in that unit to a lab, in SI here; and pint's % is of 1, a
     # lab's mu_err [%] most often of mu.
     for value, error in (("mu", "mu_err"), ("shear_stress", "shear_stress_err"), ("pressure", "pressure_err")):
+        mine = units.get(error, "").strip()
         if {value, error} <= set(cells) and factors.get(error, 1.0) != factors.get(value, 1.0) and (
-                value == "mu" or not units.get(error, "").strip()):
-            problems.append(f"{name}, column {error!r}: its unit, {units.get(error, '').strip() or 'none'!r}, is not "
-                            f"{value}'s ({units.get(value, '').strip() or 'none'!r}): " + (
-                                f"state it too ({error} [{units[value].strip()}] where it is in {value}'s unit)"
-                                if not units.get(error, "").strip() else "give it in mu's (3 % of mu = 0.5 is mu_err = 0.015)" if value == "mu" else
-                                "state it (without one it is read in Pa)"))
+                value == "mu" or not mine):
+            problems.append(f"{name}, column {error!r}: its unit, {mine or 'none'!r}, is not {value}'s "
+                            f"({units.get(value, '').strip() or 'none'!r}): " + (
+                                "give it in mu's (3 % of mu = 0.5 is mu_err = 0.015)" if mine else
+                                f"state it ({error} [{units[value].strip()}] where it is in {value}'s unit)"))
     if problems:
         raise DataError(problems)
     notes = list(notes) + ["converted to SI: " + ", ".join(f"{column} from {units[column].strip()} "
@@ -267,6 +267,8 @@ def _real(cell, text):
                 if THOUSANDS.fullmatch(shown) else
                 f" (a decimal comma: write {shown.replace(',', '.')}; decimal commas are read only in files "
                 "separated by semicolons or tabs)" if DECIMAL_COMMA.fullmatch(shown) else
+                f" (points that group thousands beside a decimal comma: write {shown.replace('.', '')}; thousands "
+                "separators are not read)" if THOUSANDS_BY_POINTS.fullmatch(shown) else
                 f" (digits grouped by '_': write {shown.replace('_', '')})"
                 if "_" in shown and NUMBER.fullmatch(shown.replace("_", "")) else "")
         return None, None, f"{shown!r} is not a number{hint}"

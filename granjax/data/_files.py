@@ -13,7 +13,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from .._domain import NU_MAX, format_value
-from ._dataset import DECIMAL_COMMA, NUMBER, THOUSANDS, BagnoldData, label, validated
+from ._dataset import DECIMAL_COMMA, NUMBER, THOUSANDS, THOUSANDS_BY_POINTS, BagnoldData, label, validated
 from ._schema import (KNOWN_COLUMNS, LABEL_COLUMNS, NUMERIC_COLUMNS, SI_UNITS, DataError, column_problems,
                       read_header, split_unit)
 from ._units import column_units, si_factors
@@ -24,7 +24,6 @@ SPREADSHEETS = (".xlsx", ".xlsm", ".xls", ".ods")
 """The file name endings read as spreadsheets, by pandas.read_excel with python-calamine (the ``excel`` extra)."""
 _COMMENT = re.compile(r"^[ \t]*#(.*?)\r?$", re.MULTILINE)
 _DECIMAL_POINT = re.compile(r"[+-]?(?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
-_GROUPED = re.compile(r"[+-]?[1-9]\d{0,2}(?:\.\d{3})+")  # 2.000: two, or two thousands?
 _POINT_CELL = re.compile(r'(?m)(?:^|(?<=[;\t]))[ "]*([+-]?(?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?)[ "]*(?=[;\t\r]|$)')
 _SPREADSHEET_MAGIC = (b"PK\x03\x04", b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1")  # zip (xlsx, ods), OLE2 (xls)
 _EXCEL_SEPARATOR = re.compile(r"sep=([,;\t])\r?", re.IGNORECASE)  # Excel's line before a header: its separator
@@ -189,7 +188,7 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
     decimal = "," if delimiter != "," and commas else "."
     # Where commas are decimal (files separated by semicolons or tabs) 2.000 can be 2000: only another number says.
     if place == "line" and delimiter != "," and decimal == "." and (grouped := next(_POINT_CELL.finditer(body), 0)) \
-            and all(_GROUPED.fullmatch(match[1]) for match in _POINT_CELL.finditer(body)):
+            and all(THOUSANDS_BY_POINTS.fullmatch(match[1]) for match in _POINT_CELL.finditer(body)):
         raise DataError([f"{at(first + body.count(chr(10), 0, grouped.start()))}: {grouped[1]!r} has a thousands "
                          "separator or a decimal point, and no other number says which: write "
                          f"{grouped[1].replace('.', '')} for a thousands separator, or {grouped[1]}0 for a decimal point"])
@@ -315,8 +314,11 @@ def _decimal_commas(name, place, table, line, numeric):
                    if pattern.fullmatch(cell)), None) for pattern in (DECIMAL_COMMA, _DECIMAL_POINT)]
     if None not in found:
         commas, points = (f"{place} {line[row]}, column '{column}': {str(table[column][row])!r}" for column, row in found)
+        point = str(table[found[1][0]][found[1][1]])  # beside decimal commas 1.000 may be a thousand: both readings
         raise DataError([f"{name}: numbers with decimal commas ({commas}) and with decimal points ({points}) in one "
-                         "file; write every number with the same one"])
+                         f"file; write every number with the same one" + f" ({point!r} is {point.replace('.', '')} if "
+                         f"its point groups thousands, {point} if it is a decimal point)" * bool(
+                             THOUSANDS_BY_POINTS.fullmatch(point))])
     for column in numeric if found[0] is not None else ():
         table[column] = np.array([cell.replace(",", ".") if DECIMAL_COMMA.fullmatch(cell) else cell
                                   for cell in table[column]], dtype=str)

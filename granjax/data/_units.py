@@ -83,15 +83,10 @@ def column_units(name, names, header_units, row=None, units=None):
                                      ("file", "units= (--unit)", stated, units or {})):
         for column, text in second.items():
             mine, theirs = str(first.get(column, "")).strip(), str(text).strip()
-            if mine and theirs and not _same_unit(column, mine, theirs):
+            # One unit in two spellings agrees (um and µm, mPa s and mPa*s): both read, to one factor.
+            read = [si_factors(name, {column: unit}) for unit in (mine, theirs)] if mine and theirs not in ("", mine) \
+                else ()
+            if read and (read[0][1] or read[1][1] or read[0][0].get(column, 1.0) != read[1][0].get(column, 1.0)):
                 problems.append(f"{name}, column {column!r}: the {where} gives its unit as {mine!r} and {by} as "
                                 f"{theirs!r}; give it once")
     return {column: text for column, text in (stated | dict(units or {})).items() if column in SI_UNITS}, problems
-
-
-def _same_unit(column, first, second):
-    """Whether two texts name one unit of ``column`` (um and \u00b5m, mPa s and mPa*s): both read, to one factor."""
-    if first == second:
-        return True
-    (one, one_problems), (two, two_problems) = (si_factors("", {column: text}) for text in (first, second))
-    return not one_problems and not two_problems and one.get(column, 1.0) == two.get(column, 1.0)
