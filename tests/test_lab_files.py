@@ -217,11 +217,12 @@ def test_underscores_other_encodings_and_a_tiny_mu_err_are_located(tmp_path):
     ]
     assert problems_of(data.load, tmp_path / "latin.csv", encoding="klingon") == [
         "latin.csv: encoding 'klingon' is not one Python knows (e.g. utf-8, cp1252, utf-16)"]
-    tiny = write(tmp_path, "tiny.csv", "N,mu,nu,mu_err\n100,0.5,0.4,0.01\n200,0.4,0.4,1e-320\n")
+    # Below 1e-60 the fit squares a gradient of order mu_err^-4: a stall at 1e-80, where 1e-75 still fits.
+    tiny = write(tmp_path, "tiny.csv", "N,mu,nu,mu_err\n100,0.5,0.4,0.01\n200,0.4,0.4,1e-320\n300,0.3,0.4,1e-80\n")
     assert problems_of(data.load, tiny) == [
-        "tiny.csv, line 3 (data row 2), column 'mu_err': 1e-320 is outside the valid range [1e-150, inf) "
-        "(chi^2 = sum ((mu_model - mu)/mu_err)^2 cannot be finite)"
-    ]
+        f"tiny.csv, line {line} (data row {line - 1}), column 'mu_err': {value} is outside the valid range [1e-60, "
+        "inf) (the fit squares chi^2's gradient, of order mu_err^-4, which overflows below it)"
+        for line, value in ((3, "1e-320"), (4, "1e-80"))]
 
 
 def test_two_points_with_unit_weights_give_the_exact_solution_and_no_warning():

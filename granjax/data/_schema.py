@@ -23,13 +23,13 @@ _POSITIVE = Interval(0.0, math.inf, False, False)
 _ERROR = Interval(0.0, math.inf, True, False)
 COLUMN_RANGES = {
     "N": _POSITIVE, "mu": _POSITIVE, "nu": DOMAINS["nu"],
-    # Below 1e-150, 1/mu_err^2 passes 1e300, and chi^2 of even a few points overflows.
-    "mu_err": Interval(1e-150, math.inf, True, False),
+    # The fit multiplies chi^2's gradient by itself, of order mu_err^-4: below 1e-75 it passes float64's 1.8e308.
+    "mu_err": Interval(1e-60, math.inf, True, False),
     "shear_rate": _POSITIVE, "viscosity": DOMAINS["viscosity"], "rho_p": DOMAINS["rho_p"], "d": DOMAINS["d"],
     # s = 0 would make mu = 0, outside mu's range.
     "shear_stress": _POSITIVE, "pressure": _POSITIVE, "shear_stress_err": _ERROR, "pressure_err": _ERROR}
 """The valid range of each numeric column, in SI units."""
-RANGE_REASONS = {"mu_err": (0.0, "chi^2 = sum ((mu_model - mu)/mu_err)^2 cannot be finite"),
+RANGE_REASONS = {"mu_err": (0.0, "the fit squares chi^2's gradient, of order mu_err^-4, which overflows below it"),
                  "nu": (1.0, "a percentage? give its unit: nu [%] in the header, or --unit nu=%")}
 """Per column, (v, why): a value above v yet out of range gets the reason."""
 SI_UNITS = {
