@@ -203,6 +203,34 @@ def test_the_corner_plot_draws_a_parameter_that_spans_decades_on_a_log_axis(draw
     assert [scale for _, scale in scales] == ["linear", "log"]
 
 
+@pytest.mark.parametrize("width", [3e-6, 3e-12])
+def test_the_corner_plot_labels_eps_near_1_in_full_and_clear_of_its_axis_label(drawn, tmp_path, width):
+    """Draws of eps within a few 1e-6 (or 1e-12) of the elastic limit: matplotlib would label the axis by an offset
+    (1e-5+9.9999e-1) set under the axis' label. The ticks say the values in full, no offset is drawn, and no tick
+    label meets an axis label."""
+    rng = np.random.default_rng(3)
+    draws = np.column_stack([1 - np.abs(rng.normal(0, width, 3000)), 1 - np.abs(rng.normal(0, width, 3000)),
+                             rng.normal(5.0, 0.1, 3000)])
+    plot.corner(["eps", "b", "a"], draws, tmp_path / "corner.png", estimate={"eps": 1 - width, "a": 5.0})
+    figure = drawn[-1]
+    inside(figure, "corner.png")
+    figure.canvas.draw()  # the axis labels placed again at the figure's own dpi, at which the boxes are measured
+    renderer = figure.canvas.get_renderer()
+    axes = [axis for axis in figure.axes if axis.axison]
+    for axis in axes:
+        for which in (axis.xaxis, axis.yaxis):
+            assert which.get_offset_text().get_text() == ""
+            if which.label.get_text():
+                label = which.label.get_window_extent(renderer)
+                # A turned label's box is wider than its ink: a box is tested where the label is level, or on x.
+                for tick in which.get_ticklabels():
+                    if tick.get_text() and (which is axis.xaxis or tick.get_rotation() == 0):
+                        assert not tick.get_window_extent(renderer).overlaps(label), tick.get_text()
+    near_one = [float(tick.get_text()) for axis in axes for tick in axis.get_xticklabels() if tick.get_text()
+                and axis.get_xlim()[1] < 1.1]
+    assert near_one and all(1 - 4 * width < value <= 1 for value in near_one), near_one
+
+
 def test_a_per_label_curve_carries_the_marker_of_its_datas_one_fluid():
     from types import SimpleNamespace
 

@@ -8,6 +8,7 @@ named). Each band is labelled with its own level.
 
 from __future__ import annotations
 
+import math
 
 import numpy as np
 from matplotlib.lines import Line2D
@@ -44,6 +45,14 @@ def _spans_decades(values):
 
 LABEL_WIDTH = 26
 """Characters of a corner panel's axis label per line: a panel's width at the label's size."""
+TICK_CHARS = 8
+"""A corner panel's linear axis holds 4 tick labels up to this many characters (0.999994), 3 beyond."""
+
+
+def _tick_chars(low, high):
+    """The characters of the longest tick label of a linear axis from low to high, its values in full."""
+    decimals = max(0, -math.floor(math.log10((high - low) / 4))) if high > low else 0
+    return max(len(f"{value:.{decimals}f}") for value in (low, high))
 
 
 def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, title="", data=None) -> None:
@@ -69,7 +78,20 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
     # tick labels, turned as corner plots turn them, so that neighbouring panels' do not run together.
     labels = [short(symbol(name), LABEL_WIDTH) for name in names]
     label_lines = max(label.count("\n") for label in labels) + 1
-    panel, left, bottom, top, gap = 2.4, 1.0 + 0.17 * label_lines, 0.85 + 0.17 * label_lines, 0.75, 0.12
+    spans = [_spans_decades(draws[:, j]) for j in range(k)]
+    ranges = []
+    for j in range(k):
+        low, high = np.quantile(draws[:, j], [0.0005, 0.9995])
+        if spans[j]:
+            low, high = low / 1.3, high * 1.3
+        else:
+            low, high = low - 0.08 * (high - low), high + 0.08 * (high - low)
+        ranges.append((low, high))
+    # A narrow range near 1 (eps = 0.999994) is labelled in full, not by an offset that matplotlib sets under the
+    # axis' label: longer tick labels take fewer ticks, and the margins grow with them.
+    chars = [0 if spans[j] else _tick_chars(*ranges[j]) for j in range(k)]
+    extra = 0.06 * max(0, max(chars) - TICK_CHARS)
+    panel, left, bottom, top, gap = 2.4, 1.0 + 0.17 * label_lines + extra, 0.85 + 0.17 * label_lines + extra, 0.75, 0.12
     legend = 2.7 if k == 1 else 0.0  # one parameter: the legend beside its panel, else above the diagonal
     grid = k * panel + (k - 1) * gap
     width, height = left + grid + 0.25 + legend, bottom + grid + top
@@ -86,15 +108,6 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
     figure.subplots_adjust(left=left / width, right=(left + grid) / width, bottom=bottom / height,
                            top=1 - top / height, wspace=gap / panel, hspace=gap / panel)
     axes = figure.subplots(k, k, squeeze=False)
-    spans = [_spans_decades(draws[:, j]) for j in range(k)]
-    ranges = []
-    for j in range(k):
-        low, high = np.quantile(draws[:, j], [0.0005, 0.9995])
-        if spans[j]:
-            low, high = low / 1.3, high * 1.3
-        else:
-            low, high = low - 0.08 * (high - low), high + 0.08 * (high - low)
-        ranges.append((low, high))
 
     def edges(j, count):
         low, high = ranges[j]
@@ -113,7 +126,8 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
             if spans[j]:
                 logarithmic(axis, "x")
             else:
-                axis.xaxis.set_major_locator(MaxNLocator(4, prune="both"))
+                axis.xaxis.set_major_locator(MaxNLocator(4 if chars[j] <= TICK_CHARS else 3, prune="both"))
+                axis.ticklabel_format(axis="x", useOffset=False)
             axis.set_xlim(*ranges[j])
             if i == j:
                 values = draws[:, j]
@@ -138,7 +152,8 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
                 if spans[i]:
                     logarithmic(axis, "y")
                 else:
-                    axis.yaxis.set_major_locator(MaxNLocator(4, prune="both"))
+                    axis.yaxis.set_major_locator(MaxNLocator(4 if chars[i] <= TICK_CHARS else 3, prune="both"))
+                    axis.ticklabel_format(axis="y", useOffset=False)
                 axis.set_ylim(*ranges[i])
                 counts, x_edges, y_edges, levels = _highest_density_levels(
                     draws[:, j], draws[:, i], (edges(j, 30), edges(i, 30)), (0.9545, 0.6827))
@@ -157,12 +172,15 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
                 mark_synthetic(axis, fontsize=13)
             if i == k - 1:
                 axis.set_xlabel(labels[j], parse_math=False)
+                # Turned about their right end, at the tick: a long label runs down and left, not into the next panel.
                 axis.tick_params(axis="x", labelrotation=45)
+                for label in axis.get_xticklabels():
+                    label.set(ha="right", rotation_mode="anchor")
             else:
                 axis.set_xticklabels([])
             if j == 0 and i > 0:
                 axis.set_ylabel(labels[i], parse_math=False)
-                axis.tick_params(axis="y", labelrotation=45)
+                axis.tick_params(axis="y", labelrotation=45 if chars[i] <= TICK_CHARS else 0)
             elif j > 0:
                 axis.set_yticklabels([])
             axis.tick_params(labelsize=8)
