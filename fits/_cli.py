@@ -19,9 +19,11 @@ import argparse
 import json
 import os
 import pathlib
+import re
 import sys
 import tempfile
 import traceback
+import warnings
 
 RESULT, UNTRUSTED, BAD_INPUT, BUG = 0, 3, 2, 1
 EXIT_STATUSES = ("exit status: 0 for a result to trust; 3 for a computation that ran but gives no result "
@@ -280,7 +282,10 @@ def draw_figures(program: str, figures: dict, out: pathlib.Path, record=None) ->
         try:
             if plot is None:
                 raise ImportError("granjax.plot could not be imported (the traceback above)")
-            draw(plot, out / name)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                draw(plot, out / name)
+            missing_glyphs(name, caught)
         except Exception:
             if plot is not None:
                 traceback.print_exc()
@@ -293,6 +298,25 @@ def draw_figures(program: str, figures: dict, out: pathlib.Path, record=None) ->
         path, values = record
         write_json(path, {**values, "exit_status": BUG})
     return written
+
+
+_MISSING_GLYPH = re.compile(r"Glyph (\d+) \(.*\) missing from font\(s\) .*")
+
+
+def missing_glyphs(name, caught) -> None:
+    """One line for the characters of a figure that no installed font has (matplotlib warns once per glyph drawn, in
+    words that name neither the figure nor the remedy); other warnings go on as they came."""
+    missing = {}
+    for warning in caught:
+        if match := _MISSING_GLYPH.fullmatch(str(warning.message)):
+            missing[chr(int(match[1]))] = None
+        else:
+            warnings.warn_explicit(warning.message, warning.category, warning.filename, warning.lineno)
+    if missing:
+        shown = ", ".join(f"{char} (U+{ord(char):04X})" for char in missing)
+        print(f"WARNING: {name}: no installed font has {shown}, which a label or a name holds: drawn as a box; install "
+              "a font that has it (Noto Sans CJK, for Chinese, Japanese and Korean), and the figures take it",
+              file=sys.stderr)
 
 
 def remove_figures(out: pathlib.Path, names) -> None:

@@ -589,3 +589,29 @@ def test_data_that_the_command_would_overwrite_is_refused(tmp_path, name, writte
     completed = commands.in_process(name, ["--data", path, "--out", tmp_path / "out"])
     assert completed.returncode == 2 and "is a file this command writes in --out" in completed.stderr, completed.stderr
     assert path.read_text() == "\n".join(GOOD_ROWS) + "\n" and os.listdir(path.parent) == [written]
+
+
+def test_a_label_no_installed_font_can_draw_is_named_once_per_figure(tmp_path):
+    """A fluid named in Chinese (水, water): drawn from a fallback font where one is installed (Noto Sans CJK, ...);
+    where none is, each figure that shows it says so in one line that names the character, in place of matplotlib's
+    warning per glyph drawn, and the results and figures are written all the same."""
+    from matplotlib import font_manager
+    from matplotlib.ft2font import FT2Font
+
+    from granjax.plot import _style
+
+    path = tmp_path / "cjk.csv"
+    path.write_text("N,mu,nu,fluid\n" + "".join(f"{N},{mu},0.5,\u6c34 #1\n" for N, mu in (
+        (100, 0.79), (300, 0.7), (1000, 0.6), (3000, 0.5), (10000, 0.45))), encoding="utf-8")
+    completed = run(["--data", path, "--out", tmp_path / "out"])
+    assert completed.returncode == 0, completed.stderr
+    assert {file.name for file in (tmp_path / "out").iterdir()} >= {"fit.json", "figure2.png", "sensitivities.png"}
+    installed = {entry.name for entry in font_manager.fontManager.ttflist}
+    fonts = ["DejaVu Sans", *(font for font in _style.FALLBACK_FONTS if font in installed)]
+    drawable = any(0x6C34 in FT2Font(font_manager.findfont(font)).get_charmap() for font in fonts)
+    lines = [line for line in completed.stderr.splitlines() if "no installed font" in line]
+    assert lines == ([] if drawable else [
+        f"WARNING: {name}: no installed font has \u6c34 (U+6C34), which a label or a name holds: drawn as a box; "
+        "install a font that has it (Noto Sans CJK, for Chinese, Japanese and Korean), and the figures take it"
+        for name in ("figure2.png", "sensitivities.png")])
+    assert "Glyph" not in completed.stderr

@@ -19,7 +19,7 @@ from matplotlib.patches import Patch
 from .._domain import format_value
 from ._style import (BAND_Z, DPI, LEGEND_ENTRIES, PNG, N_axis, Symbols, canvas, data_points, data_title, legend,
                      logarithmic, mark_synthetic, mu_range, residual_panel, shade_regimes, short, shown, symbol,
-                     thinned, title_lines, untrusted)
+                     thinned, title_lines, untrusted, with_fallback_fonts)
 
 __all__ = ["comparison", "convergence", "figure2", "sensitivities"]
 
@@ -102,6 +102,7 @@ def _fitted_values(result):
     return "\n".join(values)
 
 
+@with_fallback_fonts
 def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) -> None:
     """The paper's Fig. 2 with the fit: mu against N (data, fitted curves with their 95 % band, paper lines,
     limits) and, below, the residuals (mu - mu_model)/sigma at the data, as lmfit's ``plot_fit`` draws them.
@@ -189,6 +190,7 @@ STAGE_NAMES = {"least_squares": "scipy least_squares (trf)", "lbfgs": "optax L-B
 """How convergence.png's legend names each stage of the polish (``history["stage"]``)."""
 
 
+@with_fallback_fonts
 def convergence(result, path, data=None) -> None:
     """The fit's error against wall time: excess chi^2, and the estimated distance to the optimum, a series per
     stage of the polish (`STAGE_NAMES`).
@@ -264,6 +266,7 @@ COLOUR_BAR = 1.0
 """Inches that a colour bar of the concentrations takes right of a panel, with its ticks and label."""
 
 
+@with_fallback_fonts
 def sensitivities(sensitivity, data, path, result=None) -> None:
     """d mu/d theta at the fitted parameters against N, one panel per parameter (the first `MAX_PANELS`): curves
     per concentration (and labels), and the data points with their fluid's marker; the title says so where the
@@ -333,6 +336,7 @@ def sensitivities(sensitivity, data, path, result=None) -> None:
     figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
 
 
+@with_fallback_fonts
 def comparison(data, models, path) -> None:
     """Several models fitted to the same data: one column per model, its curves over the data above, its residuals
     (mu - mu_model)/sigma below.

@@ -16,7 +16,8 @@ from matplotlib.patches import Patch
 from matplotlib.ticker import MaxNLocator
 
 from ._style import (DPI, PNG, N_axis, Symbols, canvas, data_points, data_title, legend, logarithmic, mark_synthetic,
-                     mu_range, residual_panel, shade_regimes, short, symbol, title_lines)
+                     mu_range, residual_panel, shade_regimes, short, symbol, title_lines,
+                     with_fallback_fonts)
 
 __all__ = ["corner", "predictive"]
 
@@ -55,6 +56,7 @@ def _tick_chars(low, high):
     return max(len(f"{value:.{decimals}f}") for value in (low, high))
 
 
+@with_fallback_fonts
 def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, title="", data=None) -> None:
     """The posterior's marginals (diagonal) and joint densities (below it), with the profile-likelihood intervals.
 
@@ -202,6 +204,7 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
     figure.savefig(path, dpi=DPI, pil_kwargs=PNG)
 
 
+@with_fallback_fonts
 def predictive(data, bands, path, title="") -> None:
     """The paper's Fig. 2 with the posterior: data, and the posterior median and central band of mu(N).
 

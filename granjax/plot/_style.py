@@ -8,11 +8,12 @@ drawn exactly as written. Only the axes' own labels and the tick labels use math
 
 from __future__ import annotations
 
+import functools
 import os
 import textwrap
 
 import numpy as np
-from matplotlib import colormaps
+from matplotlib import colormaps, font_manager, rc_context, rcParams
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import ListedColormap, Normalize
@@ -23,7 +24,7 @@ from matplotlib.ticker import LogFormatterSciNotation, LogLocator
 __all__ = ["BAND_Z", "DPI", "GRAIN_INERTIA_LIMIT", "MACRO_VISCOUS_LIMIT", "PNG", "SHOWN_POINTS", "Symbols",
            "N_axis", "canvas", "data_points", "data_title", "legend", "logarithmic", "mark_synthetic", "mu_range",
            "residual_panel", "say_if_thinned", "shade_regimes", "short", "shown", "symbol", "thinned", "title_lines",
-           "untrusted"]
+           "untrusted", "with_fallback_fonts"]
 
 MACRO_VISCOUS_LIMIT, GRAIN_INERTIA_LIMIT = 40.0, 450.0
 """Bagnold's regimes as Hunt et al. (2002) quote them: N < 40 and N > 450."""
@@ -62,6 +63,24 @@ def symbol(name: str) -> str:
     """A parameter name as a figure shows it, in Unicode: eps -> ε, a[Glycerin 30%] -> a[Glycerin 30%]."""
     base, bracket, label = name.partition("[")
     return GREEK.get(base, base) + bracket + label
+
+
+FALLBACK_FONTS = ("Noto Sans CJK JP", "Noto Sans CJK SC", "Source Han Sans JP", "Source Han Sans SC",
+                  "WenQuanYi Zen Hei", "Droid Sans Fallback", "Hiragino Sans", "Yu Gothic", "Microsoft YaHei",
+                  "Malgun Gothic", "Arial Unicode MS")
+"""Fonts a figure falls back on, those of them installed, for the characters its own font lacks (a lab's label in
+Chinese, Japanese or Korean): matplotlib takes each character from the first font of the family list that has it."""
+
+
+def with_fallback_fonts(draw):
+    """``draw``, a figure function, with the installed `FALLBACK_FONTS` behind the font family, for its call only."""
+    @functools.wraps(draw)
+    def drawn(*args, **kwargs):
+        installed = {entry.name for entry in font_manager.fontManager.ttflist}
+        with rc_context({"font.family": [*rcParams["font.family"], *(font for font in FALLBACK_FONTS
+                                                                      if font in installed)]}):
+            return draw(*args, **kwargs)
+    return drawn
 
 
 def canvas(width, height):
