@@ -448,7 +448,8 @@ def closure_values(N, eps, nu, nu_max, named, law, length):
         resting, stand_in = law.at_rest(s_value, held(eps), held(root_length),
                                         **{name: held(value) for name, value in law.arguments(named).items()})
         at_rest = at_rest | resting
-    s = root_lambda / jnp.where(at_rest, jnp.ones_like(N), N)
+    # Its slope -s/N by the quotient's rule: -lambda^(1/2)/N^2 would overflow to 0 beyond N ~ 1e154.
+    s = quotient(root_lambda, jnp.where(at_rest, jnp.ones_like(N), N))
     if stand_in is not None:
         s = jnp.where(at_rest, stand_in, s)
     H = _root(law, length, s, eps, named)

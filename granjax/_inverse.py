@@ -144,8 +144,10 @@ def restitution_and_complement(N, eps, a, nu, nu_max, newton_steps=None, implici
     # N0 in exactly the rounding of bagnold_number(0, ...), so that e(N0) = 0.
     onset = scale * h_at_zero / eps
     clamped = N <= onset
-    # beta = A (1 + eps) / N, with N0 standing in where clamped (N = 0 is allowed): double where.
-    beta = scale / jnp.where(clamped, onset, N)
+    # beta = A (1 + eps) / N, with N0 standing in where clamped (N = 0 is allowed): double where. The stand-in's
+    # slope is held (its 1/eps^2 overflows below eps ~ 1e-154, and that branch's derivatives are zero anyway), and
+    # the quotient's slope -beta/N is taken as such: -A (1 + eps)/N^2 would overflow to 0 beyond N ~ 1e154.
+    beta = quotient(scale, jnp.where(clamped, jax.lax.stop_gradient(onset), N))
     if implicit:
         e, one_minus_e, root, delta, mu = _branch(beta, eps, newton_steps)
     else:

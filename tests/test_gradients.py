@@ -121,13 +121,30 @@ def test_mu_derivative_is_the_chain_rule_through_e():
 def test_exact_zero_derivatives_where_clamped(name):
     f = FUNCTIONS[name]
     N0 = float(granjax.bagnold_number(0.0, 0.95, 5.0, 0.4))
-    for N in (0.0, 1.0, 0.5 * N0, N0):  # N = N0: the derivative from below is returned
-        point = (N, 0.95, 5.0, 0.4, 0.74)
+    # N = N0: the derivative from below is returned. eps = 1e-160: N0 ~ 1/eps, whose slope 1/eps^2 overflows.
+    for N, eps in ((0.0, 0.95), (1.0, 0.95), (0.5 * N0, 0.95), (N0, 0.95), (1e4, 1e-160)):
+        point = (N, eps, 5.0, 0.4, 0.74)
         for derivative in (jax.jacfwd, jax.jacrev):
             gradient = derivative(f, argnums=ARGNUMS)(*point)
             assert all(g == 0.0 for g in gradient), (N, derivative.__name__, gradient)
         hessian = np.array(jax.hessian(f, argnums=ARGNUMS)(*point))
         assert np.all(hessian == 0.0)
+
+
+@pytest.mark.parametrize("law", ["barnocki-davis", "exponential"])
+# Beyond N^2's overflow (float64 1.3e154, float32 1.8e19), the derivative itself still a normal number.
+@pytest.mark.parametrize("dtype, N, a", [(jnp.float64, 1e160, 1e150), (jnp.float64, 1e250, 1e240),
+                                         (jnp.float32, 3e20, 3e10), (jnp.float32, 3e25, 3e15)])
+def test_the_derivative_in_N_beyond_where_N_squared_overflows_follows_the_scaling_in_a_over_N(law, dtype, N, a):
+    """mu depends on N and a through a/N alone (beta = A (1 + eps)/N; the exponential law's a/St as well), so
+    dmu/dN(N, a) = (1/s) dmu/dN(N/s, a/s) exactly: held against the same derivative 1e150 (float32: 1e10) times
+    nearer 1, where N^2 is an ordinary number. -a (1 + eps)/N^2 itself overflows to 0 there."""
+    scale = 1e150 if dtype == jnp.float64 else 1e10
+    def slope(N, a):
+        return jax.grad(lambda N: granjax.mu(N, dtype(0.95), dtype(a), dtype(0.4), law=law))(dtype(N))
+    far, near = slope(N, a), slope(N / scale, a / scale)
+    assert far.dtype == dtype and near < 0
+    np.testing.assert_allclose(float(far) * scale, float(near), rtol=8 * float(jnp.finfo(dtype).eps))
 
 
 def test_derivative_jumps_at_the_kink_from_zero_to_the_branch():
