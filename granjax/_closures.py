@@ -61,7 +61,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._bagnold import linear_concentration_from
-from ._domain import poison, guarded
+from ._domain import guarded, poison, real_arguments
 from ._kinetic import fluctuation_factor_squared_per_gap, stress_ratio_per_root_gap
 from ._stable import quotient
 
@@ -500,6 +500,7 @@ def evaluate(output, N, eps, a, nu, nu_max, law, correlation_length, parameters)
     unused = sorted(set(parameters) - accepted)
     if unused:
         raise TypeError(f"parameters: {', '.join(unused)} are not arguments of the law or the correlation length")
+    real_arguments(dict(N=N, eps=eps, a=a, nu=nu, nu_max=nu_max, **parameters))
     return _closure_function(law, length, output)(N, eps, a, nu, nu_max, parameters)
 
 

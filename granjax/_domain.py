@@ -35,7 +35,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.custom_derivatives import SymbolicZero
 
-__all__ = ["DOMAINS", "NU_MAX", "Interval", "check_parameters", "elementwise", "format_value", "guarded", "poison"]
+__all__ = ["DOMAINS", "NU_MAX", "Interval", "check_parameters", "elementwise", "format_value", "guarded", "poison",
+           "real_arguments"]
 
 NU_MAX = 0.74
 """Maximum packing concentration of rigid spheres, the default `nu_max` (paper, after Eq. 8)."""
@@ -235,7 +236,24 @@ def elementwise(formula):
         bound.apply_defaults()
         return guarded(formula, bound.arguments)
 
-    return jax.jit(public)
+    traced = jax.jit(public)
+
+    @functools.wraps(formula)
+    def checked(*args, **kwargs):
+        real_arguments(signature.bind(*args, **kwargs).arguments)
+        return traced(*args, **kwargs)
+
+    return checked
+
+
+def real_arguments(arguments: Mapping[str, object]) -> None:
+    """A TypeError that names the argument, for one that holds no number (a string, an object), before jit: jit's
+    own error names a private function and speaks of abstract arrays. Complex numbers go on to `as_float_arrays`."""
+    for name, value in arguments.items():
+        for leaf in jax.tree_util.tree_leaves(value):
+            if not hasattr(leaf, "dtype") and np.result_type(type(leaf)).kind not in "biufc":
+                raise TypeError(f"{name} must be a real number or an array of them, not {type(leaf).__name__} "
+                                f"{leaf!r:.40}")
 
 
 def guarded(formula, arguments: Mapping[str, object]):

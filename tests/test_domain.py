@@ -234,6 +234,19 @@ def test_complex_input_is_a_type_error_that_says_so(name):
             function(**dict(arguments, **{first: value}))
 
 
+@pytest.mark.parametrize("name", PUBLIC)
+def test_text_or_an_object_for_a_number_is_a_type_error_that_names_the_argument(name):
+    """Before jit, whose own error would name a private function and speak of abstract arrays."""
+    function, arguments = PUBLIC[name]
+    last = list(arguments)[-1]
+    for value, shown in (("1e3", "str '1e3'"), (b"1", "bytes b'1'"), ([1.0, "2"], "str '2'"), (object(), "object")):
+        with pytest.raises(TypeError, match=rf"^{last} must be a real number or an array of them, not {shown}"):
+            function(**dict(arguments, **{last: value}))
+    if name in ("mu", "restitution"):
+        with pytest.raises(TypeError, match="^N must be a real number or an array of them, not str '1e3'$"):
+            function(**dict(arguments, N="1e3"), law="exponential")
+
+
 def test_check_parameters_says_complex_numbers_are_not_supported():
     with pytest.raises(TypeError, match=r"N = \(1000\+5j\) is complex.*complex numbers are not supported"):
         granjax.check_parameters(N=1e3 + 5j)
