@@ -7,6 +7,8 @@ here at (eps, a) = (0.85, 3), unlike the bundled one, and is fitted three ways: 
 a per series, eps fixed.
 """
 
+import re
+
 import numpy as np
 import pytest
 
@@ -107,6 +109,30 @@ def test_labels_are_checked(fits):
         fit.prediction(fits["per"], [100.0], 0.35, {"a": "glycerol"})
     with pytest.raises(ValueError, match="not fitted per label"):
         fit.prediction(fits["shared"], [100.0], 0.35, {"a": "nu0.35"})
+
+
+def test_a_prediction_or_a_profile_of_the_wrong_shape_name_or_range_says_so(fits):
+    """A notebook's slips, each a FitError that names what was wrong: N of two axes, nu of another shape than N,
+    a parameter the fit does not have (or holds), a value outside the range; a number is a number's worth."""
+    shared = fits["shared"]
+    for N, nu, shapes in ((np.full((2, 3), 1e3), 0.4, "(2, 3) and nu of shape ()"),
+                          ([1e3, 2e3], [0.4, 0.4, 0.4], "(2,) and nu of shape (3,)")):
+        with pytest.raises(fit.FitError, match=re.escape(f"prediction: N must be a number or a 1-D array, and nu a "
+                                                         f"number or an array of N's shape; got N of shape {shapes}")):
+            fit.prediction(shared, N, nu)
+    np.testing.assert_array_equal(fit.prediction(shared, 1e3, 0.4).mu, fit.prediction(shared, [1e3], [0.4]).mu)
+    for name, values, message in (
+            ("b", [1.0], "'b' is not a free parameter of the fit; the free parameters are eps, a"),
+            ("eps", [0.9, 1.2], "the values of eps must be a number or a 1-D array inside its range (0, 1]; got 1.2"),
+            ("a", -1.0, "the values of a must be a number or a 1-D array inside its range (0, inf); got -1"),
+            ("a", np.ones((2, 2)), "the values of a must be a number or a 1-D array inside its range (0, inf); got "
+                                   "shape (2, 2)")):
+        with pytest.raises(fit.FitError, match=re.escape(f"profile: {message}")):
+            fit.profile(shared, name, values)
+    with pytest.raises(fit.FitError, match=re.escape("'eps' is not a free parameter of the fit (held: it is fixed")):
+        fit.profile(fits["fixed"], "eps", [0.9])
+    at = shared.values["a"]
+    assert fit.profile(shared, "a", at) == fit.profile(shared, "a", [at])[0]
 
 
 @pytest.mark.parametrize("variant", VARIANTS)

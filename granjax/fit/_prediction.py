@@ -17,6 +17,7 @@ import dataclasses
 
 import numpy as np
 
+from ._errors import FitError
 from ._sensitivity import Curve, along
 
 __all__ = ["Prediction", "predicted", "prediction"]
@@ -58,15 +59,20 @@ def prediction(result, N, nu, labels=None) -> Prediction:
 
     **Returns:** a `Prediction`, arrays along N.
 
-    **Raises:** ValueError for a missing or unknown label.
+    **Raises:** `FitError` (a ValueError) for a missing or unknown label, an N that is not 1-D, or a nu of another
+    shape than N's.
     """
     problem = result.search.problem
     labels = dict(labels or {})
     unknown = sorted(set(labels) - set(problem.per))
     if unknown:
-        raise ValueError(f"labels: {', '.join(unknown)} is not fitted per label (per-label parameters: "
+        raise FitError(f"labels: {', '.join(unknown)} is not fitted per label (per-label parameters: "
                          f"{', '.join(problem.per) or 'none'})")
-    N = np.atleast_1d(np.asarray(N, np.float64))
+    N, nu_given = np.asarray(N, np.float64), np.asarray(nu, np.float64)
+    if N.ndim > 1 or nu_given.ndim and nu_given.shape != np.atleast_1d(N).shape:
+        raise FitError(f"prediction: N must be a number or a 1-D array, and nu a number or an array of N's shape; got "
+                       f"N of shape {N.shape} and nu of shape {nu_given.shape} (N.ravel() makes a 1-D array)")
+    N = np.atleast_1d(N)
     z = problem.unconstrained([result.values[name] for name in problem.names])
     mu, dmu_dz = along(problem, z[None], N, nu, labels)
     nu = np.broadcast_to(np.asarray(nu, np.float64), N.shape).copy()

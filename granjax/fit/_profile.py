@@ -58,6 +58,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import root, toms748
 
+from .._domain import format_value
+from ._errors import FitError
 from ._optimize import SEARCHED_POINTS, SEPARABLE_POLISH, TOLERANCE, minimize, past_the_stall
 from ._result import Status, physical_bound
 from ._scan import RELABEL_PASSES, SCAN_POINTS, relabelled, scan
@@ -132,8 +134,9 @@ def _inner(problem, best, index, x, warm, valleys=None, tangents=None):
     starts, rows = [], []
     for row, (j, value) in enumerate(zip(index, x)):
         # Far from the optimum its tangent can point into another valley: the warm start also moves alone.
-        moved = [z + (value - z[j]) * along for z in [warm[row]] + ([best] if search else [])
-                 for along in [tangents[j]] + [np.eye(problem.k)[j]] * search]
+        # On a closed end (eps = 1, z = inf) no tangent leads there: the starts keep their other coordinates.
+        moved = [z + (value - z[j]) * along if np.isfinite(value) else z for z in [warm[row]] + ([best] if search
+                 else []) for along in [tangents[j]] + [np.eye(problem.k)[j]] * search]
         candidates = moved + ([] if search else list(valleys[row]))
         if search and len(problem.points) <= SEARCHED_POINTS:
             found = list(scan(problem.spread(SCAN_POINTS), best, INNER_SEEDS + 1, hold=(j, value),
@@ -197,16 +200,33 @@ def _inner(problem, best, index, x, warm, valleys=None, tangents=None):
 def profile(result, name, values):
     """The profile of one parameter: chi^2 minimised over the others, at each of ``values``.
 
-    **Arguments:** a `FitResult`, the parameter's name, and values of it (natural units).
+    **Arguments:** a `FitResult`, the parameter's name (one of ``result.names``), and values of it (natural units:
+    a number or a 1-D array, inside the parameter's range, a closed end such as eps = 1 included).
 
-    **Returns:** chi^2 at each value, an array (subtract ``result.chi2`` for Delta chi^2).
+    **Returns:** chi^2 at each value, an array (a float for a number; subtract ``result.chi2`` for Delta chi^2).
+
+    **Raises:** `FitError` for a name that is not a free parameter of the fit, or a value outside its range.
     """
     problem = result.search.problem
+    if name not in problem.names:
+        held = " (held: it is fixed or on its bound in this fit)" * (name in {**problem.fixed, **result.bound})
+        raise FitError(f"profile: {name!r} is not a free parameter of the fit{held}; the free parameters are "
+                       f"{', '.join(problem.names)}")
     index = problem.names.index(name)
+    values = np.asarray(values, np.float64)
+    parameter, transform = problem.model.parameter(problem.bases[index]), problem.transforms[index]
+    low, high = transform.low, transform.high
+    inside = (values >= low if parameter.closed[0] else values > low) & (values <= high if parameter.closed[1]
+                                                                        else values < high)
+    if values.ndim > 1 or not np.all(inside):
+        raise FitError(f"profile: the values of {name} must be a number or a 1-D array inside its range "
+                       f"{'[' if parameter.closed[0] else '('}{low:g}, {high:g}{']' if parameter.closed[1] else ')'}"
+                       + (f"; got shape {values.shape}" if values.ndim > 1 else
+                          f"; got {format_value(values.ravel()[~inside.ravel()][0])}"))
     best = problem.unconstrained([result.values[n] for n in problem.names])
-    x = problem.transforms[index].to_unconstrained(np.asarray(values, np.float64))
+    x = transform.to_unconstrained(np.atleast_1d(values))
     _, chi2, _ = _inner(problem, best, np.full(len(x), index), x, np.repeat(best[None], len(x), 0))
-    return chi2
+    return float(chi2[0]) if values.ndim == 0 else chi2
 
 
 TANGENT = 2.0
