@@ -713,3 +713,24 @@ def test_a_step_compiled_mid_polish_is_left_out_of_the_error_against_time(monkey
     result = quiet_fit(dataset, per={"a": "fluid"}, intervals=False)
     assert made and "lbfgs" in result.search.history["stage"]
     assert max(result.search.history["seconds"]) < 1000.0, result.search.history["seconds"]
+
+
+def test_without_intervals_a_standard_error_past_an_open_end_is_not_called_identifiable():
+    """Ten points below N = 20, mu about e = 0's 0.82: the fit lands where a few of them sit above their onset,
+    eps = 0.1 +- 0.15 and a = 0.11 +- 0.26. The profile finds neither bounded (UNBOUNDED); without it, 1.96 standard
+    errors past eps > 0 and a > 0 say only that the curvature cannot tell (WIDE), and the result is not trusted. A
+    fit whose standard errors stay inside is unchanged, and eps = 1, an end the physics allows, is no such end."""
+    rng = np.random.default_rng(0)
+    flat = {"N": np.geomspace(1, 20, 10), "nu": 0.4, "mu": 0.82 + 0.01 * rng.standard_normal(10), "mu_err": 0.01}
+    profiled, unprofiled = quiet_fit(flat), quiet_fit(flat, intervals=False)
+    assert profiled.identifiability is fit.Identifiability.UNBOUNDED and not profiled.trusted
+    assert unprofiled.identifiability is fit.Identifiability.WIDE and not unprofiled.trusted
+    assert unprofiled.values == profiled.values and unprofiled.std == profiled.std
+    assert [line.split(":")[0] for line in unprofiled.problems[-2:]] == [
+        f"{name} = {unprofiled.values[name]:.4g} +- {unprofiled.std[name]:.3g}" for name in ("eps", "a")]
+    N = np.geomspace(100, 1e4, 20)
+    for eps in (0.95, 1.0):
+        mu = np.asarray(granjax.mu(N, eps, 5.0, 0.4)) * (1 + 0.01 * np.sin(np.arange(20)))
+        located = quiet_fit({"N": N, "nu": 0.4, "mu": mu, "mu_err": 0.01 * mu}, intervals=False)
+        assert located.trusted and located.identifiability in (fit.Identifiability.IDENTIFIABLE,
+                                                               fit.Identifiability.AT_BOUND), located.problems

@@ -125,6 +125,8 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
         if why:
             result = result.with_intervals(None, [why])
         result = result.with_timings(intervals=time.perf_counter() - timer)
+    else:
+        result = result.unprofiled()
     # A fit that stalled beyond the scan on its way to a physical bound may have its optimum there: with exact data
     # and unit weights, chi^2 and its standard errors shrink together towards eps = 1, and no step reaches it.
     heading = heading_out(problem, ranked[0]) if result.status in (Status.STALLED, Status.MAX_ITERATIONS) else []

@@ -19,6 +19,7 @@ import numpy as np
 
 from ._errors import FitError
 from ._sensitivity import Curve, along
+from ._statistics import NORMAL_95
 
 __all__ = ["Prediction", "predicted", "prediction"]
 
@@ -39,7 +40,7 @@ class Prediction:
     std: np.ndarray | None
     jacobian: np.ndarray
 
-    def band(self, z: float = 1.959963984540054):
+    def band(self, z: float = NORMAL_95):
         """(low, high) = mu -+ z std; the default z gives a 95 % band of a normal error."""
         if self.std is None:
             raise ValueError("the fit has no covariance, so its curve has no standard error")

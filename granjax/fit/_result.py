@@ -17,7 +17,7 @@ import numpy as np
 
 from .._domain import format_value
 from ._kinks import at_onset, kink_note, points_at_onset, sides_of_the_kink
-from ._statistics import chi2_distribution, statistics
+from ._statistics import NORMAL_95, chi2_distribution, statistics
 
 __all__ = ["BOUND_MARGIN", "CONDITION_LIMIT", "CRITERIA_NOTES", "MISFIT_P_VALUE", "FitResult", "Identifiability",
            "LocalMinimum", "Search", "Status", "bounds_reached", "criteria_notes", "heading_out", "json_ready",
@@ -65,6 +65,7 @@ class Identifiability(_Explained):
     AT_BOUND = "at_bound"
     ON_BOUND = "on_bound"
     UNBOUNDED = "unbounded"
+    WIDE = "wide"
 
 
 _MESSAGES = {
@@ -81,6 +82,9 @@ _MESSAGES = {
     Identifiability.ON_BOUND: "not identifiable: a parameter runs to the edge of its range",
     Identifiability.UNBOUNDED: "not identifiable: the profile likelihood does not bound a parameter on either side "
                                "at a level of its intervals",
+    Identifiability.WIDE: "not shown identifiable: 1.96 standard errors of a parameter pass an end of its range that "
+                          "the physics does not allow, and no profile likelihood (intervals=False) says whether the "
+                          "data bound it",
 }
 _CAUSES = {
     Status.CONVERGED: "",
@@ -94,6 +98,7 @@ _CAUSES = {
     Identifiability.AT_BOUND: "",
     Identifiability.ON_BOUND: "the data: they push a parameter to the edge of its range",
     Identifiability.UNBOUNDED: "the data: they leave a parameter free to run to both edges of its range",
+    Identifiability.WIDE: "the data, or intervals=False: fit with intervals, whose profile likelihood decides",
 }
 
 
@@ -289,6 +294,24 @@ class FitResult:
     def with_timings(self, **timings) -> FitResult:
         return dataclasses.replace(self, search=dataclasses.replace(self.search,
                                                                     timings=dict(self.search.timings, **timings)))
+
+    def unprofiled(self) -> FitResult:
+        """The result of a fit without intervals: `Identifiability.WIDE` where a parameter's value +- 1.96 standard
+        errors passes an end of its range that the physics does not allow (a -> 0; eps = 1 is allowed). The curvature
+        alone cannot tell a parameter the data bound from one they leave free (every point but a few below its onset
+        N0, say), which the profile likelihood would find."""
+        if self.std is None or self.identifiability is not Identifiability.IDENTIFIABLE:
+            return self
+        problem, wide = self.search.problem, []
+        for name, base, transform in zip(self.names, problem.bases, problem.transforms):
+            value, reach, closed = self.values[name], NORMAL_95 * self.std[name], problem.model.parameter(base).closed
+            if (value - reach <= transform.low and not closed[0]) or (value + reach >= transform.high and not closed[1]):
+                wide.append(f"{name} = {value:.4g} +- {self.std[name]:.3g}: 1.96 standard errors pass an end of its "
+                            f"range ({transform.low:g}, {transform.high:g}); only the profile likelihood (intervals=True) "
+                            "can say whether the data bound it")
+        if not wide:
+            return self
+        return dataclasses.replace(self, identifiability=Identifiability.WIDE, problems=self.problems + tuple(wide))
 
     def with_intervals(self, intervals, notes=(), edges=()) -> FitResult:
         """The result with its profile-likelihood intervals; UNBOUNDED where one reaches both bounds at a level: the

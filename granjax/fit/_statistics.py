@@ -26,13 +26,15 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from scipy.special import chdtr, chdtrc, fdtri, gammaincinv
+from scipy.special import chdtr, chdtrc, fdtri, gammaincinv, ndtri
 
-__all__ = ["LEVELS", "Criteria", "chi2_distribution", "chi2_survival", "delta_chi2_threshold",
-           "goodness_of_fit", "information_criteria", "statistics"]
+__all__ = ["LEVELS", "NORMAL_95", "Criteria", "chi2_distribution", "chi2_survival",
+           "delta_chi2_threshold", "goodness_of_fit", "information_criteria", "statistics"]
 
 LEVELS = {"68.27%": 0.6826894921370859, "95%": 0.95}
 """Confidence levels of the profile-likelihood intervals (one standard deviation, and 95 %)."""
+NORMAL_95 = float(ndtri(0.975))
+"""1.95996...: a normal error's 95 % range, in standard errors, either side."""
 
 
 def delta_chi2_threshold(level: float, n_points: int, chi2_min: float, absolute_sigma: bool,
