@@ -283,3 +283,17 @@ def test_three_points_leave_every_trusted_fit_unranked_and_say_why_not_that_they
     assert last == ("compare_models.py: no model can be ranked (barnocki-davis: AICc undefined: 3 points for 2 "
                     "parameters; exponential: AICc undefined: 3 points for 2 parameters)")
     assert "no result to trust" not in completed.stderr
+
+
+def test_the_table_warns_of_a_trusted_fit_that_does_not_describe_the_data_within_mu_err():
+    """3 % scatter under mu_err of 0.3 %: both laws fit, each a result to trust, with p far below 1e-3. The table's
+    status says "trusted"; a line per model below it says that the model does not describe the data within mu_err."""
+    N = np.geomspace(100.0, 1e4, 24)
+    mu = np.asarray(granjax.mu(N, 0.9, 3.0, 0.5)) * (1 + 0.03 * np.sin(np.arange(24.0)))
+    compared = fit.compare({"N": N, "nu": 0.5, "mu": mu, "mu_err": 0.003 * mu},
+                           {"barnocki-davis": {}, "exponential": {"model": fit.EXPONENTIAL}}, intervals=False)
+    table = compared.table().splitlines()
+    for name, result in compared.results.items():
+        assert result.trusted and result.p_value < 1e-3
+        assert f"warning: {name}: {result.misfit}" in table
+        assert result.misfit.startswith(f"chi2 = {result.chi2:.4g} on {result.dof} dof (p = ")

@@ -126,6 +126,8 @@ class Comparison:
         lines.insert(1, "  ".join("-" * width for width in widths))
         if synthetic:
             lines.insert(0, "SYNTHETIC DATA - NOT MEASUREMENTS")
+        # A trusted fit may still not describe the data within mu_err: a finding the table's status does not show.
+        lines += [f"warning: {name}: {result.misfit}" for name, result in self.results.items() if result.misfit]
         for test in self.tests:
             lines.append(f"likelihood ratio, {test.null} inside {test.alternative}: statistic {test.statistic:.4g} "
                          f"on {test.dof} dof, p = {test.p_value:.3g}")
