@@ -12,7 +12,8 @@ Exit statuses, the same for every command here:
     1  a bug: any other exception, with its traceback. A figure that cannot be drawn is
        one too; the result files, written before any figure, are kept.
 
-Every result file is written whole or not at all (`write_atomically`).
+Every output file is written whole or not at all (`write_atomically`), the results as one set first
+(`write_results`), then the figures.
 """
 
 import argparse
@@ -195,18 +196,15 @@ def data_file(path: pathlib.Path, out: pathlib.Path, writes=(), argument: str = 
     return path
 
 
-def write_atomically(path: pathlib.Path, write, mode: str | None = "w") -> None:
-    """Call ``write(handle)`` on a temporary file beside ``path``, then put it in ``path``'s place; with ``mode``
-    None, ``write(temporary path)``, for writers that take only a path (ArviZ's netCDF).
+def _written_beside(path: pathlib.Path, write, mode: str | None) -> pathlib.Path:
+    """``write`` into a temporary file beside ``path`` (`write_atomically`), whole and on disk; returns its path.
 
-    ``os.replace`` within one folder is atomic: a crash or a kill at any moment leaves the old
-    file or the new one whole at ``path``, never a cut one (the temporary file is removed
-    unless the process is killed outright).
+    Its name keeps ``path``'s suffix, so that a writer that takes its format from the name (a figure) writes it.
     """
     path = pathlib.Path(path)
-    handle = tempfile.NamedTemporaryFile(mode or "wb", dir=path.parent, prefix=f".{path.name}.", suffix=".part",
-                                         delete=False, **({"encoding": "utf-8", "newline": ""} if "b" not in (mode or "b")
-                                                          else {}))
+    handle = tempfile.NamedTemporaryFile(mode or "wb", dir=path.parent, prefix=f".{path.name}.",
+                                         suffix=f".part{path.suffix}", delete=False,
+                                         **({"encoding": "utf-8", "newline": ""} if "b" not in (mode or "b") else {}))
     try:
         # mkstemp makes the file private (0o600); the result is an ordinary file, as open() would make it.
         umask = os.umask(0)
@@ -219,26 +217,65 @@ def write_atomically(path: pathlib.Path, write, mode: str | None = "w") -> None:
                 os.fsync(handle.fileno())
         if mode is None:
             write(pathlib.Path(handle.name))
-        os.replace(handle.name, path)
     except BaseException:
         pathlib.Path(handle.name).unlink(missing_ok=True)
         raise
+    return pathlib.Path(handle.name)
 
 
-def write_json(path: pathlib.Path, record: dict) -> None:
-    """Strict JSON (null, never NaN or Infinity; `granjax.fit.json_ready`), indented, written atomically
-    (`write_atomically`)."""
+def write_atomically(path: pathlib.Path, write, mode: str | None = "w") -> None:
+    """Call ``write(handle)`` on a temporary file beside ``path``, then put it in ``path``'s place; with ``mode``
+    None, ``write(temporary path)``, for writers that take only a path (ArviZ's netCDF, a figure).
+
+    ``os.replace`` within one folder is atomic: a crash or a kill at any moment leaves the old
+    file or the new one whole at ``path``, never a cut one (the temporary file is removed
+    unless the process is killed outright).
+    """
+    os.replace(_written_beside(path, write, mode), path)
+
+
+def write_results(out: pathlib.Path, files: dict, figures, announce: bool) -> None:
+    """This run's result ``files`` {name: (write, mode)} (as `write_atomically` takes them) put in ``out`` as one
+    set, and the ``figures`` an earlier run left there removed (`remove_figures`, named where ``announce``).
+
+    Each file is first written whole beside its place; only then are the earlier run's figures removed and
+    every file put in its place, one ``os.replace`` after another. A run stopped at any moment (a kill, a
+    crash) leaves each file old or new and whole, the earlier run's results or this run's (but within the
+    instant of those renames), and never one run's figures beside another run's results: this run's figures
+    are drawn after (`draw_figures`).
+    """
+    written = []
+    try:
+        for name, (write, mode) in files.items():
+            written.append((_written_beside(out / name, write, mode), out / name))
+    except BaseException:
+        for temporary, _ in written:
+            temporary.unlink(missing_ok=True)
+        raise
+    remove_figures(out, figures, announce)
+    for temporary, path in written:
+        os.replace(temporary, path)
+
+
+def json_file(record: dict):
+    """(write, mode) of a record as strict JSON (null, never NaN or Infinity; `granjax.fit.json_ready`),
+    indented, for `write_atomically` and `write_results`."""
     from granjax.fit import json_ready
 
     def write(handle):
         json.dump(json_ready(record), handle, indent=1, allow_nan=False)
         handle.write("\n")
 
-    write_atomically(path, write)
+    return write, "w"
 
 
-def write_table(path: pathlib.Path, frame) -> None:
-    """A pandas DataFrame as CSV, written atomically (`write_atomically`); empty cells where a value is missing.
+def write_json(path: pathlib.Path, record: dict) -> None:
+    """A record as strict JSON (`json_file`), written atomically (`write_atomically`)."""
+    write_atomically(path, *json_file(record))
+
+
+def table_file(frame):
+    """(write, mode) of a pandas DataFrame as CSV, empty cells where a value is missing, for `write_results`.
 
     Arrow's CSV writer, not ``DataFrame.to_csv``: both write each float in its shortest form that reads back
     to the same bits, but pandas formats them one by one in Python, which a million-point table (ten million
@@ -248,7 +285,7 @@ def write_table(path: pathlib.Path, frame) -> None:
     import pyarrow.csv
 
     table = pyarrow.Table.from_pandas(frame, preserve_index=False)
-    write_atomically(path, lambda handle: pyarrow.csv.write_csv(table, handle), mode="wb")
+    return (lambda handle: pyarrow.csv.write_csv(table, handle)), "wb"
 
 
 def figure_grid(dataset):
@@ -284,12 +321,12 @@ def draw_figures(program: str, figures: dict, out: pathlib.Path, record=None) ->
                 raise ImportError("granjax.plot could not be imported (the traceback above)")
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                draw(plot, out / name)
+                # Drawn beside its place, then moved there: a kill while it is drawn leaves no cut PNG.
+                write_atomically(out / name, lambda path: draw(plot, path), mode=None)
             missing_glyphs(name, caught)
         except Exception:
             if plot is not None:
                 traceback.print_exc()
-            remove_figures(out, [name])
             print(f"{program}: error: the figure {name} could not be drawn (a bug in granjax; the results "
                   "are written)", file=sys.stderr)
         else:
@@ -319,13 +356,13 @@ def missing_glyphs(name, caught) -> None:
               file=sys.stderr)
 
 
-def remove_figures(out: pathlib.Path, names) -> None:
-    """Remove the command's own figures ``names`` that an earlier run left in ``out`` where this run draws none
-    (--no-plot, or a figure that failed): beside this run's results they would show another run's, and say so."""
+def remove_figures(out: pathlib.Path, names, announce: bool = True) -> None:
+    """Remove the command's own figures ``names`` that an earlier run left in ``out``: beside this run's results
+    they would show another run's. Where ``announce`` (the run draws none of them: --no-plot), say so."""
     removed = [name for name in names if (out / name).is_file()]
     for name in removed:
         (out / name).unlink()
-    if removed:
+    if removed and announce:
         print(f"removed {', '.join(removed)} from {out}: an earlier run's figures, which this run does not draw")
 
 

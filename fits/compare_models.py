@@ -94,7 +94,8 @@ def compare_and_report(args, fix, per) -> int:
     timings = {"load": loaded - _started, "fit": fitted - loaded, "total": fitted - _started}
     args.out.mkdir(parents=True, exist_ok=True)
     summary = record(comparison, dataset, args, timings, status, granjax)
-    _cli.write_json(args.out / "comparison.json", summary)
+    _cli.write_results(args.out, {"comparison.json": _cli.json_file(summary)}, ["comparison.png"],
+                       announce=args.no_plot)
     written = ["comparison.json"]
     if not args.no_plot:
         grid = _cli.figure_grid(dataset)
@@ -106,8 +107,6 @@ def compare_and_report(args, fix, per) -> int:
             "comparison.png": lambda plot, path: plot.comparison(dataset, models, path)}, args.out,
             (args.out / "comparison.json", summary))
         timings["plot"] = time.perf_counter() - fitted
-    else:
-        _cli.remove_figures(args.out, ["comparison.png"])
     timings["total"] = time.perf_counter() - _started
 
     print(f"data: {args.data} ({len(dataset)} points)"

@@ -114,9 +114,11 @@ def fit_and_report(args) -> int:
     }
     args.out.mkdir(parents=True, exist_ok=True)
     summary = record(result, dataset, args, timings, status, granjax)
-    _cli.write_json(args.out / "fit.json", summary)
-    _cli.write_table(args.out / "points.csv", points_table(fitting, result, sensitivity, dataset))
-    _cli.write_table(args.out / "curves.csv", curves_table(sensitivity.curves, bands, paper, result.per))
+    _cli.write_results(args.out, {
+        "fit.json": _cli.json_file(summary),
+        "points.csv": _cli.table_file(points_table(fitting, result, sensitivity, dataset)),
+        "curves.csv": _cli.table_file(curves_table(sensitivity.curves, bands, paper, result.per)),
+    }, FIGURES, announce=args.no_plot)
     timings["tables"] = time.perf_counter() - computed
 
     written = list(RESULTS)
@@ -131,8 +133,6 @@ def fit_and_report(args) -> int:
         shown = _cli.draw_figures("fit_bagnold.py", figures, args.out, (args.out / "fit.json", summary))
         written += shown
         timings["plot"] = time.perf_counter() - drawn
-    else:
-        _cli.remove_figures(args.out, FIGURES)
     timings["total"] = time.perf_counter() - _started
 
     synthetic = "  [SYNTHETIC - not measurements]" if dataset.synthetic else ""

@@ -160,9 +160,11 @@ def sample_and_report(args) -> int:
     # The results first, each file whole or not at all; the figures after them.
     args.out.mkdir(parents=True, exist_ok=True)
     written = ["posterior.json", "draws.npz", "posterior.nc"]
-    _cli.write_json(args.out / "posterior.json", record)
-    _cli.write_atomically(args.out / "draws.npz", lambda handle: write_draws(result, handle), mode="wb")
-    _cli.write_atomically(args.out / "posterior.nc", lambda path: write_netcdf(result, dataset, path), mode=None)
+    _cli.write_results(args.out, {
+        "posterior.json": _cli.json_file(record),
+        "draws.npz": ((lambda handle: write_draws(result, handle)), "wb"),
+        "posterior.nc": ((lambda path: write_netcdf(result, dataset, path)), None),
+    }, FIGURES, announce=args.no_plot)
     if not args.no_plot:
         title = (f"posterior ({problem.model.name}; NUTS, {result.chains} chains x {result.samples} draws) beside "
                  "the profile likelihood (granjax.fit)")
@@ -172,8 +174,6 @@ def sample_and_report(args) -> int:
             "predictive.png": lambda plot, path: plot.predictive(
                 dataset, bands, path, title=f"Fig. 2 with the posterior median and {100 * BAND:g} % band of mu(N)"),
         }, args.out, (args.out / "posterior.json", record))
-    else:
-        _cli.remove_figures(args.out, FIGURES)
     timings["plot"] = time.perf_counter() - computed
 
     synthetic = "  [SYNTHETIC - not measurements]" if dataset.synthetic else ""

@@ -41,7 +41,7 @@ def test_default_run_writes_everything(default_run):
         assert (out / name).stat().st_size > 10_000, name
     for name in ("fit.json", "points.csv", "curves.csv"):
         assert (out / name).stat().st_size > 1_000, name
-    assert not list(out.glob(".*.part")), "a temporary file was left behind"
+    assert not list(out.glob(".*.part*")), "a temporary file was left behind"
     assert (out / "notes.txt").read_text() == "the user's own file\n", "a file of the user's was touched"
     assert "SYNTHETIC" in completed.stdout
 
@@ -489,14 +489,14 @@ class Killed(BaseException):
 
 
 def test_a_command_killed_while_it_writes_leaves_each_file_old_or_new_and_whole(tmp_path, monkeypatch):
-    """Killed half-way through points.csv, after fit.json: fit.json is the new run's, whole; points.csv the old
-    run's, whole, byte for byte. A writer into the file itself would leave half a table there."""
+    """Killed half-way through points.csv: every result file is the old run's, whole, byte for byte, and no
+    new fit.json stands beside the old tables. A writer into the file itself would leave half a table there."""
     import pyarrow.csv
 
     out = tmp_path / "out"
     assert run(["--fix", "eps=0.95", "--no-plot", "--out", str(out)]).returncode == 0
-    old_points = (out / "points.csv").read_bytes()
-    assert json.loads((out / "fit.json").read_text())["names"] == ["a"]
+    old = {name: (out / name).read_bytes() for name in ("fit.json", "points.csv", "curves.csv")}
+    assert json.loads(old["fit.json"])["names"] == ["a"]
     written = pyarrow.csv.write_csv
 
     def killed_half_way(table, handle, **options):
@@ -507,10 +507,32 @@ def test_a_command_killed_while_it_writes_leaves_each_file_old_or_new_and_whole(
     monkeypatch.setattr(pyarrow.csv, "write_csv", killed_half_way)
     with pytest.raises(Killed):
         run(["--no-plot", "--out", str(out)])
-    assert json.loads((out / "fit.json").read_text())["names"] == ["eps", "a"], "fit.json: the new run's, whole"
-    assert (out / "points.csv").read_bytes() == old_points, "points.csv: the old run's, whole"
-    assert not (out / "curves.csv").read_bytes() == b""
-    assert not list(out.glob(".*.part"))
+    for name, content in old.items():
+        assert (out / name).read_bytes() == content, f"{name}: the old run's, whole"
+    assert not list(out.glob(".*.part*"))
+
+
+def test_a_command_killed_while_it_draws_leaves_no_cut_figure_and_no_earlier_run_s(tmp_path, monkeypatch):
+    """Killed half-way through a figure's PNG: the new results stand whole, with no earlier run's figure beside
+    them (it would show another fit) and no cut PNG (a savefig into the file itself would leave one)."""
+    from matplotlib.figure import Figure
+
+    out = tmp_path / "out"
+    assert run(["--fix", "eps=0.95", "--out", str(out)]).returncode == 0
+    saved = Figure.savefig
+
+    def killed_half_way(figure, path, **options):
+        saved(figure, path, **options)
+        with open(path, "r+b") as handle:
+            handle.truncate(100)
+        raise Killed
+
+    monkeypatch.setattr(Figure, "savefig", killed_half_way)
+    with pytest.raises(Killed):
+        run(["--out", str(out)])
+    assert json.loads((out / "fit.json").read_text())["names"] == ["eps", "a"], "fit.json: the new run's"
+    assert "dmu_deps" in (out / "points.csv").read_text().splitlines()[0], "points.csv: the new run's"
+    assert not list(out.glob("*.png")) and not list(out.glob(".*.part*"))
 
 
 def test_a_figure_that_fails_keeps_the_results_names_itself_and_exits_1(tmp_path, monkeypatch):
