@@ -12,15 +12,15 @@ unless --no-plot, comparison.png (the data with every model's curves, and the re
 (mu - mu_model)/sigma). Each file is written whole or not at all; files of other names in
 --out are left alone. A table goes to stdout.
 
-The best model is the one of lowest AICc (AIC + 2k(k+1)/(n-k-1), with AIC = chi^2 + 2k
-given mu_err and n ln(chi^2/n) + 2k with unit weights, as in fit.json) among the fits with an
+The best model is the one of lowest AICc (AIC + 2K(K+1)/(n-K-1), with AIC = chi^2 + 2K, K = k
+given mu_err, and n ln(chi^2/n) + 2K, K = k + 1 counting sigma, with unit weights, as in fit.json) among the fits with an
 optimum (converged, or converged on a physical bound such as eps = 1); a model within
 dAICc < 2 of it cannot be told apart from it, and the table says so; a model not ranked is
 named in the verdict with its reason. Nested pairs (a law shared against the same
 law per label) get a likelihood-ratio test.
 
 Exit status: 0 when a model is ranked best (its fit one to trust); 3 when none can be ranked,
-because no fit gives a result to trust or because none has an AICc (n <= k + 1 points) (the
+because no fit gives a result to trust or because none has an AICc (n <= K + 1 points) (the
 outputs are still written, with each fit's status); 2 for bad input (one line, nothing written); 1 for a
 bug (a traceback; where only the figure failed, comparison.json is written and the message
 names the figure).
@@ -96,7 +96,7 @@ def compare_and_report(args, fix, per) -> int:
     summary = record(comparison, dataset, args, timings, status, granjax)
     _cli.write_results(args.out, {"comparison.json": _cli.json_file(summary)}, ["comparison.png"],
                        announce=args.no_plot)
-    written = ["comparison.json"]
+    written, after = ["comparison.json"], {}
     if not args.no_plot:
         grid = _cli.figure_grid(dataset)
         models = [{"name": name, "curves": fitting.curves(result.search.problem, result.values, grid),
@@ -106,13 +106,12 @@ def compare_and_report(args, fix, per) -> int:
         written += _cli.draw_figures("compare_models.py", {
             "comparison.png": lambda plot, path: plot.comparison(dataset, models, path)}, args.out,
             (args.out / "comparison.json", summary))
-        timings["plot"] = time.perf_counter() - fitted
-    timings["total"] = time.perf_counter() - _started
+        after["plot"] = time.perf_counter() - fitted
 
     print(f"data: {args.data} ({len(dataset)} points)"
           + ("  [SYNTHETIC - not measurements]" if dataset.synthetic else ""))
     print(comparison.table(synthetic=dataset.synthetic))
-    print("timings (s): " + ", ".join(f"{key} {value:.3f}" for key, value in timings.items()))
+    print(_cli.timings_line(timings, after, _started))
     for name, result in comparison.results.items():
         if not result.trusted:
             print(f"WARNING: {name}: no result to trust: {result.message} (likely cause: {result.cause})",

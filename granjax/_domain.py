@@ -36,7 +36,7 @@ import numpy as np
 from jax.custom_derivatives import SymbolicZero
 
 __all__ = ["DOMAINS", "NU_MAX", "Interval", "check_parameters", "elementwise", "format_value", "guarded", "poison",
-           "real_arguments"]
+           "real_arguments", "shown"]
 
 NU_MAX = 0.74
 """Maximum packing concentration of rigid spheres, the default `nu_max` (paper, after Eq. 8)."""
@@ -104,6 +104,14 @@ def format_value(value) -> str:
     if value.is_integer() and abs(value) < 1e16:
         return str(int(value))
     return repr(value)
+
+
+def shown(value, scale=None, least=6) -> str:
+    """A value as printed: ``least`` digits, or as many more as ``scale`` (its standard error, an interval's width)
+    needs to show it apart from its neighbours (eps = 0.99999983 +/- 3e-8 would print as 1)."""
+    finite = scale and value and math.isfinite(scale) and math.isfinite(value)
+    digits = int(np.clip(math.ceil(math.log10(abs(value) / scale)) + 2, least, 17)) if finite else least
+    return f"{value:.{digits}g}"
 
 
 def in_domain(**arrays):

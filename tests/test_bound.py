@@ -64,6 +64,13 @@ def test_an_optimum_on_eps_1_is_converged_at_the_bound_and_agrees_with_the_brute
     assert result.dof == 28 and result.aic == pytest.approx(result.chi2 + 4)
 
 
+def test_the_record_names_each_start_value_by_its_own_parameter_after_one_settles_on_its_bound():
+    dataset, _, _ = _made_at_the_elastic_limit()
+    result = fit.fit(dataset, start={"eps": 0.8, "a": 3.0}, intervals=False)
+    assert result.bound == {"eps": 1.0} and result.names == ("a",)
+    assert result.start == (0.8, 3.0) and result.to_dict()["start"] == {"eps": 0.8, "a": 3.0}
+
+
 def test_the_bound_parameters_interval_is_one_sided_and_ends_where_its_profile_crosses(at_the_limit):
     result, mu, sigma = at_the_limit
     chi2_bound = result.chi2
@@ -263,7 +270,7 @@ def test_a_fit_whose_only_free_parameter_ends_on_its_bound_is_confirmed_there_ag
                                                mu_err=sigma[-2:], name="two"), fix={"a": 5.0})
     assert two.bound == {"eps": 1.0} and two.aicc is None and two.aic == pytest.approx(two.chi2 + 2)
     assert [note for note in two.notes if "AICc" in note] == [
-        "2 points for 1 parameters: AICc = AIC + 2k(k+1)/(n-k-1) is undefined (n <= k + 1)"]
+        "2 points for K = 1 parameters estimated: AICc = AIC + 2K(K+1)/(n-K-1) is undefined (n <= K + 1)"]
 
 
 def test_exact_data_at_eps_1_with_unit_weights_settle_on_the_bound_where_no_step_reaches_it():

@@ -1,5 +1,6 @@
 """Closures in the fit, and fits/compare_models.py: the law that made the data wins, nested models are tested."""
 
+import dataclasses
 import json
 import re
 import pathlib
@@ -128,7 +129,8 @@ def test_closures_of_the_same_source_never_share_a_kernel():
 
 def test_compare_gives_each_models_own_fit():
     dataset = data.load(SETS["exponential"])
-    comparison = fit.compare(dataset, {"bd": {"model": fit.BARNOCKI_DAVIS}, "exp": {"model": fit.EXPONENTIAL},
+    # A model by its name in fit.MODELS, as --law names it, is that model.
+    comparison = fit.compare(dataset, {"bd": {"model": fit.BARNOCKI_DAVIS}, "exp": {"model": "exponential"},
                                        "exp per": {"model": fit.EXPONENTIAL, "per": {"a": "fluid"}}})
     alone = fit.fit(dataset, model=fit.EXPONENTIAL)
     assert comparison.results["exp"].values == alone.values and comparison.results["exp"].chi2 == alone.chi2
@@ -138,6 +140,30 @@ def test_compare_gives_each_models_own_fit():
     assert (test.null, test.alternative, test.dof) == ("exp", "exp per", 1)
     assert test.statistic == pytest.approx(alone.chi2 - comparison.results["exp per"].chi2, rel=1e-12)
     assert test.p_value == pytest.approx(stats.chi2.sf(test.statistic, 1), rel=1e-10)
+
+
+    # Wilks' test of two optima, one of which is not to trust, is not to trust either: the table says so.
+    stalled = {**comparison.results, "exp per": dataclasses.replace(comparison.results["exp per"],
+                                                                    status=fit.Status.STALLED)}
+    table = dataclasses.replace(comparison, results=stalled).table()
+    assert "exp inside exp per: statistic" in table and "(not to trust: exp per gives no result to trust)" in table
+    assert "(not to trust" not in comparison.table()
+
+
+def test_a_column_of_one_label_nests_no_model_and_bad_variants_or_models_say_what_is_wrong():
+    """With one fluid, a per fluid is the shared a: the two fits have the same parameters, and no test is made."""
+    water = data.load(SETS["barnocki-davis"])
+    water = data.BagnoldData.from_arrays(**{name: getattr(water, name)[water.fluid == "water"]
+                                            for name in ("N", "mu", "nu", "mu_err", "fluid")}, name="water")
+    comparison = fit.compare(water, {"shared": {}, "a per fluid": {"per": {"a": "fluid"}}}, intervals=False)
+    assert comparison.tests == () and comparison.results["a per fluid"].k == comparison.results["shared"].k
+    with pytest.raises(fit.FitError, match=re.escape("compare: variants must be {name: keyword arguments of "
+                                                     "granjax.fit.fit} or (name, arguments) pairs")):
+        fit.compare(water, ["barnocki-davis"])
+    with pytest.raises(fit.FitError, match=re.escape("model must be a granjax.fit.Model (granjax.fit.closure_model "
+                                                     "makes one of a closure) or the name of one of granjax.fit.MODELS "
+                                                     "(barnocki-davis, exponential), not 'exp'")):
+        fit.fit(water, model="exp")
 
 
 def test_likelihood_ratio_with_unit_weights_uses_the_ratio_of_chi2():
@@ -263,7 +289,7 @@ def test_a_comparison_with_no_result_to_trust_warns_by_model_name_in_one_line_ea
 
 
 def test_three_points_leave_every_trusted_fit_unranked_and_say_why_not_that_they_are_untrusted(tmp_path):
-    """With 3 points for 2 parameters AICc = AIC + 2k(k+1)/(n-k-1) is undefined: both laws fit, each a result to
+    """With 3 points for 2 parameters AICc = AIC + 2K(K+1)/(n-K-1) is undefined: both laws fit, each a result to
     trust, and the comparison ranks neither. The verdict and the command's last line give that reason, and no
     line calls the fits untrusted."""
     N = np.array([200.0, 1000.0, 5000.0])
@@ -275,13 +301,13 @@ def test_three_points_leave_every_trusted_fit_unranked_and_say_why_not_that_they
     record = json.loads((tmp_path / "out" / "comparison.json").read_text())
     assert [model["trusted"] for model in record["models"]] == [True, True]
     assert record["best"] is None
-    assert record["left_out"] == {name: "AICc undefined: 3 points for 2 parameters"
+    assert record["left_out"] == {name: "AICc undefined: 3 points for K = 2 parameters estimated"
                                   for name in ("barnocki-davis", "exponential")}
     assert record["verdict"].startswith("best by AICc: none (no model can be ranked); not ranked: barnocki-davis "
-                                        "(AICc undefined: 3 points for 2 parameters)")
+                                        "(AICc undefined: 3 points for K = 2 parameters estimated)")
     last = completed.stderr.strip().splitlines()[-1]
-    assert last == ("compare_models.py: no model can be ranked (barnocki-davis: AICc undefined: 3 points for 2 "
-                    "parameters; exponential: AICc undefined: 3 points for 2 parameters)")
+    assert last == ("compare_models.py: no model can be ranked (barnocki-davis: AICc undefined: 3 points for K = 2 "
+                    "parameters estimated; exponential: AICc undefined: 3 points for K = 2 parameters estimated)")
     assert "no result to trust" not in completed.stderr
 
 

@@ -11,8 +11,9 @@ from granjax import data, fit
 EXACT = [
     # (chi2, n, k, absolute sigma) -> AIC, AICc, BIC written out by hand (Burnham & Anderson 2002, eqs. 2.1, 2.14)
     ((6.9, 30, 2, True), (6.9 + 4, 6.9 + 4 + 12 / 27, 6.9 + 2 * math.log(30))),
-    ((6.9, 30, 2, False), (30 * math.log(6.9 / 30) + 4, 30 * math.log(6.9 / 30) + 4 + 12 / 27,
-                           30 * math.log(6.9 / 30) + 2 * math.log(30))),
+    # Unit weights: sigma is estimated too, K = k + 1 = 3 (Burnham & Anderson sec. 2.2).
+    ((6.9, 30, 2, False), (30 * math.log(6.9 / 30) + 6, 30 * math.log(6.9 / 30) + 6 + 24 / 26,
+                           30 * math.log(6.9 / 30) + 3 * math.log(30))),
     ((12.5, 20, 5, True), (22.5, 22.5 + 60 / 14, 12.5 + 5 * math.log(20))),
     ((0.0, 10, 2, True), (4.0, 4.0 + 12 / 7, 2 * math.log(10))),
 ]
@@ -26,6 +27,7 @@ def test_information_criteria_match_their_formulas(arguments, expected):
 
 def test_information_criteria_undefined_where_their_formulas_are():
     assert fit.information_criteria(0.0, 10, 2, False) == (None, None, None)  # ln 0
+    assert fit.information_criteria(1.0, 4, 2, False)[1] is None  # n - K - 1 = 0, K = 3 with sigma
     aic, aicc, bic = fit.information_criteria(1.0, 3, 2, True)  # n - k - 1 = 0
     assert aic == 5.0 and aicc is None and bic == pytest.approx(1 + 2 * math.log(3))
 
@@ -41,7 +43,7 @@ def _noisy(mu_err_scale):
 
 
 def test_the_fit_and_the_comparison_use_the_criteria_of_their_weights():
-    """mu_err that overstate the scatter: the comparison's weights come from AICc = chi2 + 2k + 2k(k+1)/(n-k-1)."""
+    """mu_err that overstate the scatter: the comparison's weights come from AICc = chi2 + 2K + 2K(K+1)/(n-K-1)."""
     for scale in (None, 3.0):
         dataset = _noisy(scale)
         comparison = fit.compare(dataset, {"bd": {"model": fit.BARNOCKI_DAVIS},
@@ -49,7 +51,7 @@ def test_the_fit_and_the_comparison_use_the_criteria_of_their_weights():
         n = len(dataset)
         aicc = {}
         for name, result in comparison.results.items():
-            k, chi2 = len(result.names), result.chi2
+            k, chi2 = len(result.names) + (scale is None), result.chi2  # K counts sigma with unit weights
             deviance = chi2 if scale is not None else n * math.log(chi2 / n)
             assert result.aic == pytest.approx(deviance + 2 * k, rel=1e-12)
             assert result.aicc == pytest.approx(deviance + 2 * k + 2 * k * (k + 1) / (n - k - 1), rel=1e-12)

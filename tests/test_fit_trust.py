@@ -734,3 +734,23 @@ def test_without_intervals_a_standard_error_past_an_open_end_is_not_called_ident
         located = quiet_fit({"N": N, "nu": 0.4, "mu": mu, "mu_err": 0.01 * mu}, intervals=False)
         assert located.trusted and located.identifiability in (fit.Identifiability.IDENTIFIABLE,
                                                                fit.Identifiability.AT_BOUND), located.problems
+
+
+def test_a_label_whose_points_all_lie_below_its_onset_bounds_its_a_on_one_side_only_and_is_not_trusted():
+    """Four points of one fluid below N0 say only that its a is large enough to keep them there: the profile of
+    a[low] crosses its thresholds below the optimum and stays below them out to a -> infinity, an edge the physics
+    does not have. Its +- std (the curvature at the optimum) would pass for a determination; the fit is UNBOUNDED."""
+    N = [20.0, 39.89473197550057, 79.57948196985137, 158.74010519681985, 316.644697529495, 631.6227669701317,
+         1259.9210498948728, 2513.210629792361, 5013.193223677262, 10000.0, 5.0, 10.0, 20.0, 30.0]
+    mu = [0.9075801527422597, 0.7212260977112892, 0.8368466761448329, 0.48590421260105116, 0.3342298636742748,
+          0.27161931256897087, 0.22125676825276183, 0.22825471128479488, 0.21475550496053372, 0.26091946652624415,
+          0.8288384471888226, 0.8052110275051636, 0.8080884802962542, 0.792611834152255]
+    dataset = data.BagnoldData.from_arrays(N=N, mu=mu, nu=np.full(14, 0.375), mu_err=0.05 * np.asarray(mu),
+                                           fluid=["w"] * 10 + ["low"] * 4, name="a label below its onset")
+    result = quiet_fit(dataset, per={"a": "fluid"})
+    assert result.converged and not result.trusted
+    assert result.identifiability is fit.Identifiability.UNBOUNDED
+    for level, (low, high) in result.intervals["a[low]"].items():
+        assert low is not None and high is None, level
+    assert any(problem.startswith("the profile likelihood of a[low] stays below its 68.27% threshold out to the "
+                                  "high end of its range") for problem in result.problems), result.problems

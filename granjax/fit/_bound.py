@@ -258,8 +258,8 @@ def _at_bound(result, held, bound, one_sided, notes):
     n, k = result.n_points, len(held.names) + len(bound)
     fitted = statistics(held.chi2, n, k, result.absolute_sigma, held.search.problem.chi2_floor)
     # The held fit's notes on an undefined criterion count the parameters without the bound ones: these replace them.
-    stale = (CRITERIA_NOTES[0], CRITERIA_NOTES[1].format(n=n, k=len(held.names)))
-    notes = [*criteria_notes(fitted, n, k), *notes]
+    stale = (CRITERIA_NOTES[0], *criteria_notes({"aic": 0.0, "aicc": None}, n, len(held.names), result.absolute_sigma))
+    notes = [*criteria_notes(fitted, n, k, result.absolute_sigma), *notes]
     dof = fitted["dof"]
     covariance, std = held.covariance, held.std
     if covariance is not None and not result.absolute_sigma:
@@ -275,4 +275,4 @@ def _at_bound(result, held, bound, one_sided, notes):
     return dataclasses.replace(
         held, values={**held.values, **bound}, std=std, covariance=covariance, intervals=intervals, **fitted,
         identifiability=identifiability, notes=tuple(note for note in held.notes if note not in stale) + (*notes,),
-        fixed=dict(result.fixed), start=result.start, bound=dict(bound))
+        fixed=dict(result.fixed), start=result.start, start_names=result.start_names, bound=dict(bound))

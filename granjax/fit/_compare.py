@@ -28,9 +28,10 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from ..data import as_data
+from ._errors import FitError
 from ._fit import fit
 from ._result import FitResult, json_ready
-from ._statistics import chi2_survival
+from ._statistics import chi2_survival, counted_parameters
 
 __all__ = ["AIC_TIE", "Comparison", "LikelihoodRatio", "compare", "likelihood_ratio"]
 
@@ -93,8 +94,8 @@ class Comparison:
             "indistinguishable": list(self.indistinguishable),
             "left_out": dict(self.left_out),
             "verdict": self.verdict,
-            "criterion": "AICc = AIC + 2k(k+1)/(n-k-1), with AIC = chi2 + 2k (absolute sigma, mu_err) or "
-                         "n ln(chi2/n) + 2k (unit weights); lowest among the fits with a result to trust (converged and "
+            "criterion": "AICc = AIC + 2K(K+1)/(n-K-1), with AIC = chi2 + 2K, K = k (absolute sigma, mu_err) or "
+                         "n ln(chi2/n) + 2K, K = k + 1 counting sigma (unit weights); lowest among the fits with a result to trust (converged and "
                          "identifiable, or converged on a physical bound, on data with no unit in doubt)",
             "likelihood_ratio_tests": [dataclasses.asdict(test) for test in self.tests],
         })
@@ -129,8 +130,11 @@ class Comparison:
         # A trusted fit may still not describe the data within mu_err: a finding the table's status does not show.
         lines += [f"warning: {name}: {result.misfit}" for name, result in self.results.items() if result.misfit]
         for test in self.tests:
+            # Wilks' test compares two optima: a fit that gives none to trust gives no test to trust either.
+            doubtful = [name for name in (test.null, test.alternative) if not self.results[name].trusted]
             lines.append(f"likelihood ratio, {test.null} inside {test.alternative}: statistic {test.statistic:.4g} "
-                         f"on {test.dof} dof, p = {test.p_value:.3g}")
+                         f"on {test.dof} dof, p = {test.p_value:.3g}"
+                         + (f" (not to trust: {' and '.join(doubtful)} gives no result to trust)" if doubtful else ""))
         lines.append(self.verdict)
         return "\n".join(lines)
 
@@ -154,9 +158,10 @@ def likelihood_ratio(null: FitResult, alternative: FitResult, names=("null", "al
 
 
 def _nested(small: FitResult, large: FitResult) -> bool:
-    """Same law and fixed values; the larger has per-label parameters where the smaller shares them."""
+    """Same law and fixed values; the larger has per-label parameters where the smaller shares them, and so more
+    parameters (a column of one label gives a per-label fit the shared one's)."""
     return (small.model == large.model and small.fixed == large.fixed and small.nu_max == large.nu_max
-            and set(small.per.items()) < set(large.per.items()))
+            and set(small.per.items()) < set(large.per.items()) and large.k > small.k)
 
 
 def compare(data, variants: Mapping[str, Mapping] | Sequence[tuple[str, Mapping]], *, columns=None, units=None,
@@ -172,6 +177,12 @@ def compare(data, variants: Mapping[str, Mapping] | Sequence[tuple[str, Mapping]
 
     data = as_data(data, columns=columns, units=units, ignore=ignore)
     pairs = list(variants.items()) if isinstance(variants, Mapping) else list(variants)
+    for pair in pairs:
+        if not (isinstance(pair, tuple) and len(pair) == 2 and isinstance(pair[0], str)
+                and isinstance(pair[1], Mapping)):
+            raise FitError(f"compare: variants must be {{name: keyword arguments of granjax.fit.fit}} or (name, "
+                           f"arguments) pairs, e.g. {{'shared': {{}}, 'a per fluid': {{'per': {{'a': 'fluid'}}}}}}; "
+                           f"got {pair!r}")
     names = [name for name, _ in pairs]
     if len(set(names)) != len(names):
         raise ValueError(f"compare: variant names must differ; given {names}")
@@ -181,7 +192,8 @@ def compare(data, variants: Mapping[str, Mapping] | Sequence[tuple[str, Mapping]
         if not result.has_optimum:
             left_out[name] = result.message
         elif result.aicc is None or not math.isfinite(result.aicc):
-            left_out[name] = (f"AICc undefined: {result.n_points} points for {result.k} parameters"
+            left_out[name] = (f"AICc undefined: {result.n_points} points for K = "
+                              f"{counted_parameters(result.k, result.absolute_sigma)} parameters estimated"
                               if result.aic is not None else "AICc undefined: chi^2 at its floor")
         else:
             ranked[name] = result.aicc

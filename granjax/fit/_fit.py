@@ -10,7 +10,7 @@ from collections.abc import Mapping
 import jax
 import numpy as np
 
-from .._domain import check_parameters
+from .._domain import format_value
 from ..data import as_data
 from ._errors import FitError
 from ._models import BARNOCKI_DAVIS, TYPICAL
@@ -54,7 +54,7 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     - ``max_iterations``: default `granjax.fit.MAX_ITERATIONS` of the optimizer.
     - ``tolerance``: the convergence test, in standard errors.
     - ``intervals``: compute the profile-likelihood intervals.
-    - ``model``, ``fix``, ``per``: the closure, parameters held fixed {name: value}, and
+    - ``model``, ``fix``, ``per``: the closure (a `Model`, or its name in `MODELS`), parameters held fixed {name: value}, and
       parameters fitted per label {name: column} (see `granjax.fit.Problem`).
     - ``columns``, ``units``, ``ignore``: for data from a file or a data frame, as `granjax.data.load`
       takes them.
@@ -235,14 +235,10 @@ def _start(problem, start):
     start = tuple(float(x) for x in start)
     if len(start) != problem.k:
         raise FitError(f"start must give {problem.k} numbers ({', '.join(problem.names)}); got {len(start)}")
-    for name, base, value, transform in zip(problem.names, problem.bases, start, problem.transforms):
-        if base in ("eps", "a"):
-            try:
-                check_parameters(**{base: value})
-            except ValueError as error:
-                raise FitError(f"invalid start: {error}") from None
+    for name, value, transform in zip(problem.names, start, problem.transforms):
+        # The open range: a fit reaches a closed end (eps = 1) from inside, where its coordinate is finite.
         if not (transform.low < value < transform.high):
-            raise FitError(f"invalid start: {name} = {value!r} must lie inside ({transform.low:g}, "
+            raise FitError(f"invalid start: {name} = {format_value(value)} must lie inside ({transform.low:g}, "
                            f"{transform.high:g}) to start a fit")
     return start
 

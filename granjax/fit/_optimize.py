@@ -106,7 +106,9 @@ class Polished:
 def normal_equations(r, J):
     """Per row: g = J^T r and J^T J, by matrix products (BLAS; numpy's einsum runs them unblocked)."""
     Jt = np.swapaxes(J, 1, 2)
-    return (Jt @ r[:, :, None])[:, :, 0], Jt @ J
+    # Past float64's range (N near its smallest normal) a product is inf: `gauss_newton` then finds J^T J unusable.
+    with np.errstate(over="ignore", invalid="ignore"):
+        return (Jt @ r[:, :, None])[:, :, 0], Jt @ J
 
 
 def gauss_newton(r, J, absolute_sigma, free=None):

@@ -17,6 +17,7 @@ import dataclasses
 
 import numpy as np
 
+from .._domain import DOMAINS, format_value
 from ._errors import FitError
 from ._sensitivity import Curve, along
 from ._statistics import NORMAL_95
@@ -60,8 +61,8 @@ def prediction(result, N, nu, labels=None) -> Prediction:
 
     **Returns:** a `Prediction`, arrays along N.
 
-    **Raises:** `FitError` (a ValueError) for a missing or unknown label, an N that is not 1-D, or a nu of another
-    shape than N's.
+    **Raises:** `FitError` (a ValueError) for a missing or unknown label, an N that is not 1-D or is empty, a nu of
+    another shape than N's, or a value outside its range (N in [0, inf), nu in (0, nu_max)).
     """
     problem = result.search.problem
     labels = dict(labels or {})
@@ -74,6 +75,15 @@ def prediction(result, N, nu, labels=None) -> Prediction:
         raise FitError(f"prediction: N must be a number or a 1-D array, and nu a number or an array of N's shape; got "
                        f"N of shape {N.shape} and nu of shape {nu_given.shape} (N.ravel() makes a 1-D array)")
     N = np.atleast_1d(N)
+    bounds = {"nu_max": result.nu_max}
+    for name, values in (("N", N), ("nu", nu_given)):
+        if values.size == 0:
+            raise FitError(f"prediction: {name} holds no values")
+        outside = np.ravel(~DOMAINS[name].contains(values, bounds))
+        if outside.any():
+            more = f" (and {outside.sum() - 1} more)" if outside.sum() > 1 else ""
+            raise FitError(f"prediction: {name} = {format_value(np.ravel(values)[outside][0])}{more} is outside its "
+                           f"range {DOMAINS[name].describe(bounds)}")
     z = problem.unconstrained([result.values[name] for name in problem.names])
     mu, dmu_dz = along(problem, z[None], N, nu, labels)
     nu = np.broadcast_to(np.asarray(nu, np.float64), N.shape).copy()

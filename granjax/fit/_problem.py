@@ -30,7 +30,7 @@ from .._closures import check_closure
 from .._domain import DOMAINS, Interval
 from ..data import LABEL_COLUMNS, BagnoldData
 from ._errors import FitError
-from ._models import BARNOCKI_DAVIS, Model
+from ._models import BARNOCKI_DAVIS, MODELS, Model
 
 __all__ = ["MAX_LABELS", "Points", "Problem", "Structure", "by_parameter", "columns", "compiled_length", "jacobian",
            "layout", "natural", "parameter_values", "residuals"]
@@ -85,13 +85,13 @@ class Problem:
 
     **Arguments:**
     - ``data``: a validated `granjax.data.BagnoldData`.
-    - ``model``: the closure (default `BARNOCKI_DAVIS`, the paper's Eq. 7).
+    - ``model``: the closure (default `BARNOCKI_DAVIS`, the paper's Eq. 7), or its name in `MODELS`.
     - ``fix``: {name: value} of parameters held fixed.
     - ``per``: {name: column}: one value of the parameter per label of the data column
       (``series``, ``fluid`` or ``source``), e.g. {"a": "fluid"}; the others are shared.
 
     The free parameters, in the order of z, are the model's parameters that are not fixed,
-    each per-label parameter expanded to ``name[label]`` for its labels in sorted order.
+    each per-label parameter expanded to ``name[label]`` for its labels in the order the data first name them.
 
     **Raises:** `FitError` for an unknown or doubly given name, a fixed value out of range,
     a column that is not a label column, or one of more than `MAX_LABELS` labels. A problem with every parameter
@@ -102,6 +102,7 @@ class Problem:
     def __init__(self, data: BagnoldData, model: Model = BARNOCKI_DAVIS, fix: Mapping | None = None,
                  per: Mapping | None = None):
         fix, per = dict(fix or {}), dict(per or {})
+        model = _model(model)
         self.data, self.model, self.fixed, self.per = data, model, fix, per
         _check_names(model, fix, per)
         _check_closure(model, fix, data)
@@ -457,8 +458,18 @@ def _check_closure(model, fix, data):
         try:
             check_closure(stress_ratio.law, stress_ratio.correlation_length, values or None, eps=eps, a=a, nu=nu,
                           nu_max=nu_max, stokes=(1e-8, stokes_high))
-        except ValueError as error:
+        except (TypeError, ValueError) as error:
             raise FitError(f"the closure fails granjax.check_closure over the data's range: {error}") from None
+
+
+def _model(model) -> Model:
+    """``model``, a `Model` or its name in `MODELS` (the command line's --law)."""
+    if isinstance(model, str) and model in MODELS:
+        return MODELS[model]
+    if not isinstance(model, Model):
+        raise FitError(f"model must be a granjax.fit.Model (granjax.fit.closure_model makes one of a closure) or the "
+                       f"name of one of granjax.fit.MODELS ({', '.join(MODELS)}), not {model!r}")
+    return model
 
 
 def _check_names(model, fix, per):

@@ -15,9 +15,9 @@ import math
 
 import numpy as np
 
-from .._domain import format_value
+from .._domain import format_value, shown
 from ._kinks import at_onset, kink_note, points_at_onset, sides_of_the_kink
-from ._statistics import NORMAL_95, chi2_distribution, statistics
+from ._statistics import NORMAL_95, chi2_distribution, counted_parameters, statistics
 
 __all__ = ["BOUND_MARGIN", "CONDITION_LIMIT", "CRITERIA_NOTES", "MISFIT_P_VALUE", "FitResult", "Identifiability",
            "LocalMinimum", "Search", "Status", "bounds_reached", "criteria_notes", "heading_out", "json_ready",
@@ -80,8 +80,8 @@ _MESSAGES = {
     Identifiability.AT_BOUND: "the optimum lies on a physical bound of a parameter (a constrained optimum: chi^2 "
                               "rises into the range), and the data determine the others there",
     Identifiability.ON_BOUND: "not identifiable: a parameter runs to the edge of its range",
-    Identifiability.UNBOUNDED: "not identifiable: the profile likelihood does not bound a parameter on either side "
-                               "at a level of its intervals",
+    Identifiability.UNBOUNDED: "not identifiable: the profile likelihood does not bound a parameter towards an edge "
+                               "of its range that the physics does not have, at a level of its intervals",
     Identifiability.WIDE: "not shown identifiable: 1.96 standard errors of a parameter pass an end of its range that "
                           "the physics does not allow, and no profile likelihood (intervals=False) says whether the "
                           "data bound it",
@@ -97,7 +97,7 @@ _CAUSES = {
     Identifiability.SINGULAR: "the data: they do not constrain every parameter (the problems say which)",
     Identifiability.AT_BOUND: "",
     Identifiability.ON_BOUND: "the data: they push a parameter to the edge of its range",
-    Identifiability.UNBOUNDED: "the data: they leave a parameter free to run to both edges of its range",
+    Identifiability.UNBOUNDED: "the data: they leave a parameter free to run to an edge of its range",
     Identifiability.WIDE: "the data, or intervals=False: fit with intervals, whose profile likelihood decides",
 }
 
@@ -186,6 +186,8 @@ class FitResult:
     search: Search = dataclasses.field(repr=False, compare=False)
     bound: dict = dataclasses.field(default_factory=dict)
     doubts: tuple = ()
+    start_names: tuple = ()
+    """The names of ``start``'s values: the fit's free parameters as it began, before any settled on a bound."""
 
     def __getitem__(self, name):
         return self.values[name]
@@ -281,7 +283,7 @@ class FitResult:
             "intervals": intervals,
             "n_points": self.n_points, "absolute_sigma": self.absolute_sigma, "nu_max": self.nu_max,
             "model": self.model, "fixed": self.fixed, "per": self.per_label, "per_columns": self.per,
-            "start": dict(zip(names, self.start)),
+            "start": dict(zip(self.start_names, self.start)),
             "status": self.status.value, "identifiability": self.identifiability.value, "converged": self.converged,
             "trusted": self.trusted, "message": self.message, "cause": self.cause or None,
             "problems": list(self.problems), "notes": list(self.notes), "doubts": list(self.doubts),
@@ -314,18 +316,27 @@ class FitResult:
         return dataclasses.replace(self, identifiability=Identifiability.WIDE, problems=self.problems + tuple(wide))
 
     def with_intervals(self, intervals, notes=(), edges=()) -> FitResult:
-        """The result with its profile-likelihood intervals; UNBOUNDED where one reaches both bounds at a level: the
-        data then allow a parameter anywhere in its range at that confidence, whatever its curvature says. ``edges``:
+        """The result with its profile-likelihood intervals; UNBOUNDED where one stays open at a level towards an edge
+        of the range the physics does not have: the data then allow a parameter out to that edge at that
+        confidence, whatever its curvature says (an end open at eps = 1 is a one-sided interval). ``edges``:
         a line for each parameter whose profile is as low at an edge the physics does not have as at the optimum
         (`granjax.fit._profile.runs_to_the_edge`): ON_BOUND, no optimum inside the range."""
         identifiability, problems = self.identifiability, self.problems + tuple(edges)
         if edges:
             identifiability = Identifiability.ON_BOUND
+        problem = self.search.problem
         for name, levels in (intervals or {}).items():
-            open_at = [level for level, ends in levels.items() if ends == (None, None)]
+            # An end open towards an edge the physics has (eps = 1) is a one-sided interval; towards one it has not
+            # (a -> 0 or infinity) the data leave the parameter free that way, whatever its curvature says.
+            j = problem.names.index(name) if name in problem.names else None
+            open_at = [(level, side) for level, ends in levels.items() for side, end in enumerate(ends)
+                       if end is None and not (j is not None and physical_bound(problem, j, side))]
             if open_at:
-                problems += (f"the profile likelihood of {name} stays below its {open_at[0]} threshold out to both "
-                             "ends of its range: the data do not determine it",)
+                level, side = open_at[0]
+                sides = {side for _, side in open_at}
+                where = "both ends" if len(sides) == 2 else ("the low end", "the high end")[side]
+                problems += (f"the profile likelihood of {name} stays below its {level} threshold out to {where} "
+                             "of its range, an edge the physics does not have: the data do not determine it",)
                 if identifiability is Identifiability.IDENTIFIABLE:
                     identifiability = Identifiability.UNBOUNDED
         return dataclasses.replace(self, intervals=intervals, notes=self.notes + tuple(notes),
@@ -347,8 +358,8 @@ class FitResult:
         sigma = "absolute (mu_err)" if self.absolute_sigma else "unit weights, scaled by reduced chi^2"
         lines.append(f"{self.n_points} points, weights: {sigma}, nu_max = {self.nu_max:g}")
         for name in self.names:
-            text = f"  {name:<12} = {self.values[name]:.8g}"
             std = None if self.std is None else self.std[name]
+            text = f"  {name:<12} = {shown(self.values[name], std, least=8)}"
             text += f" +/- {std:.3g}" if std is not None else "  (no standard error)"
             if self.intervals is not None and name in self.intervals:
                 for level, (low, high) in self.intervals[name].items():
@@ -380,8 +391,8 @@ class FitResult:
         if self.misfit:
             lines.append(f"  warning: {self.misfit}")
         for minimum in self.local_minima:
-            shown = ", ".join(f"{name} = {value:.6g}" for name, value in minimum.values.items())
-            lines.append(f"  another local minimum: {shown}, chi2 higher by {minimum.delta_chi2:.3g}")
+            values = ", ".join(f"{name} = {value:.6g}" for name, value in minimum.values.items())
+            lines.append(f"  another local minimum: {values}, chi2 higher by {minimum.delta_chi2:.3g}")
         for problem in self.problems:
             lines.append(f"  warning: {problem}")
         for note in self.notes:
@@ -392,14 +403,6 @@ class FitResult:
 def _end(value, std=None):
     """An interval's end as printed (`shown`); "bound" where the profile does not cross before the bound."""
     return "bound" if value is None else shown(value, std)
-
-
-def shown(value, scale=None) -> str:
-    """A value as printed: 6 digits, or as many more as ``scale`` (its standard error, an interval's width) needs to
-    show it apart from its neighbours (eps = 0.99999983 +/- 3e-8 would print as 1)."""
-    finite = scale and value and math.isfinite(scale) and math.isfinite(value)
-    digits = int(np.clip(math.ceil(math.log10(abs(value) / scale)) + 2, 6, 17)) if finite else 6
-    return f"{value:.{digits}g}"
 
 
 def json_ready(value):
@@ -432,7 +435,7 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
     chi2 = float(r @ r)
     fitted = statistics(chi2, n, k, problem.absolute_sigma, problem.chi2_floor)
     reduced = fitted["reduced_chi2"]
-    notes = (*notes, *criteria_notes(fitted, n, k))
+    notes = (*notes, *criteria_notes(fitted, n, k, problem.absolute_sigma))
     values = dict(zip(problem.names, (float(x) for x in theta)))
 
     problems, status = [], polished.status
@@ -476,7 +479,7 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
         chi2=chi2, **fitted, n_points=n, absolute_sigma=problem.absolute_sigma,
         residuals=-r, status=status, identifiability=identifiability, problems=tuple(problems), notes=tuple(notes),
         model=problem.model.name, fixed=dict(problem.fixed), per=dict(problem.per), nu_max=problem.nu_max,
-        start=tuple(start), local_minima=tuple(local_minima),
+        start=tuple(start), start_names=problem.names if len(start) else (), local_minima=tuple(local_minima),
         search=Search(optimizer=optimizer, tolerance=tolerance, iterations=polished.iterations, history=history,
                       timings=dict(timings), jacobian=J, problem=problem),
         doubts=tuple(problem.data.doubts),
@@ -484,13 +487,17 @@ def build(problem, polished, *, optimizer, tolerance, start, local_minima, histo
 
 
 CRITERIA_NOTES = ("the data are fitted to the rounding of mu (chi^2 at its floor): AIC and BIC are undefined",
-                  "{n} points for {k} parameters: AICc = AIC + 2k(k+1)/(n-k-1) is undefined (n <= k + 1)")
+                  "{n} points for K = {K} parameters estimated{sigma}: AICc = AIC + 2K(K+1)/(n-K-1) is undefined "
+                  "(n <= K + 1)")
 
 
-def criteria_notes(fitted, n, k) -> tuple:
+def criteria_notes(fitted, n, k, absolute_sigma) -> tuple:
     """The note on an information criterion that `statistics` (``fitted``) leaves undefined, if any."""
     floor, few = CRITERIA_NOTES
-    return (floor,) if fitted["aic"] is None else (few.format(n=n, k=k),) if fitted["aicc"] is None else ()
+    if fitted["aic"] is None:
+        return (floor,)
+    sigma = "" if absolute_sigma else " (sigma among them)"
+    return (few.format(n=n, K=counted_parameters(k, absolute_sigma), sigma=sigma),) if fitted["aicc"] is None else ()
 
 
 def bounds_reached(problem, theta) -> list[tuple[int, int]]:

@@ -8,13 +8,14 @@
   tests nothing.
 - The information criteria of a least-squares fit of k parameters to n points, by the
   weights (Burnham & Anderson 2002, Model Selection and Multimodel Inference, sec. 2.2 and
-  2.4). With absolute sigma (``mu_err``) the Gaussian log-likelihood is -chi^2/2 plus a
-  constant that no model changes, so AIC = chi^2 + 2k and BIC = chi^2 + k ln n. With unit
-  weights sigma is estimated too, at its maximum-likelihood value chi^2/n, and
-  -2 ln L = n ln(chi^2/n) plus a constant: AIC = n ln(chi^2/n) + 2k and BIC =
-  n ln(chi^2/n) + k ln n (lmfit's). Either way the small-sample AICc = AIC + 2k(k+1)/(n-k-1)
-  (Burnham & Anderson eq. 2.14), defined for n > k + 1: on few points per parameter, the one
-  to rank by.
+  2.4), with K the parameters estimated (`counted_parameters`). With absolute sigma
+  (``mu_err``) the Gaussian log-likelihood is -chi^2/2 plus a constant that no model changes,
+  K = k, and AIC = chi^2 + 2K, BIC = chi^2 + K ln n. With unit weights sigma is estimated
+  too, at its maximum-likelihood value chi^2/n: -2 ln L = n ln(chi^2/n) plus a constant, and
+  K = k + 1 counts sigma, as Burnham & Anderson do for least squares (lmfit counts k alone;
+  AIC and BIC differences between two such fits are the same either way, AICc's are not).
+  Either way the small-sample AICc = AIC + 2K(K+1)/(n-K-1) (Burnham & Anderson eq. 2.14),
+  defined for n > K + 1: on few points per parameter, the one to rank by.
 
 The quantiles are scipy.special's, the functions behind ``scipy.stats.chi2.ppf`` (2
 gammaincinv(dof/2, q)) and ``scipy.stats.f.ppf`` (fdtri): ``scipy.stats`` would import every
@@ -28,7 +29,7 @@ from typing import NamedTuple
 
 from scipy.special import chdtr, chdtrc, fdtri, gammaincinv, ndtri
 
-__all__ = ["LEVELS", "NORMAL_95", "Criteria", "chi2_distribution", "chi2_survival",
+__all__ = ["LEVELS", "NORMAL_95", "Criteria", "chi2_distribution", "chi2_survival", "counted_parameters",
            "delta_chi2_threshold", "goodness_of_fit", "information_criteria", "statistics"]
 
 LEVELS = {"68.27%": 0.6826894921370859, "95%": 0.95}
@@ -80,6 +81,12 @@ class Criteria(NamedTuple):
     bic: float | None
 
 
+def counted_parameters(n_parameters: int, absolute_sigma: bool) -> int:
+    """K of the information criteria: the k parameters fitted, and sigma where the fit estimates it (unit
+    weights)."""
+    return n_parameters + (0 if absolute_sigma else 1)
+
+
 def information_criteria(chi2: float, n_points: int, n_parameters: int, absolute_sigma: bool) -> Criteria:
     """AIC, AICc and BIC by the weights (module docstring).
 
@@ -87,9 +94,9 @@ def information_criteria(chi2: float, n_points: int, n_parameters: int, absolute
     k; whether sigma is absolute (``mu_err``).
 
     **Returns:** a `Criteria`. With unit weights all three are None where chi^2 = 0 (ln 0: an
-    exact fit); AICc is None where n <= k + 1 (its correction has no finite value).
+    exact fit); AICc is None where n <= K + 1 (its correction has no finite value).
     """
-    n, k = n_points, n_parameters
+    n, k = n_points, counted_parameters(n_parameters, absolute_sigma)
     if absolute_sigma:
         deviance = chi2
     elif chi2 > 0:
