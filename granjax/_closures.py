@@ -61,7 +61,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._bagnold import linear_concentration_from
-from ._domain import guarded, poison, real_arguments
+from ._domain import check_parameters, guarded, poison, real_arguments
 from ._kinetic import fluctuation_factor_squared_per_gap, stress_ratio_per_root_gap
 from ._stable import quotient
 
@@ -501,8 +501,26 @@ def evaluate(output, N, eps, a, nu, nu_max, law, correlation_length, parameters)
     if unused:
         raise TypeError(f"parameters: {', '.join(unused)} are not arguments of the law or the correlation length")
     real_arguments(dict(N=N, eps=eps, a=a, nu=nu, nu_max=nu_max, **parameters))
-    return _closure_function(law, length, output)(N, eps, a, nu, nu_max, parameters)
+    try:
+        return _closure_function(law, length, output)(N, eps, a, nu, nu_max, parameters)
+    except (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError):
+        traceable(law, length, {"a": a, "nu": nu, **parameters})  # names the law or the length, where it is theirs
+        raise
 
+
+
+def traceable(law, length, named):
+    """TypeError where the law (a `RestitutionLaw`) or the correlation length cannot be traced by JAX: a function
+    of NumPy's (np.exp) runs on numbers, but the solve and its derivatives run it inside jit."""
+    cast = {name: jnp.asarray(value, jnp.result_type(float)) for name, value in named.items()}
+    probe = jnp.ones(2, jnp.result_type(float))
+    for what, function in (("law", lambda x: law.state(x, x, x, **law.arguments(cast))),
+                           ("correlation_length", lambda x: _length_of(length, x, cast))):
+        try:
+            jax.eval_shape(function, probe)
+        except (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError) as error:
+            raise TypeError(f"the {what} cannot be traced by JAX ({type(error).__name__}): write it with jax.numpy "
+                            "(jnp.exp, not np.exp) and without Python branches on its arguments") from None
 
 
 def check_closure(law, correlation_length=None, parameters=None, *, eps=1.0, a=1.0, nu=0.4, nu_max=0.74,
@@ -519,11 +537,18 @@ def check_closure(law, correlation_length=None, parameters=None, *, eps=1.0, a=1
     **Arguments:** ``law``, ``correlation_length``, ``parameters`` as for `granjax.mu`;
     ``eps``, ``a``, ``nu``, ``nu_max``: the point of parameter space to check at.
 
-    **Raises:** ValueError naming the condition that fails and the St (or e) where it does.
+    **Raises:** ValueError naming the condition that fails and the St (or e) where it does, or the argument out
+    of its range; TypeError for a law or correlation length that JAX cannot trace (NumPy's functions).
     """
     law_object = restitution_law(law)
     length = unit_length if correlation_length is None else correlation_length
+    check_parameters(eps=eps, a=a, nu=nu, nu_max=nu_max)
+    if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < 2:
+        raise ValueError(f"points = {points!r}: give an integer >= 2")
+    if not (len(stokes) == 2 and 0 < stokes[0] < stokes[1] < math.inf):
+        raise ValueError(f"stokes = {stokes!r}: give (low, high) with 0 < low < high < inf")
     named = {"a": a, "nu": nu, **(parameters or {})}
+    traceable(law_object, length, named)
     St = np.geomspace(*stokes, points)
     St_array = jnp.asarray(St)
     dtype = St_array.dtype

@@ -11,6 +11,7 @@ the 1e-14 the issue asks for.
 
 import functools
 import itertools
+import re
 
 import jax
 import jax.numpy as jnp
@@ -19,6 +20,7 @@ import numpy as np
 import pytest
 
 import granjax
+from granjax import data, fit
 from tests.support import closure_reference as reference
 from tests.support import derivatives, grids
 
@@ -344,6 +346,31 @@ def test_check_closure_finds_what_breaks_the_inverse(law, length, message):
     with pytest.raises(ValueError) as raised:
         granjax.check_closure(law, length, eps=0.95, a=5.0)
     assert message in str(raised.value)
+
+
+def _numpy_law(St, eps, a):
+    return eps * np.exp(-a / St)
+
+
+def test_a_closure_jax_cannot_trace_or_a_check_out_of_range_says_what_is_wrong():
+    """A law of NumPy's functions runs on numbers, so a check by numbers alone would pass it; jit cannot run it."""
+    untraceable = "cannot be traced by JAX (TracerArrayConversionError): write it with jax.numpy"
+    for call in (lambda: granjax.check_closure(_numpy_law, eps=0.9, a=2.0),
+                 lambda: granjax.mu(300.0, 0.9, 2.0, 0.4, law=_numpy_law),
+                 lambda: granjax.check_closure("exponential", lambda e, nu: 1 + np.sqrt(e))):
+        with pytest.raises(TypeError, match=re.escape(untraceable)):
+            call()
+    with pytest.raises(fit.FitError, match=re.escape(f"the closure fails granjax.check_closure over the data's "
+                                                     f"range: the law {untraceable}")):
+        fit.Problem(data.BagnoldData.from_arrays(N=[10.0, 1e3], mu=[0.8, 0.3], nu=[0.4, 0.4]),
+                    model=fit.closure_model(_numpy_law))
+    for options, message in ((dict(eps=0.0), "eps = 0 is outside its valid range (0, 1]"),
+                             (dict(eps=1.5), "eps = 1.5 is outside its valid range (0, 1]"),
+                             (dict(nu=0.8), "nu = 0.8 is outside its valid range (0, nu_max = 0.74)"),
+                             (dict(points=0), "points = 0: give an integer >= 2"),
+                             (dict(stokes=(1.0, 0.1)), "stokes = (1.0, 0.1): give (low, high) with 0 < low < high")):
+        with pytest.raises(ValueError, match=re.escape(message)):
+            granjax.check_closure("exponential", **options)
 
 
 def test_check_closure_accepts_the_built_in_laws():
