@@ -56,7 +56,8 @@ def parse_arguments(argv):
     _cli.add_data_options(parser, DEFAULT_DATA, DEFAULT_OUT, data_help=" with mu_err")
     parser.add_argument("--samples", type=_integer("--samples", 4), default=1000,
                         help="draws per chain after warm-up (default 1000, at least 4)")
-    parser.add_argument("--chains", type=_integer("--chains", 1), default=4, help="chains, run under vmap (default 4)")
+    parser.add_argument("--chains", type=_integer("--chains", 2), default=4,
+                        help="chains, run under vmap (default 4; at least 2, which split R-hat compares)")
     parser.add_argument("--seed", type=_integer("--seed", 0), default=0, help="random seed (default 0)")
     parser.add_argument("--warmup", type=_integer("--warmup", 0), default=500,
                         help="warm-up (adaptation) steps per chain (default 500)")
@@ -114,7 +115,7 @@ def sample_and_report(args) -> int:
     from granjax import posterior
 
     imported = time.perf_counter()
-    granjax.check_parameters(nu_max=args.nu_max)
+    _cli.check_nu_max(granjax, args.nu_max)
     dataset = _cli.load_data(args)
     if dataset.mu_err is None:
         raise _cli.UsageError(f"--data {args.data}: no mu_err column; the posterior needs the measurement error of "
@@ -172,15 +173,16 @@ def sample_and_report(args) -> int:
             "corner.png": lambda plot, path: plot.corner(result.names, result.flat, path, intervals=profile.intervals,
                                                          estimate=profile.values, title=title, data=dataset),
             "predictive.png": lambda plot, path: plot.predictive(
-                dataset, bands, path, title=f"Fig. 2 with the posterior median and {100 * BAND:g} % band of mu(N)"),
+                dataset, bands, path, residuals=posterior.residuals(result, plot.shown(len(dataset.N))),
+                title=f"Fig. 2 with the posterior median and {100 * BAND:g} % band of mu(N)"),
         }, args.out, (args.out / "posterior.json", record))
-    timings["plot"] = time.perf_counter() - computed
+    after = {"plot": time.perf_counter() - computed} if not args.no_plot else {}
 
     synthetic = "  [SYNTHETIC - not measurements]" if dataset.synthetic else ""
     print(f"data: {args.data} ({len(dataset)} points){synthetic}")
     print(result.report(synthetic=dataset.synthetic))
     print(_beside(result, profile))
-    print("timings (s): " + ", ".join(f"{key} {value:.3f}" for key, value in timings.items()))
+    print(_cli.timings_line(timings, after, _started))
     for warning in caught:
         print(f"WARNING (profile likelihood): {warning.message}", file=sys.stderr)
     print(f"wrote {', '.join(written)} to {args.out}")
@@ -242,7 +244,9 @@ def _beside(result, profile):
     digits the posterior's standard deviation needs."""
     from granjax.fit import shown
 
-    lines = [f"profile likelihood (granjax.fit, {profile.status.value}) beside the posterior:"]
+    # The fit's whole verdict, not its search's status alone: a converged fit need not be one to trust.
+    verdict = "a result to trust" if profile.trusted else f"no result to trust: {profile.message}"
+    lines = [f"profile likelihood (granjax.fit, {verdict}) beside the posterior:"]
     for name in result.names:
         q = result.summary[name]
         fitted = shown(profile.values[name], q["std"])

@@ -165,13 +165,14 @@ def test_the_posterior_figures_draw_a_labs_file(lab, drawn, tmp_path):
         low, high = fit.predicted(per_fluid, curve).band(1.645)
         bands.append(types.SimpleNamespace(nu=curve.nu, labels=curve.labels, columns={"a": "fluid"}, N=curve.N,
                                            median=curve.mu, low=low, high=high, level=0.9))
-    plot.predictive(dataset, bands, tmp_path / "predictive.png", title="Fig. 2 with the posterior")
+    plot.predictive(dataset, bands, tmp_path / "predictive.png", residuals=per_fluid.residuals,
+                    title="Fig. 2 with the posterior")
     _check(drawn[-1], tmp_path / "predictive.png")
     assert any("90 % central band" in text.get_text() for text in _texts(drawn[-1])), "the band's level is named"
-    # The middle panel: the one residual, (mu - median)/sigma; here the median is the fit's curve, so the fit's.
+    # The middle panel: the residuals given, (mu - median)/sigma at each point drawn.
     middle = next(axis for axis in drawn[-1].axes if "median" in axis.get_ylabel())
     plotted = np.concatenate([line.get_ydata() for line in middle.get_lines() if line.get_linestyle() == "None"])
-    np.testing.assert_allclose(np.sort(plotted), np.sort(per_fluid.residuals), atol=0.02)
+    np.testing.assert_array_equal(np.sort(plotted), np.sort(per_fluid.residuals))
 
 
 def test_one_series_of_water_draws_open_circles(tmp_path, drawn):

@@ -38,6 +38,7 @@ import pathlib
 import re
 import subprocess
 import sys
+import types
 
 import jax
 import jax.numpy as jnp
@@ -92,6 +93,14 @@ def cases(tmp_path_factory):
     return out
 
 
+def test_a_name_the_posterior_does_not_have_says_which_it_has(cases):
+    _, result, _, _ = cases[next(iter(CASES))]
+    for ask in (lambda: result["foo"], lambda: result.quantile("foo", 0.5)):
+        with pytest.raises(KeyError, match=re.escape("'foo' is not a parameter of this posterior; its parameters "
+                                                     "are eps, a")):
+            ask()
+
+
 @pytest.mark.parametrize("name", list(CASES))
 def test_sampled_quantiles_match_the_exact_posterior(cases, name):
     _, result, reference, coarse = cases[name]
@@ -139,6 +148,29 @@ def test_predictive_bands_are_the_quantiles_of_the_model_over_the_draws(cases):
         np.testing.assert_allclose(band.high, high, rtol=1e-10)
         assert np.all(band.low <= band.median) and np.all(band.median <= band.high)
         assert np.any(band.high - band.low > 1e-3)  # the band has width where the curve depends on the parameters
+    for arguments, message in (((np.ones((1, 2)),), "predictive: N must be a 1-D grid of numbers; got shape (1, 2)"),
+                               (([],), "predictive: N must be a 1-D grid of numbers; got shape (0,)"),
+                               (([1.0, -1.0],), "predictive: N = -1 is outside its range [0, inf)"),
+                               ((N, [(0.9, {})]), "predictive: groups: nu = 0.9 is outside its range (0, nu_max = "
+                                                  "0.74)"),
+                               ((N, [(0.5, {"a": "water"})]), "predictive: groups: a is not fitted per label "
+                                                              "(per-label parameters: none)")):
+        with pytest.raises(posterior.PosteriorError, match=re.escape(message)):
+            posterior.predictive(result, *arguments)
+    for draws in (0, 2.5):
+        with pytest.raises(posterior.PosteriorError, match=re.escape(f"draws must be an integer >= 1, not {draws}")):
+            posterior.predictive(result, N, draws=draws)
+    # The residuals at the data: the median of granjax.mu over the same draws at each point itself.
+    shape = (len(take), len(dataset.N))
+    mu = np.asarray(granjax.mu(jnp.broadcast_to(jnp.asarray(dataset.N), shape), jnp.broadcast_to(eps, shape),
+                               jnp.broadcast_to(a, shape), jnp.broadcast_to(jnp.asarray(dataset.nu), shape),
+                               dataset.nu_max))
+    expected = (dataset.mu - np.median(mu, axis=0)) / dataset.mu_err
+    np.testing.assert_allclose(posterior.residuals(result, draws=300), expected, rtol=1e-9, atol=1e-12)
+    some = np.arange(len(dataset.N)) % 3 == 0
+    drawn = posterior.residuals(result, some, draws=300)
+    np.testing.assert_array_equal(drawn[some], posterior.residuals(result, draws=300)[some])
+    assert np.all(np.isnan(drawn[~some]))
 
 
 def test_many_data_mean_and_covariance_agree_with_the_fit(tmp_path):
@@ -244,6 +276,14 @@ def test_bad_settings_and_priors_are_one_clear_error():
     dataset = data.load(BUNDLED)
     with pytest.raises(posterior.PosteriorError, match="samples must be an integer >= 4"):
         posterior.sample(dataset, samples=2)
+    with pytest.raises(posterior.PosteriorError, match="chains must be an integer >= 2, not 1"):
+        posterior.sample(dataset, chains=1)
+    with pytest.raises(posterior.PosteriorError, match=re.escape("priors must be a mapping {name: prior}")):
+        posterior.sample(dataset, priors=[posterior.Uniform(0.0, 1.0)])
+    with pytest.raises(posterior.PosteriorError, match=re.escape("the prior of eps has no support (low, high)")):
+        posterior.sample(dataset, priors={"eps": types.SimpleNamespace(log_density=lambda x: 0.0, describe=str)})
+    with pytest.raises(posterior.PosteriorError, match=re.escape("progress must be True, False or a function")):
+        posterior.sample(dataset, progress="yes")
     with pytest.raises(posterior.PosteriorError, match="not a free parameter"):
         posterior.sample(dataset, priors={"b": posterior.Uniform(0.0, 1.0)})
     with pytest.raises(posterior.PosteriorError, match="needs finite low < high"):
@@ -275,7 +315,7 @@ def test_the_posterior_keeps_free_a_parameter_whose_fit_ends_on_its_bound(tmp_pa
     path = tmp_path / "elastic.csv"
     path.write_text("N,mu,nu,mu_err\n" + "".join(f"{n!r},{m!r},{v!r},{0.01 * m!r}\n"
                                                   for n, m, v in zip(N.tolist(), mu.tolist(), nu.tolist())))
-    completed = _run(["--data", path, "--fix", "a=5", "--samples", 20, "--warmup", 20, "--chains", 1, "--no-plot",
+    completed = _run(["--data", path, "--fix", "a=5", "--samples", 20, "--warmup", 20, "--chains", 2, "--no-plot",
                       "--out", tmp_path / "out"])
     assert completed.returncode in (0, 3), completed.stderr[-3000:]
     record = json.loads((tmp_path / "out" / "posterior.json").read_text())
@@ -295,6 +335,7 @@ def test_default_command_writes_everything_and_mixes(tmp_path, monkeypatch):
     completed = _run(["--data", str(BUNDLED), "--out", str(tmp_path)])
     assert len(titles) == 2 and all("synthetic_bagnold.csv" in title for title in titles), titles
     assert completed.returncode == 0, completed.stderr[-3000:]
+    assert "profile likelihood (granjax.fit, a result to trust) beside the posterior:" in completed.stdout
     record = json.loads((tmp_path / "posterior.json").read_text())
     assert {"summary", "rhat", "ess", "n_samples", "chains", "seed", "prior", "data", "synthetic", "timings"} <= set(
         record)
@@ -342,6 +383,16 @@ def _check_saved_draws(out, record):
     np.testing.assert_array_equal(inference.posterior["eps"].values, saved["eps"])
     np.testing.assert_array_equal(inference.sample_stats["diverging"].values, saved["diverging"])
     np.testing.assert_array_equal(inference.observed_data["mu"].values, data.load(BUNDLED).mu)
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["--nu-max", "2"], "--nu-max: nu_max = 2 is outside its valid range (0, 1]"),
+    (["--chains", "1"], "--chains must be an integer >= 2"),
+])
+def test_bad_settings_exit_2_with_one_line_and_write_nothing(tmp_path, arguments, message):
+    completed = _run([*arguments, "--out", str(tmp_path / "out"), "--no-plot"])
+    assert completed.returncode == 2 and message in completed.stderr, completed.stderr
+    assert len(completed.stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
 
 
 def test_missing_mu_err_exits_2_with_one_line(tmp_path):

@@ -205,7 +205,7 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
 
 
 @with_fallback_fonts
-def predictive(data, bands, path, title="") -> None:
+def predictive(data, bands, path, *, residuals, title="") -> None:
     """The paper's Fig. 2 with the posterior: data, and the posterior median and central band of mu(N).
 
     Above, mu against N as in Fig. 2; in the middle, the residuals (mu - median)/sigma at the
@@ -216,7 +216,8 @@ def predictive(data, bands, path, title="") -> None:
     **Arguments:** the `BagnoldData`; ``bands``, one per concentration (and labels), each with
     ``nu``, ``labels`` {parameter: label}, ``columns`` {parameter: the data column of its
     labels}, ``N``, ``median``, ``low``, ``high`` and ``level`` (arrays along N;
-    `granjax.posterior.Band`); the file; a ``title``, after the data's name.
+    `granjax.posterior.Band`); the file; ``residuals`` at the data (`granjax.posterior.residuals`; NaN at a
+    point not drawn); a ``title``, after the data's name.
     """
     text, lines = title_lines(f"{data_title(data)}: {title or 'Fig. 2 of the seed paper with the posterior of mu(N)'}",
                               6.4, 10)
@@ -230,7 +231,6 @@ def predictive(data, bands, path, title="") -> None:
     symbols = Symbols(data)
     label_sets = list(dict.fromkeys(tuple(band.labels.items()) for band in bands))
     styles = dict(zip(label_sets, ("-", "--", ":") if 1 < len(label_sets) <= 3 else ("-",) * len(label_sets)))
-    residuals = np.full(len(data.N), np.nan)
     for band in bands:
         colour, style = symbols.colour(band.nu), styles[tuple(band.labels.items())]
         lower, upper = 100 * (band.low / band.median - 1), 100 * (band.high / band.median - 1)
@@ -238,11 +238,6 @@ def predictive(data, bands, path, title="") -> None:
         axis.plot(band.N, band.median, color=colour, lw=1.5, ls=style, zorder=3)
         width_axis.fill_between(band.N, lower, upper, color=colour, alpha=0.3, lw=0, zorder=2)
         width_axis.plot(band.N, lower, band.N, upper, color=colour, lw=0.8, ls=style, zorder=3)
-        points = np.isclose(data.nu, band.nu)
-        for name, label in band.labels.items():
-            points &= getattr(data, band.columns[name]) == label
-        median = np.interp(np.log(data.N[points]), np.log(band.N), band.median)
-        residuals[points] = (data.mu[points] - median) / (1.0 if data.mu_err is None else data.mu_err[points])
     residual_panel(relative, data, residuals, symbols, data.mu_err is not None, model=r"\mu_\mathrm{median}")
     data_points(axis, data, symbols)
     for panel in (axis, relative, width_axis):

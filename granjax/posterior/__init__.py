@@ -26,7 +26,7 @@ Example::
 
 from ._density import LogDensity, log_density
 from ._nuts import Chains
-from ._predictive import Band, predictive
+from ._predictive import Band, predictive, residuals
 from ._prior import DEFAULT_PRIORS, LogUniform, Normal, PosteriorError, Uniform, default_prior, resolve
 from ._result import MAX_DIVERGENT, MIN_ESS_PER_CHAIN, QUANTILES, RHAT_LIMIT, Posterior, Status, from_chains
 from ._sample import CHAINS, SAMPLES, WARMUP, sample
@@ -53,6 +53,7 @@ __all__ = [
     "from_chains",
     "log_density",
     "predictive",
+    "residuals",
     "resolve",
     "sample",
 ]

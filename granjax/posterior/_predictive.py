@@ -12,9 +12,11 @@ import dataclasses
 
 import numpy as np
 
+from .._domain import DOMAINS, format_value
 from ..fit._sensitivity import along, label_groups
+from ._prior import PosteriorError
 
-__all__ = ["DRAWS", "Band", "predictive"]
+__all__ = ["DRAWS", "Band", "predictive", "residuals"]
 
 DRAWS = 400
 """Curves per band: the 5 % and 95 % quantiles of 400 draws are known to about 0.01 of the band's width."""
@@ -56,10 +58,23 @@ def predictive(posterior, N, groups=None, level: float = 0.9, draws: int = DRAWS
     if not 0 < level < 1:
         raise ValueError(f"level must lie in (0, 1), not {level!r}")
     problem = posterior.problem
-    flat = posterior.unconstrained.reshape(-1, len(posterior.names))
-    take = np.unique(np.linspace(0, len(flat) - 1, min(draws, len(flat))).round().astype(int))
-    Z = flat[take]
+    Z = _spread(posterior, draws)
     N = np.asarray(N, np.float64)
+    bounds = {"nu_max": problem.nu_max}
+    if N.ndim != 1 or N.size == 0:
+        raise PosteriorError(f"predictive: N must be a 1-D grid of numbers; got shape {N.shape}")
+    outside = ~DOMAINS["N"].contains(N)
+    if outside.any():
+        raise PosteriorError(f"predictive: N = {format_value(N[outside][0])} is outside its range "
+                             f"{DOMAINS['N'].describe()}")
+    for nu, labels in ([] if groups is None else groups):
+        if not DOMAINS["nu"].contains(float(nu), bounds):
+            raise PosteriorError(f"predictive: groups: nu = {format_value(nu)} is outside its range "
+                                 f"{DOMAINS['nu'].describe(bounds)}")
+        unknown = sorted(set(labels) - set(problem.per))
+        if unknown:
+            raise PosteriorError(f"predictive: groups: {', '.join(unknown)} is not fitted per label (per-label "
+                                 f"parameters: {', '.join(problem.per) or 'none'})")
     tails = [(1 - level) / 2, 0.5, (1 + level) / 2]
     bands = []
     for nu, labels in (label_groups(problem) if groups is None else groups):
@@ -67,3 +82,30 @@ def predictive(posterior, N, groups=None, level: float = 0.9, draws: int = DRAWS
         bands.append(Band(float(nu), dict(labels), dict(problem.per), N, median, low, high, level))
     return tuple(bands)
 
+
+
+def residuals(posterior, points=None, draws: int = DRAWS) -> np.ndarray:
+    """(mu - median)/mu_err at the data's points, the median that of mu over ``draws`` of the posterior's draws at
+    each point itself: read off a grid's curve, it would be wrong between grid points far apart (data over many
+    decades of N). At the points of the mask ``points`` (default: all), NaN at the others."""
+    problem = posterior.problem
+    data = problem.data
+    Z = _spread(posterior, draws)
+    chosen = np.ones(len(data.N), bool) if points is None else np.asarray(points, bool)
+    out = np.full(len(data.N), np.nan)
+    for nu, labels in label_groups(problem):
+        mine = chosen & (data.nu == nu)
+        for name, label in labels.items():
+            mine &= getattr(data, problem.per[name]) == label
+        if mine.any():
+            median = np.median(along(problem, Z, data.N[mine], nu, labels)[0], axis=0)
+            out[mine] = (data.mu[mine] - median) / data.mu_err[mine]
+    return out
+
+
+def _spread(posterior, draws):
+    """``draws`` of the posterior's draws (unconstrained), evenly spaced through all chains."""
+    if isinstance(draws, bool) or not isinstance(draws, (int, np.integer)) or draws < 1:
+        raise PosteriorError(f"draws must be an integer >= 1, not {draws!r}")
+    flat = posterior.unconstrained.reshape(-1, len(posterior.names))
+    return flat[np.unique(np.linspace(0, len(flat) - 1, min(draws, len(flat))).round().astype(int))]

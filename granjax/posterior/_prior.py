@@ -140,6 +140,9 @@ def resolve(problem, priors: Mapping | None = None) -> tuple:
     **Raises:** `PosteriorError` for a name that is not a free parameter, or a prior with no
     mass inside the parameter's range.
     """
+    if priors is not None and not isinstance(priors, Mapping):
+        raise PosteriorError(f"priors must be a mapping {{name: prior}}, e.g. {{'a': granjax.posterior.LogUniform(1.0, "
+                             f"100.0)}}; got {type(priors).__name__}")
     priors = dict(priors or {})
     known = set(problem.names) | set(problem.bases)
     unknown = sorted(set(priors) - known)
@@ -154,7 +157,11 @@ def resolve(problem, priors: Mapping | None = None) -> tuple:
         for method in ("log_density", "describe"):
             if not callable(getattr(prior, method, None)):
                 raise PosteriorError(f"priors: the prior of {name} has no {method}() (see granjax.posterior.Uniform)")
-        low, high = prior.support
+        try:
+            low, high = (float(end) for end in prior.support)
+        except (AttributeError, TypeError, ValueError):
+            raise PosteriorError(f"priors: the prior of {name} has no support (low, high) (see "
+                                 "granjax.posterior.Uniform)") from None
         if not (low < transform.high and high > transform.low):
             raise PosteriorError(f"priors: the prior of {name} on [{low:g}, {high:g}] has no mass inside the "
                                  f"range ({transform.low:g}, {transform.high:g}) of {name}")

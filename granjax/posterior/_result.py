@@ -111,6 +111,9 @@ class Posterior:
     problem: object = dataclasses.field(repr=False, compare=False)
 
     def __getitem__(self, name) -> np.ndarray:
+        """The draws of the parameter ``name``, all chains together."""
+        if name not in self.names:
+            raise KeyError(f"{name!r} is not a parameter of this posterior; its parameters are {', '.join(self.names)}")
         return self.draws[:, :, self.names.index(name)].reshape(-1)
 
     @property
@@ -221,7 +224,9 @@ def from_chains(problem, chains, priors, *, seed, samples, warmup, timings, targ
                          **{key: float(np.quantile(values, q)) for key, q in QUANTILES.items()}}
     count, divergent = theta.shape[0], int(chains.divergent.sum())
     fraction = divergent / chains.divergent.size
-    unmixed = [f"split R-hat of {name} is {rhat[name]:.4g}, above {RHAT_LIMIT}" for name in names
+    # Digits enough to show it above the limit: 1.0105 is not 1.01.
+    unmixed = [f"split R-hat of {name} is {shown(rhat[name], rhat[name] - RHAT_LIMIT, least=4)}, above {RHAT_LIMIT}"
+               for name in names
                if not rhat[name] <= RHAT_LIMIT]
     few = [f"ESS of {name} is {ess[name]:.0f}, below {MIN_ESS_PER_CHAIN} x {count} chains" for name in names
            if not ess[name] >= MIN_ESS_PER_CHAIN * count]

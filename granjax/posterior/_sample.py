@@ -47,7 +47,7 @@ def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warm
     - ``priors``: {name: prior} by model parameter or free parameter name; default
       `granjax.posterior.DEFAULT_PRIORS` (eps uniform on (0, 1), ln a uniform on
       [ln 1e-3, ln 1e3]); see `granjax.posterior.resolve`.
-    - ``samples``: draws per chain after warm-up (at least 4); ``chains``: at least 1;
+    - ``samples``: draws per chain after warm-up (at least 4); ``chains``: at least 2;
       ``warmup``: warm-up steps per chain; ``seed``: an integer.
     - ``progress``: True to report on stderr once the sampler is compiled, after the warm-up
       and at each tenth of the draws, False for silence, or a function
@@ -70,9 +70,12 @@ def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warm
         raise PosteriorError("granjax.posterior needs float64: call jax.config.update('jax_enable_x64', True) "
                              "before any JAX computation")
     samples, chains, warmup, seed = _settings(samples, chains, warmup, seed)
-    if isinstance(target_acceptance, bool) or not isinstance(target_acceptance, (int, float)) or \
-            not 0 < target_acceptance < 1:
+    number = isinstance(target_acceptance, (int, float, np.integer, np.floating))
+    if isinstance(target_acceptance, bool) or not number or not 0 < target_acceptance < 1:
         raise PosteriorError(f"target_acceptance must lie in (0, 1), not {target_acceptance!r}")
+    if not (isinstance(progress, bool) or callable(progress)):
+        raise PosteriorError(f"progress must be True, False or a function progress(done, warmup, total), not "
+                             f"{progress!r}")
     problem = data if isinstance(data, Problem) else Problem(as_data(data, columns=columns, units=units,
                                                                        ignore=ignore), model=model, fix=fix, per=per)
     problem.require_free()
@@ -89,7 +92,8 @@ def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warm
 
 def _settings(samples, chains, warmup, seed):
     checked = []
-    for name, value, least in (("samples", samples, 4), ("chains", chains, 1), ("warmup", warmup, 0)):
+    # Two chains at least: the split R-hat that says whether they mixed compares chains (ArviZ refuses one).
+    for name, value, least in (("samples", samples, 4), ("chains", chains, 2), ("warmup", warmup, 0)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
             raise PosteriorError(f"{name} must be an integer >= {least}, not {value!r}")
         checked.append(int(value))
