@@ -185,7 +185,12 @@ def check_writable(path: pathlib.Path, argument: str = "--out") -> None:
 
 def data_file(path: pathlib.Path, out: pathlib.Path, writes=(), argument: str = "--data") -> pathlib.Path:
     """``path`` checked as a data file that exists, and that is none of the files ``writes`` the command writes into
-    the folder ``out``: the user's data are never overwritten by the results."""
+    the folder ``out``: the user's data are never overwritten by the results. Nor is a folder of ``out`` named as
+    one of those files: no file could take its place, after the whole computation."""
+    for name in writes:
+        if (out / name).is_dir():
+            raise UsageError(f"--out {out} holds a folder named {name}, a file this command writes there: rename "
+                             "or move it, or give another --out")
     if path.is_dir():
         raise UsageError(f"{argument} {path} is a folder, not a CSV file")
     if not path.exists():
@@ -286,6 +291,17 @@ def table_file(frame):
 
     table = pyarrow.Table.from_pandas(frame, preserve_index=False)
     return (lambda handle: pyarrow.csv.write_csv(table, handle)), "wb"
+
+
+def timings_line(recorded: dict, after: dict, started: float) -> str:
+    """The printed timings: those of the result file (``recorded``, up to its writing), then what came ``after`` it
+    (tables, figures), and the whole command since ``started``."""
+    import time
+
+    line = "timings (s): " + ", ".join(f"{key} {value:.3f}" for key, value in recorded.items())
+    if after:
+        line += "; after the results: " + ", ".join(f"{key} {value:.3f}" for key, value in after.items())
+    return line + f"; in all {time.perf_counter() - started:.3f}"
 
 
 def figure_grid(dataset):

@@ -119,7 +119,7 @@ def fit_and_report(args) -> int:
         "points.csv": _cli.table_file(points_table(fitting, result, sensitivity, dataset)),
         "curves.csv": _cli.table_file(curves_table(sensitivity.curves, bands, paper, result.per)),
     }, FIGURES, announce=args.no_plot)
-    timings["tables"] = time.perf_counter() - computed
+    after = {"tables": time.perf_counter() - computed}
 
     written = list(RESULTS)
     if not args.no_plot:
@@ -132,15 +132,16 @@ def fit_and_report(args) -> int:
         }
         shown = _cli.draw_figures("fit_bagnold.py", figures, args.out, (args.out / "fit.json", summary))
         written += shown
-        timings["plot"] = time.perf_counter() - drawn
-    timings["total"] = time.perf_counter() - _started
+        after["plot"] = time.perf_counter() - drawn
 
     synthetic = "  [SYNTHETIC - not measurements]" if dataset.synthetic else ""
     print(f"data: {args.data} ({len(dataset)} points){synthetic}")
     print(result.report(synthetic=dataset.synthetic))
-    print("timings (s): " + ", ".join(f"{key} {value:.3f}" for key, value in timings.items()))
+    print(_cli.timings_line(timings, after, _started))
     for warning in caught:
         print(f"WARNING: {warning.message}", file=sys.stderr)
+    for line in _bands_past_zero(bands):
+        print(f"WARNING: {line}", file=sys.stderr)
     print(f"wrote {', '.join(written)} to {args.out}")
     if status != _cli.RESULT:
         print(f"fit_bagnold.py: no result to trust ({result.message}); likely cause: {result.cause}",
@@ -160,6 +161,23 @@ def _shown(fitting, result, grid):
     ends = fitting.curves(result.search.problem, result.values, [0.0, 1e300])[0]
     limits = {"e = 0": float(ends.mu[0]), "e = \u03b5 (fit)": float(ends.mu[1])}
     return sensitivity, paper, limits, bands
+
+
+def _bands_past_zero(bands) -> list:
+    """A line for each curve whose 95 % band (the delta method's, first order) reaches below mu = 0, which no
+    parameters give: there the curve is far from linear in them (eps a hair below 1, say), and its band says
+    nothing; the profile-likelihood intervals are not linear, and hold."""
+    import numpy as np
+
+    lines = []
+    for band in bands:
+        below = np.flatnonzero(band.band()[0] < 0)
+        if below.size:
+            labels = "".join(f", {name} {label}" for name, label in band.labels.items())
+            lines.append(f"the 95 % band of the curve at nu = {band.nu[0]:g}{labels} reaches below mu = 0 from "
+                         f"N = {band.N[below[0]]:.3g}: the delta method's first order fails there; read the "
+                         "parameters' profile-likelihood intervals instead")
+    return lines
 
 
 def _paper_curves(fitting, problem, grid):

@@ -13,6 +13,7 @@ import pathlib
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from tests.support import commands
@@ -44,6 +45,27 @@ def test_default_run_writes_everything(default_run):
     assert not list(out.glob(".*.part*")), "a temporary file was left behind"
     assert (out / "notes.txt").read_text() == "the user's own file\n", "a file of the user's was touched"
     assert "SYNTHETIC" in completed.stdout
+    # The printed timings are fit.json's, then what came after it was written, then the whole command.
+    timings = json.loads((out / "fit.json").read_text())["timings"]
+    line = next(line for line in completed.stdout.splitlines() if line.startswith("timings (s): "))
+    assert line.startswith("timings (s): " + ", ".join(f"{key} {value:.3f}" for key, value in timings.items())
+                           + "; after the results: tables ")
+    assert ", plot " in line and "; in all " in line and not {"tables", "plot"} & set(timings)
+
+
+def test_a_band_that_reaches_below_zero_is_named_with_where_it_does():
+    """mu > 0 for every parameter: a first-order band below 0 (eps a hair below 1) is the delta method failing."""
+    import types
+
+    fit_bagnold = commands.script("fit_bagnold")
+
+    def curve(nu, low, labels=None):
+        N = np.array([1e2, 1e3, 1e4])
+        return types.SimpleNamespace(nu=np.full(3, nu), N=N, labels=labels or {},
+                                     band=lambda: (np.asarray(low), np.asarray(low) + 1))
+    lines = fit_bagnold._bands_past_zero([curve(0.4, [0.3, 0.1, 0.05]), curve(0.5, [0.2, -1e-3, -0.1], {"a": "Öl"})])
+    assert lines == ["the 95 % band of the curve at nu = 0.5, a Öl reaches below mu = 0 from N = 1e+03: the delta "
+                     "method's first order fails there; read the parameters' profile-likelihood intervals instead"]
 
 
 def test_json_schema(default_run):
@@ -224,8 +246,9 @@ def test_a_bad_file_exits_2_from_the_shell_too(tmp_path):
         (["--optimizer", "sgd"], "invalid choice: 'sgd'"),
         (["--start", "0.9"], "--start must be two numbers"),
         (["--start", "x,y"], "--start must be two numbers"),
-        (["--start", "1.5,5"], "eps = 1.5 is outside its valid range (0, 1]"),
-        (["--start", "0.9,-2"], "a = -2 is outside its valid range (0, inf)"),
+        (["--start", "1.5,5"], "invalid start: eps = 1.5 must lie inside (0, 1) to start a fit"),
+        (["--start", "1,5"], "invalid start: eps = 1 must lie inside (0, 1) to start a fit"),
+        (["--start", "0.9,-2"], "invalid start: a = -2 must lie inside (0, inf) to start a fit"),
         (["--nu-max", "1.5"], "nu_max = 1.5 is outside its valid range (0, 1]"),
         (["--bogus"], "unrecognized arguments: --bogus"),
         (["--fix", "eps"], "--fix takes NAME=VALUE"),
@@ -255,6 +278,18 @@ def test_out_must_be_a_folder(tmp_path):
     completed = run(["--no-plot", "--out", str(target)])
     assert completed.returncode == 2 and "not a folder" in completed.stderr
     assert target.read_text() == "keep me"
+
+
+@pytest.mark.parametrize("name, result", [("fit_bagnold", "fit.json"), ("compare_models", "comparison.json"),
+                                          ("sample_bagnold", "posterior.json")])
+def test_a_folder_named_as_a_result_file_is_bad_input_before_any_work(tmp_path, name, result):
+    """No file could take its place: found after the whole computation, that would pass for a bug of granjax."""
+    out = tmp_path / "out"
+    (out / result).mkdir(parents=True)
+    completed = commands.in_process(name, ["--out", out])
+    assert completed.returncode == 2, completed.stderr
+    assert f"--out {out} holds a folder named {result}, a file this command writes there" in completed.stderr
+    assert completed.stdout == "" and (out / result).is_dir()
 
 
 @pytest.mark.parametrize("name, figures", [("fit_bagnold", ["figure2.png", "convergence.png", "sensitivities.png"]),

@@ -17,6 +17,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from .._domain import format_value
+from .._domain import shown as shown_value
 from ._style import (BAND_Z, DPI, LEGEND_ENTRIES, PNG, N_axis, Symbols, canvas, data_points, data_title, legend,
                      logarithmic, mark_synthetic, mu_range, residual_panel, shade_regimes, short, shown, symbol,
                      thinned, title_lines, untrusted, with_fallback_fonts)
@@ -92,10 +93,13 @@ def _curve_marks(curve, data, per, symbols, k):
 
 def _fitted_values(result):
     """The legend title's lines of fitted values: every value while few, else the shared ones and a count."""
-    values = [*(f"{symbol(name)} = {value:.4g}" for name, value in result.values.items()),
+    # As many digits as the standard error needs: 1 - 8e-11 +/- 2e-10 is not 1.
+    std = result.std or {}
+    values = [*(f"{symbol(name)} = {shown_value(value, std.get(name), least=4)}" for name, value in result.values.items()),
               *(f"{symbol(name)} = {format_value(value)} (fixed)" for name, value in result.fixed.items())]
     if len(values) > SHOWN_VALUES:
-        values = [*(f"{symbol(name)} = {value:.4g}" for name, value in result.values.items() if "[" not in name),
+        values = [*(f"{symbol(name)} = {shown_value(value, std.get(name), least=4)}" for name, value in result.values.items()
+                    if "[" not in name),
                   *(f"{symbol(name)} = {format_value(value)} (fixed)" for name, value in result.fixed.items()),
                   *(f"{symbol(name)}: {sum(key.startswith(name + '[') for key in result.values)} values, one per "
                     f"label of {column} (fit.json)" for name, column in result.per.items())]
@@ -162,13 +166,18 @@ def figure2(data, result, sensitivity, path, paper=(), limits=None, bands=()) ->
         handles, labels = symbols.fluid_keys(beside=len(others))
     handles += [handle for handle, _ in others]
     labels += [label for _, label in others]
+    # Where the two limits lie close (eps near 0: mu(eps) near mu(0)), the curves run along both at the left.
+    close = bool(limits) and max(limits.values()) - min(limits.values()) < 0.1 * max(limits.values())
     for (text, value), style in zip(limits.items(), LIMIT_STYLES):
         axis.axhline(value, color="0.45", ls=style, lw=0.9, zorder=1)
         # Named on the line where no curve runs along it (the curves leave the upper limit for the lower as N
-        # grows): the upper at the right, the lower at the left; the legend's room is left to the fluids.
+        # grows): the upper at the right, the lower at the left; the legend's room is left to the fluids. Limits
+        # close together are both named at the right, the upper above its line and the lower below its own.
         upper = value >= max(limits.values())
-        axis.text(0.99 if upper else 0.01, value, f"{text}, Eq. (6)", transform=axis.get_yaxis_transform(),
-                  ha="right" if upper else "left", va="bottom", color="0.35", fontsize=7, parse_math=False, zorder=1)
+        right, above = upper or close, upper or not close
+        axis.annotate(f"{text}, Eq. (6)", (0.99 if right else 0.01, value), xycoords=axis.get_yaxis_transform(),
+                      xytext=(0, 1.5 if above else -3), textcoords="offset points", ha="right" if right else "left",
+                      va="bottom" if above else "top", color="0.35", fontsize=7, parse_math=False, zorder=1)
     shade_regimes(axis)
     axis.set_ylabel(r"stress ratio $\mu = s/p$")
     mu_range(axis, data)

@@ -293,6 +293,9 @@ def residual_panel(axis, data, residuals, symbols, absolute, model=r"\mu_\mathrm
     if absolute:
         for level in (-2, 2):
             axis.axhline(level, color="0.4", lw=0.8, ls=":")
+        # The +-2 lines inside the frame, not on it, where every residual is smaller.
+        low, high = axis.get_ylim()
+        axis.set_ylim(min(low, -2.5), max(high, 2.5))
     axis.set_ylabel(f"$(\\mu - {model})/\\sigma$\ndotted: $\\pm 2$" if absolute else f"$\\mu - {model}$", fontsize=8)
 
 
