@@ -185,17 +185,35 @@ def sample_and_report(args) -> int:
     print(_cli.timings_line(timings, after, _started))
     for warning in caught:
         print(f"WARNING (profile likelihood): {warning.message}", file=sys.stderr)
+    cut = outside_priors(result, profile)
+    for line in cut:
+        print(f"WARNING: {line}", file=sys.stderr)
     print(f"wrote {', '.join(written)} to {args.out}")
     if status != _cli.RESULT:
         # A doubt on the data's units is the likelier cause, where the chains fail too; the profile likelihood's fit,
-        # on the same data, names it.
+        # on the same data, names it; so does a prior that cuts the posterior off short of the fit.
         doubt = [f"the data look mis-scaled: {'; '.join(dataset.doubts)}"] * bool(dataset.doubts)
         reason = "; ".join(([] if mixed else [result.status.message]) + doubt)
-        cause = profile.cause if dataset.doubts else result.status.cause
+        cause = profile.cause if dataset.doubts else cut[0] if cut else result.status.cause
         print(f"sample_bagnold.py: no result to trust ({reason}); likely cause: {cause}", file=sys.stderr)
     if not args.no_plot and not set(FIGURES) <= set(written):
         return _cli.BUG
     return status
+
+
+def outside_priors(result, profile) -> list:
+    """A line for each parameter whose profile-likelihood optimum lies outside its prior's support: there the prior
+    cuts the posterior off short of where the data put it, and the draws pile up against its bound."""
+    lines = []
+    for name, prior in result.priors.items():
+        low, high = prior.support
+        value = profile.values.get(name)
+        if value is not None and not low <= value <= high:
+            base = name.partition("[")[0]
+            lines.append(f"the fit's {name} = {value:.6g} lies outside the support [{low:g}, {high:g}] of its prior "
+                         f"{prior.describe()}: the posterior is cut off at that bound; sample with a prior that holds "
+                         f"it (granjax.posterior.sample(..., priors={{'{base}': granjax.posterior.LogUniform(...)}}))")
+    return lines
 
 
 def _statistics(result):

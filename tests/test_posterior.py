@@ -395,6 +395,17 @@ def test_bad_settings_exit_2_with_one_line_and_write_nothing(tmp_path, arguments
     assert len(completed.stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
 
 
+def test_a_fit_outside_the_prior_is_named_as_what_cuts_the_posterior_off():
+    """Data made at a = 3000 put the fit there, beyond the default prior's a <= 1000: the draws pile up at 1000."""
+    sample_bagnold = commands.script("sample_bagnold")
+    priors = {"eps": posterior.Uniform(0.0, 1.0), "a": posterior.LogUniform(1e-3, 1e3)}
+    result = types.SimpleNamespace(priors=priors)
+    assert sample_bagnold.outside_priors(result, types.SimpleNamespace(values={"eps": 0.95, "a": 5.0})) == []
+    (line,) = sample_bagnold.outside_priors(result, types.SimpleNamespace(values={"eps": 0.949, "a": 2978.4}))
+    assert line.startswith("the fit's a = 2978.4 lies outside the support [0.001, 1000] of its prior "
+                           "{'distribution': 'log-uniform', 'low': 0.001, 'high': 1000.0}: the posterior is cut off")
+
+
 def test_missing_mu_err_exits_2_with_one_line(tmp_path):
     csv = tmp_path / "no_errors.csv"
     write_csv(csv, 0.95, 5.0, (0.4,), with_errors=False)
