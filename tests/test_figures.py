@@ -204,6 +204,24 @@ def test_the_corner_plot_draws_a_parameter_that_spans_decades_on_a_log_axis(draw
     assert [scale for _, scale in scales] == ["linear", "log"]
 
 
+def test_the_corner_plot_shades_an_interval_open_at_both_ends_over_the_whole_panel(drawn, tmp_path):
+    """a's [None, None] (the data leave it free) is as wide as its range, as eps's [None, 1] is to its edge."""
+    rng = np.random.default_rng(3)
+    draws = np.column_stack([rng.uniform(0.5, 0.99, 2000), rng.uniform(1.0, 5.0, 2000)])
+    open_ends = {"68.27%": (None, None), "95%": (None, None)}
+    plot.corner(["eps", "a"], draws, tmp_path / "corner.png", intervals={"eps": {"68.27%": (None, 1.0)},
+                                                                          "a": open_ends})
+    diagonal = [axis for axis in drawn[-1].axes if axis.axison and not axis.get_yticks().size]
+    shaded = [[patch for patch in axis.patches if patch.get_facecolor()[:3] == pytest.approx((1.0, 0.498, 0.055),
+                                                                                              abs=1e-2)]
+              for axis in diagonal]
+    assert [len(spans) for spans in shaded] == [1, 2], "eps's one level, a's two, each drawn"
+    for span in shaded[1]:
+        x0, x1 = (span.get_x(), span.get_x() + span.get_width()) if hasattr(span, "get_x") else \
+            (np.min(span.get_xy()[:, 0]), np.max(span.get_xy()[:, 0]))
+        assert (x0, x1) == pytest.approx(diagonal[1].get_xlim())
+
+
 @pytest.mark.parametrize("width", [3e-6, 3e-12])
 def test_the_corner_plot_labels_eps_near_1_in_full_and_clear_of_its_axis_label(drawn, tmp_path, width):
     """Draws of eps within a few 1e-6 (or 1e-12) of the elastic limit: matplotlib would label the axis by an offset

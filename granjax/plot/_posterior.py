@@ -141,8 +141,10 @@ def corner(names, draws, path, intervals=None, estimate=None, synthetic=False, t
                 # The median and the optimum often coincide: red dashes on top of a broader black line show both.
                 axis.axvline(median, color="C3", ls=(0, (3, 2)), lw=1.3, zorder=5)
                 for level, alpha in INTERVAL_SHADES.items():
-                    low, high = (intervals or {}).get(names[j], {}).get(level, (None, None))
-                    if low is not None or high is not None:
+                    ends = (intervals or {}).get(names[j], {}).get(level)
+                    # Both ends open (None, None) is an interval over the whole range; no entry is none drawn.
+                    if ends is not None:
+                        low, high = ends
                         axis.axvspan(ranges[j][0] if low is None else low, ranges[j][1] if high is None else high,
                                      color="C1", alpha=alpha, lw=0, zorder=0)
                 if estimate and names[j] in estimate:
