@@ -395,6 +395,21 @@ def test_bad_settings_exit_2_with_one_line_and_write_nothing(tmp_path, arguments
     assert len(completed.stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
 
 
+def test_the_chains_start_inside_a_prior_that_lies_beyond_the_fits_scan_ranges():
+    """A prior with mass in the range but none in the scan's (a in [2000, 3000], or below 1e-4) is a valid prior:
+    the chains start where it has its mass, each at a finite density."""
+    from granjax.posterior import _sample
+
+    problem = fit.Problem(data.load(BUNDLED))
+    for prior, (low, high) in ((posterior.LogUniform(2000.0, 3000.0), (2000.0, 3000.0)),
+                               (posterior.Uniform(-5.0, 1e-4), (0.0, 1e-4))):
+        density = posterior.log_density(problem, {"a": prior})
+        starts = _sample._starts(density, 4, np.random.default_rng(0))
+        assert np.all(np.isfinite(density.on_host(starts)))
+        a = np.array([problem.natural(z)[1] for z in starts])
+        assert np.all((low < a) & (a <= high)), a
+
+
 def test_a_fit_outside_the_prior_is_named_as_what_cuts_the_posterior_off():
     """Data made at a = 3000 put the fit there, beyond the default prior's a <= 1000: the draws pile up at 1000."""
     sample_bagnold = commands.script("sample_bagnold")

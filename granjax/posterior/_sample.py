@@ -103,19 +103,30 @@ def _settings(samples, chains, warmup, seed):
 
 
 def _starts(density, chains, rng):
-    """One start per chain: the highest density in its share of random points over the fit's scan ranges.
+    """One start per chain: the highest density in its share of random points over the fit's scan ranges, each
+    cut to its prior's support (or, where the two do not meet, over that support alone).
 
     Shares rather than the overall best few, so that the chains start apart and split R-hat can
     tell when they do not meet.
     """
-    low, high = np.array(density.problem.scan_ranges()).T
+    low, high = np.array(density.problem.scan_ranges(), np.float64).T
+    for j, (prior, transform) in enumerate(zip(density.priors, density.problem.transforms)):
+        # The prior's support within the parameter's range, in z; an open end is the scan's width beyond the other.
+        support = np.array([max(prior.support[0], transform.low), min(prior.support[1], transform.high)])
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            first, last = (float(x) for x in transform.to_unconstrained(support))
+        width = high[j] - low[j]
+        first = first if np.isfinite(first) else (last - width if np.isfinite(last) else low[j])
+        last = last if np.isfinite(last) else (first + width if np.isfinite(first) else high[j])
+        low[j], high[j] = (max(low[j], first), min(high[j], last)) if max(low[j], first) < min(high[j], last) \
+            else (first, last)
     candidates = low + (high - low) * rng.random((max(STARTS_SCANNED, chains), len(low)))
     value = density.on_host(candidates)
     shares = np.array_split(rng.permutation(len(candidates)), chains)
     best = [share[np.argmax(value[share])] for share in shares]
     if not np.all(np.isfinite(value[best])):
         raise PosteriorError("the posterior density is not finite at any candidate start in a share of the scan "
-                             "ranges: does the prior exclude the parameters' scan ranges?")
+                             "ranges cut to the priors' supports: is a prior's support inside the parameter's range?")
     return candidates[best]
 
 
