@@ -13,9 +13,9 @@ unless --no-plot, comparison.png (the data with every model's curves, and the re
 --out are left alone. A table goes to stdout.
 
 The best model is the one of lowest AICc (AIC + 2K(K+1)/(n-K-1), with AIC = chi^2 + 2K, K = k
-given mu_err, and n ln(chi^2/n) + 2K, K = k + 1 counting sigma, with unit weights, as in fit.json) among the fits with an
-optimum (converged, or converged on a physical bound such as eps = 1); a model within
-dAICc < 2 of it cannot be told apart from it, and the table says so; a model not ranked is
+given mu_err, and n ln(chi^2/n) + 2K, K = k + 1 counting sigma, with unit weights, as in
+fit.json) among the fits with an optimum (converged, or converged on a physical bound such as
+eps = 1); a model within dAICc < 2 of it cannot be told apart from it, and the table says so; a model not ranked is
 named in the verdict with its reason. Nested pairs (a law shared against the same
 law per label) get a likelihood-ratio test.
 

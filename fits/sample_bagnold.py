@@ -173,7 +173,7 @@ def sample_and_report(args) -> int:
             "corner.png": lambda plot, path: plot.corner(result.names, result.flat, path, intervals=profile.intervals,
                                                          estimate=profile.values, title=title, data=dataset),
             "predictive.png": lambda plot, path: plot.predictive(
-                dataset, bands, path, residuals=posterior.residuals(result, plot.shown(len(dataset.N))),
+                dataset, bands, path, residuals=posterior.residuals(result, plot.drawn(len(dataset.N))),
                 title=f"Fig. 2 with the posterior median and {100 * BAND:g} % band of mu(N)"),
         }, args.out, (args.out / "posterior.json", record))
     after = {"plot": time.perf_counter() - computed} if not args.no_plot else {}

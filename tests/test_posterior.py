@@ -150,9 +150,9 @@ def test_predictive_bands_are_the_quantiles_of_the_model_over_the_draws(cases):
         assert np.any(band.high - band.low > 1e-3)  # the band has width where the curve depends on the parameters
     for arguments, message in (((np.ones((1, 2)),), "predictive: N must be a 1-D grid of numbers; got shape (1, 2)"),
                                (([],), "predictive: N must be a 1-D grid of numbers; got shape (0,)"),
-                               (([1.0, -1.0],), "predictive: N = -1 is outside its range [0, inf)"),
-                               ((N, [(0.9, {})]), "predictive: groups: nu = 0.9 is outside its range (0, nu_max = "
-                                                  "0.74)"),
+                               (([1.0, -1.0],), "predictive: N = -1 at index 1 is outside its valid range [0, inf)"),
+                               ((N, [(0.9, {})]), "predictive: groups: nu = 0.9 is outside its valid range (0, "
+                                                  "nu_max = 0.74)"),
                                ((N, [(0.5, {"a": "water"})]), "predictive: groups: a is not fitted per label "
                                                               "(per-label parameters: none)")):
         with pytest.raises(posterior.PosteriorError, match=re.escape(message)):

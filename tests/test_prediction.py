@@ -122,10 +122,11 @@ def test_a_prediction_or_a_profile_of_the_wrong_shape_name_or_range_says_so(fits
             fit.prediction(shared, N, nu)
     np.testing.assert_array_equal(fit.prediction(shared, 1e3, 0.4).mu, fit.prediction(shared, [1e3], [0.4]).mu)
     # Outside the ranges the model is NaN: a number, never; the message gives the range and the first value outside.
-    for N, nu, message in (([], 0.4, "N holds no values"), ([1e3, -1.0, -2.0], 0.4, "N = -1 (and 1 more) is outside "
-                                                                                      "its range [0, inf)"),
-                           ([np.inf], 0.4, "N = inf is outside its range [0, inf)"),
-                           ([1e3], shared.nu_max, f"nu = {shared.nu_max:g} is outside its range (0, nu_max = "
+    for N, nu, message in (([], 0.4, "N holds no values"),
+                           ([1e3, -1.0, -2.0], 0.4, "N = -1 at index 1 is outside its valid range [0, inf) (2 of 3 "
+                                                    "values)"),
+                           ([np.inf], 0.4, "N = inf at index 0 is outside its valid range [0, inf)"),
+                           ([1e3], shared.nu_max, f"nu = {shared.nu_max:g} is outside its valid range (0, nu_max = "
                                                   f"{shared.nu_max:g})")):
         with pytest.raises(fit.FitError, match=re.escape(f"prediction: {message}")):
             fit.prediction(shared, N, nu)

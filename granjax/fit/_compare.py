@@ -95,8 +95,9 @@ class Comparison:
             "left_out": dict(self.left_out),
             "verdict": self.verdict,
             "criterion": "AICc = AIC + 2K(K+1)/(n-K-1), with AIC = chi2 + 2K, K = k (absolute sigma, mu_err) or "
-                         "n ln(chi2/n) + 2K, K = k + 1 counting sigma (unit weights); lowest among the fits with a result to trust (converged and "
-                         "identifiable, or converged on a physical bound, on data with no unit in doubt)",
+                         "n ln(chi2/n) + 2K, K = k + 1 counting sigma (unit weights); lowest among the fits with a "
+                         "result to trust (converged and identifiable, or converged on a physical bound, on data with "
+                         "no unit in doubt)",
             "likelihood_ratio_tests": [dataclasses.asdict(test) for test in self.tests],
         })
 

@@ -54,8 +54,8 @@ def fit(data, optimizer: str = "lbfgs", start=None, max_iterations: int | None =
     - ``max_iterations``: default `granjax.fit.MAX_ITERATIONS` of the optimizer.
     - ``tolerance``: the convergence test, in standard errors.
     - ``intervals``: compute the profile-likelihood intervals.
-    - ``model``, ``fix``, ``per``: the closure (a `Model`, or its name in `MODELS`), parameters held fixed {name: value}, and
-      parameters fitted per label {name: column} (see `granjax.fit.Problem`).
+    - ``model``, ``fix``, ``per``: the closure (a `Model`, or its name in `MODELS`), parameters held fixed
+      {name: value}, and parameters fitted per label {name: column} (see `granjax.fit.Problem`).
     - ``columns``, ``units``, ``ignore``: for data from a file or a data frame, as `granjax.data.load`
       takes them.
 

@@ -17,7 +17,7 @@ import dataclasses
 
 import numpy as np
 
-from .._domain import DOMAINS, format_value
+from .._domain import check_parameters
 from ._errors import FitError
 from ._sensitivity import Curve, along
 from ._statistics import NORMAL_95
@@ -75,15 +75,12 @@ def prediction(result, N, nu, labels=None) -> Prediction:
         raise FitError(f"prediction: N must be a number or a 1-D array, and nu a number or an array of N's shape; got "
                        f"N of shape {N.shape} and nu of shape {nu_given.shape} (N.ravel() makes a 1-D array)")
     N = np.atleast_1d(N)
-    bounds = {"nu_max": result.nu_max}
-    for name, values in (("N", N), ("nu", nu_given)):
-        if values.size == 0:
-            raise FitError(f"prediction: {name} holds no values")
-        outside = np.ravel(~DOMAINS[name].contains(values, bounds))
-        if outside.any():
-            more = f" (and {outside.sum() - 1} more)" if outside.sum() > 1 else ""
-            raise FitError(f"prediction: {name} = {format_value(np.ravel(values)[outside][0])}{more} is outside its "
-                           f"range {DOMAINS[name].describe(bounds)}")
+    if N.size == 0:
+        raise FitError("prediction: N holds no values")
+    try:
+        check_parameters(N=N, nu=nu_given, nu_max=result.nu_max)
+    except ValueError as error:
+        raise FitError(f"prediction: {error}") from None
     z = problem.unconstrained([result.values[name] for name in problem.names])
     mu, dmu_dz = along(problem, z[None], N, nu, labels)
     nu = np.broadcast_to(np.asarray(nu, np.float64), N.shape).copy()

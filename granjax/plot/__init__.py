@@ -13,7 +13,7 @@ display and changes no global matplotlib state. What every figure shares lives i
 
 from ._fit import comparison, convergence, figure2, sensitivities
 from ._posterior import corner, predictive
-from ._style import BAND_Z, shown
+from ._style import BAND_Z
+from ._style import shown as drawn
 
-__all__ = ["BAND_Z", "comparison", "convergence", "corner", "figure2", "predictive", "sensitivities",
-           "shown"]
+__all__ = ["BAND_Z", "comparison", "convergence", "corner", "drawn", "figure2", "predictive", "sensitivities"]

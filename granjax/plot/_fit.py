@@ -95,11 +95,11 @@ def _fitted_values(result):
     """The legend title's lines of fitted values: every value while few, else the shared ones and a count."""
     # As many digits as the standard error needs: 1 - 8e-11 +/- 2e-10 is not 1.
     std = result.std or {}
-    values = [*(f"{symbol(name)} = {shown_value(value, std.get(name), least=4)}" for name, value in result.values.items()),
+    fitted = {name: shown_value(value, std.get(name), least=4) for name, value in result.values.items()}
+    values = [*(f"{symbol(name)} = {value}" for name, value in fitted.items()),
               *(f"{symbol(name)} = {format_value(value)} (fixed)" for name, value in result.fixed.items())]
     if len(values) > SHOWN_VALUES:
-        values = [*(f"{symbol(name)} = {shown_value(value, std.get(name), least=4)}" for name, value in result.values.items()
-                    if "[" not in name),
+        values = [*(f"{symbol(name)} = {value}" for name, value in fitted.items() if "[" not in name),
                   *(f"{symbol(name)} = {format_value(value)} (fixed)" for name, value in result.fixed.items()),
                   *(f"{symbol(name)}: {sum(key.startswith(name + '[') for key in result.values)} values, one per "
                     f"label of {column} (fit.json)" for name, column in result.per.items())]

@@ -12,7 +12,7 @@ import dataclasses
 
 import numpy as np
 
-from .._domain import DOMAINS, format_value
+from .._domain import check_parameters
 from ..fit._sensitivity import along, label_groups
 from ._prior import PosteriorError
 
@@ -60,17 +60,17 @@ def predictive(posterior, N, groups=None, level: float = 0.9, draws: int = DRAWS
     problem = posterior.problem
     Z = _spread(posterior, draws)
     N = np.asarray(N, np.float64)
-    bounds = {"nu_max": problem.nu_max}
     if N.ndim != 1 or N.size == 0:
         raise PosteriorError(f"predictive: N must be a 1-D grid of numbers; got shape {N.shape}")
-    outside = ~DOMAINS["N"].contains(N)
-    if outside.any():
-        raise PosteriorError(f"predictive: N = {format_value(N[outside][0])} is outside its range "
-                             f"{DOMAINS['N'].describe()}")
-    for nu, labels in ([] if groups is None else groups):
-        if not DOMAINS["nu"].contains(float(nu), bounds):
-            raise PosteriorError(f"predictive: groups: nu = {format_value(nu)} is outside its range "
-                                 f"{DOMAINS['nu'].describe(bounds)}")
+    try:
+        check_parameters(N=N)
+    except ValueError as error:
+        raise PosteriorError(f"predictive: {error}") from None
+    for nu, labels in groups or []:
+        try:
+            check_parameters(nu=nu, nu_max=problem.nu_max)
+        except ValueError as error:
+            raise PosteriorError(f"predictive: groups: {error}") from None
         unknown = sorted(set(labels) - set(problem.per))
         if unknown:
             raise PosteriorError(f"predictive: groups: {', '.join(unknown)} is not fitted per label (per-label "
