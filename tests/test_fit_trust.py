@@ -417,6 +417,18 @@ def test_a_one_series_optimum_on_a_kink_is_converged_with_intervals_that_match_b
         assert max(result[name] - low, high - result[name]) <= result.std[name], (name, low, high, result.std)
 
 
+def test_the_papers_law_as_a_closure_model_finds_the_same_optimum_on_a_kink():
+    """closure_model("barnocki-davis") is Eq. 9 again: on the set above, whose optimum holds a point at its onset,
+    it knows the onset too, so the active set converges on the kink where it would stall beside it."""
+    dataset, _ = _drawn(random_sets.one_series, 2, 20)
+    paper, closure = (quiet_fit(dataset, model=model, intervals=False)
+                      for model in (fit.BARNOCKI_DAVIS, fit.closure_model("barnocki-davis")))
+    assert closure.trusted and any("kink" in note for note in closure.notes), (closure.problems, closure.notes)
+    assert closure.chi2 == pytest.approx(paper.chi2, rel=1e-12)
+    for name in paper.names:
+        assert closure[name] == pytest.approx(paper[name], rel=1e-9)
+
+
 def test_a_smooth_minimum_near_a_kink_is_not_called_one():
     """Set 1 of seed 2026 has its optimum near a kink, on a smooth minimum 0.17 in z (two standard errors) from
     the nearest onset: no note of a kink, and no one-sided Jacobian."""

@@ -152,7 +152,8 @@ def closure_model(law, correlation_length=None, parameters=(), name=None) -> Mod
 
     eps is always a parameter; so is a, where the law or the correlation length takes it
     without a default. A parameter with a default (one that ``functools.partial`` binds by
-    keyword) keeps it, unless a ModelParameter is given for it. The model has no onset (chi^2's kinks are only known for Eq. 9's clamp).
+    keyword) keeps it, unless a ModelParameter is given for it. The model has an onset (chi^2's kinks) only for the
+    paper's law with L = d, Eq. 9's clamp.
 
     **Raises:** `FitError` for a parameter missing, unused or given twice.
     """
@@ -182,7 +183,10 @@ def closure_model(law, correlation_length=None, parameters=(), name=None) -> Mod
     if name is None:
         name = law_object.name + ("" if correlation_length is None else
                                   f"+{function_label(correlation_length)}")
-    return Model(name, ordered, ClosureStressRatio(law, correlation_length, takes_a))
+    # The paper's law with L = d is Eq. 9 itself: its onset N0 is known, and with it chi^2's kinks.
+    paper = law_object is restitution_law("barnocki-davis") and correlation_length is None
+    return Model(name, ordered, ClosureStressRatio(law, correlation_length, takes_a),
+                 _barnocki_davis_onset if paper else None)
 
 
 EXPONENTIAL = closure_model("exponential")
