@@ -1,14 +1,15 @@
 """Sample the posterior of eps and a of Berzi's kinetic theory given stress ratio against Bagnold number.
 
     python fits/sample_bagnold.py [--data CSV] [--column NAME=HEADER] [--out DIR] [--samples N] [--chains K] [--seed S]
-                                  [--warmup W] [--target-acceptance 0.8] [--law barnocki-davis|exponential]
-                                  [--fix NAME=VALUE]
+                                  [--warmup W] [--target-acceptance 0.8] [--prior NAME=DISTRIBUTION:P1,P2]
+                                  [--law barnocki-davis|exponential] [--fix NAME=VALUE]
                                   [--per NAME=COLUMN] [--nu-max 0.74] [--no-plot] [--no-cache] [--version]
 
 Reads a data set with mu_err (default: the bundled SYNTHETIC set data/synthetic_bagnold.csv),
 draws from the posterior of the model's parameters by NUTS (K chains under vmap, Stan's window
 adaptation; granjax.posterior), with the default prior eps uniform on (0, 1) and ln a uniform
-on [ln 1e-3, ln 1e3], and fits the same problem by granjax.fit for the profile-likelihood
+on [ln 1e-3, ln 1e3] (--prior replaces a parameter's: uniform:LOW,HIGH, log-uniform:LOW,HIGH or
+normal:MEAN,STD, e.g. --prior a=log-uniform:1,1e4), and fits the same problem by granjax.fit for the profile-likelihood
 intervals to set beside it. Writes to --out (default fits/results/): posterior.json, draws.npz
 (one (chains, draws) array per parameter, and the sampler's statistics), posterior.nc (for
 arviz.from_netcdf), and unless --no-plot corner.png (the joint and marginal
@@ -64,9 +65,55 @@ def parse_arguments(argv):
     parser.add_argument("--target-acceptance", type=_fraction, default=0.8,
                         help="the step size adaptation's target mean acceptance, in (0, 1) (default 0.8); 0.9 to "
                              "0.95 where divergent transitions are reported")
+    parser.add_argument("--prior", action="append", default=[], type=_prior, metavar="NAME=DISTRIBUTION:P1,P2",
+                        help="the prior of a parameter (a model parameter such as a, or one label's copy such as "
+                             "a[water]): uniform:LOW,HIGH, log-uniform:LOW,HIGH or normal:MEAN,STD, e.g. --prior "
+                             "a=log-uniform:1,1e4 (repeatable; the others keep the default)")
     _cli.add_model_options(parser)
     _cli.add_run_options(parser)
     return parser.parse_args(argv)
+
+
+PRIORS = {"uniform": "Uniform", "log-uniform": "LogUniform", "normal": "Normal"}
+"""--prior's distributions: their names in posterior.json's "prior" record, and their classes in granjax.posterior."""
+
+
+def _prior(text):
+    """NAME=DISTRIBUTION:P1,P2 -> (name, distribution, (p1, p2)); the distribution is made once granjax is imported."""
+    example = "e.g. --prior a=log-uniform:1,1e4"
+    name, equals, spec = text.partition("=")
+    distribution, colon, numbers = spec.partition(":")
+    if not (equals and colon and name.strip()):
+        raise argparse.ArgumentTypeError(f"--prior takes NAME=DISTRIBUTION:P1,P2, {example}; not {text!r}")
+    distribution = distribution.strip().lower()
+    if distribution not in PRIORS:
+        raise argparse.ArgumentTypeError(f"--prior {text}: unknown distribution {distribution!r}; give one of "
+                                         f"{', '.join(PRIORS)}")
+    try:
+        values = tuple(float(part) for part in numbers.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 2:
+        raise argparse.ArgumentTypeError(f"--prior {text}: {distribution} takes two numbers "
+                                         f"{'MEAN,STD' if distribution == 'normal' else 'LOW,HIGH'}, {example}")
+    return name.strip(), distribution, values
+
+
+def priors_from(posterior, problem, options) -> dict:
+    """{name: prior} of the --prior options, checked against the problem's free parameters (`UsageError`)."""
+    chosen = {}
+    for name, distribution, values in options:
+        if name in chosen:
+            raise _cli.UsageError(f"--prior {name} given twice")
+        try:
+            chosen[name] = getattr(posterior, PRIORS[distribution])(*values)
+        except posterior.PosteriorError as error:
+            raise _cli.UsageError(f"--prior {name}={distribution}:{values[0]:g},{values[1]:g}: {error}") from None
+    try:
+        posterior.resolve(problem, chosen)
+    except posterior.PosteriorError as error:
+        raise _cli.UsageError(f"--prior: {error}") from None
+    return chosen
 
 
 def _fraction(text):
@@ -126,6 +173,7 @@ def sample_and_report(args) -> int:
                               f"{', '.join(fitting.MODELS)}")
     options = _cli.model_options(args)
     problem = fitting.Problem(dataset, **options).require_free()
+    priors = priors_from(posterior, problem, args.prior)
     loaded = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
@@ -134,7 +182,7 @@ def sample_and_report(args) -> int:
     # The sampler compiles inside `sample`, after the fit, so that its progress line and timings["compile"] time
     # the compilation itself. It samples the problem as the user gave it: the fit's own holds a parameter that ends
     # on its physical bound (eps = 1) there, where the posterior keeps it free within its range.
-    result = posterior.sample(problem, samples=args.samples, chains=args.chains, warmup=args.warmup,
+    result = posterior.sample(problem, priors, samples=args.samples, chains=args.chains, warmup=args.warmup,
                               seed=args.seed, target_acceptance=args.target_acceptance, progress=True)
     sampled = time.perf_counter()
     bands = posterior.predictive(result, _cli.figure_grid(dataset), level=BAND)
@@ -212,7 +260,7 @@ def outside_priors(result, profile) -> list:
             base = name.partition("[")[0]
             lines.append(f"the fit's {name} = {value:.6g} lies outside the support [{low:g}, {high:g}] of its prior "
                          f"{prior.describe()}: the posterior is cut off at that bound; sample with a prior that holds "
-                         f"it (granjax.posterior.sample(..., priors={{'{base}': granjax.posterior.LogUniform(...)}}))")
+                         f"it (--prior {base}=log-uniform:LOW,HIGH)")
     return lines
 
 

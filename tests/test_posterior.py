@@ -315,11 +315,12 @@ def test_the_posterior_keeps_free_a_parameter_whose_fit_ends_on_its_bound(tmp_pa
     path = tmp_path / "elastic.csv"
     path.write_text("N,mu,nu,mu_err\n" + "".join(f"{n!r},{m!r},{v!r},{0.01 * m!r}\n"
                                                   for n, m, v in zip(N.tolist(), mu.tolist(), nu.tolist())))
-    completed = _run(["--data", path, "--fix", "a=5", "--samples", 20, "--warmup", 20, "--chains", 2, "--no-plot",
-                      "--out", tmp_path / "out"])
+    completed = _run(["--data", path, "--fix", "a=5", "--prior", "eps=uniform:0.5,1", "--samples", 20, "--warmup", 20,
+                      "--chains", 2, "--no-plot", "--out", tmp_path / "out"])
     assert completed.returncode in (0, 3), completed.stderr[-3000:]
     record = json.loads((tmp_path / "out" / "posterior.json").read_text())
     assert list(record["summary"]) == ["eps"] and record["profile_likelihood"]["bound"] == {"eps": 1.0}
+    assert record["prior"] == {"eps": {"distribution": "uniform", "low": 0.5, "high": 1.0}}
     assert 0 < record["summary"]["eps"]["q05"] <= record["summary"]["eps"]["q95"] <= 1
     # Printed with the digits its standard deviation needs: a posterior within 1e-7 of 1 is not "1, 1, 1".
     q05 = f"{record['summary']['eps']['q05']:.12g}"[:9]
@@ -388,6 +389,15 @@ def _check_saved_draws(out, record):
 @pytest.mark.parametrize("arguments, message", [
     (["--nu-max", "2"], "--nu-max: nu_max = 2 is outside its valid range (0, 1]"),
     (["--chains", "1"], "--chains must be an integer >= 2"),
+    (["--prior", "a=gamma:1,2"], "--prior a=gamma:1,2: unknown distribution 'gamma'; give one of uniform, "
+                                 "log-uniform, normal"),
+    (["--prior", "a=normal:5"], "--prior a=normal:5: normal takes two numbers MEAN,STD"),
+    (["--prior", "a"], "--prior takes NAME=DISTRIBUTION:P1,P2"),
+    (["--prior", "a=uniform:5,1"], "--prior a=uniform:5,1: Uniform needs finite low < high, not (5.0, 1.0)"),
+    (["--prior", "a=log-uniform:0,5"], "LogUniform needs 0 < low, not low = 0.0"),
+    (["--prior", "b=uniform:0,1"], "--prior: priors: b not a free parameter; the free parameters are eps, a"),
+    (["--prior", "a=uniform:-5,-1"], "--prior: priors: the prior of a on [-5, -1] has no mass inside the range"),
+    (["--prior", "a=uniform:0,9", "--prior", "a=uniform:1,9"], "--prior a given twice"),
 ])
 def test_bad_settings_exit_2_with_one_line_and_write_nothing(tmp_path, arguments, message):
     completed = _run([*arguments, "--out", str(tmp_path / "out"), "--no-plot"])
