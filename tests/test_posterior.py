@@ -12,7 +12,7 @@ sqrt(q (1 - q) / S)). Correlated draws count as their effective number: S = ESS,
 estimate for that parameter. ESS is estimated for the mean; in the tails of a skewed marginal the
 draws can be more correlated than in the bulk, and the ESS estimate is itself uncertain by ~10 %,
 so the tolerance is 5 standard errors (a 5 sigma miss has probability ~6e-7 per comparison if the
-sampler is right; 6 quantiles on 3 data sets make 18 comparisons, ~1e-5 for a false failure), plus
+sampler is right; 6 quantiles on 4 data sets make 24 comparisons, ~1.5e-5 for a false failure), plus
 the grid's own error (the change of the grid's quantile when its spacing is doubled).
 Where the data constrain both parameters well the prior and the transform's Jacobian are nearly
 constant over the posterior (dropping the Jacobian moves eps's quantiles by ~0.04 std there, too
@@ -60,7 +60,7 @@ BUNDLED = ROOT / "data" / "synthetic_bagnold.csv"
 SIGMAS = 5.0
 QUANTILES = (0.05, 0.5, 0.95)
 
-# Three data sets of one size (2 concentrations x 12 points), so that the sampler and the grid compile once.
+# Four data sets of one size (2 concentrations x 12 points), so that the sampler and the grid compile once.
 CASES = {
     # N over the whole curve: both parameters well constrained, correlation ~0.4.
     "well-constrained": {"N_range": (10.0, 1e4), "noise": 0.05, "samples": 1000, "warmup": 500, "target": 0.8},
@@ -72,6 +72,9 @@ CASES = {
     # advice for divergences), with more warm-up and draws, 3-30 and every seed tried mixes.
     "a-poorly-determined": {"N_range": (3.0, 110.0), "noise": 0.05, "samples": 4000, "warmup": 2000,
                             "target": 0.95},
+    # Points far in the grain-inertia regime (e at eps): the data leave a to its prior, whose bounds then hold the
+    # mass. Sampled in the fit's coordinate ln a, the density's step at the bounds made most transitions divergent.
+    "a-left-to-its-prior": {"N_range": (1e7, 1e9), "noise": 0.01, "samples": 1000, "warmup": 500, "target": 0.8},
 }
 
 
@@ -122,11 +125,13 @@ def test_the_cases_are_what_they_claim(cases):
         c = reference.covariance
         return c[0, 1] / math.sqrt(c[0, 0] * c[1, 1])
 
-    well, correlated, poor = (cases[name][2] for name in CASES)
+    well, correlated, poor, prior_only = (cases[name][2] for name in CASES)
     assert abs(correlation(well)) < 0.6 and correlation(correlated) > 0.7
-    # a's 90 % interval spans a factor > 2 where poorly determined, < 1.2 where well constrained.
+    # a's 90 % interval spans a factor > 2 where poorly determined, < 1.2 where well constrained, and nine tenths
+    # of the prior's 1e6 (in ln a) where the data leave it to the prior.
     assert poor.quantile("a", 0.95) / poor.quantile("a", 0.05) > 2
     assert well.quantile("a", 0.95) / well.quantile("a", 0.05) < 1.2
+    assert prior_only.quantile("a", 0.95) / prior_only.quantile("a", 0.05) > 1e6 ** 0.85
 
 
 def test_predictive_bands_are_the_quantiles_of_the_model_over_the_draws(cases):
@@ -200,17 +205,26 @@ def test_the_log_density_is_chi2_prior_and_jacobian_on_the_fits_problem():
     assert density.problem is problem
     eps, a = 0.93, 4.0
     z = jnp.array([math.log(eps / (1 - eps)), math.log(a)])
-    r = problem.residuals(z)
-    # uniform eps: ln 1; log-uniform a: -ln a - ln ln 1e6; Jacobians: ln eps(1 - eps) and ln a.
-    expected = -0.5 * float(r @ r) - math.log(a) - math.log(math.log(1e6)) + math.log(eps * (1 - eps)) + math.log(a)
-    assert float(density(z)) == pytest.approx(expected, rel=1e-12)
-    assert float(density.on_host(np.asarray(z)[None])[0]) == pytest.approx(expected, rel=1e-12)
-    # Outside the prior's box (a > 1e3) the density is -inf.
-    assert float(density(jnp.array([2.0, math.log(2e3)]))) == -math.inf
-    # A replaced prior changes exactly its own term.
+    chi2 = float(problem.residuals(z) @ problem.residuals(z))
+    # The sampler's a runs over the prior's support (1e-3, 1e3), mapped onto the line by a scaled logistic; eps's
+    # uniform prior on (0, 1) keeps the fit's logit.
+    fraction = (a - 1e-3) / (1e3 - 1e-3)
+    w = jnp.array([z[0], math.log(fraction / (1 - fraction))])
+    np.testing.assert_allclose(density.fitted(w, jnp), z, rtol=1e-14)
+    np.testing.assert_allclose(density.sampled(np.asarray(z)), w, rtol=1e-12)
+    # uniform eps: ln 1; log-uniform a: -ln a - ln ln 1e6; Jacobians: ln eps(1 - eps), ln (1e3 - 1e-3) f (1 - f).
+    expected = (-0.5 * chi2 - math.log(a) - math.log(math.log(1e6)) + math.log(eps * (1 - eps))
+                + math.log((1e3 - 1e-3) * fraction * (1 - fraction)))
+    assert float(density(w)) == pytest.approx(expected, rel=1e-12)
+    assert float(density.on_host(np.asarray(w)[None])[0]) == pytest.approx(expected, rel=1e-12)
+    # The prior's bound is never met: towards a = 1e3 the density falls smoothly, finite all the way.
+    edge = [float(density(jnp.array([w[0], t]))) for t in (10.0, 20.0, 30.0)]
+    assert np.all(np.isfinite(edge)) and edge[0] > edge[1] > edge[2], edge
+    # A prior without bounds keeps the fit's coordinate, ln a, and its Jacobian, ln a.
     normal = posterior.log_density(problem, {"a": posterior.Normal(5.0, 1.0)})
-    change = -0.5 * ((a - 5.0) / 1.0) ** 2 - math.log(math.sqrt(2 * math.pi)) + math.log(a) + math.log(math.log(1e6))
-    assert float(normal(z)) - float(density(z)) == pytest.approx(change, rel=1e-10)
+    expected = (-0.5 * chi2 - 0.5 * (a - 5.0) ** 2 - math.log(math.sqrt(2 * math.pi)) + math.log(eps * (1 - eps))
+                + math.log(a))
+    assert float(normal(z)) == pytest.approx(expected, rel=1e-12)
 
 
 def test_fix_and_per_change_the_sampled_set(tmp_path):
@@ -415,7 +429,7 @@ def test_the_chains_start_inside_a_prior_that_lies_beyond_the_fits_scan_ranges()
         density = posterior.log_density(problem, {"a": prior})
         starts = _sample._starts(density, 4, np.random.default_rng(0))
         assert np.all(np.isfinite(density.on_host(starts)))
-        a = np.array([problem.natural(z)[1] for z in starts])
+        a = density.natural(starts)[:, 1]
         assert np.all((low < a) & (a <= high)), a
 
 

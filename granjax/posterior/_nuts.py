@@ -42,7 +42,8 @@ PARTS = 10
 
 
 class Chains(NamedTuple):
-    """The draws after warm-up (in z) and what the sampler did, per chain (first axis) and draw (second)."""
+    """The draws after warm-up (in the density's coordinates) and what the sampler did, per chain (first axis) and
+    draw (second)."""
 
     z: np.ndarray
     log_density: np.ndarray
@@ -101,7 +102,7 @@ def _warmup_program(density, warmup):
 
     def program(keys, starts, target, points):
         def one_chain(key, start):
-            logdensity = lambda z: density(z, points)  # noqa: E731
+            logdensity = lambda w: density(w, points)  # noqa: E731
             if not warmup:  # Stan's and blackjax's starting values, unadapted (blackjax's schedule needs a step)
                 return blackjax.nuts.init(start, logdensity), jnp.asarray(1.0), jnp.eye(len(start))
             adaptation = blackjax.window_adaptation(blackjax.nuts, logdensity, is_mass_matrix_diagonal=False,
@@ -122,7 +123,7 @@ def _sampling_program(density, steps):
 
     def program(keys, states, step_size, inverse_mass_matrix, points):
         def one_chain(key, state, step_size, inverse_mass_matrix):
-            kernel = blackjax.nuts(lambda z: density(z, points), step_size, inverse_mass_matrix,
+            kernel = blackjax.nuts(lambda w: density(w, points), step_size, inverse_mass_matrix,
                                    max_num_doublings=MAX_DOUBLINGS)
 
             def record(state, info):
@@ -138,14 +139,14 @@ def _sampling_program(density, steps):
 
 def run(density, starts, samples: int, warmup: int, seed: int, progress=None,
         target_acceptance: float = TARGET_ACCEPTANCE) -> Chains:
-    """Warm up and sample ``len(starts)`` chains of NUTS on ``density`` from ``starts`` (z, one row per chain).
+    """Warm up and sample ``len(starts)`` chains of NUTS on ``density`` from ``starts`` (w, one row per chain).
 
-    **Arguments:** a `LogDensity`; ``starts``, (chains, k) in z; draws per chain after warm-up;
+    **Arguments:** a `LogDensity`; ``starts``, (chains, k) in w; draws per chain after warm-up;
     warm-up steps; the seed; ``progress(done, warmup, total)``, called with the steps done
     once the programs are compiled (0), after the warm-up, and at each tenth of the draws (or
     None); the dual averaging's target acceptance.
 
-    **Returns:** `Chains` (NumPy arrays), the draws in z.
+    **Returns:** `Chains` (NumPy arrays), the draws in w.
     """
     # The keys' first split compiles too, in a new process: it is timed with the programs.
     timer = time.perf_counter()

@@ -77,14 +77,15 @@ class Posterior:
     """Draws from the posterior of a `granjax.fit.Problem`'s free parameters, keyed by name.
 
     ``draws`` is (chains, samples, k) in natural units, in the order of ``names``;
-    ``unconstrained`` the same draws in the sampler's coordinates z. ``posterior["eps"]``
+    ``unconstrained`` the same draws in the fit's coordinates z (`granjax.fit.Problem.natural`
+    maps them back; the sampler itself moved in w, `granjax.posterior.LogDensity`). ``posterior["eps"]``
     gives one parameter's draws, all chains together. ``summary[name]`` holds the mean,
     standard deviation and the 5, 50 and 95 % quantiles; ``rhat`` and ``ess`` the rank-normalised
     split R-hat and the bulk effective sample size (ArviZ's ``rhat(method="rank")`` and
     ``ess(method="bulk")``).
     ``status`` says whether the chains mixed, ``problems`` why not, ``notes`` what else a
     reader should know (divergent transitions, say). ``step_size`` and
-    ``inverse_mass_matrix`` are each chain's adapted values (in z).
+    ``inverse_mass_matrix`` are each chain's adapted values (in w).
     """
 
     names: tuple

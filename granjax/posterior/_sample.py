@@ -33,7 +33,7 @@ def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warm
     """Draw from the posterior of the model's parameters given stress-ratio data, by NUTS.
 
     The posterior is p(theta | data) proportional to exp(-chi^2/2) times the prior, with chi^2
-    the fit's (`granjax.fit.Problem`), and sampled in the fit's unconstrained coordinates with
+    the fit's (`granjax.fit.Problem`), and sampled where each prior's support is the real line, with
     the Jacobian of the transform (`granjax.posterior.log_density`). ``chains`` chains run
     under vmap, each from the best of its share of `STARTS_SCANNED` points drawn at random
     over the fit's scan ranges, each with its own Stan window adaptation (blackjax's) for
@@ -85,6 +85,8 @@ def sample(data, priors=None, samples: int = SAMPLES, chains: int = CHAINS, warm
     timings = {"starts": time.perf_counter() - timer}
     report = _printer(chains, samples) if progress is True else progress or None
     drawn = run(density, starts, samples, warmup, seed, report, float(target_acceptance))
+    # The draws in the fit's coordinates, where its kernel and curves take them.
+    drawn = drawn._replace(z=density.fitted(drawn.z))
     timings.update(drawn.timings)
     return from_chains(problem, drawn, density.priors, seed=seed, samples=samples, warmup=warmup, timings=timings,
                  target_acceptance=float(target_acceptance))
@@ -103,8 +105,8 @@ def _settings(samples, chains, warmup, seed):
 
 
 def _starts(density, chains, rng):
-    """One start per chain: the highest density in its share of random points over the fit's scan ranges, each
-    cut to its prior's support (or, where the two do not meet, over that support alone).
+    """One start per chain, in the sampler's coordinates w: the highest density in its share of random points over
+    the fit's scan ranges, each cut to its prior's support (or, where the two do not meet, over that support alone).
 
     Shares rather than the overall best few, so that the chains start apart and split R-hat can
     tell when they do not meet.
@@ -120,7 +122,7 @@ def _starts(density, chains, rng):
         last = last if np.isfinite(last) else (first + width if np.isfinite(first) else high[j])
         low[j], high[j] = (max(low[j], first), min(high[j], last)) if max(low[j], first) < min(high[j], last) \
             else (first, last)
-    candidates = low + (high - low) * rng.random((max(STARTS_SCANNED, chains), len(low)))
+    candidates = density.sampled(low + (high - low) * rng.random((max(STARTS_SCANNED, chains), len(low))))
     value = density.on_host(candidates)
     shares = np.array_split(rng.permutation(len(candidates)), chains)
     best = [share[np.argmax(value[share])] for share in shares]
