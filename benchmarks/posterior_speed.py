@@ -69,7 +69,8 @@ def emcee_setup(dataset):
         return np.asarray(batched(Z))
 
     optimum = fit.fit(dataset, intervals=False)
-    centre = np.asarray(problem.unconstrained([optimum.values[name] for name in problem.names]), np.float64)
+    # The sampler's coordinates of the optimum, where the density is defined.
+    centre = density.sampled(problem.unconstrained([optimum.values[name] for name in problem.names]))
     for walkers in WALKERS:
         log_prob(np.tile(centre, (walkers, 1)))  # compile for each batch size
     return log_prob, centre
