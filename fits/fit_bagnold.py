@@ -233,8 +233,8 @@ def curves_table(curves, bands, paper, per):
     """curves.csv: every curve figure2 draws, one row per N.
 
     ``curve`` says whose it is: "fit" (at the fitted values, with mu_model_std and the 95 %
-    band mu_model -+ 1.96 mu_model_std, `granjax.fit.Prediction.band`; empty without a covariance) or "paper" (the seed
-    paper's eps = 0.95, a = 5). ``nu`` and, for a per-label fit, the label columns
+    band mu_model -+ 1.959964 mu_model_std, `granjax.fit.Prediction.band`; empty without a covariance) or
+    "paper" (the seed paper's eps = 0.95, a = 5). ``nu`` and, for a per-label fit, the label columns
     (``per``'s, e.g. ``fluid``) say which curve of the fit it is.
     """
     import numpy as np

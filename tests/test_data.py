@@ -319,7 +319,7 @@ def test_from_arrays_gives_what_load_gives_for_the_same_numbers(tmp_path):
 
 def test_from_arrays_reports_every_problem_by_row_and_column():
     problems = problems_of(data.BagnoldData.from_arrays, mu=[0.5, -1, "0.3", True], nu=[0.4, 0.4, 0.9, 0.4],
-                           N=[1, 2j, np.nan, 4], series=["A", "A", 3, "B"], name="mine")
+                           N=[1, 2j, np.nan, 4], series=["A", "A", 3.5, "B"], name="mine")
     assert problems == [
         "mine, row 2, column 'N': 2j is a complex number, not a real one",
         "mine, row 3, column 'N': nan is not a finite number",
@@ -327,7 +327,7 @@ def test_from_arrays_reports_every_problem_by_row_and_column():
         "mine, row 3, column 'mu': '0.3' is a string, not a number",
         "mine, row 4, column 'mu': True is not a number",
         "mine, row 3, column 'nu': 0.9 is outside the valid range (0, nu_max = 0.74)",
-        "mine, row 3, column 'series': 3 is not a string (labels are text)",
+        "mine, row 3, column 'series': 3.5 is not text or an integer (labels are text)",
     ]
 
 
@@ -384,12 +384,12 @@ def test_from_dataframe_gives_what_load_gives():
 def test_from_dataframe_names_rows_by_index_label():
     pandas = pytest.importorskip("pandas")
     frame = pandas.DataFrame({"N": [100.0, 200.0, 300.0], " mu ": [0.5, -1.0, 0.3], "nu": [0.4, 0.4, 0.9],
-                              "series": ["A", "A", 3], "source": ["Fig. 2", None, "Fig. 3"]},
+                              "series": ["A", "A", 3.5], "source": ["Fig. 2", None, "Fig. 3"]},
                              index=["a", "b", "c"])
     assert problems_of(data.BagnoldData.from_dataframe, frame, name="frame") == [
         "frame, row 2 (index 'b'), column 'mu': -1 is outside the valid range (0, inf)",
         "frame, row 3 (index 'c'), column 'nu': 0.9 is outside the valid range (0, nu_max = 0.74)",
-        "frame, row 3 (index 'c'), column 'series': 3 is not a string (labels are text)",
+        "frame, row 3 (index 'c'), column 'series': 3.5 is not text or an integer (labels are text)",
     ]
     unknown = frame.assign(mu_error=0.1)
     assert problems_of(data.BagnoldData.from_dataframe, unknown)[0].startswith(
@@ -402,6 +402,30 @@ def test_from_dataframe_names_rows_by_index_label():
     dataset = data.BagnoldData.from_dataframe(good)
     assert list(dataset.mu) == [0.5, 0.4, 0.3]
     assert list(dataset.source) == ["Fig. 2", "", "Fig. 3"], "a missing label is empty, as an empty cell is"
+    # Run numbers, an int64 column as pandas reads them from a file, are the labels the file's cells give.
+    runs = data.BagnoldData.from_dataframe(good.assign(series=[1, 2, 2]))
+    assert list(runs.series) == ["1", "2", "2"]
+
+
+def test_a_header_name_split_by_its_own_delimiter_is_an_error_not_a_shifted_column(tmp_path):
+    """'Temperature, C' in a comma-separated header makes one header cell two: every row one cell short, and each
+    value beside the split name would land in the column after it (a fluid's labels in 'C', the fluid column empty)."""
+    rows = "100,0.5,0.4,20,water\n200,0.4,0.4,20,water\n300,0.35,0.4,20,oil\n"
+    split = tmp_path / "split.csv"
+    split.write_text("N,mu,nu,Temperature, C,fluid\n" + rows)
+    assert problems_of(data.load, split) == [
+        "split.csv, line 1: the header has 6 cells, and no row more than 5: does a name hold the delimiter ',' "
+        "('Temperature, C')? quote it, or take it out"]
+    quoted = tmp_path / "quoted.csv"
+    quoted.write_text('N,mu,nu,"Temperature, C",fluid\n' + rows)
+    assert list(data.load(quoted).fluid) == ["water", "water", "oil"]
+
+
+def test_the_error_of_a_column_without_one_is_the_labs_own_not_a_near_miss_of_mu_err(tmp_path):
+    path = tmp_path / "errors.csv"
+    path.write_text(" N,mu,nu,nu_err,N_err\n100,0.5,0.4,0.01,3\n200,0.4,0.4,0.01,5\n")
+    dataset = data.load(path, columns={"N": " N "})
+    assert "columns left out (not in the schema): 'nu_err', 'N_err'" in dataset.notes and dataset.mu_err is None
 
 
 class _Column:

@@ -266,6 +266,9 @@ BAD_UNITS = {
     "a scale in the unit, no power": ("d [1e3 mm]", "lab.csv, column 'd': pint cannot read the unit '1e3 mm'; d is in m"),
     "a product with -": ("d,viscosity [mPa-s]", "lab.csv, column 'viscosity': pint cannot read the unit 'mPa-s'; "
                                               "viscosity is in Pa s (a product is written with a space or *: mPa s)"),
+    "a product without a space": ("d,viscosity [mPas]", "lab.csv, column 'viscosity': the unit 'mPas' has the "
+                                  "dimension [mass] / [length] / [time] ** 2, not [mass] / [length] / [time]; viscosity "
+                                  "is in Pa s ('mPas' is pint's plural of 'mPa', a pressure: write mPa s)"),
     "dimension": ("d [mPa s]", "lab.csv, column 'd': the unit 'mPa s' has the dimension [mass] / [length] / [time], "
                                "not [length]; d is in m"),
     "a power without ^": ("d [mm3]", "lab.csv, column 'd': pint cannot read the unit 'mm3' ('mm3' is not defined in "

@@ -66,12 +66,10 @@ class BagnoldData:
         - ``synthetic``: True for a set made by a model, as is one whose ``name`` says "synthetic" or whose
           ``provenance`` says ``synthetic: true``. ``name``: in messages, and its ``path``.
         - ``provenance``: lines kept as ``comments`` (a string is split); ``key: value`` lines are metadata.
-
         **Returns:** a `BagnoldData` whose ``line`` counts the rows from 1. **Raises:** `DataError` listing every
         problem, one line each, located as ``"<name>, row k, column 'mu'"``.
         """
-        unknown = [column for column in columns if column not in KNOWN_COLUMNS]
-        if unknown:
+        if unknown := [column for column in columns if column not in KNOWN_COLUMNS]:
             raise DataError([unknown_problem(name, unknown)])
         given = {column: columns[column] for column in KNOWN_COLUMNS if columns.get(column) is not None}
         comments, problems = _provenance(name, provenance)
@@ -103,12 +101,12 @@ class BagnoldData:
         kept = [column for column in names if column is not None]
         found, unit_problems = column_units(name, kept, header_units, units=units)
         comments, provenance_problems = _provenance(name, provenance)
-        problems = provenance_problems + (problems or column_problems(name, names, stripped) + unit_problems)
-        if problems:
+        if problems := provenance_problems + (problems or column_problems(name, names, stripped) + unit_problems):
             raise DataError(problems)
         # A column of numbers as float64 (checked at once), any other as its cells.
         cells = {column: values.astype(np.float64) if (values := frame[original].to_numpy()).dtype.kind in "fiu"
-                 else values.tolist() for column, original in zip(names, originals) if column}
+                 and column in NUMERIC_COLUMNS else values.tolist() for column, original in zip(names, originals)
+                 if column}
         rows = len(frame[originals[0]].to_numpy())
         index = frame.index.tolist() if hasattr(frame, "index") else None
         return validated(name, name, cells, lambda row: f"{name}, row {row + 1}" + (
@@ -246,7 +244,8 @@ def _numeric_column(cells, column, locate, nu_max, text, factor=1.0, unit=None):
             if factor != 1.0:
                 number += f" {unit.strip()} = {format_value(value)}" + f" {SI_UNITS[column]}" * bool(SI_UNITS[column])
             threshold, why = RANGE_REASONS.get(column, (math.inf, ""))
-            problem = f"{number} is not a finite number" if not math.isfinite(value) else \
+            problem = f"{number} is not a finite number" + " (or lies beyond float64's 1.8e308)" * (
+                text and math.isinf(value)) if not math.isfinite(value) else \
                 f"{number} is outside the valid range {interval.describe(bounds)}" + f" ({why})" * (value > threshold)
         problems.append(f"{locate(row)}, column '{column}': {problem}")
     return values, problems
@@ -288,11 +287,12 @@ def label(text):
 def _label_column(cells, rows, column, locate):
     if cells is None or isinstance(cells, np.ndarray) and cells.dtype.kind == "U":  # a file's, already stripped
         return np.full(rows, "", dtype=str) if cells is None else cells, []
-    empty = [cell is None or isinstance(cell, float) and math.isnan(cell) for cell in cells]  # from pandas or arrays
-    problems = [f"{locate(row)}, column '{column}': {cell!r} is not a string (labels are text)"
-                for row, (cell, blank) in enumerate(zip(cells, empty)) if not blank and not isinstance(cell, str)]
-    return np.array(["" if blank or not isinstance(cell, str) else label(cell) for cell, blank in zip(cells, empty)],
-                    dtype=str), problems
+    # An integer is a label as a file's cell is (run 3); a float (3.0 or 3?) or a boolean is not. None or NaN: empty.
+    text = [str(cell) if isinstance(cell, numbers.Integral) and not isinstance(cell, bool) else "" if cell is None
+            or isinstance(cell, float) and math.isnan(cell) else cell for cell in cells]
+    problems = [f"{locate(row)}, column '{column}': {cell!r} is not text or an integer (labels are text)"
+                for row, cell in enumerate(text) if not isinstance(cell, str)]
+    return np.array([label(cell) if isinstance(cell, str) else "" for cell in text], dtype=str), problems
 
 
 def _metadata(comments):

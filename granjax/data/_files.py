@@ -60,11 +60,10 @@ def load(path, nu_max: float = NU_MAX, columns: Mapping[str, str] | None = None,
     - ``path``: text (UTF-8, UTF-16 with a byte-order mark, else cp1252), or a spreadsheet (`SPREADSHEETS`, the
       ``excel`` extra). ``nu_max``: for nu's range and Eq. (8). ``encoding``: the text's; ``sheet``: the one to read
       (default: the first not hidden; a hidden row that holds data is an error).
-    - ``columns``: {schema name: the file's own header}, e.g. ``{"N": "Bagnold number"}``.
+    - ``columns``: {schema name: the file's own header}, e.g. ``{"N": "Bagnold number"}``; ``ignore``: headers to
+      leave out, though they look like a schema name.
     - ``units``: {schema name: unit}, e.g. ``{"d": "mm"}``, read by pint, where the header (``d [mm]``) or a units
       row gives none (another there is a problem). A column without one is in SI.
-    - ``ignore``: headers to leave out, though they look like a schema name.
-
     **Returns:** a `BagnoldData`, in SI. **Raises:** `DataError` (a ValueError), one located line per problem;
     FileNotFoundError."""
     path = os.fspath(path)
@@ -208,7 +207,6 @@ def _text(name, path, text, notes, *, nu_max, columns, units, ignore, place="lin
 def _split(at, number, line, delimiter):
     """The cells of one line, as pandas reads them, stripped; a DataError for a quote left open."""
     import pandas
-
     try:
         frame = pandas.read_csv(io.StringIO(line), sep=delimiter, header=None, dtype=object, keep_default_na=False,
                                 skipinitialspace=True, skip_blank_lines=False)
@@ -243,7 +241,6 @@ def _delimiter(at, number, header):
 def _read(body, delimiter, dtype, empty_is_nan, decimal="."):
     """pandas' reading of the rows, one per line, and the lines (from 1) it skipped as having too many cells."""
     import pandas
-
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", pandas.errors.ParserWarning)
         # Bytes: pandas reads a StringIO by copying it chunk by chunk, a tenth of a second per 10 MB.
@@ -259,7 +256,6 @@ def _rows(name, at, body, first, delimiter, names, numeric, decimal):
     wants numbers, at pandas' speed; else read again as text under a header of its width, to locate why, and without
     the empty cells beyond that width (an export of a wider range than the table)."""
     import pandas
-
     lines, width = body.count("\n") + (not body.endswith("\n")), len(names)
     # Labels as categories (their cells repeat); a column left out as text, only to see which rows are empty.
     kinds = {k: np.float64 if k in numeric else object if names[k] is None else "category" for k in range(width)}
@@ -267,6 +263,9 @@ def _rows(name, at, body, first, delimiter, names, numeric, decimal):
         frame, long = _read(body, delimiter, kinds, numeric, decimal)
     except (ValueError, pandas.errors.ParserError):
         frame = None
+    if frame is not None and not long and any(names[frame.shape[1]:]):  # pandas takes its width from the first row
+        raise DataError([f"{at(first - 1)}: the header has {width} cells, and no row more than {frame.shape[1]}: does "
+                         f"a name hold the delimiter {delimiter!r} ('Temperature, C')? quote it, or take it out"])
     if frame is not None and not long and frame.shape[1] == width and len(frame) == lines:
         cells = [_stripped(frame[k]) if kinds[k] == "category" else frame[k].to_numpy() for k in range(width)]
     else:
@@ -327,7 +326,6 @@ def _decimal_commas(name, place, table, line, numeric):
 def _spreadsheet(path, name, sheet, **options):
     """A spreadsheet's sheet, written row for row as the lines of a text file (numbers exact), read as one is."""
     import pandas
-
     try:
         book = pandas.ExcelFile(path, engine="calamine")  # python-calamine: pandas' engine for every format
     except ImportError:

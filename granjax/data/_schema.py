@@ -87,7 +87,6 @@ def _written_out(cell, column=None):
 def registry():
     """pint's unit registry, imported by the first unit to read."""
     import pint
-
     units = pint.UnitRegistry()
     units.define("@alias revolution = rev")  # rev/min and U/min (German; U read as rev): a rotation speed
     units.define("@alias percent = pct")  # else pico-carats, a mass
@@ -100,7 +99,8 @@ def near_miss(name):
         return re.sub(r"[\s_\-]", "", text).lower()
 
     table = {plain(known): known for known in KNOWN_COLUMNS}
-    if not isinstance(name, str) or name in KNOWN_COLUMNS:
+    # Nor is the error of a schema column that has none of its own (nu_err): it is a column of the lab's.
+    if not isinstance(name, str) or name in KNOWN_COLUMNS or name.endswith("_err") and name[:-4] in KNOWN_COLUMNS:
         return None
     # A ratio of 0.8 lets 'mu_error' and 'rho' through; a name of one or two letters only by case ('n', 'Mu').
     close = difflib.get_close_matches(plain(name), table, n=1, cutoff=0.8)
@@ -129,7 +129,7 @@ def read_header(name, where, cells, columns=None, ignore=None):
     names, problems, taken = [None] * len(cells), [], {}
     for column, own in (columns or {}).items():
         mapping = f"the column mapping {column}={own!r}"
-        hits = [k for k, (cell, (label, _)) in enumerate(zip(cells, split)) if own in (cell, label)]
+        hits = [k for k, (cell, (label, _)) in enumerate(zip(cells, split)) if str(own).strip() in (cell, label)]
         if column not in KNOWN_COLUMNS:
             near = near_miss(column)
             problems.append(f"{name}: {mapping} names no known column{f' (did you mean {near!r}?)' if near else ''}; "

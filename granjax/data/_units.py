@@ -45,7 +45,9 @@ def si_factors(name, units):
             problems.append(f"{name}, column {column!r}: the unit {text!r} " + (
                 f"counts turns or cycles (an angle or Hz), which no column's unit does (a rotation speed becomes a "
                 f"shear rate only through the rheometer's geometry); {expected}" if angle else
-                f"has the dimension {quantity.dimensionality}, not {target.dimensionality}; {expected}"))
+                f"has the dimension {quantity.dimensionality}, not {target.dimensionality}; {expected}" + (
+                    f" ({read!r} is pint's plural of {read[:-1]!r}, a pressure: write {read[:-1]} s)") * (
+                    read.endswith("Pas"))))
             continue
         factors[column] = float(quantity.to(target.units).magnitude)
     return {column: factor for column, factor in factors.items() if factor != 1.0}, problems
