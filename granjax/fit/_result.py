@@ -228,8 +228,9 @@ class FitResult:
         if self.doubts:  # the likelier cause, where the fit fails as well
             return ("the data: a column whose unit they do not state (SI taken), or a spreadsheet's column under [%], "
                     "lies outside its plausible range; "
-                    "state its unit, in its header (NAME [UNIT]) or by --unit NAME=UNIT (units= in Python): a stated "
-                    "unit, SI included, is taken as meant")
+                    "state its unit, in its header (NAME [UNIT]) or by --unit NAME=UNIT (units= in Python), or, for a "
+                    "cell formatted as percent that holds its fraction, drop the [%]: a stated unit, SI included, is "
+                    "taken as meant")
         # A parameter at the edge of its range is the data's doing, however the search ended there.
         return (self.status.cause if not self.converged and self.identifiability is not Identifiability.ON_BOUND
                 else self.identifiability.cause)
