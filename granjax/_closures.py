@@ -320,6 +320,11 @@ def _state(H, s, eps, law, length, named, with_validity=False):
     if not _trusted(law, length):
         valid = e <= eps * (1 + ABOVE_EPS * jnp.finfo(eps.dtype).eps)  # False for NaN
         clamped = clamped | ~valid
+        # Within its rounding above eps, e is eps: a 1 - e short of 1 - eps (below 0 at eps = 1) is no state.
+        over = valid & (e > eps)
+        e, gap, gap_per_H = (jnp.where(over, at_eps, x) for x, at_eps in
+                             ((e, eps * jnp.ones_like(e)), (gap, (1 - eps) * jnp.ones_like(gap)),
+                              (gap_per_H, quotient((1 - eps) * jnp.ones_like(H), H))))
     e = jnp.where(clamped, jnp.zeros_like(e), e)
     gap = jnp.where(clamped, jnp.ones_like(gap), gap)
     gap_per_H = jnp.where(clamped, quotient(jnp.ones_like(H), H), gap_per_H)

@@ -180,6 +180,21 @@ def test_user_closures_in_float32():
         assert float(mu) == pytest.approx(mu_ref, rel=2e-5)  # the reference at nu_max = 0.74 in float64
 
 
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_a_users_law_rounding_above_eps_1_is_the_elastic_limit_not_a_stress_ratio_of_half(dtype):
+    """eps (St/(St + a))^b at eps = 1 rounds to a few ulp above 1 at large St: taken as it came, 1 - e < 0 gave
+    mu = 0.588 at N = 1e20 (the truth is below 1e-19). Within its rounding e is eps, and mu is at the limit's 0."""
+    def saturating(St, eps, a, b):
+        return eps * (St / (St + a)) ** b
+
+    # float32's solve fails (NaN) from N ~ 1e22 at eps = 1, as it did before: the test stops short of it.
+    N = np.array([1e17, 6.288e17, 1e19, 1e20, *([1e40, 1e100] if dtype == np.float64 else [])], dtype)
+    closure = {"law": saturating, "parameters": {"b": dtype(1.5)}}
+    e = np.asarray(granjax.restitution(N, dtype(1.0), dtype(1e-3), dtype(0.4), **closure))
+    mu = np.asarray(granjax.mu(N, dtype(1.0), dtype(1e-3), dtype(0.4), **closure))
+    assert np.all(e <= 1) and np.all((0 <= mu) & (mu < 1e-12)), (e, mu)
+
+
 def test_a_correlation_length_scales_mu_by_its_root():
     """With L/d constant, mu = mu_Eq6(e) (d/L)^(1/2) at the e that solves N (d/L)^(-1/2) = N_paper."""
     def doubled(e, nu):
