@@ -259,12 +259,21 @@ def test_a_per_label_curve_carries_the_marker_of_its_datas_one_fluid():
     made = data.BagnoldData.from_arrays(N=np.geomspace(10, 1e4, 10), mu=0.5, nu=0.4, fluid=fluids,
                                         series=[f"run {k // 3}" for k in range(10)])
     symbols = _style.Symbols(made)
-    marks = _fit._curve_marks(SimpleNamespace(labels={"a": "fluid 3"}, nu=0.4), made, {"a": "fluid"}, symbols, 2)
+    N = np.geomspace(1, 1e5, 300)
+
+    def curve(label, nu):
+        return SimpleNamespace(labels={"a": label}, nu=nu, N=N)
+
+    marks = _fit._curve_marks(curve("fluid 3", 0.4), made, {"a": "fluid"}, symbols, 2)
     shape, filled = symbols.marker("fluid 3")
-    assert (marks["marker"], marks["mfc"] != "white", marks["markevery"]) == (shape, filled, (6, _fit.CURVE_MARKS))
+    assert (marks["marker"], marks["mfc"] != "white") == (shape, filled)
+    # Smaller than the data's, every CURVE_MARKS points from the 6th of its data's span of N, and only there: a
+    # mark where there are no data would read as a measurement.
+    span = np.flatnonzero((N >= made.N[6]) & (N <= made.N[7]))
+    assert marks["ms"] < 6 and marks["markevery"] == span[6::_fit.CURVE_MARKS].tolist() and marks["markevery"]
     # A label whose points hold two fluids (run 1: fluids 1 and 2), or a concentration it has no points at: none.
-    assert _fit._curve_marks(SimpleNamespace(labels={"a": "run 1"}, nu=0.4), made, {"a": "series"}, symbols, 0) == {}
-    assert _fit._curve_marks(SimpleNamespace(labels={"a": "fluid 3"}, nu=0.5), made, {"a": "fluid"}, symbols, 0) == {}
+    assert _fit._curve_marks(curve("run 1", 0.4), made, {"a": "series"}, symbols, 0) == {}
+    assert _fit._curve_marks(curve("fluid 3", 0.5), made, {"a": "fluid"}, symbols, 0) == {}
 
 
 def test_the_legend_names_each_fluid_while_it_has_room_and_no_two_fluids_look_alike():

@@ -72,8 +72,8 @@ CURVE_EDGE = [patheffects.Stroke(linewidth=3.2, foreground="white"), patheffects
 """The fitted curves' white edge in figure2."""
 CURVE_MARKS = 30
 """Where the line styles cannot tell a fit's curves apart (more label sets than `LINE_STYLES`), each carries its
-data's marker every this many of its points (of the figure's 300), each curve's marks a few points on from the
-last's, so that marks of curves that run together do not fall on one another."""
+data's marker every this many of its points (of the figure's 300) over its data's span of N, each curve's marks a
+few points on from the last's, so that marks of curves that run together do not fall on one another."""
 
 
 def _curve_marks(curve, data, per, symbols, k):
@@ -82,13 +82,17 @@ def _curve_marks(curve, data, per, symbols, k):
     mine = np.ones(len(data.N), bool)
     for name, label in curve.labels.items():
         mine &= np.asarray(getattr(data, per[name])) == label
-    fluids = np.unique(np.asarray(data.fluid)[mine & (np.asarray(data.nu) == curve.nu)])
+    mine &= np.asarray(data.nu) == curve.nu
+    fluids = np.unique(np.asarray(data.fluid)[mine])
     if len(fluids) != 1:
         return {}
     shape, filled = symbols.marker(fluids[0])
     colour = symbols.colour(curve.nu)
-    return {"marker": shape, "ms": 5, "mec": colour, "mfc": colour if filled else "white",
-            "markevery": (3 * k % CURVE_MARKS, CURVE_MARKS)}
+    # Smaller than the data's, and only over its data's span of N: a mark where there are no data reads as one.
+    span = np.flatnonzero((curve.N >= data.N[mine].min()) & (curve.N <= data.N[mine].max()))
+    marks = span[3 * k % CURVE_MARKS::CURVE_MARKS]
+    return {"marker": shape, "ms": 3.5, "mec": colour, "mfc": colour if filled else "white",
+            "markevery": marks.tolist()} if len(marks) else {}
 
 
 def _fitted_values(result):
