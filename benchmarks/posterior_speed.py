@@ -3,7 +3,8 @@
     python -m benchmarks.posterior_speed [--quick] [--rounds 3] [--out DIR]
 
 1. ESS per second, warm (every program compiled first, compilation excluded), on the bundled
-   data and the default prior, in the sampler's coordinates (logit eps, ln a) for both:
+   data and the default prior, in the sampler's coordinates for both (logit eps, and a's prior support
+   (1e-3, 1e3) mapped onto the line by a scaled logistic; `granjax.posterior.LogDensity`):
    - NUTS: `granjax.posterior.sample` with its defaults (4 chains under vmap, 500 warm-up
      steps, 1000 draws each); the time is that of warm-up and draws together (the adaptation
      is part of the price of a draw), and the ESS the smallest over the parameters (the bulk
