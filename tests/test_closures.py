@@ -182,8 +182,8 @@ def test_user_closures_in_float32():
 
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 def test_a_users_law_rounding_above_eps_1_is_the_elastic_limit_not_a_stress_ratio_of_half(dtype):
-    """eps (St/(St + a))^b at eps = 1 rounds to a few ulp above 1 at large St: taken as it came, 1 - e < 0 gave
-    mu = 0.588 at N = 1e20 (the truth is below 1e-19). Within its rounding e is eps, and mu is at the limit's 0."""
+    """eps (St/(St + a))^b at eps = 1 rounds to a few ulp above 1 at large St, where 1 - e < 0 is no state (taken as
+    it comes, mu = 0.588 at N = 1e20; the truth is below 1e-19). Within its rounding e is eps, and mu the limit's 0."""
     def saturating(St, eps, a, b):
         return eps * (St / (St + a)) ** b
 

@@ -73,7 +73,7 @@ CASES = {
     "a-poorly-determined": {"N_range": (3.0, 110.0), "noise": 0.05, "samples": 4000, "warmup": 2000,
                             "target": 0.95},
     # Points far in the grain-inertia regime (e at eps): the data leave a to its prior, whose bounds then hold the
-    # mass. Sampled in the fit's coordinate ln a, the density's step at the bounds made most transitions divergent.
+    # mass. In the fit's coordinate ln a the density would step down at the bounds, and NUTS diverges on such a step.
     "a-left-to-its-prior": {"N_range": (1e7, 1e9), "noise": 0.01, "samples": 1000, "warmup": 500, "target": 0.8},
 }
 

@@ -11,8 +11,8 @@ the prior has no bound of its own there). So the density carries the Jacobian of
 
 up to a constant. A prior's bound is then never met: where the data leave a parameter to its
 prior (a log-uniform a that the points do not determine), the density falls smoothly to zero
-at the bound in w, where in the fit's coordinates it stepped down to -inf, and NUTS diverged
-on that step. The model is evaluated at z = the fit's coordinates of theta(w) (the same
+at the bound in w, where in the fit's coordinates it would step down to -inf, and NUTS
+diverges on such a step. The model is evaluated at z = the fit's coordinates of theta(w) (the same
 numbers where the two transforms agree: eps under its default uniform prior). Where the
 model cannot be evaluated the density is -inf.
 """
